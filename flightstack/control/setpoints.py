@@ -1,0 +1,50 @@
+"""Setpoints: the paper's smoothly combined sigmoid doublets and the height command.
+
+A doublet of amplitude ``A`` starting at ``t0`` with half period ``T`` is
+
+    theta_c(t) = A [S((t - t0)/w) - 2 S((t - t0 - T)/w) + S((t - t0 - 2T)/w)],  S(x) = 1/(1 + e^-x)
+
+(up, down through zero to -A, back to zero), with an analytic derivative. Several doublets on
+one axis add. The height command is a constant ``h_c`` from t = 0 (paper Sec. 4: 1 m).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["AXES", "SETPOINT_SIZE", "sigmoid_doublet", "setpoints_on_grid"]
+
+AXES = {"roll": 0, "pitch": 1, "yaw": 2}
+# setpoint vector layout: euler_c (3, rad), euler_rate_c (3, rad/s), h_c, h_c_dot, h_c_ddot (m, m/s, m/s^2)
+SETPOINT_SIZE = 9
+
+
+def _sig(x):
+    return 0.5 * (1.0 + np.tanh(0.5 * x))   # = 1/(1+exp(-x)), overflow-free
+
+
+def sigmoid_doublet(t_s, amplitude, start_s, half_period_s, transition_s):
+    """Value and time derivative of one sigmoid doublet at ``t_s`` (array), in the amplitude's unit."""
+    t = np.asarray(t_s, dtype=float)
+    w = transition_s
+    val = np.zeros_like(t)
+    der = np.zeros_like(t)
+    for k, c in ((0, 1.0), (1, -2.0), (2, 1.0)):
+        x = (t - start_s - k * half_period_s) / w
+        s = _sig(x)
+        val += c * s
+        der += c * s * (1.0 - s) / w
+    return amplitude * val, amplitude * der
+
+
+def setpoints_on_grid(t_s: np.ndarray, commands: dict) -> np.ndarray:
+    """Setpoint vectors (n, SETPOINT_SIZE) at the times ``t_s`` for a validated ``commands`` section."""
+    t = np.asarray(t_s, dtype=float)
+    out = np.zeros((t.size, SETPOINT_SIZE))
+    for d in commands["doublets"]:
+        ax = AXES[d["axis"]]
+        v, dv = sigmoid_doublet(t, np.deg2rad(d["amplitude_deg"]), d["start_s"], d["half_period_s"],
+                                d["transition_s"])
+        out[:, ax] += v
+        out[:, 3 + ax] += dv
+    out[:, 6] = commands["height_m"]
+    return out

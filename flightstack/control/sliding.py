@@ -1,0 +1,46 @@
+"""Sliding variable (Eq. 3) and the sliding mode disturbance observer (Eqs. 5, 8 / 14, 18).
+
+The SMDO is the same for NDI and INDI; only ``Psi_bar`` and the input term differ:
+NDI uses ``Psi_bar`` of Eq. (4) and ``u``; INDI uses ``Psi_bar'`` of Eq. (13) and ``du``.
+"""
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+__all__ = ["sliding_variable", "smdo_switching", "smdo_integrate"]
+
+
+@njit(cache=True)
+def sliding_variable(e, int_e, k_c, sigma):
+    """Eq. (3): ``sigma = e + K_c int(e) dt`` (all (4,), in place into ``sigma``)."""
+    for i in range(4):
+        sigma[i] = e[i] + k_c[i] * int_e[i]
+
+
+@njit(cache=True)
+def smdo_switching(sigma, z, k_s, tau_s, dt, s, nu0, nu_eq):
+    """Auxiliary variable, switching term and equivalent control of the SMDO.
+
+    ``s = sigma + z`` (Eq. 5 / 14); ``nu0 = K_s sign(s)`` (Eq. 8 / 18); ``nu_eq`` is the
+    first-order low-pass of ``nu0`` with time constants ``tau_s`` (exact discretisation over
+    ``dt``), so ``|nu_eq_i| <= K_s,i`` always. All (4,), updated in place.
+    """
+    for i in range(4):
+        s[i] = sigma[i] + z[i]
+        sg = 1.0 if s[i] > 0.0 else (-1.0 if s[i] < 0.0 else 0.0)
+        nu0[i] = k_s[i] * sg
+        a = 1.0 - math.exp(-dt / tau_s[i])
+        nu_eq[i] += a * (nu0[i] - nu_eq[i])
+
+
+@njit(cache=True)
+def smdo_integrate(z, psi_bar, g_bar_times_input, nu0, dt):
+    """``z += dt (-Psi_bar + G_bar u_in - nu0)`` (Eq. 5 / 14), forward Euler over one tick.
+
+    ``u_in`` is the input actually applied after saturation (``u`` for NDI, ``u - u0`` for
+    INDI), so a saturated rotor is not mistaken for a model perturbation.
+    """
+    for i in range(4):
+        z[i] += dt * (-psi_bar[i] + g_bar_times_input[i] - nu0[i])

@@ -1,0 +1,379 @@
+"""Typed, validated parameters loaded from the YAML files in ``params/``.
+
+Every file kind (airframe, controller, scenario, study) has a schema: a nested mapping from key to
+a :class:`Spec`. :func:`load` reads a file, refuses unknown keys, missing values, wrong types,
+wrong shapes and out-of-range numbers with a :class:`ParamError` that names the file, the key and
+what was expected, and returns plain nested dicts whose numeric arrays are ``numpy`` arrays.
+
+Parameters flow one way: YAML -> these dicts -> the typed objects the step functions use
+(``flightstack.control.model.build_controller_params``, ``sitl.vehicle.build_plant_params``).
+"""
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+__all__ = [
+    "ParamError", "Spec", "Float", "Int", "Str", "Bool", "Array", "ListOf",
+    "load", "validate", "params_dir", "resolve", "AIRFRAME_SCHEMA", "CONTROLLER_SCHEMA",
+    "SCENARIO_SCHEMA", "STUDY_SCHEMA", "CONTROLLER_TYPES",
+]
+
+CONTROLLER_TYPES = ("indi-smc", "ndi-smc", "indi")
+
+
+class ParamError(ValueError):
+    """A parameter file or value was refused.
+
+    The message always reads ``FILE: key 'a.b': expected ..., got ...``.
+    """
+
+    def __init__(self, file: str, key: str, expected: str, got: Any = None):
+        self.file, self.key, self.expected, self.got = str(file), key, expected, got
+        msg = f"{file}: key '{key}': expected {expected}"
+        if got is not None:
+            msg += f", got {got!r}"
+        super().__init__(msg)
+
+
+@dataclass(frozen=True)
+class Spec:
+    """A leaf of a schema: what a value must be.
+
+    Parameters
+    ----------
+    kind : {'float', 'int', 'str', 'bool', 'array', 'list'}
+    shape : tuple of int, optional
+        Array shape (``kind == 'array'``).
+    lo, hi : float, optional
+        Inclusive bounds for numbers and every array element.
+    choices : tuple of str, optional
+        Allowed strings.
+    unit, doc : str
+        Unit and one-line description (shown in error messages and docs).
+    default : Any
+        Used when the key is absent; ``REQUIRED`` makes the key mandatory.
+    item : dict, optional
+        Schema of each element of a ``'list'``.
+    """
+
+    kind: str
+    shape: tuple | None = None
+    lo: float | None = None
+    hi: float | None = None
+    choices: tuple | None = None
+    unit: str = ""
+    doc: str = ""
+    default: Any = "__required__"
+    item: dict | None = field(default=None, hash=False)
+
+    @property
+    def required(self) -> bool:
+        return isinstance(self.default, str) and self.default == "__required__"
+
+    def expected(self) -> str:
+        if self.kind == "array":
+            what = f"a list of numbers of shape {self.shape}"
+        elif self.kind == "str" and self.choices:
+            what = "one of " + ", ".join(repr(c) for c in self.choices)
+        elif self.kind == "list":
+            what = "a list of mappings"
+        else:
+            what = {"float": "a number", "int": "an integer", "str": "a string",
+                    "bool": "true or false"}[self.kind]
+        if self.lo is not None or self.hi is not None:
+            lo = "-inf" if self.lo is None else f"{self.lo:g}"
+            hi = "inf" if self.hi is None else f"{self.hi:g}"
+            what += f" in [{lo}, {hi}]"
+        if self.unit:
+            what += f" ({self.unit})"
+        return what
+
+
+def Float(lo=None, hi=None, unit="", doc="", default="__required__") -> Spec:
+    return Spec("float", lo=lo, hi=hi, unit=unit, doc=doc, default=default)
+
+
+def Int(lo=None, hi=None, unit="", doc="", default="__required__") -> Spec:
+    return Spec("int", lo=lo, hi=hi, unit=unit, doc=doc, default=default)
+
+
+def Str(choices=None, doc="", default="__required__") -> Spec:
+    return Spec("str", choices=tuple(choices) if choices else None, doc=doc, default=default)
+
+
+def Bool(doc="", default="__required__") -> Spec:
+    return Spec("bool", doc=doc, default=default)
+
+
+def Array(shape, lo=None, hi=None, unit="", doc="", default="__required__") -> Spec:
+    return Spec("array", shape=tuple(shape), lo=lo, hi=hi, unit=unit, doc=doc, default=default)
+
+
+def ListOf(item: dict, doc="", default="__required__") -> Spec:
+    return Spec("list", item=item, doc=doc, default=default)
+
+
+def _check_number(v, spec: Spec, file, key):
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ParamError(file, key, spec.expected(), v)
+    if spec.kind == "int" and not isinstance(v, int):
+        raise ParamError(file, key, spec.expected(), v)
+    if not math.isfinite(v):
+        raise ParamError(file, key, spec.expected(), v)
+    if (spec.lo is not None and v < spec.lo) or (spec.hi is not None and v > spec.hi):
+        raise ParamError(file, key, spec.expected(), v)
+    return int(v) if spec.kind == "int" else float(v)
+
+
+def _check_leaf(v, spec: Spec, file, key):
+    if spec.kind in ("float", "int"):
+        return _check_number(v, spec, file, key)
+    if spec.kind == "bool":
+        if not isinstance(v, bool):
+            raise ParamError(file, key, spec.expected(), v)
+        return v
+    if spec.kind == "str":
+        if not isinstance(v, str) or (spec.choices and v not in spec.choices):
+            raise ParamError(file, key, spec.expected(), v)
+        return v
+    if spec.kind == "array":
+        try:
+            arr = np.array(v, dtype=float)
+        except (TypeError, ValueError):
+            raise ParamError(file, key, spec.expected(), v) from None
+        if arr.shape != spec.shape or any(isinstance(x, bool) for x in np.ravel(np.array(v, dtype=object))):
+            raise ParamError(file, key, spec.expected(), v)
+        if not np.all(np.isfinite(arr)):
+            raise ParamError(file, key, spec.expected() + " (finite)", v)
+        if (spec.lo is not None and np.any(arr < spec.lo)) or (spec.hi is not None and np.any(arr > spec.hi)):
+            raise ParamError(file, key, spec.expected(), v)
+        return arr
+    if spec.kind == "list":
+        if not isinstance(v, list):
+            raise ParamError(file, key, spec.expected(), v)
+        return [validate(item, spec.item, file, f"{key}[{i}]") for i, item in enumerate(v)]
+    raise AssertionError(spec.kind)
+
+
+def validate(data: Any, schema: dict, file: str, prefix: str = "") -> dict:
+    """Check ``data`` against ``schema``; return it with defaults filled and arrays converted.
+
+    Raises
+    ------
+    ParamError
+        On an unknown key, a missing value, a wrong type or shape, or an out-of-range number.
+    """
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ParamError(file, prefix or "<top>", "a mapping of keys to values", data)
+    out = {}
+    for k in data:
+        if k not in schema:
+            allowed = ", ".join(sorted(schema))
+            raise ParamError(file, f"{prefix}{k}", f"a known key (one of: {allowed})", "unknown key")
+    for k, spec in schema.items():
+        key = f"{prefix}{k}"
+        if isinstance(spec, dict):
+            if k not in data:
+                out[k] = validate({}, spec, file, key + ".")
+            else:
+                out[k] = validate(data[k], spec, file, key + ".")
+            continue
+        if k not in data or data[k] is None:
+            if spec.required:
+                raise ParamError(file, key, spec.expected(), "missing value")
+            out[k] = spec.default
+            continue
+        out[k] = _check_leaf(data[k], spec, file, key)
+    return out
+
+
+def params_dir() -> Path:
+    """The project's ``params/`` folder (next to the packages)."""
+    return Path(__file__).resolve().parent.parent / "params"
+
+
+def resolve(name_or_path: str | Path, kind: str) -> Path:
+    """A file path, or a bare name looked up in ``params/<kind>/<name>.yaml``."""
+    p = Path(name_or_path)
+    if p.suffix in (".yaml", ".yml") or p.exists():
+        if not p.exists():
+            raise ParamError(str(p), "<file>", "an existing YAML file", "no such file")
+        return p
+    cand = params_dir() / kind / f"{name_or_path}.yaml"
+    if not cand.exists():
+        known = sorted(f.stem for f in (params_dir() / kind).glob("*.yaml"))
+        raise ParamError(str(cand), "<file>", f"a {kind[:-1]} name (one of: {', '.join(known)}) or a file path",
+                         str(name_or_path))
+    return cand
+
+
+class _Yaml12Loader(yaml.SafeLoader):
+    """SafeLoader that reads ``5.0e4`` and ``1e-6`` as numbers (YAML 1.2), not strings."""
+
+
+_Yaml12Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+                |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+                |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+                |[-+]?\.(?:inf|Inf|INF)
+                |\.(?:nan|NaN|NAN))$""", re.X),
+    list("-+0123456789."))
+
+
+def load(path: str | Path, schema: dict) -> dict:
+    """Read and validate one YAML file (see :func:`validate`)."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ParamError(str(path), "<file>", "a readable YAML file", exc.strerror) from None
+    try:
+        data = yaml.load(text, Loader=_Yaml12Loader)
+    except yaml.YAMLError as exc:
+        raise ParamError(str(path), "<file>", "valid YAML", str(exc).splitlines()[0]) from None
+    return validate(data, schema, str(path))
+
+
+# --------------------------------------------------------------------------------------------
+# Schemas
+# --------------------------------------------------------------------------------------------
+POS = 0.0
+AIRFRAME_SCHEMA = {
+    "airframe": {
+        "mass_kg": Float(1e-3, 100.0, "kg", "vehicle mass"),
+        "inertia_kgm2": Array((3, 3), -10.0, 10.0, "kg m^2", "full inertia matrix, body FRD"),
+        "arm_l_m": Float(POS, 10.0, "m", "|x| of every rotor hub"),
+        "arm_b_m": Float(POS, 10.0, "m", "|y| of every rotor hub"),
+        "rotor_radius_m": Float(1e-3, 2.0, "m", "propeller radius"),
+        "rotor_inertia_kgm2": Array((3,), 0.0, 1.0, "kg m^2", "rotor+propeller inertia, diag"),
+        "rotor_positions_m": Array((4, 3), -10.0, 10.0, "m", "rotor hub positions, body FRD"),
+        "spin_sign": Array((4,), -1.0, 1.0, "", "SN_i of the identified model"),
+    },
+    "simple_model": {
+        "thrust_coeff_k": Float(1e-9, 1e-2, "N/(rad/s)^2", "hover thrust coefficient"),
+        "torque_coeff_lambda": Float(1e-12, 1e-3, "N m/(rad/s)^2", "hover torque coefficient"),
+        "rate_damping_Nms": Array((3,), 0.0, 1.0, "N m s", "rate damping (unused by the paper's controllers)"),
+    },
+    "actuator": {
+        "time_constant_s": Float(1e-4, 1.0, "s", "first-order rotor lag"),
+        "rate_limit_rad_s2": Float(1.0, 1e7, "rad/s^2", "rotor acceleration limit"),
+        "min_speed_rpm": Float(0.0, 1e5, "rpm", "minimum rotor speed"),
+        "max_speed_rpm": Float(1.0, 1e5, "rpm", "maximum rotor speed"),
+    },
+    "environment": {
+        "gravity_m_s2": Float(0.0, 30.0, "m/s^2", "gravitational acceleration"),
+    },
+    "aero_model": {
+        "air_density_kg_m3": Float(0.1, 2.0, "kg/m^3", "air density"),
+        "advance_ratio_clip": Float(0.01, 2.0, "", "advance ratio clip"),
+        "k_Ct0": Array((16,), doc="thrust coefficient regressor weights"),
+        "k_Cq0": Array((16,), doc="torque coefficient regressor weights"),
+        "k_T0": Array((2,)), "k_X0": Array((2,)), "k_Y0": Array((2,)),
+        "k4": Float(), "k5": Float(), "k6": Float(), "k7": Float(),
+        "k_L0": Array((6,)), "k_M0": Array((6,)), "k_N0": Array((6,)),
+    },
+}
+
+_G4 = dict(lo=0.0, hi=1e4)
+CONTROLLER_SCHEMA = {
+    "controller": {
+        "type": Str(CONTROLLER_TYPES, "inner-loop law: Eq. (19), Eq. (10) or plain INDI"),
+        "description": Str(default=""),
+    },
+    "inner_loop": {
+        "k_c": Array((4,), unit="1/s", doc="K_c of Eq. (3) for p, q, r, T/m", **_G4),
+        "k_sigma": Array((4,), unit="1/s", doc="K_sigma of Eqs. (10), (19)", default=None, **_G4),
+        "k_s": Array((4,), unit="rad/s^2 | m/s^2", doc="SMDO switching gain K_s, Eqs. (8), (18)", default=None, **_G4),
+        "tau_s": Array((4,), lo=1e-4, hi=10.0, unit="s", doc="SMDO low-pass time constants", default=None),
+        "rate_command_derivative": Str(("backward_difference", "zero"),
+                                       "how y_c_dot of the rate channels is obtained",
+                                       default="backward_difference"),
+    },
+    "outer_loop": {
+        "k_att": Array((3,), 0.0, 1e3, "1/s", "attitude NDI gains K_att (Sec. 3.2)"),
+        "k_p": Float(0.0, 1e3, "1/s^2", "height loop K_p"),
+        "k_d": Float(0.0, 1e3, "1/s", "height loop K_d"),
+        "min_tilt_cos": Float(0.05, 1.0, "", "lower bound on cos(theta)cos(phi) in T_c/m", default=0.5),
+    },
+    "estimation": {
+        "angular_acceleration": Str(("washout", "ideal"),
+                                    "Omega_dot_0 and u0: wash-out filter with synchronised input, or ideal"),
+        "washout_cutoff_hz": Float(0.1, 200.0, "Hz", "2nd-order Butterworth cut-off"),
+    },
+}
+
+_FAULT = {
+    "rotor": Int(1, 4, doc="rotor number (1 front-left, 2 front-right, 3 rear-right, 4 rear-left)"),
+    "effectiveness": Float(0.0, 1.0, doc="mu_i: thrust and torque scale from time_s on"),
+    "time_s": Float(0.0, 1e5, "s", "fault time t_f"),
+}
+_DOUBLET = {
+    "axis": Str(("roll", "pitch", "yaw")),
+    "amplitude_deg": Float(-90.0, 90.0, "deg"),
+    "start_s": Float(0.0, 1e5, "s"),
+    "half_period_s": Float(0.01, 1e3, "s", "time between the up and the down transition"),
+    "transition_s": Float(1e-3, 10.0, "s", "sigmoid time scale w in 1/(1+exp(-(t-t_k)/w))"),
+}
+_GUST = {
+    "axis": Str(("x", "y", "z"), "NED axis"),
+    "peak_m_s": Float(-50.0, 50.0, "m/s"),
+    "start_s": Float(0.0, 1e5, "s"),
+    "length_s": Float(1e-3, 1e3, "s", "duration of the 1-cos gust"),
+}
+SCENARIO_SCHEMA = {
+    "scenario": {
+        "description": Str(default=""),
+        "duration_s": Float(0.01, 3600.0, "s"),
+        "control_rate_hz": Float(1.0, 10000.0, "Hz"),
+        "plant_rate_hz": Float(1000.0, 100000.0, "Hz", "integration rate (RK4); a multiple of the control rate"),
+        "seed": Int(0, 2**31 - 1, default=0),
+    },
+    "airframe": Str(doc="airframe name in params/airframes or a path", default="bebop2"),
+    "controller": Str(doc="default controller name in params/controllers", default="indi_smc"),
+    "model_uncertainty": {
+        "inertia_scale": Float(0.01, 10.0, "", "controller inertia = scale x plant inertia"),
+    },
+    "commands": {
+        "height_m": Float(-100.0, 1000.0, "m", "height command h_c (step at t = 0)"),
+        "doublets": ListOf(_DOUBLET, default=[]),
+    },
+    "wind": {
+        "constant_ned_m_s": Array((3,), -50.0, 50.0, "m/s", default=np.zeros(3)),
+        "gusts": ListOf(_GUST, default=[]),
+        "dryden": {
+            "enabled": Bool(default=False),
+            "sigma_m_s": Array((3,), 0.0, 20.0, "m/s", "turbulence intensities u, v, w", default=np.array([1.0, 1.0, 0.5])),
+            "length_m": Array((3,), 1.0, 1e4, "m", "scale lengths L_u, L_v, L_w", default=np.array([200.0, 200.0, 50.0])),
+            "reference_speed_m_s": Float(0.1, 100.0, "m/s", "speed that turns spatial into temporal frequency", default=5.0),
+        },
+    },
+    "faults": ListOf(_FAULT, default=[]),
+    "metrics": {
+        "post_fault_from_s": Float(0.0, 1e5, "s", "start of the post-fault window (default: first fault)", default=None),
+        "sliding_band_factor": Float(0.1, 1e3, "", "|s_i| band = factor x K_s,i x control period", default=3.0),
+        "crash_tilt_deg": Float(1.0, 180.0, "deg", default=80.0),
+        "crash_height_error_m": Float(0.1, 1e4, "m", default=5.0),
+        "crash_touchdown_speed_m_s": Float(0.01, 100.0, "m/s", "ground contact faster than this is a crash", default=1.0),
+    },
+}
+
+_STUDY_RUN = {
+    "scenario": Str(doc="scenario name or path"),
+    "controller": Str(doc="controller name or path"),
+    "ks": Array((4,), 0.0, 1e4, doc="K_s override", default=None),
+    "label": Str(default=""),
+}
+STUDY_SCHEMA = {
+    "study": {"description": Str(default="")},
+    "runs": ListOf(_STUDY_RUN),
+}

@@ -1,0 +1,201 @@
+"""The identified Bebop 2 aerodynamic model (Sun & de Visser, RA-L 2019).
+
+Implements ``../shared/reference/bebop2_model.md`` term by term. All vectors in body FRD axes.
+The kernels are compiled with numba; they take an :class:`AeroParams` named tuple.
+"""
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+__all__ = ["AeroParams", "build_aero_params", "thrust_coefficient_regressor", "rotor_coefficients",
+           "aero_loads"]
+
+
+class AeroParams(NamedTuple):
+    """Coefficients of the identified model (arrays float64)."""
+
+    rho: float                 # air density, kg/m^3
+    radius: float              # rotor radius R, m
+    mu_clip: float             # advance ratio clip
+    area_s: float              # reference area S = 4 b l, m^2
+    arm_b: float               # |y| of the hubs, m
+    arm_l: float               # |x| of the hubs, m
+    rotor_pos: np.ndarray      # (4, 3) hub positions, m
+    sn: np.ndarray             # (4,) SN_i
+    sl: np.ndarray             # (4,) SL_i = [1, -1, -1, 1]
+    sm: np.ndarray             # (4,) SM_i = [1, 1, -1, -1]
+    k_ct: np.ndarray           # (16,)
+    k_cq: np.ndarray           # (16,)
+    k_t0: np.ndarray           # (2,)
+    k_x0: np.ndarray           # (2,)
+    k_y0: np.ndarray           # (2,)
+    k_inplane: np.ndarray      # (4,) k4, k5, k6, k7
+    k_l0: np.ndarray           # (6,)
+    k_m0: np.ndarray           # (6,)
+    k_n0: np.ndarray           # (6,)
+
+
+def build_aero_params(airframe: dict) -> AeroParams:
+    """:class:`AeroParams` from a validated airframe file (see ``flightstack.params``)."""
+    af, am = airframe["airframe"], airframe["aero_model"]
+    b, l = af["arm_b_m"], af["arm_l_m"]
+    pos = np.ascontiguousarray(af["rotor_positions_m"], dtype=float)
+    # SL_i, SM_i follow from the hub positions: roll arm -y_i, pitch arm +x_i (r x F with F = -T e_z).
+    return AeroParams(
+        rho=am["air_density_kg_m3"], radius=af["rotor_radius_m"], mu_clip=am["advance_ratio_clip"],
+        area_s=4.0 * b * l, arm_b=b, arm_l=l, rotor_pos=pos,
+        sn=np.ascontiguousarray(af["spin_sign"], dtype=float),
+        sl=np.ascontiguousarray(-np.sign(pos[:, 1])), sm=np.ascontiguousarray(np.sign(pos[:, 0])),
+        k_ct=np.ascontiguousarray(am["k_Ct0"]), k_cq=np.ascontiguousarray(am["k_Cq0"]),
+        k_t0=np.ascontiguousarray(am["k_T0"]), k_x0=np.ascontiguousarray(am["k_X0"]),
+        k_y0=np.ascontiguousarray(am["k_Y0"]),
+        k_inplane=np.array([am["k4"], am["k5"], am["k6"], am["k7"]]),
+        k_l0=np.ascontiguousarray(am["k_L0"]), k_m0=np.ascontiguousarray(am["k_M0"]),
+        k_n0=np.ascontiguousarray(am["k_N0"]),
+    )
+
+
+@njit(cache=True)
+def thrust_coefficient_regressor(alpha, mu, out):
+    """Fill ``out`` (16,) with P(alpha, mu) in the order of bebop2_model.md."""
+    a = alpha
+    out[0] = 1.0
+    out[1] = mu
+    out[2] = mu * mu
+    out[3] = mu ** 3
+    out[4] = mu ** 4
+    out[5] = mu ** 5
+    out[6] = mu * a
+    out[7] = mu * mu * a
+    out[8] = mu ** 3 * a
+    out[9] = mu ** 4 * a
+    out[10] = mu * a * a
+    out[11] = mu * mu * a * a
+    out[12] = mu ** 3 * a * a
+    out[13] = mu * a ** 3
+    out[14] = mu * mu * a ** 3
+    out[15] = mu * a ** 4
+
+
+@njit(cache=True)
+def rotor_coefficients(alpha, mu, p):
+    """(Ct, Cq) of one rotor at disk angle of attack ``alpha`` (rad) and advance ratio ``mu``.
+
+    ``P(alpha, mu) . k`` evaluated without allocating (same order as
+    :func:`thrust_coefficient_regressor`).
+    """
+    a = alpha
+    m2 = mu * mu
+    m3 = m2 * mu
+    m4 = m3 * mu
+    a2 = a * a
+    a3 = a2 * a
+    kt, kq = p.k_ct, p.k_cq
+    ct = (kt[0] + kt[1] * mu + kt[2] * m2 + kt[3] * m3 + kt[4] * m4 + kt[5] * m4 * mu
+          + kt[6] * mu * a + kt[7] * m2 * a + kt[8] * m3 * a + kt[9] * m4 * a
+          + kt[10] * mu * a2 + kt[11] * m2 * a2 + kt[12] * m3 * a2
+          + kt[13] * mu * a3 + kt[14] * m2 * a3 + kt[15] * mu * a2 * a2)
+    cq = (kq[0] + kq[1] * mu + kq[2] * m2 + kq[3] * m3 + kq[4] * m4 + kq[5] * m4 * mu
+          + kq[6] * mu * a + kq[7] * m2 * a + kq[8] * m3 * a + kq[9] * m4 * a
+          + kq[10] * mu * a2 + kq[11] * m2 * a2 + kq[12] * m3 * a2
+          + kq[13] * mu * a3 + kq[14] * m2 * a3 + kq[15] * mu * a2 * a2)
+    return ct, cq
+
+
+@njit(cache=True)
+def _sgn(x):
+    if x > 0.0:
+        return 1.0
+    if x < 0.0:
+        return -1.0
+    return 0.0
+
+
+@njit(cache=True)
+def _q6(x1, x2, k):
+    """Q(x1, x2) . k with Q = [x1, x1^2, x1 x2, x1^3, x1 x2^2, x1^2 x2]."""
+    return (k[0] * x1 + k[1] * x1 * x1 + k[2] * x1 * x2 + k[3] * x1 ** 3
+            + k[4] * x1 * x2 * x2 + k[5] * x1 * x1 * x2)
+
+
+@njit(cache=True)
+def aero_loads(v_air, omega, w_rot, effectiveness, p, force, moment, thrusts):
+    """Aerodynamic force and moment of rotors plus airframe.
+
+    Parameters
+    ----------
+    v_air : (3,) velocity of the body relative to the air, body FRD, m/s
+    omega : (3,) body rates p, q, r, rad/s
+    w_rot : (4,) rotor speeds, rad/s (a rotor at <= 1 rad/s counts as stopped)
+    effectiveness : (4,) fault scale mu_i applied to T_i and N_i only (the in-plane terms
+        X_i..M_i, the airframe terms and the rotor inertia are not scaled)
+    p : AeroParams
+    force, moment : (3,) outputs, N and N m, body FRD
+    thrusts : (4,) output, T_i in N (after the fault scale)
+    """
+    rho, R = p.rho, p.radius
+    disk = rho * R * R * math.pi * R * R
+    k4, k5, k6, k7 = p.k_inplane[0], p.k_inplane[1], p.k_inplane[2], p.k_inplane[3]
+    fx = 0.0
+    fy = 0.0
+    tsum = 0.0
+    mx = 0.0
+    my = 0.0
+    mz = 0.0
+    for i in range(4):
+        dx, dy, dz = p.rotor_pos[i, 0], p.rotor_pos[i, 1], p.rotor_pos[i, 2]
+        # local air velocity V_i = v + Omega x d_i
+        ui = v_air[0] + omega[1] * dz - omega[2] * dy
+        vi = v_air[1] + omega[2] * dx - omega[0] * dz
+        wi = v_air[2] + omega[0] * dy - omega[1] * dx
+        w = w_rot[i]
+        if w > 1.0:
+            vmag = math.sqrt(ui * ui + vi * vi + wi * wi)
+            mu = min(vmag / (w * R), p.mu_clip)
+            horiz = math.sqrt(ui * ui + vi * vi)
+            alpha = math.atan(wi / horiz) if horiz > 0.0 else 0.0
+        else:
+            mu = 0.0
+            alpha = 0.0
+        ct, cq = rotor_coefficients(alpha, mu, p)
+        sn = p.sn[i]
+        ti = effectiveness[i] * ct * disk * w * w
+        ni = effectiveness[i] * sn * cq * disk * R * w * w
+        xi = k4 * ui * w + sn * k5 * vi * w
+        yi = -sn * k5 * ui * w + k4 * vi * w
+        li = sn * k7 * ui * w - k6 * vi * w
+        mi = k6 * ui * w + sn * k7 * vi * w
+        thrusts[i] = ti
+        fx += xi
+        fy += yi
+        tsum += ti
+        mx += p.sl[i] * p.arm_b * ti + li
+        my += p.sm[i] * p.arm_l * ti + mi
+        mz += p.arm_b * p.sl[i] * xi + p.arm_l * p.sm[i] * yi + ni
+    # airframe
+    V = math.sqrt(v_air[0] ** 2 + v_air[1] ** 2 + v_air[2] ** 2)
+    if V >= 0.01:
+        qs = 0.5 * rho * V * V * p.area_s
+        ub, vb, wb = v_air[0] / V, v_air[1] / V, v_air[2] / V
+        t0 = -qs * _sgn(wb) * (p.k_t0[0] * abs(wb) + p.k_t0[1] * wb * wb)
+        x0 = qs * _sgn(ub) * (p.k_x0[0] * abs(ub) + p.k_x0[1] * ub * ub)
+        y0 = qs * _sgn(vb) * (p.k_y0[0] * abs(vb) + p.k_y0[1] * vb * vb)
+        l0 = qs * _sgn(vb) * _q6(abs(vb), wb, p.k_l0)
+        m0 = qs * _sgn(ub) * _q6(abs(ub), wb, p.k_m0)
+        n0 = qs * _sgn(vb) * _sgn(ub) * _q6(abs(vb), abs(ub), p.k_n0)
+        fx += x0
+        fy += y0
+        tsum += t0
+        mx += l0
+        my += m0
+        mz += n0
+    force[0] = fx
+    force[1] = fy
+    force[2] = -tsum
+    moment[0] = mx
+    moment[1] = my
+    moment[2] = mz

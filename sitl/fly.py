@@ -1,0 +1,227 @@
+"""The in-process runner: the Bebop 2 plant and the flight stack in one loop, no sockets.
+
+Per control tick k (period ``1/control_rate_hz``): the ideal (noise-free) sensors read the
+plant state -> ``FlightController.step`` -> rotor commands held (zero-order hold) while the
+plant integrates ``plant_rate_hz / control_rate_hz`` RK4 steps. Faults in force at the start of
+a tick hold over that tick. The wind of the whole flight is sampled once on the plant grid.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numba import njit
+
+from flightstack.control.model import build_controller_params
+from flightstack.control.setpoints import setpoints_on_grid
+from flightstack.params import (AIRFRAME_SCHEMA, CONTROLLER_SCHEMA, SCENARIO_SCHEMA, ParamError,
+                                load, resolve)
+from flightstack.stack import MEAS_SIZE, OUTPUT_FIELDS, OUTPUT_SIZE, FlightController, control_step, new_state
+from tools.history import History
+
+from .rotors import effectiveness_at
+from .vehicle import OUT_SIZE, advance, build_plant_params, initial_state, quat_to_euler
+from .wind import wind_on_grid
+
+__all__ = ["Scenario", "load_scenario", "load_controller", "fly", "LOG_COLUMNS"]
+
+
+@dataclass
+class Scenario:
+    """A validated scenario with its airframe."""
+
+    name: str
+    path: Path
+    data: dict
+    airframe: dict
+
+    @property
+    def fault_time_s(self) -> float | None:
+        """Start of the post-fault window: the metrics override, else the first fault."""
+        m = self.data["metrics"]["post_fault_from_s"]
+        if m is not None:
+            return m
+        faults = self.data["faults"]
+        return min(f["time_s"] for f in faults) if faults else None
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """Load and validate a scenario (a path, or a name in ``params/scenarios``)."""
+    path = resolve(name_or_path, "scenarios")
+    data = load(path, SCENARIO_SCHEMA)
+    sc = data["scenario"]
+    ratio = sc["plant_rate_hz"] / sc["control_rate_hz"]
+    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        raise ParamError(str(path), "scenario.plant_rate_hz",
+                         f"an integer multiple of control_rate_hz ({sc['control_rate_hz']:g} Hz)",
+                         sc["plant_rate_hz"])
+    af_path = resolve(data["airframe"], "airframes")
+    airframe = load(af_path, AIRFRAME_SCHEMA)
+    return Scenario(name=path.stem, path=path, data=data, airframe=airframe)
+
+
+def load_controller(name_or_path: str | Path) -> dict:
+    """Load and validate a controller file (a path, or a name in ``params/controllers``)."""
+    path = resolve(str(name_or_path).replace("-", "_"), "controllers")
+    data = load(path, CONTROLLER_SCHEMA)
+    data["_path"] = str(path)
+    if data["controller"]["type"] != "indi":
+        for key in ("k_sigma", "k_s", "tau_s"):
+            if data["inner_loop"][key] is None:
+                raise ParamError(str(path), f"inner_loop.{key}",
+                                 f"a list of 4 numbers for a {data['controller']['type']} controller",
+                                 "missing value")
+    return data
+
+
+# log row layout: truth, commands, controller outputs
+LOG_COLUMNS = {
+    "position_ned_m": slice(0, 3), "velocity_ned_m_s": slice(3, 6), "euler_rad": slice(6, 9),
+    "rates_rad_s": slice(9, 12), "rotor_speed_rad_s": slice(12, 16), "specific_force_m_s2": slice(16, 19),
+    "omega_dot_rad_s2": slice(19, 22),
+}
+_TRUTH = 22
+for _name, (_sl, _unit, _doc) in OUTPUT_FIELDS.items():
+    LOG_COLUMNS[_name] = slice(_TRUTH + _sl.start, _TRUTH + _sl.stop)
+LOG_WIDTH = _TRUTH + OUTPUT_SIZE
+
+
+@njit(cache=True)
+def ideal_measurement(x, plant_out, meas):
+    """Noise-free sensors (paper Sec. 4) from the plant state and its last ``advance`` output."""
+    meas[0:3] = x[10:13]
+    e = np.empty(3)
+    quat_to_euler(x[6:10], e)
+    meas[3:6] = e
+    meas[6] = -x[2]
+    meas[7] = -x[5]
+    meas[8] = -plant_out[5]
+    meas[9:13] = x[13:17]
+    meas[13:16] = plant_out[0:3]
+
+
+@njit(cache=True)
+def _log_row(row, x, meas, plant_out, ctrl_out):
+    row[0:6] = x[0:6]
+    row[6:9] = meas[3:6]
+    row[9:12] = x[10:13]
+    row[12:16] = x[13:17]
+    row[16:19] = plant_out[3:6]
+    row[19:22] = plant_out[0:3]
+    row[22:] = ctrl_out
+
+
+@njit(cache=True)
+def _crash_code(x, plant_out, h_c, cos_tilt_max, max_height_error, max_touchdown_speed, airborne):
+    """0 if flying on, else why not: 1 non-finite state, 2 tilt, 3 height error, 4 hard contact."""
+    for v in x:
+        if not math.isfinite(v):
+            return 1
+    if 1.0 - 2.0 * (x[7] ** 2 + x[8] ** 2) < cos_tilt_max:   # cos(tilt) = R_33
+        return 2
+    if airborne and abs(-x[2] - h_c) > max_height_error:
+        return 3
+    if plant_out[6] > max_touchdown_speed:
+        return 4
+    return 0
+
+
+@njit(cache=True)
+def _run(x, plant_out, plant, cparams, cstate, ctrl_out, setpoints, wind, mu_grid, n_sub, dt_plant, log,
+         limits):
+    """The tick loop (compiled): sensors -> control_step -> log -> plant advance -> crash check.
+
+    Calls the same ``control_step`` and ``advance`` kernels that the Python-level
+    ``FlightController.step`` and the MAVLink plant use; compiling the loop only removes the
+    per-tick Python overhead. Returns (ticks done, crash code of :func:`_crash_code`).
+    """
+    meas = np.zeros(MEAS_SIZE)
+    airborne = False
+    n_ticks = setpoints.shape[0]
+    for k in range(n_ticks):
+        ideal_measurement(x, plant_out, meas)
+        control_step(meas, setpoints[k], cparams, cstate, ctrl_out)
+        _log_row(log[k], x, meas, plant_out, ctrl_out)
+        advance(x, ctrl_out[31:35], wind[k * n_sub:(k + 1) * n_sub + 1], mu_grid[k], n_sub, dt_plant,
+                plant, plant_out)
+        code = _crash_code(x, plant_out, setpoints[k, 6], limits[0], limits[1], limits[2], airborne)
+        airborne = airborne or x[17] < 0.5
+        if code != 0:
+            return k + 1, code
+    return n_ticks, 0
+
+
+def fly(scenario: Scenario, controller: dict, ks=None) -> History:
+    """Fly one scenario with one controller in-process.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    controller : dict, a validated controller file (:func:`load_controller`)
+    ks : (4,) array_like, optional, replaces the controller's K_s
+
+    Returns
+    -------
+    History
+        Time histories (one row per control tick), the run's metadata and ``crashed`` /
+        ``crash_reason`` / ``real_time_factor``.
+    """
+    sc = scenario.data["scenario"]
+    crit = scenario.data["metrics"]
+    rate = sc["control_rate_hz"]
+    n_sub = int(round(sc["plant_rate_hz"] / rate))
+    dt = 1.0 / rate
+    dt_plant = dt / n_sub
+    n_ticks = int(round(sc["duration_s"] * rate))
+    rng = np.random.default_rng(sc["seed"])
+
+    plant = build_plant_params(scenario.airframe)
+    cparams = build_controller_params(controller, scenario.airframe, rate,
+                                      scenario.data["model_uncertainty"]["inertia_scale"], ks)
+    ctrl = FlightController(cparams)
+
+    t_ctrl = np.arange(n_ticks) * dt
+    wind = wind_on_grid(np.arange(n_ticks * n_sub + 1) * dt_plant, scenario.data["wind"], rng)
+    setpoints = setpoints_on_grid(t_ctrl, scenario.data["commands"])
+    faults = scenario.data["faults"]
+    mu_grid = np.array([effectiveness_at(t, faults) for t in t_ctrl]) if faults else np.ones((n_ticks, 4))
+
+    x = initial_state(plant)
+    plant_out = np.zeros(OUT_SIZE)
+    advance(x, x[13:17].copy(), wind[0:1], np.ones(4), 0, dt_plant, plant, plant_out)
+    log = np.full((n_ticks, LOG_WIDTH), np.nan)
+    limits = np.array([np.cos(np.deg2rad(crit["crash_tilt_deg"])), crit["crash_height_error_m"],
+                       crit["crash_touchdown_speed_m_s"]])
+    # compile (or load from cache) before the timed call
+    _run(x.copy(), plant_out.copy(), plant, cparams, new_state(), np.zeros(OUTPUT_SIZE), setpoints[:0],
+         wind[:1], mu_grid[:0], n_sub, dt_plant, log[:0], limits)
+    t0 = time.perf_counter()
+    n_done, code = _run(x, plant_out, plant, cparams, ctrl.state, ctrl.output, setpoints, wind, mu_grid,
+                        n_sub, dt_plant, log, limits)
+    wall = time.perf_counter() - t0
+    crashed = code != 0
+    reason = {0: "", 1: "non-finite state", 2: f"tilt beyond {crit['crash_tilt_deg']:g} deg",
+              3: f"height error beyond {crit['crash_height_error_m']:g} m",
+              4: f"ground contact faster than {crit['crash_touchdown_speed_m_s']:g} m/s"}[code]
+    log = log[:n_done]
+    data = {name: log[:, sl] for name, sl in LOG_COLUMNS.items()}
+    data["t_s"] = t_ctrl[:n_done]
+    data["euler_c_rad"] = setpoints[:n_done, 0:3]
+    data["height_c_m"] = setpoints[:n_done, 6]
+    data["wind_ned_m_s"] = wind[: n_done * n_sub: n_sub] if n_done else np.zeros((0, 3))
+    data["effectiveness"] = mu_grid[:n_done]
+    sim_time = n_done * dt
+    meta = {
+        "scenario": scenario.name, "controller": controller["controller"]["type"],
+        "controller_file": controller.get("_path", ""), "ks": [float(v) for v in cparams.k_s],
+        "control_rate_hz": rate, "plant_rate_hz": sc["plant_rate_hz"], "duration_s": sc["duration_s"],
+        "fault_time_s": scenario.fault_time_s, "faults": faults,
+        "sliding_band_factor": crit["sliding_band_factor"],
+        "rotor_limits_rad_s": [plant.w_min, plant.w_max],
+        "crashed": crashed, "crash_reason": reason, "simulated_s": sim_time,
+        "real_time_factor": sim_time / wall if wall > 0 else float("inf"),
+    }
+    return History(data=data, meta=meta)

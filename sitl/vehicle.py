@@ -1,0 +1,287 @@
+"""The Bebop 2 plant: 6-DOF rigid body, rotors, ground contact, RK4 integration.
+
+State vector ``x`` (float64, length :data:`STATE_SIZE`), NED inertial and FRD body axes:
+
+====== ===================================================
+index  content
+====== ===================================================
+0:3    position NED, m
+3:6    velocity NED, m/s
+6:10   attitude quaternion body -> NED (w, x, y, z)
+10:13  body rates p, q, r, rad/s
+13:17  rotor speeds w_1..w_4, rad/s
+17     1.0 while resting on the ground, else 0.0
+====== ===================================================
+
+Integration: classical RK4 at a fixed step (the scenario's ``plant_rate_hz``, at least 1 kHz).
+Why RK4: the fastest plant mode is the rotor lag (tau = 0.02 s, lambda = -50 1/s); at 2 kHz,
+|lambda dt| = 0.025, far inside RK4's stability region (2.78), and its O(dt^4) global error
+is below 1e-9 rad over a manoeuvre (``tests/test_plant.py`` measures the order). The rotor
+command is held constant over a control period (zero-order hold), so the right-hand side is
+smooth within each step except where the rotor rate limit or the ground switch.
+
+Ground contact is a unilateral constraint, not a spring: while resting, the rigid body is held
+(velocity and rates zero, attitude level) until the net vertical force lifts it; when the body
+reaches h = 0 from above it is stopped (no bounce), levelled at its heading and held again. So
+it can neither sink into the ground nor be launched by it. The descent speed at contact is
+reported so that a runner can call a hard contact a crash.
+"""
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from .aero import AeroParams, aero_loads, build_aero_params
+from .rotors import RPM_TO_RAD_S, rotor_acceleration
+
+__all__ = ["PlantParams", "build_plant_params", "STATE_SIZE", "initial_state", "derivative",
+           "advance", "quat_to_dcm", "quat_to_euler", "euler_to_quat", "OUT_SIZE",
+           "OUT_OMEGA_DOT", "OUT_SPECIFIC_FORCE", "OUT_TOUCHDOWN_SPEED", "OUT_THRUST"]
+
+STATE_SIZE = 18
+_DERIV = 17
+# layout of the ``out`` array of :func:`advance`
+OUT_OMEGA_DOT = slice(0, 3)        # body angular acceleration at the end of the step, rad/s^2
+OUT_SPECIFIC_FORCE = slice(3, 6)   # specific force (what an accelerometer senses), body, m/s^2
+OUT_TOUCHDOWN_SPEED = 6            # largest descent speed at a ground contact in this call, m/s
+OUT_THRUST = slice(7, 11)          # rotor thrusts T_i, N
+OUT_SIZE = 11
+
+
+class PlantParams(NamedTuple):
+    """Physical parameters of the plant (SI units)."""
+
+    mass: float
+    gravity: float
+    inertia: np.ndarray        # (3, 3) kg m^2
+    inertia_inv: np.ndarray    # (3, 3)
+    rotor_izz: float           # rotor spin-axis inertia, kg m^2
+    tau_rotor: float           # s
+    rate_limit: float          # rad/s^2
+    w_min: float               # rad/s
+    w_max: float               # rad/s
+    aero: AeroParams
+
+
+def build_plant_params(airframe: dict) -> PlantParams:
+    """:class:`PlantParams` from a validated airframe file."""
+    af, act = airframe["airframe"], airframe["actuator"]
+    inertia = np.ascontiguousarray(af["inertia_kgm2"], dtype=float)
+    return PlantParams(
+        mass=af["mass_kg"], gravity=airframe["environment"]["gravity_m_s2"],
+        inertia=inertia, inertia_inv=np.ascontiguousarray(np.linalg.inv(inertia)),
+        rotor_izz=float(af["rotor_inertia_kgm2"][2]), tau_rotor=act["time_constant_s"],
+        rate_limit=act["rate_limit_rad_s2"], w_min=act["min_speed_rpm"] * RPM_TO_RAD_S,
+        w_max=act["max_speed_rpm"] * RPM_TO_RAD_S, aero=build_aero_params(airframe))
+
+
+def initial_state(params: PlantParams, yaw_rad: float = 0.0, on_ground: bool = True,
+                  position_ned_m=(0.0, 0.0, 0.0), rotor_speed_rad_s: float | None = None) -> np.ndarray:
+    """A state at rest, level at ``yaw_rad``, rotors idling at ``w_min`` unless given."""
+    x = np.zeros(STATE_SIZE)
+    x[0:3] = position_ned_m
+    x[6:10] = euler_to_quat(0.0, 0.0, yaw_rad)
+    x[13:17] = params.w_min if rotor_speed_rad_s is None else rotor_speed_rad_s
+    x[17] = 1.0 if on_ground else 0.0
+    return x
+
+
+@njit(cache=True)
+def quat_to_dcm(q, R):
+    """Fill R (3, 3), body -> NED, from the unit quaternion q = (w, x, y, z)."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    R[0, 0] = 1 - 2 * (y * y + z * z)
+    R[0, 1] = 2 * (x * y - w * z)
+    R[0, 2] = 2 * (x * z + w * y)
+    R[1, 0] = 2 * (x * y + w * z)
+    R[1, 1] = 1 - 2 * (x * x + z * z)
+    R[1, 2] = 2 * (y * z - w * x)
+    R[2, 0] = 2 * (x * z - w * y)
+    R[2, 1] = 2 * (y * z + w * x)
+    R[2, 2] = 1 - 2 * (x * x + y * y)
+
+
+@njit(cache=True)
+def quat_to_euler(q, out):
+    """Fill out (3,) with ZYX Euler angles (phi, theta, psi), rad, from q = (w, x, y, z)."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    out[0] = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    s = 2 * (w * y - z * x)
+    out[1] = math.asin(min(1.0, max(-1.0, s)))
+    out[2] = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+def euler_to_quat(phi: float, theta: float, psi: float) -> np.ndarray:
+    """Unit quaternion (w, x, y, z) body -> NED of ZYX Euler angles, rad."""
+    cr, sr = math.cos(phi / 2), math.sin(phi / 2)
+    cp, sp = math.cos(theta / 2), math.sin(theta / 2)
+    cy, sy = math.cos(psi / 2), math.sin(psi / 2)
+    return np.array([cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+                     cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy])
+
+
+@njit(cache=True)
+def derivative(x, w_cmd, wind_ned, effectiveness, P, dx, thrusts, scratch):
+    """Right-hand side of the free-flight equations (ground contact excluded).
+
+    Parameters
+    ----------
+    x : (18,) state (see module docstring)
+    w_cmd : (4,) rotor speed commands, rad/s
+    wind_ned : (3,) wind velocity, NED, m/s (airspeed = ground velocity - wind)
+    effectiveness : (4,) rotor fault scale mu_i
+    P : PlantParams
+    dx : (17,) output, d x[0:17] / dt
+    thrusts : (4,) output, T_i, N
+    scratch : (20,) work space (no allocation in the hot path)
+    """
+    qw, qx, qy, qz = x[6], x[7], x[8], x[9]
+    # R body -> NED (quat_to_dcm, inlined)
+    r00 = 1 - 2 * (qy * qy + qz * qz)
+    r01 = 2 * (qx * qy - qw * qz)
+    r02 = 2 * (qx * qz + qw * qy)
+    r10 = 2 * (qx * qy + qw * qz)
+    r11 = 1 - 2 * (qx * qx + qz * qz)
+    r12 = 2 * (qy * qz - qw * qx)
+    r20 = 2 * (qx * qz - qw * qy)
+    r21 = 2 * (qy * qz + qw * qx)
+    r22 = 1 - 2 * (qx * qx + qy * qy)
+    ex = x[3] - wind_ned[0]
+    ey = x[4] - wind_ned[1]
+    ez = x[5] - wind_ned[2]
+    v_air = scratch[0:3]
+    v_air[0] = r00 * ex + r10 * ey + r20 * ez      # R^T (v - wind)
+    v_air[1] = r01 * ex + r11 * ey + r21 * ez
+    v_air[2] = r02 * ex + r12 * ey + r22 * ez
+    om = x[10:13]
+    w = x[13:17]
+    force = scratch[3:6]
+    moment = scratch[6:9]
+    aero_loads(v_air, om, w, effectiveness, P.aero, force, moment, thrusts)
+    wdot = scratch[9:13]
+    rotor_acceleration(w, w_cmd, P.tau_rotor, P.rate_limit, P.w_min, P.w_max, wdot)
+    # rotor angular momentum h_r = Izz_r sum(s_i w_i) e_z with s_i = SN_i (bebop2_model.md)
+    h_r = 0.0
+    spin = 0.0
+    for i in range(4):
+        h_r += P.aero.sn[i] * w[i]
+        spin += P.aero.sn[i] * wdot[i]
+    h_r *= P.rotor_izz
+    p, q, r = om[0], om[1], om[2]
+    mx = moment[0] - q * h_r          # gyroscopic moment -Omega x h_r
+    my = moment[1] + p * h_r
+    mz = moment[2] - P.rotor_izz * spin   # spin-up torque -Izz_r sum(s_i dw_i/dt)
+    I = P.inertia
+    ix = I[0, 0] * p + I[0, 1] * q + I[0, 2] * r
+    iy = I[1, 0] * p + I[1, 1] * q + I[1, 2] * r
+    iz = I[2, 0] * p + I[2, 1] * q + I[2, 2] * r
+    bx = mx - (q * iz - r * iy)       # M - Omega x I Omega
+    by = my - (r * ix - p * iz)
+    bz = mz - (p * iy - q * ix)
+    J = P.inertia_inv
+    fx, fy, fz = force[0] / P.mass, force[1] / P.mass, force[2] / P.mass
+    dx[0] = x[3]
+    dx[1] = x[4]
+    dx[2] = x[5]
+    dx[3] = r00 * fx + r01 * fy + r02 * fz
+    dx[4] = r10 * fx + r11 * fy + r12 * fz
+    dx[5] = r20 * fx + r21 * fy + r22 * fz + P.gravity
+    dx[6] = -0.5 * (qx * p + qy * q + qz * r)
+    dx[7] = 0.5 * (qw * p + qy * r - qz * q)
+    dx[8] = 0.5 * (qw * q + qz * p - qx * r)
+    dx[9] = 0.5 * (qw * r + qx * q - qy * p)
+    dx[10] = J[0, 0] * bx + J[0, 1] * by + J[0, 2] * bz
+    dx[11] = J[1, 0] * bx + J[1, 1] * by + J[1, 2] * bz
+    dx[12] = J[2, 0] * bx + J[2, 1] * by + J[2, 2] * bz
+    dx[13] = wdot[0]
+    dx[14] = wdot[1]
+    dx[15] = wdot[2]
+    dx[16] = wdot[3]
+
+
+@njit(cache=True)
+def _hold_on_ground(x):
+    """Stop the rigid body on the ground, level at its heading."""
+    qw, qx, qy, qz = x[6], x[7], x[8], x[9]
+    psi = math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
+    x[2] = 0.0
+    x[3:6] = 0.0
+    x[6] = math.cos(psi / 2)
+    x[7] = 0.0
+    x[8] = 0.0
+    x[9] = math.sin(psi / 2)
+    x[10:13] = 0.0
+    x[17] = 1.0
+
+
+@njit(cache=True)
+def advance(x, w_cmd, wind_seq, effectiveness, n_sub, dt, P, out):
+    """Integrate ``n_sub`` RK4 steps of ``dt`` seconds in place, with ground contact.
+
+    Parameters
+    ----------
+    x : (18,) state, updated in place
+    w_cmd : (4,) rotor speed commands held over the call, rad/s
+    wind_seq : (n_sub + 1, 3) wind NED at the step boundaries, m/s (linear in between)
+    effectiveness : (4,) rotor fault scale mu_i over the call
+    n_sub : int, number of steps; dt : float, step, s
+    P : PlantParams
+    out : (OUT_SIZE,) output: angular acceleration and specific force at the final state (what
+        an ideal gyro differentiator and accelerometer would sense), the largest descent speed
+        at a ground contact during the call, and the rotor thrusts.
+    """
+    k1 = np.empty(_DERIV)
+    k2 = np.empty(_DERIV)
+    k3 = np.empty(_DERIV)
+    k4 = np.empty(_DERIV)
+    xt = np.empty(STATE_SIZE)
+    thr = np.empty(4)
+    scratch = np.empty(20)
+    wm = np.empty(3)
+    touchdown = 0.0
+    for j in range(n_sub):
+        w0 = wind_seq[j]
+        w1 = wind_seq[j + 1]
+        for i in range(3):
+            wm[i] = 0.5 * (w0[i] + w1[i])
+        derivative(x, w_cmd, w0, effectiveness, P, k1, thr, scratch)
+        grounded = x[17] > 0.5
+        if grounded and k1[5] < 0.0:   # net upward force: lift off
+            grounded = False
+            x[17] = 0.0
+        xt[17] = x[17]
+        for i in range(_DERIV):
+            xt[i] = x[i] + 0.5 * dt * k1[i]
+        derivative(xt, w_cmd, wm, effectiveness, P, k2, thr, scratch)
+        for i in range(_DERIV):
+            xt[i] = x[i] + 0.5 * dt * k2[i]
+        derivative(xt, w_cmd, wm, effectiveness, P, k3, thr, scratch)
+        for i in range(_DERIV):
+            xt[i] = x[i] + dt * k3[i]
+        derivative(xt, w_cmd, w1, effectiveness, P, k4, thr, scratch)
+        for i in range(_DERIV):
+            x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        n = math.sqrt(x[6] ** 2 + x[7] ** 2 + x[8] ** 2 + x[9] ** 2)
+        x[6:10] /= n
+        if grounded:
+            _hold_on_ground(x)
+        elif x[2] > 0.0:                # reached the ground from above
+            touchdown = max(touchdown, x[5])
+            _hold_on_ground(x)
+    # what the sensors see at the final state
+    derivative(x, w_cmd, wind_seq[n_sub], effectiveness, P, k1, thr, scratch)
+    R = np.empty((3, 3))
+    quat_to_dcm(x[6:10], R)
+    if x[17] > 0.5:
+        acc = np.zeros(3)
+        out[0:3] = 0.0
+    else:
+        acc = k1[3:6].copy()
+        out[0:3] = k1[10:13]
+    acc[2] -= P.gravity
+    out[3:6] = R.T @ acc
+    out[6] = touchdown
+    out[7:11] = thr

@@ -1,0 +1,1 @@
+"""Post-flight analysis: time histories, metrics, figures."""
