@@ -204,7 +204,7 @@ def params_dir() -> Path:
 def resolve(name_or_path: str | Path, kind: str) -> Path:
     """A file path, or a bare name looked up in ``params/<kind>/<name>.yaml``."""
     p = Path(name_or_path)
-    if p.suffix in (".yaml", ".yml") or p.exists():
+    if p.suffix in (".yaml", ".yml") or p.is_file():
         if not p.exists():
             raise ParamError(str(p), "<file>", "an existing YAML file", "no such file")
         return p
@@ -374,6 +374,9 @@ _STUDY_RUN = {
     "label": Str(default=""),
 }
 STUDY_SCHEMA = {
-    "study": {"description": Str(default="")},
+    "study": {
+        "description": Str(default=""),
+        "sliding_held_max_lost_s": Float(0.0, 1e4, "s", "sliding counts as held if no channel is off its band longer", default=0.1),
+    },
     "runs": ListOf(_STUDY_RUN),
 }

@@ -65,7 +65,11 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
 
 def load_controller(name_or_path: str | Path) -> dict:
     """Load and validate a controller file (a path, or a name in ``params/controllers``)."""
-    path = resolve(str(name_or_path).replace("-", "_"), "controllers")
+    name = str(name_or_path)
+    p = Path(name)
+    if p.suffix not in (".yaml", ".yml") and not p.exists():
+        name = name.replace("-", "_")   # bare names only: 'indi-smc' -> 'indi_smc'; never a path
+    path = resolve(name, "controllers")
     data = load(path, CONTROLLER_SCHEMA)
     data["_path"] = str(path)
     if data["controller"]["type"] != "indi":

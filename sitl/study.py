@@ -1,0 +1,176 @@
+"""The Sec. 4 study: fly every run of a study file, tabulate, and check the paper's claims.
+
+A claim's verdict is computed from the metrics, never tuned: "sliding held" means that after
+``s_i`` first reached its band, ``|s_i|`` stayed in it except for at most
+``study.sliding_held_max_lost_s`` seconds in every channel (see ``tools.metrics``).
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from flightstack.params import STUDY_SCHEMA, load, resolve
+from tools.figures import write_figures
+from tools.history import save_history
+from tools.metrics import flight_metrics
+
+from .fly import fly, load_controller, load_scenario
+
+__all__ = ["run_study", "evaluate_claims", "format_table"]
+
+INDI_KS = (2.0, 2.0, 0.5, 1.0)
+PAPER_NDI_KS = {"sim_nofault": (4.0, 5.0, 3.0, 8.0), "sim_fault25": (50.0, 40.0, 4.0, 10.0),
+                "sim_fault50": (150.0, 90.0, 5.0, 12.0)}
+
+
+def _find(results, scenario, controller, ks):
+    for r in results:
+        m = r["metrics"]
+        if m["scenario"] == scenario and m["controller"] == controller and np.allclose(m["ks"], ks):
+            return m
+    return None
+
+
+def _held(m, key, thr):
+    lost = m[key]
+    return lost is not None and not m["crashed"] and max(lost) <= thr
+
+
+def _fmt(v, digits=3):
+    if v is None:
+        return "-"
+    if isinstance(v, (list, tuple)):
+        return "(" + ", ".join(_fmt(x, digits) for x in v) + ")"
+    return f"{v:.{digits}g}"
+
+
+def _yes(ok: bool) -> str:
+    return "yes" if ok else "no"
+
+
+def evaluate_claims(results: list[dict], thr: float) -> list[dict]:
+    """The paper's Sec. 4 statements next to what was measured.
+
+    Returns a list of ``{"paper", "measured", "reproduced"}`` with ``reproduced`` one of
+    ``"yes"``, ``"no"``, ``"n/a"`` (the measurement cannot speak to the claim).
+    """
+    claims = []
+    indi = [_find(results, s, "indi-smc", INDI_KS) for s in PAPER_NDI_KS]
+    measured = "; ".join(f"{s}: lost {_fmt(m['sliding_lost_s'], 2)} s" + (" CRASHED" if m["crashed"] else "")
+                         for s, m in zip(PAPER_NDI_KS, indi) if m)
+    claims.append({
+        "paper": "INDI-SMC/SMDO with fixed K_s = diag(2, 2, 0.5, 1) keeps all sliding variables on their "
+                 "surfaces in all three cases",
+        "measured": measured or "not run",
+        "reproduced": _yes(all(m is not None and _held(m, "sliding_lost_s", thr) for m in indi))})
+    m = _find(results, "sim_fault50", "ndi-smc", INDI_KS)
+    claims.append({
+        "paper": "NDI-SMC/SMDO with the same K_s does not keep sliding after the 50 % fault",
+        "measured": (f"post-fault lost {_fmt(m['sliding_lost_post_fault_s'], 2)} s"
+                     + (f", crashed ({m['crash_reason']})" if m["crashed"] else "")) if m else "not run",
+        "reproduced": _yes(m is not None and not _held(m, "sliding_lost_post_fault_s", thr))})
+    for s, ks in PAPER_NDI_KS.items():
+        m = _find(results, s, "ndi-smc", ks)
+        claims.append({
+            "paper": f"NDI-SMC/SMDO keeps sliding in {s} with K_s = diag{ks}",
+            "measured": (f"lost {_fmt(m['sliding_lost_s'], 2)} s, max|nu_eq| {_fmt(m['max_abs_nu_eq'])}"
+                         + (f", crashed ({m['crash_reason']})" if m["crashed"] else "")) if m else "not run",
+            "reproduced": _yes(m is not None and _held(m, "sliding_lost_s", thr))})
+    ndi = _find(results, "sim_fault50", "ndi-smc", PAPER_NDI_KS["sim_fault50"])
+    ind = indi[2]
+    if ndi and ind:
+        nu = np.array(ndi["max_abs_nu_eq"]) / np.array(ind["max_abs_nu_eq"])
+        sg = np.array(ndi["max_abs_sigma"]) / np.array(ind["max_abs_sigma"])
+        bound = np.array(PAPER_NDI_KS["sim_fault50"]) / np.array(INDI_KS)
+        # |nu_eq,i| <= K_s,i: a ratio of saturated observers only restates the gain ratio, and a
+        # crashed run's maxima describe the crash, so such comparisons are "n/a".
+        sat = [i for i in range(4) if ndi["max_abs_nu_eq"][i] >= 0.98 * ndi["ks"][i]
+               or ind["max_abs_nu_eq"][i] >= 0.98 * ind["ks"][i]]
+        crash = [r for r, m in (("NDI", ndi), ("INDI", ind)) if m["crashed"]]
+
+        def verdict(chans, ok):
+            if crash:
+                return "n/a"
+            if any(c in sat for c in chans):
+                return "n/a"
+            return "yes" if ok else "no"
+
+        note = ((f"; {' and '.join(crash)} run crashed" if crash else "")
+                + (f"; observer saturated at K_s in channels {[('p', 'q', 'r', 'T/m')[i] for i in sat]}"
+                   if sat else ""))
+        claims.append({
+            "paper": "50 % fault: |nu_eq,p|, |nu_eq,q| about two orders of magnitude smaller under INDI",
+            "measured": f"max|nu_eq| ratio NDI/INDI p {nu[0]:.1f}, q {nu[1]:.1f} (bounded by the gain ratio "
+                        f"{bound[0]:.0f}, {bound[1]:.0f}, paper_errata.md){note}",
+            "reproduced": verdict((0, 1), min(nu[0], nu[1]) >= 30.0)})
+        claims.append({
+            "paper": "50 % fault: |nu_eq,r|, |nu_eq,T/m| about one order of magnitude smaller under INDI",
+            "measured": f"ratio r {nu[2]:.1f}, T/m {nu[3]:.1f} (gain ratio {bound[2]:.0f}, {bound[3]:.0f}){note}",
+            "reproduced": verdict((2, 3), min(nu[2], nu[3]) >= 3.0)})
+        claims.append({
+            "paper": "50 % fault: |sigma_p|, |sigma_q| about one order of magnitude smaller under INDI",
+            "measured": f"max|sigma| ratio NDI/INDI p {sg[0]:.1f}, q {sg[1]:.1f}"
+                        + (f"; {' and '.join(crash)} run crashed" if crash else ""),
+            "reproduced": "n/a" if crash else ("yes" if min(sg[0], sg[1]) >= 3.0 else "no")})
+    return claims
+
+
+def format_table(results: list[dict]) -> str:
+    """A Markdown table of the runs."""
+    head = ("| scenario | controller | K_s | crashed | RMS err after t_f [deg] (phi, theta, psi) | "
+            "sliding lost [s] (p, q, r, T) | max abs nu_eq (p, q, r, T) | max abs sigma (p, q, r, T) | "
+            "rotor sat. [s] | RTF |")
+    lines = [head, "|" + "---|" * 10]
+    for r in results:
+        m = r["metrics"]
+        pf = m["rms_error_post_fault_deg"] or {}
+        lines.append("| " + " | ".join([
+            m["scenario"], r["label"] or m["controller"], _fmt(m["ks"]), "yes" if m["crashed"] else "no",
+            _fmt([pf.get("phi"), pf.get("theta"), pf.get("psi")], 2), _fmt(m["sliding_lost_s"], 2),
+            _fmt(m["max_abs_nu_eq"]), _fmt(m["max_abs_sigma"]), _fmt(sum(m["rotor_saturated_s"]), 2),
+            f"{m['real_time_factor']:.0f}"]) + " |")
+    return "\n".join(lines)
+
+
+def run_study(study: str, out_dir: str | Path, figures: bool = True, echo=print) -> dict:
+    """Fly every run of ``study`` (name in ``params/studies`` or a path); write results to ``out_dir``.
+
+    Writes per run ``<scenario>/<label>/{history.npz, metrics.json}`` (and figures), per scenario
+    overlaid comparison figures, and ``study.json`` / ``study.md`` with the table and the claims.
+    """
+    path = resolve(study, "studies")
+    spec = load(path, STUDY_SCHEMA)
+    thr = spec["study"]["sliding_held_max_lost_s"]
+    out = Path(out_dir)
+    results, by_scenario = [], {}
+    for i, run in enumerate(spec["runs"]):
+        sc = load_scenario(run["scenario"])
+        ctrl = load_controller(run["controller"])
+        h = fly(sc, ctrl, run["ks"])
+        m = flight_metrics(h)
+        label = run["label"] or f"{m['controller']} {m['ks']}"
+        slug = "".join(c if c.isalnum() else "_" for c in label).strip("_").lower()
+        d = out / sc.name / f"{i:02d}_{slug}"
+        d.mkdir(parents=True, exist_ok=True)
+        save_history(d / "history.npz", h)
+        (d / "metrics.json").write_text(json.dumps(m, indent=2))
+        if figures:
+            write_figures([h], [label], d, f"{sc.name}: {label}")
+        results.append({"label": label, "dir": str(d), "metrics": m})
+        by_scenario.setdefault(sc.name, []).append((h, label))
+        echo(f"[{i + 1}/{len(spec['runs'])}] {sc.name:12s} {label:40s} crashed={m['crashed']!s:5s} "
+             f"lost={_fmt(m['sliding_lost_s'], 2)} RTF={m['real_time_factor']:.0f}")
+    if figures:
+        for name, runs in by_scenario.items():
+            write_figures([h for h, _ in runs], [lab for _, lab in runs], out / name / "comparison",
+                          f"{name}: comparison")
+    claims = evaluate_claims(results, thr)
+    table = format_table(results)
+    md = ["# Sec. 4 study", "", table, "", "| paper says | measured | reproduced |", "|---|---|---|"]
+    md += [f"| {c['paper']} | {c['measured']} | {c['reproduced']} |" for c in claims]
+    (out / "study.md").write_text("\n".join(md) + "\n")
+    summary = {"study": str(path), "sliding_held_max_lost_s": thr, "runs": results, "claims": claims}
+    (out / "study.json").write_text(json.dumps(summary, indent=2))
+    return summary
