@@ -371,6 +371,8 @@ _STUDY_RUN = {
     "scenario": Str(doc="scenario name or path"),
     "controller": Str(doc="controller name or path"),
     "ks": Array((4,), 0.0, 1e4, doc="K_s override", default=None),
+    "angular_acceleration": Str(("washout", "ideal"), "override of estimation.angular_acceleration", default=None),
+    "washout_cutoff_hz": Float(0.1, 200.0, "Hz", "override of estimation.washout_cutoff_hz", default=None),
     "label": Str(default=""),
 }
 STUDY_SCHEMA = {

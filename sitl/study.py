@@ -148,8 +148,12 @@ def run_study(study: str, out_dir: str | Path, figures: bool = True, echo=print)
     for i, run in enumerate(spec["runs"]):
         sc = load_scenario(run["scenario"])
         ctrl = load_controller(run["controller"])
+        for key in ("angular_acceleration", "washout_cutoff_hz"):
+            if run[key] is not None:
+                ctrl["estimation"][key] = run[key]
         h = fly(sc, ctrl, run["ks"])
         m = flight_metrics(h)
+        m["estimation"] = dict(ctrl["estimation"])
         label = run["label"] or f"{m['controller']} {m['ks']}"
         slug = "".join(c if c.isalnum() else "_" for c in label).strip("_").lower()
         d = out / sc.name / f"{i:02d}_{slug}"
