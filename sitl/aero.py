@@ -59,7 +59,7 @@ def build_aero_params(airframe: dict) -> AeroParams:
     )
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def thrust_coefficient_regressor(alpha, mu, out):
     """Fill ``out`` (16,) with P(alpha, mu) in the order of bebop2_model.md."""
     a = alpha
@@ -81,7 +81,7 @@ def thrust_coefficient_regressor(alpha, mu, out):
     out[15] = mu * a ** 4
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rotor_coefficients(alpha, mu, p):
     """(Ct, Cq) of one rotor at disk angle of attack ``alpha`` (rad) and advance ratio ``mu``.
 
@@ -106,7 +106,7 @@ def rotor_coefficients(alpha, mu, p):
     return ct, cq
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _sgn(x):
     if x > 0.0:
         return 1.0
@@ -115,14 +115,14 @@ def _sgn(x):
     return 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _q6(x1, x2, k):
     """Q(x1, x2) . k with Q = [x1, x1^2, x1 x2, x1^3, x1 x2^2, x1^2 x2]."""
     return (k[0] * x1 + k[1] * x1 * x1 + k[2] * x1 * x2 + k[3] * x1 ** 3
             + k[4] * x1 * x2 * x2 + k[5] * x1 * x1 * x2)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def aero_loads(v_air, omega, w_rot, effectiveness, p, force, moment, thrusts):
     """Aerodynamic force and moment of rotors plus airframe.
 

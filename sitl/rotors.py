@@ -14,7 +14,7 @@ __all__ = ["RPM_TO_RAD_S", "rotor_acceleration", "effectiveness_at"]
 RPM_TO_RAD_S = 2.0 * np.pi / 60.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rotor_acceleration(w, w_cmd, tau_s, rate_limit, w_min, w_max, out):
     """d w_i / dt of the four rotors, rad/s^2.
 

@@ -89,7 +89,7 @@ def initial_state(params: PlantParams, yaw_rad: float = 0.0, on_ground: bool = T
     return x
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def quat_to_dcm(q, R):
     """Fill R (3, 3), body -> NED, from the unit quaternion q = (w, x, y, z)."""
     w, x, y, z = q[0], q[1], q[2], q[3]
@@ -104,7 +104,7 @@ def quat_to_dcm(q, R):
     R[2, 2] = 1 - 2 * (x * x + y * y)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def quat_to_euler(q, out):
     """Fill out (3,) with ZYX Euler angles (phi, theta, psi), rad, from q = (w, x, y, z)."""
     w, x, y, z = q[0], q[1], q[2], q[3]
@@ -123,7 +123,7 @@ def euler_to_quat(phi: float, theta: float, psi: float) -> np.ndarray:
                      cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def derivative(x, w_cmd, wind_ned, effectiveness, P, dx, thrusts, scratch):
     """Right-hand side of the free-flight equations (ground contact excluded).
 
@@ -202,7 +202,7 @@ def derivative(x, w_cmd, wind_ned, effectiveness, P, dx, thrusts, scratch):
     dx[16] = wdot[3]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _hold_on_ground(x):
     """Stop the rigid body on the ground, level at its heading."""
     qw, qx, qy, qz = x[6], x[7], x[8], x[9]
@@ -217,7 +217,7 @@ def _hold_on_ground(x):
     x[17] = 1.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def advance(x, w_cmd, wind_seq, effectiveness, n_sub, dt, P, out):
     """Integrate ``n_sub`` RK4 steps of ``dt`` seconds in place, with ground contact.
 
@@ -263,7 +263,7 @@ def advance(x, w_cmd, wind_seq, effectiveness, n_sub, dt, P, out):
             xt[i] = x[i] + dt * k3[i]
         derivative(xt, w_cmd, w1, effectiveness, P, k4, thr, scratch)
         for i in range(_DERIV):
-            x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+            x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k2[i] + k4[i])
         n = math.sqrt(x[6] ** 2 + x[7] ** 2 + x[8] ** 2 + x[9] ** 2)
         x[6:10] /= n
         if grounded:

@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 import pytest
+import scipy.integrate
 import scipy.signal
 
 from flightstack.control.allocation import allocate
@@ -162,15 +163,17 @@ def test_smdo_reaching_band_and_equivalent_control(ch, case, s0):
     t, s, nu_eq, other = simulate_smdo(ch, eps, k_s, s0, tau, dt)
 
     # eta reaching law (Eq. 9), discrete: |s| drops by at least eta dt per tick until the surface
+    # (k_r: the first tick at or across s = 0)
     band = 2.0 * k_s * dt
-    inside = np.nonzero(np.abs(s) <= band)[0]
-    assert inside.size
-    k_r = inside[0]
+    crossed = np.nonzero(s * np.sign(s0) <= 0.0)[0]
+    assert crossed.size
+    k_r = crossed[0]
     t_r = t[k_r]
     assert t_r <= abs(s0) / eta + dt
-    assert np.all(np.diff(np.abs(s[:k_r + 1])) <= -eta * dt + 1e-12)
+    assert np.all(np.diff(np.abs(s[:k_r])) <= -eta * dt + 1e-12)
     # once there it stays: one tick moves s by at most dt (K_s + |eps|) < 2 K_s dt
     assert np.abs(s[k_r:]).max() <= dt * (k_s + eps_max) + 1e-12
+    assert np.abs(s[k_r:]).max() < band
 
     # |nu_eq| <= K_s always (low-pass of K_s sign(s))
     assert np.abs(nu_eq).max() <= k_s + 1e-12
@@ -184,8 +187,12 @@ def test_smdo_reaching_band_and_equivalent_control(ch, case, s0):
     after = t >= t_r + 8.0 * tau
     err = nu_eq[after] + eps(t[after])
     assert np.abs(err).max() <= tol
-    # the filtered estimate is much better on average than the worst-case bound
-    assert abs(err.mean()) < 0.05
+    # on average the chattering cancels: mean error <= mean lag tau (eps_end - eps_start)/T_win
+    # plus the mean of the low-passed ds/dt, <= 2 max|s| / T_win
+    t_win = t[after][-1] - t[after][0]
+    e_end = eps(t[after][[0, -1]])
+    mean_tol = (tau + dt) * abs(e_end[1] - e_end[0]) / t_win + 2 * dt * (k_s + eps_max) / t_win + 0.005
+    assert abs(err.mean()) <= mean_tol
 
     # channels are decoupled: the idle channels (K_s = 0, sigma = 0) never move
     assert other.max() == 0.0
@@ -267,7 +274,7 @@ def test_indi_inverts_exact_incremental_model(airframe, name, law):
         omega_c_prev = omega_c
 
 
-def _closed_loop(P, d, n_ticks, ideal_indi):
+def _closed_loop(P, d, n_ticks):
     """Exact-model plant (Euler at the control rate, no rotor lag) with a constant angular
     acceleration disturbance d; level attitude held, setpoints zero, h = h_c."""
     S, out = new_state(), np.zeros(OUTPUT_SIZE)
@@ -290,22 +297,30 @@ def _closed_loop(P, d, n_ticks, ideal_indi):
 
 
 def test_smdo_in_the_loop_observes_constant_disturbance(airframe):
-    """Eq. (7): with an exact model, eps_ndi = d, so NDI-SMC/SMDO's nu_eq -> -d (K_s,p = 4 > 3);
-    Eq. (17): the incremental structure absorbs d through Omega_dot_0 (eps_indi ~ Delta d = 0), so
-    INDI-SMC/SMDO's nu_eq stays near zero. Both drive sigma to ~0."""
-    d = np.array([3.0, -2.0, 1.0])           # rad/s^2, below K_s = (4, 5, 3) of ndi_smc.yaml
+    """Exact-model plant plus a constant angular acceleration d.
+
+    NDI (Eq. 7): eps_ndi = d, so nu_eq -> -d (K_s = (4, 5, 3) > |d|); while nu_eq converges
+    (low-pass, tau) sigma picks up at most |d| tau, then Eq. (11) with eps + nu_eq = 0 gives
+    sigma_dot = -K_sigma sigma: an exponential decay at rate K_sigma.
+    INDI (Eq. 17): Omega_dot_0 already contains d (eps_indi ~ Delta d = 0), so nu_eq stays near
+    zero and sigma stays at the chattering level."""
+    d = np.array([3.0, -2.0, 1.0])           # rad/s^2
     n = int(1.5 * CONTROL_RATE_HZ)
     last = slice(n - int(0.5 * CONTROL_RATE_HZ), n)
-    P_ndi = make_params(airframe, "ndi_smc")
-    nu_eq, sigma = _closed_loop(P_ndi, d, n, False)
-    assert np.all(np.abs(nu_eq) <= P_ndi.k_s + 1e-12)
-    np.testing.assert_allclose(nu_eq[last, :3].mean(axis=0), -d, atol=0.1)
-    assert np.abs(sigma[last, :3]).max() < 0.05
+    P = make_params(airframe, "ndi_smc")
+    assert np.all(P.k_s[:3] > np.abs(d))
+    nu_eq, sigma = _closed_loop(P, d, n)
+    assert np.all(np.abs(nu_eq) <= P.k_s + 1e-12)
+    np.testing.assert_allclose(nu_eq[last, :3].mean(axis=0), -d, atol=0.05)
+    assert np.all(np.abs(sigma[:, :3]).max(axis=0) <= 1.1 * np.abs(d) * P.tau_s[:3])
+    k1, k2 = int(0.5 * CONTROL_RATE_HZ), n - 1
+    np.testing.assert_allclose(sigma[k2, :3] / sigma[k1, :3],
+                               np.exp(-P.k_sigma[:3] * (k2 - k1) * DT), rtol=0.05)
 
-    P_indi = make_params(airframe, "indi_smc", ideal=True)
-    nu_eq, sigma = _closed_loop(P_indi, d, n, True)
-    assert np.abs(nu_eq[last, :3].mean(axis=0)).max() < 0.1 * np.abs(d).min()
-    assert np.abs(sigma[last, :3]).max() < 0.05
+    P = make_params(airframe, "indi_smc", ideal=True)
+    nu_eq, sigma = _closed_loop(P, d, n)
+    assert np.abs(nu_eq[last, :3].mean(axis=0)).max() < 0.05 * np.abs(d).min()
+    assert np.abs(sigma[:, :3]).max() < 0.01
 
 
 # ------------------------------------------------------------------------------------------------
@@ -595,10 +610,11 @@ def test_washout_derivative_of_ramp_converges_to_slope(fc):
     y = _run_filter(coef, 1.0 + slope * t)
     d = np.diff(y) * fs
     assert d[-1] == pytest.approx(slope, rel=1e-6)
-    # and the filtered ramp lags by the Butterworth group delay at DC, sqrt(2) / (2 pi fc)
-    # (bilinear-warped: sqrt(2)/(2 pi fc) to within ~1 % at these fc/fs)
+    # the filtered ramp lags by the DC group delay sqrt(2)/omega_c of the Butterworth, with the
+    # pre-warped omega_c = 2 fs tan(pi fc / fs) of the bilinear transform
     lag = (1.0 + slope * t[-1] - y[-1]) / slope
-    assert lag == pytest.approx(math.sqrt(2.0) / (2 * math.pi * fc), rel=0.02)
+    assert lag == pytest.approx(math.sqrt(2.0) / (2.0 * fs * math.tan(math.pi * fc / fs)), rel=1e-6)
+    assert lag == pytest.approx(math.sqrt(2.0) / (2 * math.pi * fc), rel=0.01)
 
 
 def test_filter_reset_is_steady_state():
@@ -631,7 +647,7 @@ def test_control_step_washout_estimates(airframe):
 DOUBLETS = [
     (np.deg2rad(10.0), 1.0, 1.5, 0.1),
     (-0.2, 0.5, 2.0, 0.05),
-    (np.deg2rad(25.0), 2.0, 1.0, 0.2),
+    (np.deg2rad(25.0), 2.0, 2.0, 0.1),
 ]
 
 
@@ -650,14 +666,16 @@ def test_sigmoid_doublet_shape(A, t0, T, w):
     assert dn == pytest.approx(-A, abs=abs(A) * tol)
     assert np.max(np.abs(v)) <= abs(A) * (1.0 + tol)
     # zero crossing of the down-transition at t0 + T (S = 1/2 there: v = A (1 - 1 + ~0))
-    assert sigmoid_doublet(np.array([t0 + T]), A, t0, T, w)[0][0] == pytest.approx(0.0, abs=abs(A) * tol)
+    # (exactly: S(T/w) - 2 S(0) + S(-T/w) = 0 because S(x) + S(-x) = 1)
+    assert sigmoid_doublet(np.array([t0 + T]), A, t0, T, w)[0][0] == pytest.approx(0.0, abs=abs(A) * 1e-14)
     # analytic derivative vs finite differences
     np.testing.assert_allclose(dv, np.gradient(v, t), atol=abs(A) / w * 1e-4)
     # net area ~ 0 (up lobe A T, down lobe -A T)
     area = scipy.integrate.trapezoid(v, t)
     assert abs(area) < abs(A) * T * 1e-3
+    # up lobe: A T less the down-transition's half, 2 A w int_{-inf}^0 S(y) dy = 2 ln(2) A w
     up_area = scipy.integrate.trapezoid(np.where(t < t0 + T, v, 0.0), t)
-    assert up_area == pytest.approx(A * T, rel=0.02)
+    assert up_area == pytest.approx(A * (T - 2.0 * math.log(2.0) * w), rel=1e-3)
     # max rate ~ 2 A / (4 w) at the down transition (two sigmoids, slope 1/(4 w) each)
     assert np.max(np.abs(dv)) == pytest.approx(2 * abs(A) / (4 * w), rel=0.01)
 

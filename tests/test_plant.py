@@ -43,6 +43,7 @@ def deriv(P, x, w_cmd, wind=ZERO3, eff=ONES):
 def run(P, x, w_cmd, duration, dt=DT, eff=ONES, wind=ZERO3):
     """Integrate ``duration`` s in one :func:`advance` call (x updated in place); return ``out``."""
     n = int(round(duration / dt))
+    assert abs(n * dt - duration) < 1e-9 * max(duration, 1.0), "duration must be a multiple of dt"
     wind_seq = np.tile(np.asarray(wind, float), (n + 1, 1))
     out = np.empty(OUT_SIZE)
     advance(x, np.asarray(w_cmd, float), wind_seq, np.asarray(eff, float), n, dt, P, out)
@@ -247,6 +248,38 @@ def test_torque_free_rotation_conserves_angular_momentum_and_energy(torque_free,
     np.testing.assert_allclose(x[0:6], [0, 0, -10, 0, 0, 0], atol=1e-15)
 
 
+@pytest.mark.parametrize("w0, w_cmd", [((700.0, 500.0, 650.0, 400.0),) * 2,
+                                        ((700.0, 500.0, 650.0, 400.0), (450.0, 720.0, 380.0, 640.0))])
+def test_body_plus_rotor_angular_momentum_is_conserved(plant, w0, w_cmd):
+    """Spinning rotors whose aerodynamic loads are switched off (effectiveness 0 removes T_i and
+    N_i, k4..k7 = 0 the in-plane terms, v = 0 and g = 0 the airframe terms) exert only internal
+    torques on the body: the gyroscopic moment -Omega x h_r and, while the speeds change, the
+    spin-up torque -Izz_r sum(s_i dw_i/dt). Then the total angular momentum of body and rotors,
+    R (I Omega + h_r e_z) with h_r = Izz_r sum(SN_i w_i), is constant in the world frame. This
+    fixes the signs of both rotor-inertia terms of the model page."""
+    P = plant._replace(gravity=0.0, aero=plant.aero._replace(k_inplane=np.zeros(4)))
+    eff = np.zeros(4)
+    x = initial_state(P, on_ground=False, position_ned_m=(0, 0, -10))
+    x[13:17] = w0
+    x[10:13] = (3.0, -2.0, 5.0)
+    R = np.empty((3, 3))
+
+    def total():
+        quat_to_dcm(x[6:10], R)
+        h_r = P.rotor_izz * (P.aero.sn @ x[13:17])
+        return R @ (P.inertia @ x[10:13] + np.array([0.0, 0.0, h_r])), h_r
+
+    L0, hr0 = total()
+    for _ in range(10):
+        run(P, x, w_cmd, 0.1, eff=eff)
+        L, hr = total()
+        np.testing.assert_allclose(L, L0, rtol=0, atol=1e-8 * np.linalg.norm(L0))
+    # the rotors carry a sizeable share of the momentum (and it changed when speeds changed)
+    assert abs(hr0) > 0.1 * np.linalg.norm(L0)
+    if w0 != w_cmd:
+        assert np.sign(hr) == -np.sign(hr0)
+
+
 def test_rotation_about_principal_axis_is_steady(torque_free):
     """Body y is a principal axis (I_xy = I_yz = 0): a spin q = 2 rad/s about it stays constant
     and the pitch angle grows as theta = q t (checks the quaternion kinematics and their sign)."""
@@ -263,25 +296,40 @@ def test_rotation_about_principal_axis_is_steady(torque_free):
 # ------------------------------------------------------------------------------------------------
 # 5. RK4 order
 # ------------------------------------------------------------------------------------------------
-def test_rk4_global_error_is_fourth_order(plant):
-    """A smooth 1 s manoeuvre in forward flight: unequal rotor commands a few 0.1 % off hover
-    (rotor accelerations ~1e3 rad/s^2, far below the 5e4 rate limit), air velocity components all
-    kept away from 0 (the airframe terms have sign() factors), no ground. Halving the step must
-    divide the global error by 2^4 = 16."""
+@pytest.mark.parametrize("v0", [(1.0, 0.8, 0.6), (1.5, -1.0, 0.8)])
+def test_rk4_global_error_is_fourth_order(plant, v0):
+    """A smooth 0.25 s (12 rotor time constants) manoeuvre: descending forward flight, unequal
+    rotor commands a few 0.1 % off hover (rotor accelerations ~1e2 rad/s^2, far below the 5e4
+    rate limit), no ground. Halving the step must divide the global error by 2^4 = 16.
+
+    Smoothness matters: the model page's N0 = qS sign(vb) sign(ub) Q(|vb|, |ub|) . k_N0 jumps when
+    ub changes sign at vb != 0 (its k_N0[0] sign(ub) vb term), and a jump in the right-hand side
+    drops any one-step method to first order. Uncontrolled, the airframe moments tumble the
+    vehicle within ~0.4 s, so the window is kept short and the test checks that no body air
+    velocity component changes sign in it."""
     w = hover_speed(plant)
     w_cmd = w * (1.0 + np.array([2e-3, -1e-3, 1.5e-3, -2.5e-3]))
     x0 = hover_state(plant, w, z=-50.0)
-    x0[3:6] = (2.0, 1.5, -1.0)
+    x0[3:6] = v0
+    T = 0.25
+
+    # precondition: body air velocity keeps the signs of its components over the window
+    x, R = x0.copy(), np.empty((3, 3))
+    signs = np.sign(v0)                       # level at t = 0: body axes = NED axes
+    for _ in range(250):
+        run(plant, x, w_cmd, 1e-3, dt=2.5e-4)
+        quat_to_dcm(x[6:10], R)
+        assert np.all(np.sign(R.T @ x[3:6]) == signs)
 
     def final(dt):
         x = x0.copy()
-        run(plant, x, w_cmd, 1.0, dt=dt)
+        run(plant, x, w_cmd, T, dt=dt)
         return x[:17]
 
-    dts = [1 / 250, 1 / 500, 1 / 1000, 1 / 2000]
+    dts = [1 / 200, 1 / 400, 1 / 800, 1 / 1600]
     xs = [final(dt) for dt in dts]
-    # the manoeuvre is smooth: speeds approach their commands, air velocity keeps its signs
-    assert np.all(np.abs(xs[-1][13:17] - w_cmd) < np.abs(x0[13:17] - w_cmd))
+    assert np.all(np.abs(xs[-1][13:17] - w_cmd) < 1e-3 * np.abs(x0[13:17] - w_cmd))  # settled
+    assert np.max(np.abs(xs[-1][10:13])) > 1.0               # and it really manoeuvred
     for blk in (slice(0, 17), slice(6, 13)):     # the whole state, and attitude + rates alone
         errs = [np.linalg.norm(a[blk] - b[blk]) for a, b in zip(xs[:-1], xs[1:])]
         ratios = [errs[i] / errs[i + 1] for i in range(len(errs) - 1)]
