@@ -158,7 +158,7 @@ def _check_leaf(v, spec: Spec, file, key):
     if spec.kind == "list":
         if not isinstance(v, list):
             raise ParamError(file, key, spec.expected(), v)
-        return [validate(item, spec.item, file, f"{key}[{i}]") for i, item in enumerate(v)]
+        return [validate(item, spec.item, file, f"{key}[{i}].") for i, item in enumerate(v)]
     raise AssertionError(spec.kind)
 
 
@@ -173,7 +173,7 @@ def validate(data: Any, schema: dict, file: str, prefix: str = "") -> dict:
     if data is None:
         data = {}
     if not isinstance(data, dict):
-        raise ParamError(file, prefix or "<top>", "a mapping of keys to values", data)
+        raise ParamError(file, prefix.rstrip(".") or "<top>", "a mapping of keys to values", data)
     out = {}
     for k in data:
         if k not in schema:

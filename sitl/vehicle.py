@@ -263,7 +263,7 @@ def advance(x, w_cmd, wind_seq, effectiveness, n_sub, dt, P, out):
             xt[i] = x[i] + dt * k3[i]
         derivative(xt, w_cmd, w1, effectiveness, P, k4, thr, scratch)
         for i in range(_DERIV):
-            x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k2[i] + k4[i])
+            x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
         n = math.sqrt(x[6] ** 2 + x[7] ** 2 + x[8] ** 2 + x[9] ** 2)
         x[6:10] /= n
         if grounded:

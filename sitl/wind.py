@@ -36,7 +36,11 @@ def dryden_turbulence(n: int, dt_s: float, sigma_m_s, length_m, speed_m_s: float
     frozen in the air mass; the vehicle's own heading does not rotate it).
     """
     out = np.empty((n, 3))
-    white = rng.standard_normal((n, 3)) / np.sqrt(dt_s)   # unit-PSD white noise
+    # White noise of unit one-sided PSD (the MIL-F-8785C spectra Phi(omega) are one-sided,
+    # int_0^inf Phi d omega = sigma^2): its autocorrelation is pi delta(t), so a sample held
+    # for dt has variance pi / dt. (With variance 1 / dt the output std is sigma / sqrt(pi).)
+    noise_scale = np.sqrt(np.pi / dt_s)
+    white = rng.standard_normal((n, 3)) * noise_scale
     for k in range(3):
         sig, L, V = float(sigma_m_s[k]), float(length_m[k]), speed_m_s
         T = L / V
@@ -50,7 +54,7 @@ def dryden_turbulence(n: int, dt_s: float, sigma_m_s, length_m, speed_m_s: float
         b, a = signal.bilinear(num, den, fs=1.0 / dt_s)
         # start from the stationary distribution: run the filter over a lead-in of 5 T
         lead = int(min(5.0 * T / dt_s, 200000))
-        pre = rng.standard_normal(lead) / np.sqrt(dt_s)
+        pre = rng.standard_normal(lead) * noise_scale
         zi = signal.lfilter_zi(b, a) * 0.0
         _, zi = signal.lfilter(b, a, pre, zi=zi)
         out[:, k], _ = signal.lfilter(b, a, white[:, k], zi=zi)

@@ -25,7 +25,7 @@ from flightstack.estimation.washout import butterworth2_coefficients, filter_res
 from flightstack.stack import (MEAS_EULER, MEAS_HEIGHT, MEAS_HEIGHT_RATE, MEAS_OMEGA_DOT, MEAS_RATES,
                                MEAS_ROTOR_SPEEDS, MEAS_SIZE, MEAS_THRUST_PER_MASS, OUTPUT_FIELDS,
                                OUTPUT_SIZE, control_step, new_state)
-from sitl.fly import load_controller, load_scenario
+from sitl.fly import load_controller
 
 CONTROL_RATE_HZ = 500.0          # paper Sec. 4 (and params/scenarios/*.yaml)
 DT = 1.0 / CONTROL_RATE_HZ
@@ -34,9 +34,7 @@ DT = 1.0 / CONTROL_RATE_HZ
 # ------------------------------------------------------------------------------------------------
 # helpers
 # ------------------------------------------------------------------------------------------------
-@pytest.fixture(scope="module")
-def airframe():
-    return load_scenario("sim_nofault").airframe
+# ``airframe`` (the validated bebop2.yaml) is the session fixture of conftest.py.
 
 
 def make_params(airframe, name, *, ideal=False, zero_smc=False, inertia_scale=1.0):
