@@ -1,5 +1,7 @@
 """Benchmark: real-time factor of a 20 s in-process flight (plant RK4 + flight stack).
 
+The flight is ``sim_nofault`` (gusts, doublets, model uncertainty) lengthened to 20 s.
+
 Run: ``python benchmarks/bench_fly.py``. Prints the median of several runs for the Sec. 4
 settings (500 Hz control, 2 kHz plant) and for the flight-test rate (512 Hz control, 2048 Hz
 plant). The kernels are compiled (or loaded from numba's cache) before timing.
@@ -14,7 +16,7 @@ from sitl.fly import fly, load_controller, load_scenario
 
 
 def bench(control_hz: float, plant_hz: float, controller: str, repeats: int = 5) -> float:
-    sc = load_scenario("sim_fault50")
+    sc = load_scenario("sim_nofault")
     sc.data = copy.deepcopy(sc.data)
     sc.data["scenario"].update(duration_s=20.0, control_rate_hz=control_hz, plant_rate_hz=plant_hz)
     ctrl = load_controller(controller)
@@ -22,6 +24,8 @@ def bench(control_hz: float, plant_hz: float, controller: str, repeats: int = 5)
     rtf = []
     for _ in range(repeats):
         h = fly(sc, ctrl)
+        if h.meta["crashed"]:
+            raise RuntimeError(f"benchmark flight crashed: {h.meta['crash_reason']}")
         rtf.append(h.meta["real_time_factor"])
     return statistics.median(rtf)
 
