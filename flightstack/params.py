@@ -22,7 +22,7 @@ import yaml
 __all__ = [
     "ParamError", "Spec", "Float", "Int", "Str", "Bool", "Array", "ListOf",
     "load", "validate", "params_dir", "resolve", "AIRFRAME_SCHEMA", "CONTROLLER_SCHEMA",
-    "SCENARIO_SCHEMA", "STUDY_SCHEMA", "CONTROLLER_TYPES",
+    "SCENARIO_SCHEMA", "STUDY_SCHEMA", "SENSORS_SCHEMA", "STACK_SCHEMA", "CONTROLLER_TYPES",
 ]
 
 CONTROLLER_TYPES = ("indi-smc", "ndi-smc", "indi")
@@ -340,6 +340,8 @@ SCENARIO_SCHEMA = {
     },
     "airframe": Str(doc="airframe name in params/airframes or a path", default="bebop2"),
     "controller": Str(doc="default controller name in params/controllers", default="indi_smc"),
+    "sensors": Str(doc="sensor and link emulation in params/sensors (MAVLink runs)", default="ideal"),
+    "stack": Str(doc="flight-stack settings in params/flightstack (MAVLink runs)", default="default"),
     "model_uncertainty": {
         "inertia_scale": Float(0.01, 10.0, "", "controller inertia = scale x plant inertia"),
     },
@@ -381,4 +383,66 @@ STUDY_SCHEMA = {
         "sliding_held_max_lost_s": Float(0.0, 1e4, "s", "sliding counts as held if no channel is off its band longer", default=0.1),
     },
     "runs": ListOf(_STUDY_RUN),
+}
+
+_NOISE3 = dict(lo=0.0, hi=1e3)
+SENSORS_SCHEMA = {
+    "sensors": {"description": Str(default="")},
+    "imu": {
+        "gyro_noise_density": Float(0.0, 1.0, "rad/s/sqrt(Hz)", "white noise density (MPU-6050: 0.005 deg/s/sqrt(Hz))"),
+        "gyro_bias_sigma": Float(0.0, 1.0, "rad/s", "std of the constant bias drawn at start"),
+        "gyro_bias_walk": Float(0.0, 1.0, "rad/s/sqrt(s)", "bias random walk"),
+        "gyro_range": Float(0.1, 100.0, "rad/s", "full scale (MPU-6050 1000 deg/s = 17.45 rad/s)"),
+        "accel_noise_density": Float(0.0, 10.0, "m/s^2/sqrt(Hz)", "white noise density (400 ug/sqrt(Hz))"),
+        "accel_bias_sigma": Float(0.0, 10.0, "m/s^2", "std of the constant bias drawn at start"),
+        "accel_bias_walk": Float(0.0, 10.0, "m/s^2/sqrt(s)", "bias random walk"),
+        "accel_range": Float(1.0, 1000.0, "m/s^2", "full scale (8 g)"),
+        "bandwidth_hz": Float(1.0, 10000.0, "Hz", "noise bandwidth of one sample (DLPF)"),
+        "quantization_bits": Int(0, 32, doc="ADC bits over +-range; 0 = no quantization"),
+    },
+    "mocap": {
+        "rate_hz": Float(1.0, 10000.0, "Hz", "OptiTrack frame rate (paper: 120 Hz)"),
+        "latency_s": Float(0.0, 1.0, "s", "camera + NatNet latency before the radio (5.6 + 0.2 ms)"),
+        "position_noise_m": Float(0.0, 1.0, "m"),
+        "attitude_noise_rad": Float(0.0, 1.0, "rad"),
+    },
+    "wifi": {
+        "latency_s": Float(0.0, 1.0, "s", "base one-way latency"),
+        "jitter_s": Float(0.0, 1.0, "s", "mean of the exponential extra delay"),
+        "loss": Float(0.0, 1.0, "", "independent loss probability per packet"),
+        "burst_mean_s": Float(0.0, 100.0, "s", "mean duration of a loss burst (0: no bursts)"),
+        "burst_gap_mean_s": Float(0.001, 1e5, "s", "mean time between bursts"),
+        "reorder": Float(0.0, 1.0, "", "probability that a packet is held back one frame period"),
+    },
+    "esc": {
+        "rate_hz": Float(0.0, 10000.0, "Hz", "ESC_STATUS rate (0: no telemetry)"),
+        "delay_s": Float(0.0, 1.0, "s"),
+        "noise_rel": Float(0.0, 1.0, "", "relative white noise of the rotor speed"),
+    },
+}
+
+STACK_SCHEMA = {
+    "stack": {
+        "description": Str(default=""),
+        "loop_rate_hz": Float(10.0, 10000.0, "Hz", "control loop rate (Paparazzi PERIODIC_FREQUENCY)"),
+        "system_id": Int(1, 255, default=1),
+        "plant_system_id": Int(1, 255, doc="system id the plant must use", default=100),
+    },
+    "estimator": {
+        "mocap_attitude_gain": Float(0.0, 1.0, "", "share of the mocap attitude error corrected per frame"),
+        "mocap_position_gain": Float(0.0, 1.0, "", "share of the mocap position error corrected per frame"),
+        "mocap_velocity_gain": Float(0.0, 1e3, "1/s", "velocity correction per metre of position error and frame"),
+        "gyro_bias_gain": Float(0.0, 1.0, "", "gyro bias correction per rad of attitude error and frame"),
+        "history_s": Float(0.05, 10.0, "s", "state history kept for delayed mocap"),
+        "actuator_model_gain": Float(0.0, 1.0, "", "u_act += gain (u_cmd - u_act) per tick without ESC telemetry (Paparazzi 0.08)"),
+        "esc_timeout_s": Float(0.001, 10.0, "s", "ESC telemetry older than this: actuator model"),
+    },
+    "failsafe": {
+        "mocap_timeout_s": Float(0.01, 60.0, "s", "mocap older than this: FAILSAFE"),
+        "descent_rate_m_s": Float(0.1, 10.0, "m/s", "FAILSAFE descent rate (Paparazzi 1.5 m/s)"),
+        "landed_thrust_ratio": Float(0.0, 1.0, "", "T_c/m below ratio x g for landed_time_s in FAILSAFE: landed"),
+        "landed_time_s": Float(0.01, 10.0, "s"),
+        "imu_timeout_s": Float(0.001, 10.0, "s", "real time: no HIL_SENSOR for this long: motors safe"),
+        "plant_timeout_s": Float(0.1, 600.0, "s", "no message from the plant for this long: stop"),
+    },
 }

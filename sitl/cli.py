@@ -96,11 +96,22 @@ def main(argv=None) -> int:
     s.add_argument("--study", default="sec4", help="study name in params/studies or a YAML path")
     s.add_argument("--out", default="runs/sec4", help="output folder")
     s.add_argument("--no-figures", action="store_true")
+    from .bridge import add_run_parser, main_run
+    from .launch import add_flight_parser, main_flight
+    add_run_parser(sub)
+    add_flight_parser(sub)
     args = p.parse_args(argv)
     try:
+        if args.command == "run":
+            return main_run(args)
+        if args.command == "flight":
+            return main_flight(args, _ks(args.ks) if args.ks else None)
         return {"fly": _cmd_fly, "study": _cmd_study}[args.command](args)
     except ParamError as exc:
         print(f"sitl: error: {exc}", file=sys.stderr)
+        return 2
+    except argparse.ArgumentTypeError as exc:
+        print(f"sitl: error: --ks: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("sitl: interrupted; outputs written so far are kept", file=sys.stderr)

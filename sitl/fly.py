@@ -9,16 +9,13 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 from numba import njit
 
 from flightstack.control.model import build_controller_params
 from flightstack.control.setpoints import setpoints_on_grid
-from flightstack.params import (AIRFRAME_SCHEMA, CONTROLLER_SCHEMA, SCENARIO_SCHEMA, ParamError,
-                                load, resolve)
+from flightstack.config import Scenario, load_controller, load_scenario
 from flightstack.stack import MEAS_SIZE, OUTPUT_FIELDS, OUTPUT_SIZE, FlightController, control_step, new_state
 from tools.history import History
 
@@ -27,58 +24,6 @@ from .vehicle import OUT_SIZE, advance, build_plant_params, initial_state, quat_
 from .wind import wind_on_grid
 
 __all__ = ["Scenario", "load_scenario", "load_controller", "fly", "LOG_COLUMNS"]
-
-
-@dataclass
-class Scenario:
-    """A validated scenario with its airframe."""
-
-    name: str
-    path: Path
-    data: dict
-    airframe: dict
-
-    @property
-    def fault_time_s(self) -> float | None:
-        """Start of the post-fault window: the metrics override, else the first fault."""
-        m = self.data["metrics"]["post_fault_from_s"]
-        if m is not None:
-            return m
-        faults = self.data["faults"]
-        return min(f["time_s"] for f in faults) if faults else None
-
-
-def load_scenario(name_or_path: str | Path) -> Scenario:
-    """Load and validate a scenario (a path, or a name in ``params/scenarios``)."""
-    path = resolve(name_or_path, "scenarios")
-    data = load(path, SCENARIO_SCHEMA)
-    sc = data["scenario"]
-    ratio = sc["plant_rate_hz"] / sc["control_rate_hz"]
-    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
-        raise ParamError(str(path), "scenario.plant_rate_hz",
-                         f"an integer multiple of control_rate_hz ({sc['control_rate_hz']:g} Hz)",
-                         sc["plant_rate_hz"])
-    af_path = resolve(data["airframe"], "airframes")
-    airframe = load(af_path, AIRFRAME_SCHEMA)
-    return Scenario(name=path.stem, path=path, data=data, airframe=airframe)
-
-
-def load_controller(name_or_path: str | Path) -> dict:
-    """Load and validate a controller file (a path, or a name in ``params/controllers``)."""
-    name = str(name_or_path)
-    p = Path(name)
-    if p.suffix not in (".yaml", ".yml") and not p.exists():
-        name = name.replace("-", "_")   # bare names only: 'indi-smc' -> 'indi_smc'; never a path
-    path = resolve(name, "controllers")
-    data = load(path, CONTROLLER_SCHEMA)
-    data["_path"] = str(path)
-    if data["controller"]["type"] != "indi":
-        for key in ("k_sigma", "k_s", "tau_s"):
-            if data["inner_loop"][key] is None:
-                raise ParamError(str(path), f"inner_loop.{key}",
-                                 f"a list of 4 numbers for a {data['controller']['type']} controller",
-                                 "missing value")
-    return data
 
 
 # log row layout: truth, commands, controller outputs

@@ -1,0 +1,368 @@
+"""The flight-stack process: ``flightstack run``.
+
+Talks MAVLink to the plant (``sitl run``) over UDP and sees only what a Bebop 2 would give it:
+the IMU (HIL_SENSOR), mocap poses over Wi-Fi (ATT_POS_MOCAP) and ESC rotor speeds. Each tick
+(512 Hz): estimation (INS with delayed-mocap correction; wash-out Omega_dot_0 and synchronised u0
+inside ``control_step``) -> mode logic and failsafes -> the same ``FlightController`` as the
+in-process runner -> HIL_ACTUATOR_CONTROLS.
+
+Lockstep (default): every HIL_SENSOR is answered before the plant steps; the clock is the plant's.
+Real time (``--realtime``): a wall-clock loop at the loop rate uses the newest IMU sample.
+
+Modes: MISSION (the scenario's commands), FAILSAFE (mocap older than ``mocap_timeout_s``: level
+at the current heading, descend at ``descent_rate_m_s``, then LANDED: motors to idle), and a
+motors-safe state when the IMU falls silent in real time.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import signal
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from flightstack.config import load_controller, load_scenario, load_stack
+from flightstack.control.model import build_controller_params
+from flightstack.control.setpoints import setpoints_on_grid
+from flightstack.estimation.ins import Ins
+from flightstack.link.mavio import MavUdp, TlogWriter, mavlink, parse_address
+from flightstack.link.telemetry import (DEBUG_LAYOUT, DEBUG_NAME, DEBUG_SIZE, END_OF_FLIGHT,
+                                        controls_from_speeds)
+from flightstack.loop import LockstepClock, Scheduler, WallClock
+from flightstack.params import ParamError
+from flightstack.stack import MEAS_SIZE, OUTPUT_FIELDS, FlightController
+
+__all__ = ["FlightStack", "main"]
+
+MISSION, FAILSAFE, LANDED = 0, 1, 2
+RPM_TO_RAD_S = 2.0 * math.pi / 60.0
+LOG_EPOCH_UNIX_S = 1.7e9          # lockstep tlog stamps: this epoch + simulated time
+
+
+class FlightStack:
+    """One flight-stack instance bound to a plant link.
+
+    Parameters
+    ----------
+    scenario, controller, stack : names or paths (see ``flightstack.config``)
+    plant : (host, port) of the plant process
+    log_dir : folder for ``flightstack.tlog`` and ``flightstack_stats.json``
+    realtime : bool
+    ks : optional K_s override
+    """
+
+    def __init__(self, scenario, controller, stack, plant, log_dir, realtime=False, ks=None):
+        self.sc = load_scenario(scenario)
+        self.ctrl_cfg = load_controller(controller or self.sc.data["controller"])
+        self.cfg = load_stack(stack or self.sc.data["stack"])
+        if self.ctrl_cfg["estimation"]["angular_acceleration"] == "ideal":
+            raise ParamError(self.ctrl_cfg["_path"], "estimation.angular_acceleration",
+                             "'washout' (an ideal angular acceleration is not measurable over MAVLink)",
+                             "ideal")
+        st = self.cfg["stack"]
+        self.rate = st["loop_rate_hz"]
+        self.dt = 1.0 / self.rate
+        if abs(self.sc.data["scenario"]["control_rate_hz"] - self.rate) > 1e-9:
+            raise ParamError(str(self.sc.path), "scenario.control_rate_hz",
+                             f"the flight stack's loop rate ({self.rate:g} Hz)",
+                             self.sc.data["scenario"]["control_rate_hz"])
+        af = self.sc.airframe
+        self.params = build_controller_params(self.ctrl_cfg, af, self.rate,
+                                              self.sc.data["model_uncertainty"]["inertia_scale"], ks)
+        self.controller = FlightController(self.params)
+        self.g = af["environment"]["gravity_m_s2"]
+        self.w_min = af["actuator"]["min_speed_rpm"] * RPM_TO_RAD_S
+        self.w_max = af["actuator"]["max_speed_rpm"] * RPM_TO_RAD_S
+        self.ins = Ins(self.cfg["estimator"], self.dt, self.g)
+        self.realtime = realtime
+        self.clock = WallClock(self.rate) if realtime else LockstepClock(LOG_EPOCH_UNIX_S)
+        log_dir = Path(log_dir)
+        log_dir.mkdir(parents=True, exist_ok=True)
+        self.log_dir = log_dir
+        self.tlog = TlogWriter(log_dir / "flightstack.tlog")
+        self.link = MavUdp(None, plant, st["system_id"], mavlink.MAV_COMP_ID_AUTOPILOT1,
+                           accept_system=st["plant_system_id"], tlog=self.tlog, clock_us=self.clock.stamp_us)
+        # state
+        self.mode = MISSION
+        self.armed = True
+        self.t = 0.0
+        self.last_mocap_t = None
+        self.pending_mocap = []
+        self.esc_speeds = None
+        self.esc_time = -np.inf
+        self.esc_fallback = False
+        self.u_act = np.full(4, self.w_min ** 2)
+        self.meas = np.zeros(MEAS_SIZE)
+        self.gyro = np.zeros(3)
+        self.accel = np.array([0.0, 0.0, -self.g])
+        self.imu_time_us = 0
+        self.imu_fresh = False
+        self.failsafe_t0 = None
+        self.failsafe_h0 = 0.0
+        self.failsafe_psi = 0.0
+        self.landed_timer = 0.0
+        self.stop_reason = ""
+        self.running = True
+        self.ticks = 0
+        self.events: list = []
+        self.sched = Scheduler(self.rate)
+        self.sched.add("control", self.rate, self._control_task)
+        self.sched.add("heartbeat", 1.0, self._heartbeat_task)
+        self._debug = np.zeros(DEBUG_SIZE)
+        # the mission's setpoints on the tick grid (the plant's ticks are multiples of dt)
+        n = int(round(self.sc.data["scenario"]["duration_s"] * self.rate)) + 1
+        self._mission = setpoints_on_grid(np.arange(n) * self.dt, self.sc.data["commands"])
+
+    # ---------------------------------------------------------------- messages
+    def _heartbeat(self):
+        base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
+        status = mavlink.MAV_STATE_CRITICAL if self.mode == FAILSAFE else (
+            mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY)
+        return mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_GENERIC,
+                                                 base, self.mode, status, 3)
+
+    def statustext(self, severity: int, text: str) -> None:
+        """Send a STATUSTEXT (logged) and keep the event for the run summary."""
+        self.events.append({"t_s": round(self.t, 6), "text": text})
+        self.link.send(mavlink.MAVLink_statustext_message(severity, text.encode()[:50]))
+
+    def _heartbeat_task(self, t_s):
+        self.link.send(self._heartbeat())
+
+    # ---------------------------------------------------------------- input
+    def _dispatch(self, msgs) -> bool:
+        """Handle received messages; True if a HIL_SENSOR came in."""
+        got_imu = False
+        for m in msgs:
+            t = m.get_type()
+            if t == "HIL_SENSOR":
+                self.gyro = np.array([m.xgyro, m.ygyro, m.zgyro])
+                self.accel = np.array([m.xacc, m.yacc, m.zacc])
+                self.imu_time_us = m.time_usec
+                got_imu = True
+            elif t == "ATT_POS_MOCAP":
+                self.pending_mocap.append((m.time_usec * 1e-6, np.array(m.q, dtype=float),
+                                           np.array([m.x, m.y, m.z])))
+            elif t == "ESC_TELEMETRY_1_TO_4":
+                self.esc_speeds = np.array(m.rpm[:4], dtype=float) * RPM_TO_RAD_S
+                self.esc_time = self.t
+            elif t == "STATUSTEXT":
+                text = m.text if isinstance(m.text, str) else bytes(m.text).decode(errors="replace")
+                if text.startswith(END_OF_FLIGHT):
+                    self.running = False
+                    self.stop_reason = "end of flight"
+        return got_imu
+
+    # ---------------------------------------------------------------- one tick
+    def _control_task(self, t_s):
+        self.t = t_s
+        ins = self.ins
+        ins.propagate(t_s, self.gyro, self.accel)
+        for tc, q, p in self.pending_mocap:
+            if ins.mocap(tc, q, p):
+                self.last_mocap_t = tc if self.last_mocap_t is None else max(self.last_mocap_t, tc)
+        self.pending_mocap.clear()
+        # rotor speeds: ESC telemetry, else the first-order actuator model (with a warning)
+        esc_fresh = self.esc_speeds is not None and t_s - self.esc_time <= self.cfg["estimator"]["esc_timeout_s"]
+        if esc_fresh:
+            w = self.esc_speeds
+            if self.esc_fallback:
+                self.esc_fallback = False
+                self.statustext(mavlink.MAV_SEVERITY_NOTICE, "ESC telemetry back")
+        else:
+            if not self.esc_fallback:
+                self.esc_fallback = True
+                self.statustext(mavlink.MAV_SEVERITY_WARNING, "no ESC telemetry: actuator model for u0")
+            w = np.sqrt(self.u_act)
+        mocap_age = np.inf if self.last_mocap_t is None else t_s - self.last_mocap_t
+        self._update_mode(t_s, mocap_age)
+        meas = self.meas
+        meas[0:3] = self.gyro - ins.gyro_bias
+        q = ins.q
+        meas[3] = math.atan2(2 * (q[0] * q[1] + q[2] * q[3]), 1 - 2 * (q[1] ** 2 + q[2] ** 2))
+        meas[4] = math.asin(max(-1.0, min(1.0, 2 * (q[0] * q[2] - q[3] * q[1]))))
+        meas[5] = math.atan2(2 * (q[0] * q[3] + q[1] * q[2]), 1 - 2 * (q[2] ** 2 + q[3] ** 2))
+        meas[6] = -ins.p[2]
+        meas[7] = -ins.v[2]
+        meas[8] = -self.accel[2]
+        meas[9:13] = w
+        sp = self._setpoint(t_s, meas)
+        w_cmd = self.controller.step(meas, sp).copy()
+        if self.mode == LANDED or not self.armed:
+            w_cmd[:] = self.w_min
+        self.u_act += self.cfg["estimator"]["actuator_model_gain"] * (w_cmd ** 2 - self.u_act)
+        self.link.send(mavlink.MAVLink_hil_actuator_controls_message(
+            self.imu_time_us, controls_from_speeds(w_cmd, self.w_min, self.w_max),
+            mavlink.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0, 0 if self.realtime else 1))
+        self._log_internals(sp, meas, w_cmd, esc_fresh, mocap_age)
+        self.ticks += 1
+
+    def _update_mode(self, t_s, mocap_age):
+        fs = self.cfg["failsafe"]
+        if self.mode == MISSION and mocap_age > fs["mocap_timeout_s"] and t_s > fs["mocap_timeout_s"]:
+            self.mode = FAILSAFE
+            self.failsafe_t0 = t_s
+            self.failsafe_h0 = -self.ins.p[2]
+            q = self.ins.q
+            self.failsafe_psi = math.atan2(2 * (q[0] * q[3] + q[1] * q[2]), 1 - 2 * (q[2] ** 2 + q[3] ** 2))
+            self.statustext(mavlink.MAV_SEVERITY_CRITICAL,
+                            f"FAILSAFE: mocap lost {mocap_age:.2f} s, descending")
+        elif self.mode == FAILSAFE:
+            tc = self.controller.field("thrust_c")[0]
+            if tc < fs["landed_thrust_ratio"] * self.g:
+                self.landed_timer += self.dt
+            else:
+                self.landed_timer = 0.0
+            if self.landed_timer >= fs["landed_time_s"]:
+                self.mode = LANDED
+                self.statustext(mavlink.MAV_SEVERITY_CRITICAL, "FAILSAFE: landed, motors idle")
+
+    def _setpoint(self, t_s, meas):
+        if self.mode == MISSION:
+            k = int(round(t_s * self.rate))
+            if 0 <= k < len(self._mission) and abs(k * self.dt - t_s) < 1e-9:
+                return self._mission[k]
+            return setpoints_on_grid(np.array([t_s]), self.sc.data["commands"])[0]
+        sp = np.zeros(9)
+        sp[2] = self.failsafe_psi
+        rate = self.cfg["failsafe"]["descent_rate_m_s"]
+        sp[6] = self.failsafe_h0 - rate * (t_s - self.failsafe_t0)
+        sp[7] = -rate
+        return sp
+
+    def _log_internals(self, sp, meas, w_cmd, esc_fresh, mocap_age):
+        d, out = self._debug, self.controller.output
+        for name in ("sigma", "s", "nu_eq", "omega_dot0", "u0", "du", "omega_c", "thrust_c", "u", "u_smc",
+                     "saturated"):
+            d[DEBUG_LAYOUT[name]] = out[OUTPUT_FIELDS[name][0]]
+        d[DEBUG_LAYOUT["euler_c_rad"]] = sp[0:3]
+        d[DEBUG_LAYOUT["height_c_m"]] = sp[6]
+        d[DEBUG_LAYOUT["mode"]] = self.mode
+        d[DEBUG_LAYOUT["euler_est_rad"]] = meas[3:6]
+        d[DEBUG_LAYOUT["height_est_m"]] = meas[6]
+        d[DEBUG_LAYOUT["height_rate_est_m_s"]] = meas[7]
+        d[DEBUG_LAYOUT["w_cmd"]] = w_cmd
+        d[DEBUG_LAYOUT["esc_fresh"]] = 1.0 if esc_fresh else 0.0
+        d[DEBUG_LAYOUT["mocap_age_s"]] = min(mocap_age, 1e6)
+        self.link.log_only(mavlink.MAVLink_debug_float_array_message(
+            self.imu_time_us, DEBUG_NAME, 1, [float(v) for v in d] + [0.0] * (58 - DEBUG_SIZE)))
+
+    # ---------------------------------------------------------------- loops
+    def run(self) -> int:
+        """Fly until the plant ends the flight, goes silent, or a signal arrives. Returns 0/1."""
+        def stop(signum, frame):
+            self.running = False
+            self.stop_reason = f"signal {signal.Signals(signum).name}"
+        old = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            self.link.send(self._heartbeat())          # the stack speaks first
+            if self.realtime:
+                self._run_realtime()
+            else:
+                self._run_lockstep()
+        finally:
+            for s, h in old.items():
+                signal.signal(s, h)
+            self._finish()
+        return 0 if self.stop_reason in ("end of flight",) or self.stop_reason.startswith("signal") else 1
+
+    def _run_lockstep(self):
+        timeout = self.cfg["failsafe"]["plant_timeout_s"]
+        waited = 0.0
+        while self.running:
+            if not self.link.wait(min(0.5, timeout)):
+                waited += min(0.5, timeout)
+                if self.ticks == 0 and waited < timeout:
+                    self.link.send(self._heartbeat())   # plant not up yet: say hello again
+                    continue
+                if waited >= timeout:
+                    self.stop_reason = f"plant silent for {timeout:g} s"
+                    print(f"flightstack: {self.stop_reason}; stopping", file=sys.stderr)
+                    return
+                continue
+            waited = 0.0
+            if self._dispatch(self.link.receive()):
+                self.clock.set(self.imu_time_us)
+                self.sched.run_tick(self.imu_time_us * 1e-6)
+
+    def _run_realtime(self):
+        fs = self.cfg["failsafe"]
+        last_imu_wall = None
+        safe = False
+        while self.running:
+            t = self.clock.wait_next()
+            if self._dispatch(self.link.receive()):
+                last_imu_wall = t
+                if safe:
+                    safe = False
+                    self.statustext(mavlink.MAV_SEVERITY_NOTICE, "IMU back")
+            if last_imu_wall is None:
+                if t > fs["plant_timeout_s"]:
+                    self.stop_reason = f"plant silent for {fs['plant_timeout_s']:g} s"
+                    print(f"flightstack: {self.stop_reason}; stopping", file=sys.stderr)
+                    return
+                continue
+            silent = t - last_imu_wall
+            if silent > fs["plant_timeout_s"]:
+                self.stop_reason = f"plant silent for {fs['plant_timeout_s']:g} s"
+                print(f"flightstack: {self.stop_reason}; stopping", file=sys.stderr)
+                return
+            if silent > fs["imu_timeout_s"]:
+                if not safe:
+                    safe = True
+                    self.statustext(mavlink.MAV_SEVERITY_EMERGENCY, "IMU silent: motors to idle")
+                self.link.send(mavlink.MAVLink_hil_actuator_controls_message(
+                    self.imu_time_us, [0.0] * 16, 0, 0))
+                continue
+            self.sched.run_tick(self.imu_time_us * 1e-6)
+
+    def _finish(self):
+        stats = {"ticks": self.ticks, "stop_reason": self.stop_reason, "mode": self.mode,
+                 "events": self.events, "link": self.link.stats.as_dict(),
+                 "mocap_rejected_old": self.ins.rejected_old,
+                 "controller": self.ctrl_cfg["controller"]["type"],
+                 "ks": [float(v) for v in self.params.k_s], "scenario": self.sc.name}
+        if self.realtime:
+            stats["jitter_us"] = self.clock.jitter_us()
+            stats["overruns"] = self.clock.overruns
+            stats["missed_deadlines"] = self.clock.missed
+        (self.log_dir / "flightstack_stats.json").write_text(json.dumps(stats, indent=2))
+        self.tlog.close()
+        self.link.close()
+        self.stats = stats
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="flightstack", description="The INDI-/NDI-SMC/SMDO flight stack (MAVLink).")
+    sub = p.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("run", help="fly against a plant process (sitl run)")
+    r.add_argument("scenario", help="scenario name or path (commands, model uncertainty)")
+    r.add_argument("--controller", help="controller name or path (default: the scenario's)")
+    r.add_argument("--params", help="flight-stack settings name or path (default: the scenario's)")
+    r.add_argument("--ks", help="K_s override KP,KQ,KR,KT")
+    r.add_argument("--plant", default="127.0.0.1:14560", help="plant address HOST:PORT")
+    r.add_argument("--log", default="runs/flight", help="log folder")
+    r.add_argument("--realtime", action="store_true")
+    a = p.parse_args(argv)
+    try:
+        ks = None
+        if a.ks:
+            from sitl.cli import _ks
+            ks = _ks(a.ks)
+        fs = FlightStack(a.scenario, a.controller, a.params, parse_address(a.plant, "--plant"), a.log,
+                         a.realtime, ks)
+    except (ParamError, ValueError, argparse.ArgumentTypeError) as exc:
+        print(f"flightstack: error: {exc}", file=sys.stderr)
+        return 2
+    rc = fs.run()
+    s = fs.stats
+    print(f"flightstack: {s['ticks']} ticks, stopped: {s['stop_reason']}; refused input: {s['link']['refused']}"
+          + (f"; jitter p99 {s['jitter_us']['p99']:.0f} us" if "jitter_us" in s and s["jitter_us"]["p99"] else ""))
+    return rc
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,74 @@
+"""Loading a flight's configuration: scenario (with its airframe), controller, sensors, stack."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from .params import (AIRFRAME_SCHEMA, CONTROLLER_SCHEMA, SCENARIO_SCHEMA, SENSORS_SCHEMA, STACK_SCHEMA,
+                     ParamError, load, resolve)
+
+__all__ = ["Scenario", "load_scenario", "load_controller", "load_sensors", "load_stack"]
+
+
+@dataclass
+class Scenario:
+    """A validated scenario with its airframe."""
+
+    name: str
+    path: Path
+    data: dict
+    airframe: dict
+
+    @property
+    def fault_time_s(self) -> float | None:
+        """Start of the post-fault window: the metrics override, else the first fault."""
+        m = self.data["metrics"]["post_fault_from_s"]
+        if m is not None:
+            return m
+        faults = self.data["faults"]
+        return min(f["time_s"] for f in faults) if faults else None
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """Load and validate a scenario (a path, or a name in ``params/scenarios``)."""
+    path = resolve(name_or_path, "scenarios")
+    data = load(path, SCENARIO_SCHEMA)
+    sc = data["scenario"]
+    ratio = sc["plant_rate_hz"] / sc["control_rate_hz"]
+    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        raise ParamError(str(path), "scenario.plant_rate_hz",
+                         f"an integer multiple of control_rate_hz ({sc['control_rate_hz']:g} Hz)",
+                         sc["plant_rate_hz"])
+    af_path = resolve(data["airframe"], "airframes")
+    airframe = load(af_path, AIRFRAME_SCHEMA)
+    return Scenario(name=path.stem, path=path, data=data, airframe=airframe)
+
+
+def load_controller(name_or_path: str | Path) -> dict:
+    """Load and validate a controller file (a path, or a name in ``params/controllers``)."""
+    name = str(name_or_path)
+    p = Path(name)
+    if p.suffix not in (".yaml", ".yml") and not p.exists():
+        name = name.replace("-", "_")   # bare names only: 'indi-smc' -> 'indi_smc'; never a path
+    path = resolve(name, "controllers")
+    data = load(path, CONTROLLER_SCHEMA)
+    data["_path"] = str(path)
+    if data["controller"]["type"] != "indi":
+        for key in ("k_sigma", "k_s", "tau_s"):
+            if data["inner_loop"][key] is None:
+                raise ParamError(str(path), f"inner_loop.{key}",
+                                 f"a list of 4 numbers for a {data['controller']['type']} controller",
+                                 "missing value")
+    return data
+
+
+
+
+def load_sensors(name_or_path: str | Path) -> dict:
+    """Load and validate a sensors file (a path, or a name in ``params/sensors``)."""
+    return load(resolve(name_or_path, "sensors"), SENSORS_SCHEMA)
+
+
+def load_stack(name_or_path: str | Path) -> dict:
+    """Load and validate a flight-stack file (a path, or a name in ``params/flightstack``)."""
+    return load(resolve(name_or_path, "flightstack"), STACK_SCHEMA)

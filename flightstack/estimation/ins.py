@@ -1,0 +1,184 @@
+"""Attitude, position and velocity from the IMU and delayed, lossy motion-capture poses.
+
+Propagation, every tick: the attitude quaternion (body FRD -> NED) integrates the bias-corrected
+gyro; position and velocity integrate the accelerometer's specific force rotated to NED plus
+gravity.
+
+Correction, per mocap pose stamped with its capture time ``t_m`` (earlier than now: camera and
+radio latency): a ring buffer keeps the estimate of every tick of the last ``history_s``; the
+error is taken against the buffered estimate at ``t_m``, and the correction is applied at
+``t_m`` and carried forward to every newer buffered tick and to the present. For the attitude a
+small world-frame rotation commutes with the gyro integration to first order; for position and
+velocity the correction ``(dp, dv)`` at ``t_m`` propagates exactly as ``(dp + dv (t - t_m), dv)``
+(the dynamics are linear in them). This equals re-propagating the stored IMU samples from
+``t_m`` with the corrected state, without storing the samples. Gains per pose (complementary
+filter / alpha-beta): attitude ``K_att``, gyro bias ``K_b``, position ``K_p``, velocity ``K_v``.
+The first pose initialises the estimate outright.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+__all__ = ["Ins"]
+
+
+@njit(cache=True)
+def _qmul(a, b, out):
+    out[0] = a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3]
+    out[1] = a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2]
+    out[2] = a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1]
+    out[3] = a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0]
+
+
+@njit(cache=True)
+def _rotvec_quat(rx, ry, rz, out):
+    ang = math.sqrt(rx * rx + ry * ry + rz * rz)
+    if ang < 1e-12:
+        out[0] = 1.0
+        out[1] = 0.5 * rx
+        out[2] = 0.5 * ry
+        out[3] = 0.5 * rz
+    else:
+        s = math.sin(0.5 * ang) / ang
+        out[0] = math.cos(0.5 * ang)
+        out[1] = rx * s
+        out[2] = ry * s
+        out[3] = rz * s
+    n = math.sqrt(out[0] ** 2 + out[1] ** 2 + out[2] ** 2 + out[3] ** 2)
+    out[:] /= n
+
+
+@njit(cache=True)
+def _propagate(q, p, v, bg, gyro, accel, dt, g):
+    """One tick of strapdown integration (in place)."""
+    dq = np.empty(4)
+    _rotvec_quat((gyro[0] - bg[0]) * dt, (gyro[1] - bg[1]) * dt, (gyro[2] - bg[2]) * dt, dq)
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    # specific force to NED with the attitude at the start of the tick
+    fx, fy, fz = accel[0], accel[1], accel[2]
+    ax = (1 - 2 * (y * y + z * z)) * fx + 2 * (x * y - w * z) * fy + 2 * (x * z + w * y) * fz
+    ay = 2 * (x * y + w * z) * fx + (1 - 2 * (x * x + z * z)) * fy + 2 * (y * z - w * x) * fz
+    az = 2 * (x * z - w * y) * fx + 2 * (y * z + w * x) * fy + (1 - 2 * (x * x + y * y)) * fz + g
+    p[0] += v[0] * dt + 0.5 * ax * dt * dt
+    p[1] += v[1] * dt + 0.5 * ay * dt * dt
+    p[2] += v[2] * dt + 0.5 * az * dt * dt
+    v[0] += ax * dt
+    v[1] += ay * dt
+    v[2] += az * dt
+    qn = np.empty(4)
+    _qmul(q, dq, qn)
+    q[:] = qn
+
+
+@njit(cache=True)
+def _correct(hq, hp, hv, ht, j_from, n_hist, head, q, p, v, bg, t_now, q_m, p_m, k_att, k_b, k_p, k_v, first):
+    """Apply a mocap pose measured at buffered index ``j_from`` (see module docstring)."""
+    # attitude error (world frame) e = q_m * conj(q_j)
+    qj = hq[j_from]
+    qc = np.array([qj[0], -qj[1], -qj[2], -qj[3]])
+    e = np.empty(4)
+    _qmul(q_m, qc, e)
+    if e[0] < 0.0:
+        e[:] = -e
+    sa = math.sqrt(e[1] ** 2 + e[2] ** 2 + e[3] ** 2)
+    ang = 2.0 * math.atan2(sa, e[0])
+    scale = ang / sa if sa > 1e-12 else 2.0
+    rx, ry, rz = e[1] * scale, e[2] * scale, e[3] * scale
+    ka = 1.0 if first else k_att
+    corr = np.empty(4)
+    _rotvec_quat(ka * rx, ka * ry, ka * rz, corr)
+    tmp = np.empty(4)
+    ep = p_m - hp[j_from]
+    kp = 1.0 if first else k_p
+    kv = 0.0 if first else k_v
+    tj = ht[j_from]
+    # carry the correction to the newer buffered ticks and the present
+    n = (head - j_from) % n_hist
+    for s in range(n + 1):
+        i = (j_from + s) % n_hist
+        _qmul(corr, hq[i], tmp)
+        hq[i] = tmp
+        dt = ht[i] - tj
+        for a in range(3):
+            hp[i, a] += kp * ep[a] + kv * ep[a] * dt
+            hv[i, a] += kv * ep[a]
+    _qmul(corr, q, tmp)
+    q[:] = tmp
+    dtn = t_now - tj
+    for a in range(3):
+        p[a] += kp * ep[a] + kv * ep[a] * dtn
+        v[a] += kv * ep[a]
+    if first:
+        v[:] = 0.0
+    else:
+        # bias: world-frame attitude error to body axes, integral correction
+        w, x, y, z = q[0], q[1], q[2], q[3]
+        bx = (1 - 2 * (y * y + z * z)) * rx + 2 * (x * y + w * z) * ry + 2 * (x * z - w * y) * rz
+        by = 2 * (x * y - w * z) * rx + (1 - 2 * (x * x + z * z)) * ry + 2 * (y * z + w * x) * rz
+        bz = 2 * (x * z + w * y) * rx + 2 * (y * z - w * x) * ry + (1 - 2 * (x * x + y * y)) * rz
+        bg[0] -= k_b * bx
+        bg[1] -= k_b * by
+        bg[2] -= k_b * bz
+
+
+class Ins:
+    """Strapdown INS with delayed mocap correction.
+
+    Parameters
+    ----------
+    cfg : validated ``estimator`` section of a flight-stack file
+    dt_s : tick period, s; gravity : m/s^2
+    """
+
+    def __init__(self, cfg: dict, dt_s: float, gravity: float):
+        self.cfg, self.dt, self.g = cfg, dt_s, gravity
+        n = max(4, int(round(cfg["history_s"] / dt_s)))
+        self.n = n
+        self.ht = np.full(n, -np.inf)
+        self.hq = np.zeros((n, 4))
+        self.hq[:, 0] = 1.0
+        self.hp = np.zeros((n, 3))
+        self.hv = np.zeros((n, 3))
+        self.head = n - 1
+        self.q = np.array([1.0, 0.0, 0.0, 0.0])
+        self.p = np.zeros(3)
+        self.v = np.zeros(3)
+        self.gyro_bias = np.zeros(3)
+        self.initialised = False
+        self.t = 0.0
+        self.rejected_old = 0
+
+    def propagate(self, t_s: float, gyro: np.ndarray, accel: np.ndarray) -> None:
+        """Integrate one IMU sample taken at ``t_s`` over the tick, then buffer the estimate."""
+        _propagate(self.q, self.p, self.v, self.gyro_bias, gyro, accel, self.dt, self.g)
+        self.t = t_s
+        self.head = (self.head + 1) % self.n
+        self.ht[self.head] = t_s
+        self.hq[self.head] = self.q
+        self.hp[self.head] = self.p
+        self.hv[self.head] = self.v
+
+    def mocap(self, t_capture_s: float, q_m: np.ndarray, p_m: np.ndarray) -> bool:
+        """Correct with a pose captured at ``t_capture_s``; False if older than the history."""
+        # the buffered tick closest to (not after) the capture time
+        j = self.head
+        for _ in range(self.n):
+            if self.ht[j] <= t_capture_s + 1e-9:
+                break
+            j = (j - 1) % self.n
+        else:
+            self.rejected_old += 1
+            return False
+        if not np.isfinite(self.ht[j]):
+            self.rejected_old += 1
+            return False
+        c = self.cfg
+        _correct(self.hq, self.hp, self.hv, self.ht, j, self.n, self.head, self.q, self.p, self.v,
+                 self.gyro_bias, self.t, np.asarray(q_m, dtype=float), np.asarray(p_m, dtype=float),
+                 c["mocap_attitude_gain"], c["gyro_bias_gain"], c["mocap_position_gain"],
+                 c["mocap_velocity_gain"], not self.initialised)
+        self.initialised = True
+        return True

@@ -1,0 +1,192 @@
+"""MAVLink over UDP with a telemetry log: the one edge both processes use.
+
+- :class:`TlogWriter` writes the standard ``.tlog`` format: per packet an 8-byte big-endian
+  microseconds-since-epoch stamp and the raw MAVLink packet. Every record is one ``os.write`` to
+  a file opened without user-space buffering, so a log is complete up to the last packet and
+  readable after Ctrl-C, SIGTERM, a crash of either process or even SIGKILL.
+- :class:`MavUdp` is one endpoint: pymavlink's generated MAVLink 2 classes for every message
+  (nothing packed by hand), several packets per datagram, a fresh parse state per datagram, and
+  counters for whatever is refused: garbage bytes, bad CRCs, unknown message ids, truncated
+  packets and messages from an unexpected system id. Refused input never raises.
+"""
+from __future__ import annotations
+
+import os
+import select
+import socket
+import struct
+from dataclasses import dataclass, field
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+__all__ = ["mavlink", "TlogWriter", "LinkStats", "MavUdp", "parse_address"]
+
+_STAMP = struct.Struct(">Q")
+
+
+def parse_address(text: str, what: str) -> tuple[str, int]:
+    """``HOST:PORT`` -> (host, port); raises ValueError naming ``what`` on a malformed address."""
+    host, sep, port = text.rpartition(":")
+    if not sep or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ValueError(f"{what}: expected HOST:PORT with a port in 1..65535, got {text!r}")
+    return host or "127.0.0.1", int(port)
+
+
+class TlogWriter:
+    """Append-only ``.tlog`` writer (see module docstring)."""
+
+    def __init__(self, path: str | os.PathLike):
+        self.path = os.fspath(path)
+        self._fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_APPEND, 0o644)
+        self.records = 0
+
+    def write(self, stamp_us: int, packet: bytes) -> None:
+        """One record: ``stamp_us`` (int, microseconds since the Unix epoch) and a raw packet."""
+        if self._fd >= 0:
+            os.write(self._fd, _STAMP.pack(stamp_us) + packet)
+            self.records += 1
+
+    def close(self) -> None:
+        if self._fd >= 0:
+            os.close(self._fd)
+            self._fd = -1
+
+
+@dataclass
+class LinkStats:
+    """What an endpoint received and refused."""
+
+    datagrams: int = 0
+    packets: int = 0
+    bad_crc: int = 0
+    garbage: int = 0            # BAD_DATA other than CRC (bad prefix, junk bytes)
+    truncated: int = 0          # a packet cut short at the end of a datagram
+    unknown_id: int = 0
+    wrong_system: int = 0       # from a system id other than the expected one
+    sent: int = 0
+    by_type: dict = field(default_factory=dict)
+
+    def refused(self) -> int:
+        return self.bad_crc + self.garbage + self.truncated + self.unknown_id + self.wrong_system
+
+    def as_dict(self) -> dict:
+        d = dict(vars(self))
+        d["refused"] = self.refused()
+        return d
+
+
+def _reset_parser(mav) -> None:
+    """Forget any partial packet: UDP datagrams are independent."""
+    mav.buf = bytearray()
+    mav.buf_index = 0
+    mav.expected_length = mavlink.HEADER_LEN_V1 + 2
+
+
+class MavUdp:
+    """A MAVLink 2 endpoint on a UDP socket.
+
+    Parameters
+    ----------
+    bind : (host, port) to bind, or None for an ephemeral port
+    peer : (host, port) to send to; None: answer the sender of the first accepted packet
+    system_id, component_id : int, this endpoint's ids
+    accept_system : int or None, only messages from this system id are accepted
+    tlog : TlogWriter or None; every accepted received packet and every sent packet is logged
+    clock_us : callable returning the log stamp (int microseconds since the epoch)
+    """
+
+    def __init__(self, bind, peer, system_id: int, component_id: int, accept_system=None,
+                 tlog: TlogWriter | None = None, clock_us=None):
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+        self.sock.bind(bind if bind is not None else ("127.0.0.1", 0))
+        self.sock.setblocking(False)
+        self.peer = peer
+        self.mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
+        self.mav.robust_parsing = True
+        self._logmav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
+        self.accept_system = accept_system
+        self.tlog = tlog
+        self.clock_us = clock_us or (lambda: 0)
+        self.stats = LinkStats()
+
+    @property
+    def address(self) -> tuple[str, int]:
+        return self.sock.getsockname()
+
+    def send(self, *msgs) -> None:
+        """Pack ``msgs`` (pymavlink message objects) into one datagram and send it to the peer."""
+        if self.peer is None:
+            return
+        bufs = [m.pack(self.mav) for m in msgs]
+        try:
+            self.sock.sendto(b"".join(bufs), self.peer)
+        except OSError:
+            return                  # peer gone (ICMP unreachable): the caller's timeout decides
+        self.stats.sent += len(bufs)
+        if self.tlog is not None:
+            stamp = self.clock_us()
+            for b in bufs:
+                self.tlog.write(stamp, b)
+
+    def log_only(self, msg) -> None:
+        """Write ``msg`` to the tlog without sending it (stack internals for the analysis)."""
+        if self.tlog is not None:
+            self.tlog.write(self.clock_us(), msg.pack(self._logmav))
+
+    def wait(self, timeout_s: float) -> bool:
+        """True if a datagram is waiting (or arrives within ``timeout_s``)."""
+        r, _, _ = select.select([self.sock], [], [], max(timeout_s, 0.0))
+        return bool(r)
+
+    def receive(self) -> list:
+        """All accepted messages of all waiting datagrams (never raises on bad input)."""
+        out = []
+        while True:
+            try:
+                data, addr = self.sock.recvfrom(65536)
+            except (BlockingIOError, InterruptedError):
+                return out
+            except ConnectionError:   # ICMP error of an earlier send, reported once: read on
+                continue
+            except OSError:
+                return out
+            self.stats.datagrams += 1
+            out.extend(self._parse(data, addr))
+
+    def _parse(self, data: bytes, addr) -> list:
+        st = self.stats
+        try:
+            msgs = self.mav.parse_buffer(data) or []
+        except Exception:               # pymavlink raises on some malformed input despite robust mode
+            msgs = []
+            st.garbage += 1
+        if self.mav.buf_len() > 0:
+            st.truncated += 1
+        _reset_parser(self.mav)
+        good = []
+        for m in msgs:
+            t = m.get_type()
+            if t == "BAD_DATA":
+                if "CRC" in getattr(m, "reason", ""):
+                    st.bad_crc += 1
+                else:
+                    st.garbage += 1
+                continue
+            if t.startswith("UNKNOWN"):
+                st.unknown_id += 1
+                continue
+            if self.accept_system is not None and m.get_srcSystem() != self.accept_system:
+                st.wrong_system += 1
+                continue
+            st.packets += 1
+            st.by_type[t] = st.by_type.get(t, 0) + 1
+            if self.peer is None:          # learn the peer once, from its first accepted packet
+                self.peer = addr
+            if self.tlog is not None:
+                self.tlog.write(self.clock_us(), bytes(m.get_msgbuf()))
+            good.append(m)
+        return good
+
+    def close(self) -> None:
+        self.sock.close()

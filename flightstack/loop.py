@@ -1,0 +1,117 @@
+"""The fixed-rate loop: periodic tasks at declared rates, and the two clocks behind one API.
+
+Paparazzi-like: a base rate (``PERIODIC_FREQUENCY``, 512 Hz) and tasks whose rates divide it;
+tick ``k`` runs every task with ``k % (base / rate) == 0`` in declaration order.
+:class:`LockstepClock` takes its time from HIL_SENSOR (the plant owns time);
+:class:`WallClock` schedules ticks on ``time.perf_counter`` and measures period jitter,
+overruns (a tick's work longer than its period) and missed deadlines (a tick started a whole
+period late).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["Task", "Scheduler", "LockstepClock", "WallClock"]
+
+
+@dataclass
+class Task:
+    name: str
+    rate_hz: float
+    fn: object
+    divider: int = 1
+
+
+@dataclass
+class Scheduler:
+    """Periodic tasks at declared rates on a base rate."""
+
+    base_rate_hz: float
+    tasks: list = field(default_factory=list)
+    tick: int = 0
+
+    def add(self, name: str, rate_hz: float, fn) -> None:
+        div = self.base_rate_hz / rate_hz
+        if rate_hz <= 0 or abs(div - round(div)) > 1e-9:
+            raise ValueError(f"task {name!r}: rate {rate_hz} Hz must divide the base rate {self.base_rate_hz} Hz")
+        self.tasks.append(Task(name, rate_hz, fn, int(round(div))))
+
+    def run_tick(self, t_s: float) -> None:
+        for task in self.tasks:
+            if self.tick % task.divider == 0:
+                task.fn(t_s)
+        self.tick += 1
+
+
+class LockstepClock:
+    """Time set by the plant (HIL_SENSOR ``time_usec``)."""
+
+    def __init__(self, epoch_unix_s: float):
+        self.epoch_us = int(round(epoch_unix_s * 1e6))
+        self.t_us = 0
+
+    def set(self, t_us: int) -> None:
+        self.t_us = int(t_us)
+
+    def now_s(self) -> float:
+        return self.t_us * 1e-6
+
+    def stamp_us(self) -> int:
+        """Log stamp: a fixed epoch plus simulated time, so lockstep logs are reproducible."""
+        return self.epoch_us + self.t_us
+
+
+class WallClock:
+    """Wall-clock tick scheduling with jitter statistics."""
+
+    def __init__(self, rate_hz: float, spin_s: float = 2e-4):
+        self.period = 1.0 / rate_hz
+        self.spin = spin_s
+        self.t0 = None
+        self.k = 0
+        self.late_s: list = []
+        self.overruns = 0
+        self.missed = 0
+        self._work_start = None
+
+    def stamp_us(self) -> int:
+        return int(time.time() * 1e6)
+
+    def now_s(self) -> float:
+        return 0.0 if self.t0 is None else time.perf_counter() - self.t0
+
+    def wait_next(self) -> float:
+        """Sleep until the next tick; return its scheduled time (s since start)."""
+        now = time.perf_counter()
+        if self.t0 is None:
+            self.t0 = now
+        else:
+            if self._work_start is not None and now - self._work_start > self.period:
+                self.overruns += 1
+            self.k += 1
+        target = self.t0 + self.k * self.period
+        if now > target + self.period:          # a whole period late: deadline missed, skip ahead
+            self.missed += 1
+            self.k = int((now - self.t0) / self.period)
+            target = self.t0 + self.k * self.period
+        while True:
+            now = time.perf_counter()
+            rest = target - now
+            if rest <= 0:
+                break
+            if rest > self.spin:
+                time.sleep(rest - self.spin)
+        self.late_s.append(now - target)
+        self._work_start = now
+        return self.k * self.period
+
+    def jitter_us(self) -> dict:
+        """Lateness of tick starts against the schedule: p50, p99, max (us)."""
+        a = np.asarray(self.late_s[1:]) * 1e6
+        if a.size == 0:
+            return {"p50": None, "p99": None, "max": None, "ticks": 0}
+        return {"p50": float(np.percentile(a, 50)), "p99": float(np.percentile(a, 99)),
+                "max": float(a.max()), "ticks": int(a.size)}

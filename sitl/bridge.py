@@ -1,0 +1,299 @@
+"""The plant process: ``sitl run SCENARIO``, the plant's MAVLink side.
+
+Owns time. Per tick (the scenario's ``control_rate_hz``, 512 Hz for the flight tests) it samples
+the sensors from the true state, sends one datagram (mocap poses that arrived over the emulated
+Wi-Fi, ESC telemetry, ground truth, and HIL_SENSOR last), and then:
+
+- lockstep (default, as PX4's simulator_mavlink): waits for the HIL_ACTUATOR_CONTROLS that
+  answers this HIL_SENSOR (same ``time_usec``) and only then integrates the plant over the tick;
+- real time (``--realtime``): integrates on the wall clock with the newest rotor command.
+
+The plant, wind and faults are exactly those of the in-process runner (``sitl.vehicle.advance``,
+``sitl.wind``, ``sitl.rotors``). Message contents and the control mapping:
+``flightstack.link.telemetry``. Writes ``sitl.tlog`` (both directions) and
+``plant_history.npz`` (truth, one row per tick).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import signal
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from flightstack.config import load_scenario, load_sensors
+from flightstack.link.mavio import MavUdp, TlogWriter, mavlink, parse_address
+from flightstack.link.telemetry import END_OF_FLIGHT, ned_to_latlon, speeds_from_controls
+from flightstack.loop import LockstepClock, WallClock
+from flightstack.params import ParamError
+from tools.history import History, save_history
+
+from .fly import _crash_code
+from .rotors import effectiveness_at
+from .sensors.imu import Imu
+from .sensors.wifi import WifiLink
+from .vehicle import OUT_SIZE, advance, build_plant_params, initial_state, quat_to_euler
+from .wind import wind_on_grid
+
+__all__ = ["PlantProcess", "main"]
+
+LOG_EPOCH_UNIX_S = 1.7e9
+
+
+def _small_rotation(q, rng, sigma):
+    """q perturbed by a random small rotation of std ``sigma`` rad per axis (body frame)."""
+    if sigma <= 0.0:
+        return q
+    r = rng.standard_normal(3) * sigma
+    ang = float(np.linalg.norm(r))
+    if ang < 1e-15:
+        return q
+    ax = r / ang
+    d = np.array([math.cos(ang / 2), *(ax * math.sin(ang / 2))])
+    w0, x0, y0, z0 = q
+    w1, x1, y1, z1 = d
+    out = np.array([w0 * w1 - x0 * x1 - y0 * y1 - z0 * z1, w0 * x1 + x0 * w1 + y0 * z1 - z0 * y1,
+                    w0 * y1 - x0 * z1 + y0 * w1 + z0 * x1, w0 * z1 + x0 * y1 - y0 * x1 + z0 * w1])
+    return out / np.linalg.norm(out)
+
+
+class PlantProcess:
+    """The SITL plant behind a MAVLink UDP port.
+
+    Parameters
+    ----------
+    scenario : name or path; sensors : name or path (default: the scenario's)
+    bind : (host, port) to listen on; log_dir : folder for the plant's logs
+    realtime : bool; stack_system_id : the flight stack's system id
+    """
+
+    SYSTEM_ID = 100
+
+    def __init__(self, scenario, sensors, bind, log_dir, realtime=False, stack_system_id=1):
+        self.sc = load_scenario(scenario)
+        self.sensors = load_sensors(sensors or self.sc.data["sensors"])
+        d = self.sc.data["scenario"]
+        self.rate = d["control_rate_hz"]
+        self.n_sub = int(round(d["plant_rate_hz"] / self.rate))
+        self.dt = 1.0 / self.rate
+        self.dt_plant = self.dt / self.n_sub
+        self.n_ticks = int(round(d["duration_s"] * self.rate))
+        seeds = np.random.SeedSequence(d["seed"]).spawn(4)
+        self.rng_mocap, self.rng_wifi, self.rng_esc = (np.random.default_rng(s) for s in seeds[1:])
+        self.plant = build_plant_params(self.sc.airframe)
+        self.wind = wind_on_grid(np.arange(self.n_ticks * self.n_sub + 1) * self.dt_plant, self.sc.data["wind"],
+                                 np.random.default_rng(d["seed"]))
+        self.faults = self.sc.data["faults"]
+        self.imu = Imu(self.sensors["imu"], self.dt, np.random.default_rng(seeds[0]))
+        m = self.sensors["mocap"]
+        self.wifi = WifiLink(self.sensors["wifi"], m["rate_hz"], self.rng_wifi)
+        self.realtime = realtime
+        self.clock = WallClock(self.rate) if realtime else LockstepClock(LOG_EPOCH_UNIX_S)
+        self.log_dir = Path(log_dir)
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.tlog = TlogWriter(self.log_dir / "sitl.tlog")
+        self.link = MavUdp(bind, None, self.SYSTEM_ID, mavlink.MAV_COMP_ID_AUTOPILOT1,
+                           accept_system=stack_system_id, tlog=self.tlog, clock_us=self.clock.stamp_us)
+        self.x = initial_state(self.plant)
+        self.out = np.zeros(OUT_SIZE)
+        advance(self.x, self.x[13:17].copy(), self.wind[0:1], np.ones(4), 0, self.dt_plant, self.plant, self.out)
+        self.w_cmd = np.full(4, self.plant.w_min)
+        self.running = True
+        self.stop_reason = ""
+        self.k = 0
+
+    # ---------------------------------------------------------------- sensors
+    def _sensor_messages(self, t_s: float, t_us: int) -> list:
+        x, out, s = self.x, self.out, self.sensors
+        msgs = []
+        m = s["mocap"]
+        frame = int(math.floor(t_s * m["rate_hz"] + 1e-9))
+        if frame >= self._next_frame:         # a camera frame is due: capture the pose now
+            self._next_frame = frame + 1
+            q = _small_rotation(x[6:10].copy(), self.rng_mocap, m["attitude_noise_rad"])
+            p = x[0:3] + (self.rng_mocap.standard_normal(3) * m["position_noise_m"] if m["position_noise_m"] else 0.0)
+            self.wifi.send(t_s + m["latency_s"], (t_us, q, p))
+        for cap_us, q, p in self.wifi.deliver(t_s):
+            cov = [float("nan")] + [0.0] * 20
+            msgs.append(mavlink.MAVLink_att_pos_mocap_message(cap_us, [float(v) for v in q], float(p[0]),
+                                                              float(p[1]), float(p[2]), cov))
+        e = s["esc"]
+        if e["rate_hz"] > 0.0:
+            n = int(math.floor(t_s * e["rate_hz"] + 1e-9))
+            if n >= self._next_esc:
+                self._next_esc = n + 1
+                w = x[13:17] * (1.0 + self.rng_esc.standard_normal(4) * e["noise_rel"]) if e["noise_rel"] else x[13:17]
+                self._esc_queue.append((t_s + e["delay_s"], [int(round(v * 60.0 / (2 * math.pi))) for v in w]))
+            while self._esc_queue and self._esc_queue[0][0] <= t_s + 1e-12:
+                rpm = self._esc_queue.pop(0)[1]
+                msgs.append(mavlink.MAVLink_esc_telemetry_1_to_4_message([0] * 4, [0] * 4, [0] * 4, [0] * 4,
+                                                                         [max(0, min(65535, r)) for r in rpm], [0] * 4))
+        eul = np.empty(3)
+        quat_to_euler(x[6:10], eul)
+        lat, lon = ned_to_latlon(x[0], x[1])
+        msgs.append(mavlink.MAVLink_hil_state_quaternion_message(
+            t_us, [float(v) for v in x[6:10]], float(x[10]), float(x[11]), float(x[12]), lat, lon,
+            int(round(-x[2] * 1000.0)), *(int(round(v * 100.0)) for v in x[3:6]), 0, 0,
+            *(int(max(-32768, min(32767, round(v / 9.80665 * 1000.0)))) for v in out[3:6])))
+        gyro, acc = self.imu.sample(x[10:13], out[3:6])
+        msgs.append(mavlink.MAVLink_hil_sensor_message(
+            t_us, float(acc[0]), float(acc[1]), float(acc[2]), float(gyro[0]), float(gyro[1]), float(gyro[2]),
+            0.0, 0.0, 0.0, 1013.25, 0.0, 0.0, 20.0, 0x3F, 0))
+        return msgs
+
+    def _handle(self, msgs, t_us: int) -> bool:
+        """Apply messages from the stack; True if the actuator answer for ``t_us`` arrived."""
+        answered = False
+        for m in msgs:
+            t = m.get_type()
+            if t == "HIL_ACTUATOR_CONTROLS":
+                self.w_cmd = speeds_from_controls(m.controls, self.plant.w_min, self.plant.w_max)
+                if m.time_usec == t_us:
+                    answered = True
+            elif t == "TIMESYNC" and m.tc1 == 0:
+                self.link.send(mavlink.MAVLink_timesync_message(int(self.clock.stamp_us() * 1000), m.ts1))
+        return answered
+
+    # ---------------------------------------------------------------- run
+    def run(self, startup_timeout_s: float = 30.0, stack_timeout_s: float = 5.0) -> int:
+        def stop(signum, frame):
+            self.running = False
+            self.stop_reason = f"signal {signal.Signals(signum).name}"
+        old = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
+        self._next_frame = 0
+        self._next_esc = 0
+        self._esc_queue = []
+        hist = np.full((self.n_ticks, 23), np.nan)
+        crit = self.sc.data["metrics"]
+        limits = (math.cos(math.radians(crit["crash_tilt_deg"])), crit["crash_height_error_m"],
+                  crit["crash_touchdown_speed_m_s"])
+        airborne = False
+        try:
+            print(f"sitl: listening on {self.link.address[0]}:{self.link.address[1]}", flush=True)
+            waited = 0.0
+            while self.running and self.link.peer is None:       # the stack speaks first
+                if self.link.wait(0.2):
+                    self._handle(self.link.receive(), -1)
+                else:
+                    waited += 0.2
+                    if waited > startup_timeout_s:
+                        self.stop_reason = "no flight stack"
+                        print("sitl: no HEARTBEAT from a flight stack; stopping", file=sys.stderr)
+                        return 1
+            self._t_loop0 = time.perf_counter()
+            for k in range(self.n_ticks):
+                if not self.running:
+                    break
+                self.k = k
+                t_s = k * self.dt
+                t_us = int(round(t_s * 1e6))
+                if self.realtime:
+                    self.clock.wait_next()
+                else:
+                    self.clock.set(t_us)
+                self.link.send(*self._sensor_messages(t_s, t_us))
+                if self.realtime:
+                    self._handle(self.link.receive(), t_us)
+                else:
+                    waited = 0.0
+                    while self.running:
+                        if self.link.wait(0.25):
+                            if self._handle(self.link.receive(), t_us):
+                                break
+                        else:
+                            waited += 0.25
+                            if waited >= stack_timeout_s:
+                                self.running = False
+                                self.stop_reason = f"flight stack silent for {stack_timeout_s:g} s"
+                                print(f"sitl: {self.stop_reason}; stopping", file=sys.stderr)
+                    if not self.running:
+                        break
+                mu = effectiveness_at(t_s, self.faults) if self.faults else np.ones(4)
+                row = hist[k]
+                row[0] = t_s
+                row[1:4] = self.x[0:3]
+                row[4:7] = self.x[3:6]
+                e = np.empty(3)
+                quat_to_euler(self.x[6:10], e)
+                row[7:10] = e
+                row[10:13] = self.x[10:13]
+                row[13:17] = self.x[13:17]
+                row[17:21] = self.w_cmd
+                row[21] = mu[2]
+                row[22] = self.wind[k * self.n_sub, 0]
+                advance(self.x, self.w_cmd, self.wind[k * self.n_sub:(k + 1) * self.n_sub + 1], mu, self.n_sub,
+                        self.dt_plant, self.plant, self.out)
+                hc = self.sc.data["commands"]["height_m"]
+                code = _crash_code(self.x, self.out, hc, limits[0], 1e9, limits[2], airborne)
+                airborne = airborne or self.x[17] < 0.5
+                if code:
+                    self.stop_reason = {1: "non-finite state", 2: "crashed: tilt", 4: "crashed: hard ground contact"}.get(code, "crashed")
+                    self.k = k + 1
+                    break
+            else:
+                self.k = self.n_ticks
+            self.loop_wall_s = time.perf_counter() - self._t_loop0
+            if not self.stop_reason:
+                self.stop_reason = "end of flight"
+            self.link.send(mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_NOTICE,
+                                                              f"{END_OF_FLIGHT} ({self.stop_reason})".encode()[:50]))
+            return 0
+        finally:
+            for s, h in old.items():
+                signal.signal(s, h)
+            self._save(hist)
+
+    def _save(self, hist):
+        n = int(np.count_nonzero(np.isfinite(hist[:, 0])))
+        h = hist[:n]
+        data = {"t_s": h[:, 0], "position_ned_m": h[:, 1:4], "velocity_ned_m_s": h[:, 4:7], "euler_rad": h[:, 7:10],
+                "rates_rad_s": h[:, 10:13], "rotor_speed_rad_s": h[:, 13:17], "w_cmd": h[:, 17:21],
+                "effectiveness_rotor3": h[:, 21], "wind_x_m_s": h[:, 22]}
+        meta = {"scenario": self.sc.name, "sensors": self.sensors["sensors"]["description"],
+                "stop_reason": self.stop_reason, "ticks": n, "link": self.link.stats.as_dict(),
+                "wifi_sent": self.wifi.sent, "wifi_lost": self.wifi.lost, "realtime": self.realtime,
+                "simulated_s": n * self.dt, "loop_wall_s": getattr(self, "loop_wall_s", None),
+                "real_time_factor": (n * self.dt / self.loop_wall_s) if getattr(self, "loop_wall_s", None) else None}
+        save_history(self.log_dir / "plant_history.npz", History(data=data, meta=meta))
+        (self.log_dir / "sitl_stats.json").write_text(json.dumps(meta, indent=2))
+        self.tlog.close()
+        self.link.close()
+
+
+def main_run(args) -> int:
+    try:
+        p = PlantProcess(args.scenario, args.sensors, parse_address(args.bind, "--bind"), args.log, args.realtime)
+    except (ParamError, ValueError) as exc:
+        print(f"sitl: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"sitl: error: --bind {args.bind}: {exc.strerror}", file=sys.stderr)
+        return 2
+    rc = p.run()
+    print(f"sitl: {p.k} ticks, stopped: {p.stop_reason}; refused input: {p.link.stats.refused()}; "
+          f"mocap sent {p.wifi.sent}, lost {p.wifi.lost}")
+    return rc
+
+
+def add_run_parser(sub) -> None:
+    r = sub.add_parser("run", help="the plant process: serve a flight stack over MAVLink/UDP")
+    r.add_argument("scenario")
+    r.add_argument("--sensors", help="sensors name or path (default: the scenario's)")
+    r.add_argument("--bind", default="127.0.0.1:14560", help="HOST:PORT to listen on")
+    r.add_argument("--log", default="runs/flight", help="log folder")
+    r.add_argument("--realtime", action="store_true")
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="sitl-run")
+    sub = p.add_subparsers(dest="command", required=True)
+    add_run_parser(sub)
+    return main_run(p.parse_args(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,58 @@
+"""The Wi-Fi relay of the mocap poses: latency, jitter, independent loss, loss bursts, reordering.
+
+Loss bursts follow a two-state (Gilbert-Elliott) model stepped per packet: in the bad state
+every packet is lost; the mean burst and gap durations set the transition probabilities for the
+packet rate. A packet not lost gets ``latency + Exp(jitter)`` of delay, plus one packet period
+with probability ``reorder`` (so it arrives after its successor). Delivery order is by arrival
+time, so jitter alone also reorders.
+"""
+from __future__ import annotations
+
+import heapq
+
+import numpy as np
+
+__all__ = ["WifiLink"]
+
+
+class WifiLink:
+    """Parameters: the validated ``wifi`` section, the packet rate (Hz), an RNG."""
+
+    def __init__(self, cfg: dict, packet_rate_hz: float, rng: np.random.Generator):
+        self.cfg, self.rng = cfg, rng
+        self.period = 1.0 / packet_rate_hz
+        self.bad = False
+        if cfg["burst_mean_s"] > 0.0:
+            self.p_good_to_bad = min(1.0, self.period / cfg["burst_gap_mean_s"])
+            self.p_bad_to_good = min(1.0, self.period / cfg["burst_mean_s"])
+        else:
+            self.p_good_to_bad = 0.0
+            self.p_bad_to_good = 1.0
+        self._queue: list = []
+        self._n = 0
+        self.sent = 0
+        self.lost = 0
+
+    def send(self, t_s: float, item) -> None:
+        """Offer ``item`` to the link at time ``t_s``."""
+        c, r = self.cfg, self.rng
+        self.sent += 1
+        if self.bad:
+            self.bad = r.random() >= self.p_bad_to_good
+        else:
+            self.bad = r.random() < self.p_good_to_bad
+        if self.bad or (c["loss"] > 0.0 and r.random() < c["loss"]):
+            self.lost += 1
+            return
+        delay = c["latency_s"] + (r.exponential(c["jitter_s"]) if c["jitter_s"] > 0.0 else 0.0)
+        if c["reorder"] > 0.0 and r.random() < c["reorder"]:
+            delay += self.period
+        self._n += 1
+        heapq.heappush(self._queue, (t_s + delay, self._n, item))
+
+    def deliver(self, t_s: float) -> list:
+        """Items that have arrived by ``t_s``, in arrival order."""
+        out = []
+        while self._queue and self._queue[0][0] <= t_s + 1e-12:
+            out.append(heapq.heappop(self._queue)[2])
+        return out
