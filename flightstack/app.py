@@ -27,7 +27,7 @@ import numpy as np
 from flightstack.config import load_controller, load_scenario, load_stack
 from flightstack.control.model import build_controller_params
 from flightstack.control.setpoints import setpoints_on_grid
-from flightstack.estimation.ins import Ins
+from flightstack.estimation.ins import Ins, fill_measurement
 from flightstack.link.mavio import MavUdp, TlogWriter, mavlink, parse_address
 from flightstack.link.telemetry import (DEBUG_LAYOUT, DEBUG_NAME, DEBUG_SIZE, END_OF_FLIGHT,
                                         controls_from_speeds)
@@ -108,13 +108,29 @@ class FlightStack:
         self.running = True
         self.ticks = 0
         self.events: list = []
+        self._warm_up()
         self.sched = Scheduler(self.rate)
         self.sched.add("control", self.rate, self._control_task)
         self.sched.add("heartbeat", 1.0, self._heartbeat_task)
-        self._debug = np.zeros(DEBUG_SIZE)
+        self._debug = np.zeros(58)
+        self._controls = [0.0] * 16
+        # controller outputs copied into the debug array with one fancy-index assignment
+        names = ("sigma", "s", "nu_eq", "omega_dot0", "u0", "du", "omega_c", "thrust_c", "u", "u_smc", "saturated")
+        self._dbg_dst = np.concatenate([np.arange(DEBUG_LAYOUT[n].start, DEBUG_LAYOUT[n].stop) for n in names])
+        self._dbg_src = np.concatenate([np.arange(OUTPUT_FIELDS[n][0].start, OUTPUT_FIELDS[n][0].stop) for n in names])
         # the mission's setpoints on the tick grid (the plant's ticks are multiples of dt)
         n = int(round(self.sc.data["scenario"]["duration_s"] * self.rate)) + 1
         self._mission = setpoints_on_grid(np.arange(n) * self.dt, self.sc.data["commands"])
+
+    def _warm_up(self):
+        """Compile (or load from numba's cache) every kernel before the plant is told we exist."""
+        scratch = Ins(self.cfg["estimator"], self.dt, self.g)
+        scratch.propagate(0.0, np.zeros(3), np.array([0.0, 0.0, -self.g]))
+        scratch.mocap(0.0, np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3))
+        scratch.mocap(0.0, np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3))
+        fill_measurement(scratch.q, scratch.p, scratch.v, np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(4),
+                         np.zeros(MEAS_SIZE))
+        FlightController(self.params).step(np.zeros(MEAS_SIZE), np.zeros(9))
 
     # ---------------------------------------------------------------- messages
     def _heartbeat(self):
@@ -180,22 +196,14 @@ class FlightStack:
         mocap_age = np.inf if self.last_mocap_t is None else t_s - self.last_mocap_t
         self._update_mode(t_s, mocap_age)
         meas = self.meas
-        meas[0:3] = self.gyro - ins.gyro_bias
-        q = ins.q
-        meas[3] = math.atan2(2 * (q[0] * q[1] + q[2] * q[3]), 1 - 2 * (q[1] ** 2 + q[2] ** 2))
-        meas[4] = math.asin(max(-1.0, min(1.0, 2 * (q[0] * q[2] - q[3] * q[1]))))
-        meas[5] = math.atan2(2 * (q[0] * q[3] + q[1] * q[2]), 1 - 2 * (q[2] ** 2 + q[3] ** 2))
-        meas[6] = -ins.p[2]
-        meas[7] = -ins.v[2]
-        meas[8] = -self.accel[2]
-        meas[9:13] = w
+        fill_measurement(ins.q, ins.p, ins.v, self.gyro, ins.gyro_bias, self.accel, w, meas)
         sp = self._setpoint(t_s, meas)
         w_cmd = self.controller.step(meas, sp).copy()
         if self.mode == LANDED or not self.armed:
             w_cmd[:] = self.w_min
         self.u_act += self.cfg["estimator"]["actuator_model_gain"] * (w_cmd ** 2 - self.u_act)
         self.link.send(mavlink.MAVLink_hil_actuator_controls_message(
-            self.imu_time_us, controls_from_speeds(w_cmd, self.w_min, self.w_max),
+            self.imu_time_us, controls_from_speeds(w_cmd, self.w_min, self.w_max, self._controls),
             mavlink.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0, 0 if self.realtime else 1))
         self._log_internals(sp, meas, w_cmd, esc_fresh, mocap_age)
         self.ticks += 1
@@ -223,7 +231,7 @@ class FlightStack:
     def _setpoint(self, t_s, meas):
         if self.mode == MISSION:
             k = int(round(t_s * self.rate))
-            if 0 <= k < len(self._mission) and abs(k * self.dt - t_s) < 1e-9:
+            if 0 <= k < len(self._mission) and abs(k * self.dt - t_s) < 1e-6:   # time_usec is rounded to 1 us
                 return self._mission[k]
             return setpoints_on_grid(np.array([t_s]), self.sc.data["commands"])[0]
         sp = np.zeros(9)
@@ -234,21 +242,18 @@ class FlightStack:
         return sp
 
     def _log_internals(self, sp, meas, w_cmd, esc_fresh, mocap_age):
-        d, out = self._debug, self.controller.output
-        for name in ("sigma", "s", "nu_eq", "omega_dot0", "u0", "du", "omega_c", "thrust_c", "u", "u_smc",
-                     "saturated"):
-            d[DEBUG_LAYOUT[name]] = out[OUTPUT_FIELDS[name][0]]
-        d[DEBUG_LAYOUT["euler_c_rad"]] = sp[0:3]
-        d[DEBUG_LAYOUT["height_c_m"]] = sp[6]
-        d[DEBUG_LAYOUT["mode"]] = self.mode
-        d[DEBUG_LAYOUT["euler_est_rad"]] = meas[3:6]
-        d[DEBUG_LAYOUT["height_est_m"]] = meas[6]
-        d[DEBUG_LAYOUT["height_rate_est_m_s"]] = meas[7]
-        d[DEBUG_LAYOUT["w_cmd"]] = w_cmd
-        d[DEBUG_LAYOUT["esc_fresh"]] = 1.0 if esc_fresh else 0.0
-        d[DEBUG_LAYOUT["mocap_age_s"]] = min(mocap_age, 1e6)
-        self.link.log_only(mavlink.MAVLink_debug_float_array_message(
-            self.imu_time_us, DEBUG_NAME, 1, [float(v) for v in d] + [0.0] * (58 - DEBUG_SIZE)))
+        d, L = self._debug, DEBUG_LAYOUT
+        d[self._dbg_dst] = self.controller.output[self._dbg_src]
+        d[L["euler_c_rad"]] = sp[0:3]
+        d[L["height_c_m"]] = sp[6]
+        d[L["mode"]] = self.mode
+        d[L["euler_est_rad"]] = meas[3:6]
+        d[L["height_est_m"]] = meas[6]
+        d[L["height_rate_est_m_s"]] = meas[7]
+        d[L["w_cmd"]] = w_cmd
+        d[L["esc_fresh"]] = 1.0 if esc_fresh else 0.0
+        d[L["mocap_age_s"]] = min(mocap_age, 1e6)
+        self.link.log_only(mavlink.MAVLink_debug_float_array_message(self.imu_time_us, DEBUG_NAME, 1, d.tolist()))
 
     # ---------------------------------------------------------------- loops
     def run(self) -> int:

@@ -24,6 +24,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from numba import njit
 
 from flightstack.config import load_scenario, load_sensors
 from flightstack.link.mavio import MavUdp, TlogWriter, mavlink, parse_address
@@ -61,6 +62,20 @@ def _small_rotation(q, rng, sigma):
     return out / np.linalg.norm(out)
 
 
+@njit(cache=True)
+def _truth_row(row, t_s, x, w_cmd, mu3, wind_x):
+    """One row of ``plant_history.npz`` (layout in ``PlantProcess._save``)."""
+    row[0] = t_s
+    row[1:7] = x[0:6]
+    e = np.empty(3)
+    quat_to_euler(x[6:10], e)
+    row[7:10] = e
+    row[10:17] = x[10:17]
+    row[17:21] = w_cmd
+    row[21] = mu3
+    row[22] = wind_x
+
+
 class PlantProcess:
     """The SITL plant behind a MAVLink UDP port.
 
@@ -88,6 +103,8 @@ class PlantProcess:
         self.wind = wind_on_grid(np.arange(self.n_ticks * self.n_sub + 1) * self.dt_plant, self.sc.data["wind"],
                                  np.random.default_rng(d["seed"]))
         self.faults = self.sc.data["faults"]
+        self.mu_grid = np.array([effectiveness_at(k * self.dt, self.faults) for k in range(self.n_ticks)]) \
+            if self.faults else np.ones((self.n_ticks, 4))
         self.imu = Imu(self.sensors["imu"], self.dt, np.random.default_rng(seeds[0]))
         m = self.sensors["mocap"]
         self.wifi = WifiLink(self.sensors["wifi"], m["rate_hz"], self.rng_wifi)
@@ -102,6 +119,8 @@ class PlantProcess:
         self.out = np.zeros(OUT_SIZE)
         advance(self.x, self.x[13:17].copy(), self.wind[0:1], np.ones(4), 0, self.dt_plant, self.plant, self.out)
         self.w_cmd = np.full(4, self.plant.w_min)
+        _crash_code(self.x, self.out, 0.0, 0.0, 1.0, 1.0, False)    # compile before the first tick
+        _truth_row(np.zeros(23), 0.0, self.x, self.w_cmd, 1.0, 0.0)
         self.running = True
         self.stop_reason = ""
         self.k = 0
@@ -132,17 +151,16 @@ class PlantProcess:
                 rpm = self._esc_queue.pop(0)[1]
                 msgs.append(mavlink.MAVLink_esc_telemetry_1_to_4_message([0] * 4, [0] * 4, [0] * 4, [0] * 4,
                                                                          [max(0, min(65535, r)) for r in rpm], [0] * 4))
-        eul = np.empty(3)
-        quat_to_euler(x[6:10], eul)
-        lat, lon = ned_to_latlon(x[0], x[1])
+        xl = x.tolist()
+        lat, lon = ned_to_latlon(xl[0], xl[1])
+        mg = np.clip(np.rint(out[3:6] * (1000.0 / 9.80665)), -32768, 32767).astype(int).tolist()
         msgs.append(mavlink.MAVLink_hil_state_quaternion_message(
-            t_us, [float(v) for v in x[6:10]], float(x[10]), float(x[11]), float(x[12]), lat, lon,
-            int(round(-x[2] * 1000.0)), *(int(round(v * 100.0)) for v in x[3:6]), 0, 0,
-            *(int(max(-32768, min(32767, round(v / 9.80665 * 1000.0)))) for v in out[3:6])))
+            t_us, xl[6:10], xl[10], xl[11], xl[12], lat, lon, int(round(-xl[2] * 1000.0)),
+            int(round(xl[3] * 100.0)), int(round(xl[4] * 100.0)), int(round(xl[5] * 100.0)), 0, 0, *mg))
         gyro, acc = self.imu.sample(x[10:13], out[3:6])
+        a, g = acc.tolist(), gyro.tolist()
         msgs.append(mavlink.MAVLink_hil_sensor_message(
-            t_us, float(acc[0]), float(acc[1]), float(acc[2]), float(gyro[0]), float(gyro[1]), float(gyro[2]),
-            0.0, 0.0, 0.0, 1013.25, 0.0, 0.0, 20.0, 0x3F, 0))
+            t_us, a[0], a[1], a[2], g[0], g[1], g[2], 0.0, 0.0, 0.0, 1013.25, 0.0, 0.0, 20.0, 0x3F, 0))
         return msgs
 
     def _handle(self, msgs, t_us: int) -> bool:
@@ -159,7 +177,7 @@ class PlantProcess:
         return answered
 
     # ---------------------------------------------------------------- run
-    def run(self, startup_timeout_s: float = 30.0, stack_timeout_s: float = 5.0) -> int:
+    def run(self, startup_timeout_s: float = 60.0, stack_timeout_s: float = 5.0) -> int:
         def stop(signum, frame):
             self.running = False
             self.stop_reason = f"signal {signal.Signals(signum).name}"
@@ -212,19 +230,8 @@ class PlantProcess:
                                 print(f"sitl: {self.stop_reason}; stopping", file=sys.stderr)
                     if not self.running:
                         break
-                mu = effectiveness_at(t_s, self.faults) if self.faults else np.ones(4)
-                row = hist[k]
-                row[0] = t_s
-                row[1:4] = self.x[0:3]
-                row[4:7] = self.x[3:6]
-                e = np.empty(3)
-                quat_to_euler(self.x[6:10], e)
-                row[7:10] = e
-                row[10:13] = self.x[10:13]
-                row[13:17] = self.x[13:17]
-                row[17:21] = self.w_cmd
-                row[21] = mu[2]
-                row[22] = self.wind[k * self.n_sub, 0]
+                mu = self.mu_grid[k]
+                _truth_row(hist[k], t_s, self.x, self.w_cmd, mu[2], self.wind[k * self.n_sub, 0])
                 advance(self.x, self.w_cmd, self.wind[k * self.n_sub:(k + 1) * self.n_sub + 1], mu, self.n_sub,
                         self.dt_plant, self.plant, self.out)
                 hc = self.sc.data["commands"]["height_m"]

@@ -22,7 +22,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["Ins"]
+__all__ = ["Ins", "fill_measurement"]
 
 
 @njit(cache=True)
@@ -182,3 +182,23 @@ class Ins:
                  c["mocap_velocity_gain"], not self.initialised)
         self.initialised = True
         return True
+
+
+@njit(cache=True)
+def fill_measurement(q, p, v, gyro, gyro_bias, accel, rotor_speeds, meas):
+    """The controller's measurement vector (``flightstack.stack`` layout) from the INS estimate.
+
+    Rates: bias-corrected gyro; Euler angles (ZYX) of ``q``; height and height rate from NED
+    position and velocity; T/m from the accelerometer (-f_z); the rotor speeds given.
+    """
+    meas[0] = gyro[0] - gyro_bias[0]
+    meas[1] = gyro[1] - gyro_bias[1]
+    meas[2] = gyro[2] - gyro_bias[2]
+    meas[3] = math.atan2(2 * (q[0] * q[1] + q[2] * q[3]), 1 - 2 * (q[1] ** 2 + q[2] ** 2))
+    meas[4] = math.asin(max(-1.0, min(1.0, 2 * (q[0] * q[2] - q[3] * q[1]))))
+    meas[5] = math.atan2(2 * (q[0] * q[3] + q[1] * q[2]), 1 - 2 * (q[2] ** 2 + q[3] ** 2))
+    meas[6] = -p[2]
+    meas[7] = -v[2]
+    meas[8] = -accel[2]
+    for i in range(4):
+        meas[9 + i] = rotor_speeds[i]

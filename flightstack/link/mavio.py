@@ -154,16 +154,45 @@ class MavUdp:
             self.stats.datagrams += 1
             out.extend(self._parse(data, addr))
 
+    def _split(self, data: bytes):
+        """Cut a datagram of MAVLink 2 packets at their header lengths.
+
+        Returns (packets, rest): ``rest`` is the unparsed tail (garbage, MAVLink 1, a truncated
+        packet), left to pymavlink's robust byte-wise parser.
+        """
+        pkts, i, n = [], 0, len(data)
+        while i < n:
+            if data[i] != mavlink.PROTOCOL_MARKER_V2 or i + 12 > n:
+                return pkts, data[i:]
+            length = 12 + data[i + 1] + (mavlink.MAVLINK_SIGNATURE_BLOCK_LEN if data[i + 2] & 1 else 0)
+            if i + length > n:
+                return pkts, data[i:]
+            pkts.append(data[i:i + length])
+            i += length
+        return pkts, b""
+
     def _parse(self, data: bytes, addr) -> list:
         st = self.stats
-        try:
-            msgs = self.mav.parse_buffer(data) or []
-        except Exception:               # pymavlink raises on some malformed input despite robust mode
-            msgs = []
-            st.garbage += 1
-        if self.mav.buf_len() > 0:
-            st.truncated += 1
-        _reset_parser(self.mav)
+        pkts, rest = self._split(data)
+        msgs = []
+        for pkt in pkts:
+            try:
+                msgs.append(self.mav.decode(bytearray(pkt)))
+            except mavlink.MAVError as exc:
+                if "CRC" in str(exc):
+                    st.bad_crc += 1
+                else:
+                    st.garbage += 1
+            except Exception:             # malformed payload that pymavlink cannot unpack
+                st.garbage += 1
+        if rest:
+            try:
+                msgs.extend(self.mav.parse_buffer(rest) or [])
+            except Exception:             # pymavlink raises on some malformed input despite robust mode
+                st.garbage += 1
+            if self.mav.buf_len() > 0:
+                st.truncated += 1
+            _reset_parser(self.mav)
         good = []
         for m in msgs:
             t = m.get_type()

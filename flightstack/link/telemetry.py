@@ -52,9 +52,10 @@ REF_LON_DEG = 4.377
 _R_EARTH = 6378137.0
 
 
-def controls_from_speeds(w_cmd: np.ndarray, w_min: float, w_max: float) -> list:
-    """HIL_ACTUATOR_CONTROLS ``controls`` (16 floats) from rotor-speed commands, rad/s."""
-    c = [0.0] * 16
+def controls_from_speeds(w_cmd: np.ndarray, w_min: float, w_max: float, c: list | None = None) -> list:
+    """HIL_ACTUATOR_CONTROLS ``controls`` (16 floats) from rotor-speed commands, rad/s
+    (written into ``c`` when given)."""
+    c = [0.0] * 16 if c is None else c
     for i in range(4):
         c[i] = float(min(max((w_cmd[i] - w_min) / (w_max - w_min), 0.0), 1.0))
     return c

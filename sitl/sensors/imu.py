@@ -25,23 +25,38 @@ class Imu:
         bits = cfg["quantization_bits"]
         self.gyro_lsb = cfg["gyro_range"] / 2 ** (bits - 1) if bits else 0.0
         self.accel_lsb = cfg["accel_range"] / 2 ** (bits - 1) if bits else 0.0
+        self._lsb = np.array([self.gyro_lsb] * 3 + [self.accel_lsb] * 3) if bits else None
+        self._full_scale = np.array([cfg["gyro_range"]] * 3 + [cfg["accel_range"]] * 3)
+        sq = np.sqrt(dt_s)
+        self._gyro_walk = cfg["gyro_bias_walk"] * sq
+        self._accel_walk = cfg["accel_bias_walk"] * sq
+        self._out = np.zeros(6)
+        self._block = np.zeros((0, 12))
+        self._i = 0
 
-    @staticmethod
-    def _finish(x, full_scale, lsb):
-        x = np.clip(x, -full_scale, full_scale)
-        return np.round(x / lsb) * lsb if lsb else x
+    _BLOCK = 512
+
+    def _noise_row(self):
+        """Unit normal draws for one sample (12: gyro noise, accel noise, gyro walk, accel walk),
+        drawn in blocks: the same stream as one draw per sample, at a fraction of the cost."""
+        if self._i >= self._block.shape[0]:
+            self._block = self.rng.standard_normal((self._BLOCK, 12))
+            self._i = 0
+        row = self._block[self._i]
+        self._i += 1
+        return row
 
     def sample(self, rates_rad_s: np.ndarray, specific_force_m_s2: np.ndarray):
         """(gyro rad/s, accel m/s^2), body FRD, from the true rates and specific force."""
-        c, r, sq = self.cfg, self.rng, np.sqrt(self.dt)
-        if c["gyro_bias_walk"]:
-            self.gyro_bias += r.standard_normal(3) * c["gyro_bias_walk"] * sq
-        if c["accel_bias_walk"]:
-            self.accel_bias += r.standard_normal(3) * c["accel_bias_walk"] * sq
-        g = rates_rad_s + self.gyro_bias
-        a = specific_force_m_s2 + self.accel_bias
-        if self.gyro_sigma:
-            g = g + r.standard_normal(3) * self.gyro_sigma
-        if self.accel_sigma:
-            a = a + r.standard_normal(3) * self.accel_sigma
-        return self._finish(g, c["gyro_range"], self.gyro_lsb), self._finish(a, c["accel_range"], self.accel_lsb)
+        c = self.cfg
+        z = self._noise_row()
+        self.gyro_bias += z[6:9] * self._gyro_walk
+        self.accel_bias += z[9:12] * self._accel_walk
+        out = self._out
+        out[0:3] = rates_rad_s + self.gyro_bias + z[0:3] * self.gyro_sigma
+        out[3:6] = specific_force_m_s2 + self.accel_bias + z[3:6] * self.accel_sigma
+        np.clip(out, -self._full_scale, self._full_scale, out=out)
+        if self._lsb is not None:
+            np.round(out / self._lsb, out=out)
+            out *= self._lsb
+        return out[0:3], out[3:6]
