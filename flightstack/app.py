@@ -87,6 +87,7 @@ class FlightStack:
                            accept_system=st["plant_system_id"], tlog=self.tlog, clock_us=self.clock.stamp_us)
         # state
         self.mode = MISSION
+        self.engaged = False
         self.armed = True
         self.t = 0.0
         self.last_mocap_t = None
@@ -198,7 +199,15 @@ class FlightStack:
         meas = self.meas
         fill_measurement(ins.q, ins.p, ins.v, self.gyro, ins.gyro_bias, self.accel, w, meas)
         sp = self._setpoint(t_s, meas)
-        w_cmd = self.controller.step(meas, sp).copy()
+        if ins.initialised:
+            if not self.engaged:
+                self.engaged = True
+                if meas[6] > 0.1:           # first fix shows the vehicle airborne: bumpless engagement
+                    self.controller.engage(meas, sp, w ** 2)
+                    self.statustext(mavlink.MAV_SEVERITY_INFO, "controller engaged in flight (bumpless)")
+            w_cmd = self.controller.step(meas, sp).copy()
+        else:                       # no position fix yet: hold the rotors where they are
+            w_cmd = w.copy()
         if self.mode == LANDED or not self.armed:
             w_cmd[:] = self.w_min
         self.u_act += self.cfg["estimator"]["actuator_model_gain"] * (w_cmd ** 2 - self.u_act)

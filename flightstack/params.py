@@ -337,6 +337,7 @@ SCENARIO_SCHEMA = {
         "control_rate_hz": Float(1.0, 10000.0, "Hz"),
         "plant_rate_hz": Float(1000.0, 100000.0, "Hz", "integration rate (RK4); a multiple of the control rate"),
         "seed": Int(0, 2**31 - 1, default=0),
+        "initial_height_m": Float(0.0, 1000.0, "m", "0: start resting on the ground; > 0: start in trimmed hover at this height", default=0.0),
     },
     "airframe": Str(doc="airframe name in params/airframes or a path", default="bebop2"),
     "controller": Str(doc="default controller name in params/controllers", default="indi_smc"),
@@ -346,7 +347,8 @@ SCENARIO_SCHEMA = {
         "inertia_scale": Float(0.01, 10.0, "", "controller inertia = scale x plant inertia"),
     },
     "commands": {
-        "height_m": Float(-100.0, 1000.0, "m", "height command h_c (step at t = 0)"),
+        "height_m": Float(-100.0, 1000.0, "m", "height command h_c"),
+        "height_rise_s": Float(0.0, 1000.0, "s", "0: a step to h_c at t = 0; else a (1 - cos) rise over this time", default=0.0),
         "doublets": ListOf(_DOUBLET, default=[]),
     },
     "wind": {

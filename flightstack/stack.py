@@ -60,8 +60,9 @@ OUTPUT_FIELDS = {
     "saturated": (slice(35, 39), "", "+1 upper, -1 lower rotor limit, 0 inside"),
     "u_smc": (slice(39, 43), "(rad/s)^2", "SMC/SMDO part G_bar^-1 (K_sigma sigma + nu_eq) (Fig. 20)"),
     "e": (slice(43, 47), "rad/s | m/s", "tracking error e = y_c - y"),
+    "u_cmd": (slice(47, 51), "(rad/s)^2", "control before saturation"),
 }
-OUTPUT_SIZE = 47
+OUTPUT_SIZE = 51
 
 
 class ControllerState(NamedTuple):
@@ -198,6 +199,7 @@ def control_step(meas, sp, P, S, out):
     out[35:39] = sat
     out[39:43] = P.g_bar_inv @ v_smc
     out[43:47] = e
+    out[47:51] = u_cmd
 
 
 class FlightController:
@@ -217,6 +219,24 @@ class FlightController:
         """Run one tick; return the rotor-speed commands (4,), rad/s (a view of the output)."""
         control_step(measurement, setpoint, self.params, self.state, self.output)
         return self.output[31:35]
+
+    def engage(self, measurement: np.ndarray, setpoint: np.ndarray, u_target: np.ndarray) -> None:
+        """Bumpless engagement in flight: preset the SMDO's ``nu_eq`` so that the first command
+        equals ``u_target`` (the rotors' current ``w^2``), within ``|nu_eq,i| <= K_s,i``.
+
+        A dry run on a copy of the state gives the command ``u_base`` with ``nu_eq = 0``; since
+        ``u`` is affine in ``nu_eq`` (Eqs. 10, 19), ``nu_eq = G_bar (u_target - u_base)``. No-op
+        for plain INDI.
+        """
+        P = self.params
+        if P.law == LAW_INDI:
+            return
+        dry = ControllerState(*(a.copy() for a in self.state))
+        dry.nu_eq[:] = 0.0
+        out = np.zeros(OUTPUT_SIZE)
+        control_step(measurement, setpoint, P, dry, out)
+        nu = P.g_bar @ (np.asarray(u_target, dtype=float) - out[OUTPUT_FIELDS["u_cmd"][0]])
+        self.state.nu_eq[:] = np.clip(nu, -P.k_s, P.k_s)
 
     def field(self, name: str) -> np.ndarray:
         """A named part of the last output (see :data:`OUTPUT_FIELDS`)."""

@@ -33,7 +33,7 @@ from flightstack.loop import LockstepClock, WallClock
 from flightstack.params import ParamError
 from tools.history import History, save_history
 
-from .fly import _crash_code
+from .fly import _crash_code, _initial
 from .rotors import effectiveness_at
 from .sensors.imu import Imu
 from .sensors.wifi import WifiLink
@@ -115,7 +115,7 @@ class PlantProcess:
         self.tlog = TlogWriter(self.log_dir / "sitl.tlog")
         self.link = MavUdp(bind, None, self.SYSTEM_ID, mavlink.MAV_COMP_ID_AUTOPILOT1,
                            accept_system=stack_system_id, tlog=self.tlog, clock_us=self.clock.stamp_us)
-        self.x = initial_state(self.plant)
+        self.x = _initial(self.sc, self.plant, self.mu_grid[0] if self.n_ticks else np.ones(4))
         self.out = np.zeros(OUT_SIZE)
         advance(self.x, self.x[13:17].copy(), self.wind[0:1], np.ones(4), 0, self.dt_plant, self.plant, self.out)
         self.w_cmd = np.full(4, self.plant.w_min)

@@ -20,7 +20,7 @@ from flightstack.stack import MEAS_SIZE, OUTPUT_FIELDS, OUTPUT_SIZE, FlightContr
 from tools.history import History
 
 from .rotors import effectiveness_at
-from .vehicle import OUT_SIZE, advance, build_plant_params, initial_state, quat_to_euler
+from .vehicle import OUT_SIZE, advance, build_plant_params, hover_trim_speeds, initial_state, quat_to_euler
 from .wind import wind_on_grid
 
 __all__ = ["Scenario", "load_scenario", "load_controller", "fly", "LOG_COLUMNS"]
@@ -36,6 +36,15 @@ _TRUTH = 22
 for _name, (_sl, _unit, _doc) in OUTPUT_FIELDS.items():
     LOG_COLUMNS[_name] = slice(_TRUTH + _sl.start, _TRUTH + _sl.stop)
 LOG_WIDTH = _TRUTH + OUTPUT_SIZE
+
+
+def _initial(scenario, plant, effectiveness):
+    """The scenario's initial state: resting on the ground, or in trimmed hover (sitl.vehicle)."""
+    h0 = scenario.data["scenario"]["initial_height_m"]
+    if h0 <= 0.0:
+        return initial_state(plant)
+    return initial_state(plant, on_ground=False, position_ned_m=(0.0, 0.0, -h0),
+                         rotor_speed_rad_s=hover_trim_speeds(plant, effectiveness))
 
 
 @njit(cache=True)
@@ -138,7 +147,7 @@ def fly(scenario: Scenario, controller: dict, ks=None) -> History:
     faults = scenario.data["faults"]
     mu_grid = np.array([effectiveness_at(t, faults) for t in t_ctrl]) if faults else np.ones((n_ticks, 4))
 
-    x = initial_state(plant)
+    x = _initial(scenario, plant, mu_grid[0] if n_ticks else np.ones(4))
     plant_out = np.zeros(OUT_SIZE)
     advance(x, x[13:17].copy(), wind[0:1], np.ones(4), 0, dt_plant, plant, plant_out)
     log = np.full((n_ticks, LOG_WIDTH), np.nan)
@@ -147,6 +156,9 @@ def fly(scenario: Scenario, controller: dict, ks=None) -> History:
     # compile (or load from cache) before the timed call
     _run(x.copy(), plant_out.copy(), plant, cparams, new_state(), np.zeros(OUTPUT_SIZE), setpoints[:0],
          wind[:1], mu_grid[:0], n_sub, dt_plant, log[:0], limits)
+    if scenario.data["scenario"]["initial_height_m"] > 0.1 and n_ticks:   # airborne start: bumpless
+        ideal_measurement(x, plant_out, meas := np.zeros(MEAS_SIZE))
+        ctrl.engage(meas, setpoints[0], x[13:17] ** 2)
     t0 = time.perf_counter()
     n_done, code = _run(x, plant_out, plant, cparams, ctrl.state, ctrl.output, setpoints, wind, mu_grid,
                         n_sub, dt_plant, log, limits)

@@ -38,7 +38,7 @@ from .aero import AeroParams, aero_loads, build_aero_params
 from .rotors import RPM_TO_RAD_S, rotor_acceleration
 
 __all__ = ["PlantParams", "build_plant_params", "STATE_SIZE", "initial_state", "derivative",
-           "advance", "quat_to_dcm", "quat_to_euler", "euler_to_quat", "OUT_SIZE",
+           "advance", "hover_trim_speeds", "quat_to_dcm", "quat_to_euler", "euler_to_quat", "OUT_SIZE",
            "OUT_OMEGA_DOT", "OUT_SPECIFIC_FORCE", "OUT_TOUCHDOWN_SPEED", "OUT_THRUST"]
 
 STATE_SIZE = 18
@@ -76,6 +76,17 @@ def build_plant_params(airframe: dict) -> PlantParams:
         rotor_izz=float(af["rotor_inertia_kgm2"][2]), tau_rotor=act["time_constant_s"],
         rate_limit=act["rate_limit_rad_s2"], w_min=act["min_speed_rpm"] * RPM_TO_RAD_S,
         w_max=act["max_speed_rpm"] * RPM_TO_RAD_S, aero=build_aero_params(airframe))
+
+
+def hover_trim_speeds(params: PlantParams, effectiveness=np.ones(4)) -> np.ndarray:
+    """Rotor speeds (4,), rad/s, at which every rotor carries a quarter of the weight in still air.
+
+    Equal thrusts balance roll and pitch (the hubs are symmetric); with ``T_i = mu_i k w_i^2`` and
+    ``N_i`` scaled alike, equal thrusts also give equal reactive torques, which cancel in yaw.
+    """
+    k = float(params.aero.k_ct[0]) * params.aero.rho * np.pi * params.aero.radius ** 4
+    mu = np.asarray(effectiveness, dtype=float)
+    return np.sqrt(params.mass * params.gravity / 4.0 / (k * mu))
 
 
 def initial_state(params: PlantParams, yaw_rad: float = 0.0, on_ground: bool = True,

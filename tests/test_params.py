@@ -373,11 +373,17 @@ def test_shipped_scenario_loads(name):
     s = sc.data["scenario"]
     ratio = s["plant_rate_hz"] / s["control_rate_hz"]
     assert ratio == round(ratio) and ratio >= 1
-    assert s["control_rate_hz"] == 500.0                      # paper Sec. 4
-    assert sc.data["model_uncertainty"]["inertia_scale"] == 0.7   # I_bar = 70 % of I_v
     assert sc.data["commands"]["height_m"] == 1.0
     assert load_controller(sc.data["controller"])["controller"]["type"] in LAW_CODES
     faults = sc.data["faults"]
+    if name.startswith("flight_"):                                # paper Sec. 5
+        assert s["control_rate_hz"] == 512.0                      # Paparazzi's loop
+        assert [(f["rotor"], f["effectiveness"]) for f in faults] == ([(3, 0.45)] if name == "flight_fault55" else [])
+        return
+    if not name.startswith("sim_"):
+        return
+    assert s["control_rate_hz"] == 500.0                      # paper Sec. 4
+    assert sc.data["model_uncertainty"]["inertia_scale"] == 0.7   # I_bar = 70 % of I_v
     if name.startswith("sim_fault"):
         loss = int(name[len("sim_fault"):]) / 100.0
         assert len(faults) == 1 and faults[0]["rotor"] == 3

@@ -5,7 +5,8 @@ A doublet of amplitude ``A`` starting at ``t0`` with half period ``T`` is
     theta_c(t) = A [S((t - t0)/w) - 2 S((t - t0 - T)/w) + S((t - t0 - 2T)/w)],  S(x) = 1/(1 + e^-x)
 
 (up, down through zero to -A, back to zero), with an analytic derivative. Several doublets on
-one axis add. The height command is a constant ``h_c`` from t = 0 (paper Sec. 4: 1 m).
+one axis add. The height command is ``h_c`` from t = 0 (paper Sec. 4: a 1 m step), or rises to it
+as ``h_c (1 - cos(pi t / T)) / 2`` over ``T = height_rise_s`` (a gentle take-off).
 """
 from __future__ import annotations
 
@@ -46,5 +47,14 @@ def setpoints_on_grid(t_s: np.ndarray, commands: dict) -> np.ndarray:
                                 d["transition_s"])
         out[:, ax] += v
         out[:, 3 + ax] += dv
-    out[:, 6] = commands["height_m"]
+    h, rise = commands["height_m"], commands.get("height_rise_s", 0.0)
+    if rise > 0.0:
+        tau = np.clip(t / rise, 0.0, 1.0)
+        inside = (t >= 0.0) & (t < rise)
+        w = np.pi / rise
+        out[:, 6] = 0.5 * h * (1.0 - np.cos(np.pi * tau))
+        out[:, 7] = np.where(inside, 0.5 * h * w * np.sin(np.pi * tau), 0.0)
+        out[:, 8] = np.where(inside, 0.5 * h * w * w * np.cos(np.pi * tau), 0.0)
+    else:
+        out[:, 6] = h
     return out
