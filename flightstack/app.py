@@ -190,7 +190,7 @@ class FlightStack:
                 self.esc_fallback = False
                 self.statustext(mavlink.MAV_SEVERITY_NOTICE, "ESC telemetry back")
         else:
-            if not self.esc_fallback:
+            if not self.esc_fallback and t_s > self.cfg["estimator"]["esc_timeout_s"]:   # after start-up
                 self.esc_fallback = True
                 self.statustext(mavlink.MAV_SEVERITY_WARNING, "no ESC telemetry: actuator model for u0")
             w = np.sqrt(self.u_act)

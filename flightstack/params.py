@@ -376,6 +376,10 @@ _STUDY_RUN = {
     "controller": Str(doc="controller name or path"),
     "ks": Array((4,), 0.0, 1e4, doc="K_s override", default=None),
     "angular_acceleration": Str(("washout", "ideal"), "override of estimation.angular_acceleration", default=None),
+    "transport": Str(("inprocess", "mavlink"), "in one process, or plant and stack as two MAVLink processes", default="inprocess"),
+    "sensors": Str(doc="sensors name or path for MAVLink runs (default: the scenario's)", default=None),
+    "mocap_loss": Float(0.0, 1.0, "", "override of wifi.loss (MAVLink runs)", default=None),
+    "mocap_burst_s": Float(0.0, 100.0, "s", "override of wifi.burst_mean_s (MAVLink runs)", default=None),
     "washout_cutoff_hz": Float(0.1, 200.0, "Hz", "override of estimation.washout_cutoff_hz", default=None),
     "label": Str(default=""),
 }
@@ -383,6 +387,7 @@ STUDY_SCHEMA = {
     "study": {
         "description": Str(default=""),
         "sliding_held_max_lost_s": Float(0.0, 1e4, "s", "sliding counts as held if no channel is off its band longer", default=0.1),
+        "claims": Str(("sec4", "sec5", "none"), "which of the paper's claims to check", default="sec4"),
     },
     "runs": ListOf(_STUDY_RUN),
 }

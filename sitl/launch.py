@@ -10,7 +10,7 @@ import sys
 import time
 from pathlib import Path
 
-__all__ = ["free_udp_port", "fly_mavlink", "add_flight_parser", "main_flight"]
+__all__ = ["free_udp_port", "fly_mavlink", "mavlink_history", "add_flight_parser", "main_flight"]
 
 
 def free_udp_port() -> int:
@@ -77,6 +77,43 @@ def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, 
     return res
 
 
+def mavlink_history(res: dict, scenario):
+    """The flight's History from the stack's tlog, with the plant's truth (rotor speeds) merged
+    by tick and the metadata ``tools.metrics`` needs."""
+    import numpy as np
+
+    from tools.history import load_history
+    from tools.tlog import read_stack_tlog
+
+    out = Path(res["out"])
+    fs, pl = res.get("flightstack") or {}, res.get("sitl") or {}
+    sc = scenario.data
+    meta = {
+        "scenario": scenario.name, "controller": fs.get("controller", "?"), "ks": fs.get("ks", [0.0] * 4),
+        "control_rate_hz": sc["scenario"]["control_rate_hz"], "fault_time_s": scenario.fault_time_s,
+        "faults": sc["faults"], "sliding_band_factor": sc["metrics"]["sliding_band_factor"],
+        "crashed": str(pl.get("stop_reason", "")).startswith(("crashed", "non-finite")),
+        "crash_reason": pl.get("stop_reason", ""), "simulated_s": pl.get("simulated_s", 0.0),
+        "real_time_factor": pl.get("real_time_factor") or float("nan"), "transport": "mavlink",
+        "stack_events": fs.get("events", []), "rotor_limits_rad_s": None,
+    }
+    h = read_stack_tlog(out / "flightstack.tlog", meta)
+    ph = out / "plant_history.npz"
+    if ph.exists():
+        p = load_history(ph)
+        idx = {int(round(t * 1e6)): i for i, t in enumerate(p.t)}
+        rows = np.array([idx.get(int(round(t * 1e6)), -1) for t in h.t], dtype=int)
+        ok = rows >= 0
+        for key in ("rotor_speed_rad_s", "position_ned_m", "euler_rad", "rates_rad_s", "velocity_ned_m_s"):
+            v = np.full((len(h.t),) + p[key].shape[1:], np.nan)
+            v[ok] = p[key][rows[ok]]
+            h.data[key] = v
+    from sitl.vehicle import build_plant_params
+    pp = build_plant_params(scenario.airframe)
+    h.meta["rotor_limits_rad_s"] = [pp.w_min, pp.w_max]
+    return h
+
+
 def add_flight_parser(sub) -> None:
     f = sub.add_parser("flight", help="fly a scenario with the plant and the flight stack as two MAVLink processes")
     f.add_argument("scenario")
@@ -101,6 +138,19 @@ def main_flight(args, ks) -> int:
         for e in fs["events"]:
             print(f"  t = {e['t_s']:.3f} s: {e['text']}")
         print(f"  stack refused input: {fs['link']['refused']}, ticks {fs['ticks']}")
-    print(f"simulated {ticks / rate:.2f} s in {res['wall_s']:.2f} s wall ({ticks / rate / res['wall_s']:.1f}x real time)")
-    print(f"logs in {out}/: flightstack.tlog, sitl.tlog, plant_history.npz, *_stats.json")
+    print(f"simulated {ticks / rate:.2f} s; lockstep loop at {pl.get('real_time_factor') or 0:.1f}x real time"
+          if pl else "")
+    if fs and (Path(out) / "flightstack.tlog").exists():
+        import json as _json
+
+        from tools.figures import write_figures
+        from tools.metrics import flight_metrics
+
+        from .cli import _summary
+        h = mavlink_history(res, sc)
+        m = flight_metrics(h)
+        (Path(out) / "metrics.json").write_text(_json.dumps(m, indent=2))
+        write_figures([h], [m["controller"]], out, f"{sc.name} over MAVLink: {m['controller']} K_s {m['ks']}")
+        print(_summary(m))
+    print(f"logs in {out}/: flightstack.tlog, sitl.tlog, plant_history.npz, metrics.json, figures, *_stats.json")
     return 0 if res["plant_rc"] == 0 and res["stack_rc"] == 0 else 1

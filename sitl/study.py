@@ -117,6 +117,64 @@ def evaluate_claims(results: list[dict], thr: float) -> list[dict]:
     return claims
 
 
+FLIGHT_INDI_KS = (20.0, 20.0, 1.0, 1.0)
+FLIGHT_NDI_HG = (20.0, 50.0, 20.0, 10.0)
+FLIGHT_NDI_VHG = (80.0, 100.0, 20.0, 10.0)
+
+
+def _find_clean(results, scenario, controller, ks):
+    """A flight over the scenario's own link (no loss override)."""
+    for r in results:
+        m = r["metrics"]
+        if (m["scenario"] == scenario and m["controller"] == controller and np.allclose(m["ks"], ks)
+                and m.get("mocap_loss") is None and m.get("mocap_burst_s") is None):
+            return m
+    return None
+
+
+def evaluate_flight_claims(results: list[dict], thr: float) -> list[dict]:
+    """The paper's Sec. 5 statements next to what the MAVLink flights measured."""
+    def held(m):
+        return m is not None and _held(m, "sliding_lost_s", thr)
+
+    def meas(m):
+        if m is None:
+            return "not run"
+        return (f"lost {_fmt(m['sliding_lost_s'], 2)} s, rotor sat. {_fmt(m['rotor_saturated_s'], 2)} s"
+                + (f", crashed ({m['crash_reason']})" if m["crashed"] else ""))
+
+    claims = []
+    a = _find_clean(results, "flight_nofault", "indi-smc", FLIGHT_INDI_KS)
+    b = _find_clean(results, "flight_fault55", "indi-smc", FLIGHT_INDI_KS)
+    claims.append({"paper": "INDI-SMC/SMDO with K_s = diag(20, 20, 1, 1) holds its sliding surfaces with and "
+                            "without the damaged rotor",
+                   "measured": f"no fault: {meas(a)}; damaged: {meas(b)}",
+                   "reproduced": "n/a" if a is None or b is None else _yes(held(a) and held(b))})
+    for s, txt in (("flight_nofault", "without fault (Sec. 5.2: s_r diverges, s_q, s_T off for ~2 s)"),
+                   ("flight_fault55", "with the damaged rotor (Sec. 5.3)")):
+        m = _find_clean(results, s, "ndi-smc", FLIGHT_INDI_KS)
+        claims.append({"paper": f"NDI-SMC/SMDO with INDI's K_s does not hold sliding {txt}", "measured": meas(m),
+                       "reproduced": "n/a" if m is None else _yes(not held(m))})
+    m = _find_clean(results, "flight_nofault", "ndi-smc", FLIGHT_NDI_HG)
+    claims.append({"paper": "NDI-SMC/SMDO needs the high gain diag(20, 50, 20, 10) to hold sliding without fault",
+                   "measured": meas(m), "reproduced": "n/a" if m is None else _yes(held(m))})
+    m = _find_clean(results, "flight_fault55", "ndi-smc", FLIGHT_NDI_HG)
+    claims.append({"paper": "with the damaged rotor the high gain is not enough for NDI-SMC/SMDO",
+                   "measured": meas(m), "reproduced": "n/a" if m is None else _yes(not held(m))})
+    m = _find_clean(results, "flight_fault55", "ndi-smc", FLIGHT_NDI_VHG)
+    claims.append({"paper": "with the damaged rotor NDI-SMC/SMDO holds sliding with the very high gain "
+                            "diag(80, 100, 20, 10)",
+                   "measured": meas(m), "reproduced": "n/a" if m is None else _yes(held(m))})
+    v = m
+    i = _find_clean(results, "flight_fault55", "indi-smc", FLIGHT_INDI_KS)
+    if v is not None and i is not None:
+        claims.append({"paper": "damaged rotor: rotor 1 saturates at 3000 rpm for 0.3 s under NDI very high gain; "
+                                "INDI-SMC/SMDO stays within the limits",
+                       "measured": f"NDI-VHG rotor sat. {_fmt(v['rotor_saturated_s'], 2)} s; INDI {_fmt(i['rotor_saturated_s'], 2)} s",
+                       "reproduced": _yes(sum(i["rotor_saturated_s"]) == 0.0 and v["rotor_saturated_s"][0] > 0.0)})
+    return claims
+
+
 def format_table(results: list[dict]) -> str:
     """A Markdown table of the runs."""
     head = ("| scenario | controller | K_s | crashed | RMS err after t_f [deg] (phi, theta, psi) | "
@@ -132,6 +190,29 @@ def format_table(results: list[dict]) -> str:
             _fmt(m["max_abs_nu_eq"]), _fmt(m["max_abs_sigma"]), _fmt(sum(m["rotor_saturated_s"]), 2),
             f"{m['real_time_factor']:.0f}"]) + " |")
     return "\n".join(lines)
+
+
+def _fly_mavlink_run(run, sc, ctrl, d):
+    """One study run as two MAVLink processes; sensor overrides go to a sensors file in ``d``."""
+    import yaml
+
+    from flightstack.config import load_sensors
+
+    from .launch import fly_mavlink, mavlink_history
+    sensors = load_sensors(run["sensors"] or sc.data["sensors"])
+    if run["mocap_loss"] is not None:
+        sensors["wifi"]["loss"] = run["mocap_loss"]
+    if run["mocap_burst_s"] is not None:
+        sensors["wifi"]["burst_mean_s"] = run["mocap_burst_s"]
+    plain = {sec: {k: (v.tolist() if hasattr(v, "tolist") else v) for k, v in vals.items()}
+             for sec, vals in sensors.items()}
+    (d / "sensors.yaml").write_text(yaml.safe_dump(plain, sort_keys=False))
+    ctrl_file = d / "controller.yaml"
+    ctrl_plain = {sec: {k: (v.tolist() if hasattr(v, "tolist") else v) for k, v in vals.items()}
+                  for sec, vals in ctrl.items() if not sec.startswith("_")}
+    ctrl_file.write_text(yaml.safe_dump(ctrl_plain, sort_keys=False))
+    res = fly_mavlink(str(sc.path), d, str(ctrl_file), run["ks"], str(d / "sensors.yaml"), timeout_s=600)
+    return mavlink_history(res, sc)
 
 
 def run_study(study: str, out_dir: str | Path, figures: bool = True, echo=print) -> dict:
@@ -151,13 +232,21 @@ def run_study(study: str, out_dir: str | Path, figures: bool = True, echo=print)
         for key in ("angular_acceleration", "washout_cutoff_hz"):
             if run[key] is not None:
                 ctrl["estimation"][key] = run[key]
-        h = fly(sc, ctrl, run["ks"])
-        m = flight_metrics(h)
-        m["estimation"] = dict(ctrl["estimation"])
-        label = run["label"] or f"{m['controller']} {m['ks']}"
+        label = run["label"] or f"{ctrl['controller']['type']} {run['ks']}"
         slug = "".join(c if c.isalnum() else "_" for c in label).strip("_").lower()
         d = out / sc.name / f"{i:02d}_{slug}"
         d.mkdir(parents=True, exist_ok=True)
+        if run["transport"] == "mavlink":
+            h = _fly_mavlink_run(run, sc, ctrl, d)
+        else:
+            h = fly(sc, ctrl, run["ks"])
+        m = flight_metrics(h)
+        m["estimation"] = dict(ctrl["estimation"])
+        m["transport"] = run["transport"]
+        if run["transport"] == "mavlink":
+            m["failsafe_s"] = next((e["t_s"] for e in h.meta["stack_events"] if e["text"].startswith("FAILSAFE")), None)
+            m["mocap_loss"] = run["mocap_loss"]
+            m["mocap_burst_s"] = run["mocap_burst_s"]
         save_history(d / "history.npz", h)
         (d / "metrics.json").write_text(json.dumps(m, indent=2))
         if figures:
@@ -170,7 +259,9 @@ def run_study(study: str, out_dir: str | Path, figures: bool = True, echo=print)
         for name, runs in by_scenario.items():
             write_figures([h for h, _ in runs], [lab for _, lab in runs], out / name / "comparison",
                           f"{name}: comparison")
-    claims = evaluate_claims(results, thr)
+    kind = spec["study"]["claims"]
+    claims = evaluate_claims(results, thr) if kind == "sec4" else (
+        evaluate_flight_claims(results, thr) if kind == "sec5" else [])
     table = format_table(results)
     md = ["# Sec. 4 study", "", table, "", "| paper says | measured | reproduced |", "|---|---|---|"]
     md += [f"| {c['paper']} | {c['measured']} | {c['reproduced']} |" for c in claims]

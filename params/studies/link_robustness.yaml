@@ -1,0 +1,10 @@
+# INDI-SMC/SMDO, damaged rotor, over MAVLink: mocap loss of 0, 10, 30, 50 % and 200 ms bursts.
+study:
+  description: "Link robustness: mocap loss and loss bursts on the Wi-Fi relay"
+  claims: none
+runs:
+  - {scenario: flight_fault55, controller: flight_indi_smc, transport: mavlink, mocap_loss: 0.0, mocap_burst_s: 0.0, label: "loss 0 %"}
+  - {scenario: flight_fault55, controller: flight_indi_smc, transport: mavlink, mocap_loss: 0.1, mocap_burst_s: 0.0, label: "loss 10 %"}
+  - {scenario: flight_fault55, controller: flight_indi_smc, transport: mavlink, mocap_loss: 0.3, mocap_burst_s: 0.0, label: "loss 30 %"}
+  - {scenario: flight_fault55, controller: flight_indi_smc, transport: mavlink, mocap_loss: 0.5, mocap_burst_s: 0.0, label: "loss 50 %"}
+  - {scenario: flight_fault55, controller: flight_indi_smc, transport: mavlink, mocap_loss: 0.0, mocap_burst_s: 0.2, label: "200 ms bursts"}
