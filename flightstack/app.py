@@ -10,8 +10,10 @@ Lockstep (default): every HIL_SENSOR is answered before the plant steps; the clo
 Real time (``--realtime``): a wall-clock loop at the loop rate uses the newest IMU sample.
 
 Modes: MISSION (the scenario's commands), FAILSAFE (mocap older than ``mocap_timeout_s``: level
-at the current heading, descend at ``descent_rate_m_s``, then LANDED: motors to idle), and a
-motors-safe state when the IMU falls silent in real time.
+at the current heading, descend at ``descent_rate_m_s``), LANDED (motors to idle, once the thrust
+command stays below ``landed_thrust_ratio`` g for ``landed_time_s``, or ``landing_margin_s``
+after the descent from the failsafe height should have ended), and a motors-safe state when the
+IMU falls silent in real time.
 """
 from __future__ import annotations
 
@@ -54,7 +56,7 @@ class FlightStack:
     ks : optional K_s override
     """
 
-    def __init__(self, scenario, controller, stack, plant, log_dir, realtime=False, ks=None):
+    def __init__(self, scenario, controller, stack, plant, log_dir, realtime=False, ks=None, bind=None):
         self.sc = load_scenario(scenario)
         self.ctrl_cfg = load_controller(controller or self.sc.data["controller"])
         self.cfg = load_stack(stack or self.sc.data["stack"])
@@ -83,7 +85,7 @@ class FlightStack:
         log_dir.mkdir(parents=True, exist_ok=True)
         self.log_dir = log_dir
         self.tlog = TlogWriter(log_dir / "flightstack.tlog")
-        self.link = MavUdp(None, plant, st["system_id"], mavlink.MAV_COMP_ID_AUTOPILOT1,
+        self.link = MavUdp(bind, plant, st["system_id"], mavlink.MAV_COMP_ID_AUTOPILOT1,
                            accept_system=st["plant_system_id"], tlog=self.tlog, clock_us=self.clock.stamp_us)
         # state
         self.mode = MISSION
@@ -233,9 +235,11 @@ class FlightStack:
                 self.landed_timer += self.dt
             else:
                 self.landed_timer = 0.0
-            if self.landed_timer >= fs["landed_time_s"]:
+            overdue = t_s - self.failsafe_t0 > max(self.failsafe_h0, 0.0) / fs["descent_rate_m_s"] + fs["landing_margin_s"]
+            if self.landed_timer >= fs["landed_time_s"] or overdue:
                 self.mode = LANDED
-                self.statustext(mavlink.MAV_SEVERITY_CRITICAL, "FAILSAFE: landed, motors idle")
+                self.statustext(mavlink.MAV_SEVERITY_CRITICAL,
+                                "FAILSAFE: landed, motors idle" + (" (descent time over)" if overdue else ""))
 
     def _setpoint(self, t_s, meas):
         if self.mode == MISSION:
@@ -358,6 +362,7 @@ def main(argv=None) -> int:
     r.add_argument("--params", help="flight-stack settings name or path (default: the scenario's)")
     r.add_argument("--ks", help="K_s override KP,KQ,KR,KT")
     r.add_argument("--plant", default="127.0.0.1:14560", help="plant address HOST:PORT")
+    r.add_argument("--bind", help="HOST:PORT of the stack's plant-link socket (default: any free port)")
     r.add_argument("--log", default="runs/flight", help="log folder")
     r.add_argument("--realtime", action="store_true")
     a = p.parse_args(argv)
@@ -367,9 +372,12 @@ def main(argv=None) -> int:
             from sitl.cli import _ks
             ks = _ks(a.ks)
         fs = FlightStack(a.scenario, a.controller, a.params, parse_address(a.plant, "--plant"), a.log,
-                         a.realtime, ks)
+                         a.realtime, ks, parse_address(a.bind, "--bind") if a.bind else None)
     except (ParamError, ValueError, argparse.ArgumentTypeError) as exc:
         print(f"flightstack: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"flightstack: error: --bind {a.bind}: {exc.strerror}", file=sys.stderr)
         return 2
     rc = fs.run()
     s = fs.stats

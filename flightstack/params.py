@@ -420,6 +420,8 @@ SENSORS_SCHEMA = {
         "burst_mean_s": Float(0.0, 100.0, "s", "mean duration of a loss burst (0: no bursts)"),
         "burst_gap_mean_s": Float(0.001, 1e5, "s", "mean time between bursts"),
         "reorder": Float(0.0, 1.0, "", "probability that a packet is held back one frame period"),
+        "outages": ListOf({"start_s": Float(0.0, 1e5, "s"), "end_s": Float(0.0, 1e5, "s")},
+                          "windows in which every packet is lost", default=[]),
     },
     "esc": {
         "rate_hz": Float(0.0, 10000.0, "Hz", "ESC_STATUS rate (0: no telemetry)"),
@@ -449,6 +451,7 @@ STACK_SCHEMA = {
         "descent_rate_m_s": Float(0.1, 10.0, "m/s", "FAILSAFE descent rate (Paparazzi 1.5 m/s)"),
         "landed_thrust_ratio": Float(0.0, 1.0, "", "T_c/m below ratio x g for landed_time_s in FAILSAFE: landed"),
         "landed_time_s": Float(0.01, 10.0, "s"),
+        "landing_margin_s": Float(0.0, 60.0, "s", "FAILSAFE: motors idle this long after the descent from the failsafe height should have ended"),
         "imu_timeout_s": Float(0.001, 10.0, "s", "real time: no HIL_SENSOR for this long: motors safe"),
         "plant_timeout_s": Float(0.1, 600.0, "s", "no message from the plant for this long: stop"),
     },

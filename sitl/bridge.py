@@ -124,6 +124,7 @@ class PlantProcess:
         self.running = True
         self.stop_reason = ""
         self.k = 0
+        self.max_touchdown = 0.0
 
     # ---------------------------------------------------------------- sensors
     def _sensor_messages(self, t_s: float, t_us: int) -> list:
@@ -235,6 +236,7 @@ class PlantProcess:
                 advance(self.x, self.w_cmd, self.wind[k * self.n_sub:(k + 1) * self.n_sub + 1], mu, self.n_sub,
                         self.dt_plant, self.plant, self.out)
                 hc = self.sc.data["commands"]["height_m"]
+                self.max_touchdown = max(self.max_touchdown, self.out[6])
                 code = _crash_code(self.x, self.out, hc, limits[0], 1e9, limits[2], airborne)
                 airborne = airborne or self.x[17] < 0.5
                 if code:
@@ -263,7 +265,8 @@ class PlantProcess:
         meta = {"scenario": self.sc.name, "sensors": self.sensors["sensors"]["description"],
                 "stop_reason": self.stop_reason, "ticks": n, "link": self.link.stats.as_dict(),
                 "wifi_sent": self.wifi.sent, "wifi_lost": self.wifi.lost, "realtime": self.realtime,
-                "simulated_s": n * self.dt, "loop_wall_s": getattr(self, "loop_wall_s", None),
+                "simulated_s": n * self.dt, "max_touchdown_speed_m_s": self.max_touchdown,
+                "landed": bool(self.x[17] > 0.5), "loop_wall_s": getattr(self, "loop_wall_s", None),
                 "real_time_factor": (n * self.dt / self.loop_wall_s) if getattr(self, "loop_wall_s", None) else None}
         save_history(self.log_dir / "plant_history.npz", History(data=data, meta=meta))
         (self.log_dir / "sitl_stats.json").write_text(json.dumps(meta, indent=2))

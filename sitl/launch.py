@@ -21,15 +21,18 @@ def free_udp_port() -> int:
 
 
 def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, stack=None,
-                realtime=False, timeout_s=None, port=None, extra_env=None) -> dict:
+                realtime=False, timeout_s=None, port=None, extra_env=None, stack_port=None,
+                while_flying=None) -> dict:
     """Run plant and stack as two processes; return both stats dicts and the exit codes.
 
     Both processes are stopped (SIGTERM, then SIGKILL) on a timeout or on Ctrl-C; their logs
-    stay in ``out_dir``.
+    stay in ``out_dir``. ``while_flying(elapsed_s, plant_proc, stack_proc)``, if given, is called
+    about every 20 ms while they run (tests use it to inject traffic or signals).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     port = port or free_udp_port()
+    res_ports = {"plant_port": port, "stack_port": stack_port}
     py = sys.executable
     env = dict(os.environ, **(extra_env or {}))
     plant_cmd = [py, "-m", "sitl.bridge", "run", str(scenario), "--bind", f"127.0.0.1:{port}", "--log", str(out)]
@@ -42,6 +45,8 @@ def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, 
         stack_cmd += ["--ks", ",".join(f"{v:g}" for v in ks)]
     if stack:
         stack_cmd += ["--params", str(stack)]
+    if stack_port:
+        stack_cmd += ["--bind", f"127.0.0.1:{stack_port}"]
     if realtime:
         plant_cmd.append("--realtime")
         stack_cmd.append("--realtime")
@@ -58,6 +63,8 @@ def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, 
             while plant.poll() is None or stack.poll() is None:
                 if timeout_s is not None and time.monotonic() - t0 > timeout_s:
                     raise TimeoutError
+                if while_flying is not None:
+                    while_flying(time.monotonic() - t0, plant, stack)
                 time.sleep(0.02)
         except (KeyboardInterrupt, TimeoutError):
             for p in (stack, plant):
@@ -70,7 +77,7 @@ def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, 
                     p.kill()
                     p.wait()
         wall = time.monotonic() - t0
-    res = {"plant_rc": plant.returncode, "stack_rc": stack.returncode, "wall_s": wall, "out": str(out)}
+    res = {"plant_rc": plant.returncode, "stack_rc": stack.returncode, "wall_s": wall, "out": str(out), **res_ports}
     for name in ("sitl_stats.json", "flightstack_stats.json"):
         f = out / name
         res[name.split("_")[0]] = json.loads(f.read_text()) if f.exists() else None
@@ -96,6 +103,7 @@ def mavlink_history(res: dict, scenario):
         "crash_reason": pl.get("stop_reason", ""), "simulated_s": pl.get("simulated_s", 0.0),
         "real_time_factor": pl.get("real_time_factor") or float("nan"), "transport": "mavlink",
         "stack_events": fs.get("events", []), "rotor_limits_rad_s": None,
+        "mocap_sent": pl.get("wifi_sent"), "mocap_lost": pl.get("wifi_lost"),
     }
     h = read_stack_tlog(out / "flightstack.tlog", meta)
     ph = out / "plant_history.npz"

@@ -179,8 +179,8 @@ def format_table(results: list[dict]) -> str:
     """A Markdown table of the runs."""
     head = ("| scenario | controller | K_s | crashed | RMS err after t_f [deg] (phi, theta, psi) | "
             "sliding lost [s] (p, q, r, T) | max abs nu_eq (p, q, r, T) | max abs sigma (p, q, r, T) | "
-            "rotor sat. [s] | RTF |")
-    lines = [head, "|" + "---|" * 10]
+            "rotor sat. [s] | height RMS [m] | mocap lost | failsafe at [s] | RTF |")
+    lines = [head, "|" + "---|" * 13]
     for r in results:
         m = r["metrics"]
         pf = m["rms_error_post_fault_deg"] or {}
@@ -188,7 +188,9 @@ def format_table(results: list[dict]) -> str:
             m["scenario"], r["label"] or m["controller"], _fmt(m["ks"]), "yes" if m["crashed"] else "no",
             _fmt([pf.get("phi"), pf.get("theta"), pf.get("psi")], 2), _fmt(m["sliding_lost_s"], 2),
             _fmt(m["max_abs_nu_eq"]), _fmt(m["max_abs_sigma"]), _fmt(sum(m["rotor_saturated_s"]), 2),
-            f"{m['real_time_factor']:.0f}"]) + " |")
+            _fmt(m["height_rms_error_m"], 2),
+            "-" if m.get("mocap_lost_fraction") is None else f"{100 * m['mocap_lost_fraction']:.0f} %",
+            _fmt(m.get("failsafe_s"), 3), f"{m['real_time_factor']:.0f}"]) + " |")
     return "\n".join(lines)
 
 
@@ -246,6 +248,8 @@ def run_study(study: str, out_dir: str | Path, figures: bool = True, echo=print)
         if run["transport"] == "mavlink":
             m["failsafe_s"] = next((e["t_s"] for e in h.meta["stack_events"] if e["text"].startswith("FAILSAFE")), None)
             m["mocap_loss"] = run["mocap_loss"]
+            sent, lost = h.meta.get("mocap_sent"), h.meta.get("mocap_lost")
+            m["mocap_lost_fraction"] = (lost / sent) if sent else None
             m["mocap_burst_s"] = run["mocap_burst_s"]
         save_history(d / "history.npz", h)
         (d / "metrics.json").write_text(json.dumps(m, indent=2))

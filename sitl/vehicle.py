@@ -241,8 +241,9 @@ def advance(x, w_cmd, wind_seq, effectiveness, n_sub, dt, P, out):
     n_sub : int, number of steps; dt : float, step, s
     P : PlantParams
     out : (OUT_SIZE,) output: angular acceleration and specific force at the final state (what
-        an ideal gyro differentiator and accelerometer would sense), the largest descent speed
-        at a ground contact during the call, and the rotor thrusts.
+        an ideal gyro differentiator and accelerometer would sense; a ground impact during the
+        call adds its impulse averaged over the call), the largest descent speed at a ground
+        contact during the call, and the rotor thrusts.
     """
     k1 = np.empty(_DERIV)
     k2 = np.empty(_DERIV)
@@ -253,6 +254,7 @@ def advance(x, w_cmd, wind_seq, effectiveness, n_sub, dt, P, out):
     scratch = np.empty(20)
     wm = np.empty(3)
     touchdown = 0.0
+    dv_ground = np.zeros(3)         # velocity removed by ground contact in this call (NED)
     for j in range(n_sub):
         w0 = wind_seq[j]
         w1 = wind_seq[j + 1]
@@ -281,6 +283,8 @@ def advance(x, w_cmd, wind_seq, effectiveness, n_sub, dt, P, out):
             _hold_on_ground(x)
         elif x[2] > 0.0:                # reached the ground from above
             touchdown = max(touchdown, x[5])
+            for a in range(3):
+                dv_ground[a] -= x[3 + a]
             _hold_on_ground(x)
     # what the sensors see at the final state
     derivative(x, w_cmd, wind_seq[n_sub], effectiveness, P, k1, thr, scratch)
@@ -292,6 +296,10 @@ def advance(x, w_cmd, wind_seq, effectiveness, n_sub, dt, P, out):
     else:
         acc = k1[3:6].copy()
         out[0:3] = k1[10:13]
+    if n_sub > 0:
+        # the impact: its impulse averaged over the call, as a sampled accelerometer senses it
+        for a in range(3):
+            acc[a] += dv_ground[a] / (n_sub * dt)
     acc[2] -= P.gravity
     out[3:6] = R.T @ acc
     out[6] = touchdown

@@ -17,5 +17,6 @@ failsafe:
   descent_rate_m_s: 1.5
   landed_thrust_ratio: 0.6
   landed_time_s: 0.25
+  landing_margin_s: 1.0
   imu_timeout_s: 0.05
   plant_timeout_s: 3.0

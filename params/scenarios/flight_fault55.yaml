@@ -22,3 +22,4 @@ faults:
   - {rotor: 3, effectiveness: 0.45, time_s: 0.0}   # the damaged rotor: 5 cm off the disk, ~55 % lost, flown from the start
 metrics:
   post_fault_from_s: 1.0          # the manoeuvre window
+  crash_touchdown_speed_m_s: 2.0  # a landing at the failsafe descent rate (1.5 m/s) is not a crash

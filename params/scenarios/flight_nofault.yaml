@@ -21,3 +21,4 @@ wind:
 faults: []
 metrics:
   post_fault_from_s: 1.0          # the manoeuvre window
+  crash_touchdown_speed_m_s: 2.0  # a landing at the failsafe descent rate (1.5 m/s) is not a crash

@@ -41,7 +41,8 @@ class WifiLink:
             self.bad = r.random() >= self.p_bad_to_good
         else:
             self.bad = r.random() < self.p_good_to_bad
-        if self.bad or (c["loss"] > 0.0 and r.random() < c["loss"]):
+        outage = any(o["start_s"] <= t_s < o["end_s"] for o in c["outages"])
+        if self.bad or outage or (c["loss"] > 0.0 and r.random() < c["loss"]):
             self.lost += 1
             return
         delay = c["latency_s"] + (r.exponential(c["jitter_s"]) if c["jitter_s"] > 0.0 else 0.0)
