@@ -22,6 +22,7 @@ import json
 import math
 import signal
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -33,7 +34,7 @@ from flightstack.estimation.ins import Ins, fill_measurement
 from flightstack.link.mavio import MavUdp, TlogWriter, mavlink, parse_address
 from flightstack.link.telemetry import (DEBUG_LAYOUT, DEBUG_NAME, DEBUG_SIZE, END_OF_FLIGHT,
                                         controls_from_speeds)
-from flightstack.loop import LockstepClock, Scheduler, WallClock
+from flightstack.loop import LockstepClock, PeriodMeter, Scheduler, WallClock
 from flightstack.params import ParamError
 from flightstack.stack import MEAS_SIZE, OUTPUT_FIELDS, FlightController
 
@@ -81,6 +82,8 @@ class FlightStack:
         self.ins = Ins(self.cfg["estimator"], self.dt, self.g)
         self.realtime = realtime
         self.clock = WallClock(self.rate) if realtime else LockstepClock(LOG_EPOCH_UNIX_S)
+        self.meter = PeriodMeter(self.rate)
+        self.clock_offset_us = None
         log_dir = Path(log_dir)
         log_dir.mkdir(parents=True, exist_ok=True)
         self.log_dir = log_dir
@@ -307,35 +310,44 @@ class FlightStack:
                 self.sched.run_tick(self.imu_time_us * 1e-6)
 
     def _run_realtime(self):
+        """Real time: the IMU drives the loop (one tick per HIL_SENSOR, as it arrives); silence
+        beyond ``imu_timeout_s`` sends the motors to idle; TIMESYNC at 1 Hz measures the offset
+        between the plant's and this process's clocks."""
         fs = self.cfg["failsafe"]
-        last_imu_wall = None
+        meter = self.meter
+        silent_since = time.perf_counter()
         safe = False
+        next_sync = 0.0
         while self.running:
-            t = self.clock.wait_next()
-            if self._dispatch(self.link.receive()):
-                last_imu_wall = t
-                if safe:
-                    safe = False
-                    self.statustext(mavlink.MAV_SEVERITY_NOTICE, "IMU back")
-            if last_imu_wall is None:
-                if t > fs["plant_timeout_s"]:
+            if not self.link.wait(fs["imu_timeout_s"]):
+                now = time.perf_counter()
+                if now - silent_since > fs["plant_timeout_s"]:
                     self.stop_reason = f"plant silent for {fs['plant_timeout_s']:g} s"
                     print(f"flightstack: {self.stop_reason}; stopping", file=sys.stderr)
                     return
-                continue
-            silent = t - last_imu_wall
-            if silent > fs["plant_timeout_s"]:
-                self.stop_reason = f"plant silent for {fs['plant_timeout_s']:g} s"
-                print(f"flightstack: {self.stop_reason}; stopping", file=sys.stderr)
-                return
-            if silent > fs["imu_timeout_s"]:
-                if not safe:
+                if self.ticks and not safe:
                     safe = True
                     self.statustext(mavlink.MAV_SEVERITY_EMERGENCY, "IMU silent: motors to idle")
-                self.link.send(mavlink.MAVLink_hil_actuator_controls_message(
-                    self.imu_time_us, [0.0] * 16, 0, 0))
+                if safe:
+                    self.link.send(mavlink.MAVLink_hil_actuator_controls_message(self.imu_time_us, [0.0] * 16, 0, 0))
                 continue
+            msgs = self.link.receive()
+            for m in msgs:
+                if m.get_type() == "TIMESYNC" and m.tc1 != 0:
+                    now_ns = time.perf_counter_ns()
+                    rtt = now_ns - m.ts1
+                    self.clock_offset_us = (m.tc1 - (m.ts1 + rtt / 2)) / 1000.0
+            if not self._dispatch(msgs):
+                continue
+            silent_since = meter.start()
+            if safe:
+                safe = False
+                self.statustext(mavlink.MAV_SEVERITY_NOTICE, "IMU back")
             self.sched.run_tick(self.imu_time_us * 1e-6)
+            if silent_since >= next_sync:
+                next_sync = silent_since + 1.0
+                self.link.send(mavlink.MAVLink_timesync_message(0, time.perf_counter_ns()))
+            meter.end()
 
     def _finish(self):
         stats = {"ticks": self.ticks, "stop_reason": self.stop_reason, "mode": self.mode,
@@ -344,9 +356,11 @@ class FlightStack:
                  "controller": self.ctrl_cfg["controller"]["type"],
                  "ks": [float(v) for v in self.params.k_s], "scenario": self.sc.name}
         if self.realtime:
-            stats["jitter_us"] = self.clock.jitter_us()
-            stats["overruns"] = self.clock.overruns
-            stats["missed_deadlines"] = self.clock.missed
+            st = self.meter.stats()
+            stats["jitter_us"] = {k: st[k] for k in ("p50", "p99", "max", "ticks")}
+            stats["overruns"] = self.meter.overruns
+            stats["missed_deadlines"] = st["missed_deadlines"]
+            stats["clock_offset_us"] = self.clock_offset_us
         (self.log_dir / "flightstack_stats.json").write_text(json.dumps(stats, indent=2))
         self.tlog.close()
         self.link.close()

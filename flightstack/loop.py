@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Task", "Scheduler", "LockstepClock", "WallClock"]
+__all__ = ["Task", "Scheduler", "LockstepClock", "WallClock", "PeriodMeter"]
 
 
 @dataclass
@@ -115,3 +115,37 @@ class WallClock:
             return {"p50": None, "p99": None, "max": None, "ticks": 0}
         return {"p50": float(np.percentile(a, 50)), "p99": float(np.percentile(a, 99)),
                 "max": float(a.max()), "ticks": int(a.size)}
+
+
+class PeriodMeter:
+    """Period jitter and deadlines of a loop driven by external events (the IMU in real time).
+
+    ``start()`` at the beginning and ``end()`` at the end of every tick. Jitter is the deviation
+    of the interval between tick starts from the nominal period; a tick whose work outlasts the
+    period is an overrun; an interval longer than 1.5 periods is a missed deadline (a sample
+    handled a period late or skipped).
+    """
+
+    def __init__(self, rate_hz: float):
+        self.period = 1.0 / rate_hz
+        self.starts: list = []
+        self.overruns = 0
+        self._t = None
+
+    def start(self) -> float:
+        self._t = time.perf_counter()
+        self.starts.append(self._t)
+        return self._t
+
+    def end(self) -> None:
+        if self._t is not None and time.perf_counter() - self._t > self.period:
+            self.overruns += 1
+
+    def stats(self) -> dict:
+        a = np.diff(np.asarray(self.starts))
+        if a.size == 0:
+            return {"p50": None, "p99": None, "max": None, "ticks": 0, "missed_deadlines": 0}
+        dev = np.abs(a - self.period) * 1e6
+        return {"p50": float(np.percentile(dev, 50)), "p99": float(np.percentile(dev, 99)),
+                "max": float(dev.max()), "ticks": int(a.size + 1),
+                "missed_deadlines": int(np.count_nonzero(a > 1.5 * self.period))}

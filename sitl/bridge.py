@@ -125,6 +125,7 @@ class PlantProcess:
         self.stop_reason = ""
         self.k = 0
         self.max_touchdown = 0.0
+        self.late_answers = 0          # real time: ticks integrated without this tick's answer
 
     # ---------------------------------------------------------------- sensors
     def _sensor_messages(self, t_s: float, t_us: int) -> list:
@@ -173,8 +174,8 @@ class PlantProcess:
                 self.w_cmd = speeds_from_controls(m.controls, self.plant.w_min, self.plant.w_max)
                 if m.time_usec == t_us:
                     answered = True
-            elif t == "TIMESYNC" and m.tc1 == 0:
-                self.link.send(mavlink.MAVLink_timesync_message(int(self.clock.stamp_us() * 1000), m.ts1))
+            elif t == "TIMESYNC" and m.tc1 == 0:     # answer with this process's clock, ns
+                self.link.send(mavlink.MAVLink_timesync_message(time.perf_counter_ns(), m.ts1))
         return answered
 
     # ---------------------------------------------------------------- run
@@ -216,7 +217,16 @@ class PlantProcess:
                     self.clock.set(t_us)
                 self.link.send(*self._sensor_messages(t_s, t_us))
                 if self.realtime:
-                    self._handle(self.link.receive(), t_us)
+                    # the answer to this sample usually comes within a fraction of a tick: wait
+                    # for it up to half a period, then integrate with the newest command
+                    deadline = time.perf_counter() + 0.5 * self.dt
+                    answered = self._handle(self.link.receive(), t_us)
+                    while not answered and self.running:
+                        rest = deadline - time.perf_counter()
+                        if rest <= 0 or not self.link.wait(rest):
+                            break
+                        answered = self._handle(self.link.receive(), t_us)
+                    self.late_answers += 0 if answered else 1
                 else:
                     waited = 0.0
                     while self.running:
@@ -268,6 +278,10 @@ class PlantProcess:
                 "simulated_s": n * self.dt, "max_touchdown_speed_m_s": self.max_touchdown,
                 "landed": bool(self.x[17] > 0.5), "loop_wall_s": getattr(self, "loop_wall_s", None),
                 "real_time_factor": (n * self.dt / self.loop_wall_s) if getattr(self, "loop_wall_s", None) else None}
+        if self.realtime:
+            meta["jitter_us"] = self.clock.jitter_us()
+            meta["missed_deadlines"] = self.clock.missed
+            meta["late_answers"] = self.late_answers
         save_history(self.log_dir / "plant_history.npz", History(data=data, meta=meta))
         (self.log_dir / "sitl_stats.json").write_text(json.dumps(meta, indent=2))
         self.tlog.close()
