@@ -76,7 +76,8 @@ def main() -> None:
     print(f"real time {a.realtime_s:g} s at 512 Hz: plant tick lateness p50 {pj['p50']:.1f} us, p99 {pj['p99']:.1f} us, "
           f"max {pj['max']:.0f} us, missed deadlines {pl['missed_deadlines']}, late answers {pl['late_answers']}")
     print(f"  stack period jitter p50 {sj['p50']:.1f} us, p99 {sj['p99']:.1f} us, max {sj['max']:.0f} us, "
-          f"overruns {st['overruns']}, missed deadlines {st['missed_deadlines']}, ticks {sj['ticks']}")
+          f"overruns {st['overruns']}, late ticks (interval > 1.5 periods) {st['late_ticks']}, "
+          f"missed deadlines (IMU samples skipped) {st['missed_deadlines']}, ticks {sj['ticks']}")
 
 
 if __name__ == "__main__":

@@ -18,6 +18,7 @@ IMU falls silent in real time.
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import math
 import signal
@@ -83,6 +84,7 @@ class FlightStack:
         self.realtime = realtime
         self.clock = WallClock(self.rate) if realtime else LockstepClock(LOG_EPOCH_UNIX_S)
         self.meter = PeriodMeter(self.rate)
+        self.samples_skipped = 0
         self.clock_offset_us = None
         log_dir = Path(log_dir)
         log_dir.mkdir(parents=True, exist_ok=True)
@@ -161,6 +163,8 @@ class FlightStack:
         for m in msgs:
             t = m.get_type()
             if t == "HIL_SENSOR":
+                if got_imu:
+                    self.samples_skipped += 1     # an older sample superseded before its tick ran
                 self.gyro = np.array([m.xgyro, m.ygyro, m.zgyro])
                 self.accel = np.array([m.xacc, m.yacc, m.zacc])
                 self.imu_time_us = m.time_usec
@@ -279,12 +283,16 @@ class FlightStack:
             self.stop_reason = f"signal {signal.Signals(signum).name}"
         old = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
         try:
+            gc.collect()
+            gc.freeze()                                # no collector pauses in the loop: the loop
+            gc.disable()                               # makes no reference cycles (refcounting frees)
             self.link.send(self._heartbeat())          # the stack speaks first
             if self.realtime:
                 self._run_realtime()
             else:
                 self._run_lockstep()
         finally:
+            gc.enable()
             for s, h in old.items():
                 signal.signal(s, h)
             self._finish()
@@ -359,7 +367,8 @@ class FlightStack:
             st = self.meter.stats()
             stats["jitter_us"] = {k: st[k] for k in ("p50", "p99", "max", "ticks")}
             stats["overruns"] = self.meter.overruns
-            stats["missed_deadlines"] = st["missed_deadlines"]
+            stats["late_ticks"] = st["missed_deadlines"]       # interval > 1.5 periods
+            stats["missed_deadlines"] = self.samples_skipped   # IMU samples never given their own tick
             stats["clock_offset_us"] = self.clock_offset_us
         (self.log_dir / "flightstack_stats.json").write_text(json.dumps(stats, indent=2))
         self.tlog.close()

@@ -122,8 +122,8 @@ class PeriodMeter:
 
     ``start()`` at the beginning and ``end()`` at the end of every tick. Jitter is the deviation
     of the interval between tick starts from the nominal period; a tick whose work outlasts the
-    period is an overrun; an interval longer than 1.5 periods is a missed deadline (a sample
-    handled a period late or skipped).
+    period is an overrun; an interval longer than 1.5 periods is counted as a late tick
+    (``missed_deadlines`` in :meth:`stats`; the flight stack also counts samples it skipped).
     """
 
     def __init__(self, rate_hz: float):

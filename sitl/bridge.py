@@ -16,6 +16,7 @@ The plant, wind and faults are exactly those of the in-process runner (``sitl.ve
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import math
 import signal
@@ -193,6 +194,9 @@ class PlantProcess:
                   crit["crash_touchdown_speed_m_s"])
         airborne = False
         try:
+            gc.collect()
+            gc.freeze()                                # no collector pauses in the loop: the loop
+            gc.disable()                               # makes no reference cycles (refcounting frees)
             print(f"sitl: listening on {self.link.address[0]}:{self.link.address[1]}", flush=True)
             waited = 0.0
             while self.running and self.link.peer is None:       # the stack speaks first
@@ -262,6 +266,7 @@ class PlantProcess:
                                                               f"{END_OF_FLIGHT} ({self.stop_reason})".encode()[:50]))
             return 0
         finally:
+            gc.enable()
             for s, h in old.items():
                 signal.signal(s, h)
             self._save(hist)
