@@ -302,7 +302,7 @@ class FlightStack:
         timeout = self.cfg["failsafe"]["plant_timeout_s"]
         waited = 0.0
         while self.running:
-            if not self.link.wait(min(0.5, timeout)):
+            if not self.link.wait(min(0.5, timeout), spin_s=0.005):
                 waited += min(0.5, timeout)
                 if self.ticks == 0 and waited < timeout:
                     self.link.send(self._heartbeat())   # plant not up yet: say hello again

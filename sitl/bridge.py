@@ -120,6 +120,7 @@ class PlantProcess:
         self.out = np.zeros(OUT_SIZE)
         advance(self.x, self.x[13:17].copy(), self.wind[0:1], np.ones(4), 0, self.dt_plant, self.plant, self.out)
         self.w_cmd = np.full(4, self.plant.w_min)
+        Imu(self.sensors["imu"], self.dt, np.random.default_rng(0)).sample(np.zeros(3), np.zeros(3))   # compile
         _crash_code(self.x, self.out, 0.0, 0.0, 1.0, 1.0, False)    # compile before the first tick
         _truth_row(np.zeros(23), 0.0, self.x, self.w_cmd, 1.0, 0.0)
         self.running = True
@@ -156,7 +157,7 @@ class PlantProcess:
                                                                          [max(0, min(65535, r)) for r in rpm], [0] * 4))
         xl = x.tolist()
         lat, lon = ned_to_latlon(xl[0], xl[1])
-        mg = np.clip(np.rint(out[3:6] * (1000.0 / 9.80665)), -32768, 32767).astype(int).tolist()
+        mg = [int(max(-32768, min(32767, round(v * (1000.0 / 9.80665))))) for v in out[3:6].tolist()]
         msgs.append(mavlink.MAVLink_hil_state_quaternion_message(
             t_us, xl[6:10], xl[10], xl[11], xl[12], lat, lon, int(round(-xl[2] * 1000.0)),
             int(round(xl[3] * 100.0)), int(round(xl[4] * 100.0)), int(round(xl[5] * 100.0)), 0, 0, *mg))
@@ -234,7 +235,7 @@ class PlantProcess:
                 else:
                     waited = 0.0
                     while self.running:
-                        if self.link.wait(0.25):
+                        if self.link.wait(0.25, spin_s=0.005):
                             if self._handle(self.link.receive(), t_us):
                                 break
                         else:

@@ -15,6 +15,7 @@ import os
 import select
 import socket
 import struct
+import time
 from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -134,8 +135,18 @@ class MavUdp:
         if self.tlog is not None:
             self.tlog.write(self.clock_us(), msg.pack(self._logmav))
 
-    def wait(self, timeout_s: float) -> bool:
-        """True if a datagram is waiting (or arrives within ``timeout_s``)."""
+    def wait(self, timeout_s: float, spin_s: float = 0.0) -> bool:
+        """True if a datagram is waiting (or arrives within ``timeout_s``).
+
+        ``spin_s`` > 0 polls without sleeping for up to that long first: in lockstep the peer
+        answers within a fraction of a millisecond, and a sleeping wake-up costs more than that.
+        """
+        if spin_s > 0.0:
+            end = time.perf_counter() + min(spin_s, timeout_s)
+            sel, sock = select.select, [self.sock]
+            while time.perf_counter() < end:
+                if sel(sock, [], [], 0)[0]:
+                    return True
         r, _, _ = select.select([self.sock], [], [], max(timeout_s, 0.0))
         return bool(r)
 

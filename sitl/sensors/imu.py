@@ -8,6 +8,7 @@ sqrt(s)); values are clipped to the full scale and rounded to ``range / 2^(bits-
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 __all__ = ["Imu"]
 
@@ -25,7 +26,7 @@ class Imu:
         bits = cfg["quantization_bits"]
         self.gyro_lsb = cfg["gyro_range"] / 2 ** (bits - 1) if bits else 0.0
         self.accel_lsb = cfg["accel_range"] / 2 ** (bits - 1) if bits else 0.0
-        self._lsb = np.array([self.gyro_lsb] * 3 + [self.accel_lsb] * 3) if bits else None
+        self._lsb_or_zero = np.array([self.gyro_lsb] * 3 + [self.accel_lsb] * 3)
         self._full_scale = np.array([cfg["gyro_range"]] * 3 + [cfg["accel_range"]] * 3)
         sq = np.sqrt(dt_s)
         self._gyro_walk = cfg["gyro_bias_walk"] * sq
@@ -48,15 +49,23 @@ class Imu:
 
     def sample(self, rates_rad_s: np.ndarray, specific_force_m_s2: np.ndarray):
         """(gyro rad/s, accel m/s^2), body FRD, from the true rates and specific force."""
-        c = self.cfg
-        z = self._noise_row()
-        self.gyro_bias += z[6:9] * self._gyro_walk
-        self.accel_bias += z[9:12] * self._accel_walk
-        out = self._out
-        out[0:3] = rates_rad_s + self.gyro_bias + z[0:3] * self.gyro_sigma
-        out[3:6] = specific_force_m_s2 + self.accel_bias + z[3:6] * self.accel_sigma
-        np.clip(out, -self._full_scale, self._full_scale, out=out)
-        if self._lsb is not None:
-            np.round(out / self._lsb, out=out)
-            out *= self._lsb
-        return out[0:3], out[3:6]
+        _imu_sample(rates_rad_s, specific_force_m_s2, self._noise_row(), self.gyro_bias, self.accel_bias,
+                    self._gyro_walk, self._accel_walk, self.gyro_sigma, self.accel_sigma, self._full_scale,
+                    self._lsb_or_zero, self._out)
+        return self._out[0:3], self._out[3:6]
+
+
+@njit(cache=True)
+def _imu_sample(rates, sf, z, gyro_bias, accel_bias, gyro_walk, accel_walk, gyro_sigma, accel_sigma,
+                full_scale, lsb, out):
+    """Bias walk, white noise, range clip and quantisation of one sample (in place into ``out``)."""
+    for i in range(3):
+        gyro_bias[i] += z[6 + i] * gyro_walk
+        accel_bias[i] += z[9 + i] * accel_walk
+        out[i] = rates[i] + gyro_bias[i] + z[i] * gyro_sigma
+        out[3 + i] = sf[i] + accel_bias[i] + z[3 + i] * accel_sigma
+    for i in range(6):
+        v = min(max(out[i], -full_scale[i]), full_scale[i])
+        if lsb[i] > 0.0:
+            v = np.round(v / lsb[i]) * lsb[i]
+        out[i] = v
