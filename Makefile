@@ -4,7 +4,7 @@ PY ?= python3
 VENV := .venv
 STAMP := $(VENV)/.installed
 
-.PHONY: study test bench clean
+.PHONY: study flight test bench clean
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -15,11 +15,16 @@ $(STAMP): pyproject.toml
 study: $(STAMP)
 	$(VENV)/bin/sitl study --out runs/sec4
 
+flight: $(STAMP)
+	$(VENV)/bin/sitl study --study sec5 --out runs/sec5
+	$(VENV)/bin/sitl study --study link_robustness --out runs/link_robustness --no-figures
+
 test: $(STAMP)
 	$(VENV)/bin/python -m pytest -q
 
 bench: $(STAMP)
 	$(VENV)/bin/python benchmarks/bench_fly.py
+	$(VENV)/bin/python benchmarks/bench_mavlink.py --realtime-s 60
 
 clean:
 	rm -rf $(VENV) runs

@@ -380,6 +380,7 @@ _STUDY_RUN = {
     "sensors": Str(doc="sensors name or path for MAVLink runs (default: the scenario's)", default=None),
     "mocap_loss": Float(0.0, 1.0, "", "override of wifi.loss (MAVLink runs)", default=None),
     "mocap_burst_s": Float(0.0, 100.0, "s", "override of wifi.burst_mean_s (MAVLink runs)", default=None),
+    "mocap_burst_gap_s": Float(0.001, 1e5, "s", "override of wifi.burst_gap_mean_s (MAVLink runs)", default=None),
     "washout_cutoff_hz": Float(0.1, 200.0, "Hz", "override of estimation.washout_cutoff_hz", default=None),
     "label": Str(default=""),
 }

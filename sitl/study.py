@@ -206,6 +206,8 @@ def _fly_mavlink_run(run, sc, ctrl, d):
         sensors["wifi"]["loss"] = run["mocap_loss"]
     if run["mocap_burst_s"] is not None:
         sensors["wifi"]["burst_mean_s"] = run["mocap_burst_s"]
+    if run["mocap_burst_gap_s"] is not None:
+        sensors["wifi"]["burst_gap_mean_s"] = run["mocap_burst_gap_s"]
     plain = {sec: {k: (v.tolist() if hasattr(v, "tolist") else v) for k, v in vals.items()}
              for sec, vals in sensors.items()}
     (d / "sensors.yaml").write_text(yaml.safe_dump(plain, sort_keys=False))
