@@ -194,3 +194,28 @@ def test_a_process_gone_leaves_complete_logs(tmp_path, victim, sig):
     else:
         assert res["flightstack"]["stop_reason"].startswith("plant silent")
         assert res["stack_rc"] == 1
+
+
+def test_realtime_imu_silence_sends_motors_to_idle(tmp_path):
+    """Real time: the plant frozen for 0.3 s (SIGSTOP) -> the stack idles the motors and says so,
+    then resumes when the IMU is back; the run ends normally."""
+    sc = _scenario_file(tmp_path, "flight_nofault", 4.0)
+    state = {"stopped": None, "resumed": False}
+
+    tlog = tmp_path / "rt" / "sitl.tlog"
+
+    def freeze(elapsed, plant, stack):
+        flying = tlog.exists() and tlog.stat().st_size > 200_000     # about 1 s into the flight
+        if state["stopped"] is None and flying:
+            plant.send_signal(signal.SIGSTOP)
+            state["stopped"] = elapsed
+        elif state["stopped"] is not None and not state["resumed"] and elapsed > state["stopped"] + 0.3:
+            plant.send_signal(signal.SIGCONT)
+            state["resumed"] = True
+
+    res = fly_mavlink(str(sc), tmp_path / "rt", realtime=True, timeout_s=90, while_flying=freeze)
+    texts = [e["text"] for e in res["flightstack"]["events"]]
+    assert state["resumed"]
+    assert "IMU silent: motors to idle" in texts and "IMU back" in texts
+    assert texts.index("IMU silent: motors to idle") < texts.index("IMU back")
+    assert res["flightstack"]["jitter_us"]["ticks"] > 100
