@@ -58,7 +58,7 @@ class FlightStack:
     ks : optional K_s override
     """
 
-    def __init__(self, scenario, controller, stack, plant, log_dir, realtime=False, ks=None, bind=None):
+    def __init__(self, scenario, controller, stack, plant, log_dir, realtime=False, ks=None, bind=None, gcs=None):
         self.sc = load_scenario(scenario)
         self.ctrl_cfg = load_controller(controller or self.sc.data["controller"])
         self.cfg = load_stack(stack or self.sc.data["stack"])
@@ -117,9 +117,15 @@ class FlightStack:
         self.ticks = 0
         self.events: list = []
         self._warm_up()
+        self.last_setpoint = np.zeros(9)
         self.sched = Scheduler(self.rate)
         self.sched.add("control", self.rate, self._control_task)
         self.sched.add("heartbeat", 1.0, self._heartbeat_task)
+        self.gcs = None
+        if gcs is not None:                    # the ground-station link (flightstack.link.gcs)
+            from flightstack.link.gcs import GroundStationLink
+            self.gcs = GroundStationLink(self, gcs)
+            self.sched.add("ground station", self.rate, self.gcs.tick)
         self._debug = np.zeros(58)
         self._controls = [0.0] * 16
         # controller outputs copied into the debug array with one fancy-index assignment
@@ -152,6 +158,8 @@ class FlightStack:
         """Send a STATUSTEXT (logged) and keep the event for the run summary."""
         self.events.append({"t_s": round(self.t, 6), "text": text})
         self.link.send(mavlink.MAVLink_statustext_message(severity, text.encode()[:50]))
+        if getattr(self, "gcs", None) is not None:
+            self.gcs.statustext(severity, text)
 
     def _heartbeat_task(self, t_s):
         self.link.send(self._heartbeat())
@@ -208,6 +216,7 @@ class FlightStack:
         meas = self.meas
         fill_measurement(ins.q, ins.p, ins.v, self.gyro, ins.gyro_bias, self.accel, w, meas)
         sp = self._setpoint(t_s, meas)
+        self.last_setpoint = sp
         if ins.initialised:
             if not self.engaged:
                 self.engaged = True
@@ -370,6 +379,10 @@ class FlightStack:
             stats["late_ticks"] = st["missed_deadlines"]       # interval > 1.5 periods
             stats["missed_deadlines"] = self.samples_skipped   # IMU samples never given their own tick
             stats["clock_offset_us"] = self.clock_offset_us
+        if self.gcs is not None:
+            stats["gcs"] = {"link": self.gcs.link.stats.as_dict(), "commands": self.gcs.commands,
+                            "sensor_messages_ignored": self.gcs.sensor_spoofs}
+            self.gcs.close()
         (self.log_dir / "flightstack_stats.json").write_text(json.dumps(stats, indent=2))
         self.tlog.close()
         self.link.close()
@@ -386,6 +399,7 @@ def main(argv=None) -> int:
     r.add_argument("--ks", help="K_s override KP,KQ,KR,KT")
     r.add_argument("--plant", default="127.0.0.1:14560", help="plant address HOST:PORT")
     r.add_argument("--bind", help="HOST:PORT of the stack's plant-link socket (default: any free port)")
+    r.add_argument("--gcs", help="ground station HOST:PORT (e.g. 127.0.0.1:14550); default: no ground-station link")
     r.add_argument("--log", default="runs/flight", help="log folder")
     r.add_argument("--realtime", action="store_true")
     a = p.parse_args(argv)
@@ -395,7 +409,8 @@ def main(argv=None) -> int:
             from sitl.cli import _ks
             ks = _ks(a.ks)
         fs = FlightStack(a.scenario, a.controller, a.params, parse_address(a.plant, "--plant"), a.log,
-                         a.realtime, ks, parse_address(a.bind, "--bind") if a.bind else None)
+                         a.realtime, ks, parse_address(a.bind, "--bind") if a.bind else None,
+                         parse_address(a.gcs, "--gcs") if a.gcs else None)
     except (ParamError, ValueError, argparse.ArgumentTypeError) as exc:
         print(f"flightstack: error: {exc}", file=sys.stderr)
         return 2

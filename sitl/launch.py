@@ -22,7 +22,7 @@ def free_udp_port() -> int:
 
 def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, stack=None,
                 realtime=False, timeout_s=None, port=None, extra_env=None, stack_port=None,
-                while_flying=None) -> dict:
+                while_flying=None, gcs=None) -> dict:
     """Run plant and stack as two processes; return both stats dicts and the exit codes.
 
     Both processes are stopped (SIGTERM, then SIGKILL) on a timeout or on Ctrl-C; their logs
@@ -47,6 +47,8 @@ def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, 
         stack_cmd += ["--params", str(stack)]
     if stack_port:
         stack_cmd += ["--bind", f"127.0.0.1:{stack_port}"]
+    if gcs:
+        stack_cmd += ["--gcs", str(gcs)]
     if realtime:
         plant_cmd.append("--realtime")
         stack_cmd.append("--realtime")

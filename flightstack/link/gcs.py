@@ -1,0 +1,175 @@
+"""The ground-station link (first part of issue 4): a vehicle as ground stations expect it.
+
+A separate MAVLink UDP endpoint of the flight stack. It sends, from component 1
+(MAV_COMP_ID_AUTOPILOT1): HEARTBEAT at 1 Hz (MAV_TYPE_QUADROTOR, MAV_AUTOPILOT_GENERIC, armed and
+custom-mode flags, ``custom_mode`` = the stack's mode, system status), SYS_STATUS with sensor
+health (gyro, accelerometer, mocap as VISION_POSITION, the ESC telemetry as MOTOR_OUTPUTS), and
+ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED, ATTITUDE_TARGET, SERVO_OUTPUT_RAW and
+ESC_TELEMETRY_1_TO_4 at default rates that MAV_CMD_SET_MESSAGE_INTERVAL changes; STATUSTEXT for
+every event. It answers every COMMAND_LONG with a COMMAND_ACK: SET_MESSAGE_INTERVAL (511) and
+REQUEST_MESSAGE (512, AUTOPILOT_VERSION) are accepted, others UNSUPPORTED for now. Streams are
+timed on the stack's clock (simulated time in lockstep). Sensor messages arriving here are never
+used: only the plant link feeds the estimator; they are counted.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .mavio import MavUdp, mavlink
+
+__all__ = ["DEFAULT_RATES_HZ", "GroundStationLink"]
+
+#: message id -> default rate (Hz)
+DEFAULT_RATES_HZ = {
+    mavlink.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
+    mavlink.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
+    mavlink.MAVLINK_MSG_ID_ATTITUDE: 50.0,
+    mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 50.0,
+    mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 30.0,
+    mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET: 50.0,
+    mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: 10.0,
+    mavlink.MAVLINK_MSG_ID_ESC_TELEMETRY_1_TO_4: 10.0,
+}
+_SENSOR_IDS = {mavlink.MAVLINK_MSG_ID_HIL_SENSOR, mavlink.MAVLINK_MSG_ID_ATT_POS_MOCAP,
+               mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, mavlink.MAVLINK_MSG_ID_ESC_TELEMETRY_1_TO_4}
+_HEALTH_BITS = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+                | mavlink.MAV_SYS_STATUS_SENSOR_VISION_POSITION | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS)
+
+
+def _euler_to_quat(phi, theta, psi):
+    cr, sr = math.cos(phi / 2), math.sin(phi / 2)
+    cp, sp = math.cos(theta / 2), math.sin(theta / 2)
+    cy, sy = math.cos(psi / 2), math.sin(psi / 2)
+    return [cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy]
+
+
+class GroundStationLink:
+    """Ground-station endpoint of a :class:`flightstack.app.FlightStack`.
+
+    Parameters
+    ----------
+    stack : the FlightStack whose state is reported
+    peer : (host, port) of the ground station (14550 by convention)
+    bind : (host, port) of this endpoint, or None for any free port
+    """
+
+    def __init__(self, stack, peer, bind=None):
+        self.stack = stack
+        self.link = MavUdp(bind, peer, stack.cfg["stack"]["system_id"], mavlink.MAV_COMP_ID_AUTOPILOT1)
+        self.interval_s = {mid: 1.0 / hz for mid, hz in DEFAULT_RATES_HZ.items()}
+        self.next_due = {mid: 0.0 for mid in self.interval_s}
+        self.sensor_spoofs = 0
+        self.commands = 0
+
+    # ------------------------------------------------------------------ telemetry
+    def _message(self, mid: int, t_s: float):
+        s = self.stack
+        ms = int(t_s * 1000) & 0xFFFFFFFF
+        meas = s.meas
+        if mid == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
+            return s._heartbeat()
+        if mid == mavlink.MAVLINK_MSG_ID_SYS_STATUS:
+            healthy = _HEALTH_BITS
+            if s.last_mocap_t is None or t_s - s.last_mocap_t > s.cfg["failsafe"]["mocap_timeout_s"]:
+                healthy &= ~mavlink.MAV_SYS_STATUS_SENSOR_VISION_POSITION
+            if s.esc_fallback:
+                healthy &= ~mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+            return mavlink.MAVLink_sys_status_message(_HEALTH_BITS, _HEALTH_BITS, healthy, 0, 0, -1, -1, 0,
+                                                      self.link.stats.refused() % 65536, 0, 0, 0, 0)
+        if mid == mavlink.MAVLINK_MSG_ID_ATTITUDE:
+            return mavlink.MAVLink_attitude_message(ms, float(meas[3]), float(meas[4]), float(meas[5]),
+                                                    float(meas[0]), float(meas[1]), float(meas[2]))
+        if mid == mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION:
+            q = s.ins.q
+            return mavlink.MAVLink_attitude_quaternion_message(ms, float(q[0]), float(q[1]), float(q[2]), float(q[3]),
+                                                               float(meas[0]), float(meas[1]), float(meas[2]))
+        if mid == mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
+            p, v = s.ins.p, s.ins.v
+            return mavlink.MAVLink_local_position_ned_message(ms, *(float(x) for x in p), *(float(x) for x in v))
+        if mid == mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET:
+            out = s.controller.output
+            sp = s.last_setpoint
+            oc = out[27:30]
+            thrust = float(min(max(out[30] / (4.0 * s.g), 0.0), 1.0))     # T_c/m over 4 g -> 0..1
+            return mavlink.MAVLink_attitude_target_message(ms, 0, _euler_to_quat(*sp[0:3]), float(oc[0]),
+                                                           float(oc[1]), float(oc[2]), thrust)
+        if mid == mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW:
+            w = s.controller.output[31:35]
+            pwm = [int(1000 + 1000 * min(max((wi - s.w_min) / (s.w_max - s.w_min), 0.0), 1.0)) for wi in w]
+            return mavlink.MAVLink_servo_output_raw_message(int(t_s * 1e6), 0, *pwm, 0, 0, 0, 0)
+        if mid == mavlink.MAVLINK_MSG_ID_ESC_TELEMETRY_1_TO_4:
+            rpm = [int(round(x * 60.0 / (2 * math.pi))) for x in meas[9:13]]
+            return mavlink.MAVLink_esc_telemetry_1_to_4_message([0] * 4, [0] * 4, [0] * 4, [0] * 4,
+                                                                [max(0, min(65535, r)) for r in rpm], [0] * 4)
+        return None
+
+    def statustext(self, severity: int, text: str) -> None:
+        self.link.send(mavlink.MAVLink_statustext_message(severity, text.encode()[:50]))
+
+    # ------------------------------------------------------------------ commands
+    def _ack(self, command: int, result: int, m) -> None:
+        self.link.send(mavlink.MAVLink_command_ack_message(command, result, 0, 0, m.get_srcSystem(),
+                                                          m.get_srcComponent()))
+
+    def _command(self, m, t_s: float) -> None:
+        self.commands += 1
+        own = self.stack.cfg["stack"]["system_id"]
+        if m.target_system not in (0, own) or m.target_component not in (0, mavlink.MAV_COMP_ID_AUTOPILOT1):
+            return                                            # not for us: no answer (MAVLink rule)
+        c = m.command
+        if c == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
+            mid, us = int(m.param1), m.param2
+            if mid not in self.interval_s or not math.isfinite(us):
+                self._ack(c, mavlink.MAV_RESULT_DENIED, m)
+                return
+            if us == -1:
+                self.interval_s[mid] = math.inf               # stop the stream
+            elif us == 0:
+                self.interval_s[mid] = 1.0 / DEFAULT_RATES_HZ[mid]
+            elif us > 0:
+                self.interval_s[mid] = max(us * 1e-6, self.stack.dt)   # at most the loop rate
+            else:
+                self._ack(c, mavlink.MAV_RESULT_DENIED, m)
+                return
+            self.next_due[mid] = t_s
+            self._ack(c, mavlink.MAV_RESULT_ACCEPTED, m)
+        elif c == mavlink.MAV_CMD_REQUEST_MESSAGE and int(m.param1) == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            self._ack(c, mavlink.MAV_RESULT_ACCEPTED, m)
+            cap = (mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+                   | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+                   | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST)
+            self.link.send(mavlink.MAVLink_autopilot_version_message(cap, 0x00010000, 0, 0, 0, [0] * 8, [0] * 8,
+                                                                     [0] * 8, 0, 0, own))
+        elif c == mavlink.MAV_CMD_REQUEST_MESSAGE and int(m.param1) in self.interval_s:
+            self._ack(c, mavlink.MAV_RESULT_ACCEPTED, m)
+            self.link.send(self._message(int(m.param1), t_s))
+        else:
+            self._ack(c, mavlink.MAV_RESULT_UNSUPPORTED, m)
+
+    # ------------------------------------------------------------------ the task
+    def tick(self, t_s: float) -> None:
+        """Handle ground-station input and send the streams that are due (a loop-rate task)."""
+        if self.link.wait(0.0):
+            for m in self.link.receive():
+                mid = m.get_msgId()
+                if mid in _SENSOR_IDS:
+                    self.sensor_spoofs += 1                    # sensors come from the plant link only
+                elif mid == mavlink.MAVLINK_MSG_ID_COMMAND_LONG:
+                    self._command(m, t_s)
+        due = [mid for mid, t in self.next_due.items() if t_s + 1e-9 >= t]
+        msgs = []
+        for mid in due:
+            self.next_due[mid] = (self.next_due[mid] + self.interval_s[mid]
+                                  if t_s - self.next_due[mid] < self.interval_s[mid] else t_s + self.interval_s[mid])
+            if np.isfinite(self.interval_s[mid]):
+                msg = self._message(mid, t_s)
+                if msg is not None:
+                    msgs.append(msg)
+        if msgs:
+            self.link.send(*msgs)
+
+    def close(self) -> None:
+        self.link.close()
