@@ -21,6 +21,7 @@ import argparse
 import gc
 import json
 import math
+import os
 import signal
 import sys
 import time
@@ -85,6 +86,10 @@ class FlightStack:
         self.clock = WallClock(self.rate) if realtime else LockstepClock(LOG_EPOCH_UNIX_S)
         self.meter = PeriodMeter(self.rate)
         self.samples_skipped = 0
+        self.duplicate_samples = 0
+        self.rejected_values = 0
+        self.last_tick_us = -1
+        self._answer = b""
         self.clock_offset_us = None
         log_dir = Path(log_dir)
         log_dir.mkdir(parents=True, exist_ok=True)
@@ -171,17 +176,31 @@ class FlightStack:
         for m in msgs:
             t = m.get_type()
             if t == "HIL_SENSOR":
+                gyro = np.array([m.xgyro, m.ygyro, m.zgyro])
+                accel = np.array([m.xacc, m.yacc, m.zacc])
+                if not (np.all(np.isfinite(gyro)) and np.all(np.isfinite(accel))):
+                    self.rejected_values += 1
+                    continue
+                if m.time_usec == self.last_tick_us and self.ticks:
+                    self.duplicate_samples += 1   # the plant repeated a sample we answered: answer again
+                    self.link.resend(self._answer)
+                    continue
                 if got_imu:
                     self.samples_skipped += 1     # an older sample superseded before its tick ran
-                self.gyro = np.array([m.xgyro, m.ygyro, m.zgyro])
-                self.accel = np.array([m.xacc, m.yacc, m.zacc])
+                self.gyro, self.accel = gyro, accel
                 self.imu_time_us = m.time_usec
                 got_imu = True
             elif t == "ATT_POS_MOCAP":
-                self.pending_mocap.append((m.time_usec * 1e-6, np.array(m.q, dtype=float),
-                                           np.array([m.x, m.y, m.z])))
+                q = np.array(m.q, dtype=float)
+                p = np.array([m.x, m.y, m.z])
+                if not (np.all(np.isfinite(q)) and np.all(np.isfinite(p)) and abs(np.linalg.norm(q) - 1.0) < 0.01):
+                    self.rejected_values += 1
+                    continue
+                self.pending_mocap.append((m.time_usec * 1e-6, q, p))
             elif t == "ESC_TELEMETRY_1_TO_4":
                 self.esc_speeds = np.array(m.rpm[:4], dtype=float) * RPM_TO_RAD_S
+                if self.esc_time == -np.inf:
+                    self.u_act[:] = self.esc_speeds ** 2    # the actuator model starts where the rotors are
                 self.esc_time = self.t
             elif t == "STATUSTEXT":
                 text = m.text if isinstance(m.text, str) else bytes(m.text).decode(errors="replace")
@@ -220,6 +239,11 @@ class FlightStack:
         if ins.initialised:
             if not self.engaged:
                 self.engaged = True
+                if meas[6] > 0.1 and self.esc_time == -np.inf:
+                    # airborne without rotor telemetry: start the actuator model at hover thrust
+                    self.u_act[:] = self.params.mass * self.g / float(np.sum(self.params.g_m[3]))
+                    w = np.sqrt(self.u_act)
+                    meas[9:13] = w
                 if meas[6] > 0.1:           # first fix shows the vehicle airborne: bumpless engagement
                     self.controller.engage(meas, sp, w ** 2)
                     self.statustext(mavlink.MAV_SEVERITY_INFO, "controller engaged in flight (bumpless)")
@@ -229,9 +253,14 @@ class FlightStack:
         if self.mode == LANDED or not self.armed:
             w_cmd[:] = self.w_min
         self.u_act += self.cfg["estimator"]["actuator_model_gain"] * (w_cmd ** 2 - self.u_act)
+        # commands count (armed flag) only once the stack has a fix and has seen the rotors:
+        # before that the plant keeps its own initial command (idle on the ground, trim in the air)
+        active = self.armed and ins.initialised and (self.esc_time > -np.inf or t_s > self.cfg["estimator"]["esc_timeout_s"])
         self.link.send(mavlink.MAVLink_hil_actuator_controls_message(
             self.imu_time_us, controls_from_speeds(w_cmd, self.w_min, self.w_max, self._controls),
-            mavlink.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0, 0 if self.realtime else 1))
+            mavlink.MAV_MODE_FLAG_SAFETY_ARMED if active else 0, 0 if self.realtime else 1))
+        self._answer = self.link.last_datagram
+        self.last_tick_us = self.imu_time_us
         self._log_internals(sp, meas, w_cmd, esc_fresh, mocap_age)
         self.ticks += 1
 
@@ -266,6 +295,8 @@ class FlightStack:
         sp = np.zeros(9)
         sp[2] = self.failsafe_psi
         rate = self.cfg["failsafe"]["descent_rate_m_s"]
+        # keep descending past the (estimated) ground until LANDED: without mocap the height
+        # estimate drifts, and a command that stops at h = 0 can hold the vehicle up or relaunch it
         sp[6] = self.failsafe_h0 - rate * (t_s - self.failsafe_t0)
         sp[7] = -rate
         return sp
@@ -302,28 +333,35 @@ class FlightStack:
                 self._run_lockstep()
         finally:
             gc.enable()
+            self._finish()                             # logs first, then the default handlers
             for s, h in old.items():
                 signal.signal(s, h)
-            self._finish()
         return 0 if self.stop_reason in ("end of flight",) or self.stop_reason.startswith("signal") else 1
 
     def _run_lockstep(self):
+        """Lockstep: tick on every new HIL_SENSOR; silence is time without one, whatever else
+        arrives; a repeated sample (the plant's retry after a loss) gets the same answer again."""
         timeout = self.cfg["failsafe"]["plant_timeout_s"]
-        waited = 0.0
+        last_imu = time.perf_counter()
+        last_hello = last_imu
         while self.running:
-            if not self.link.wait(min(0.5, timeout), spin_s=0.005):
-                waited += min(0.5, timeout)
-                if self.ticks == 0 and waited < timeout:
-                    self.link.send(self._heartbeat())   # plant not up yet: say hello again
-                    continue
-                if waited >= timeout:
-                    self.stop_reason = f"plant silent for {timeout:g} s"
-                    print(f"flightstack: {self.stop_reason}; stopping", file=sys.stderr)
-                    return
+            now = time.perf_counter()
+            if now - last_imu > timeout:
+                self.stop_reason = f"plant silent for {timeout:g} s"
+                print(f"flightstack: {self.stop_reason}; stopping", file=sys.stderr)
+                return
+            if not self.link.wait(0.5, spin_s=0.005):
+                if self.ticks == 0 and time.perf_counter() - last_hello > 0.5:
+                    self.link.send(self._heartbeat(), log=False)   # plant not up yet: hello again
+                    last_hello = time.perf_counter()
                 continue
-            waited = 0.0
-            if self._dispatch(self.link.receive()):
+            msgs = self.link.receive(log=False)
+            got = self._dispatch(msgs)
+            if got:
                 self.clock.set(self.imu_time_us)
+            self.link.log_received(msgs)
+            if got:
+                last_imu = time.perf_counter()
                 self.sched.run_tick(self.imu_time_us * 1e-6)
 
     def _run_realtime(self):
@@ -335,18 +373,22 @@ class FlightStack:
         silent_since = time.perf_counter()
         safe = False
         next_sync = 0.0
+        last_beat = silent_since
         while self.running:
-            if not self.link.wait(fs["imu_timeout_s"]):
-                now = time.perf_counter()
-                if now - silent_since > fs["plant_timeout_s"]:
-                    self.stop_reason = f"plant silent for {fs['plant_timeout_s']:g} s"
-                    print(f"flightstack: {self.stop_reason}; stopping", file=sys.stderr)
-                    return
-                if self.ticks and not safe:
+            now = time.perf_counter()
+            if now - silent_since > fs["plant_timeout_s"]:
+                self.stop_reason = f"plant silent for {fs['plant_timeout_s']:g} s"
+                print(f"flightstack: {self.stop_reason}; stopping", file=sys.stderr)
+                return
+            if now - silent_since > fs["imu_timeout_s"] and self.ticks:
+                if not safe:
                     safe = True
                     self.statustext(mavlink.MAV_SEVERITY_EMERGENCY, "IMU silent: motors to idle")
-                if safe:
-                    self.link.send(mavlink.MAVLink_hil_actuator_controls_message(self.imu_time_us, [0.0] * 16, 0, 0))
+                self.link.send(mavlink.MAVLink_hil_actuator_controls_message(self.imu_time_us, [0.0] * 16, 0, 0))
+                if now - last_beat >= 1.0:             # still a vehicle to the ground station
+                    last_beat = now
+                    self.link.send(self._heartbeat())
+            if not self.link.wait(fs["imu_timeout_s"] / 2):
                 continue
             msgs = self.link.receive()
             for m in msgs:
@@ -368,6 +410,7 @@ class FlightStack:
 
     def _finish(self):
         stats = {"ticks": self.ticks, "stop_reason": self.stop_reason, "mode": self.mode,
+                 "rejected_values": self.rejected_values, "duplicate_samples": self.duplicate_samples,
                  "events": self.events, "link": self.link.stats.as_dict(),
                  "mocap_rejected_old": self.ins.rejected_old,
                  "controller": self.ctrl_cfg["controller"]["type"],
@@ -383,7 +426,9 @@ class FlightStack:
             stats["gcs"] = {"link": self.gcs.link.stats.as_dict(), "commands": self.gcs.commands,
                             "sensor_messages_ignored": self.gcs.sensor_spoofs}
             self.gcs.close()
-        (self.log_dir / "flightstack_stats.json").write_text(json.dumps(stats, indent=2))
+        tmp = self.log_dir / "flightstack_stats.json.tmp"
+        tmp.write_text(json.dumps(stats, indent=2))
+        os.replace(tmp, self.log_dir / "flightstack_stats.json")
         self.tlog.close()
         self.link.close()
         self.stats = stats
@@ -409,7 +454,7 @@ def main(argv=None) -> int:
             from sitl.cli import _ks
             ks = _ks(a.ks)
         fs = FlightStack(a.scenario, a.controller, a.params, parse_address(a.plant, "--plant"), a.log,
-                         a.realtime, ks, parse_address(a.bind, "--bind") if a.bind else None,
+                         a.realtime, ks, parse_address(a.bind, "--bind", allow_any_port=True) if a.bind else None,
                          parse_address(a.gcs, "--gcs") if a.gcs else None)
     except (ParamError, ValueError, argparse.ArgumentTypeError) as exc:
         print(f"flightstack: error: {exc}", file=sys.stderr)

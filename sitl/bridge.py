@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import gc
 import json
+import os
 import math
 import signal
 import sys
@@ -128,6 +129,8 @@ class PlantProcess:
         self.k = 0
         self.max_touchdown = 0.0
         self.late_answers = 0          # real time: ticks integrated without this tick's answer
+        self.rejected_values = 0
+        self.retries = 0
 
     # ---------------------------------------------------------------- sensors
     def _sensor_messages(self, t_s: float, t_us: int) -> list:
@@ -173,7 +176,12 @@ class PlantProcess:
         for m in msgs:
             t = m.get_type()
             if t == "HIL_ACTUATOR_CONTROLS":
-                self.w_cmd = speeds_from_controls(m.controls, self.plant.w_min, self.plant.w_max)
+                c = m.controls[:4]
+                if not all(math.isfinite(v) for v in c):
+                    self.rejected_values += 1
+                    continue
+                if m.mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:   # disarmed: keep the current command
+                    self.w_cmd = speeds_from_controls(c, self.plant.w_min, self.plant.w_max)
                 if m.time_usec == t_us:
                     answered = True
             elif t == "TIMESYNC" and m.tc1 == 0:     # answer with this process's clock, ns
@@ -221,6 +229,7 @@ class PlantProcess:
                 else:
                     self.clock.set(t_us)
                 self.link.send(*self._sensor_messages(t_s, t_us))
+                sensor_datagram = self.link.last_datagram
                 if self.realtime:
                     # the answer to this sample usually comes within a fraction of a tick: wait
                     # for it up to half a period, then integrate with the newest command
@@ -233,17 +242,21 @@ class PlantProcess:
                         answered = self._handle(self.link.receive(), t_us)
                     self.late_answers += 0 if answered else 1
                 else:
-                    waited = 0.0
+                    # wait for this sample's answer; other traffic does not count; after 20 ms
+                    # without it, send the sample again (a datagram may have been lost)
+                    sent_at = last_try = time.perf_counter()
                     while self.running:
-                        if self.link.wait(0.25, spin_s=0.005):
-                            if self._handle(self.link.receive(), t_us):
-                                break
-                        else:
-                            waited += 0.25
-                            if waited >= stack_timeout_s:
-                                self.running = False
-                                self.stop_reason = f"flight stack silent for {stack_timeout_s:g} s"
-                                print(f"sitl: {self.stop_reason}; stopping", file=sys.stderr)
+                        if self.link.wait(0.02, spin_s=0.005) and self._handle(self.link.receive(), t_us):
+                            break
+                        now = time.perf_counter()
+                        if now - sent_at >= stack_timeout_s:
+                            self.running = False
+                            self.stop_reason = f"flight stack silent for {stack_timeout_s:g} s"
+                            print(f"sitl: {self.stop_reason}; stopping", file=sys.stderr)
+                        elif now - last_try >= 0.02:
+                            self.link.resend(sensor_datagram)
+                            self.retries += 1
+                            last_try = now
                     if not self.running:
                         break
                 mu = self.mu_grid[k]
@@ -268,9 +281,9 @@ class PlantProcess:
             return 0
         finally:
             gc.enable()
+            self._save(hist)                           # logs first, then the default handlers
             for s, h in old.items():
                 signal.signal(s, h)
-            self._save(hist)
 
     def _save(self, hist):
         n = int(np.count_nonzero(np.isfinite(hist[:, 0])))
@@ -282,6 +295,7 @@ class PlantProcess:
                 "stop_reason": self.stop_reason, "ticks": n, "link": self.link.stats.as_dict(),
                 "wifi_sent": self.wifi.sent, "wifi_lost": self.wifi.lost, "realtime": self.realtime,
                 "simulated_s": n * self.dt, "max_touchdown_speed_m_s": self.max_touchdown,
+                "rejected_values": self.rejected_values, "retries": self.retries,
                 "landed": bool(self.x[17] > 0.5), "loop_wall_s": getattr(self, "loop_wall_s", None),
                 "real_time_factor": (n * self.dt / self.loop_wall_s) if getattr(self, "loop_wall_s", None) else None}
         if self.realtime:
@@ -289,14 +303,16 @@ class PlantProcess:
             meta["missed_deadlines"] = self.clock.missed
             meta["late_answers"] = self.late_answers
         save_history(self.log_dir / "plant_history.npz", History(data=data, meta=meta))
-        (self.log_dir / "sitl_stats.json").write_text(json.dumps(meta, indent=2))
+        tmp = self.log_dir / "sitl_stats.json.tmp"
+        tmp.write_text(json.dumps(meta, indent=2))
+        os.replace(tmp, self.log_dir / "sitl_stats.json")
         self.tlog.close()
         self.link.close()
 
 
 def main_run(args) -> int:
     try:
-        p = PlantProcess(args.scenario, args.sensors, parse_address(args.bind, "--bind"), args.log, args.realtime)
+        p = PlantProcess(args.scenario, args.sensors, parse_address(args.bind, "--bind", allow_any_port=True), args.log, args.realtime)
     except (ParamError, ValueError) as exc:
         print(f"sitl: error: {exc}", file=sys.stderr)
         return 2
@@ -313,7 +329,7 @@ def add_run_parser(sub) -> None:
     r = sub.add_parser("run", help="the plant process: serve a flight stack over MAVLink/UDP")
     r.add_argument("scenario")
     r.add_argument("--sensors", help="sensors name or path (default: the scenario's)")
-    r.add_argument("--bind", default="127.0.0.1:14560", help="HOST:PORT to listen on")
+    r.add_argument("--bind", default="127.0.0.1:14560", help="HOST:PORT to listen on (port 0: any free port)")
     r.add_argument("--log", default="runs/flight", help="log folder")
     r.add_argument("--realtime", action="store_true")
 

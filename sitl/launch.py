@@ -31,12 +31,12 @@ def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, 
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    port = port or free_udp_port()
+    port = port or 0                 # 0: the plant binds any free port and says which
     res_ports = {"plant_port": port, "stack_port": stack_port}
     py = sys.executable
     env = dict(os.environ, **(extra_env or {}))
     plant_cmd = [py, "-m", "sitl.bridge", "run", str(scenario), "--bind", f"127.0.0.1:{port}", "--log", str(out)]
-    stack_cmd = [py, "-m", "flightstack.app", "run", str(scenario), "--plant", f"127.0.0.1:{port}", "--log", str(out)]
+    stack_cmd = [py, "-m", "flightstack.app", "run", str(scenario), "--log", str(out)]
     if sensors:
         plant_cmd += ["--sensors", str(sensors)]
     if controller:
@@ -55,18 +55,31 @@ def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, 
     with open(out / "sitl.out", "w") as po, open(out / "flightstack.out", "w") as so:
         plant = subprocess.Popen(plant_cmd, stdout=po, stderr=subprocess.STDOUT, env=env)
         t_ready = time.monotonic()
-        while "listening on" not in (out / "sitl.out").read_text():   # the plant owns time: let it bind first
+        listening = None
+        while listening is None:                     # the plant owns time: let it bind first
+            for line in (out / "sitl.out").read_text().splitlines():
+                if line.startswith("sitl: listening on "):
+                    listening = line.rsplit(":", 1)[1]
             if plant.poll() is not None or time.monotonic() - t_ready > 120.0:
                 break
             time.sleep(0.01)
+        res_ports["plant_port"] = int(listening) if listening else port
+        stack_cmd += ["--plant", f"127.0.0.1:{res_ports['plant_port']}"]
         stack = subprocess.Popen(stack_cmd, stdout=so, stderr=subprocess.STDOUT, env=env)
         t0 = time.monotonic()
+        old_term = signal.signal(signal.SIGTERM, _raise_interrupt)   # SIGTERM to us: stop both, as Ctrl-C
+        first_exit = None
         try:
             while plant.poll() is None or stack.poll() is None:
-                if timeout_s is not None and time.monotonic() - t0 > timeout_s:
+                now = time.monotonic()
+                if timeout_s is not None and now - t0 > timeout_s:
+                    raise TimeoutError
+                if first_exit is None and (plant.poll() is not None or stack.poll() is not None):
+                    first_exit = now
+                if first_exit is not None and now - first_exit > 8.0:   # the other outlived its own timeout
                     raise TimeoutError
                 if while_flying is not None:
-                    while_flying(time.monotonic() - t0, plant, stack)
+                    while_flying(now - t0, plant, stack)
                 time.sleep(0.02)
         except (KeyboardInterrupt, TimeoutError):
             for p in (stack, plant):
@@ -78,12 +91,21 @@ def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, 
                 except subprocess.TimeoutExpired:
                     p.kill()
                     p.wait()
+        finally:
+            signal.signal(signal.SIGTERM, old_term)
         wall = time.monotonic() - t0
     res = {"plant_rc": plant.returncode, "stack_rc": stack.returncode, "wall_s": wall, "out": str(out), **res_ports}
     for name in ("sitl_stats.json", "flightstack_stats.json"):
         f = out / name
-        res[name.split("_")[0]] = json.loads(f.read_text()) if f.exists() else None
+        try:
+            res[name.split("_")[0]] = json.loads(f.read_text()) if f.exists() else None
+        except ValueError:
+            res[name.split("_")[0]] = None
     return res
+
+
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt
 
 
 def mavlink_history(res: dict, scenario):
@@ -150,7 +172,7 @@ def main_flight(args, ks) -> int:
         print(f"  stack refused input: {fs['link']['refused']}, ticks {fs['ticks']}")
     print(f"simulated {ticks / rate:.2f} s; lockstep loop at {pl.get('real_time_factor') or 0:.1f}x real time"
           if pl else "")
-    if fs and (Path(out) / "flightstack.tlog").exists():
+    if fs and (Path(out) / "flightstack.tlog").exists() and (Path(out) / "plant_history.npz").exists():
         import json as _json
 
         from tools.figures import write_figures
@@ -162,5 +184,6 @@ def main_flight(args, ks) -> int:
         (Path(out) / "metrics.json").write_text(_json.dumps(m, indent=2))
         write_figures([h], [m["controller"]], out, f"{sc.name} over MAVLink: {m['controller']} K_s {m['ks']}")
         print(_summary(m))
-    print(f"logs in {out}/: flightstack.tlog, sitl.tlog, plant_history.npz, metrics.json, figures, *_stats.json")
+    kept = sorted(p.name for p in Path(out).iterdir() if p.suffix in (".tlog", ".npz", ".json", ".png"))
+    print(f"logs in {out}/: {', '.join(kept) if kept else 'none'}")
     return 0 if res["plant_rc"] == 0 and res["stack_rc"] == 0 else 1

@@ -125,14 +125,17 @@ def test_bad_input_is_counted_never_acted_on(tmp_path):
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sent = {"n": 0}
 
+    plant_log = tmp_path / "g" / "sitl.tlog"
+
     def inject(elapsed, plant, stack):
-        if elapsed > 1.0 and sent["n"] < 40:
+        flying = plant_log.exists() and plant_log.stat().st_size > 30_000      # the flight is on
+        if flying and sent["n"] < 40:
             for pkt in _garbage_packets():
                 for port in (res_port["plant"], stack_port):
                     sock.sendto(pkt, ("127.0.0.1", port))
             sent["n"] += 1
 
-    res_port = {"plant": free_udp_port()}
+    res_port = {"plant": free_udp_port()}     # known in advance, to aim the garbage at it
     res = fly_mavlink(str(sc), tmp_path / "g", timeout_s=120, port=res_port["plant"], stack_port=stack_port,
                       while_flying=inject)
     clean = fly_mavlink(str(sc), tmp_path / "c", timeout_s=120)

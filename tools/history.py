@@ -8,6 +8,7 @@ controller fields are those of ``flightstack.stack.OUTPUT_FIELDS``.
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -34,7 +35,10 @@ class History:
 def save_history(path: str | Path, hist: History) -> Path:
     """Write ``hist`` to ``path`` (.npz)."""
     path = Path(path)
-    np.savez_compressed(path, meta_json=np.array(json.dumps(hist.meta)), **hist.data)
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as f:                 # write aside, then rename: never a half file
+        np.savez_compressed(f, meta_json=np.array(json.dumps(hist.meta)), **hist.data)
+    os.replace(tmp, path)
     return path
 
 

@@ -7,11 +7,12 @@ gravity.
 Correction, per mocap pose stamped with its capture time ``t_m`` (earlier than now: camera and
 radio latency): a ring buffer keeps the estimate of every tick of the last ``history_s``; the
 error is taken against the buffered estimate at ``t_m``, and the correction is applied at
-``t_m`` and carried forward to every newer buffered tick and to the present. For the attitude a
-small world-frame rotation commutes with the gyro integration to first order; for position and
+``t_m`` and carried forward to every newer buffered tick and to the present. For position and
 velocity the correction ``(dp, dv)`` at ``t_m`` propagates exactly as ``(dp + dv (t - t_m), dv)``
-(the dynamics are linear in them). This equals re-propagating the stored IMU samples from
-``t_m`` with the corrected state, without storing the samples. Gains per pose (complementary
+(the dynamics are linear in them), as re-propagating the stored IMU samples would; for the
+attitude a small world-frame rotation commutes with the gyro integration to first order, and its
+effect on the specific force already integrated into velocity is not re-applied. The history
+before the first fix is discarded (a pose older than it is refused). Gains per pose (complementary
 filter / alpha-beta): attitude ``K_att``, gyro bias ``K_b``, position ``K_p``, velocity ``K_v``.
 The first pose initialises the estimate outright.
 """
@@ -176,10 +177,17 @@ class Ins:
             self.rejected_old += 1
             return False
         c = self.cfg
+        first = not self.initialised
         _correct(self.hq, self.hp, self.hv, self.ht, j, self.n, self.head, self.q, self.p, self.v,
                  self.gyro_bias, self.t, np.asarray(q_m, dtype=float), np.asarray(p_m, dtype=float),
                  c["mocap_attitude_gain"], c["gyro_bias_gain"], c["mocap_position_gain"],
-                 c["mocap_velocity_gain"], not self.initialised)
+                 c["mocap_velocity_gain"], first)
+        if first:
+            # the estimate before the first fix is meaningless: forget it, so that a pose captured
+            # earlier but delivered later is refused instead of compared with it
+            keep = (self.head - j) % self.n + 1
+            for s in range(keep, self.n):
+                self.ht[(j - (s - keep) - 1) % self.n] = -np.inf
         self.initialised = True
         return True
 

@@ -25,11 +25,13 @@ __all__ = ["mavlink", "TlogWriter", "LinkStats", "MavUdp", "parse_address"]
 _STAMP = struct.Struct(">Q")
 
 
-def parse_address(text: str, what: str) -> tuple[str, int]:
-    """``HOST:PORT`` -> (host, port); raises ValueError naming ``what`` on a malformed address."""
+def parse_address(text: str, what: str, allow_any_port: bool = False) -> tuple[str, int]:
+    """``HOST:PORT`` -> (host, port); raises ValueError naming ``what`` on a malformed address.
+    ``allow_any_port``: port 0 (bind any free port) is accepted."""
     host, sep, port = text.rpartition(":")
-    if not sep or not port.isdigit() or not 0 < int(port) < 65536:
-        raise ValueError(f"{what}: expected HOST:PORT with a port in 1..65535, got {text!r}")
+    lo = 0 if allow_any_port else 1
+    if not sep or not port.isdigit() or not lo <= int(port) < 65536:
+        raise ValueError(f"{what}: expected HOST:PORT with a port in {lo}..65535, got {text!r}")
     return host or "127.0.0.1", int(port)
 
 
@@ -65,6 +67,7 @@ class LinkStats:
     unknown_id: int = 0
     wrong_system: int = 0       # from a system id other than the expected one
     sent: int = 0
+    resent: int = 0
     by_type: dict = field(default_factory=dict)
 
     def refused(self) -> int:
@@ -110,30 +113,58 @@ class MavUdp:
         self.tlog = tlog
         self.clock_us = clock_us or (lambda: 0)
         self.stats = LinkStats()
+        self._log_now = True
+        self.last_datagram = b""
 
     @property
     def address(self) -> tuple[str, int]:
         return self.sock.getsockname()
 
-    def send(self, *msgs) -> None:
+    @staticmethod
+    def _pack(msg, mav) -> bytes:
+        """Pack with pymavlink and advance the sequence number (``pack`` alone does not)."""
+        buf = msg.pack(mav)
+        mav.seq = (mav.seq + 1) % 256
+        return buf
+
+    def send(self, *msgs, log: bool = True) -> None:
         """Pack ``msgs`` (pymavlink message objects) into one datagram and send it to the peer."""
         if self.peer is None:
             return
-        bufs = [m.pack(self.mav) for m in msgs]
+        bufs = [self._pack(m, self.mav) for m in msgs]
+        self.last_datagram = b"".join(bufs)
         try:
-            self.sock.sendto(b"".join(bufs), self.peer)
+            self.sock.sendto(self.last_datagram, self.peer)
         except OSError:
             return                  # peer gone (ICMP unreachable): the caller's timeout decides
         self.stats.sent += len(bufs)
-        if self.tlog is not None:
+        if self.tlog is not None and log:
             stamp = self.clock_us()
             for b in bufs:
                 self.tlog.write(stamp, b)
 
+    def resend(self, datagram: bytes | None = None) -> None:
+        """Send ``datagram`` (default: the last one) again, unchanged and unlogged: a lockstep
+        retry after a datagram was lost."""
+        datagram = datagram or self.last_datagram
+        if self.peer is not None and datagram:
+            try:
+                self.sock.sendto(datagram, self.peer)
+                self.stats.resent += 1
+            except OSError:
+                pass
+
     def log_only(self, msg) -> None:
         """Write ``msg`` to the tlog without sending it (stack internals for the analysis)."""
         if self.tlog is not None:
-            self.tlog.write(self.clock_us(), msg.pack(self._logmav))
+            self.tlog.write(self.clock_us(), self._pack(msg, self._logmav))
+
+    def log_received(self, msgs) -> None:
+        """Write accepted received messages to the tlog now (see ``receive(log=False)``)."""
+        if self.tlog is not None:
+            stamp = self.clock_us()
+            for m in msgs:
+                self.tlog.write(stamp, bytes(m.get_msgbuf()))
 
     def wait(self, timeout_s: float, spin_s: float = 0.0) -> bool:
         """True if a datagram is waiting (or arrives within ``timeout_s``).
@@ -150,10 +181,15 @@ class MavUdp:
         r, _, _ = select.select([self.sock], [], [], max(timeout_s, 0.0))
         return bool(r)
 
-    def receive(self) -> list:
-        """All accepted messages of all waiting datagrams (never raises on bad input)."""
+    MAX_DATAGRAMS = 64
+
+    def receive(self, log: bool = True) -> list:
+        """Accepted messages of the waiting datagrams, at most :attr:`MAX_DATAGRAMS` per call so a
+        flood cannot hold the loop (never raises on bad input). With ``log=False`` the caller logs
+        them with :meth:`log_received` (after setting its clock from them)."""
         out = []
-        while True:
+        self._log_now = log
+        for _ in range(self.MAX_DATAGRAMS):
             try:
                 data, addr = self.sock.recvfrom(65536)
             except (BlockingIOError, InterruptedError):
@@ -164,6 +200,7 @@ class MavUdp:
                 return out
             self.stats.datagrams += 1
             out.extend(self._parse(data, addr))
+        return out
 
     def _split(self, data: bytes):
         """Cut a datagram of MAVLink 2 packets at their header lengths.
@@ -223,7 +260,7 @@ class MavUdp:
             st.by_type[t] = st.by_type.get(t, 0) + 1
             if self.peer is None:          # learn the peer once, from its first accepted packet
                 self.peer = addr
-            if self.tlog is not None:
+            if self.tlog is not None and self._log_now:
                 self.tlog.write(self.clock_us(), bytes(m.get_msgbuf()))
             good.append(m)
         return good
