@@ -120,7 +120,7 @@ class PlantProcess:
         self.x = _initial(self.sc, self.plant, self.mu_grid[0] if self.n_ticks else np.ones(4))
         self.out = np.zeros(OUT_SIZE)
         advance(self.x, self.x[13:17].copy(), self.wind[0:1], np.ones(4), 0, self.dt_plant, self.plant, self.out)
-        self.w_cmd = np.full(4, self.plant.w_min)
+        self.w_cmd = self.x[13:17].copy()      # the initial command: idle on the ground, trim in the air
         Imu(self.sensors["imu"], self.dt, np.random.default_rng(0)).sample(np.zeros(3), np.zeros(3))   # compile
         _crash_code(self.x, self.out, 0.0, 0.0, 1.0, 1.0, False)    # compile before the first tick
         _truth_row(np.zeros(23), 0.0, self.x, self.w_cmd, 1.0, 0.0)

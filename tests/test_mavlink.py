@@ -60,6 +60,10 @@ def test_lockstep_is_deterministic(tmp_path):
     b = fly_mavlink(str(sc), tmp_path / "b", timeout_s=120)
     assert a["sitl"]["ticks"] == b["sitl"]["ticks"] == 768
     assert a["sitl"]["wifi_lost"] > 0 or a["sitl"]["wifi_sent"] > 0
+    # an airborne start: the rotors stay at the hover trim until the stack takes over
+    ph = load_history(tmp_path / "a" / "plant_history.npz")
+    np.testing.assert_allclose(ph["w_cmd"][0], ph["rotor_speed_rad_s"][0])
+    assert np.all(np.abs(ph["rotor_speed_rad_s"][:8] / ph["rotor_speed_rad_s"][0] - 1.0) < 0.02)
     ta = (tmp_path / "a" / "flightstack.tlog").read_bytes()
     assert len(ta) > 100_000
     assert ta == (tmp_path / "b" / "flightstack.tlog").read_bytes()
