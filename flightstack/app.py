@@ -424,7 +424,8 @@ class FlightStack:
             stats["clock_offset_us"] = self.clock_offset_us
         if self.gcs is not None:
             stats["gcs"] = {"link": self.gcs.link.stats.as_dict(), "commands": self.gcs.commands,
-                            "sensor_messages_ignored": self.gcs.sensor_spoofs}
+                            "sensor_messages_ignored": self.gcs.sensor_spoofs, "param_sets": self.gcs.param_sets,
+                            "param_refused": self.gcs.param_refused}
             self.gcs.close()
         tmp = self.log_dir / "flightstack_stats.json.tmp"
         tmp.write_text(json.dumps(stats, indent=2))

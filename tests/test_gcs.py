@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import socket
 
+import pytest
+
 import yaml
 
 from flightstack.link.mavio import mavlink
@@ -71,3 +73,76 @@ def test_ground_station_sees_a_quadrotor_and_can_change_a_rate(tmp_path):
     # the sensor message on the ground-station port was ignored and counted; the flight ended normally
     assert res["flightstack"]["gcs"]["sensor_messages_ignored"] == 1
     assert res["sitl"]["stop_reason"] == "end of flight"
+
+
+def test_parameters_list_read_set_and_refuse(tmp_path):
+    """The parameter microservice: fetch all, set a gain in flight (echoed, takes effect: the
+    logged |nu_eq,r| stays within the new K_s,r), and refusals echo the old value."""
+    import math
+
+    from tools.tlog import read_stack_tlog
+    data = yaml.safe_load(load_scenario("flight_nofault").path.read_text())
+    data["scenario"]["duration_s"] = 6.0
+    sc = tmp_path / "sc.yaml"
+    sc.write_text(yaml.safe_dump(data))
+    port = free_udp_port()
+    gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    gcs.bind(("127.0.0.1", port))
+    gcs.setblocking(False)
+    me = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+    rx = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+    rx.robust_parsing = True
+    st = {"addr": None, "values": {}, "count": None, "phase": 0, "echo": [], "texts": [], "hb": 0}
+    real, i32 = mavlink.MAV_PARAM_TYPE_REAL32, mavlink.MAV_PARAM_TYPE_INT32
+
+    def send(msg):
+        gcs.sendto(msg.pack(me), st["addr"])
+
+    def poll(elapsed, plant, stack):
+        while True:
+            try:
+                data, addr = gcs.recvfrom(65536)
+            except BlockingIOError:
+                break
+            st["addr"] = addr
+            for m in rx.parse_buffer(data) or []:
+                t = m.get_type()
+                if t == "PARAM_VALUE":
+                    st["values"][m.param_id] = (m.param_value, m.param_type, m.param_index)
+                    st["count"] = m.param_count
+                    if st["phase"] >= 2:
+                        st["echo"].append((m.param_id, m.param_value))
+                elif t == "STATUSTEXT":
+                    st["texts"].append(m.text)
+                elif t == "HEARTBEAT":
+                    st["hb"] += 1
+        if st["addr"] and st["phase"] == 0 and st["hb"] >= 2:
+            send(mavlink.MAVLink_param_request_list_message(1, 1))
+            st["phase"] = 1
+        elif st["phase"] == 1 and st["count"] and len(st["values"]) == st["count"]:
+            st["phase"] = 2
+            for name, value, ptype in (("KS_R", 0.2, real), ("KS_P", float("nan"), real), ("KS_Q", math.inf, real),
+                                       ("KSIG_P", 1e9, real), ("NO_SUCH_GAIN", 1.0, real), ("KS_T", 1.0, i32),
+                                       ("CTRL_TYPE", 0.0, i32)):
+                send(mavlink.MAVLink_param_set_message(1, 1, name.encode(), value, ptype))
+            send(mavlink.MAVLink_param_request_read_message(1, 1, b"", 4))
+
+    res = fly_mavlink(str(sc), tmp_path / "p", timeout_s=120, gcs=f"127.0.0.1:{port}", while_flying=poll)
+    assert st["phase"] == 2
+    assert st["count"] == len(st["values"]) == 4 * 4 + 3 + 2 + 1   # K_c, K_sigma, K_s, tau; K_att; K_p, K_d; CTRL_TYPE
+    assert all(len(n) <= 16 and n.isupper() for n in st["values"])
+    assert st["values"]["KS_P"][0] == 20.0 and st["values"]["CTRL_TYPE"][1] == i32
+    echoes = dict(st["echo"])
+    assert echoes["KS_R"] == pytest.approx(0.2)              # accepted, echoed
+    assert echoes["KS_P"] == 20.0 and echoes["KS_Q"] == 20.0  # NaN, inf refused: old value echoed
+    assert echoes["KSIG_P"] == 0.5 and echoes["KS_T"] == 1.0 and echoes["CTRL_TYPE"] == 1.0
+    assert "NO_SUCH_GAIN" not in echoes
+    texts = " ".join(st["texts"])
+    for why in ("not a finite number", "outside", "unknown name", "wrong type", "locked while armed"):
+        assert why in texts
+    assert res["flightstack"]["gcs"]["param_refused"] == 6
+    # the new gain acts from the next tick on: after the change |nu_eq,r| <= 0.2 (before: up to 1)
+    h = read_stack_tlog(tmp_path / "p" / "flightstack.tlog")
+    t_set = next(e["t_s"] for e in res["flightstack"]["events"] if e["text"].startswith("param KS_R"))
+    after = h.t > t_set + 0.5
+    assert after.any() and abs(h["nu_eq"][after, 2]).max() <= 0.2 + 1e-6

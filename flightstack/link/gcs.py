@@ -18,6 +18,7 @@ import math
 import numpy as np
 
 from .mavio import MavUdp, mavlink
+from .parameters import ParameterTable
 
 __all__ = ["DEFAULT_RATES_HZ", "GroundStationLink"]
 
@@ -63,6 +64,10 @@ class GroundStationLink:
         self.next_due = {mid: 0.0 for mid in self.interval_s}
         self.sensor_spoofs = 0
         self.commands = 0
+        self.params = ParameterTable(stack.params)
+        self._param_queue: list = []          # indices still to stream after PARAM_REQUEST_LIST
+        self.param_sets = 0
+        self.param_refused = 0
 
     # ------------------------------------------------------------------ telemetry
     def _message(self, mid: int, t_s: float):
@@ -149,6 +154,37 @@ class GroundStationLink:
         else:
             self._ack(c, mavlink.MAV_RESULT_UNSUPPORTED, m)
 
+    def _for_us(self, m) -> bool:
+        own = self.stack.cfg["stack"]["system_id"]
+        return m.target_system in (0, own) and m.target_component in (0, mavlink.MAV_COMP_ID_AUTOPILOT1)
+
+    def _parameter(self, m) -> None:
+        """The parameter microservice: list, read by index or name, set with echo."""
+        if not self._for_us(m):
+            return
+        t = m.get_type()
+        if t == "PARAM_REQUEST_LIST":
+            self._param_queue = list(range(len(self.params)))
+            return
+        name = m.param_id if isinstance(m.param_id, str) else bytes(m.param_id).decode(errors="replace")
+        name = name.rstrip("\x00")
+        if t == "PARAM_REQUEST_READ":
+            i = m.param_index if m.param_index >= 0 else self.params.by_name.get(name)
+            if i is not None and 0 <= i < len(self.params):
+                self.link.send(self.params.value_message(i))
+            return
+        self.param_sets += 1
+        i, why = self.params.set(name, float(m.param_value), m.param_type, self.stack.armed)
+        if why is not None:
+            self.param_refused += 1
+            self.stack.statustext(mavlink.MAV_SEVERITY_WARNING, why)
+        if i is not None:
+            echo = self.params.value_message(i)
+            self.link.send(echo)
+            if why is None:
+                self.stack.link.log_only(echo)                 # the change is in the flight log
+                self.stack.events.append({"t_s": round(self.stack.t, 6), "text": f"param {name} = {echo.param_value:g}"})
+
     # ------------------------------------------------------------------ the task
     def tick(self, t_s: float) -> None:
         """Handle ground-station input and send the streams that are due (a loop-rate task)."""
@@ -159,6 +195,12 @@ class GroundStationLink:
                     self.sensor_spoofs += 1                    # sensors come from the plant link only
                 elif mid == mavlink.MAVLINK_MSG_ID_COMMAND_LONG:
                     self._command(m, t_s)
+                elif mid in (mavlink.MAVLINK_MSG_ID_PARAM_REQUEST_LIST, mavlink.MAVLINK_MSG_ID_PARAM_REQUEST_READ,
+                             mavlink.MAVLINK_MSG_ID_PARAM_SET):
+                    self._parameter(m)
+        if self._param_queue:                                  # paced: a few per tick
+            batch, self._param_queue = self._param_queue[:8], self._param_queue[8:]
+            self.link.send(*(self.params.value_message(i) for i in batch))
         due = [mid for mid, t in self.next_due.items() if t_s + 1e-9 >= t]
         msgs = []
         for mid in due:
