@@ -37,7 +37,7 @@ from flightstack.link.mavio import MavUdp, TlogWriter, mavlink, parse_address
 from flightstack.link.telemetry import (DEBUG_LAYOUT, DEBUG_NAME, DEBUG_SIZE, END_OF_FLIGHT,
                                         controls_from_speeds)
 from flightstack.loop import LockstepClock, PeriodMeter, Scheduler, WallClock
-from flightstack.params import ParamError
+from flightstack.params import ParamError, parse_ks
 from flightstack.stack import MEAS_SIZE, OUTPUT_FIELDS, FlightController
 
 __all__ = ["FlightStack", "main"]
@@ -450,14 +450,14 @@ def main(argv=None) -> int:
     r.add_argument("--realtime", action="store_true")
     a = p.parse_args(argv)
     try:
-        ks = None
-        if a.ks:
-            from sitl.cli import _ks
-            ks = _ks(a.ks)
+        try:
+            ks = parse_ks(a.ks) if a.ks else None
+        except ValueError as exc:
+            raise ValueError(f"--ks: {exc}") from None
         fs = FlightStack(a.scenario, a.controller, a.params, parse_address(a.plant, "--plant"), a.log,
                          a.realtime, ks, parse_address(a.bind, "--bind", allow_any_port=True) if a.bind else None,
                          parse_address(a.gcs, "--gcs") if a.gcs else None)
-    except (ParamError, ValueError, argparse.ArgumentTypeError) as exc:
+    except (ParamError, ValueError) as exc:
         print(f"flightstack: error: {exc}", file=sys.stderr)
         return 2
     except OSError as exc:

@@ -21,7 +21,7 @@ import yaml
 
 __all__ = [
     "ParamError", "Spec", "Float", "Int", "Str", "Bool", "Array", "ListOf",
-    "load", "validate", "params_dir", "resolve", "AIRFRAME_SCHEMA", "CONTROLLER_SCHEMA",
+    "load", "validate", "params_dir", "resolve", "parse_ks", "AIRFRAME_SCHEMA", "CONTROLLER_SCHEMA",
     "SCENARIO_SCHEMA", "STUDY_SCHEMA", "SENSORS_SCHEMA", "STACK_SCHEMA", "CONTROLLER_TYPES",
 ]
 
@@ -194,6 +194,17 @@ def validate(data: Any, schema: dict, file: str, prefix: str = "") -> dict:
             continue
         out[k] = _check_leaf(data[k], spec, file, key)
     return out
+
+
+def parse_ks(text: str) -> list:
+    """``KP,KQ,KR,KT`` -> four finite non-negative SMDO gains; ValueError naming the format."""
+    try:
+        vals = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise ValueError(f"expected 4 comma-separated numbers KP,KQ,KR,KT, got {text!r}") from None
+    if len(vals) != 4 or any(not (0.0 <= v < float("inf")) for v in vals):
+        raise ValueError(f"expected 4 finite non-negative numbers KP,KQ,KR,KT, got {text!r}")
+    return vals
 
 
 def params_dir() -> Path:

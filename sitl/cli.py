@@ -10,19 +10,17 @@ import json
 import sys
 from pathlib import Path
 
-from flightstack.params import ParamError
+from flightstack.params import ParamError, parse_ks
 
 __all__ = ["main"]
 
 
 def _ks(text: str):
+    """``--ks`` option parser (see ``flightstack.params.parse_ks``)."""
     try:
-        vals = [float(v) for v in text.split(",")]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected 4 comma-separated numbers KP,KQ,KR,KT, got {text!r}") from None
-    if len(vals) != 4 or any(not (v >= 0.0 and v < float("inf")) for v in vals):
-        raise argparse.ArgumentTypeError(f"expected 4 finite non-negative numbers KP,KQ,KR,KT, got {text!r}")
-    return vals
+        return parse_ks(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _summary(m: dict) -> str:
