@@ -151,6 +151,25 @@ class FlightStack:
                          np.zeros(MEAS_SIZE))
         FlightController(self.params).step(np.zeros(MEAS_SIZE), np.zeros(9))
 
+    def save_controller_file(self) -> Path:
+        """Write the controller file with the gains now in force to ``<log>/controller_saved.yaml``
+        (it loads again with ``flightstack.config.load_controller`` to the same values)."""
+        import yaml
+        P = self.params
+        cfg = {sec: {k: (v.tolist() if hasattr(v, "tolist") else v) for k, v in vals.items()}
+               for sec, vals in self.ctrl_cfg.items() if not sec.startswith("_")}
+        il, ol = cfg["inner_loop"], cfg["outer_loop"]
+        for key, arr in (("k_c", P.k_c), ("k_sigma", P.k_sigma), ("k_s", P.k_s), ("tau_s", P.tau_s)):
+            if il.get(key) is not None or key == "k_c":
+                il[key] = [float(v) for v in arr]
+        ol["k_att"] = [float(v) for v in P.k_att]
+        ol["k_p"], ol["k_d"] = float(P.k_height[0]), float(P.k_height[1])
+        path = self.log_dir / "controller_saved.yaml"
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text(yaml.safe_dump(cfg, sort_keys=False))
+        os.replace(tmp, path)
+        return path
+
     # ---------------------------------------------------------------- messages
     def _heartbeat(self):
         base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)

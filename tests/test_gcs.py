@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import socket
 
+import numpy as np
 import pytest
 
 import yaml
@@ -126,6 +127,7 @@ def test_parameters_list_read_set_and_refuse(tmp_path):
                                        ("CTRL_TYPE", 0.0, i32)):
                 send(mavlink.MAVLink_param_set_message(1, 1, name.encode(), value, ptype))
             send(mavlink.MAVLink_param_request_read_message(1, 1, b"", 4))
+            send(mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_PREFLIGHT_STORAGE, 0, 1, 0, 0, 0, 0, 0, 0))
 
     res = fly_mavlink(str(sc), tmp_path / "p", timeout_s=120, gcs=f"127.0.0.1:{port}", while_flying=poll)
     assert st["phase"] == 2
@@ -141,6 +143,13 @@ def test_parameters_list_read_set_and_refuse(tmp_path):
     for why in ("not a finite number", "outside", "unknown name", "wrong type", "locked while armed"):
         assert why in texts
     assert res["flightstack"]["gcs"]["param_refused"] == 6
+    # written back to a controller file that loads again unchanged
+    from sitl.fly import load_controller
+    saved = load_controller(str(tmp_path / "p" / "controller_saved.yaml"))
+    np.testing.assert_allclose(saved["inner_loop"]["k_s"], [20.0, 20.0, 0.2, 1.0])
+    np.testing.assert_allclose(saved["inner_loop"]["k_sigma"], [0.5, 0.5, 0.5, 1.0])
+    assert saved["controller"]["type"] == "indi-smc"
+    assert any("params saved" in t for t in st["texts"])
     # the new gain acts from the next tick on: after the change |nu_eq,r| <= 0.2 (before: up to 1)
     h = read_stack_tlog(tmp_path / "p" / "flightstack.tlog")
     t_set = next(e["t_s"] for e in res["flightstack"]["events"] if e["text"].startswith("param KS_R"))

@@ -141,6 +141,18 @@ class GroundStationLink:
                 return
             self.next_due[mid] = t_s
             self._ack(c, mavlink.MAV_RESULT_ACCEPTED, m)
+        elif c == mavlink.MAV_CMD_PREFLIGHT_STORAGE:
+            if int(m.param1) == 1:                            # write the parameters to a file
+                try:
+                    path = self.stack.save_controller_file()
+                except OSError as exc:
+                    self._ack(c, mavlink.MAV_RESULT_FAILED, m)
+                    self.stack.statustext(mavlink.MAV_SEVERITY_ERROR, f"param save failed: {exc.strerror}")
+                    return
+                self._ack(c, mavlink.MAV_RESULT_ACCEPTED, m)
+                self.stack.statustext(mavlink.MAV_SEVERITY_INFO, f"params saved: {path.name}")
+            else:
+                self._ack(c, mavlink.MAV_RESULT_UNSUPPORTED, m)
         elif c == mavlink.MAV_CMD_REQUEST_MESSAGE and int(m.param1) == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
             self._ack(c, mavlink.MAV_RESULT_ACCEPTED, m)
             cap = (mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
