@@ -21,7 +21,6 @@ import argparse
 import gc
 import json
 import math
-import os
 import signal
 import sys
 import time
@@ -33,11 +32,11 @@ from flightstack.config import load_controller, load_scenario, load_stack
 from flightstack.control.model import build_controller_params
 from flightstack.control.setpoints import setpoints_on_grid
 from flightstack.estimation.ins import Ins, fill_measurement
-from flightstack.link.mavio import MavUdp, TlogWriter, mavlink, parse_address
+from flightstack.link.mavio import MavUdp, TlogWriter, mavlink, parse_address, write_text_atomic
 from flightstack.link.telemetry import (DEBUG_LAYOUT, DEBUG_NAME, DEBUG_SIZE, END_OF_FLIGHT,
                                         controls_from_speeds)
 from flightstack.loop import LockstepClock, PeriodMeter, Scheduler, WallClock
-from flightstack.params import ParamError, parse_ks
+from flightstack.params import ParamError, dump_yaml, parse_ks
 from flightstack.stack import MEAS_SIZE, OUTPUT_FIELDS, FlightController
 
 __all__ = ["FlightStack", "main"]
@@ -154,20 +153,16 @@ class FlightStack:
     def save_controller_file(self) -> Path:
         """Write the controller file with the gains now in force to ``<log>/controller_saved.yaml``
         (it loads again with ``flightstack.config.load_controller`` to the same values)."""
-        import yaml
         P = self.params
-        cfg = {sec: {k: (v.tolist() if hasattr(v, "tolist") else v) for k, v in vals.items()}
-               for sec, vals in self.ctrl_cfg.items() if not sec.startswith("_")}
+        cfg = {sec: dict(vals) for sec, vals in self.ctrl_cfg.items() if isinstance(vals, dict)}
         il, ol = cfg["inner_loop"], cfg["outer_loop"]
         for key, arr in (("k_c", P.k_c), ("k_sigma", P.k_sigma), ("k_s", P.k_s), ("tau_s", P.tau_s)):
-            if il.get(key) is not None or key == "k_c":
-                il[key] = [float(v) for v in arr]
-        ol["k_att"] = [float(v) for v in P.k_att]
+            if il[key] is not None:           # plain INDI has no SMC/SMDO gains
+                il[key] = arr
+        ol["k_att"] = P.k_att
         ol["k_p"], ol["k_d"] = float(P.k_height[0]), float(P.k_height[1])
         path = self.log_dir / "controller_saved.yaml"
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(yaml.safe_dump(cfg, sort_keys=False))
-        os.replace(tmp, path)
+        write_text_atomic(path, dump_yaml(cfg))
         return path
 
     # ---------------------------------------------------------------- messages
@@ -250,9 +245,9 @@ class FlightStack:
                 self.statustext(mavlink.MAV_SEVERITY_WARNING, "no ESC telemetry: actuator model for u0")
             w = np.sqrt(self.u_act)
         mocap_age = np.inf if self.last_mocap_t is None else t_s - self.last_mocap_t
-        self._update_mode(t_s, mocap_age)
         meas = self.meas
         fill_measurement(ins.q, ins.p, ins.v, self.gyro, ins.gyro_bias, self.accel, w, meas)
+        self._update_mode(t_s, mocap_age)
         sp = self._setpoint(t_s, meas)
         self.last_setpoint = sp
         if ins.initialised:
@@ -288,9 +283,8 @@ class FlightStack:
         if self.mode == MISSION and mocap_age > fs["mocap_timeout_s"] and t_s > fs["mocap_timeout_s"]:
             self.mode = FAILSAFE
             self.failsafe_t0 = t_s
-            self.failsafe_h0 = -self.ins.p[2]
-            q = self.ins.q
-            self.failsafe_psi = math.atan2(2 * (q[0] * q[3] + q[1] * q[2]), 1 - 2 * (q[2] ** 2 + q[3] ** 2))
+            self.failsafe_h0 = self.meas[6]        # estimated height and heading of this tick
+            self.failsafe_psi = self.meas[5]
             self.statustext(mavlink.MAV_SEVERITY_CRITICAL,
                             f"FAILSAFE: mocap lost {mocap_age:.2f} s, descending")
         elif self.mode == FAILSAFE:
@@ -446,9 +440,7 @@ class FlightStack:
                             "sensor_messages_ignored": self.gcs.sensor_spoofs, "param_sets": self.gcs.param_sets,
                             "param_refused": self.gcs.param_refused}
             self.gcs.close()
-        tmp = self.log_dir / "flightstack_stats.json.tmp"
-        tmp.write_text(json.dumps(stats, indent=2))
-        os.replace(tmp, self.log_dir / "flightstack_stats.json")
+        write_text_atomic(self.log_dir / "flightstack_stats.json", json.dumps(stats, indent=2))
         self.tlog.close()
         self.link.close()
         self.stats = stats

@@ -21,7 +21,7 @@ import yaml
 
 __all__ = [
     "ParamError", "Spec", "Float", "Int", "Str", "Bool", "Array", "ListOf",
-    "load", "validate", "params_dir", "resolve", "parse_ks", "AIRFRAME_SCHEMA", "CONTROLLER_SCHEMA",
+    "load", "validate", "params_dir", "resolve", "parse_ks", "dump_yaml", "AIRFRAME_SCHEMA", "CONTROLLER_SCHEMA",
     "SCENARIO_SCHEMA", "STUDY_SCHEMA", "SENSORS_SCHEMA", "STACK_SCHEMA", "CONTROLLER_TYPES",
 ]
 
@@ -205,6 +205,18 @@ def parse_ks(text: str) -> list:
     if len(vals) != 4 or any(not (0.0 <= v < float("inf")) for v in vals):
         raise ValueError(f"expected 4 finite non-negative numbers KP,KQ,KR,KT, got {text!r}")
     return vals
+
+
+def dump_yaml(data: dict) -> str:
+    """YAML text of a validated parameter dict (arrays as lists; keys starting with ``_``, the
+    loader's own annotations, left out) that :func:`load` reads back to the same values."""
+    def plain(v):
+        if isinstance(v, dict):
+            return {k: plain(x) for k, x in v.items() if not str(k).startswith("_")}
+        if isinstance(v, (list, tuple)):
+            return [plain(x) for x in v]
+        return v.tolist() if hasattr(v, "tolist") else v
+    return yaml.safe_dump(plain(data), sort_keys=False)
 
 
 def params_dir() -> Path:

@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import gc
 import json
-import os
 import math
 import signal
 import sys
@@ -29,7 +28,7 @@ import numpy as np
 from numba import njit
 
 from flightstack.config import load_scenario, load_sensors
-from flightstack.link.mavio import MavUdp, TlogWriter, mavlink, parse_address
+from flightstack.link.mavio import MavUdp, TlogWriter, mavlink, parse_address, write_text_atomic
 from flightstack.link.telemetry import END_OF_FLIGHT, ned_to_latlon, speeds_from_controls
 from flightstack.loop import LockstepClock, WallClock
 from flightstack.params import ParamError
@@ -303,9 +302,7 @@ class PlantProcess:
             meta["missed_deadlines"] = self.clock.missed
             meta["late_answers"] = self.late_answers
         save_history(self.log_dir / "plant_history.npz", History(data=data, meta=meta))
-        tmp = self.log_dir / "sitl_stats.json.tmp"
-        tmp.write_text(json.dumps(meta, indent=2))
-        os.replace(tmp, self.log_dir / "sitl_stats.json")
+        write_text_atomic(self.log_dir / "sitl_stats.json", json.dumps(meta, indent=2))
         self.tlog.close()
         self.link.close()
 

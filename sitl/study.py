@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from flightstack.params import STUDY_SCHEMA, load, resolve
+from flightstack.params import STUDY_SCHEMA, dump_yaml, load, resolve
 from tools.figures import write_figures
 from tools.history import save_history
 from tools.metrics import flight_metrics
@@ -25,10 +25,13 @@ PAPER_NDI_KS = {"sim_nofault": (4.0, 5.0, 3.0, 8.0), "sim_fault25": (50.0, 40.0,
                 "sim_fault50": (150.0, 90.0, 5.0, 12.0)}
 
 
-def _find(results, scenario, controller, ks):
+def _find(results, scenario, controller, ks, own_link=False):
+    """The metrics of the first run of ``controller`` with ``ks`` on ``scenario``; ``own_link``:
+    only a run over the scenario's own link (no mocap loss or burst override)."""
     for r in results:
         m = r["metrics"]
-        if m["scenario"] == scenario and m["controller"] == controller and np.allclose(m["ks"], ks):
+        if (m["scenario"] == scenario and m["controller"] == controller and np.allclose(m["ks"], ks)
+                and not (own_link and (m.get("mocap_loss") is not None or m.get("mocap_burst_s") is not None))):
             return m
     return None
 
@@ -122,16 +125,6 @@ FLIGHT_NDI_HG = (20.0, 50.0, 20.0, 10.0)
 FLIGHT_NDI_VHG = (80.0, 100.0, 20.0, 10.0)
 
 
-def _find_clean(results, scenario, controller, ks):
-    """A flight over the scenario's own link (no loss override)."""
-    for r in results:
-        m = r["metrics"]
-        if (m["scenario"] == scenario and m["controller"] == controller and np.allclose(m["ks"], ks)
-                and m.get("mocap_loss") is None and m.get("mocap_burst_s") is None):
-            return m
-    return None
-
-
 def evaluate_flight_claims(results: list[dict], thr: float) -> list[dict]:
     """The paper's Sec. 5 statements next to what the MAVLink flights measured."""
     def held(m):
@@ -144,29 +137,29 @@ def evaluate_flight_claims(results: list[dict], thr: float) -> list[dict]:
                 + (f", crashed ({m['crash_reason']})" if m["crashed"] else ""))
 
     claims = []
-    a = _find_clean(results, "flight_nofault", "indi-smc", FLIGHT_INDI_KS)
-    b = _find_clean(results, "flight_fault55", "indi-smc", FLIGHT_INDI_KS)
+    a = _find(results, "flight_nofault", "indi-smc", FLIGHT_INDI_KS, own_link=True)
+    b = _find(results, "flight_fault55", "indi-smc", FLIGHT_INDI_KS, own_link=True)
     claims.append({"paper": "INDI-SMC/SMDO with K_s = diag(20, 20, 1, 1) holds its sliding surfaces with and "
                             "without the damaged rotor",
                    "measured": f"no fault: {meas(a)}; damaged: {meas(b)}",
                    "reproduced": "n/a" if a is None or b is None else _yes(held(a) and held(b))})
     for s, txt in (("flight_nofault", "without fault (Sec. 5.2: s_r diverges, s_q, s_T off for ~2 s)"),
                    ("flight_fault55", "with the damaged rotor (Sec. 5.3)")):
-        m = _find_clean(results, s, "ndi-smc", FLIGHT_INDI_KS)
+        m = _find(results, s, "ndi-smc", FLIGHT_INDI_KS, own_link=True)
         claims.append({"paper": f"NDI-SMC/SMDO with INDI's K_s does not hold sliding {txt}", "measured": meas(m),
                        "reproduced": "n/a" if m is None else _yes(not held(m))})
-    m = _find_clean(results, "flight_nofault", "ndi-smc", FLIGHT_NDI_HG)
+    m = _find(results, "flight_nofault", "ndi-smc", FLIGHT_NDI_HG, own_link=True)
     claims.append({"paper": "NDI-SMC/SMDO needs the high gain diag(20, 50, 20, 10) to hold sliding without fault",
                    "measured": meas(m), "reproduced": "n/a" if m is None else _yes(held(m))})
-    m = _find_clean(results, "flight_fault55", "ndi-smc", FLIGHT_NDI_HG)
+    m = _find(results, "flight_fault55", "ndi-smc", FLIGHT_NDI_HG, own_link=True)
     claims.append({"paper": "with the damaged rotor the high gain is not enough for NDI-SMC/SMDO",
                    "measured": meas(m), "reproduced": "n/a" if m is None else _yes(not held(m))})
-    m = _find_clean(results, "flight_fault55", "ndi-smc", FLIGHT_NDI_VHG)
+    m = _find(results, "flight_fault55", "ndi-smc", FLIGHT_NDI_VHG, own_link=True)
     claims.append({"paper": "with the damaged rotor NDI-SMC/SMDO holds sliding with the very high gain "
                             "diag(80, 100, 20, 10)",
                    "measured": meas(m), "reproduced": "n/a" if m is None else _yes(held(m))})
     v = m
-    i = _find_clean(results, "flight_fault55", "indi-smc", FLIGHT_INDI_KS)
+    i = _find(results, "flight_fault55", "indi-smc", FLIGHT_INDI_KS, own_link=True)
     if v is not None and i is not None:
         claims.append({"paper": "damaged rotor: rotor 1 saturates at 3000 rpm for 0.3 s under NDI very high gain; "
                                 "INDI-SMC/SMDO stays within the limits",
@@ -196,8 +189,6 @@ def format_table(results: list[dict]) -> str:
 
 def _fly_mavlink_run(run, sc, ctrl, d):
     """One study run as two MAVLink processes; sensor overrides go to a sensors file in ``d``."""
-    import yaml
-
     from flightstack.config import load_sensors
 
     from .launch import fly_mavlink, mavlink_history
@@ -208,13 +199,9 @@ def _fly_mavlink_run(run, sc, ctrl, d):
         sensors["wifi"]["burst_mean_s"] = run["mocap_burst_s"]
     if run["mocap_burst_gap_s"] is not None:
         sensors["wifi"]["burst_gap_mean_s"] = run["mocap_burst_gap_s"]
-    plain = {sec: {k: (v.tolist() if hasattr(v, "tolist") else v) for k, v in vals.items()}
-             for sec, vals in sensors.items()}
-    (d / "sensors.yaml").write_text(yaml.safe_dump(plain, sort_keys=False))
+    (d / "sensors.yaml").write_text(dump_yaml(sensors))
     ctrl_file = d / "controller.yaml"
-    ctrl_plain = {sec: {k: (v.tolist() if hasattr(v, "tolist") else v) for k, v in vals.items()}
-                  for sec, vals in ctrl.items() if not sec.startswith("_")}
-    ctrl_file.write_text(yaml.safe_dump(ctrl_plain, sort_keys=False))
+    ctrl_file.write_text(dump_yaml(ctrl))
     res = fly_mavlink(str(sc.path), d, str(ctrl_file), run["ks"], str(d / "sensors.yaml"), timeout_s=600)
     return mavlink_history(res, sc)
 

@@ -34,6 +34,8 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from flightstack.control.outer import euler_to_quat
+
 from .aero import AeroParams, aero_loads, build_aero_params
 from .rotors import RPM_TO_RAD_S, rotor_acceleration
 
@@ -123,15 +125,6 @@ def quat_to_euler(q, out):
     s = 2 * (w * y - z * x)
     out[1] = math.asin(min(1.0, max(-1.0, s)))
     out[2] = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-
-
-def euler_to_quat(phi: float, theta: float, psi: float) -> np.ndarray:
-    """Unit quaternion (w, x, y, z) body -> NED of ZYX Euler angles, rad."""
-    cr, sr = math.cos(phi / 2), math.sin(phi / 2)
-    cp, sp = math.cos(theta / 2), math.sin(theta / 2)
-    cy, sy = math.cos(psi / 2), math.sin(psi / 2)
-    return np.array([cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-                     cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy])
 
 
 @njit(cache=True, error_model="numpy")

@@ -13,39 +13,58 @@ from sitl.fly import load_scenario
 from sitl.launch import fly_mavlink, free_udp_port
 
 
-def test_ground_station_sees_a_quadrotor_and_can_change_a_rate(tmp_path):
-    data = yaml.safe_load(load_scenario("flight_nofault").path.read_text())
-    data["scenario"]["duration_s"] = 6.0
-    sc = tmp_path / "sc.yaml"
-    sc.write_text(yaml.safe_dump(data))
-    port = free_udp_port()
-    gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    gcs.bind(("127.0.0.1", port))
-    gcs.setblocking(False)
-    me = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
-    parser = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
-    parser.robust_parsing = True
-    seen = {"by_type": {}, "stack": None, "asked": False, "acks": [], "att_times": [], "version": 0}
+class _GroundStation:
+    """A minimal pymavlink ground station on a UDP port, and a 6 s flight_nofault copy to fly."""
 
-    def poll(elapsed, plant, stack):
+    def __init__(self, tmp_path):
+        data = yaml.safe_load(load_scenario("flight_nofault").path.read_text())
+        data["scenario"]["duration_s"] = 6.0
+        self.scenario = tmp_path / "sc.yaml"
+        self.scenario.write_text(yaml.safe_dump(data))
+        self.port = free_udp_port()
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", self.port))
+        self.sock.setblocking(False)
+        self.me = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+        self.rx = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+        self.rx.robust_parsing = True
+        self.addr = None            # the stack's ground-station endpoint, learnt from its packets
+
+    def received(self) -> list:
+        """Every message that has arrived since the last call."""
+        out = []
         while True:
             try:
-                data, addr = gcs.recvfrom(65536)
+                data, self.addr = self.sock.recvfrom(65536)
             except BlockingIOError:
-                break
-            seen["stack"] = addr
-            for m in parser.parse_buffer(data) or []:
-                t = m.get_type()
-                seen["by_type"][t] = seen["by_type"].get(t, 0) + 1
-                if t == "HEARTBEAT":
-                    seen["hb"] = m
-                elif t == "COMMAND_ACK":
-                    seen["acks"].append((m.command, m.result))
-                elif t == "ATTITUDE":
-                    seen["att_times"].append(m.time_boot_ms)
-                elif t == "AUTOPILOT_VERSION":
-                    seen["version"] += 1
-        if seen["stack"] and not seen["asked"] and len(seen["att_times"]) > 20:
+                return out
+            out.extend(self.rx.parse_buffer(data) or [])
+
+    def send(self, msg) -> None:
+        self.sock.sendto(msg.pack(self.me), self.addr)
+
+    def fly(self, out_dir, poll):
+        return fly_mavlink(str(self.scenario), out_dir, timeout_s=120, gcs=f"127.0.0.1:{self.port}",
+                           while_flying=poll)
+
+
+def test_ground_station_sees_a_quadrotor_and_can_change_a_rate(tmp_path):
+    gcs = _GroundStation(tmp_path)
+    seen = {"by_type": {}, "asked": False, "acks": [], "att_times": [], "version": 0}
+
+    def poll(elapsed, plant, stack):
+        for m in gcs.received():
+            t = m.get_type()
+            seen["by_type"][t] = seen["by_type"].get(t, 0) + 1
+            if t == "HEARTBEAT":
+                seen["hb"] = m
+            elif t == "COMMAND_ACK":
+                seen["acks"].append((m.command, m.result))
+            elif t == "ATTITUDE":
+                seen["att_times"].append(m.time_boot_ms)
+            elif t == "AUTOPILOT_VERSION":
+                seen["version"] += 1
+        if gcs.addr and not seen["asked"] and len(seen["att_times"]) > 20:
             seen["asked"] = True
             seen["switch_ms"] = seen["att_times"][-1]
             for cmd in (mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
@@ -54,9 +73,9 @@ def test_ground_station_sees_a_quadrotor_and_can_change_a_rate(tmp_path):
                                                              mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0),
                         mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_DO_PARACHUTE, 0, 0, 0, 0, 0, 0, 0, 0),
                         mavlink.MAVLink_hil_sensor_message(0, 0, 0, 0, 9, 9, 9, 0, 0, 0, 0, 0, 0, 0, 0x3F, 0)):
-                gcs.sendto(cmd.pack(me), seen["stack"])
+                gcs.send(cmd)
 
-    res = fly_mavlink(str(sc), tmp_path / "f", timeout_s=120, gcs=f"127.0.0.1:{port}", while_flying=poll)
+    res = gcs.fly(tmp_path / "f", poll)
     hb = seen["hb"]
     assert hb.type == mavlink.MAV_TYPE_QUADROTOR and hb.autopilot == mavlink.MAV_AUTOPILOT_GENERIC
     assert hb.get_srcComponent() == mavlink.MAV_COMP_ID_AUTOPILOT1 and hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
@@ -82,42 +101,24 @@ def test_parameters_list_read_set_and_refuse(tmp_path):
     import math
 
     from tools.tlog import read_stack_tlog
-    data = yaml.safe_load(load_scenario("flight_nofault").path.read_text())
-    data["scenario"]["duration_s"] = 6.0
-    sc = tmp_path / "sc.yaml"
-    sc.write_text(yaml.safe_dump(data))
-    port = free_udp_port()
-    gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    gcs.bind(("127.0.0.1", port))
-    gcs.setblocking(False)
-    me = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
-    rx = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
-    rx.robust_parsing = True
-    st = {"addr": None, "values": {}, "count": None, "phase": 0, "echo": [], "texts": [], "hb": 0}
+    gcs = _GroundStation(tmp_path)
+    st = {"values": {}, "count": None, "phase": 0, "echo": [], "texts": [], "hb": 0}
     real, i32 = mavlink.MAV_PARAM_TYPE_REAL32, mavlink.MAV_PARAM_TYPE_INT32
-
-    def send(msg):
-        gcs.sendto(msg.pack(me), st["addr"])
+    send = gcs.send
 
     def poll(elapsed, plant, stack):
-        while True:
-            try:
-                data, addr = gcs.recvfrom(65536)
-            except BlockingIOError:
-                break
-            st["addr"] = addr
-            for m in rx.parse_buffer(data) or []:
-                t = m.get_type()
-                if t == "PARAM_VALUE":
-                    st["values"][m.param_id] = (m.param_value, m.param_type, m.param_index)
-                    st["count"] = m.param_count
-                    if st["phase"] >= 2:
-                        st["echo"].append((m.param_id, m.param_value))
-                elif t == "STATUSTEXT":
-                    st["texts"].append(m.text)
-                elif t == "HEARTBEAT":
-                    st["hb"] += 1
-        if st["addr"] and st["phase"] == 0 and st["hb"] >= 2:
+        for m in gcs.received():
+            t = m.get_type()
+            if t == "PARAM_VALUE":
+                st["values"][m.param_id] = (m.param_value, m.param_type, m.param_index)
+                st["count"] = m.param_count
+                if st["phase"] >= 2:
+                    st["echo"].append((m.param_id, m.param_value))
+            elif t == "STATUSTEXT":
+                st["texts"].append(m.text)
+            elif t == "HEARTBEAT":
+                st["hb"] += 1
+        if gcs.addr and st["phase"] == 0 and st["hb"] >= 2:
             send(mavlink.MAVLink_param_request_list_message(1, 1))
             st["phase"] = 1
         elif st["phase"] == 1 and st["count"] and len(st["values"]) == st["count"]:
@@ -129,7 +130,7 @@ def test_parameters_list_read_set_and_refuse(tmp_path):
             send(mavlink.MAVLink_param_request_read_message(1, 1, b"", 4))
             send(mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_PREFLIGHT_STORAGE, 0, 1, 0, 0, 0, 0, 0, 0))
 
-    res = fly_mavlink(str(sc), tmp_path / "p", timeout_s=120, gcs=f"127.0.0.1:{port}", while_flying=poll)
+    res = gcs.fly(tmp_path / "p", poll)
     assert st["phase"] == 2
     assert st["count"] == len(st["values"]) == 4 * 4 + 3 + 2 + 1   # K_c, K_sigma, K_s, tau; K_att; K_p, K_d; CTRL_TYPE
     assert all(len(n) <= 16 and n.isupper() for n in st["values"])

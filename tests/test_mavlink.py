@@ -14,6 +14,7 @@ from pymavlink import mavutil
 
 from flightstack.config import load_sensors
 from flightstack.link.mavio import mavlink
+from flightstack.params import dump_yaml
 from sitl.fly import fly, load_controller, load_scenario
 from sitl.launch import fly_mavlink, free_udp_port, mavlink_history
 from tools.history import load_history
@@ -34,9 +35,8 @@ def _scenario_file(tmp_path, name, duration, **overrides):
 def _sensors_file(tmp_path, base, **wifi):
     s = load_sensors(base)
     s["wifi"].update(wifi)
-    plain = {sec: {k: (v.tolist() if hasattr(v, "tolist") else v) for k, v in vals.items()} for sec, vals in s.items()}
     p = tmp_path / "sensors.yaml"
-    p.write_text(yaml.safe_dump(plain))
+    p.write_text(dump_yaml(s))
     return p
 
 
@@ -170,8 +170,7 @@ def test_mocap_outage_starts_failsafe_and_lands(tmp_path):
 def test_missing_esc_telemetry_falls_back_to_actuator_model(tmp_path):
     sens = load_sensors("bebop2_flight")
     sens["esc"]["rate_hz"] = 0.0
-    plain = {sec: {k: (v.tolist() if hasattr(v, "tolist") else v) for k, v in vals.items()} for sec, vals in sens.items()}
-    (tmp_path / "noesc.yaml").write_text(yaml.safe_dump(plain))
+    (tmp_path / "noesc.yaml").write_text(dump_yaml(sens))
     sc = _scenario_file(tmp_path, "flight_nofault", 2.0)
     res = fly_mavlink(str(sc), tmp_path / "e", sensors=str(tmp_path / "noesc.yaml"), timeout_s=120)
     texts = [e["text"] for e in res["flightstack"]["events"]]

@@ -9,24 +9,17 @@ damage.
 """
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
 from pymavlink import mavutil
 
 from flightstack.link.telemetry import DEBUG_LAYOUT, DEBUG_NAME, latlon_to_ned
+from sitl.vehicle import quat_to_euler
 
 from .history import History
 
 __all__ = ["read_stack_tlog"]
-
-
-def _quat_euler(q):
-    w, x, y, z = q
-    return (math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y)),
-            math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x)))),
-            math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
 
 
 def read_stack_tlog(path: str | Path, meta: dict | None = None) -> History:
@@ -72,7 +65,7 @@ def read_stack_tlog(path: str | Path, meta: dict | None = None) -> History:
             continue
         x, y = latlon_to_ned(m.lat, m.lon)
         pos[i] = (x, y, -m.alt * 1e-3)
-        eul[i] = _quat_euler(m.attitude_quaternion)
+        quat_to_euler(np.asarray(m.attitude_quaternion, dtype=float), eul[i])
         rates[i] = (m.rollspeed, m.pitchspeed, m.yawspeed)
         vel[i] = (m.vx * 0.01, m.vy * 0.01, m.vz * 0.01)
     data.update(position_ned_m=pos, euler_rad=eul, rates_rad_s=rates, velocity_ned_m_s=vel)

@@ -11,9 +11,10 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
-__all__ = ["wrap_pi", "euler_rates_to_body_rates", "attitude_rate_command", "height_thrust_command"]
+__all__ = ["euler_to_quat", "wrap_pi", "euler_rates_to_body_rates", "attitude_rate_command", "height_thrust_command"]
 
 
 @njit(cache=True)
@@ -47,3 +48,12 @@ def height_thrust_command(h, h_dot, h_c, h_c_dot, h_c_ddot, euler, k_p, k_d, g, 
     a_zc = -h_c_ddot - k_d * (h_c_dot - h_dot) - k_p * (h_c - h)
     tilt = max(math.cos(euler[0]) * math.cos(euler[1]), min_tilt_cos)
     return max((g - a_zc) / tilt, 0.0)
+
+
+def euler_to_quat(phi: float, theta: float, psi: float) -> np.ndarray:
+    """Unit quaternion (w, x, y, z) body -> NED of ZYX Euler angles, rad."""
+    cr, sr = math.cos(phi / 2), math.sin(phi / 2)
+    cp, sp = math.cos(theta / 2), math.sin(theta / 2)
+    cy, sy = math.cos(psi / 2), math.sin(psi / 2)
+    return np.array([cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+                     cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy])

@@ -17,6 +17,7 @@ import math
 
 import numpy as np
 
+from ..control.outer import euler_to_quat
 from .mavio import MavUdp, mavlink
 from .parameters import ParameterTable
 
@@ -37,14 +38,6 @@ _SENSOR_IDS = {mavlink.MAVLINK_MSG_ID_HIL_SENSOR, mavlink.MAVLINK_MSG_ID_ATT_POS
                mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, mavlink.MAVLINK_MSG_ID_ESC_TELEMETRY_1_TO_4}
 _HEALTH_BITS = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
                 | mavlink.MAV_SYS_STATUS_SENSOR_VISION_POSITION | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS)
-
-
-def _euler_to_quat(phi, theta, psi):
-    cr, sr = math.cos(phi / 2), math.sin(phi / 2)
-    cp, sp = math.cos(theta / 2), math.sin(theta / 2)
-    cy, sy = math.cos(psi / 2), math.sin(psi / 2)
-    return [cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy]
 
 
 class GroundStationLink:
@@ -99,7 +92,7 @@ class GroundStationLink:
             sp = s.last_setpoint
             oc = out[27:30]
             thrust = float(min(max(out[30] / (4.0 * s.g), 0.0), 1.0))     # T_c/m over 4 g -> 0..1
-            return mavlink.MAVLink_attitude_target_message(ms, 0, _euler_to_quat(*sp[0:3]), float(oc[0]),
+            return mavlink.MAVLink_attitude_target_message(ms, 0, euler_to_quat(*sp[0:3]).tolist(), float(oc[0]),
                                                            float(oc[1]), float(oc[2]), thrust)
         if mid == mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW:
             w = s.controller.output[31:35]

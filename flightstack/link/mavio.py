@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-__all__ = ["mavlink", "TlogWriter", "LinkStats", "MavUdp", "parse_address"]
+__all__ = ["mavlink", "write_text_atomic", "TlogWriter", "LinkStats", "MavUdp", "parse_address"]
 
 _STAMP = struct.Struct(">Q")
 
@@ -33,6 +33,16 @@ def parse_address(text: str, what: str, allow_any_port: bool = False) -> tuple[s
     if not sep or not port.isdigit() or not lo <= int(port) < 65536:
         raise ValueError(f"{what}: expected HOST:PORT with a port in {lo}..65535, got {text!r}")
     return host or "127.0.0.1", int(port)
+
+
+def write_text_atomic(path, text: str) -> None:
+    """Write ``text`` beside ``path`` and rename it into place: a reader (or a process killed
+    while writing) never sees half a file."""
+    path = os.fspath(path)
+    tmp = path + ".tmp"
+    with open(tmp, "w") as f:
+        f.write(text)
+    os.replace(tmp, path)
 
 
 class TlogWriter:
