@@ -32,6 +32,7 @@ from flightstack.config import load_controller, load_scenario, load_stack
 from flightstack.control.model import build_controller_params
 from flightstack.control.setpoints import setpoints_on_grid
 from flightstack.estimation.ins import Ins, fill_measurement
+from flightstack.jit import bound_kernel
 from flightstack.link.mavio import MavUdp, TlogWriter, mavlink, parse_address, write_text_atomic
 from flightstack.link.telemetry import (DEBUG_LAYOUT, DEBUG_NAME, DEBUG_SIZE, END_OF_FLIGHT,
                                         controls_from_speeds)
@@ -95,7 +96,8 @@ class FlightStack:
         self.log_dir = log_dir
         self.tlog = TlogWriter(log_dir / "flightstack.tlog")
         self.link = MavUdp(bind, plant, st["system_id"], mavlink.MAV_COMP_ID_AUTOPILOT1,
-                           accept_system=st["plant_system_id"], tlog=self.tlog, clock_us=self.clock.stamp_us)
+                           accept_system=st["plant_system_id"], tlog=self.tlog, clock_us=self.clock.stamp_us,
+                           log_only_types=("HIL_STATE_QUATERNION",))     # truth: for the log only
         # state
         self.mode = MISSION
         self.engaged = False
@@ -130,6 +132,8 @@ class FlightStack:
             from flightstack.link.gcs import GroundStationLink
             self.gcs = GroundStationLink(self, gcs)
             self.sched.add("ground station", self.rate, self.gcs.tick)
+        self._fill_measurement = bound_kernel(fill_measurement, self.ins.q, self.ins.p, self.ins.v, self.gyro,
+                                              self.ins.gyro_bias, self.accel, np.zeros(4), self.meas)
         self._debug = np.zeros(58)
         self._controls = [0.0] * 16
         # controller outputs copied into the debug array with one fancy-index assignment
@@ -190,9 +194,8 @@ class FlightStack:
         for m in msgs:
             t = m.get_type()
             if t == "HIL_SENSOR":
-                gyro = np.array([m.xgyro, m.ygyro, m.zgyro])
-                accel = np.array([m.xacc, m.yacc, m.zacc])
-                if not (np.all(np.isfinite(gyro)) and np.all(np.isfinite(accel))):
+                imu = (m.xgyro, m.ygyro, m.zgyro, m.xacc, m.yacc, m.zacc)
+                if not all(map(math.isfinite, imu)):
                     self.rejected_values += 1
                     continue
                 if m.time_usec == self.last_tick_us and self.ticks:
@@ -201,7 +204,7 @@ class FlightStack:
                     continue
                 if got_imu:
                     self.samples_skipped += 1     # an older sample superseded before its tick ran
-                self.gyro, self.accel = gyro, accel
+                self.gyro[0], self.gyro[1], self.gyro[2], self.accel[0], self.accel[1], self.accel[2] = imu
                 self.imu_time_us = m.time_usec
                 got_imu = True
             elif t == "ATT_POS_MOCAP":
@@ -246,7 +249,7 @@ class FlightStack:
             w = np.sqrt(self.u_act)
         mocap_age = np.inf if self.last_mocap_t is None else t_s - self.last_mocap_t
         meas = self.meas
-        fill_measurement(ins.q, ins.p, ins.v, self.gyro, ins.gyro_bias, self.accel, w, meas)
+        self._fill_measurement(ins.q, ins.p, ins.v, self.gyro, ins.gyro_bias, self.accel, w, meas)
         self._update_mode(t_s, mocap_age)
         sp = self._setpoint(t_s, meas)
         self.last_setpoint = sp
@@ -270,9 +273,10 @@ class FlightStack:
         # commands count (armed flag) only once the stack has a fix and has seen the rotors:
         # before that the plant keeps its own initial command (idle on the ground, trim in the air)
         active = self.armed and ins.initialised and (self.esc_time > -np.inf or t_s > self.cfg["estimator"]["esc_timeout_s"])
-        self.link.send(mavlink.MAVLink_hil_actuator_controls_message(
-            self.imu_time_us, controls_from_speeds(w_cmd, self.w_min, self.w_max, self._controls),
-            mavlink.MAV_MODE_FLAG_SAFETY_ARMED if active else 0, 0 if self.realtime else 1))
+        self.link.send_packets([self.link.codec.encode_values(      # wire order: time, flags, controls, mode
+            mavlink.MAVLink_hil_actuator_controls_message, self.imu_time_us, 0 if self.realtime else 1,
+            *controls_from_speeds(w_cmd, self.w_min, self.w_max, self._controls),
+            mavlink.MAV_MODE_FLAG_SAFETY_ARMED if active else 0)])
         self._answer = self.link.last_datagram
         self.last_tick_us = self.imu_time_us
         self._log_internals(sp, meas, w_cmd, esc_fresh, mocap_age)
@@ -326,7 +330,8 @@ class FlightStack:
         d[L["w_cmd"]] = w_cmd
         d[L["esc_fresh"]] = 1.0 if esc_fresh else 0.0
         d[L["mocap_age_s"]] = min(mocap_age, 1e6)
-        self.link.log_only(mavlink.MAVLink_debug_float_array_message(self.imu_time_us, DEBUG_NAME, 1, d.tolist()))
+        self.link.log_packet(self.link.log_codec.encode_values(
+            mavlink.MAVLink_debug_float_array_message, self.imu_time_us, 1, DEBUG_NAME, *d.tolist()))
 
     # ---------------------------------------------------------------- loops
     def run(self) -> int:

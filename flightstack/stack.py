@@ -29,8 +29,10 @@ from numba import njit
 from .control.allocation import allocate
 from .control.model import LAW_INDI, LAW_NDI_SMC, ControllerParams, f_bar
 from .control.outer import attitude_rate_command, height_thrust_command
+from .control.setpoints import SETPOINT_SIZE
 from .control.sliding import sliding_variable, smdo_integrate, smdo_switching
 from .estimation.washout import filter_reset, filter_step
+from .jit import bound_kernel
 
 __all__ = ["MEAS_RATES", "MEAS_EULER", "MEAS_HEIGHT", "MEAS_HEIGHT_RATE", "MEAS_THRUST_PER_MASS",
            "MEAS_ROTOR_SPEEDS", "MEAS_OMEGA_DOT", "MEAS_SIZE", "OUTPUT_FIELDS", "OUTPUT_SIZE",
@@ -214,10 +216,15 @@ class FlightController:
         self.params = params
         self.state = new_state()
         self.output = np.zeros(OUTPUT_SIZE)
+        self._step = bound_kernel(control_step, np.zeros(MEAS_SIZE), np.zeros(SETPOINT_SIZE), params,
+                                  self.state, self.output)
 
     def step(self, measurement: np.ndarray, setpoint: np.ndarray) -> np.ndarray:
-        """Run one tick; return the rotor-speed commands (4,), rad/s (a view of the output)."""
-        control_step(measurement, setpoint, self.params, self.state, self.output)
+        """Run one tick; return the rotor-speed commands (4,), rad/s (a view of the output).
+
+        ``measurement`` (MEAS_SIZE,) and ``setpoint`` (SETPOINT_SIZE,): C-contiguous float64.
+        """
+        self._step(measurement, setpoint, self.params, self.state, self.output)
         return self.output[31:35]
 
     def engage(self, measurement: np.ndarray, setpoint: np.ndarray, u_target: np.ndarray) -> None:

@@ -28,6 +28,7 @@ import numpy as np
 from numba import njit
 
 from flightstack.config import load_scenario, load_sensors
+from flightstack.jit import bound_kernel
 from flightstack.link.mavio import MavUdp, TlogWriter, mavlink, parse_address, write_text_atomic
 from flightstack.link.telemetry import END_OF_FLIGHT, ned_to_latlon, speeds_from_controls
 from flightstack.loop import LockstepClock, WallClock
@@ -44,6 +45,9 @@ from .wind import wind_on_grid
 __all__ = ["PlantProcess", "main"]
 
 LOG_EPOCH_UNIX_S = 1.7e9
+_MOCAP_COVARIANCE = [float("nan")] + [0.0] * 20     # NaN first: covariance unknown
+_ZEROS12, _ZEROS8 = [0] * 12, [0] * 8
+_MG_PER_M_S2 = 1000.0 / 9.80665
 
 
 def _small_rotation(q, rng, sigma):
@@ -120,9 +124,11 @@ class PlantProcess:
         self.out = np.zeros(OUT_SIZE)
         advance(self.x, self.x[13:17].copy(), self.wind[0:1], np.ones(4), 0, self.dt_plant, self.plant, self.out)
         self.w_cmd = self.x[13:17].copy()      # the initial command: idle on the ground, trim in the air
-        Imu(self.sensors["imu"], self.dt, np.random.default_rng(0)).sample(np.zeros(3), np.zeros(3))   # compile
-        _crash_code(self.x, self.out, 0.0, 0.0, 1.0, 1.0, False)    # compile before the first tick
-        _truth_row(np.zeros(23), 0.0, self.x, self.w_cmd, 1.0, 0.0)
+        # the tick's kernels, compiled (or loaded) now and called without per-call type resolution
+        self._advance = bound_kernel(advance, self.x, self.w_cmd, self.wind[0:self.n_sub + 1], self.mu_grid[0]
+                                     if self.n_ticks else np.ones(4), self.n_sub, self.dt_plant, self.plant, self.out)
+        self._crash_code = bound_kernel(_crash_code, self.x, self.out, 0.0, 0.0, 1.0, 1.0, False)
+        self._truth_row = bound_kernel(_truth_row, np.zeros(23), 0.0, self.x, self.w_cmd, 1.0, 0.0)
         self.running = True
         self.stop_reason = ""
         self.k = 0
@@ -133,41 +139,43 @@ class PlantProcess:
 
     # ---------------------------------------------------------------- sensors
     def _sensor_messages(self, t_s: float, t_us: int) -> list:
-        x, out, s = self.x, self.out, self.sensors
-        msgs = []
+        """The packets of tick ``t_s``: mocap poses the Wi-Fi link delivers now, ESC telemetry
+        due now, truth (HIL_STATE_QUATERNION) and the IMU sample (HIL_SENSOR), in that order."""
+        x, s = self.x, self.sensors
+        encode = self.link.codec.encode_values
+        pkts = []
         m = s["mocap"]
-        frame = int(math.floor(t_s * m["rate_hz"] + 1e-9))
-        if frame >= self._next_frame:         # a camera frame is due: capture the pose now
-            self._next_frame = frame + 1
+        if t_s * m["rate_hz"] + 1e-9 >= self._next_frame:    # a camera frame is due: capture the pose now
+            self._next_frame = int(math.floor(t_s * m["rate_hz"] + 1e-9)) + 1
             q = _small_rotation(x[6:10].copy(), self.rng_mocap, m["attitude_noise_rad"])
             p = x[0:3] + (self.rng_mocap.standard_normal(3) * m["position_noise_m"] if m["position_noise_m"] else 0.0)
             self.wifi.send(t_s + m["latency_s"], (t_us, q, p))
-        for cap_us, q, p in self.wifi.deliver(t_s):
-            cov = [float("nan")] + [0.0] * 20
-            msgs.append(mavlink.MAVLink_att_pos_mocap_message(cap_us, [float(v) for v in q], float(p[0]),
-                                                              float(p[1]), float(p[2]), cov))
+        if self.wifi.waiting(t_s):
+            for cap_us, q, p in self.wifi.deliver(t_s):        # wire order: time, q, x, y, z, covariance
+                pkts.append(encode(mavlink.MAVLink_att_pos_mocap_message, cap_us, *q.tolist(), *p.tolist(),
+                                   *_MOCAP_COVARIANCE))
         e = s["esc"]
         if e["rate_hz"] > 0.0:
-            n = int(math.floor(t_s * e["rate_hz"] + 1e-9))
-            if n >= self._next_esc:
-                self._next_esc = n + 1
+            if t_s * e["rate_hz"] + 1e-9 >= self._next_esc:
+                self._next_esc = int(math.floor(t_s * e["rate_hz"] + 1e-9)) + 1
                 w = x[13:17] * (1.0 + self.rng_esc.standard_normal(4) * e["noise_rel"]) if e["noise_rel"] else x[13:17]
-                self._esc_queue.append((t_s + e["delay_s"], [int(round(v * 60.0 / (2 * math.pi))) for v in w]))
+                self._esc_queue.append((t_s + e["delay_s"], [max(0, min(65535, int(round(v * 60.0 / (2 * math.pi)))))
+                                                             for v in w.tolist()]))
             while self._esc_queue and self._esc_queue[0][0] <= t_s + 1e-12:
-                rpm = self._esc_queue.pop(0)[1]
-                msgs.append(mavlink.MAVLink_esc_telemetry_1_to_4_message([0] * 4, [0] * 4, [0] * 4, [0] * 4,
-                                                                         [max(0, min(65535, r)) for r in rpm], [0] * 4))
+                rpm = self._esc_queue.pop(0)[1]          # wire order: voltage, current, total, rpm, count, temp.
+                pkts.append(encode(mavlink.MAVLink_esc_telemetry_1_to_4_message, *_ZEROS12, *rpm, *_ZEROS8))
+        # the two messages of every tick, packed straight from their values (wire order)
         xl = x.tolist()
         lat, lon = ned_to_latlon(xl[0], xl[1])
-        mg = [int(max(-32768, min(32767, round(v * (1000.0 / 9.80665))))) for v in out[3:6].tolist()]
-        msgs.append(mavlink.MAVLink_hil_state_quaternion_message(
-            t_us, xl[6:10], xl[10], xl[11], xl[12], lat, lon, int(round(-xl[2] * 1000.0)),
-            int(round(xl[3] * 100.0)), int(round(xl[4] * 100.0)), int(round(xl[5] * 100.0)), 0, 0, *mg))
-        gyro, acc = self.imu.sample(x[10:13], out[3:6])
-        a, g = acc.tolist(), gyro.tolist()
-        msgs.append(mavlink.MAVLink_hil_sensor_message(
-            t_us, a[0], a[1], a[2], g[0], g[1], g[2], 0.0, 0.0, 0.0, 1013.25, 0.0, 0.0, 20.0, 0x3F, 0))
-        return msgs
+        f = self.out[3:6].tolist()
+        pkts.append(encode(mavlink.MAVLink_hil_state_quaternion_message, t_us, *xl[6:13], lat, lon,
+                           int(round(-xl[2] * 1000.0)), int(round(xl[3] * 100.0)), int(round(xl[4] * 100.0)),
+                           int(round(xl[5] * 100.0)), 0, 0, *[int(max(-32768, min(32767, round(v * _MG_PER_M_S2))))
+                                                              for v in f]))
+        imu = self.imu.sample(x[10:13], self.out[3:6])
+        pkts.append(encode(mavlink.MAVLink_hil_sensor_message, t_us, *imu[3:6], *imu[0:3],
+                           0.0, 0.0, 0.0, 1013.25, 0.0, 0.0, 20.0, 0x3F, 0))
+        return pkts
 
     def _handle(self, msgs, t_us: int) -> bool:
         """Apply messages from the stack; True if the actuator answer for ``t_us`` arrived."""
@@ -176,7 +184,7 @@ class PlantProcess:
             t = m.get_type()
             if t == "HIL_ACTUATOR_CONTROLS":
                 c = m.controls[:4]
-                if not all(math.isfinite(v) for v in c):
+                if not all(map(math.isfinite, c)):
                     self.rejected_values += 1
                     continue
                 if m.mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:   # disarmed: keep the current command
@@ -227,7 +235,7 @@ class PlantProcess:
                     self.clock.wait_next()
                 else:
                     self.clock.set(t_us)
-                self.link.send(*self._sensor_messages(t_s, t_us))
+                self.link.send_packets(self._sensor_messages(t_s, t_us))
                 sensor_datagram = self.link.last_datagram
                 if self.realtime:
                     # the answer to this sample usually comes within a fraction of a tick: wait
@@ -259,12 +267,12 @@ class PlantProcess:
                     if not self.running:
                         break
                 mu = self.mu_grid[k]
-                _truth_row(hist[k], t_s, self.x, self.w_cmd, mu[2], self.wind[k * self.n_sub, 0])
-                advance(self.x, self.w_cmd, self.wind[k * self.n_sub:(k + 1) * self.n_sub + 1], mu, self.n_sub,
+                self._truth_row(hist[k], t_s, self.x, self.w_cmd, float(mu[2]), float(self.wind[k * self.n_sub, 0]))
+                self._advance(self.x, self.w_cmd, self.wind[k * self.n_sub:(k + 1) * self.n_sub + 1], mu, self.n_sub,
                         self.dt_plant, self.plant, self.out)
                 hc = self.sc.data["commands"]["height_m"]
                 self.max_touchdown = max(self.max_touchdown, self.out[6])
-                code = _crash_code(self.x, self.out, hc, limits[0], 1e9, limits[2], airborne)
+                code = self._crash_code(self.x, self.out, hc, limits[0], 1e9, limits[2], airborne)
                 airborne = airborne or self.x[17] < 0.5
                 if code:
                     self.stop_reason = {1: "non-finite state", 2: "crashed: tilt", 4: "crashed: hard ground contact"}.get(code, "crashed")

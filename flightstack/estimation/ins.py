@@ -23,6 +23,8 @@ import math
 import numpy as np
 from numba import njit
 
+from ..jit import bound_kernel
+
 __all__ = ["Ins", "fill_measurement"]
 
 
@@ -151,10 +153,13 @@ class Ins:
         self.initialised = False
         self.t = 0.0
         self.rejected_old = 0
+        self._propagate = bound_kernel(_propagate, self.q, self.p, self.v, self.gyro_bias, np.zeros(3),
+                                       np.zeros(3), self.dt, self.g)
 
     def propagate(self, t_s: float, gyro: np.ndarray, accel: np.ndarray) -> None:
-        """Integrate one IMU sample taken at ``t_s`` over the tick, then buffer the estimate."""
-        _propagate(self.q, self.p, self.v, self.gyro_bias, gyro, accel, self.dt, self.g)
+        """Integrate one IMU sample taken at ``t_s`` over the tick, then buffer the estimate.
+        ``gyro`` rad/s, ``accel`` m/s^2: (3,) C-contiguous float64, body FRD."""
+        self._propagate(self.q, self.p, self.v, self.gyro_bias, gyro, accel, self.dt, self.g)
         self.t = t_s
         self.head = (self.head + 1) % self.n
         self.ht[self.head] = t_s

@@ -1,13 +1,17 @@
 """MAVLink over UDP with a telemetry log: the one edge both processes use.
 
 - :class:`TlogWriter` writes the standard ``.tlog`` format: per packet an 8-byte big-endian
-  microseconds-since-epoch stamp and the raw MAVLink packet. Every record is one ``os.write`` to
-  a file opened without user-space buffering, so a log is complete up to the last packet and
-  readable after Ctrl-C, SIGTERM, a crash of either process or even SIGKILL.
-- :class:`MavUdp` is one endpoint: pymavlink's generated MAVLink 2 classes for every message
-  (nothing packed by hand), several packets per datagram, a fresh parse state per datagram, and
+  microseconds-since-epoch stamp and the raw MAVLink packet. The records of one tick are written
+  with one ``os.write`` (to a file opened without user-space buffering) before the process waits
+  for its next input (:meth:`MavUdp.wait`) and on close, so a log is complete up to the last
+  packet and readable after Ctrl-C, SIGTERM or a crash of the other process; even SIGKILL of the
+  writer loses at most the records of the tick it was in.
+- :class:`MavUdp` is one endpoint: pymavlink's message classes and definitions for every message,
+  packed and decoded by :mod:`flightstack.link.codec` (byte-identical to pymavlink, faster, with
+  MAVLink 2 signing), several packets per datagram, a fresh parse state per datagram, and
   counters for whatever is refused: garbage bytes, bad CRCs, unknown message ids, truncated
-  packets and messages from an unexpected system id. Refused input never raises.
+  packets, messages from an unexpected system id and, with signing, unsigned, wrongly signed and
+  replayed packets. Refused input never raises.
 """
 from __future__ import annotations
 
@@ -19,6 +23,8 @@ import time
 from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from .codec import Codec, CodecError, RawPacket, Signing
 
 __all__ = ["mavlink", "write_text_atomic", "TlogWriter", "LinkStats", "MavUdp", "parse_address"]
 
@@ -52,15 +58,27 @@ class TlogWriter:
         self.path = os.fspath(path)
         self._fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_APPEND, 0o644)
         self.records = 0
+        self._pending = []
 
     def write(self, stamp_us: int, packet: bytes) -> None:
-        """One record: ``stamp_us`` (int, microseconds since the Unix epoch) and a raw packet."""
+        """One record: ``stamp_us`` (int, microseconds since the Unix epoch) and a raw packet;
+        on disk at the next :meth:`flush`."""
         if self._fd >= 0:
-            os.write(self._fd, _STAMP.pack(stamp_us) + packet)
+            self._pending.append(_STAMP.pack(stamp_us))
+            self._pending.append(packet)
             self.records += 1
+
+    def flush(self) -> None:
+        """Write the pending records (one system call)."""
+        if self._pending and self._fd >= 0:
+            data = b"".join(self._pending)
+            self._pending.clear()
+            while data:
+                data = data[os.write(self._fd, data):]
 
     def close(self) -> None:
         if self._fd >= 0:
+            self.flush()
             os.close(self._fd)
             self._fd = -1
 
@@ -76,12 +94,16 @@ class LinkStats:
     truncated: int = 0          # a packet cut short at the end of a datagram
     unknown_id: int = 0
     wrong_system: int = 0       # from a system id other than the expected one
+    unsigned: int = 0           # signing on: a packet without a signature (or MAVLink 1)
+    bad_signature: int = 0      # signing on: a signature that does not match the key
+    replay: int = 0             # signing on: a timestamp not newer than the stream's last
     sent: int = 0
     resent: int = 0
     by_type: dict = field(default_factory=dict)
 
     def refused(self) -> int:
-        return self.bad_crc + self.garbage + self.truncated + self.unknown_id + self.wrong_system
+        return (self.bad_crc + self.garbage + self.truncated + self.unknown_id + self.wrong_system
+                + self.unsigned + self.bad_signature + self.replay)
 
     def as_dict(self) -> dict:
         d = dict(vars(self))
@@ -107,18 +129,30 @@ class MavUdp:
     accept_system : int or None, only messages from this system id are accepted
     tlog : TlogWriter or None; every accepted received packet and every sent packet is logged
     clock_us : callable returning the log stamp (int microseconds since the epoch)
+    signing : codec.Signing or None; with it every packet sent is signed and every packet
+        received must be signed with the same key and new (see :mod:`flightstack.link.codec`)
+    log_only_types : message names this endpoint receives only to log them: checked, counted and
+        logged, not unpacked, not returned by :meth:`receive`
     """
 
+    _REFUSAL = {"crc": "bad_crc", "garbage": "garbage", "unknown_id": "unknown_id", "unsigned": "unsigned",
+                "bad_signature": "bad_signature", "replay": "replay"}
+
     def __init__(self, bind, peer, system_id: int, component_id: int, accept_system=None,
-                 tlog: TlogWriter | None = None, clock_us=None):
+                 tlog: TlogWriter | None = None, clock_us=None, signing: Signing | None = None,
+                 log_only_types=()):
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
         self.sock.bind(bind if bind is not None else ("127.0.0.1", 0))
         self.sock.setblocking(False)
         self.peer = peer
+        self.codec = Codec(system_id, component_id, signing)
+        ids = {getattr(mavlink, f"MAVLINK_MSG_ID_{name}") for name in log_only_types}
+        self._unpack_ids = {i for i in mavlink.mavlink_map if i not in ids} if ids else None
+        self._unlogged = []
+        self._log_codec = Codec(system_id, component_id)       # log-only packets: own sequence, unsigned
         self.mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
-        self.mav.robust_parsing = True
-        self._logmav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
+        self.mav.robust_parsing = True                         # MAVLink 1 and damaged datagram tails
         self.accept_system = accept_system
         self.tlog = tlog
         self.clock_us = clock_us or (lambda: 0)
@@ -130,18 +164,17 @@ class MavUdp:
     def address(self) -> tuple[str, int]:
         return self.sock.getsockname()
 
-    @staticmethod
-    def _pack(msg, mav) -> bytes:
-        """Pack with pymavlink and advance the sequence number (``pack`` alone does not)."""
-        buf = msg.pack(mav)
-        mav.seq = (mav.seq + 1) % 256
-        return buf
-
     def send(self, *msgs, log: bool = True) -> None:
         """Pack ``msgs`` (pymavlink message objects) into one datagram and send it to the peer."""
+        if self.peer is not None:
+            encode = self.codec.encode
+            self.send_packets([encode(m) for m in msgs], log)
+
+    def send_packets(self, bufs: list, log: bool = True) -> None:
+        """Send packets already encoded with :attr:`codec` (``codec.encode_values``, the hot
+        path) as one datagram."""
         if self.peer is None:
             return
-        bufs = [self._pack(m, self.mav) for m in msgs]
         self.last_datagram = b"".join(bufs)
         try:
             self.sock.sendto(self.last_datagram, self.peer)
@@ -167,14 +200,27 @@ class MavUdp:
     def log_only(self, msg) -> None:
         """Write ``msg`` to the tlog without sending it (stack internals for the analysis)."""
         if self.tlog is not None:
-            self.tlog.write(self.clock_us(), self._pack(msg, self._logmav))
+            self.tlog.write(self.clock_us(), self._log_codec.encode(msg))
+
+    def log_packet(self, pkt: bytes) -> None:
+        """Write a packet encoded with :attr:`log_codec` to the tlog (not sent)."""
+        if self.tlog is not None:
+            self.tlog.write(self.clock_us(), pkt)
+
+    @property
+    def log_codec(self) -> Codec:
+        """The codec of log-only packets (their own sequence, never signed)."""
+        return self._log_codec
 
     def log_received(self, msgs) -> None:
         """Write accepted received messages to the tlog now (see ``receive(log=False)``)."""
         if self.tlog is not None:
             stamp = self.clock_us()
             for m in msgs:
-                self.tlog.write(stamp, bytes(m.get_msgbuf()))
+                self.tlog.write(stamp, m._msgbuf)
+            for pkt in self._unlogged:
+                self.tlog.write(stamp, pkt)
+        self._unlogged.clear()
 
     def wait(self, timeout_s: float, spin_s: float = 0.0) -> bool:
         """True if a datagram is waiting (or arrives within ``timeout_s``).
@@ -182,6 +228,8 @@ class MavUdp:
         ``spin_s`` > 0 polls without sleeping for up to that long first: in lockstep the peer
         answers within a fraction of a millisecond, and a sleeping wake-up costs more than that.
         """
+        if self.tlog is not None:
+            self.tlog.flush()                 # this tick's records are on disk before we idle
         if spin_s > 0.0:
             end = time.perf_counter() + min(spin_s, timeout_s)
             sel, sock = select.select, [self.sock]
@@ -233,21 +281,22 @@ class MavUdp:
         st = self.stats
         pkts, rest = self._split(data)
         msgs = []
+        decode, unpack_ids = self.codec.decode, self._unpack_ids
         for pkt in pkts:
             try:
-                msgs.append(self.mav.decode(bytearray(pkt)))
-            except mavlink.MAVError as exc:
-                if "CRC" in str(exc):
-                    st.bad_crc += 1
-                else:
-                    st.garbage += 1
-            except Exception:             # malformed payload that pymavlink cannot unpack
-                st.garbage += 1
+                msgs.append(decode(pkt, unpack_ids))
+            except CodecError as exc:
+                setattr(st, self._REFUSAL[exc.reason], getattr(st, self._REFUSAL[exc.reason]) + 1)
         if rest:
             try:
-                msgs.extend(self.mav.parse_buffer(rest) or [])
+                tail = self.mav.parse_buffer(rest) or []
             except Exception:             # pymavlink raises on some malformed input despite robust mode
+                tail = []
                 st.garbage += 1
+            if self.codec.signing is not None:     # MAVLink 1 or after garbage: not verifiable
+                st.unsigned += sum(1 for m in tail if m.get_type() != "BAD_DATA")
+                tail = [m for m in tail if m.get_type() == "BAD_DATA"]
+            msgs.extend(tail)
             if self.mav.buf_len() > 0:
                 st.truncated += 1
             _reset_parser(self.mav)
@@ -270,6 +319,13 @@ class MavUdp:
             st.by_type[t] = st.by_type.get(t, 0) + 1
             if self.peer is None:          # learn the peer once, from its first accepted packet
                 self.peer = addr
+            if type(m) is RawPacket:           # a log-only message
+                if self.tlog is not None:
+                    if self._log_now:
+                        self.tlog.write(self.clock_us(), m._msgbuf)
+                    else:
+                        self._unlogged.append(m._msgbuf)
+                continue
             if self.tlog is not None and self._log_now:
                 self.tlog.write(self.clock_us(), bytes(m.get_msgbuf()))
             good.append(m)

@@ -10,6 +10,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from flightstack.jit import bound_kernel
+
 __all__ = ["Imu"]
 
 
@@ -34,6 +36,9 @@ class Imu:
         self._out = np.zeros(6)
         self._block = np.zeros((0, 12))
         self._i = 0
+        self._kernel = bound_kernel(_imu_sample, np.zeros(3), np.zeros(3), np.zeros(12), self.gyro_bias,
+                                    self.accel_bias, self._gyro_walk, self._accel_walk, self.gyro_sigma,
+                                    self.accel_sigma, self._full_scale, self._lsb_or_zero, self._out)
 
     _BLOCK = 512
 
@@ -47,12 +52,13 @@ class Imu:
         self._i += 1
         return row
 
-    def sample(self, rates_rad_s: np.ndarray, specific_force_m_s2: np.ndarray):
-        """(gyro rad/s, accel m/s^2), body FRD, from the true rates and specific force."""
-        _imu_sample(rates_rad_s, specific_force_m_s2, self._noise_row(), self.gyro_bias, self.accel_bias,
+    def sample(self, rates_rad_s: np.ndarray, specific_force_m_s2: np.ndarray) -> list:
+        """[gyro x, y, z (rad/s), accel x, y, z (m/s^2)], body FRD, from the true rates and
+        specific force ((3,) float64 C-contiguous arrays each)."""
+        self._kernel(rates_rad_s, specific_force_m_s2, self._noise_row(), self.gyro_bias, self.accel_bias,
                     self._gyro_walk, self._accel_walk, self.gyro_sigma, self.accel_sigma, self._full_scale,
                     self._lsb_or_zero, self._out)
-        return self._out[0:3], self._out[3:6]
+        return self._out.tolist()
 
 
 @njit(cache=True)

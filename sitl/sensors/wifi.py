@@ -51,6 +51,10 @@ class WifiLink:
         self._n += 1
         heapq.heappush(self._queue, (t_s + delay, self._n, item))
 
+    def waiting(self, t_s: float) -> bool:
+        """True if an item has arrived by ``t_s`` (cheap: :meth:`deliver` only when it is)."""
+        return bool(self._queue) and self._queue[0][0] <= t_s + 1e-12
+
     def deliver(self, t_s: float) -> list:
         """Items that have arrived by ``t_s``, in arrival order."""
         out = []

@@ -1,0 +1,280 @@
+"""MAVLink 2 packets to and from pymavlink message objects, fast, with optional signing.
+
+pymavlink defines every message (field order, wire types, ``CRC_EXTRA``); this module only
+re-uses those definitions with a codec that does per packet what pymavlink's ``pack`` and
+``decode`` do, minus their per-call set-up: a precomputed plan per message type, the header as
+one ``struct`` call and the CRC-16/MCRF4XX by fastcrc (C). Packing and decoding are byte-for-byte
+those of pymavlink (tested), about 3-5 times faster, which is what lets the 512 Hz lockstep loop
+run well above real time.
+
+MAVLink 2 signing (``../shared/reference/mavlink.md``): with a :class:`Signing` key every sent
+packet carries the 13-byte signature block (link id, 48-bit timestamp in 10 us units since
+2015-01-01, first 6 bytes of SHA-256(key + packet)); received packets must carry a valid one,
+and a timestamp not newer than the last one of the same stream (link id, system, component) is
+a replay and refused. The signature is checked before the stream's timestamp is updated, so a
+forged packet cannot advance it.
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+import struct
+import time
+
+from fastcrc import crc16
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+__all__ = ["CodecError", "Signing", "Codec", "RawPacket", "load_signing_key"]
+
+_HEADER = struct.Struct("<BBBBBBBHB")
+_CRC = struct.Struct("<H")
+_MCRF4XX = crc16.mcrf4xx
+_SIGN_EPOCH_UNIX_S = 1420070400          # 2015-01-01 00:00:00 UTC
+SIGNATURE_LEN = mavlink.MAVLINK_SIGNATURE_BLOCK_LEN
+IFLAG_SIGNED = mavlink.MAVLINK_IFLAG_SIGNED
+
+
+class CodecError(Exception):
+    """A packet refused by :meth:`Codec.decode`; ``reason`` is one of ``"crc"``, ``"unknown_id"``,
+    ``"garbage"``, ``"unsigned"``, ``"bad_signature"``, ``"replay"``."""
+
+    def __init__(self, reason: str, detail: str = ""):
+        super().__init__(f"{reason}: {detail}" if detail else reason)
+        self.reason = reason
+
+
+def load_signing_key(path) -> bytes:
+    """The 32-byte secret key in ``path``: 64 hexadecimal characters (the usual key file), or any
+    other text, hashed with SHA-256 as MAVProxy's ``signing setup PASSPHRASE`` does.
+
+    Raises ValueError naming the file if it cannot be read or is empty. The key is never printed.
+    """
+    try:
+        text = open(os.fspath(path), "rb").read().strip()
+    except OSError as exc:
+        raise ValueError(f"signing key file {path}: {exc.strerror}") from None
+    if not text:
+        raise ValueError(f"signing key file {path}: empty (expected 64 hex characters or a passphrase)")
+    try:
+        if len(text) == 64:
+            return bytes.fromhex(text.decode("ascii"))
+    except (ValueError, UnicodeDecodeError):
+        pass
+    return hashlib.sha256(text).digest()
+
+
+class Signing:
+    """MAVLink 2 signing state of one endpoint.
+
+    Parameters
+    ----------
+    key : bytes, 32-byte secret key (see :func:`load_signing_key`)
+    link_id : int, 0..255, this endpoint's link id in the signature block
+    """
+
+    def __init__(self, key: bytes, link_id: int = 0):
+        if len(key) != 32:
+            raise ValueError("signing key: expected 32 bytes")
+        self._key = key
+        self.link_id = link_id
+        self.timestamp = 0                # last timestamp sent, 10 us units since 2015-01-01
+        self.streams: dict = {}           # (link id, system, component) -> last timestamp accepted
+        self.refused_replay = 0
+
+    def __repr__(self) -> str:             # the key never appears in a log or a traceback
+        return f"Signing(link_id={self.link_id}, key=<hidden>)"
+
+    def _now(self) -> int:
+        return int((time.time() - _SIGN_EPOCH_UNIX_S) * 1e5)
+
+    def sign(self, packet: bytes) -> bytes:
+        """``packet`` (header with the signed flag set, payload, CRC) with its signature block."""
+        self.timestamp = max(self.timestamp + 1, self._now())
+        block = packet + bytes((self.link_id,)) + self.timestamp.to_bytes(6, "little")
+        return block + hashlib.sha256(self._key + block).digest()[:6]
+
+    def check(self, packet: bytes, system: int, component: int) -> str:
+        """'' if the signed ``packet`` is genuine and new, else the refusal reason."""
+        if hashlib.sha256(self._key + packet[:-6]).digest()[:6] != packet[-6:]:
+            return "bad_signature"
+        stamp = int.from_bytes(packet[-12:-6], "little")
+        stream = (packet[-13], system, component)
+        last = self.streams.get(stream)
+        if last is None:
+            # a new stream: at most one minute behind our clock (MAVLink signing spec)
+            if stamp + 6_000_000 < max(self.timestamp, self._now()):
+                return "replay"
+        elif stamp <= last:
+            return "replay"
+        self.streams[stream] = stamp
+        return ""
+
+
+class RawPacket:
+    """A checked packet (CRC, signature) that was not unpacked: only logged and counted."""
+
+    __slots__ = ("_type", "_msgbuf")
+
+    def __init__(self, msgname: str, pkt: bytes):
+        self._type, self._msgbuf = msgname, pkt
+
+    def get_type(self) -> str:
+        return self._type
+
+    def get_srcSystem(self) -> int:
+        return self._msgbuf[5]
+
+    def get_msgbuf(self) -> bytes:
+        return self._msgbuf
+
+
+class _Plan:
+    """Per message type: how its object maps to the wire, from pymavlink's class attributes."""
+
+    __slots__ = ("cls", "msg_id", "crc_extra", "struct", "size", "encode_fields", "decode_fields",
+                 "identity", "extra_byte", "names", "base", "plain")
+
+    def __init__(self, cls):
+        self.cls = cls
+        self.msg_id = cls.id
+        self.crc_extra = cls.crc_extra
+        self.extra_byte = bytes((cls.crc_extra,))
+        self.struct = cls.unpacker
+        self.size = cls.unpacker.size
+        # wire order: (attribute, array length or 0, is a char array)
+        chars = {n for n, t in zip(cls.fieldnames, cls.fieldtypes) if t == "char"}
+        self.encode_fields = []
+        for name, n in zip(cls.ordered_fieldnames, cls.array_lengths):
+            ch = name in chars
+            self.encode_fields.append((f"_{name}_raw" if ch and n else name, 0 if ch else n))
+        # constructor order: (start index in the unpacked tuple, array length or 0)
+        starts, i = [], 0
+        for n, ch in ((n, name in chars) for name, n in zip(cls.ordered_fieldnames, cls.array_lengths)):
+            starts.append((i, 0 if ch else n))
+            i += 1 if (ch or n == 0) else n
+        self.decode_fields = [starts[o] for o in cls.orders]
+        self.identity = all(n == 0 for _, n in starts) and list(cls.orders) == list(range(len(cls.orders))) \
+            and not chars
+        # without char fields the constructor only stores its arguments: a decoded object can be
+        # built from the attributes a constructed one has (checked here, once per type)
+        self.names = tuple(cls.fieldnames)
+        self.plain = not chars
+        if self.plain:
+            proto = vars(cls(*(([0] * n) if n else 0 for _, n in self.decode_fields)))
+            self.base = {k: v for k, v in proto.items() if k not in self.names and k not in _PER_PACKET}
+            self.plain = set(proto) == set(self.base) | set(self.names) | _PER_PACKET
+
+
+_PER_PACKET = {"_header", "_payload", "_msgbuf", "_crc", "_signed", "_link_id"}
+_PLANS = {cls.id: _Plan(cls) for cls in mavlink.mavlink_map.values()}
+_new = object.__new__
+_Header = mavlink.MAVLink_header
+
+
+class Codec:
+    """Encoder and decoder for one endpoint (its ids, sequence numbers and signing).
+
+    Parameters
+    ----------
+    system_id, component_id : int, this endpoint's ids in sent headers
+    signing : Signing or None; with it, sent packets are signed and received ones must be
+    """
+
+    def __init__(self, system_id: int, component_id: int, signing: Signing | None = None):
+        self.system_id, self.component_id = system_id, component_id
+        self.signing = signing
+        self.seq = 0
+
+    def _finish(self, plan: _Plan, payload: bytes, seq: int, sign: bool) -> bytes:
+        payload = payload.rstrip(b"\0") or b"\0"          # MAVLink 2 trailing-zero truncation
+        mid = plan.msg_id
+        header = _HEADER.pack(0xFD, len(payload), IFLAG_SIGNED if sign else 0, 0, seq,
+                              self.system_id, self.component_id, mid & 0xFFFF, mid >> 16)
+        body = header + payload
+        pkt = body + _CRC.pack(_MCRF4XX(plan.extra_byte, _MCRF4XX(body[1:])))
+        return self.signing.sign(pkt) if sign else pkt
+
+    def _next_seq(self) -> int:
+        s = self.seq
+        self.seq = (s + 1) & 0xFF
+        return s
+
+    def encode(self, msg, sequence: bool = True) -> bytes:
+        """The packet of a pymavlink message object. ``sequence=False``: a separate sequence of 0
+        for packets that are only logged, never sent, so the link's own sequence stays gap-free."""
+        plan = _PLANS[type(msg).id]
+        vals = []
+        for name, n in plan.encode_fields:
+            v = getattr(msg, name)
+            if n:
+                vals.extend(v)
+            else:
+                vals.append(v)
+        return self._finish(plan, plan.struct.pack(*vals), self._next_seq() if sequence else 0,
+                            self.signing is not None)
+
+    def encode_values(self, cls, *values, sequence: bool = True) -> bytes:
+        """The packet of message class ``cls`` from its field values in wire order (arrays
+        flattened; what pymavlink's generated ``pack`` passes to ``struct``): no message object."""
+        plan = _PLANS[cls.id]
+        return self._finish(plan, plan.struct.pack(*values), self._next_seq() if sequence else 0,
+                            self.signing is not None)
+
+    def decode(self, pkt: bytes, unpack_ids=None):
+        """A pymavlink message object from one whole MAVLink 2 packet; raises :class:`CodecError`.
+
+        ``unpack_ids``: a set of message ids; a checked packet of another id comes back as a
+        :class:`RawPacket` (a receiver that only logs a message need not unpack it). None: all.
+        """
+        mlen, iflags = pkt[1], pkt[2]
+        signed = iflags & IFLAG_SIGNED
+        end = 10 + mlen
+        if len(pkt) != end + 2 + (SIGNATURE_LEN if signed else 0):
+            raise CodecError("garbage", "length does not match the header")
+        mid = pkt[7] | (pkt[8] << 8) | (pkt[9] << 16)
+        plan = _PLANS.get(mid)
+        if plan is None:
+            raise CodecError("unknown_id", str(mid))
+        if _MCRF4XX(plan.extra_byte, _MCRF4XX(pkt[1:end])) != _CRC.unpack_from(pkt, end)[0]:
+            raise CodecError("crc", f"message id {mid}")
+        if self.signing is not None:
+            if not signed:
+                raise CodecError("unsigned", f"message id {mid}")
+            why = self.signing.check(pkt, pkt[5], pkt[6])
+            if why:
+                raise CodecError(why, f"message id {mid}")
+        if unpack_ids is not None and mid not in unpack_ids:
+            return RawPacket(plan.cls.msgname, pkt)
+        payload = pkt[10:end]
+        if mlen < plan.size:
+            payload = payload + bytes(plan.size - mlen)
+        try:
+            t = plan.struct.unpack_from(payload)
+        except struct.error as exc:
+            raise CodecError("garbage", str(exc)) from None
+        if plan.identity:
+            args = t
+        else:
+            args = [t[i] if n == 0 else list(t[i:i + n]) for i, n in plan.decode_fields]
+        h = _new(_Header)
+        h.__dict__.update(msgId=mid, mlen=mlen, incompat_flags=iflags, compat_flags=pkt[3], seq=pkt[4],
+                          srcSystem=pkt[5], srcComponent=pkt[6])
+        if plan.plain:
+            m = _new(plan.cls)
+            d = m.__dict__
+            d.update(plan.base)
+            d.update(zip(plan.names, args))
+        else:
+            args = [a.rstrip(b"\0") if isinstance(a, bytes) else a for a in args]
+            try:
+                m = plan.cls(*args)
+            except Exception as exc:              # e.g. a char field that is not ASCII
+                raise CodecError("garbage", str(exc)) from None
+            d = m.__dict__
+        d["_header"] = h
+        d["_msgbuf"] = pkt
+        d["_payload"] = pkt[10:end]
+        d["_crc"] = _CRC.unpack_from(pkt, end)[0]
+        d["_signed"] = bool(signed)
+        d["_link_id"] = pkt[-13] if signed else None
+        return m
