@@ -33,16 +33,17 @@ from flightstack.control.model import build_controller_params
 from flightstack.control.setpoints import setpoints_on_grid
 from flightstack.estimation.ins import Ins, fill_measurement
 from flightstack.jit import bound_kernel
+from flightstack.link.codec import Signing, load_signing_key
 from flightstack.link.mavio import MavUdp, TlogWriter, mavlink, parse_address, write_text_atomic
 from flightstack.link.telemetry import (DEBUG_LAYOUT, DEBUG_NAME, DEBUG_SIZE, END_OF_FLIGHT,
-                                        controls_from_speeds)
+                                        controls_from_speeds, statustext_messages)
 from flightstack.loop import LockstepClock, PeriodMeter, Scheduler, WallClock
+from flightstack.modes import FAILSAFE, LANDED, Modes
 from flightstack.params import ParamError, dump_yaml, parse_ks
 from flightstack.stack import MEAS_SIZE, OUTPUT_FIELDS, FlightController
 
 __all__ = ["FlightStack", "main"]
 
-MISSION, FAILSAFE, LANDED = 0, 1, 2
 RPM_TO_RAD_S = 2.0 * math.pi / 60.0
 LOG_EPOCH_UNIX_S = 1.7e9          # lockstep tlog stamps: this epoch + simulated time
 
@@ -57,9 +58,13 @@ class FlightStack:
     log_dir : folder for ``flightstack.tlog`` and ``flightstack_stats.json``
     realtime : bool
     ks : optional K_s override
+    bind : (host, port) of the plant-link socket, or None (any free port)
+    gcs : (host, port) of the ground station, or None (no ground-station link)
+    signing_key : 32-byte MAVLink 2 signing key for both links, or None (unsigned)
     """
 
-    def __init__(self, scenario, controller, stack, plant, log_dir, realtime=False, ks=None, bind=None, gcs=None):
+    def __init__(self, scenario, controller, stack, plant, log_dir, realtime=False, ks=None, bind=None, gcs=None,
+                 signing_key=None):
         self.sc = load_scenario(scenario)
         self.ctrl_cfg = load_controller(controller or self.sc.data["controller"])
         self.cfg = load_stack(stack or self.sc.data["stack"])
@@ -97,11 +102,12 @@ class FlightStack:
         self.tlog = TlogWriter(log_dir / "flightstack.tlog")
         self.link = MavUdp(bind, plant, st["system_id"], mavlink.MAV_COMP_ID_AUTOPILOT1,
                            accept_system=st["plant_system_id"], tlog=self.tlog, clock_us=self.clock.stamp_us,
-                           log_only_types=("HIL_STATE_QUATERNION",))     # truth: for the log only
+                           log_only_types=("HIL_STATE_QUATERNION",),     # truth: for the log only
+                           signing=Signing(signing_key, link_id=1) if signing_key else None)
+        self.signing_key = signing_key     # for the ground-station link; never logged
         # state
-        self.mode = MISSION
         self.engaged = False
-        self.armed = True
+        self._fault_pending = None
         self.t = 0.0
         self.last_mocap_t = None
         self.pending_mocap = []
@@ -114,10 +120,6 @@ class FlightStack:
         self.accel = np.array([0.0, 0.0, -self.g])
         self.imu_time_us = 0
         self.imu_fresh = False
-        self.failsafe_t0 = None
-        self.failsafe_h0 = 0.0
-        self.failsafe_psi = 0.0
-        self.landed_timer = 0.0
         self.stop_reason = ""
         self.running = True
         self.ticks = 0
@@ -143,6 +145,7 @@ class FlightStack:
         # the mission's setpoints on the tick grid (the plant's ticks are multiples of dt)
         n = int(round(self.sc.data["scenario"]["duration_s"] * self.rate)) + 1
         self._mission = setpoints_on_grid(np.arange(n) * self.dt, self.sc.data["commands"])
+        self.modes = Modes(self.cfg, self.sc.data["commands"], self._mission, self.dt, self.g)
 
     def _warm_up(self):
         """Compile (or load from numba's cache) every kernel before the plant is told we exist."""
@@ -169,6 +172,29 @@ class FlightStack:
         write_text_atomic(path, dump_yaml(cfg))
         return path
 
+    @property
+    def mode(self) -> int:
+        """The flight mode (``flightstack.modes``), as in HEARTBEAT ``custom_mode``."""
+        return self.modes.mode
+
+    @property
+    def armed(self) -> bool:
+        return self.modes.armed
+
+    def health(self) -> dict:
+        """Pre-arm health: position fix, mocap fresh, ESC telemetry fresh (booleans)."""
+        mocap_ok = self.last_mocap_t is not None and self.t - self.last_mocap_t <= self.cfg["failsafe"]["mocap_timeout_s"]
+        return {"fix": self.ins.initialised, "mocap": mocap_ok,
+                "esc": self.esc_time > -np.inf and not self.esc_fallback}
+
+    def relay_fault(self, rotor: int, effectiveness: float) -> None:
+        """Ask the plant to set rotor ``rotor``'s (1..4, 0: all) effectiveness mu from its next
+        tick (MAV_CMD_INJECT_FAILURE, param4 = mu); the plant's COMMAND_ACK becomes an event."""
+        self.link.send(mavlink.MAVLink_command_long_message(
+            self.cfg["stack"]["plant_system_id"], mavlink.MAV_COMP_ID_AUTOPILOT1, mavlink.MAV_CMD_INJECT_FAILURE, 0,
+            mavlink.FAILURE_UNIT_SYSTEM_MOTOR, mavlink.FAILURE_TYPE_WRONG, rotor, effectiveness, 0, 0, 0))
+        self._fault_pending = (rotor, effectiveness)
+
     # ---------------------------------------------------------------- messages
     def _heartbeat(self):
         base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
@@ -180,9 +206,10 @@ class FlightStack:
     def statustext(self, severity: int, text: str) -> None:
         """Send a STATUSTEXT (logged) and keep the event for the run summary."""
         self.events.append({"t_s": round(self.t, 6), "text": text})
-        self.link.send(mavlink.MAVLink_statustext_message(severity, text.encode()[:50]))
-        if getattr(self, "gcs", None) is not None:
-            self.gcs.statustext(severity, text)
+        for msg in statustext_messages(severity, text):
+            self.link.send(msg)
+            if getattr(self, "gcs", None) is not None:
+                self.gcs.link.send(msg)
 
     def _heartbeat_task(self, t_s):
         self.link.send(self._heartbeat())
@@ -219,6 +246,14 @@ class FlightStack:
                 if self.esc_time == -np.inf:
                     self.u_act[:] = self.esc_speeds ** 2    # the actuator model starts where the rotors are
                 self.esc_time = self.t
+            elif t == "COMMAND_ACK" and m.command == mavlink.MAV_CMD_INJECT_FAILURE and self._fault_pending:
+                rotor, mu = self._fault_pending
+                self._fault_pending = None
+                which = "all rotors" if rotor == 0 else f"rotor {rotor}"
+                if m.result == mavlink.MAV_RESULT_ACCEPTED:
+                    self.statustext(mavlink.MAV_SEVERITY_CRITICAL, f"FAULT: {which} effectiveness {mu * 100:.0f} %")
+                else:
+                    self.statustext(mavlink.MAV_SEVERITY_ERROR, f"fault injection refused by the plant ({m.result})")
             elif t == "STATUSTEXT":
                 text = m.text if isinstance(m.text, str) else bytes(m.text).decode(errors="replace")
                 if text.startswith(END_OF_FLIGHT):
@@ -250,10 +285,17 @@ class FlightStack:
         mocap_age = np.inf if self.last_mocap_t is None else t_s - self.last_mocap_t
         meas = self.meas
         self._fill_measurement(ins.q, ins.p, ins.v, self.gyro, ins.gyro_bias, self.accel, w, meas)
-        self._update_mode(t_s, mocap_age)
-        sp = self._setpoint(t_s, meas)
+        modes = self.modes
+        sp = modes.step(t_s, meas, ins.p, ins.v, mocap_age, float(self.controller.output[30]))
+        for severity, text in modes.events:
+            self.statustext(severity, text)
+        modes.events.clear()
         self.last_setpoint = sp
-        if ins.initialised:
+        if modes.just_armed:                # a fresh controller for every flight from the ground
+            modes.just_armed = False
+            for a in self.controller.state:
+                a[:] = 0.0
+        if ins.initialised and modes.armed:
             if not self.engaged:
                 self.engaged = True
                 if meas[6] > 0.1 and self.esc_time == -np.inf:
@@ -265,9 +307,9 @@ class FlightStack:
                     self.controller.engage(meas, sp, w ** 2)
                     self.statustext(mavlink.MAV_SEVERITY_INFO, "controller engaged in flight (bumpless)")
             w_cmd = self.controller.step(meas, sp).copy()
-        else:                       # no position fix yet: hold the rotors where they are
+        else:                       # no position fix yet (or disarmed): hold the rotors where they are
             w_cmd = w.copy()
-        if self.mode == LANDED or not self.armed:
+        if modes.mode == LANDED or not modes.armed:
             w_cmd[:] = self.w_min
         self.u_act += self.cfg["estimator"]["actuator_model_gain"] * (w_cmd ** 2 - self.u_act)
         # commands count (armed flag) only once the stack has a fix and has seen the rotors:
@@ -281,42 +323,6 @@ class FlightStack:
         self.last_tick_us = self.imu_time_us
         self._log_internals(sp, meas, w_cmd, esc_fresh, mocap_age)
         self.ticks += 1
-
-    def _update_mode(self, t_s, mocap_age):
-        fs = self.cfg["failsafe"]
-        if self.mode == MISSION and mocap_age > fs["mocap_timeout_s"] and t_s > fs["mocap_timeout_s"]:
-            self.mode = FAILSAFE
-            self.failsafe_t0 = t_s
-            self.failsafe_h0 = self.meas[6]        # estimated height and heading of this tick
-            self.failsafe_psi = self.meas[5]
-            self.statustext(mavlink.MAV_SEVERITY_CRITICAL,
-                            f"FAILSAFE: mocap lost {mocap_age:.2f} s, descending")
-        elif self.mode == FAILSAFE:
-            tc = self.controller.field("thrust_c")[0]
-            if tc < fs["landed_thrust_ratio"] * self.g:
-                self.landed_timer += self.dt
-            else:
-                self.landed_timer = 0.0
-            overdue = t_s - self.failsafe_t0 > max(self.failsafe_h0, 0.0) / fs["descent_rate_m_s"] + fs["landing_margin_s"]
-            if self.landed_timer >= fs["landed_time_s"] or overdue:
-                self.mode = LANDED
-                self.statustext(mavlink.MAV_SEVERITY_CRITICAL,
-                                "FAILSAFE: landed, motors idle" + (" (descent time over)" if overdue else ""))
-
-    def _setpoint(self, t_s, meas):
-        if self.mode == MISSION:
-            k = int(round(t_s * self.rate))
-            if 0 <= k < len(self._mission) and abs(k * self.dt - t_s) < 1e-6:   # time_usec is rounded to 1 us
-                return self._mission[k]
-            return setpoints_on_grid(np.array([t_s]), self.sc.data["commands"])[0]
-        sp = np.zeros(9)
-        sp[2] = self.failsafe_psi
-        rate = self.cfg["failsafe"]["descent_rate_m_s"]
-        # keep descending past the (estimated) ground until LANDED: without mocap the height
-        # estimate drifts, and a command that stops at h = 0 can hold the vehicle up or relaunch it
-        sp[6] = self.failsafe_h0 - rate * (t_s - self.failsafe_t0)
-        sp[7] = -rate
-        return sp
 
     def _log_internals(self, sp, meas, w_cmd, esc_fresh, mocap_age):
         d, L = self._debug, DEBUG_LAYOUT
@@ -443,7 +449,8 @@ class FlightStack:
         if self.gcs is not None:
             stats["gcs"] = {"link": self.gcs.link.stats.as_dict(), "commands": self.gcs.commands,
                             "sensor_messages_ignored": self.gcs.sensor_spoofs, "param_sets": self.gcs.param_sets,
-                            "param_refused": self.gcs.param_refused}
+                            "param_refused": self.gcs.param_refused, "refused_commands": self.gcs.refused_commands,
+                            "setpoints": self.gcs.setpoints, "setpoints_refused": self.gcs.setpoints_refused}
             self.gcs.close()
         write_text_atomic(self.log_dir / "flightstack_stats.json", json.dumps(stats, indent=2))
         self.tlog.close()
@@ -461,9 +468,13 @@ def main(argv=None) -> int:
     r.add_argument("--ks", help="K_s override KP,KQ,KR,KT")
     r.add_argument("--plant", default="127.0.0.1:14560", help="plant address HOST:PORT")
     r.add_argument("--bind", help="HOST:PORT of the stack's plant-link socket (default: any free port)")
-    r.add_argument("--gcs", help="ground station HOST:PORT (e.g. 127.0.0.1:14550); default: no ground-station link")
+    r.add_argument("--gcs", default="127.0.0.1:14550",
+                   help="ground station HOST:PORT (default 127.0.0.1:14550, the usual; 'none': no ground-station link)")
     r.add_argument("--log", default="runs/flight", help="log folder")
     r.add_argument("--realtime", action="store_true")
+    r.add_argument("--signing-key", metavar="FILE",
+                   help="MAVLink 2 signing key file (64 hex characters or a passphrase) for both links: "
+                        "sign everything sent, refuse unsigned, wrongly signed and replayed input")
     a = p.parse_args(argv)
     try:
         try:
@@ -472,7 +483,8 @@ def main(argv=None) -> int:
             raise ValueError(f"--ks: {exc}") from None
         fs = FlightStack(a.scenario, a.controller, a.params, parse_address(a.plant, "--plant"), a.log,
                          a.realtime, ks, parse_address(a.bind, "--bind", allow_any_port=True) if a.bind else None,
-                         parse_address(a.gcs, "--gcs") if a.gcs else None)
+                         parse_address(a.gcs, "--gcs") if a.gcs and a.gcs != "none" else None,
+                         load_signing_key(a.signing_key) if a.signing_key else None)
     except (ParamError, ValueError) as exc:
         print(f"flightstack: error: {exc}", file=sys.stderr)
         return 2

@@ -479,4 +479,28 @@ STACK_SCHEMA = {
         "imu_timeout_s": Float(0.001, 10.0, "s", "real time: no HIL_SENSOR for this long: motors safe"),
         "plant_timeout_s": Float(0.1, 600.0, "s", "no message from the plant for this long: stop"),
     },
+    "start": {
+        "mode": Str(("MISSION", "POSITION", "ATTITUDE"), "mode at start (MISSION: the scenario's scripted commands)",
+                    default="MISSION"),
+        "armed": Bool("armed at start (scripted flights); false: a ground station arms", default=True),
+    },
+    "arming": {
+        "max_ground_height_m": Float(0.0, 5.0, "m", "pre-arm: estimated height at most this (on the ground)", default=0.15),
+        "max_ground_speed_m_s": Float(0.0, 5.0, "m/s", "pre-arm: estimated speed at most this", default=0.3),
+        "auto_disarm_s": Float(0.0, 600.0, "s", "LANDED for this long: disarm (0: never)", default=2.0),
+    },
+    "position_control": {
+        "k_p_xy": Float(0.0, 50.0, "1/s^2", "horizontal position gain", default=1.0),
+        "k_d_xy": Float(0.01, 50.0, "1/s", "horizontal velocity gain", default=1.8),
+        "max_speed_m_s": Float(0.05, 10.0, "m/s", "horizontal speed the position error may ask for", default=1.0),
+        "max_tilt_deg": Float(1.0, 45.0, "deg", "tilt command limit of the position loop", default=20.0),
+        "max_climb_m_s": Float(0.05, 5.0, "m/s", "take-off climb rate; climb rate of a full-scale thrust setpoint",
+                               default=0.5),
+        "takeoff_height_m": Float(0.2, 10.0, "m", "MAV_CMD_NAV_TAKEOFF height when its param7 is 0 or NaN", default=1.0),
+        "land_descent_m_s": Float(0.05, 5.0, "m/s", "LAND mode descent rate", default=0.5),
+    },
+    "offboard": {
+        "timeout_s": Float(0.02, 60.0, "s", "no offboard setpoint for this long: hold position", default=0.5),
+        "hold_s": Float(0.0, 600.0, "s", "then, after holding this long: land", default=5.0),
+    },
 }

@@ -29,6 +29,7 @@ from numba import njit
 
 from flightstack.config import load_scenario, load_sensors
 from flightstack.jit import bound_kernel
+from flightstack.link.codec import Signing, load_signing_key
 from flightstack.link.mavio import MavUdp, TlogWriter, mavlink, parse_address, write_text_atomic
 from flightstack.link.telemetry import END_OF_FLIGHT, ned_to_latlon, speeds_from_controls
 from flightstack.loop import LockstepClock, WallClock
@@ -89,11 +90,12 @@ class PlantProcess:
     scenario : name or path; sensors : name or path (default: the scenario's)
     bind : (host, port) to listen on; log_dir : folder for the plant's logs
     realtime : bool; stack_system_id : the flight stack's system id
+    signing_key : 32-byte MAVLink 2 signing key or None (then the link is unsigned)
     """
 
     SYSTEM_ID = 100
 
-    def __init__(self, scenario, sensors, bind, log_dir, realtime=False, stack_system_id=1):
+    def __init__(self, scenario, sensors, bind, log_dir, realtime=False, stack_system_id=1, signing_key=None):
         self.sc = load_scenario(scenario)
         self.sensors = load_sensors(sensors or self.sc.data["sensors"])
         d = self.sc.data["scenario"]
@@ -119,7 +121,8 @@ class PlantProcess:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.tlog = TlogWriter(self.log_dir / "sitl.tlog")
         self.link = MavUdp(bind, None, self.SYSTEM_ID, mavlink.MAV_COMP_ID_AUTOPILOT1,
-                           accept_system=stack_system_id, tlog=self.tlog, clock_us=self.clock.stamp_us)
+                           accept_system=stack_system_id, tlog=self.tlog, clock_us=self.clock.stamp_us,
+                           signing=Signing(signing_key, link_id=1) if signing_key else None)
         self.x = _initial(self.sc, self.plant, self.mu_grid[0] if self.n_ticks else np.ones(4))
         self.out = np.zeros(OUT_SIZE)
         advance(self.x, self.x[13:17].copy(), self.wind[0:1], np.ones(4), 0, self.dt_plant, self.plant, self.out)
@@ -136,6 +139,7 @@ class PlantProcess:
         self.late_answers = 0          # real time: ticks integrated without this tick's answer
         self.rejected_values = 0
         self.retries = 0
+        self.injected: list = []       # faults injected by MAV_CMD_INJECT_FAILURE
 
     # ---------------------------------------------------------------- sensors
     def _sensor_messages(self, t_s: float, t_us: int) -> list:
@@ -191,9 +195,24 @@ class PlantProcess:
                     self.w_cmd = speeds_from_controls(c, self.plant.w_min, self.plant.w_max)
                 if m.time_usec == t_us:
                     answered = True
+            elif t == "COMMAND_LONG" and m.command == mavlink.MAV_CMD_INJECT_FAILURE:
+                self.link.send(mavlink.MAVLink_command_ack_message(m.command, self._inject(m), 0, 0,
+                                                                  m.get_srcSystem(), m.get_srcComponent()))
             elif t == "TIMESYNC" and m.tc1 == 0:     # answer with this process's clock, ns
                 self.link.send(mavlink.MAVLink_timesync_message(time.perf_counter_ns(), m.ts1))
         return answered
+
+    def _inject(self, m) -> int:
+        """MAV_CMD_INJECT_FAILURE from the stack: rotor param3 (1..4, 0: all) keeps the
+        effectiveness param4 from the next tick to the end of the flight. Returns the MAV_RESULT."""
+        rotor, mu = int(m.param3), m.param4
+        if int(m.param1) != mavlink.FAILURE_UNIT_SYSTEM_MOTOR or not 0 <= rotor <= 4 \
+                or not (math.isfinite(mu) and 0.0 <= mu <= 1.0):
+            return mavlink.MAV_RESULT_DENIED
+        cols = slice(None) if rotor == 0 else slice(rotor - 1, rotor)
+        self.mu_grid[self.k + 1:, cols] = mu
+        self.injected.append({"t_s": round((self.k + 1) * self.dt, 6), "rotor": rotor, "effectiveness": mu})
+        return mavlink.MAV_RESULT_ACCEPTED
 
     # ---------------------------------------------------------------- run
     def run(self, startup_timeout_s: float = 60.0, stack_timeout_s: float = 5.0) -> int:
@@ -302,7 +321,7 @@ class PlantProcess:
                 "stop_reason": self.stop_reason, "ticks": n, "link": self.link.stats.as_dict(),
                 "wifi_sent": self.wifi.sent, "wifi_lost": self.wifi.lost, "realtime": self.realtime,
                 "simulated_s": n * self.dt, "max_touchdown_speed_m_s": self.max_touchdown,
-                "rejected_values": self.rejected_values, "retries": self.retries,
+                "rejected_values": self.rejected_values, "retries": self.retries, "injected_faults": self.injected,
                 "landed": bool(self.x[17] > 0.5), "loop_wall_s": getattr(self, "loop_wall_s", None),
                 "real_time_factor": (n * self.dt / self.loop_wall_s) if getattr(self, "loop_wall_s", None) else None}
         if self.realtime:
@@ -317,7 +336,9 @@ class PlantProcess:
 
 def main_run(args) -> int:
     try:
-        p = PlantProcess(args.scenario, args.sensors, parse_address(args.bind, "--bind", allow_any_port=True), args.log, args.realtime)
+        key = load_signing_key(args.signing_key) if args.signing_key else None
+        p = PlantProcess(args.scenario, args.sensors, parse_address(args.bind, "--bind", allow_any_port=True), args.log,
+                         args.realtime, signing_key=key)
     except (ParamError, ValueError) as exc:
         print(f"sitl: error: {exc}", file=sys.stderr)
         return 2
@@ -337,6 +358,8 @@ def add_run_parser(sub) -> None:
     r.add_argument("--bind", default="127.0.0.1:14560", help="HOST:PORT to listen on (port 0: any free port)")
     r.add_argument("--log", default="runs/flight", help="log folder")
     r.add_argument("--realtime", action="store_true")
+    r.add_argument("--signing-key", metavar="FILE",
+                   help="MAVLink 2 signing key file (64 hex characters or a passphrase): sign and require signatures")
 
 
 def main(argv=None) -> int:

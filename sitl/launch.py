@@ -22,7 +22,7 @@ def free_udp_port() -> int:
 
 def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, stack=None,
                 realtime=False, timeout_s=None, port=None, extra_env=None, stack_port=None,
-                while_flying=None, gcs=None) -> dict:
+                while_flying=None, gcs=None, signing_key_file=None) -> dict:
     """Run plant and stack as two processes; return both stats dicts and the exit codes.
 
     Both processes are stopped (SIGTERM, then SIGKILL) on a timeout or on Ctrl-C; their logs
@@ -47,11 +47,13 @@ def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, 
         stack_cmd += ["--params", str(stack)]
     if stack_port:
         stack_cmd += ["--bind", f"127.0.0.1:{stack_port}"]
-    if gcs:
-        stack_cmd += ["--gcs", str(gcs)]
+    stack_cmd += ["--gcs", str(gcs) if gcs else "none"]      # batch runs: no ground-station traffic
     if realtime:
         plant_cmd.append("--realtime")
         stack_cmd.append("--realtime")
+    if signing_key_file:
+        plant_cmd += ["--signing-key", str(signing_key_file)]
+        stack_cmd += ["--signing-key", str(signing_key_file)]
     with open(out / "sitl.out", "w") as po, open(out / "flightstack.out", "w") as so:
         plant = subprocess.Popen(plant_cmd, stdout=po, stderr=subprocess.STDOUT, env=env)
         t_ready = time.monotonic()
@@ -155,13 +157,17 @@ def add_flight_parser(sub) -> None:
     f.add_argument("--params", help="flight-stack settings name or path")
     f.add_argument("--out", help="log folder (default runs/flight_SCENARIO)")
     f.add_argument("--realtime", action="store_true")
+    f.add_argument("--gcs", help="ground station HOST:PORT (default 127.0.0.1:14550; 'none': no ground-station link)",
+                   default="127.0.0.1:14550")
+    f.add_argument("--signing-key", metavar="FILE", help="MAVLink 2 signing key file for all links")
 
 
 def main_flight(args, ks) -> int:
     from flightstack.config import load_scenario
     sc = load_scenario(args.scenario)           # refuse a bad scenario before starting anything
     out = args.out or f"runs/flight_{sc.name}"
-    res = fly_mavlink(str(sc.path), out, args.controller, ks, args.sensors, args.params, args.realtime)
+    res = fly_mavlink(str(sc.path), out, args.controller, ks, args.sensors, args.params, args.realtime,
+                      gcs=None if args.gcs == "none" else args.gcs, signing_key_file=args.signing_key)
     fs, pl = res.get("flightstack"), res.get("sitl")
     ticks = pl["ticks"] if pl else 0
     rate = sc.data["scenario"]["control_rate_hz"]

@@ -1,55 +1,15 @@
 """The ground-station link: a pymavlink client sees a real vehicle (first part of issue 4)."""
 from __future__ import annotations
 
-import socket
-
 import numpy as np
 import pytest
-
-import yaml
+from groundstation import GroundStation
 
 from flightstack.link.mavio import mavlink
-from sitl.fly import load_scenario
-from sitl.launch import fly_mavlink, free_udp_port
-
-
-class _GroundStation:
-    """A minimal pymavlink ground station on a UDP port, and a 6 s flight_nofault copy to fly."""
-
-    def __init__(self, tmp_path):
-        data = yaml.safe_load(load_scenario("flight_nofault").path.read_text())
-        data["scenario"]["duration_s"] = 6.0
-        self.scenario = tmp_path / "sc.yaml"
-        self.scenario.write_text(yaml.safe_dump(data))
-        self.port = free_udp_port()
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(("127.0.0.1", self.port))
-        self.sock.setblocking(False)
-        self.me = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
-        self.rx = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
-        self.rx.robust_parsing = True
-        self.addr = None            # the stack's ground-station endpoint, learnt from its packets
-
-    def received(self) -> list:
-        """Every message that has arrived since the last call."""
-        out = []
-        while True:
-            try:
-                data, self.addr = self.sock.recvfrom(65536)
-            except BlockingIOError:
-                return out
-            out.extend(self.rx.parse_buffer(data) or [])
-
-    def send(self, msg) -> None:
-        self.sock.sendto(msg.pack(self.me), self.addr)
-
-    def fly(self, out_dir, poll):
-        return fly_mavlink(str(self.scenario), out_dir, timeout_s=120, gcs=f"127.0.0.1:{self.port}",
-                           while_flying=poll)
 
 
 def test_ground_station_sees_a_quadrotor_and_can_change_a_rate(tmp_path):
-    gcs = _GroundStation(tmp_path)
+    gcs = GroundStation(tmp_path)
     seen = {"by_type": {}, "asked": False, "acks": [], "att_times": [], "version": 0}
 
     def poll(elapsed, plant, stack):
@@ -101,7 +61,7 @@ def test_parameters_list_read_set_and_refuse(tmp_path):
     import math
 
     from tools.tlog import read_stack_tlog
-    gcs = _GroundStation(tmp_path)
+    gcs = GroundStation(tmp_path)
     st = {"values": {}, "count": None, "phase": 0, "echo": [], "texts": [], "hb": 0}
     real, i32 = mavlink.MAV_PARAM_TYPE_REAL32, mavlink.MAV_PARAM_TYPE_INT32
     send = gcs.send

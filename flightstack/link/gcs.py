@@ -6,10 +6,21 @@ custom-mode flags, ``custom_mode`` = the stack's mode, system status), SYS_STATU
 health (gyro, accelerometer, mocap as VISION_POSITION, the ESC telemetry as MOTOR_OUTPUTS), and
 ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED, ATTITUDE_TARGET, SERVO_OUTPUT_RAW and
 ESC_TELEMETRY_1_TO_4 at default rates that MAV_CMD_SET_MESSAGE_INTERVAL changes; STATUSTEXT for
-every event. It answers every COMMAND_LONG with a COMMAND_ACK: SET_MESSAGE_INTERVAL (511) and
-REQUEST_MESSAGE (512, AUTOPILOT_VERSION) are accepted, others UNSUPPORTED for now. Streams are
-timed on the stack's clock (simulated time in lockstep). Sensor messages arriving here are never
-used: only the plant link feeds the estimator; they are counted.
+every event. It answers every COMMAND_LONG with a COMMAND_ACK (ACCEPTED, DENIED with a STATUSTEXT
+saying why, or UNSUPPORTED): SET_MESSAGE_INTERVAL (511), REQUEST_MESSAGE (512, AUTOPILOT_VERSION or
+a stream), PREFLIGHT_STORAGE (245, write the parameters to a file), COMPONENT_ARM_DISARM (400, with
+the pre-arm checks of ``flightstack.modes``), DO_SET_MODE (176, custom modes), NAV_TAKEOFF (22,
+param7 height), NAV_LAND (21) and INJECT_FAILURE (420, relayed to the plant). SET_MODE (11) is
+obeyed too. Streams are timed on the stack's clock (simulated time in lockstep).
+
+Offboard setpoints: SET_POSITION_TARGET_LOCAL_NED in MAV_FRAME_LOCAL_NED with a position (type_mask
+bits 0-2 clear; velocity bits 3-5 clear: velocity feed-forward; bit 10 clear: yaw) and
+SET_ATTITUDE_TARGET with an attitude (bit 7 clear) and, unless bit 6 is set, ``thrust`` in [0, 1]
+read as a climb-rate stick: 0.5 holds the height, 0 and 1 descend and climb at
+``position_control.max_climb_m_s``. Anything else is refused and counted.
+
+Sensor messages arriving here are never used: only the plant link feeds the estimator; they are
+counted.
 """
 from __future__ import annotations
 
@@ -18,6 +29,8 @@ import math
 import numpy as np
 
 from ..control.outer import euler_to_quat
+from ..modes import FORCE_DISARM
+from .codec import Signing
 from .mavio import MavUdp, mavlink
 from .parameters import ParameterTable
 
@@ -52,7 +65,9 @@ class GroundStationLink:
 
     def __init__(self, stack, peer, bind=None):
         self.stack = stack
-        self.link = MavUdp(bind, peer, stack.cfg["stack"]["system_id"], mavlink.MAV_COMP_ID_AUTOPILOT1)
+        key = getattr(stack, "signing_key", None)
+        self.link = MavUdp(bind, peer, stack.cfg["stack"]["system_id"], mavlink.MAV_COMP_ID_AUTOPILOT1,
+                           signing=Signing(key, link_id=2) if key else None)
         self.interval_s = {mid: 1.0 / hz for mid, hz in DEFAULT_RATES_HZ.items()}
         self.next_due = {mid: 0.0 for mid in self.interval_s}
         self.sensor_spoofs = 0
@@ -61,6 +76,9 @@ class GroundStationLink:
         self._param_queue: list = []          # indices still to stream after PARAM_REQUEST_LIST
         self.param_sets = 0
         self.param_refused = 0
+        self.refused_commands = 0
+        self.setpoints = 0
+        self.setpoints_refused = 0
 
     # ------------------------------------------------------------------ telemetry
     def _message(self, mid: int, t_s: float):
@@ -103,9 +121,6 @@ class GroundStationLink:
             return mavlink.MAVLink_esc_telemetry_1_to_4_message([0] * 4, [0] * 4, [0] * 4, [0] * 4,
                                                                 [max(0, min(65535, r)) for r in rpm], [0] * 4)
         return None
-
-    def statustext(self, severity: int, text: str) -> None:
-        self.link.send(mavlink.MAVLink_statustext_message(severity, text.encode()[:50]))
 
     # ------------------------------------------------------------------ commands
     def _ack(self, command: int, result: int, m) -> None:
@@ -156,8 +171,99 @@ class GroundStationLink:
         elif c == mavlink.MAV_CMD_REQUEST_MESSAGE and int(m.param1) in self.interval_s:
             self._ack(c, mavlink.MAV_RESULT_ACCEPTED, m)
             self.link.send(self._message(int(m.param1), t_s))
+        elif c in self._VEHICLE_COMMANDS:
+            ok, why = self._VEHICLE_COMMANDS[c](self, m)
+            self._ack(c, mavlink.MAV_RESULT_ACCEPTED if ok else mavlink.MAV_RESULT_DENIED, m)
+            if not ok:
+                self.refused_commands += 1
+                self.stack.statustext(mavlink.MAV_SEVERITY_WARNING, why)
         else:
             self._ack(c, mavlink.MAV_RESULT_UNSUPPORTED, m)
+
+    # vehicle commands: each returns (accepted, reason); the stack's Modes decides
+    def _arm(self, m):
+        s = self.stack
+        return s.modes.arm(m.param1 >= 0.5, int(m.param2) == FORCE_DISARM, s.health(), s.meas, s.ins.p, s.ins.v)
+
+    def _set_mode(self, m):
+        if not int(m.param1) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            return False, "mode refused: only custom modes (base flag 1)"
+        return self.stack.modes.set_mode(int(m.param2), self.stack.meas, self.stack.ins.p)
+
+    def _takeoff(self, m):
+        return self.stack.modes.takeoff(m.param7, self.stack.meas, self.stack.ins.p)
+
+    def _land(self, m):
+        return self.stack.modes.land(self.stack.meas, self.stack.ins.p)
+
+    def _inject_failure(self, m):
+        """MAV_CMD_INJECT_FAILURE on a motor: param1 FAILURE_UNIT_SYSTEM_MOTOR, param2 the failure
+        type (OK: mu = 1; OFF: mu = 0; any other with param4: mu = param4), param3 the rotor 1..4
+        (0: all), param4 the remaining effectiveness mu in [0, 1] (this project's convention)."""
+        if int(m.param1) != mavlink.FAILURE_UNIT_SYSTEM_MOTOR:
+            return False, "fault refused: only motors (param1 101)"
+        rotor, kind, mu = int(m.param3), int(m.param2), m.param4
+        if not 0 <= rotor <= 4:
+            return False, f"fault refused: rotor {rotor} (0 all, 1..4)"
+        if kind == mavlink.FAILURE_TYPE_OK:
+            mu = 1.0
+        elif kind == mavlink.FAILURE_TYPE_OFF and not math.isfinite(mu):
+            mu = 0.0
+        if not (math.isfinite(mu) and 0.0 <= mu <= 1.0):
+            return False, "fault refused: param4 (mu) not in [0, 1]"
+        self.stack.relay_fault(rotor, float(mu))
+        return True, ""
+
+    _VEHICLE_COMMANDS = {
+        mavlink.MAV_CMD_COMPONENT_ARM_DISARM: _arm,
+        mavlink.MAV_CMD_DO_SET_MODE: _set_mode,
+        mavlink.MAV_CMD_NAV_TAKEOFF: _takeoff,
+        mavlink.MAV_CMD_NAV_LAND: _land,
+        mavlink.MAV_CMD_INJECT_FAILURE: _inject_failure,
+    }
+
+    def _set_mode_message(self, m) -> None:
+        """SET_MODE (deprecated but what MAVProxy's ``mode`` sends): like MAV_CMD_DO_SET_MODE, no ACK."""
+        if m.target_system not in (0, self.stack.cfg["stack"]["system_id"]):
+            return
+        ok, why = (self.stack.modes.set_mode(int(m.custom_mode), self.stack.meas, self.stack.ins.p)
+                   if m.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED else
+                   (False, "mode refused: only custom modes (base flag 1)"))
+        if not ok:
+            self.refused_commands += 1
+            self.stack.statustext(mavlink.MAV_SEVERITY_WARNING, why)
+
+    def _offboard(self, m) -> None:
+        """SET_POSITION_TARGET_LOCAL_NED and SET_ATTITUDE_TARGET (see module docstring)."""
+        if not self._for_us(m):
+            return
+        modes = self.stack.modes
+        if m.get_type() == "SET_POSITION_TARGET_LOCAL_NED":
+            mask = m.type_mask
+            if m.coordinate_frame != mavlink.MAV_FRAME_LOCAL_NED or mask & 0b111:
+                self.setpoints_refused += 1                   # needs a position in LOCAL_NED
+                return
+            p = (m.x, m.y, m.z)
+            v = (0.0, 0.0, 0.0) if mask & 0b111000 else (m.vx, m.vy, m.vz)
+            yaw = math.nan if mask & 1024 else m.yaw
+            if not all(math.isfinite(x) for x in p + v):
+                self.setpoints_refused += 1
+                return
+            modes.position_target(p, v, yaw)
+        else:
+            use_thrust = not m.type_mask & 64
+            if m.type_mask & 128 or not all(map(math.isfinite, m.q)) or (use_thrust and not math.isfinite(m.thrust)) \
+                    or abs(math.sqrt(sum(c * c for c in m.q)) - 1.0) > 0.01:
+                self.setpoints_refused += 1                   # needs a finite unit quaternion
+                return
+            w, x, y, z = m.q
+            euler = (math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y)),
+                     math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x)))),
+                     math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+            climb = 0.0 if not use_thrust else \
+                (min(max(m.thrust, 0.0), 1.0) - 0.5) * 2.0 * self.stack.cfg["position_control"]["max_climb_m_s"]
+            modes.attitude_target(euler, climb)
+        self.setpoints += 1
 
     def _for_us(self, m) -> bool:
         own = self.stack.cfg["stack"]["system_id"]
@@ -203,6 +309,11 @@ class GroundStationLink:
                 elif mid in (mavlink.MAVLINK_MSG_ID_PARAM_REQUEST_LIST, mavlink.MAVLINK_MSG_ID_PARAM_REQUEST_READ,
                              mavlink.MAVLINK_MSG_ID_PARAM_SET):
                     self._parameter(m)
+                elif mid in (mavlink.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED,
+                             mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET):
+                    self._offboard(m)
+                elif mid == mavlink.MAVLINK_MSG_ID_SET_MODE:
+                    self._set_mode_message(m)
         if self._param_queue:                                  # paced: a few per tick
             batch, self._param_queue = self._param_queue[:8], self._param_queue[8:]
             self.link.send(*(self.params.value_message(i) for i in batch))

@@ -27,11 +27,12 @@ import math
 
 import numpy as np
 
-
+from ..modes import MODE_NAMES
+from .mavio import mavlink
 
 __all__ = ["DEBUG_NAME", "DEBUG_LAYOUT", "DEBUG_SIZE", "MODES", "controls_from_speeds",
            "speeds_from_controls", "ned_to_latlon", "latlon_to_ned", "REF_LAT_DEG", "REF_LON_DEG",
-           "END_OF_FLIGHT"]
+           "END_OF_FLIGHT", "statustext_messages"]
 
 DEBUG_NAME = b"FCS"
 #: name -> slice in the DEBUG_FLOAT_ARRAY data (channels p, q, r, T/m for 4-vectors)
@@ -44,7 +45,7 @@ DEBUG_LAYOUT = {
     "saturated": slice(49, 53), "esc_fresh": slice(53, 54), "mocap_age_s": slice(54, 55),
 }
 DEBUG_SIZE = 55
-MODES = {0: "MISSION", 1: "FAILSAFE", 2: "LANDED"}
+MODES = MODE_NAMES          # custom_mode -> name (flightstack.modes)
 END_OF_FLIGHT = "sitl: end of flight"
 
 REF_LAT_DEG = 51.99    # TU Delft CyberZoo, the origin of NED for HIL_STATE_QUATERNION
@@ -80,3 +81,19 @@ def latlon_to_ned(lat_e7: int, lon_e7: int):
     return x, y
 
 
+
+
+_statustext_id = [0]
+
+
+def statustext_messages(severity: int, text: str) -> list:
+    """STATUSTEXT message(s) for ``text``: one if it fits in 50 characters, else MAVLink 2
+    chunks (same ``id`` > 0, ``chunk_seq`` 0, 1, ...; a chunk shorter than 50 ends the text)."""
+    raw = text.encode("ascii", errors="replace")
+    if len(raw) <= 50:
+        return [mavlink.MAVLink_statustext_message(severity, raw, 0, 0)]
+    _statustext_id[0] = _statustext_id[0] % 65535 + 1
+    chunks = [raw[i:i + 50] for i in range(0, len(raw), 50)]
+    if len(chunks[-1]) == 50:
+        chunks.append(b"")
+    return [mavlink.MAVLink_statustext_message(severity, c, _statustext_id[0], k) for k, c in enumerate(chunks)]

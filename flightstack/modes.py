@@ -1,0 +1,285 @@
+"""Flight modes, arming and offboard setpoints: what the vehicle is asked to do, tick by tick.
+
+A pure state machine (no I/O, no clock): the flight stack calls :meth:`Modes.step` every tick
+with the tick's time and estimate and gets the setpoint vector for the controller (layout of
+``flightstack.control.setpoints``); ground-station commands call the other methods, which
+answer (accepted, reason). Events a pilot must know are queued in :attr:`Modes.events` for the
+stack to send as STATUSTEXT.
+
+Modes (HEARTBEAT ``custom_mode``):
+
+======== ==== ==============================================================================
+MISSION   0   the scenario's scripted commands: the paper's height step and pitch doublet
+              (from the start, or from the moment a ground station selects it)
+FAILSAFE  1   mocap older than ``failsafe.mocap_timeout_s``: level at the heading of that
+              moment, descend at ``failsafe.descent_rate_m_s`` until LANDED
+LANDED    2   on the ground after a landing: motors idle; disarmed after ``arming.auto_disarm_s``
+ATTITUDE  3   hold an attitude (level at the entry heading, or SET_ATTITUDE_TARGET) and a height
+POSITION  4   hold a mocap position x, y, z and heading; MAV_CMD_NAV_TAKEOFF climbs in it
+OFFBOARD  5   follow SET_POSITION_TARGET_LOCAL_NED / SET_ATTITUDE_TARGET; none for
+              ``offboard.timeout_s``: POSITION hold, and LAND after ``offboard.hold_s`` more
+LAND      6   hold x, y, descend at ``position_control.land_descent_m_s`` until LANDED
+======== ==== ==============================================================================
+
+Pre-arm checks (MAV_CMD_COMPONENT_ARM_DISARM): position fix (INS initialised), mocap fresh, ESC
+telemetry fresh, on the ground (height and speed below ``arming.*``), not in FAILSAFE. Disarming
+in flight is refused unless forced (param2 = 21196, as PX4 and ArduPilot).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .control.outer import position_tilt_command
+from .control.setpoints import SETPOINT_SIZE, setpoints_on_grid
+
+__all__ = ["MISSION", "FAILSAFE", "LANDED", "ATTITUDE", "POSITION", "OFFBOARD", "LAND", "MODE_NAMES",
+           "SELECTABLE", "Modes", "FORCE_DISARM"]
+
+MISSION, FAILSAFE, LANDED, ATTITUDE, POSITION, OFFBOARD, LAND = range(7)
+MODE_NAMES = {MISSION: "MISSION", FAILSAFE: "FAILSAFE", LANDED: "LANDED", ATTITUDE: "ATTITUDE",
+              POSITION: "POSITION", OFFBOARD: "OFFBOARD", LAND: "LAND"}
+SELECTABLE = (MISSION, ATTITUDE, POSITION, OFFBOARD, LAND)     # by a ground station
+FORCE_DISARM = 21196
+
+
+class Modes:
+    """The mode state machine of one flight.
+
+    Parameters
+    ----------
+    cfg : validated flight-stack settings (read live: parameter changes apply next tick)
+    commands : the scenario's ``commands`` section (MISSION)
+    mission_grid : (n, SETPOINT_SIZE) MISSION setpoints on the tick grid from t = 0
+    dt_s : tick period, s; gravity : m/s^2
+    """
+
+    def __init__(self, cfg: dict, commands: dict, mission_grid: np.ndarray, dt_s: float, gravity: float):
+        self.cfg, self.commands, self.grid, self.dt, self.g = cfg, commands, mission_grid, dt_s, gravity
+        start = cfg["start"]
+        self.mode = {"MISSION": MISSION, "POSITION": POSITION, "ATTITUDE": ATTITUDE}[start["mode"]]
+        self.armed = bool(start["armed"])
+        self.events: list = []
+        self.t = 0.0
+        self.mission_t0 = 0.0              # MISSION time origin (a ground station may restart it)
+        self.hold_p = None                 # POSITION / LAND / OFFBOARD-hold target, NED m
+        self.hold_psi = 0.0
+        self.hold_h = None                 # ATTITUDE height, m
+        self.att_c = np.zeros(3)           # ATTITUDE attitude, rad
+        self.climb_to = None               # take-off: target height, m (ramped at max_climb)
+        self.climb_rate = 0.0              # ATTITUDE/OFFBOARD thrust setpoint as climb rate, m/s
+        self.offboard = None               # ('position', p, v, psi) or ('attitude', euler, climb)
+        self.offboard_t = -math.inf        # time of the last offboard setpoint
+        self.offboard_lost_t = None        # OFFBOARD hold after a timeout started here
+        self.descent_t0 = 0.0
+        self.descent_h0 = 0.0
+        self.landed_timer = 0.0
+        self.landed_t = None
+        self.just_armed = False
+
+    # ------------------------------------------------------------------ helpers
+    def _event(self, text: str, severity: int = 6) -> None:
+        self.events.append((severity, text))
+
+    def _enter(self, mode: int, meas, p, why: str = "") -> None:
+        """Switch to ``mode``, capturing what it holds from this tick's estimate."""
+        if mode == self.mode:
+            return
+        self.mode = mode
+        if mode in (POSITION, LAND, OFFBOARD):
+            self.hold_p = np.array(p, dtype=float)
+            self.hold_psi = float(meas[5])
+        if mode == ATTITUDE:
+            self.hold_h = float(meas[6])
+            self.att_c[:] = (0.0, 0.0, float(meas[5]))
+            self.climb_rate = 0.0
+        if mode in (LAND, FAILSAFE):
+            self.descent_t0, self.descent_h0 = self.t, float(meas[6])
+            self.landed_timer = 0.0
+            self.hold_psi = float(meas[5])
+        if mode == MISSION:
+            self.mission_t0 = self.t
+        if mode == LANDED:
+            self.landed_t = self.t
+        if mode != POSITION:
+            self.climb_to = None
+        self._event(f"mode {MODE_NAMES[mode]}" + (f": {why}" if why else ""), 5 if mode != FAILSAFE else 2)
+
+    # ------------------------------------------------------------------ commands
+    def arm(self, arm: bool, force: bool, health: dict, meas, p, v) -> tuple[bool, str]:
+        """MAV_CMD_COMPONENT_ARM_DISARM. ``health``: {'fix', 'mocap', 'esc'} booleans.
+        Returns (accepted, reason)."""
+        a = self.cfg["arming"]
+        on_ground = float(meas[6]) <= a["max_ground_height_m"] and float(np.linalg.norm(v)) <= a["max_ground_speed_m_s"]
+        if not arm:
+            if not self.armed:
+                return True, "already disarmed"
+            if not (on_ground or self.mode == LANDED or force):
+                return False, "disarm refused: in flight (force: param2 21196)"
+            self.armed = False
+            self._event("disarmed" + (" (forced)" if force and not on_ground else ""), 4)
+            return True, ""
+        if self.armed:
+            return True, "already armed"
+        for ok, why in ((health["fix"], "no position fix"), (health["mocap"], "mocap not fresh"),
+                        (health["esc"], "no ESC telemetry"), (self.mode != FAILSAFE, "in FAILSAFE"),
+                        (on_ground, f"not on the ground (h {float(meas[6]):.2f} m)")):
+            if not ok:
+                self._event(f"arming refused: {why}", 4)
+                return False, f"arming refused: {why}"
+        self.armed = True
+        self.just_armed = True
+        self._event("armed", 5)
+        self._enter(POSITION, meas, p, "armed")
+        self.hold_p = np.array(p, dtype=float)
+        self.hold_psi = float(meas[5])
+        return True, ""
+
+    def set_mode(self, mode: int, meas, p) -> tuple[bool, str]:
+        """A ground station selects ``mode`` (MAV_CMD_DO_SET_MODE / SET_MODE)."""
+        if mode not in MODE_NAMES:
+            return False, f"mode {mode}: unknown (MISSION 0 .. LAND 6)"
+        if mode not in SELECTABLE:
+            return False, f"mode {MODE_NAMES[mode]} is not selectable"
+        if self.mode == FAILSAFE:
+            return False, "mode change refused: in FAILSAFE"
+        if not self.armed and mode != POSITION:
+            return False, f"mode {MODE_NAMES[mode]} refused: disarmed"
+        if mode == OFFBOARD and self.t - self.offboard_t > self.cfg["offboard"]["timeout_s"]:
+            return False, "OFFBOARD refused: no setpoints streaming"
+        self._enter(mode, meas, p, "ground station")
+        self.offboard_lost_t = None
+        return True, ""
+
+    def takeoff(self, height_m: float, meas, p) -> tuple[bool, str]:
+        """MAV_CMD_NAV_TAKEOFF: POSITION at this x, y, climbing to ``height_m`` (NaN/0: default)."""
+        if not self.armed:
+            return False, "takeoff refused: disarmed"
+        if self.mode == FAILSAFE:
+            return False, "takeoff refused: in FAILSAFE"
+        h = height_m if math.isfinite(height_m) and height_m > 0.0 else self.cfg["position_control"]["takeoff_height_m"]
+        self._enter(POSITION, meas, p, "take-off")
+        self.hold_p = np.array([p[0], p[1], -h], dtype=float)
+        self.climb_to = h
+        self.descent_h0, self.descent_t0 = float(meas[6]), self.t     # ramp start
+        self._event(f"take-off to {h:.2f} m", 5)
+        return True, ""
+
+    def land(self, meas, p) -> tuple[bool, str]:
+        """MAV_CMD_NAV_LAND: LAND here."""
+        if not self.armed or self.mode in (LANDED, FAILSAFE):
+            return False, f"land refused: {'disarmed' if not self.armed else MODE_NAMES[self.mode]}"
+        self._enter(LAND, meas, p, "ground station")
+        return True, ""
+
+    def position_target(self, p_c, v_c, psi_c) -> None:
+        """SET_POSITION_TARGET_LOCAL_NED: position (NED m), velocity feedforward (m/s), heading
+        (rad, NaN: keep)."""
+        self.offboard = ("position", np.array(p_c, dtype=float), np.array(v_c, dtype=float), psi_c)
+        self.offboard_t = self.t
+
+    def attitude_target(self, euler_c, climb_m_s) -> None:
+        """SET_ATTITUDE_TARGET: attitude (rad) and a climb rate (m/s, from the thrust field)."""
+        self.offboard = ("attitude", np.array(euler_c, dtype=float), float(climb_m_s))
+        self.offboard_t = self.t
+
+    # ------------------------------------------------------------------ the tick
+    def step(self, t_s: float, meas, p, v, mocap_age_s: float, thrust_c: float) -> np.ndarray:
+        """This tick's setpoint (SETPOINT_SIZE,). ``meas``: the controller's measurement vector;
+        ``p``, ``v``: NED position and velocity estimate; ``thrust_c``: last T_c/m, m/s^2."""
+        self.t = t_s
+        fs, pc = self.cfg["failsafe"], self.cfg["position_control"]
+        if not self.armed or self.hold_p is None:    # disarmed: the holds follow the vehicle
+            self.hold_p = np.array(p, dtype=float)
+            self.hold_psi = float(meas[5])
+            self.hold_h = float(meas[6])
+        flying_modes = (MISSION, ATTITUDE, POSITION, OFFBOARD, LAND)
+        if self.armed and self.mode in flying_modes and mocap_age_s > fs["mocap_timeout_s"] \
+                and t_s > fs["mocap_timeout_s"]:
+            self._enter(FAILSAFE, meas, p, f"mocap lost {mocap_age_s:.2f} s, descending")
+            self.events[-1] = (2, f"FAILSAFE: mocap lost {mocap_age_s:.2f} s, descending")
+        if self.mode == OFFBOARD and t_s - self.offboard_t > self.cfg["offboard"]["timeout_s"]:
+            self._enter(POSITION, meas, p, "offboard setpoints stopped, holding")
+            self.offboard_lost_t = t_s
+        if self.mode == POSITION and self.offboard_lost_t is not None:
+            if t_s - self.offboard_t <= self.cfg["offboard"]["timeout_s"]:
+                self.offboard_lost_t = None          # setpoints are back: the pilot may select OFFBOARD
+            elif t_s - self.offboard_lost_t > self.cfg["offboard"]["hold_s"]:
+                self.offboard_lost_t = None
+                self._enter(LAND, meas, p, "no offboard setpoints, landing")
+        if self.mode in (FAILSAFE, LAND):
+            ratio_ok = thrust_c < fs["landed_thrust_ratio"] * self.g
+            self.landed_timer = self.landed_timer + self.dt if ratio_ok else 0.0
+            rate = fs["descent_rate_m_s"] if self.mode == FAILSAFE else pc["land_descent_m_s"]
+            overdue = t_s - self.descent_t0 > max(self.descent_h0, 0.0) / rate + fs["landing_margin_s"]
+            if self.landed_timer >= fs["landed_time_s"] or overdue:
+                was = self.mode
+                self._enter(LANDED, meas, p, "motors idle" + (" (descent time over)" if overdue else ""))
+                if was == FAILSAFE:
+                    self.events[-1] = (2, "FAILSAFE: landed, motors idle" + (" (descent time over)" if overdue else ""))
+        if self.mode == LANDED and self.armed and self.cfg["arming"]["auto_disarm_s"] > 0.0 \
+                and t_s - self.landed_t >= self.cfg["arming"]["auto_disarm_s"]:
+            self.armed = False
+            self._event("disarmed (landed)", 5)
+        return self._setpoint(t_s, meas, p, v)
+
+    def _setpoint(self, t_s, meas, p, v) -> np.ndarray:
+        mode, pc = self.mode, self.cfg["position_control"]
+        if mode == MISSION:
+            tm = t_s - self.mission_t0
+            k = int(round(tm / self.dt))
+            if 0 <= k < len(self.grid) and abs(k * self.dt - tm) < 1e-6:     # time_usec is rounded to 1 us
+                return self.grid[k]
+            return setpoints_on_grid(np.array([tm]), self.commands)[0]
+        sp = np.zeros(SETPOINT_SIZE)
+        if mode in (FAILSAFE, LAND):
+            rate = self.cfg["failsafe"]["descent_rate_m_s"] if mode == FAILSAFE else pc["land_descent_m_s"]
+            # keep descending past the (estimated) ground until LANDED: a command that stops at
+            # h = 0 can hold the vehicle up on a drifting height estimate
+            sp[6] = self.descent_h0 - rate * (t_s - self.descent_t0)
+            sp[7] = -rate
+            sp[2] = self.hold_psi
+            if mode == LAND and self.hold_p is not None:
+                self._tilt(sp, p, v, self.hold_p, np.zeros(3), meas)
+            return sp
+        if mode == LANDED:
+            sp[2] = float(meas[5])
+            return sp
+        if mode == OFFBOARD and self.offboard is not None and self.offboard[0] == "attitude":
+            _, euler_c, climb = self.offboard
+            return self._attitude_sp(sp, euler_c, climb, meas)
+        if mode == ATTITUDE:
+            return self._attitude_sp(sp, self.att_c, self.climb_rate, meas)
+        # POSITION, or OFFBOARD with a position target
+        if mode == OFFBOARD and self.offboard is not None:
+            _, p_c, v_c, psi_c = self.offboard
+            if math.isfinite(psi_c):
+                self.hold_psi = psi_c
+        else:
+            p_c, v_c = self.hold_p, np.zeros(3)
+        sp[2] = self.hold_psi
+        sp[6] = -p_c[2]
+        sp[7] = -v_c[2]
+        if self.climb_to is not None:                  # take-off: climb at max_climb to the target
+            h = min(self.climb_to, self.descent_h0 + pc["max_climb_m_s"] * (t_s - self.descent_t0))
+            sp[6], sp[7] = h, (pc["max_climb_m_s"] if h < self.climb_to else 0.0)
+            if h >= self.climb_to:
+                self.climb_to = None
+        self._tilt(sp, p, v, p_c, v_c, meas)
+        return sp
+
+    def _tilt(self, sp, p, v, p_c, v_c, meas) -> None:
+        pc = self.cfg["position_control"]
+        sp[0], sp[1] = position_tilt_command(np.asarray(p, dtype=float), np.asarray(v, dtype=float), p_c, v_c,
+                                             np.zeros(3), float(meas[5]), pc["k_p_xy"], pc["k_d_xy"],
+                                             pc["max_speed_m_s"], math.radians(pc["max_tilt_deg"]), self.g)
+
+    def _attitude_sp(self, sp, euler_c, climb, meas) -> np.ndarray:
+        if self.hold_h is None:
+            self.hold_h = float(meas[6])
+        self.hold_h += climb * self.dt
+        sp[0:3] = euler_c
+        sp[6] = self.hold_h
+        sp[7] = climb
+        return sp

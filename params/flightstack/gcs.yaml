@@ -1,0 +1,42 @@
+# Flight-stack settings for a flight from a ground station: the vehicle starts disarmed on the
+# ground in POSITION mode; a ground station arms it, takes off, flies and lands (README "Flying
+# from a ground station"). Everything else as default.yaml.
+stack:
+  description: Paparazzi-like 512 Hz loop on a Bebop 2, flown from a ground station
+  loop_rate_hz: 512.0
+  system_id: 1
+  plant_system_id: 100
+estimator:
+  mocap_attitude_gain: 0.2
+  mocap_position_gain: 0.3
+  mocap_velocity_gain: 6.0
+  gyro_bias_gain: 0.01
+  history_s: 0.5
+  actuator_model_gain: 0.08
+  esc_timeout_s: 0.1
+failsafe:
+  mocap_timeout_s: 0.5
+  descent_rate_m_s: 1.5
+  landed_thrust_ratio: 0.6
+  landed_time_s: 0.25
+  landing_margin_s: 1.0
+  imu_timeout_s: 0.05
+  plant_timeout_s: 3.0
+start:
+  mode: POSITION
+  armed: false
+arming:
+  max_ground_height_m: 0.15
+  max_ground_speed_m_s: 0.3
+  auto_disarm_s: 2.0
+position_control:
+  k_p_xy: 1.0
+  k_d_xy: 1.8
+  max_speed_m_s: 1.0
+  max_tilt_deg: 20.0
+  max_climb_m_s: 0.5
+  takeoff_height_m: 1.0
+  land_descent_m_s: 0.5
+offboard:
+  timeout_s: 0.5
+  hold_s: 5.0
