@@ -80,9 +80,10 @@ class FlightStack:
                              f"the flight stack's loop rate ({self.rate:g} Hz)",
                              self.sc.data["scenario"]["control_rate_hz"])
         af = self.sc.airframe
-        self.params = build_controller_params(self.ctrl_cfg, af, self.rate,
-                                              self.sc.data["model_uncertainty"]["inertia_scale"], ks)
-        self.controller = FlightController(self.params)
+        self.controller = FlightController(build_controller_params(
+            self.ctrl_cfg, af, self.rate, self.sc.data["model_uncertainty"]["inertia_scale"], ks))
+        if ks is not None:                     # the file dict holds the values in force
+            self.ctrl_cfg["inner_loop"]["k_s"] = np.array(ks, dtype=float)
         self.g = af["environment"]["gravity_m_s2"]
         self.w_min = af["actuator"]["min_speed_rpm"] * RPM_TO_RAD_S
         self.w_max = af["actuator"]["max_speed_rpm"] * RPM_TO_RAD_S
@@ -158,19 +159,19 @@ class FlightStack:
         FlightController(self.params).step(np.zeros(MEAS_SIZE), np.zeros(9))
 
     def save_controller_file(self) -> Path:
-        """Write the controller file with the gains now in force to ``<log>/controller_saved.yaml``
-        (it loads again with ``flightstack.config.load_controller`` to the same values)."""
-        P = self.params
-        cfg = {sec: dict(vals) for sec, vals in self.ctrl_cfg.items() if isinstance(vals, dict)}
-        il, ol = cfg["inner_loop"], cfg["outer_loop"]
-        for key, arr in (("k_c", P.k_c), ("k_sigma", P.k_sigma), ("k_s", P.k_s), ("tau_s", P.tau_s)):
-            if il[key] is not None:           # plain INDI has no SMC/SMDO gains
-                il[key] = arr
-        ol["k_att"] = P.k_att
-        ol["k_p"], ol["k_d"] = float(P.k_height[0]), float(P.k_height[1])
+        """Write the parameter files with the values now in force: ``<log>/controller_saved.yaml``
+        and ``<log>/flightstack_saved.yaml`` (each loads again with ``flightstack.config`` to the
+        same values; the parameter service keeps the loaded file dicts current). Returns the
+        controller file's path."""
         path = self.log_dir / "controller_saved.yaml"
-        write_text_atomic(path, dump_yaml(cfg))
+        write_text_atomic(path, dump_yaml(self.ctrl_cfg))
+        write_text_atomic(self.log_dir / "flightstack_saved.yaml", dump_yaml(self.cfg))
         return path
+
+    @property
+    def params(self):
+        """The controller's ControllerParams in force (a parameter set may replace the tuple)."""
+        return self.controller.params
 
     @property
     def mode(self) -> int:

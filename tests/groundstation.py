@@ -24,6 +24,7 @@ class GroundStation:
         self.scenario.write_text(yaml.safe_dump(data))
         self.port = free_udp_port()
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)   # full-rate streams
         self.sock.bind(("127.0.0.1", self.port))
         self.sock.setblocking(False)
         self.me = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)

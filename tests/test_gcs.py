@@ -24,6 +24,8 @@ def test_ground_station_sees_a_quadrotor_and_can_change_a_rate(tmp_path):
                 seen["att_times"].append(m.time_boot_ms)
             elif t == "AUTOPILOT_VERSION":
                 seen["version"] += 1
+            elif t == "DEBUG_FLOAT_ARRAY":
+                seen.setdefault("debug_us", []).append(m.time_usec)
         if gcs.addr and not seen["asked"] and len(seen["att_times"]) > 20:
             seen["asked"] = True
             seen["switch_ms"] = seen["att_times"][-1]
@@ -32,6 +34,8 @@ def test_ground_station_sees_a_quadrotor_and_can_change_a_rate(tmp_path):
                         mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
                                                              mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0),
                         mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_DO_PARACHUTE, 0, 0, 0, 0, 0, 0, 0, 0),
+                        mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
+                                                             mavlink.MAVLINK_MSG_ID_DEBUG_FLOAT_ARRAY, 1953, 0, 0, 0, 0, 0),
                         mavlink.MAVLink_hil_sensor_message(0, 0, 0, 0, 9, 9, 9, 0, 0, 0, 0, 0, 0, 0, 0x3F, 0)):
                 gcs.send(cmd)
 
@@ -46,6 +50,10 @@ def test_ground_station_sees_a_quadrotor_and_can_change_a_rate(tmp_path):
     assert (mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAV_RESULT_ACCEPTED) in seen["acks"]
     assert (mavlink.MAV_CMD_DO_PARACHUTE, mavlink.MAV_RESULT_UNSUPPORTED) in seen["acks"]
     assert seen["version"] == 1
+    # the controller internals at the loop rate once asked (off before): one per 512 Hz tick
+    d = np.diff(seen["debug_us"])
+    # (a datagram may be lost on a loaded machine: then one interval spans two ticks)
+    assert len(d) > 1000 and np.all(d >= 1953) and np.mean(d <= 1954) > 0.99, np.unique(d, return_counts=True)
     before = [t for t in seen["att_times"] if t <= seen["switch_ms"]]
     after = [t for t in seen["att_times"] if t > seen["switch_ms"] + 200]
     assert 19 <= min(b - a for a, b in zip(before, before[1:])) <= 21     # 50 Hz on a 512 Hz tick grid
@@ -85,31 +93,39 @@ def test_parameters_list_read_set_and_refuse(tmp_path):
             st["phase"] = 2
             for name, value, ptype in (("KS_R", 0.2, real), ("KS_P", float("nan"), real), ("KS_Q", math.inf, real),
                                        ("KSIG_P", 1e9, real), ("NO_SUCH_GAIN", 1.0, real), ("KS_T", 1.0, i32),
-                                       ("CTRL_TYPE", 0.0, i32)):
+                                       ("CTRL_TYPE", 0.0, i32), ("EST_HISTORY_S", 1.0, real),
+                                       ("POS_KP_XY", 1.5, real), ("MIN_TILT_COS", 0.6, real)):
                 send(mavlink.MAVLink_param_set_message(1, 1, name.encode(), value, ptype))
             send(mavlink.MAVLink_param_request_read_message(1, 1, b"", 4))
             send(mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_PREFLIGHT_STORAGE, 0, 1, 0, 0, 0, 0, 0, 0))
 
     res = gcs.fly(tmp_path / "p", poll)
     assert st["phase"] == 2
-    assert st["count"] == len(st["values"]) == 4 * 4 + 3 + 2 + 1   # K_c, K_sigma, K_s, tau; K_att; K_p, K_d; CTRL_TYPE
+    from flightstack.link.parameters import load_registry
+    registry = load_registry()
+    assert st["count"] == len(st["values"]) == len(registry)         # every declared parameter, in order
+    assert [st["values"][r.name][2] for r in registry] == list(range(len(registry)))
     assert all(len(n) <= 16 and n.isupper() for n in st["values"])
     assert st["values"]["KS_P"][0] == 20.0 and st["values"]["CTRL_TYPE"][1] == i32
     echoes = dict(st["echo"])
     assert echoes["KS_R"] == pytest.approx(0.2)              # accepted, echoed
     assert echoes["KS_P"] == 20.0 and echoes["KS_Q"] == 20.0  # NaN, inf refused: old value echoed
     assert echoes["KSIG_P"] == 0.5 and echoes["KS_T"] == 1.0 and echoes["CTRL_TYPE"] == 1.0
+    assert echoes["EST_HISTORY_S"] == 0.5                     # read-only: refused
+    assert echoes["POS_KP_XY"] == 1.5 and echoes["MIN_TILT_COS"] == pytest.approx(0.6)   # settings and scalars
     assert "NO_SUCH_GAIN" not in echoes
     texts = " ".join(st["texts"])
-    for why in ("not a finite number", "outside", "unknown name", "wrong type", "locked while armed"):
+    for why in ("not a finite number", "outside", "unknown name", "wrong type", "locked while armed", "read-only"):
         assert why in texts
-    assert res["flightstack"]["gcs"]["param_refused"] == 6
+    assert res["flightstack"]["gcs"]["param_refused"] == 7
     # written back to a controller file that loads again unchanged
     from sitl.fly import load_controller
     saved = load_controller(str(tmp_path / "p" / "controller_saved.yaml"))
     np.testing.assert_allclose(saved["inner_loop"]["k_s"], [20.0, 20.0, 0.2, 1.0])
     np.testing.assert_allclose(saved["inner_loop"]["k_sigma"], [0.5, 0.5, 0.5, 1.0])
-    assert saved["controller"]["type"] == "indi-smc"
+    assert saved["controller"]["type"] == "indi-smc" and saved["outer_loop"]["min_tilt_cos"] == pytest.approx(0.6)
+    from flightstack.config import load_stack
+    assert load_stack(str(tmp_path / "p" / "flightstack_saved.yaml"))["position_control"]["k_p_xy"] == 1.5
     assert any("params saved" in t for t in st["texts"])
     # the new gain acts from the next tick on: after the change |nu_eq,r| <= 0.2 (before: up to 1)
     h = read_stack_tlog(tmp_path / "p" / "flightstack.tlog")

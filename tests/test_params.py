@@ -411,3 +411,56 @@ def test_resolve_prefers_existing_path(tmp_path):
     p.write_text("a: 1\n")
     assert resolve(p, "controllers") == p
     assert resolve("ndi_smc", "controllers") == PARAMS / "controllers" / "ndi_smc.yaml"
+
+
+# --------------------------------------------------------------------------- MAVLink parameters
+def _leaves(schema, prefix=""):
+    for k, v in schema.items():
+        if isinstance(v, dict):
+            yield from _leaves(v, prefix + k + ".")
+        else:
+            yield prefix + k, v
+
+
+# configuration, not tuning: what the vehicle is, how it starts, which estimator
+_NOT_PARAMETERS = {"controller.description", "stack.description", "stack.system_id", "stack.plant_system_id",
+                   "start.mode", "start.armed", "estimation.angular_acceleration"}
+
+
+def test_every_tunable_value_is_a_declared_mavlink_parameter():
+    from flightstack.link.parameters import load_registry
+    from flightstack.params import CONTROLLER_SCHEMA, STACK_SCHEMA
+    reg = load_registry()
+    declared = {}
+    for r in reg:
+        declared.setdefault((r.file, r.key), set()).add(r.index)
+        assert r.description and (r.type == "INT32" or r.unit is not None)
+    for file, schema in (("controller", CONTROLLER_SCHEMA), ("stack", STACK_SCHEMA)):
+        for key, spec in _leaves(schema):
+            if key in _NOT_PARAMETERS:
+                continue
+            indices = declared.get((file, key))
+            assert indices, f"{file} {key} has no MAVLink parameter"
+            if spec.kind == "array":
+                assert indices == set(range(spec.shape[0])), key
+
+
+@pytest.mark.parametrize("entry, complaint", [
+    ({"name": "lower", "file": "stack", "key": "offboard.hold_s", "type": "REAL32", "min": 0, "max": 1, "description": "x"},
+     "upper-case"),
+    ({"name": "A_VERY_LONG_NAME_X", "file": "stack", "key": "offboard.hold_s", "type": "REAL32", "min": 0, "max": 1,
+      "description": "x"}, "16 characters"),
+    ({"name": "X", "file": "stack", "key": "offboard.nope", "type": "REAL32", "min": 0, "max": 1, "description": "x"},
+     "key of the stack file schema"),
+    ({"name": "X", "file": "stack", "key": "offboard.hold_s", "type": "REAL32", "min": -5, "max": 1, "description": "x"},
+     "inside the schema"),
+    ({"name": "X", "file": "plant", "key": "offboard.hold_s", "type": "REAL32", "min": 0, "max": 1, "description": "x"},
+     "file controller|stack"),
+])
+def test_a_bad_parameter_declaration_is_refused_naming_the_entry(tmp_path, entry, complaint):
+    from flightstack.link.parameters import load_registry
+    f = tmp_path / "reg.yaml"
+    f.write_text(yaml.safe_dump({"parameters": [entry]}))
+    with pytest.raises(ParamError, match=complaint) as e:
+        load_registry(f)
+    assert str(f) in str(e.value) and "parameters[0]" in str(e.value)

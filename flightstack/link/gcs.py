@@ -5,7 +5,9 @@ A separate MAVLink UDP endpoint of the flight stack. It sends, from component 1
 custom-mode flags, ``custom_mode`` = the stack's mode, system status), SYS_STATUS with sensor
 health (gyro, accelerometer, mocap as VISION_POSITION, the ESC telemetry as MOTOR_OUTPUTS), and
 ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED, ATTITUDE_TARGET, SERVO_OUTPUT_RAW and
-ESC_TELEMETRY_1_TO_4 at default rates that MAV_CMD_SET_MESSAGE_INTERVAL changes; STATUSTEXT for
+ESC_TELEMETRY_1_TO_4 at default rates that MAV_CMD_SET_MESSAGE_INTERVAL changes, and on request
+(SET_MESSAGE_INTERVAL of DEBUG_FLOAT_ARRAY, up to the loop rate) the controller internals as the
+stack logs them (DEBUG_FLOAT_ARRAY "FCS", layout ``telemetry.DEBUG_LAYOUT``); STATUSTEXT for
 every event. It answers every COMMAND_LONG with a COMMAND_ACK (ACCEPTED, DENIED with a STATUSTEXT
 saying why, or UNSUPPORTED): SET_MESSAGE_INTERVAL (511), REQUEST_MESSAGE (512, AUTOPILOT_VERSION or
 a stream), PREFLIGHT_STORAGE (245, write the parameters to a file), COMPONENT_ARM_DISARM (400, with
@@ -32,6 +34,7 @@ from ..control.outer import euler_to_quat
 from ..modes import FORCE_DISARM
 from .codec import Signing
 from .mavio import MavUdp, mavlink
+from .telemetry import DEBUG_NAME
 from .parameters import ParameterTable
 
 __all__ = ["DEFAULT_RATES_HZ", "GroundStationLink"]
@@ -46,6 +49,7 @@ DEFAULT_RATES_HZ = {
     mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET: 50.0,
     mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: 10.0,
     mavlink.MAVLINK_MSG_ID_ESC_TELEMETRY_1_TO_4: 10.0,
+    mavlink.MAVLINK_MSG_ID_DEBUG_FLOAT_ARRAY: 0.0,     # the controller internals: off until asked
 }
 _SENSOR_IDS = {mavlink.MAVLINK_MSG_ID_HIL_SENSOR, mavlink.MAVLINK_MSG_ID_ATT_POS_MOCAP,
                mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, mavlink.MAVLINK_MSG_ID_ESC_TELEMETRY_1_TO_4}
@@ -68,11 +72,11 @@ class GroundStationLink:
         key = getattr(stack, "signing_key", None)
         self.link = MavUdp(bind, peer, stack.cfg["stack"]["system_id"], mavlink.MAV_COMP_ID_AUTOPILOT1,
                            signing=Signing(key, link_id=2) if key else None)
-        self.interval_s = {mid: 1.0 / hz for mid, hz in DEFAULT_RATES_HZ.items()}
+        self.interval_s = {mid: 1.0 / hz if hz > 0 else math.inf for mid, hz in DEFAULT_RATES_HZ.items()}
         self.next_due = {mid: 0.0 for mid in self.interval_s}
         self.sensor_spoofs = 0
         self.commands = 0
-        self.params = ParameterTable(stack.params)
+        self.params = ParameterTable(stack)
         self._param_queue: list = []          # indices still to stream after PARAM_REQUEST_LIST
         self.param_sets = 0
         self.param_refused = 0
@@ -120,6 +124,8 @@ class GroundStationLink:
             rpm = [int(round(x * 60.0 / (2 * math.pi))) for x in meas[9:13]]
             return mavlink.MAVLink_esc_telemetry_1_to_4_message([0] * 4, [0] * 4, [0] * 4, [0] * 4,
                                                                 [max(0, min(65535, r)) for r in rpm], [0] * 4)
+        if mid == mavlink.MAVLINK_MSG_ID_DEBUG_FLOAT_ARRAY:        # the tick's internals (DEBUG_LAYOUT)
+            return mavlink.MAVLink_debug_float_array_message(s.imu_time_us, DEBUG_NAME, 1, s._debug.tolist())
         return None
 
     # ------------------------------------------------------------------ commands
@@ -141,7 +147,8 @@ class GroundStationLink:
             if us == -1:
                 self.interval_s[mid] = math.inf               # stop the stream
             elif us == 0:
-                self.interval_s[mid] = 1.0 / DEFAULT_RATES_HZ[mid]
+                hz = DEFAULT_RATES_HZ[mid]
+                self.interval_s[mid] = 1.0 / hz if hz > 0 else math.inf
             elif us > 0:
                 self.interval_s[mid] = max(us * 1e-6, self.stack.dt)   # at most the loop rate
             else:
@@ -317,7 +324,7 @@ class GroundStationLink:
         if self._param_queue:                                  # paced: a few per tick
             batch, self._param_queue = self._param_queue[:8], self._param_queue[8:]
             self.link.send(*(self.params.value_message(i) for i in batch))
-        due = [mid for mid, t in self.next_due.items() if t_s + 1e-9 >= t]
+        due = [mid for mid, t in self.next_due.items() if t_s + 1e-6 >= t]   # stamps are whole us
         msgs = []
         for mid in due:
             self.next_due[mid] = (self.next_due[mid] + self.interval_s[mid]

@@ -1,85 +1,174 @@
-"""The MAVLink parameter microservice for the controller's gains (part of issue 4).
+"""The MAVLink parameter microservice: every tunable value of the flight stack's parameter files.
 
-The parameters are views into the running controller's :class:`ControllerParams` arrays, so a
-PARAM_SET changes the gain the next control tick uses; nothing else holds a copy. Names are
-upper case, at most 16 characters; channels p, q, r, T for the inner loop. Ranges and units are
-those of the controller file's schema (``flightstack.params.CONTROLLER_SCHEMA``). The set and its
-order are fixed while running. ``CTRL_TYPE`` (0 NDI-SMC/SMDO, 1 INDI-SMC/SMDO, 2 INDI) is read-only
-in flight: switching the law while armed is refused.
+Which values, their names, types, units, ranges and descriptions are declared in
+``params/mavlink_parameters.yaml`` (validated here against the file schemas of
+``flightstack.params``: the key must exist, the range must lie inside the schema's). Each
+parameter is bound to the running value, so a PARAM_SET changes what the next control tick uses
+and nothing else holds a copy:
+
+- controller file values live in the controller's :class:`ControllerParams` (arrays written in
+  place; scalars by replacing the tuple the controller step receives; the wash-out cut-off by
+  recomputing the filter coefficients) and in the loaded controller file dict, so writing the file
+  back (MAV_CMD_PREFLIGHT_STORAGE) gives the values in force;
+- flight-stack settings live in the settings dict the stack reads every tick.
 
 Refused, with the value in force echoed and a STATUSTEXT saying why: an unknown name, a wrong
-type, NaN, infinity, an out-of-range value, a locked parameter.
+type, NaN, infinity, an out-of-range value, a read-only parameter, a locked one while armed
+(``locked_in_flight``: the controller type, the wash-out cut-off, the rate-command derivative).
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
+import yaml
 
-from ..params import CONTROLLER_SCHEMA
+from ..control.model import LAW_CODES
+from ..estimation.washout import butterworth2_coefficients
+from ..params import CONTROLLER_SCHEMA, STACK_SCHEMA, ParamError, params_dir
 from .mavio import mavlink
 
-__all__ = ["Parameter", "ParameterTable"]
+__all__ = ["REGISTRY_FILE", "Parameter", "load_registry", "ParameterTable"]
 
-_CH = ("P", "Q", "R", "T")
+REGISTRY_FILE = "mavlink_parameters.yaml"
+_TYPES = {"REAL32": mavlink.MAV_PARAM_TYPE_REAL32, "INT32": mavlink.MAV_PARAM_TYPE_INT32}
+_SCHEMAS = {"controller": CONTROLLER_SCHEMA, "stack": STACK_SCHEMA}
+_LAWS = {v: k for k, v in LAW_CODES.items()}                # law code -> controller type name
+_RATE_DIFF = {1: "backward_difference", 0: "zero"}          # RATE_CMD_DIFF -> file value
+_ARRAY_FIELDS = {"inner_loop.k_c": "k_c", "inner_loop.k_sigma": "k_sigma", "inner_loop.k_s": "k_s",
+                 "inner_loop.tau_s": "tau_s", "outer_loop.k_att": "k_att"}
+_ENTRY_KEYS = {"name", "file", "key", "index", "type", "unit", "min", "max", "description",
+               "locked_in_flight", "read_only"}
 
 
 @dataclass
 class Parameter:
+    """One MAVLink parameter (see ``params/mavlink_parameters.yaml``)."""
+
     name: str
-    array: np.ndarray | None       # the live array (None: read-only constant)
-    index: int
+    file: str
+    key: str
+    index: int | None
+    type: str
+    unit: str
     lo: float
     hi: float
-    unit: str
-    doc: str
-    value: float = 0.0             # for read-only entries
+    description: str
     locked_in_flight: bool = False
+    read_only: bool = False
 
-    def get(self) -> float:
-        return float(self.array[self.index]) if self.array is not None else self.value
+
+def load_registry(path: str | Path | None = None) -> list[Parameter]:
+    """The declared parameters, validated; raises ParamError naming the file and the entry."""
+    path = Path(path) if path is not None else params_dir() / REGISTRY_FILE
+    try:
+        data = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise ParamError(str(path), "<top>", "a readable YAML file", str(exc)) from None
+    entries = (data or {}).get("parameters")
+    if not isinstance(entries, list):
+        raise ParamError(str(path), "parameters", "a list of parameter entries")
+    out, seen = [], set()
+    for i, e in enumerate(entries):
+        where = f"parameters[{i}]"
+        if not isinstance(e, dict) or not {"name", "file", "key", "type", "min", "max", "description"} <= set(e) \
+                or not set(e) <= _ENTRY_KEYS:
+            raise ParamError(str(path), where, f"a mapping with keys from {sorted(_ENTRY_KEYS)}", e)
+        name = e["name"]
+        if not (isinstance(name, str) and 0 < len(name) <= 16 and name == name.upper()) or name in seen:
+            raise ParamError(str(path), f"{where}.name", "a new upper-case name of at most 16 characters", name)
+        seen.add(name)
+        if e["file"] not in _SCHEMAS or e["type"] not in _TYPES:
+            raise ParamError(str(path), where, "file controller|stack and type REAL32|INT32", e)
+        spec = _SCHEMAS[e["file"]]
+        for part in e["key"].split("."):
+            spec = spec.get(part) if isinstance(spec, dict) else None
+            if spec is None:
+                raise ParamError(str(path), f"{where}.key", f"a key of the {e['file']} file schema", e["key"])
+        lo, hi = float(e["min"]), float(e["max"])
+        if not lo <= hi or (spec.lo is not None and lo < spec.lo) or (spec.hi is not None and hi > spec.hi):
+            raise ParamError(str(path), f"{where}.min/max", f"a range inside the schema's [{spec.lo}, {spec.hi}]",
+                             [lo, hi])
+        out.append(Parameter(name, e["file"], e["key"], e.get("index"), e["type"], e.get("unit", ""), lo, hi,
+                             e["description"], bool(e.get("locked_in_flight", False)), bool(e.get("read_only", False))))
+    return out
 
 
 class ParameterTable:
-    """The gains of one controller as MAVLink parameters.
+    """The declared parameters bound to a running flight stack.
 
     Parameters
     ----------
-    params : ControllerParams of the running controller (its arrays are written in place)
+    stack : the FlightStack (its ``controller``, ``ctrl_cfg`` and ``cfg`` are read and written)
+    registry : list of Parameter, default :func:`load_registry`
     """
 
-    def __init__(self, params):
-        il, ol = CONTROLLER_SCHEMA["inner_loop"], CONTROLLER_SCHEMA["outer_loop"]
-        rows = []
-
-        def vec(prefix, arr, spec, doc, lo=None):
-            for i in range(arr.size):
-                rows.append(Parameter(f"{prefix}_{_CH[i]}", arr, i, spec.lo if lo is None else lo, spec.hi,
-                                      spec.unit, f"{doc}, channel {_CH[i].lower()}"))
-
-        vec("KC", params.k_c, il["k_c"], "K_c of Eq. (3)")
-        vec("KSIG", params.k_sigma, il["k_sigma"], "K_sigma of Eqs. (10), (19)")
-        vec("KS", params.k_s, il["k_s"], "SMDO switching gain K_s")
-        vec("TAU", params.tau_s, il["tau_s"], "SMDO low-pass time constant", lo=params.dt)
-        for i, ax in enumerate(("ROLL", "PITCH", "YAW")):
-            rows.append(Parameter(f"KATT_{ax}", params.k_att, i, ol["k_att"].lo, ol["k_att"].hi, ol["k_att"].unit,
-                                  f"attitude NDI gain K_att, {ax.lower()}"))
-        rows.append(Parameter("KP_H", params.k_height, 0, ol["k_p"].lo, ol["k_p"].hi, ol["k_p"].unit, "height loop K_p"))
-        rows.append(Parameter("KD_H", params.k_height, 1, ol["k_d"].lo, ol["k_d"].hi, ol["k_d"].unit, "height loop K_d"))
-        rows.append(Parameter("CTRL_TYPE", None, 0, 0, 2, "", "inner-loop law: 0 NDI-SMC, 1 INDI-SMC, 2 INDI",
-                              value=float(params.law), locked_in_flight=True))
-        assert all(len(r.name) <= 16 and r.name.isupper() for r in rows)
-        self.rows = rows
-        self.by_name = {r.name: i for i, r in enumerate(rows)}
+    def __init__(self, stack, registry: list[Parameter] | None = None):
+        self.stack = stack
+        self.rows = registry if registry is not None else load_registry()
+        self.by_name = {r.name: i for i, r in enumerate(self.rows)}
 
     def __len__(self) -> int:
         return len(self.rows)
 
+    # ------------------------------------------------------------------ values
+    def _section(self, r: Parameter):
+        cfg = self.stack.ctrl_cfg if r.file == "controller" else self.stack.cfg
+        *parents, leaf = r.key.split(".")
+        for p in parents:
+            cfg = cfg[p]
+        return cfg, leaf
+
+    def get(self, index: int) -> float:
+        """The value in force of parameter ``index`` (as MAVLink carries it: a float)."""
+        r = self.rows[index]
+        sec, leaf = self._section(r)
+        if r.file == "stack" or r.key == "estimation.washout_cutoff_hz":
+            return float(sec[leaf])
+        P = self.stack.controller.params                 # the controller's values are the truth
+        if r.key == "controller.type":
+            return float(P.law)
+        if r.key == "inner_loop.rate_command_derivative":
+            return float(P.rate_cmd_derivative)
+        if r.key == "outer_loop.min_tilt_cos":
+            return float(P.min_tilt_cos)
+        if r.key in ("outer_loop.k_p", "outer_loop.k_d"):
+            return float(P.k_height[0 if leaf == "k_p" else 1])
+        return float(getattr(P, _ARRAY_FIELDS[r.key])[r.index])
+
+    def _apply(self, r: Parameter, value: float) -> None:
+        """Write ``value`` where the running code reads it, and into the loaded file dict."""
+        sec, leaf = self._section(r)
+        if r.file == "stack":
+            sec[leaf] = value
+            return
+        fc = self.stack.controller
+        P = fc.params
+        if r.key == "controller.type":
+            sec[leaf] = _LAWS[int(value)]
+            fc.params = P._replace(law=int(value))
+        elif r.key == "inner_loop.rate_command_derivative":
+            sec[leaf] = _RATE_DIFF[int(value)]
+            fc.params = P._replace(rate_cmd_derivative=int(value))
+        elif r.key == "outer_loop.min_tilt_cos":
+            sec[leaf] = value
+            fc.params = P._replace(min_tilt_cos=value)
+        elif r.key == "estimation.washout_cutoff_hz":
+            sec[leaf] = value
+            P.filter_coef[:] = butterworth2_coefficients(value, 1.0 / P.dt)
+        elif r.key in ("outer_loop.k_p", "outer_loop.k_d"):
+            sec[leaf] = value
+            P.k_height[0 if leaf == "k_p" else 1] = value
+        else:                                   # an array gain: inner_loop.k_c, ..., outer_loop.k_att
+            arr = getattr(P, _ARRAY_FIELDS[r.key])
+            arr[r.index] = value
+            sec[leaf] = arr.copy()
+
     def value_message(self, index: int):
         r = self.rows[index]
-        ptype = mavlink.MAV_PARAM_TYPE_INT32 if r.array is None else mavlink.MAV_PARAM_TYPE_REAL32
-        return mavlink.MAVLink_param_value_message(r.name.encode(), r.get(), ptype, len(self.rows), index)
+        return mavlink.MAVLink_param_value_message(r.name.encode(), self.get(index), _TYPES[r.type], len(self.rows), index)
 
     def set(self, name: str, value: float, param_type: int, armed: bool):
         """Apply a PARAM_SET; returns (index or None, refusal reason or None)."""
@@ -87,16 +176,17 @@ class ParameterTable:
         if i is None:
             return None, f"param {name}: unknown name"
         r = self.rows[i]
-        expected = mavlink.MAV_PARAM_TYPE_INT32 if r.array is None else mavlink.MAV_PARAM_TYPE_REAL32
-        if param_type != expected:
-            return i, f"param {name}: wrong type {param_type}, expected {expected}"
+        if param_type != _TYPES[r.type]:
+            return i, f"param {name}: wrong type {param_type}, expected {_TYPES[r.type]}"
         if not math.isfinite(value):
             return i, f"param {name}: not a finite number"
+        if r.read_only:
+            return i, f"param {name}: read-only"
         if r.locked_in_flight and armed:
             return i, f"param {name}: locked while armed"
-        if (r.lo is not None and value < r.lo) or (r.hi is not None and value > r.hi):
+        if value < r.lo or value > r.hi:
             return i, f"param {name}: {value:g} outside [{r.lo:g}, {r.hi:g}]"
-        if r.array is None:
-            return i, f"param {name}: read-only"
-        r.array[r.index] = value
+        if r.type == "INT32" and value != int(value):
+            return i, f"param {name}: {value:g} is not an integer"
+        self._apply(r, value)
         return i, None

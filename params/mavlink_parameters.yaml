@@ -1,0 +1,63 @@
+# The flight stack's tunable values as MAVLink parameters (parameter microservice, issue 4).
+#
+# Each entry binds a MAVLink name (upper case, at most 16 characters) to a key of the controller
+# file (file: controller) or of the flight-stack settings file (file: stack), an element of an
+# array key (index), with its MAVLink type (REAL32, or INT32 for choices: the index in the
+# schema's list), unit, range [min, max] and a one-line description. A PARAM_SET outside the
+# range, non-finite, of the wrong type, of a read_only entry, or of a locked_in_flight entry while
+# armed is refused. The order here is the parameter index; it is fixed while running.
+# The airframe, sensors and scenario files describe the simulated world, not the vehicle's
+# autopilot, and have no MAVLink parameters.
+parameters:
+  - {name: "KC_P", file: "controller", key: "inner_loop.k_c", index: 0, type: "REAL32", unit: "1/s", min: 0.0, max: 10000.0, description: "K_c of Eq. (3), channel p"}
+  - {name: "KC_Q", file: "controller", key: "inner_loop.k_c", index: 1, type: "REAL32", unit: "1/s", min: 0.0, max: 10000.0, description: "K_c of Eq. (3), channel q"}
+  - {name: "KC_R", file: "controller", key: "inner_loop.k_c", index: 2, type: "REAL32", unit: "1/s", min: 0.0, max: 10000.0, description: "K_c of Eq. (3), channel r"}
+  - {name: "KC_T", file: "controller", key: "inner_loop.k_c", index: 3, type: "REAL32", unit: "1/s", min: 0.0, max: 10000.0, description: "K_c of Eq. (3), channel t"}
+  - {name: "KSIG_P", file: "controller", key: "inner_loop.k_sigma", index: 0, type: "REAL32", unit: "1/s", min: 0.0, max: 10000.0, description: "K_sigma of Eqs. (10), (19), channel p"}
+  - {name: "KSIG_Q", file: "controller", key: "inner_loop.k_sigma", index: 1, type: "REAL32", unit: "1/s", min: 0.0, max: 10000.0, description: "K_sigma of Eqs. (10), (19), channel q"}
+  - {name: "KSIG_R", file: "controller", key: "inner_loop.k_sigma", index: 2, type: "REAL32", unit: "1/s", min: 0.0, max: 10000.0, description: "K_sigma of Eqs. (10), (19), channel r"}
+  - {name: "KSIG_T", file: "controller", key: "inner_loop.k_sigma", index: 3, type: "REAL32", unit: "1/s", min: 0.0, max: 10000.0, description: "K_sigma of Eqs. (10), (19), channel t"}
+  - {name: "KS_P", file: "controller", key: "inner_loop.k_s", index: 0, type: "REAL32", unit: "rad/s^2", min: 0.0, max: 10000.0, description: "SMDO switching gain K_s, Eqs. (8), (18), channel p"}
+  - {name: "KS_Q", file: "controller", key: "inner_loop.k_s", index: 1, type: "REAL32", unit: "rad/s^2", min: 0.0, max: 10000.0, description: "SMDO switching gain K_s, Eqs. (8), (18), channel q"}
+  - {name: "KS_R", file: "controller", key: "inner_loop.k_s", index: 2, type: "REAL32", unit: "rad/s^2", min: 0.0, max: 10000.0, description: "SMDO switching gain K_s, Eqs. (8), (18), channel r"}
+  - {name: "KS_T", file: "controller", key: "inner_loop.k_s", index: 3, type: "REAL32", unit: "m/s^2", min: 0.0, max: 10000.0, description: "SMDO switching gain K_s, Eqs. (8), (18), channel t"}
+  - {name: "TAU_P", file: "controller", key: "inner_loop.tau_s", index: 0, type: "REAL32", unit: "s", min: 0.002, max: 10.0, description: "SMDO low-pass time constant, channel p"}
+  - {name: "TAU_Q", file: "controller", key: "inner_loop.tau_s", index: 1, type: "REAL32", unit: "s", min: 0.002, max: 10.0, description: "SMDO low-pass time constant, channel q"}
+  - {name: "TAU_R", file: "controller", key: "inner_loop.tau_s", index: 2, type: "REAL32", unit: "s", min: 0.002, max: 10.0, description: "SMDO low-pass time constant, channel r"}
+  - {name: "TAU_T", file: "controller", key: "inner_loop.tau_s", index: 3, type: "REAL32", unit: "s", min: 0.002, max: 10.0, description: "SMDO low-pass time constant, channel t"}
+  - {name: "KATT_ROLL", file: "controller", key: "outer_loop.k_att", index: 0, type: "REAL32", unit: "1/s", min: 0.0, max: 1000.0, description: "attitude NDI gain K_att, roll (Sec. 3.2)"}
+  - {name: "KATT_PITCH", file: "controller", key: "outer_loop.k_att", index: 1, type: "REAL32", unit: "1/s", min: 0.0, max: 1000.0, description: "attitude NDI gain K_att, pitch (Sec. 3.2)"}
+  - {name: "KATT_YAW", file: "controller", key: "outer_loop.k_att", index: 2, type: "REAL32", unit: "1/s", min: 0.0, max: 1000.0, description: "attitude NDI gain K_att, yaw (Sec. 3.2)"}
+  - {name: "KP_H", file: "controller", key: "outer_loop.k_p", type: "REAL32", unit: "1/s^2", min: 0.0, max: 1000.0, description: "height loop K_p"}
+  - {name: "KD_H", file: "controller", key: "outer_loop.k_d", type: "REAL32", unit: "1/s", min: 0.0, max: 1000.0, description: "height loop K_d"}
+  - {name: "MIN_TILT_COS", file: "controller", key: "outer_loop.min_tilt_cos", type: "REAL32", unit: "", min: 0.05, max: 1.0, description: "lower bound on cos(theta)cos(phi) in T_c/m"}
+  - {name: "WASHOUT_HZ", file: "controller", key: "estimation.washout_cutoff_hz", type: "REAL32", unit: "Hz", min: 0.1, max: 200.0, description: "wash-out (2nd-order Butterworth) cut-off for Omega_dot_0 and u0", locked_in_flight: true}
+  - {name: "RATE_CMD_DIFF", file: "controller", key: "inner_loop.rate_command_derivative", type: "INT32", unit: "", min: 0, max: 1, description: "y_c_dot of the rate channels: 1 backward difference of Omega_c, 0 zero", locked_in_flight: true}
+  - {name: "CTRL_TYPE", file: "controller", key: "controller.type", type: "INT32", unit: "", min: 0, max: 2, description: "inner-loop law: 0 NDI-SMC/SMDO, 1 INDI-SMC/SMDO, 2 INDI", locked_in_flight: true}
+  - {name: "EST_ATT_GAIN", file: "stack", key: "estimator.mocap_attitude_gain", type: "REAL32", unit: "", min: 0.0, max: 1.0, description: "share of the mocap attitude error corrected per frame"}
+  - {name: "EST_POS_GAIN", file: "stack", key: "estimator.mocap_position_gain", type: "REAL32", unit: "", min: 0.0, max: 1.0, description: "share of the mocap position error corrected per frame"}
+  - {name: "EST_VEL_GAIN", file: "stack", key: "estimator.mocap_velocity_gain", type: "REAL32", unit: "1/s", min: 0.0, max: 1000.0, description: "velocity correction per metre of position error and frame"}
+  - {name: "EST_BIAS_GAIN", file: "stack", key: "estimator.gyro_bias_gain", type: "REAL32", unit: "", min: 0.0, max: 1.0, description: "gyro bias correction per rad of attitude error and frame"}
+  - {name: "EST_HISTORY_S", file: "stack", key: "estimator.history_s", type: "REAL32", unit: "s", min: 0.05, max: 10.0, description: "state history kept for delayed mocap", read_only: true}
+  - {name: "EST_ACT_GAIN", file: "stack", key: "estimator.actuator_model_gain", type: "REAL32", unit: "", min: 0.0, max: 1.0, description: "u_act += gain (u_cmd - u_act) per tick without ESC telemetry (Paparazzi 0.08)"}
+  - {name: "EST_ESC_TIMEOUT", file: "stack", key: "estimator.esc_timeout_s", type: "REAL32", unit: "s", min: 0.001, max: 10.0, description: "ESC telemetry older than this: actuator model"}
+  - {name: "FS_MOCAP_TIMEOUT", file: "stack", key: "failsafe.mocap_timeout_s", type: "REAL32", unit: "s", min: 0.01, max: 60.0, description: "mocap older than this: FAILSAFE"}
+  - {name: "FS_DESCENT_RATE", file: "stack", key: "failsafe.descent_rate_m_s", type: "REAL32", unit: "m/s", min: 0.1, max: 10.0, description: "FAILSAFE descent rate (Paparazzi 1.5 m/s)"}
+  - {name: "FS_LANDED_RATIO", file: "stack", key: "failsafe.landed_thrust_ratio", type: "REAL32", unit: "", min: 0.0, max: 1.0, description: "T_c/m below ratio x g for landed_time_s in FAILSAFE: landed"}
+  - {name: "FS_LANDED_TIME", file: "stack", key: "failsafe.landed_time_s", type: "REAL32", unit: "s", min: 0.01, max: 10.0, description: "FAILSAFE/LAND: thrust below the ratio this long: landed"}
+  - {name: "FS_LAND_MARGIN", file: "stack", key: "failsafe.landing_margin_s", type: "REAL32", unit: "s", min: 0.0, max: 60.0, description: "FAILSAFE: motors idle this long after the descent from the failsafe height should have ended"}
+  - {name: "FS_IMU_TIMEOUT", file: "stack", key: "failsafe.imu_timeout_s", type: "REAL32", unit: "s", min: 0.001, max: 10.0, description: "real time: no HIL_SENSOR for this long: motors safe"}
+  - {name: "FS_PLANT_TIMEOUT", file: "stack", key: "failsafe.plant_timeout_s", type: "REAL32", unit: "s", min: 0.1, max: 600.0, description: "no message from the plant for this long: stop"}
+  - {name: "ARM_MAX_HEIGHT", file: "stack", key: "arming.max_ground_height_m", type: "REAL32", unit: "m", min: 0.0, max: 5.0, description: "pre-arm: estimated height at most this (on the ground)"}
+  - {name: "ARM_MAX_SPEED", file: "stack", key: "arming.max_ground_speed_m_s", type: "REAL32", unit: "m/s", min: 0.0, max: 5.0, description: "pre-arm: estimated speed at most this"}
+  - {name: "ARM_AUTO_DISARM", file: "stack", key: "arming.auto_disarm_s", type: "REAL32", unit: "s", min: 0.0, max: 600.0, description: "LANDED for this long: disarm (0: never)"}
+  - {name: "POS_KP_XY", file: "stack", key: "position_control.k_p_xy", type: "REAL32", unit: "1/s^2", min: 0.0, max: 50.0, description: "horizontal position gain"}
+  - {name: "POS_KD_XY", file: "stack", key: "position_control.k_d_xy", type: "REAL32", unit: "1/s", min: 0.01, max: 50.0, description: "horizontal velocity gain"}
+  - {name: "POS_MAX_SPEED", file: "stack", key: "position_control.max_speed_m_s", type: "REAL32", unit: "m/s", min: 0.05, max: 10.0, description: "horizontal speed the position error may ask for"}
+  - {name: "POS_MAX_TILT", file: "stack", key: "position_control.max_tilt_deg", type: "REAL32", unit: "deg", min: 1.0, max: 45.0, description: "tilt command limit of the position loop"}
+  - {name: "POS_MAX_CLIMB", file: "stack", key: "position_control.max_climb_m_s", type: "REAL32", unit: "m/s", min: 0.05, max: 5.0, description: "take-off climb rate; climb rate of a full-scale thrust setpoint"}
+  - {name: "POS_TAKEOFF_H", file: "stack", key: "position_control.takeoff_height_m", type: "REAL32", unit: "m", min: 0.2, max: 10.0, description: "MAV_CMD_NAV_TAKEOFF height when its param7 is 0 or NaN"}
+  - {name: "POS_LAND_RATE", file: "stack", key: "position_control.land_descent_m_s", type: "REAL32", unit: "m/s", min: 0.05, max: 5.0, description: "LAND mode descent rate"}
+  - {name: "OFB_TIMEOUT", file: "stack", key: "offboard.timeout_s", type: "REAL32", unit: "s", min: 0.02, max: 60.0, description: "no offboard setpoint for this long: hold position"}
+  - {name: "OFB_HOLD", file: "stack", key: "offboard.hold_s", type: "REAL32", unit: "s", min: 0.0, max: 600.0, description: "then, after holding this long: land"}
+  - {name: "LOOP_RATE_HZ", file: "stack", key: "stack.loop_rate_hz", type: "REAL32", unit: "Hz", min: 10.0, max: 10000.0, description: "control loop rate (Paparazzi PERIODIC_FREQUENCY)", read_only: true}
