@@ -1,0 +1,142 @@
+"""The mode state machine and the position loop, in process (no MAVLink): pre-arm checks, the
+offboard timeout -> hold -> land -> landed -> disarm chain, take-off ramp, tilt conventions."""
+from __future__ import annotations
+
+import copy
+import math
+
+import numpy as np
+import pytest
+
+from flightstack.config import load_stack
+from flightstack.control.outer import position_tilt_command
+from flightstack.control.setpoints import setpoints_on_grid
+from flightstack.modes import ATTITUDE, FAILSAFE, LAND, LANDED, MISSION, OFFBOARD, POSITION, Modes
+
+G, DT = 9.81, 1.0 / 512
+OK = {"fix": True, "mocap": True, "esc": True}
+
+
+def _modes(**start):
+    cfg = copy.deepcopy(load_stack("gcs"))
+    cfg["start"].update(start)
+    commands = {"height_m": 1.0, "doublets": []}
+    return Modes(cfg, commands, setpoints_on_grid(np.arange(10) * DT, commands), DT, G)
+
+
+def _meas(h=0.0, psi=0.0):
+    m = np.zeros(16)
+    m[5], m[6] = psi, h
+    return m
+
+
+@pytest.mark.parametrize("health, h, v, why", [
+    ({"fix": False, "mocap": True, "esc": True}, 0.0, 0.0, "no position fix"),
+    ({"fix": True, "mocap": False, "esc": True}, 0.0, 0.0, "mocap not fresh"),
+    ({"fix": True, "mocap": True, "esc": False}, 0.0, 0.0, "no ESC telemetry"),
+    (OK, 1.0, 0.0, "not on the ground"),
+    (OK, 0.0, 1.0, "not on the ground"),
+])
+def test_pre_arm_checks_refuse_and_change_nothing(health, h, v, why):
+    m = _modes()
+    m.step(0.0, _meas(h), np.array([0, 0, -h]), np.array([v, 0, 0]), 0.0, 0.0)
+    ok, reason = m.arm(True, False, health, _meas(h), np.array([0, 0, -h]), np.array([v, 0, 0]))
+    assert not ok and why in reason and not m.armed and m.mode == POSITION
+
+
+def test_offboard_timeout_holds_then_lands_then_disarms():
+    m = _modes()
+    p, v = np.zeros(3), np.zeros(3)
+    m.step(0.0, _meas(), p, v, 0.0, G)
+    assert m.arm(True, False, OK, _meas(), p, v)[0]
+    assert not m.set_mode(OFFBOARD, _meas(), p)[0]                 # no setpoints yet
+    t = 0.0
+    p = np.array([0.0, 0.0, -1.0])
+    for _ in range(50):                                            # setpoints streaming
+        t += DT
+        m.position_target((2.0, 0.0, -1.0), (0, 0, 0), math.nan)
+        m.step(t, _meas(1.0), p, v, 0.0, G)
+    assert m.set_mode(OFFBOARD, _meas(1.0), p)[0] and m.mode == OFFBOARD
+    sp = m.step(t + DT, _meas(1.0), p, v, 0.0, G)
+    assert sp[1] < 0.0 and sp[6] == pytest.approx(1.0)            # north of us: nose down, hold 1 m
+    cfg = m.cfg["offboard"]
+    t_last = m.offboard_t
+    seen = []
+    while t < t_last + cfg["timeout_s"] + cfg["hold_s"] + 0.5:     # the setpoints stop
+        t += DT
+        m.step(t, _meas(1.0), p, v, 0.0, G)
+        seen.append((t, m.mode))
+    t_hold = next(t for t, md in seen if md == POSITION)
+    t_land = next(t for t, md in seen if md == LAND)
+    assert t_hold - t_last == pytest.approx(cfg["timeout_s"], abs=2 * DT)
+    assert t_land - t_hold == pytest.approx(cfg["hold_s"], abs=2 * DT)
+    sp = m.step(t + 1.0, _meas(1.0), p, v, 0.0, G)
+    assert sp[7] == -m.cfg["position_control"]["land_descent_m_s"] and sp[6] < 1.0
+    # touchdown: the thrust command stays low -> LANDED, motors idle, then disarmed
+    t += 1.0
+    while m.mode != LANDED:
+        t += DT
+        m.step(t, _meas(0.0), np.zeros(3), v, 0.0, 0.1 * G)
+    t_landed = t
+    while m.armed:
+        t += DT
+        m.step(t, _meas(0.0), np.zeros(3), v, 0.0, 0.1 * G)
+    assert t - t_landed == pytest.approx(m.cfg["arming"]["auto_disarm_s"], abs=2 * DT)
+    texts = [e[1] for e in m.events]
+    assert "mode POSITION: offboard setpoints stopped, holding" in texts and "disarmed (landed)" in texts
+
+
+def test_takeoff_climbs_at_the_climb_rate_and_holds():
+    m = _modes()
+    p, v = np.zeros(3), np.zeros(3)
+    m.step(0.0, _meas(), p, v, 0.0, G)
+    m.arm(True, False, OK, _meas(), p, v)
+    assert m.takeoff(1.0, _meas(), p)[0]
+    rate = m.cfg["position_control"]["max_climb_m_s"]
+    hs = [m.step(k * DT, _meas(), p, v, 0.0, G)[6] for k in range(1, 3 * 512)]
+    assert hs[255] == pytest.approx(rate * 256 * DT, rel=1e-6)     # ramp at max_climb
+    assert hs[-1] == 1.0                                           # then hold the target
+
+
+def test_mocap_loss_in_any_flying_mode_starts_the_failsafe():
+    for mode in (POSITION, ATTITUDE):
+        m = _modes(mode="POSITION")
+        p, v = np.zeros(3), np.zeros(3)
+        m.step(0.0, _meas(), p, v, 0.0, G)
+        m.arm(True, False, OK, _meas(), p, v)
+        m.set_mode(mode, _meas(1.0), p)
+        m.step(2.0, _meas(1.0), p, v, 0.6, G)
+        assert m.mode == FAILSAFE
+        assert not m.set_mode(POSITION, _meas(1.0), p)[0]        # no way out but landing
+
+
+def test_mission_restarts_its_clock_when_selected():
+    m = _modes(mode="MISSION", armed=True)
+    assert m.mode == MISSION
+    m.step(3.0, _meas(1.0), np.zeros(3), np.zeros(3), 0.0, G)
+    m.set_mode(POSITION, _meas(1.0), np.zeros(3))
+    m.set_mode(MISSION, _meas(1.0), np.zeros(3))
+    assert m.mission_t0 == 3.0
+
+
+@pytest.mark.parametrize("psi_deg, target, expect", [
+    (0.0, (1.0, 0.0), (0.0, -1.0)),       # target ahead (north), heading north: nose down
+    (0.0, (0.0, 1.0), (1.0, 0.0)),        # target east, heading north: roll right
+    (90.0, (1.0, 0.0), (-1.0, 0.0)),      # target north, heading east: it is on the left
+    (90.0, (0.0, 1.0), (0.0, -1.0)),      # target east, heading east: ahead
+])
+def test_position_loop_tilts_towards_the_target(psi_deg, target, expect):
+    phi, theta = position_tilt_command(np.zeros(3), np.zeros(3), np.array([*target, -1.0]), np.zeros(3),
+                                       np.zeros(3), math.radians(psi_deg), 1.0, 1.8, 1.0, math.radians(20), G)
+    assert np.sign(round(phi, 9)) == expect[0] and np.sign(round(theta, 9)) == expect[1]
+
+
+def test_position_loop_respects_the_tilt_and_speed_limits():
+    lim = math.radians(20)
+    phi, theta = position_tilt_command(np.zeros(3), np.zeros(3), np.array([100.0, 100.0, -1.0]), np.zeros(3),
+                                       np.zeros(3), 0.0, 50.0, 1.0, 10.0, lim, G)
+    assert abs(theta) == pytest.approx(lim) and abs(phi) <= lim
+    # already at the speed limit towards the target: no further acceleration asked
+    phi, theta = position_tilt_command(np.zeros(3), np.array([1.0, 0.0, 0.0]), np.array([100.0, 0.0, -1.0]),
+                                       np.zeros(3), np.zeros(3), 0.0, 1.0, 1.8, 1.0, lim, G)
+    assert theta == pytest.approx(0.0, abs=1e-12)
