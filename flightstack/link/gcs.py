@@ -230,7 +230,7 @@ class GroundStationLink:
     }
 
     def _set_mode_message(self, m) -> None:
-        """SET_MODE (deprecated but what MAVProxy's ``mode`` sends): like MAV_CMD_DO_SET_MODE, no ACK."""
+        """SET_MODE (deprecated, still sent by some ground stations): like MAV_CMD_DO_SET_MODE, no ACK."""
         if m.target_system not in (0, self.stack.cfg["stack"]["system_id"]):
             return
         ok, why = (self.stack.modes.set_mode(int(m.custom_mode), self.stack.meas, self.stack.ins.p)

@@ -1,0 +1,231 @@
+"""The real MAVProxy ground station flies the SITL vehicle (issue 4, "the MAVProxy test").
+
+A scripted MAVProxy session (MAVProxy as a subprocess, its console driven line by line through
+stdin, each command sent when MAVProxy's own output says the previous one took effect) against
+``flight_gcs`` over the ground-station link: ``param fetch``, ``param set KS_R 0.3``, ``arm
+throttle``, ``takeoff 1.0``, ``mode 6`` (LAND, by number: MAVProxy knows only ArduPilot's mode
+names and shows our modes under ArduCopter's, 4 "GUIDED", 6 "RTL", 2 "ALT_HOLD"), the automatic
+disarm after landing, then ``long DO_SET_MODE 1 4`` (POSITION, the raw command; arming already
+selects POSITION, so LAND is the first real mode change). The facts are
+checked on the vehicle's side: the stack's events and stats (``flightstack_stats.json``), the
+HEARTBEATs and PARAM_VALUEs MAVProxy logged (``mav.tlog``), the plant's truth.
+
+MAVProxy is installed by the project's install step; without it this test is skipped.
+"""
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+import yaml
+
+pytest.importorskip("MAVProxy", reason="MAVProxy is not installed (it is in the test extra: pip install -e '.[test]')")
+
+from pymavlink import mavutil  # noqa: E402
+
+from flightstack.config import load_scenario  # noqa: E402
+from flightstack.link.parameters import load_registry  # noqa: E402
+from flightstack.modes import LAND, LANDED, POSITION  # noqa: E402
+from sitl.launch import fly_mavlink, free_udp_port  # noqa: E402
+from tools.history import load_history  # noqa: E402
+
+ARMED = mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+
+
+class MAVProxySession:
+    """MAVProxy listening on ``udpin:127.0.0.1:port`` (the stack's ``--gcs`` peer), run in
+    ``cwd`` (its mav.tlog and mav.parm land there), its console on a pipe."""
+
+    def __init__(self, cwd, port):
+        cwd.mkdir(parents=True, exist_ok=True)
+        env = dict(os.environ, HOME=str(cwd), PYTHONUNBUFFERED="1")     # no ~/.mavproxy/mavinit.scr
+        self.t0 = time.monotonic()
+        self.proc = subprocess.Popen(
+            # param_ftp 0: the stack has no MAVLink FTP, fetch with PARAM_REQUEST_LIST; flushlogs: a
+            # complete mav.tlog
+            [sys.executable, "-m", "MAVProxy.mavproxy", f"--master=udpin:127.0.0.1:{port}",
+             "--cmd=set param_ftp 0; set flushlogs 1"],
+            cwd=cwd, env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+            text=True, bufsize=1)
+        self.lines: list[str] = []
+        self.transcript: list[str] = []             # what we typed and what MAVProxy printed, timed
+        threading.Thread(target=self._read, daemon=True).start()
+
+    def _read(self):
+        for line in self.proc.stdout:
+            line = line.rstrip("\n")
+            self.lines.append(line)
+            self.transcript.append(f"{time.monotonic() - self.t0:7.2f}    {line}")
+
+    def send(self, command: str) -> int:
+        """Type ``command``; returns the output index from which its answer is to be looked for."""
+        mark = len(self.lines)
+        self.transcript.append(f"{time.monotonic() - self.t0:7.2f} >> {command}")
+        self.proc.stdin.write(command + "\n")
+        self.proc.stdin.flush()
+        return mark
+
+    def find(self, pattern: str, since: int = 0):
+        """The last match of regex ``pattern`` in the output from line ``since`` on, or None."""
+        for line in reversed(self.lines[since:]):
+            m = re.search(pattern, line)
+            if m:
+                return m
+        return None
+
+    def wait_for(self, pattern: str, timeout_s: float):
+        t_end = time.monotonic() + timeout_s
+        while time.monotonic() < t_end:
+            if self.find(pattern):
+                return True
+            if self.proc.poll() is not None:
+                break
+            time.sleep(0.02)
+        return False
+
+    def close(self) -> int:
+        """End of input: MAVProxy stops (its exit status is 1 by design)."""
+        time.sleep(0.3)                             # its log thread drops what is still queued at exit
+        try:
+            self.proc.stdin.close()
+        except OSError:
+            pass
+        try:
+            return self.proc.wait(10)
+        except subprocess.TimeoutExpired:
+            self.proc.terminate()
+            try:
+                return self.proc.wait(5)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                return self.proc.wait()
+
+    def __str__(self):
+        return "\n".join(self.transcript[-80:])
+
+
+HEARTBEAT = r"HEARTBEAT \{type : 2, autopilot : 0, base_mode : (\d+), custom_mode : (\d+)"
+LOCAL_POS = r"LOCAL_POSITION_NED \{time_boot_ms : (\d+), x : (\S+), y : (\S+), z : ([-0-9.e+]+)"
+
+
+def test_a_scripted_mavproxy_session_flies_the_vehicle(tmp_path):
+    data = yaml.safe_load(load_scenario("flight_gcs").path.read_text())
+    data["scenario"]["duration_s"] = 60.0              # an upper bound: the script ends the flight
+    scenario = tmp_path / "flight_gcs_mavproxy.yaml"
+    scenario.write_text(yaml.safe_dump(data))
+    port = free_udp_port()
+    mp = MAVProxySession(tmp_path / "mavproxy", port)
+    st = {"step": "connect", "since": 0, "next_status": 0.0, "fetched": None, "marks": {}}
+
+    def local_position(since):
+        """(t_s, z) of the vehicle from MAVProxy's ``status LOCAL_POSITION_NED``, asked every 0.2 s."""
+        now = time.monotonic()
+        if now >= st["next_status"]:
+            st["next_status"] = now + 0.2
+            mp.send("status LOCAL_POSITION_NED")
+        m = mp.find(LOCAL_POS, since)
+        return (int(m.group(1)) / 1000.0, float(m.group(4))) if m else (None, None)
+
+    def go(step, command=None):
+        st["marks"][step] = time.monotonic() - mp.t0
+        st["step"] = step
+        st["since"] = mp.send(command) if command else len(mp.lines)
+
+    def script(elapsed, plant, stack):
+        s, since = st["step"], st["since"]
+        if s == "connect" and mp.find(r"online system 1"):
+            go("fetch", "param fetch")
+        elif s == "fetch" and (m := mp.find(r"Received (\d+) parameters", since)):
+            st["fetched"] = int(m.group(1))
+            go("set", "param set KS_R 0.3")
+        elif s == "set":                            # MAVProxy's cache changes only on the stack's echo
+            m = mp.find(r"KS_R\s+([-0-9.e+]+)$", since)
+            if m and abs(float(m.group(1)) - 0.3) < 1e-6:
+                go("wait_fix")
+            elif time.monotonic() >= st["next_status"]:
+                st["next_status"] = time.monotonic() + 0.2
+                mp.send("param show KS_R")
+        elif s == "wait_fix":                       # mocap fix since 2 s of the vehicle's time
+            t, _ = local_position(since)
+            if t is not None and t >= 3.0:
+                go("arm", "arm throttle")
+        elif s == "arm" and mp.find(r"^(\S+> )*ARMED", since):
+            go("takeoff", "takeoff 1.0")
+        elif s == "takeoff":
+            _, z = local_position(since)
+            if z is not None and z < -0.9:
+                go("land", f"mode {LAND}")
+        elif s == "land" and mp.find(r"DISARMED", since):
+            go("position", f"long DO_SET_MODE 1 {POSITION}")
+        elif s == "position" and mp.find(r"DO_SET_MODE: ACCEPTED", since):
+            go("final")
+        elif s == "final":                          # MAVProxy sees the vehicle disarmed in POSITION
+            if time.monotonic() >= st["next_status"]:
+                st["next_status"] = time.monotonic() + 0.2
+                mp.send("status HEARTBEAT")
+            m = mp.find(HEARTBEAT, since)
+            if m and not int(m.group(1)) & ARMED and int(m.group(2)) == POSITION:
+                go("done")
+                plant.send_signal(signal.SIGTERM)       # the plant ends the flight: no need to fly on
+
+    try:
+        assert mp.wait_for(r"Waiting for heartbeat", 30.0), f"MAVProxy did not start:\n{mp}"
+        res = fly_mavlink(str(scenario), tmp_path / "f", timeout_s=120, gcs=f"127.0.0.1:{port}",
+                          while_flying=script)
+    finally:
+        mp.close()
+    assert st["step"] == "done", f"MAVProxy session stuck at {st['step']!r}:\n{mp}"
+    out = "\n".join(mp.lines)
+    fs = res["flightstack"]
+    assert res["stack_rc"] == 0 and fs["stop_reason"] == "end of flight", fs["stop_reason"]
+    assert res["plant_rc"] == 0 and res["sitl"]["stop_reason"] == "signal SIGTERM"
+
+    # parameters: MAVProxy fetched every parameter the stack declares, and the set took
+    registry = load_registry()
+    assert st["fetched"] == len(registry), (st["fetched"], len(registry))
+    saved = [ln.split()[0] for ln in (tmp_path / "mavproxy" / "mav.parm").read_text().splitlines() if ln.strip()]
+    assert sorted(saved) == sorted(p.name for p in registry)
+    assert "Failed to set" not in out
+    assert fs["gcs"]["param_sets"] == 1 and fs["gcs"]["param_refused"] == 0
+    assert fs["ks"][2] == pytest.approx(0.3)
+
+    # every vehicle command MAVProxy sent was accepted, and MAVProxy saw the acknowledgements
+    assert "COMPONENT_ARM_DISARM: ACCEPTED" in out and "NAV_TAKEOFF: ACCEPTED" in out
+    assert out.count("DO_SET_MODE: ACCEPTED") == 2
+    assert fs["gcs"]["refused_commands"] == 0
+    assert "AP: armed" in out and "AP: mode LAND: ground station" in out       # STATUSTEXT shown
+
+    # the stack's own record, in order
+    texts = [e["text"] for e in fs["events"]]
+    want = ["param KS_R = 0.3", "armed", "take-off to 1.00 m", "mode LAND: ground station",
+            "mode LANDED", "disarmed (landed)", "mode POSITION: ground station"]
+    at = [next((i for i, t in enumerate(texts) if t.startswith(w)), None) for w in want]
+    assert None not in at and at == sorted(at), texts
+    assert fs["mode"] == POSITION
+
+    # the HEARTBEATs MAVProxy logged: armed in POSITION, LAND, LANDED, disarmed in POSITION again
+    tlog = mavutil.mavlink_connection(str(tmp_path / "mavproxy" / "mav.tlog"))
+    beats, counts = [], set()
+    while (m := tlog.recv_match(type=["HEARTBEAT", "PARAM_VALUE"])) is not None:
+        if m.get_srcSystem() != 1 or m.get_srcComponent() != mavutil.mavlink.MAV_COMP_ID_AUTOPILOT1:
+            continue
+        if m.get_type() == "PARAM_VALUE":
+            counts.add(m.param_count)
+        elif not beats or beats[-1] != (bool(m.base_mode & ARMED), m.custom_mode):
+            beats.append((bool(m.base_mode & ARMED), m.custom_mode))
+    assert counts == {len(registry)}
+    states = [(True, POSITION), (True, LAND), (True, LANDED), (False, LANDED), (False, POSITION)]
+    it = iter(beats)
+    assert all(s in it for s in states), beats           # in this order (other states may lie between)
+    assert beats[0] == (False, POSITION)
+
+    # the truth: it flew to about 1 m and is back on the ground
+    ph = load_history(tmp_path / "f" / "plant_history.npz")
+    z = ph.data["position_ned_m"][:, 2]
+    assert z.min() < -0.9 and z[-1] > -0.05
