@@ -381,10 +381,14 @@ class FlightStack:
                     last_hello = time.perf_counter()
                 continue
             msgs = self.link.receive(log=False)
+            repeats = self.duplicate_samples
             got = self._dispatch(msgs)
             if got:
                 self.clock.set(self.imu_time_us)
-            self.link.log_received(msgs)
+            if got or self.duplicate_samples == repeats:
+                self.link.log_received(msgs)
+            else:                     # only the plant's retry of a sample already logged: not logged
+                self.link.discard_unlogged()     # again, so the log does not depend on retries
             if got:
                 last_imu = time.perf_counter()
                 self.sched.run_tick(self.imu_time_us * 1e-6)

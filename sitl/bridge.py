@@ -140,6 +140,7 @@ class PlantProcess:
         self.rejected_values = 0
         self.retries = 0
         self.injected: list = []       # faults injected by MAV_CMD_INJECT_FAILURE
+        self.skipped_ticks = 0         # real time: ticks integrated without sensor output (late process)
 
     # ---------------------------------------------------------------- sensors
     def _sensor_messages(self, t_s: float, t_us: int) -> list:
@@ -244,15 +245,24 @@ class PlantProcess:
                         print("sitl: no HEARTBEAT from a flight stack; stopping", file=sys.stderr)
                         return 1
             self._t_loop0 = time.perf_counter()
-            for k in range(self.n_ticks):
-                if not self.running:
-                    break
+            k = 0
+            self.k = 0
+            while k < self.n_ticks and self.running:
                 self.k = k
-                t_s = k * self.dt
-                t_us = int(round(t_s * 1e6))
                 if self.realtime:
                     self.clock.wait_next()
-                else:
+                    # ticks the wall clock skipped (the process was late): the world went on with
+                    # the command in force, so integrate them, without sensor output
+                    while k < min(self.clock.k, self.n_ticks - 1) and not self.stop_reason:
+                        airborne = self._integrate(k, hist, limits, airborne)
+                        self.skipped_ticks += 1
+                        k += 1
+                        self.k = k
+                    if self.stop_reason:
+                        break
+                t_s = k * self.dt
+                t_us = int(round(t_s * 1e6))
+                if not self.realtime:
                     self.clock.set(t_us)
                 self.link.send_packets(self._sensor_messages(t_s, t_us))
                 sensor_datagram = self.link.last_datagram
@@ -285,20 +295,11 @@ class PlantProcess:
                             last_try = now
                     if not self.running:
                         break
-                mu = self.mu_grid[k]
-                self._truth_row(hist[k], t_s, self.x, self.w_cmd, float(mu[2]), float(self.wind[k * self.n_sub, 0]))
-                self._advance(self.x, self.w_cmd, self.wind[k * self.n_sub:(k + 1) * self.n_sub + 1], mu, self.n_sub,
-                        self.dt_plant, self.plant, self.out)
-                hc = self.sc.data["commands"]["height_m"]
-                self.max_touchdown = max(self.max_touchdown, self.out[6])
-                code = self._crash_code(self.x, self.out, hc, limits[0], 1e9, limits[2], airborne)
-                airborne = airborne or self.x[17] < 0.5
-                if code:
-                    self.stop_reason = {1: "non-finite state", 2: "crashed: tilt", 4: "crashed: hard ground contact"}.get(code, "crashed")
-                    self.k = k + 1
+                airborne = self._integrate(k, hist, limits, airborne)
+                k += 1
+                self.k = k
+                if self.stop_reason:
                     break
-            else:
-                self.k = self.n_ticks
             self.loop_wall_s = time.perf_counter() - self._t_loop0
             if not self.stop_reason:
                 self.stop_reason = "end of flight"
@@ -310,6 +311,22 @@ class PlantProcess:
             self._save(hist)                           # logs first, then the default handlers
             for s, h in old.items():
                 signal.signal(s, h)
+
+    def _integrate(self, k: int, hist, limits, airborne: bool) -> bool:
+        """Tick ``k``: its truth row, then the plant over one control period with the command in
+        force; sets ``stop_reason`` on a crash. Returns whether the vehicle has been airborne."""
+        t_s = k * self.dt
+        mu = self.mu_grid[k]
+        self._truth_row(hist[k], t_s, self.x, self.w_cmd, float(mu[2]), float(self.wind[k * self.n_sub, 0]))
+        self._advance(self.x, self.w_cmd, self.wind[k * self.n_sub:(k + 1) * self.n_sub + 1], mu, self.n_sub,
+                      self.dt_plant, self.plant, self.out)
+        self.max_touchdown = max(self.max_touchdown, self.out[6])
+        code = self._crash_code(self.x, self.out, self.sc.data["commands"]["height_m"], limits[0], 1e9, limits[2],
+                                airborne)
+        if code:
+            self.stop_reason = {1: "non-finite state", 2: "crashed: tilt", 4: "crashed: hard ground contact"}.get(
+                code, "crashed")
+        return airborne or self.x[17] < 0.5
 
     def _save(self, hist):
         n = int(np.count_nonzero(np.isfinite(hist[:, 0])))
@@ -328,6 +345,7 @@ class PlantProcess:
             meta["jitter_us"] = self.clock.jitter_us()
             meta["missed_deadlines"] = self.clock.missed
             meta["late_answers"] = self.late_answers
+            meta["skipped_ticks"] = self.skipped_ticks
         save_history(self.log_dir / "plant_history.npz", History(data=data, meta=meta))
         write_text_atomic(self.log_dir / "sitl_stats.json", json.dumps(meta, indent=2))
         self.tlog.close()

@@ -222,6 +222,10 @@ class MavUdp:
                 self.tlog.write(stamp, pkt)
         self._unlogged.clear()
 
+    def discard_unlogged(self) -> None:
+        """Forget the received packets :meth:`log_received` would have written."""
+        self._unlogged.clear()
+
     def wait(self, timeout_s: float, spin_s: float = 0.0) -> bool:
         """True if a datagram is waiting (or arrives within ``timeout_s``).
 
