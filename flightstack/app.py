@@ -188,13 +188,14 @@ class FlightStack:
         return {"fix": self.ins.initialised, "mocap": mocap_ok,
                 "esc": self.esc_time > -np.inf and not self.esc_fallback}
 
-    def relay_fault(self, rotor: int, effectiveness: float) -> None:
+    def relay_fault(self, rotor: int, effectiveness: float, at_s: float = 0.0) -> None:
         """Ask the plant to set rotor ``rotor``'s (1..4, 0: all) effectiveness mu from its next
-        tick (MAV_CMD_INJECT_FAILURE, param4 = mu); the plant's COMMAND_ACK becomes an event."""
+        tick, or from flight time ``at_s`` if later (MAV_CMD_INJECT_FAILURE, param4 = mu,
+        param5 = time); the plant's COMMAND_ACK becomes an event."""
         self.link.send(mavlink.MAVLink_command_long_message(
             self.cfg["stack"]["plant_system_id"], mavlink.MAV_COMP_ID_AUTOPILOT1, mavlink.MAV_CMD_INJECT_FAILURE, 0,
-            mavlink.FAILURE_UNIT_SYSTEM_MOTOR, mavlink.FAILURE_TYPE_WRONG, rotor, effectiveness, 0, 0, 0))
-        self._fault_pending = (rotor, effectiveness)
+            mavlink.FAILURE_UNIT_SYSTEM_MOTOR, mavlink.FAILURE_TYPE_WRONG, rotor, effectiveness, at_s, 0, 0))
+        self._fault_pending = (rotor, effectiveness, at_s)
 
     # ---------------------------------------------------------------- messages
     def _heartbeat(self):
@@ -248,11 +249,12 @@ class FlightStack:
                     self.u_act[:] = self.esc_speeds ** 2    # the actuator model starts where the rotors are
                 self.esc_time = self.t
             elif t == "COMMAND_ACK" and m.command == mavlink.MAV_CMD_INJECT_FAILURE and self._fault_pending:
-                rotor, mu = self._fault_pending
+                rotor, mu, at_s = self._fault_pending
                 self._fault_pending = None
                 which = "all rotors" if rotor == 0 else f"rotor {rotor}"
                 if m.result == mavlink.MAV_RESULT_ACCEPTED:
-                    self.statustext(mavlink.MAV_SEVERITY_CRITICAL, f"FAULT: {which} effectiveness {mu * 100:.0f} %")
+                    when = f" at t = {at_s:g} s" if at_s > self.t else ""
+                    self.statustext(mavlink.MAV_SEVERITY_CRITICAL, f"FAULT: {which} effectiveness {mu * 100:.0f} %{when}")
                 else:
                     self.statustext(mavlink.MAV_SEVERITY_ERROR, f"fault injection refused by the plant ({m.result})")
             elif t == "STATUSTEXT":

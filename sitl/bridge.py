@@ -205,14 +205,16 @@ class PlantProcess:
 
     def _inject(self, m) -> int:
         """MAV_CMD_INJECT_FAILURE from the stack: rotor param3 (1..4, 0: all) keeps the
-        effectiveness param4 from the next tick to the end of the flight. Returns the MAV_RESULT."""
-        rotor, mu = int(m.param3), m.param4
+        effectiveness param4 from the next tick, or from simulated time param5 (s) if that is
+        later, to the end of the flight. Returns the MAV_RESULT."""
+        rotor, mu, at_s = int(m.param3), m.param4, m.param5
         if int(m.param1) != mavlink.FAILURE_UNIT_SYSTEM_MOTOR or not 0 <= rotor <= 4 \
-                or not (math.isfinite(mu) and 0.0 <= mu <= 1.0):
+                or not (math.isfinite(mu) and 0.0 <= mu <= 1.0) or not math.isfinite(at_s):
             return mavlink.MAV_RESULT_DENIED
+        k0 = max(self.k + 1, int(math.ceil(at_s / self.dt - 1e-9)))
         cols = slice(None) if rotor == 0 else slice(rotor - 1, rotor)
-        self.mu_grid[self.k + 1:, cols] = mu
-        self.injected.append({"t_s": round((self.k + 1) * self.dt, 6), "rotor": rotor, "effectiveness": mu})
+        self.mu_grid[k0:, cols] = mu
+        self.injected.append({"t_s": round(k0 * self.dt, 6), "rotor": rotor, "effectiveness": mu})
         return mavlink.MAV_RESULT_ACCEPTED
 
     # ---------------------------------------------------------------- run

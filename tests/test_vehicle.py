@@ -255,3 +255,24 @@ def test_signed_links_refuse_unsigned_forged_and_replayed_commands(tmp_path):
     for f in (tmp_path / "s").iterdir():                              # the key is in no log
         data = f.read_bytes()
         assert KEY not in data and KEY.hex().encode() not in data, f.name
+
+
+def test_a_fault_scheduled_from_the_ground_station_starts_at_its_time(tmp_path):
+    gcs = GroundStation(tmp_path, "flight_nofault", duration_s=5.0)
+    C = mavlink
+    st = {"sent": False, "texts": []}
+
+    def poll(elapsed, plant, stack):
+        for m in gcs.received():
+            if m.get_type() == "STATUSTEXT":
+                st["texts"].append(m.text)
+        if gcs.addr and not st["sent"]:
+            gcs.command(C.MAV_CMD_INJECT_FAILURE, C.FAILURE_UNIT_SYSTEM_MOTOR, C.FAILURE_TYPE_WRONG, 3, 0.25, 3.5)
+            st["sent"] = True
+
+    res = gcs.fly(tmp_path / "t", poll)
+    assert res["sitl"]["injected_faults"] == [{"t_s": 3.5, "rotor": 3, "effectiveness": 0.25}]
+    ph = load_history(tmp_path / "t" / "plant_history.npz")
+    mu3 = ph.data["effectiveness_rotor3"]
+    assert (mu3[ph.t < 3.5 - 1e-9] == 1.0).all() and (mu3[ph.t >= 3.5 - 1e-9] == 0.25).all()
+    assert any("FAULT: rotor 3 effectiveness 25 % at t = 3.5 s" in t for t in st["texts"])

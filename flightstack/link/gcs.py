@@ -206,7 +206,8 @@ class GroundStationLink:
     def _inject_failure(self, m):
         """MAV_CMD_INJECT_FAILURE on a motor: param1 FAILURE_UNIT_SYSTEM_MOTOR, param2 the failure
         type (OK: mu = 1; OFF: mu = 0; any other with param4: mu = param4), param3 the rotor 1..4
-        (0: all), param4 the remaining effectiveness mu in [0, 1] (this project's convention)."""
+        (0: all), param4 the remaining effectiveness mu in [0, 1], param5 the flight time (s) at
+        which it starts, 0 or past: now (params 4 and 5: this project's convention)."""
         if int(m.param1) != mavlink.FAILURE_UNIT_SYSTEM_MOTOR:
             return False, "fault refused: only motors (param1 101)"
         rotor, kind, mu = int(m.param3), int(m.param2), m.param4
@@ -218,7 +219,8 @@ class GroundStationLink:
             mu = 0.0
         if not (math.isfinite(mu) and 0.0 <= mu <= 1.0):
             return False, "fault refused: param4 (mu) not in [0, 1]"
-        self.stack.relay_fault(rotor, float(mu))
+        at_s = m.param5 if math.isfinite(m.param5) and m.param5 > 0.0 else 0.0
+        self.stack.relay_fault(rotor, float(mu), float(at_s))
         return True, ""
 
     _VEHICLE_COMMANDS = {
