@@ -378,9 +378,12 @@ class FlightStack:
                 print(f"flightstack: {self.stop_reason}; stopping", file=sys.stderr)
                 return
             if not self.link.wait(0.5, spin_s=0.005):
-                if self.ticks == 0 and time.perf_counter() - last_hello > 0.5:
-                    self.link.send(self._heartbeat(), log=False)   # plant not up yet: hello again
+                if time.perf_counter() - last_hello > 0.5:
                     last_hello = time.perf_counter()
+                    if self.ticks == 0:
+                        self.link.send(self._heartbeat(), log=False)   # plant not up yet: hello again
+                    if self.gcs is not None:          # time stands still, but the vehicle is there
+                        self.gcs.link.send(self._heartbeat())
                 continue
             msgs = self.link.receive(log=False)
             repeats = self.duplicate_samples

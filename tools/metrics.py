@@ -23,9 +23,12 @@ from flightstack.control.outer import wrap_pi
 
 from .history import History
 
-__all__ = ["flight_metrics", "rms", "sliding_lost_time"]
+__all__ = ["flight_metrics", "rms", "sliding_lost_time", "euler_rms", "sliding_band", "FROM_S", "HEIGHT_FROM_S",
+           "CHANNELS"]
 
 CHANNELS = ("p", "q", "r", "T/m")
+FROM_S = 1.0            #: start of the attitude, nu_eq, sigma and saturation windows, s
+HEIGHT_FROM_S = 3.0     #: start of the height window, s
 
 
 def rms(x: np.ndarray) -> float | None:
@@ -34,15 +37,24 @@ def rms(x: np.ndarray) -> float | None:
     return float(np.sqrt(np.mean(x ** 2, axis=0))) if x.size else None
 
 
-def _euler_rms(err_rad: np.ndarray, mask: np.ndarray) -> dict | None:
+def euler_rms(err_rad: np.ndarray, mask: np.ndarray) -> dict | None:
+    """RMS per Euler angle, deg, of ``err_rad`` (n, 3) over the rows in ``mask``; ``None`` if
+    the window is empty."""
     if not mask.any():
         return None
     e = np.rad2deg(err_rad[mask])
     return {name: rms(e[:, i]) for i, name in enumerate(("phi", "theta", "psi"))}
 
 
-def sliding_lost_time(s: np.ndarray, band: float, dt: float) -> float:
-    """Time during which ``|s| > band`` after ``s`` first enters the band or changes sign."""
+def sliding_band(ks, factor: float, dt: float) -> np.ndarray:
+    """The discrete-time sliding band ``F K_s,i dt`` (see the module docstring); ``ks`` may be
+    (4,) or per tick (n, 4)."""
+    return factor * np.asarray(ks, dtype=float) * dt
+
+
+def sliding_lost_time(s: np.ndarray, band, dt: float) -> float:
+    """Time during which ``|s| > band`` after ``s`` first enters the band or changes sign
+    (``band`` a number or one per sample)."""
     s = np.asarray(s, dtype=float)
     inside = np.abs(s) <= band
     crossed = np.zeros_like(inside)
@@ -59,11 +71,11 @@ def flight_metrics(h: History) -> dict:
     meta = h.meta
     dt = 1.0 / meta["control_rate_hz"]
     err = wrap_pi.py_func(h["euler_c_rad"] - h["euler_rad"])  # the same wrap as the controller
-    from1 = t >= 1.0
+    from1 = t >= FROM_S
     tf = meta.get("fault_time_s")
     post = (t >= tf) if tf is not None else np.zeros_like(from1)
     height = -h["position_ned_m"][:, 2]
-    from3 = t >= 3.0
+    from3 = t >= HEIGHT_FROM_S
     ks = np.asarray(meta["ks"], dtype=float)
     has_smdo = meta["controller"] != "indi"
 
@@ -71,7 +83,7 @@ def flight_metrics(h: History) -> dict:
         x = np.abs(h[name][from1])
         return [float(v) for v in x.max(axis=0)] if x.size else None
 
-    band = meta["sliding_band_factor"] * ks * dt
+    band = sliding_band(ks, meta["sliding_band_factor"], dt)
     lost = [sliding_lost_time(h["s"][:, i], band[i], dt) for i in range(4)] if has_smdo else None
     lost_post = ([sliding_lost_time(h["s"][post, i], band[i], dt) for i in range(4)]
                  if has_smdo and post.any() else None)
@@ -84,8 +96,8 @@ def flight_metrics(h: History) -> dict:
         "crash_reason": meta.get("crash_reason", ""),
         "simulated_s": float(meta.get("simulated_s", t[-1] + dt if t.size else 0.0)),
         "fault_time_s": tf,
-        "rms_error_deg": _euler_rms(err, from1),
-        "rms_error_post_fault_deg": _euler_rms(err, post) if tf is not None else None,
+        "rms_error_deg": euler_rms(err, from1),
+        "rms_error_post_fault_deg": euler_rms(err, post) if tf is not None else None,
         "height_rms_error_m": rms(h["height_c_m"][from3] - height[from3]) if from3.any() else None,
         "max_abs_nu_eq": maxabs("nu_eq") if has_smdo else None,
         "max_abs_sigma": maxabs("sigma"),
