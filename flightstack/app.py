@@ -35,6 +35,7 @@ from flightstack.estimation.ins import Ins, fill_measurement
 from flightstack.jit import bound_kernel
 from flightstack.link.codec import Signing, load_signing_key
 from flightstack.link.mavio import MavUdp, TlogWriter, mavlink, parse_address, write_text_atomic
+from flightstack.link.parameters import ParameterTable
 from flightstack.link.telemetry import (DEBUG_LAYOUT, DEBUG_NAME, DEBUG_SIZE, END_OF_FLIGHT,
                                         controls_from_speeds, statustext_messages)
 from flightstack.loop import LockstepClock, PeriodMeter, Scheduler, WallClock
@@ -130,6 +131,7 @@ class FlightStack:
         self.sched = Scheduler(self.rate)
         self.sched.add("control", self.rate, self._control_task)
         self.sched.add("heartbeat", 1.0, self._heartbeat_task)
+        self.param_table = ParameterTable(self)     # every tunable value as a MAVLink parameter
         self.gcs = None
         if gcs is not None:                    # the ground-station link (flightstack.link.gcs)
             from flightstack.link.gcs import GroundStationLink
@@ -353,6 +355,8 @@ class FlightStack:
             gc.collect()
             gc.freeze()                                # no collector pauses in the loop: the loop
             gc.disable()                               # makes no reference cycles (refcounting frees)
+            for i in range(len(self.param_table)):    # the parameters in force open the log
+                self.link.log_only(self.param_table.value_message(i))
             self.link.send(self._heartbeat())          # the stack speaks first
             if self.realtime:
                 self._run_realtime()

@@ -35,7 +35,6 @@ from ..modes import FORCE_DISARM
 from .codec import Signing
 from .mavio import MavUdp, mavlink
 from .telemetry import DEBUG_NAME
-from .parameters import ParameterTable
 
 __all__ = ["DEFAULT_RATES_HZ", "GroundStationLink"]
 
@@ -76,7 +75,7 @@ class GroundStationLink:
         self.next_due = {mid: 0.0 for mid in self.interval_s}
         self.sensor_spoofs = 0
         self.commands = 0
-        self.params = ParameterTable(stack)
+        self.params = stack.param_table
         self._param_queue: list = []          # indices still to stream after PARAM_REQUEST_LIST
         self.param_sets = 0
         self.param_refused = 0
