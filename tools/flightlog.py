@@ -43,14 +43,13 @@ from pathlib import Path
 
 import numpy as np
 
-from flightstack.link.telemetry import (DEBUG_LAYOUT, DEBUG_NAME, DEBUG_SIZE, END_OF_FLIGHT, REF_LAT_DEG, REF_LON_DEG,
-                                        latlon_to_ned)
+from flightstack.link.telemetry import DEBUG_LAYOUT, DEBUG_NAME, END_OF_FLIGHT, latlon_to_ned
 from flightstack.modes import MODE_NAMES
 
-from .tlogread import TlogData, read_tlog
+from .tlogread import MessageArrays, TlogData, read_tlog
 
 __all__ = ["Signal", "FlightLog", "load_flight", "ANALYSIS_TYPES", "CHANNELS", "RPM_TO_RAD_S", "quat_to_euler_rad",
-           "latlon_to_ned_arrays", "statustexts"]
+           "latlon_to_ned_arrays", "statustexts", "fcs_records", "fcs_columns", "truth_values", "truth_at"]
 
 CHANNELS = ("p", "q", "r", "T")
 RPM_TO_RAD_S = 2.0 * math.pi / 60.0
@@ -137,8 +136,9 @@ def _text(raw) -> str:
     return bytes(raw).split(b"\0", 1)[0].decode("ascii", errors="replace")
 
 
-def statustexts(tl: TlogData) -> list:
-    """STATUSTEXT records with MAVLink 2 chunks (same ``id`` > 0) joined."""
+def statustexts(tl: TlogData, join: bool = True) -> list:
+    """STATUSTEXT records with MAVLink 2 chunks (same ``id`` > 0) joined (``join``; else one
+    event a record, as logged)."""
     m = tl.get("STATUSTEXT")
     if m is None:
         return []
@@ -148,7 +148,7 @@ def statustexts(tl: TlogData) -> list:
         text = _text(rec["text"])
         sid, seq, sys_ = int(rec["id"]), int(rec["chunk_seq"]), int(m.sysid[k])
         ev = {"t_s": float(m.t_s[k]), "text": text, "severity": int(rec["severity"]), "sysid": sys_}
-        if sid == 0:
+        if sid == 0 or not join:
             out.append(ev)
             continue
         key = (sys_, sid)
@@ -228,10 +228,7 @@ def load_flight(path, ks=None, fault_time_s=None, scenario=None, rotor_limits_rp
         sc = _scenario(stats["scenario"])
         log.meta["scenario_source"] = "flightstack_stats.json" if sc is not None else None
     log.meta["scenario"] = sc.name if sc is not None else (stats or {}).get("scenario")
-    dbg = tl.get("DEBUG_FLOAT_ARRAY")
-    if dbg is not None:
-        fcs = dbg.data["name"] == DEBUG_NAME                 # numpy compares S fields without trailing NULs
-        dbg = (dbg if fcs.all() else dbg.select(fcs)) if fcs.any() else None
+    dbg = fcs_records(tl)
     plant_link = tl.counts.get("HIL_SENSOR", 0) > 0 or tl.counts.get("HIL_ACTUATOR_CONTROLS", 0) > 0
     log.kind = "flight stack" if plant_link else "ground station"
     if log.kind == "ground station":
@@ -247,17 +244,61 @@ def load_flight(path, ks=None, fault_time_s=None, scenario=None, rotor_limits_rp
     return log
 
 
+def fcs_records(tl: TlogData) -> MessageArrays | None:
+    """The flight stack's FCS records (DEBUG_FLOAT_ARRAY named ``DEBUG_NAME``), None if none."""
+    dbg = tl.get("DEBUG_FLOAT_ARRAY")
+    if dbg is None:
+        return None
+    fcs = dbg.data["name"] == DEBUG_NAME                 # numpy compares S fields without trailing NULs
+    return (dbg if fcs.all() else dbg.select(fcs)) if fcs.any() else None
+
+
+def fcs_columns(dbg: MessageArrays) -> tuple:
+    """(tick times, µs (int64), {``DEBUG_LAYOUT`` name: (n, k) columns}) of FCS records; the
+    columns are float32 as logged, views (no copies: long logs)."""
+    d = dbg.data["data"]
+    return dbg.data["time_usec"].astype(np.int64), {key: d[:, sl] for key, sl in DEBUG_LAYOUT.items()}
+
+
+def truth_values(rec: np.ndarray) -> dict:
+    """The plant's state in HIL_STATE_QUATERNION records (structured array): ``euler_rad``,
+    ``rates_rad_s``, ``position_ned_m`` (NED about the reference point, from lat/lon/alt),
+    ``velocity_ned_m_s``; (n, 3) float64 each."""
+    x, y = latlon_to_ned_arrays(rec["lat"], rec["lon"])
+    return {
+        "euler_rad": quat_to_euler_rad(rec["attitude_quaternion"]),
+        "rates_rad_s": np.column_stack([rec["rollspeed"], rec["pitchspeed"], rec["yawspeed"]]).astype(np.float64),
+        "position_ned_m": np.column_stack([x, y, -rec["alt"].astype(np.float64) * 1e-3]),
+        "velocity_ned_m_s": np.column_stack([rec["vx"], rec["vy"], rec["vz"]]).astype(np.float64) * 0.01,
+    }
+
+
+def truth_at(truth: MessageArrays | None, t_us: np.ndarray) -> dict:
+    """:func:`truth_values` at the ticks ``t_us`` (µs): the HIL_STATE_QUATERNION record with the
+    same ``time_usec`` (the first, if several), NaN at ticks without one (all of them for
+    ``truth`` None)."""
+    t_us = np.asarray(t_us, dtype=np.int64)
+    out = {k: np.full((t_us.size, 3), np.nan) for k in ("position_ned_m", "euler_rad", "rates_rad_s",
+                                                          "velocity_ned_m_s")}
+    if truth is None or not len(truth) or not t_us.size:
+        return out
+    tt = truth.data["time_usec"].astype(np.int64)
+    order = np.argsort(tt, kind="stable")
+    tt_sorted = tt[order]
+    pos = np.minimum(np.searchsorted(tt_sorted, t_us), tt_sorted.size - 1)
+    ok = tt_sorted[pos] == t_us
+    for k, v in truth_values(truth.data[order[pos[ok]]]).items():
+        out[k][ok] = v
+    return out
+
+
 def _fcs_signals(log: FlightLog, dbg, sc) -> None:
     """Signals of the FCS records (and the truth matched to them)."""
     tl = log.tlog
-    t_us = dbg.data["time_usec"].astype(np.int64)
+    t_us, cols = fcs_columns(dbg)
     t = t_us * 1e-6
-    d = dbg.data["data"][:, :DEBUG_SIZE]        # float32 as logged; views, no copies (long logs)
     src = "DEBUG_FLOAT_ARRAY FCS"
-    fcs = {}
-    for key, sl in DEBUG_LAYOUT.items():
-        v = d[:, sl]
-        fcs[key] = Signal(t, v[:, 0] if v.shape[1] == 1 else v, f"{src} {key}")
+    fcs = {key: Signal(t, v[:, 0] if v.shape[1] == 1 else v, f"{src} {key}") for key, v in cols.items()}
     rate = fcs["sigma"].rate_hz
     # per tick? the stack's own log always; a ground station's when it asked at the loop rate
     if sc is not None:
@@ -275,24 +316,11 @@ def _fcs_signals(log: FlightLog, dbg, sc) -> None:
     # truth from the plant (HIL_STATE_QUATERNION, logged by the stack), matched by time_usec
     truth = tl.get("HIL_STATE_QUATERNION")
     if truth is not None:
-        tt = truth.data["time_usec"].astype(np.int64)
-        order = np.argsort(tt, kind="stable")
-        tt_sorted = tt[order]
-        pos = np.minimum(np.searchsorted(tt_sorted, t_us), tt_sorted.size - 1)
-        ok = tt_sorted[pos] == t_us
-        rec = truth.data[order[pos[ok]]]
-        eul = np.full((t.size, 3), np.nan)
-        eul[ok] = quat_to_euler_rad(rec["attitude_quaternion"])
-        rates = np.full((t.size, 3), np.nan)
-        rates[ok] = np.column_stack([rec["rollspeed"], rec["pitchspeed"], rec["yawspeed"]])
-        pos_ned = np.full((t.size, 3), np.nan)
-        x, y = latlon_to_ned_arrays(rec["lat"].astype(np.float64), rec["lon"].astype(np.float64))
-        pos_ned[ok] = np.column_stack([x, y, -rec["alt"].astype(np.float64) * 1e-3])
+        tr = truth_at(truth, t_us)
         tsrc = "HIL_STATE_QUATERNION (truth, from the plant)"
-        log.signals["euler_rad"] = Signal(t, eul, tsrc, rate)
-        log.signals["rates_rad_s"] = Signal(t, rates, tsrc, rate)
-        log.signals["position_ned_m"] = Signal(t, pos_ned, tsrc, rate)
-        log.signals["height_m"] = Signal(t, -pos_ned[:, 2], tsrc + " alt", rate)
+        for key in ("euler_rad", "rates_rad_s", "position_ned_m"):
+            log.signals[key] = Signal(t, tr[key], tsrc, rate)
+        log.signals["height_m"] = Signal(t, -tr["position_ned_m"][:, 2], tsrc + " alt", rate)
     else:                        # the estimates; a ground station's ATTITUDE/LOCAL_POSITION_NED stay if there
         log.signals.setdefault("euler_rad", Signal(t, fcs["euler_est_rad"].values,
                                                    f"{src} euler_est_rad (the stack's estimate)", rate))
@@ -305,13 +333,14 @@ def _fcs_signals(log: FlightLog, dbg, sc) -> None:
 
 
 def latlon_to_ned_arrays(lat_e7: np.ndarray, lon_e7: np.ndarray):
-    """Vectorised ``flightstack.link.telemetry.latlon_to_ned``, m (flat earth about its reference
-    point; the derivation of the scale factors from one call keeps the two identical)."""
-    x1, _ = latlon_to_ned(int(round((REF_LAT_DEG + 1e-3) * 1e7)), int(round(REF_LON_DEG * 1e7)))
-    _, y1 = latlon_to_ned(int(round(REF_LAT_DEG * 1e7)), int(round((REF_LON_DEG + 1e-3) * 1e7)))
-    x = (lat_e7 * 1e-7 - REF_LAT_DEG) * (x1 / 1e-3)
-    y = (lon_e7 * 1e-7 - REF_LON_DEG) * (y1 / 1e-3)
-    return x, y
+    """Vectorised ``flightstack.link.telemetry.latlon_to_ned``, m: that function itself, called
+    once for each distinct latitude and longitude (flat earth about its reference point: north
+    depends on the latitude alone, east on the longitude alone), so the two agree to the bit."""
+    lat_u, lat_i = np.unique(np.asarray(lat_e7, dtype=np.float64).ravel(), return_inverse=True)
+    lon_u, lon_i = np.unique(np.asarray(lon_e7, dtype=np.float64).ravel(), return_inverse=True)
+    x = np.array([latlon_to_ned(v, 0)[0] for v in lat_u.tolist()], dtype=np.float64)
+    y = np.array([latlon_to_ned(0, v)[1] for v in lon_u.tolist()], dtype=np.float64)
+    return x[lat_i].reshape(np.shape(lat_e7)), y[lon_i].reshape(np.shape(lon_e7))
 
 
 def _vehicle_sysid(tl: TlogData) -> int | None:

@@ -1,25 +1,28 @@
 """Read a flight stack's ``.tlog`` into a :class:`tools.history.History` (the same schema as the
 in-process runner's), so that ``tools.metrics`` and ``tools.figures`` serve both.
 
-Sources in the log (see ``flightstack.link.telemetry``): the stack's DEBUG_FLOAT_ARRAY "FCS"
-(controller internals, commands, estimates, mode), HIL_STATE_QUATERNION (truth, from the plant),
-HIL_ACTUATOR_CONTROLS. Rows are the stack's ticks (one FCS record each); truth is taken from the
-HIL_STATE_QUATERNION with the same ``time_usec``. A truncated or damaged log is read up to the
-damage.
+Built on the one tlog reader (:func:`tools.tlogread.read_tlog`) and the one decoding of the
+stack's records (``tools.flightlog``): rows are the stack's ticks (its DEBUG_FLOAT_ARRAY "FCS"
+records: controller internals, commands, estimates, mode); the truth (HIL_STATE_QUATERNION, from
+the plant) is matched to them by ``time_usec``. A damaged log is read past the damage, a
+truncated one up to it.
 """
 from __future__ import annotations
 
 from pathlib import Path
 
 import numpy as np
-from pymavlink import mavutil
 
-from flightstack.link.telemetry import DEBUG_LAYOUT, DEBUG_NAME, latlon_to_ned
-from sitl.vehicle import quat_to_euler
+from flightstack.link.telemetry import DEBUG_LAYOUT
 
+from .flightlog import fcs_columns, fcs_records, statustexts, truth_at
 from .history import History
+from .tlogread import TlogError, read_tlog
 
 __all__ = ["read_stack_tlog"]
+
+_TYPES = frozenset({"DEBUG_FLOAT_ARRAY", "HIL_STATE_QUATERNION", "STATUSTEXT"})
+_SCALARS = ("thrust_c", "height_c_m", "mode")     # (n,) in the History; the other fields stay (n, k)
 
 
 def read_stack_tlog(path: str | Path, meta: dict | None = None) -> History:
@@ -27,48 +30,32 @@ def read_stack_tlog(path: str | Path, meta: dict | None = None) -> History:
 
     Parameters
     ----------
-    path : the ``flightstack.tlog``
-    meta : metadata to attach (controller, ks, control_rate_hz, ... as the in-process runner's)
+    path : the ``flightstack.tlog``; an empty file, or one without a valid record, gives a
+        History without rows
+    meta : metadata to attach (controller, ks, control_rate_hz, ... as the in-process runner's);
+        ``statustext`` (the STATUSTEXT texts, one a record) is added unless given
+
+    Raises
+    ------
+    tools.tlogread.TlogError : the file is missing or cannot be read
     """
-    conn = mavutil.mavlink_connection(str(path), dialect="ardupilotmega", robust_parsing=True)
-    fcs, truth, statustext = [], {}, []
-    name = DEBUG_NAME.decode()
-    while True:
-        try:
-            m = conn.recv_match()
-        except Exception:        # damaged tail
-            break
-        if m is None:
-            break
-        t = m.get_type()
-        if t == "DEBUG_FLOAT_ARRAY" and m.name == name:
-            fcs.append((m.time_usec, list(m.data)))
-        elif t == "HIL_STATE_QUATERNION":
-            truth[m.time_usec] = m
-        elif t == "STATUSTEXT":
-            statustext.append(m.text)
-    conn.close()
-    n = len(fcs)
-    t_us = np.array([f[0] for f in fcs], dtype=np.int64)
-    d = np.array([f[1] for f in fcs]) if n else np.zeros((0, 58))
+    try:
+        tl = read_tlog(path, _TYPES)
+    except TlogError:
+        if not Path(path).is_file():
+            raise
+        tl = None                                  # empty or not a tlog: no ticks
+    dbg = fcs_records(tl) if tl is not None else None
+    if dbg is not None:
+        t_us, cols = fcs_columns(dbg)
+    else:
+        t_us = np.zeros(0, np.int64)
+        cols = {key: np.zeros((0, sl.stop - sl.start)) for key, sl in DEBUG_LAYOUT.items()}
     data = {"t_s": t_us * 1e-6}
-    for key, sl in DEBUG_LAYOUT.items():
-        v = d[:, sl]
-        data[key] = v[:, 0] if v.shape[1] == 1 and key in ("thrust_c", "height_c_m", "mode") else v
-    pos = np.full((n, 3), np.nan)
-    eul = np.full((n, 3), np.nan)
-    rates = np.full((n, 3), np.nan)
-    vel = np.full((n, 3), np.nan)
-    for i, tu in enumerate(t_us):
-        m = truth.get(int(tu))
-        if m is None:
-            continue
-        x, y = latlon_to_ned(m.lat, m.lon)
-        pos[i] = (x, y, -m.alt * 1e-3)
-        quat_to_euler(np.asarray(m.attitude_quaternion, dtype=float), eul[i])
-        rates[i] = (m.rollspeed, m.pitchspeed, m.yawspeed)
-        vel[i] = (m.vx * 0.01, m.vy * 0.01, m.vz * 0.01)
-    data.update(position_ned_m=pos, euler_rad=eul, rates_rad_s=rates, velocity_ned_m_s=vel)
+    for key, v in cols.items():
+        v = v.astype(np.float64)
+        data[key] = v[:, 0] if key in _SCALARS else v
+    data.update(truth_at(tl.get("HIL_STATE_QUATERNION") if tl is not None else None, t_us))
     meta = dict(meta or {})
-    meta.setdefault("statustext", statustext)
+    meta.setdefault("statustext", [e["text"] for e in statustexts(tl, join=False)] if tl is not None else [])
     return History(data=data, meta=meta)

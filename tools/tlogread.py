@@ -188,14 +188,31 @@ def _crc16(buf, start, end, extra):
 
 
 @njit(cache=True)
+def _stamp(buf, i):
+    """The 8-byte big-endian log stamp of the record at ``i``."""
+    stamp = np.int64(0)
+    for k in range(8):
+        stamp = (stamp << 8) | np.int64(buf[i + k])
+    return stamp
+
+
+@njit(cache=True)
+def _close_damage(dmg, nd, start, end, nrec):
+    """Write the damaged region ``start:end`` (``nrec`` good records before it) into row ``nd``
+    of ``dmg``; the next free row."""
+    dmg[nd, 0] = start
+    dmg[nd, 1] = end
+    dmg[nd, 2] = nrec
+    return nd + 1
+
+
+@njit(cache=True)
 def _record_at(buf, i, n, extra_tab, stamp_lo, stamp_hi):
     """Length of the valid record at ``i``; 0: invalid; -1: needs bytes beyond ``n``;
     -2 - length: structurally sound record of an unknown message id."""
     if i + 9 > n:
         return -1
-    stamp = np.int64(0)
-    for k in range(8):
-        stamp = (stamp << 8) | np.int64(buf[i + k])
+    stamp = _stamp(buf, i)
     if stamp < stamp_lo or stamp > stamp_hi:
         return 0
     magic = buf[i + 8]
@@ -251,10 +268,7 @@ def _scan(buf, n, final, extra_tab, in_damage, rec_off, rec_id, rec_plen, rec_hd
         if r == -1:
             if final and i < n:
                 if in_damage:
-                    dmg[nd, 0] = cur_start
-                    dmg[nd, 1] = n
-                    dmg[nd, 2] = cur_nrec
-                    nd += 1
+                    nd = _close_damage(dmg, nd, cur_start, n, cur_nrec)
                     in_damage = False
                 else:
                     truncated_at = i
@@ -272,18 +286,12 @@ def _scan(buf, n, final, extra_tab, in_damage, rec_off, rec_id, rec_plen, rec_hd
                 r = 0
         if r > 0:
             if in_damage:
-                dmg[nd, 0] = cur_start
-                dmg[nd, 1] = i
-                dmg[nd, 2] = cur_nrec
-                nd += 1
+                nd = _close_damage(dmg, nd, cur_start, i, cur_nrec)
                 in_damage = False
             magic = buf[i + 8]
             rec_off[nr] = i
             rec_plen[nr] = buf[i + 9]
-            stamp = np.int64(0)
-            for k in range(8):
-                stamp = (stamp << 8) | np.int64(buf[i + k])
-            rec_stamp[nr] = stamp
+            rec_stamp[nr] = _stamp(buf, i)
             if magic == 0xFD:
                 rec_hdr[nr] = 10
                 rec_id[nr] = np.int64(buf[i + 15]) | (np.int64(buf[i + 16]) << 8) | (np.int64(buf[i + 17]) << 16)
