@@ -90,8 +90,9 @@ class Modes:
         if mode in (POSITION, LAND, OFFBOARD):
             self.hold_p = np.array(p, dtype=float)
             self.hold_psi = float(meas[5])
-        if mode == ATTITUDE:
+        if mode in (ATTITUDE, OFFBOARD):           # an attitude setpoint holds the height of now
             self.hold_h = float(meas[6])
+        if mode == ATTITUDE:
             self.att_c[:] = (0.0, 0.0, float(meas[5]))
             self.climb_rate = 0.0
         if mode in (LAND, FAILSAFE):

@@ -143,6 +143,8 @@ def test_a_scripted_mavproxy_session_flies_the_vehicle(tmp_path):
             go("fetch", "param fetch")
         elif s == "fetch" and (m := mp.find(r"Received (\d+) parameters", since)):
             st["fetched"] = int(m.group(1))
+            go("debug", "long SET_MESSAGE_INTERVAL 350 1953")     # the FCS internals at the loop rate
+        elif s == "debug" and mp.find(r"SET_MESSAGE_INTERVAL: ACCEPTED", since):
             go("set", "param set KS_R 0.3")
         elif s == "set":                            # MAVProxy's cache changes only on the stack's echo
             m = mp.find(r"KS_R\s+([-0-9.e+]+)$", since)
@@ -224,6 +226,15 @@ def test_a_scripted_mavproxy_session_flies_the_vehicle(tmp_path):
     it = iter(beats)
     assert all(s in it for s in states), beats           # in this order (other states may lie between)
     assert beats[0] == (False, POSITION)
+
+    # the tlog MAVProxy recorded is analysed by fsa: a ground-station log with the FCS internals
+    from tools.cli import main as fsa
+    import json
+    assert fsa(["analyze", str(tmp_path / "mavproxy" / "mav.tlog"), "--out", str(tmp_path / "a"), "--quiet"]) == 0
+    m = json.loads((tmp_path / "a" / "metrics.json").read_text())
+    assert m["log_kind"] == "ground station" and m["fcs_record_rate_hz"] == pytest.approx(512.0, rel=0.02)
+    assert "sigma" not in m["missing_signals"] and "nu_eq" not in m["missing_signals"]
+    assert m["ks"][2] == pytest.approx(0.3)                     # from the PARAM_VALUE echo in the log
 
     # the truth: it flew to about 1 m and is back on the ground
     ph = load_history(tmp_path / "f" / "plant_history.npz")

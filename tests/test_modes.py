@@ -140,3 +140,20 @@ def test_position_loop_respects_the_tilt_and_speed_limits():
     phi, theta = position_tilt_command(np.zeros(3), np.array([1.0, 0.0, 0.0]), np.array([100.0, 0.0, -1.0]),
                                        np.zeros(3), np.zeros(3), 0.0, 1.0, 1.8, 1.0, lim, G)
     assert theta == pytest.approx(0.0, abs=1e-12)
+
+
+def test_offboard_attitude_setpoint_with_a_climb_rate():
+    m = _modes()
+    p, v = np.array([0.0, 0.0, -1.0]), np.zeros(3)
+    m.step(0.0, _meas(), np.zeros(3), v, 0.0, G)
+    m.arm(True, False, OK, _meas(), np.zeros(3), v)
+    m.attitude_target((0.1, -0.05, 0.3), 0.2)
+    assert m.set_mode(OFFBOARD, _meas(1.0), p)[0]
+    sps = []
+    for k in range(1, 11):
+        m.attitude_target((0.1, -0.05, 0.3), 0.2)
+        sps.append(m.step(k * DT, _meas(1.0), p, v, 0.0, G).copy())
+    np.testing.assert_allclose(sps[-1][0:3], (0.1, -0.05, 0.3))
+    assert sps[-1][7] == 0.2
+    assert sps[0][6] == pytest.approx(1.0 + 0.2 * DT)                 # from the height at entry
+    assert sps[-1][6] - sps[0][6] == pytest.approx(9 * 0.2 * DT)      # the height target climbs

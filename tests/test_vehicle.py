@@ -170,6 +170,7 @@ def test_refused_commands_change_nothing(tmp_path):
             gcs.send(C.MAVLink_set_position_target_local_ned_message(0, 1, 1, C.MAV_FRAME_BODY_NED, 0b110111111000,
                                                                     5, 5, -3, 0, 0, 0, 0, 0, 0, 0, 0))
             gcs.send(C.MAVLink_set_attitude_target_message(0, 1, 1, 0, [math.nan, 0, 0, 0], 0, 0, 0, 0.9))
+            gcs.send(C.MAVLink_set_attitude_target_message(0, 1, 1, 0, [1, 0, 0, 0], 0, 0, 0, 0.5))  # valid
             st["phase"] = 2
 
     res = gcs.fly(tmp_path / "r", poll, sensors=_sensors_with_mocap_outage(tmp_path, 2.0))
@@ -185,7 +186,7 @@ def test_refused_commands_change_nothing(tmp_path):
                 "param4 (mu) not in [0, 1]", "only motors", "no setpoints streaming"):
         assert why in texts, why
     g = res["flightstack"]["gcs"]
-    assert g["setpoints_refused"] == 2 and g["setpoints"] == 0 and g["refused_commands"] == 10
+    assert g["setpoints_refused"] == 2 and g["setpoints"] == 1 and g["refused_commands"] == 10
     # nothing changed: no fault reached the plant, the vehicle stayed on the ground in POSITION
     assert res["sitl"]["injected_faults"] == []
     assert st["hb"].custom_mode == POSITION
