@@ -109,7 +109,7 @@ class FlightStack:
         self.signing_key = signing_key     # for the ground-station link; never logged
         # state
         self.engaged = False
-        self._fault_pending = None
+        self._faults_pending: list = []     # relayed to the plant, its COMMAND_ACK not seen yet
         self.t = 0.0
         self.last_mocap_t = None
         self.pending_mocap = []
@@ -197,7 +197,7 @@ class FlightStack:
         self.link.send(mavlink.MAVLink_command_long_message(
             self.cfg["stack"]["plant_system_id"], mavlink.MAV_COMP_ID_AUTOPILOT1, mavlink.MAV_CMD_INJECT_FAILURE, 0,
             mavlink.FAILURE_UNIT_SYSTEM_MOTOR, mavlink.FAILURE_TYPE_WRONG, rotor, effectiveness, at_s, 0, 0))
-        self._fault_pending = (rotor, effectiveness, at_s)
+        self._faults_pending.append((rotor, effectiveness, at_s))
 
     # ---------------------------------------------------------------- messages
     def _heartbeat(self):
@@ -250,9 +250,8 @@ class FlightStack:
                 if self.esc_time == -np.inf:
                     self.u_act[:] = self.esc_speeds ** 2    # the actuator model starts where the rotors are
                 self.esc_time = self.t
-            elif t == "COMMAND_ACK" and m.command == mavlink.MAV_CMD_INJECT_FAILURE and self._fault_pending:
-                rotor, mu, at_s = self._fault_pending
-                self._fault_pending = None
+            elif t == "COMMAND_ACK" and m.command == mavlink.MAV_CMD_INJECT_FAILURE and self._faults_pending:
+                rotor, mu, at_s = self._faults_pending.pop(0)       # the plant answers in order
                 which = "all rotors" if rotor == 0 else f"rotor {rotor}"
                 if m.result == mavlink.MAV_RESULT_ACCEPTED:
                     when = f" at t = {at_s:g} s" if at_s > self.t else ""

@@ -21,6 +21,9 @@ OFFBOARD  5   follow SET_POSITION_TARGET_LOCAL_NED / SET_ATTITUDE_TARGET; none f
 LAND      6   hold x, y, descend at ``position_control.land_descent_m_s`` until LANDED
 ======== ==== ==============================================================================
 
+Landed (FAILSAFE, LAND -> LANDED): the thrust command below ``failsafe.landed_thrust_ratio`` g and the
+vertical speed below half the descent rate for ``failsafe.landed_time_s``, or the descent overdue.
+
 Pre-arm checks (MAV_CMD_COMPONENT_ARM_DISARM): position fix (INS initialised), mocap fresh, ESC
 telemetry fresh, on the ground (height and speed below ``arming.*``), not in FAILSAFE. Disarming
 in flight is refused unless forced (param2 = 21196, as PX4 and ArduPilot).
@@ -87,6 +90,7 @@ class Modes:
         if mode == self.mode:
             return
         self.mode = mode
+        self.offboard_lost_t = None        # a pending "hold, then land" ends with any mode change
         if mode in (POSITION, LAND, OFFBOARD):
             self.hold_p = np.array(p, dtype=float)
             self.hold_psi = float(meas[5])
@@ -119,6 +123,8 @@ class Modes:
             if not (on_ground or self.mode == LANDED or force):
                 return False, "disarm refused: in flight (force: param2 21196)"
             self.armed = False
+            self.climb_to = None
+            self.offboard_lost_t = None
             self._event("disarmed" + (" (forced)" if force and not on_ground else ""), 4)
             return True, ""
         if self.armed:
@@ -127,10 +133,11 @@ class Modes:
                         (health["esc"], "no ESC telemetry"), (self.mode != FAILSAFE, "in FAILSAFE"),
                         (on_ground, f"not on the ground (h {float(meas[6]):.2f} m)")):
             if not ok:
-                self._event(f"arming refused: {why}", 4)
-                return False, f"arming refused: {why}"
+                return False, f"arming refused: {why}"       # the caller says so (STATUSTEXT)
         self.armed = True
         self.just_armed = True
+        self.climb_to = None
+        self.offboard_lost_t = None
         self._event("armed", 5)
         self._enter(POSITION, meas, p, "armed")
         self.hold_p = np.array(p, dtype=float)
@@ -161,6 +168,7 @@ class Modes:
             return False, "takeoff refused: in FAILSAFE"
         h = height_m if math.isfinite(height_m) and height_m > 0.0 else self.cfg["position_control"]["takeoff_height_m"]
         self._enter(POSITION, meas, p, "take-off")
+        self.offboard_lost_t = None
         self.hold_p = np.array([p[0], p[1], -h], dtype=float)
         self.climb_to = h
         self.descent_h0, self.descent_t0 = float(meas[6]), self.t     # ramp start
@@ -175,15 +183,21 @@ class Modes:
         return True, ""
 
     def position_target(self, p_c, v_c, psi_c) -> None:
-        """SET_POSITION_TARGET_LOCAL_NED: position (NED m), velocity feedforward (m/s), heading
-        (rad, NaN: keep)."""
+        """SET_POSITION_TARGET_LOCAL_NED: position (NED m), velocity feed-forward (m/s), heading
+        (rad, NaN: keep); followed in OFFBOARD."""
         self.offboard = ("position", np.array(p_c, dtype=float), np.array(v_c, dtype=float), psi_c)
         self.offboard_t = self.t
 
     def attitude_target(self, euler_c, climb_m_s) -> None:
-        """SET_ATTITUDE_TARGET: attitude (rad) and a climb rate (m/s, from the thrust field)."""
+        """SET_ATTITUDE_TARGET: attitude (rad) and a climb rate (m/s, from the thrust field);
+        followed in OFFBOARD and in ATTITUDE."""
+        if self.offboard is None or self.offboard[0] != "attitude":
+            self.hold_h = None             # from a position target: hold the height of the next tick
         self.offboard = ("attitude", np.array(euler_c, dtype=float), float(climb_m_s))
         self.offboard_t = self.t
+        if self.mode == ATTITUDE:
+            self.att_c[:] = euler_c
+            self.climb_rate = float(climb_m_s)
 
     # ------------------------------------------------------------------ the tick
     def step(self, t_s: float, meas, p, v, mocap_age_s: float, thrust_c: float) -> np.ndarray:
@@ -202,7 +216,7 @@ class Modes:
             self.events[-1] = (2, f"FAILSAFE: mocap lost {mocap_age_s:.2f} s, descending")
         if self.mode == OFFBOARD and t_s - self.offboard_t > self.cfg["offboard"]["timeout_s"]:
             self._enter(POSITION, meas, p, "offboard setpoints stopped, holding")
-            self.offboard_lost_t = t_s
+            self.offboard_lost_t = t_s     # (after _enter, which clears it)
         if self.mode == POSITION and self.offboard_lost_t is not None:
             if t_s - self.offboard_t <= self.cfg["offboard"]["timeout_s"]:
                 self.offboard_lost_t = None          # setpoints are back: the pilot may select OFFBOARD
@@ -210,9 +224,11 @@ class Modes:
                 self.offboard_lost_t = None
                 self._enter(LAND, meas, p, "no offboard setpoints, landing")
         if self.mode in (FAILSAFE, LAND):
-            ratio_ok = thrust_c < fs["landed_thrust_ratio"] * self.g
-            self.landed_timer = self.landed_timer + self.dt if ratio_ok else 0.0
             rate = fs["descent_rate_m_s"] if self.mode == FAILSAFE else pc["land_descent_m_s"]
+            # on the ground: the thrust command stays low AND the vehicle has stopped descending
+            # (the command dips too when the descent starts, in the air)
+            ratio_ok = thrust_c < fs["landed_thrust_ratio"] * self.g and abs(float(v[2])) < 0.5 * rate
+            self.landed_timer = self.landed_timer + self.dt if ratio_ok else 0.0
             overdue = t_s - self.descent_t0 > max(self.descent_h0, 0.0) / rate + fs["landing_margin_s"]
             if self.landed_timer >= fs["landed_time_s"] or overdue:
                 was = self.mode

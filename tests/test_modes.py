@@ -157,3 +157,40 @@ def test_offboard_attitude_setpoint_with_a_climb_rate():
     assert sps[-1][7] == 0.2
     assert sps[0][6] == pytest.approx(1.0 + 0.2 * DT)                 # from the height at entry
     assert sps[-1][6] - sps[0][6] == pytest.approx(9 * 0.2 * DT)      # the height target climbs
+
+
+def test_no_stale_hold_or_take_off_survives_landing_and_rearming():
+    """An offboard hold that ended in a landing, or a take-off cut short by a disarm, does not
+    act on the next flight."""
+    m = _modes()
+    p, v = np.zeros(3), np.zeros(3)
+    m.step(0.0, _meas(), p, v, 0.0, G)
+    m.arm(True, False, OK, _meas(), p, v)
+    m.takeoff(2.0, _meas(), p)
+    m.step(0.1, _meas(), p, v, 0.0, G)
+    assert m.arm(False, False, OK, _meas(), p, v)[0]           # still on the ground: disarm allowed
+    m.offboard_t, m.offboard_lost_t = 0.0, 0.05                  # as if an offboard hold were pending
+    m.arm(False, False, OK, _meas(), p, v)
+    for k in range(1, 200):
+        m.step(0.1 + k * DT, _meas(), p, v, 0.0, G)
+    m.arm(True, False, OK, _meas(), p, v)
+    sps = [m.step(1.0 + k * DT, _meas(), p, v, 0.0, G)[6] for k in range(512 * 6)]
+    assert max(sps) == 0.0 and m.mode == POSITION                 # no climb, no automatic landing
+
+
+def test_a_descent_is_not_taken_for_a_touchdown():
+    """FAILSAFE: the thrust command dips when the descent starts; while the vehicle still
+    descends that is not a landing."""
+    m = _modes()
+    p, v = np.array([0.0, 0.0, -2.0]), np.zeros(3)
+    m.step(0.0, _meas(), np.zeros(3), v, 0.0, G)
+    m.arm(True, False, OK, _meas(), np.zeros(3), v)
+    m.step(1.0, _meas(2.0), p, v, 0.6, G)                        # mocap lost
+    assert m.mode == FAILSAFE
+    descending = np.array([0.0, 0.0, m.cfg["failsafe"]["descent_rate_m_s"]])
+    for k in range(1, 512):                                      # 1 s of low thrust while descending
+        m.step(1.0 + k * DT, _meas(2.0), p, descending, 0.6, 0.3 * G)
+    assert m.mode == FAILSAFE
+    for k in range(512, 700):                                    # stopped on the ground
+        m.step(1.0 + k * DT, _meas(0.0), np.zeros(3), np.zeros(3), 0.6, 0.3 * G)
+    assert m.mode == LANDED

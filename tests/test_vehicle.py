@@ -171,6 +171,7 @@ def test_refused_commands_change_nothing(tmp_path):
                                                                     5, 5, -3, 0, 0, 0, 0, 0, 0, 0, 0))
             gcs.send(C.MAVLink_set_attitude_target_message(0, 1, 1, 0, [math.nan, 0, 0, 0], 0, 0, 0, 0.9))
             gcs.send(C.MAVLink_set_attitude_target_message(0, 1, 1, 0, [1, 0, 0, 0], 0, 0, 0, 0.5))  # valid
+            gcs.command(C.MAV_CMD_DO_SET_MODE, math.nan, math.nan)                    # NaN: refused, no crash
             st["phase"] = 2
 
     res = gcs.fly(tmp_path / "r", poll, sensors=_sensors_with_mocap_outage(tmp_path, 2.0))
@@ -179,14 +180,15 @@ def test_refused_commands_change_nothing(tmp_path):
     acks = st["acks"]
     assert acks[:9] == [(C.MAV_CMD_COMPONENT_ARM_DISARM, D), (C.MAV_CMD_NAV_TAKEOFF, D)] + \
         [(C.MAV_CMD_DO_SET_MODE, D)] * 4 + [(C.MAV_CMD_INJECT_FAILURE, D)] * 3
-    assert acks[9:] == [(C.MAV_CMD_COMPONENT_ARM_DISARM, A), (C.MAV_CMD_DO_SET_MODE, D)]
+    assert acks[9:] == [(C.MAV_CMD_COMPONENT_ARM_DISARM, A), (C.MAV_CMD_DO_SET_MODE, D), (C.MAV_CMD_DO_SET_MODE, D)]
     texts = " | ".join(st["texts"])
     for why in ("arming refused: no position fix", "takeoff refused: disarmed", "mode OFFBOARD refused: disarmed",
                 "mode 99: unknown", "mode FAILSAFE is not selectable", "only custom modes", "rotor 7",
-                "param4 (mu) not in [0, 1]", "only motors", "no setpoints streaming"):
+                "param4 (mu) not in [0, 1]", "only motors", "no setpoints streaming", "param not finite"):
         assert why in texts, why
     g = res["flightstack"]["gcs"]
-    assert g["setpoints_refused"] == 2 and g["setpoints"] == 1 and g["refused_commands"] == 10
+    assert g["setpoints_refused"] == 2 and g["setpoints"] == 1 and g["refused_commands"] == 11
+    assert res["flightstack"]["stop_reason"] == "end of flight"
     # nothing changed: no fault reached the plant, the vehicle stayed on the ground in POSITION
     assert res["sitl"]["injected_faults"] == []
     assert st["hb"].custom_mode == POSITION

@@ -27,6 +27,7 @@ counted.
 from __future__ import annotations
 
 import math
+import struct
 
 import numpy as np
 
@@ -50,6 +51,10 @@ DEFAULT_RATES_HZ = {
     mavlink.MAVLINK_MSG_ID_ESC_TELEMETRY_1_TO_4: 10.0,
     mavlink.MAVLINK_MSG_ID_DEBUG_FLOAT_ARRAY: 0.0,     # the controller internals: off until asked
 }
+#: command -> the params read as integers (they must be finite)
+_INT_PARAMS = {mavlink.MAV_CMD_SET_MESSAGE_INTERVAL: (1,), mavlink.MAV_CMD_PREFLIGHT_STORAGE: (1,),
+               mavlink.MAV_CMD_REQUEST_MESSAGE: (1,), mavlink.MAV_CMD_COMPONENT_ARM_DISARM: (1, 2),
+               mavlink.MAV_CMD_DO_SET_MODE: (1, 2), mavlink.MAV_CMD_INJECT_FAILURE: (1, 2, 3)}
 _SENSOR_IDS = {mavlink.MAVLINK_MSG_ID_HIL_SENSOR, mavlink.MAVLINK_MSG_ID_ATT_POS_MOCAP,
                mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, mavlink.MAVLINK_MSG_ID_ESC_TELEMETRY_1_TO_4}
 _HEALTH_BITS = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
@@ -80,6 +85,7 @@ class GroundStationLink:
         self.param_sets = 0
         self.param_refused = 0
         self.refused_commands = 0
+        self.malformed = 0
         self.setpoints = 0
         self.setpoints_refused = 0
 
@@ -96,7 +102,7 @@ class GroundStationLink:
                 healthy &= ~mavlink.MAV_SYS_STATUS_SENSOR_VISION_POSITION
             if s.esc_fallback:
                 healthy &= ~mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
-            return mavlink.MAVLink_sys_status_message(_HEALTH_BITS, _HEALTH_BITS, healthy, 0, 0, -1, -1, 0,
+            return mavlink.MAVLink_sys_status_message(_HEALTH_BITS, _HEALTH_BITS, healthy, 0, 0xFFFF, -1, -1, 0,
                                                       self.link.stats.refused() % 65536, 0, 0, 0, 0)
         if mid == mavlink.MAVLINK_MSG_ID_ATTITUDE:
             return mavlink.MAVLink_attitude_message(ms, float(meas[3]), float(meas[4]), float(meas[5]),
@@ -118,7 +124,7 @@ class GroundStationLink:
         if mid == mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW:
             w = s.controller.output[31:35]
             pwm = [int(1000 + 1000 * min(max((wi - s.w_min) / (s.w_max - s.w_min), 0.0), 1.0)) for wi in w]
-            return mavlink.MAVLink_servo_output_raw_message(int(t_s * 1e6), 0, *pwm, 0, 0, 0, 0)
+            return mavlink.MAVLink_servo_output_raw_message(int(t_s * 1e6) & 0xFFFFFFFF, 0, *pwm, 0, 0, 0, 0)
         if mid == mavlink.MAVLINK_MSG_ID_ESC_TELEMETRY_1_TO_4:
             rpm = [int(round(x * 60.0 / (2 * math.pi))) for x in meas[9:13]]
             return mavlink.MAVLink_esc_telemetry_1_to_4_message([0] * 4, [0] * 4, [0] * 4, [0] * 4,
@@ -138,6 +144,12 @@ class GroundStationLink:
         if m.target_system not in (0, own) or m.target_component not in (0, mavlink.MAV_COMP_ID_AUTOPILOT1):
             return                                            # not for us: no answer (MAVLink rule)
         c = m.command
+        used = _INT_PARAMS.get(c, ())
+        if any(not math.isfinite(getattr(m, f"param{i}")) for i in used):
+            self._ack(c, mavlink.MAV_RESULT_DENIED, m)         # a NaN or infinity where a number is needed
+            self.refused_commands += 1
+            self.stack.statustext(mavlink.MAV_SEVERITY_WARNING, f"command {c} refused: param not finite")
+            return
         if c == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
             mid, us = int(m.param1), m.param2
             if mid not in self.interval_s or not math.isfinite(us):
@@ -309,19 +321,31 @@ class GroundStationLink:
         """Handle ground-station input and send the streams that are due (a loop-rate task)."""
         if self.link.wait(0.0):
             for m in self.link.receive():
-                mid = m.get_msgId()
-                if mid in _SENSOR_IDS:
-                    self.sensor_spoofs += 1                    # sensors come from the plant link only
-                elif mid == mavlink.MAVLINK_MSG_ID_COMMAND_LONG:
-                    self._command(m, t_s)
-                elif mid in (mavlink.MAVLINK_MSG_ID_PARAM_REQUEST_LIST, mavlink.MAVLINK_MSG_ID_PARAM_REQUEST_READ,
-                             mavlink.MAVLINK_MSG_ID_PARAM_SET):
-                    self._parameter(m)
-                elif mid in (mavlink.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED,
-                             mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET):
-                    self._offboard(m)
-                elif mid == mavlink.MAVLINK_MSG_ID_SET_MODE:
-                    self._set_mode_message(m)
+                try:
+                    self._handle(m, t_s)
+                except (ValueError, OverflowError, TypeError, struct.error) as exc:
+                    self.malformed += 1                        # never let one message stop the loop
+                    self.stack.statustext(mavlink.MAV_SEVERITY_WARNING,
+                                          f"{m.get_type()} refused: {str(exc)[:60]}")
+        self._streams(t_s)
+
+    def _handle(self, m, t_s: float) -> None:
+        """One message from the ground station."""
+        mid = m.get_msgId()
+        if mid in _SENSOR_IDS:
+            self.sensor_spoofs += 1                            # sensors come from the plant link only
+        elif mid == mavlink.MAVLINK_MSG_ID_COMMAND_LONG:
+            self._command(m, t_s)
+        elif mid in (mavlink.MAVLINK_MSG_ID_PARAM_REQUEST_LIST, mavlink.MAVLINK_MSG_ID_PARAM_REQUEST_READ,
+                     mavlink.MAVLINK_MSG_ID_PARAM_SET):
+            self._parameter(m)
+        elif mid in (mavlink.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED, mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET):
+            self._offboard(m)
+        elif mid == mavlink.MAVLINK_MSG_ID_SET_MODE:
+            self._set_mode_message(m)
+
+    def _streams(self, t_s: float) -> None:
+        """Parameters still to list, and the telemetry streams that are due."""
         if self._param_queue:                                  # paced: a few per tick
             batch, self._param_queue = self._param_queue[:8], self._param_queue[8:]
             self.link.send(*(self.params.value_message(i) for i in batch))
