@@ -49,6 +49,8 @@ figures: $(STAMP)
 bench: $(STAMP)
 	$(VENV)/bin/python benchmarks/bench_fly.py
 	$(VENV)/bin/python benchmarks/bench_mavlink.py --realtime-s 60
+	$(VENV)/bin/python benchmarks/bench_mavlink.py --realtime-s 60 --gcs-full-rate
+	$(VENV)/bin/python benchmarks/bench_analysis.py
 
 clean:
 	rm -rf $(VENV) runs

@@ -9,11 +9,10 @@ in-process runner -> HIL_ACTUATOR_CONTROLS.
 Lockstep (default): every HIL_SENSOR is answered before the plant steps; the clock is the plant's.
 Real time (``--realtime``): a wall-clock loop at the loop rate uses the newest IMU sample.
 
-Modes: MISSION (the scenario's commands), FAILSAFE (mocap older than ``mocap_timeout_s``: level
-at the current heading, descend at ``descent_rate_m_s``), LANDED (motors to idle, once the thrust
-command stays below ``landed_thrust_ratio`` g for ``landed_time_s``, or ``landing_margin_s``
-after the descent from the failsafe height should have ended), and a motors-safe state when the
-IMU falls silent in real time.
+Modes, arming, take-off and landing, offboard setpoints and the failsafes that land the vehicle
+are ``flightstack.modes`` (a pure state machine this process feeds every tick); the
+ground-station link is ``flightstack.link.gcs``. In real time, IMU silence sends the motors to a
+safe state.
 """
 from __future__ import annotations
 
