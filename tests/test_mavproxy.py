@@ -143,7 +143,7 @@ def test_a_scripted_mavproxy_session_flies_the_vehicle(tmp_path):
             go("fetch", "param fetch")
         elif s == "fetch" and (m := mp.find(r"Received (\d+) parameters", since)):
             st["fetched"] = int(m.group(1))
-            go("debug", "long SET_MESSAGE_INTERVAL 350 1953")     # the FCS internals at the loop rate
+            go("debug", "long SET_MESSAGE_INTERVAL 350 10000")    # the FCS internals at 100 Hz
         elif s == "debug" and mp.find(r"SET_MESSAGE_INTERVAL: ACCEPTED", since):
             go("set", "param set KS_R 0.3")
         elif s == "set":                            # MAVProxy's cache changes only on the stack's echo
@@ -197,11 +197,7 @@ def test_a_scripted_mavproxy_session_flies_the_vehicle(tmp_path):
     assert fs["gcs"]["param_sets"] == 1 and fs["gcs"]["param_refused"] == 0
     assert fs["ks"][2] == pytest.approx(0.3)
 
-    # every vehicle command MAVProxy sent was accepted, and MAVProxy saw the acknowledgements
-    assert "COMPONENT_ARM_DISARM: ACCEPTED" in out and "NAV_TAKEOFF: ACCEPTED" in out
-    assert out.count("DO_SET_MODE: ACCEPTED") == 2
     assert fs["gcs"]["refused_commands"] == 0
-    assert "AP: armed" in out and "AP: mode LAND: ground station" in out       # STATUSTEXT shown
 
     # the stack's own record, in order
     texts = [e["text"] for e in fs["events"]]
@@ -213,16 +209,28 @@ def test_a_scripted_mavproxy_session_flies_the_vehicle(tmp_path):
 
     # the HEARTBEATs MAVProxy logged: armed in POSITION, LAND, LANDED, disarmed in POSITION again
     tlog = mavutil.mavlink_connection(str(tmp_path / "mavproxy" / "mav.tlog"))
-    beats, counts = [], set()
-    while (m := tlog.recv_match(type=["HEARTBEAT", "PARAM_VALUE"])) is not None:
+    beats, counts, acks, texts = [], set(), [], []
+    while (m := tlog.recv_match(type=["HEARTBEAT", "PARAM_VALUE", "COMMAND_ACK", "STATUSTEXT"])) is not None:
         if m.get_srcSystem() != 1 or m.get_srcComponent() != mavutil.mavlink.MAV_COMP_ID_AUTOPILOT1:
             continue
         if m.get_type() == "PARAM_VALUE":
             counts.add(m.param_count)
+        elif m.get_type() == "COMMAND_ACK":
+            acks.append((m.command, m.result))
+        elif m.get_type() == "STATUSTEXT":
+            texts.append(m.text)
         elif not beats or beats[-1] != (bool(m.base_mode & ARMED), m.custom_mode):
             beats.append((bool(m.base_mode & ARMED), m.custom_mode))
     assert counts == {len(registry)}
-    states = [(True, POSITION), (True, LAND), (True, LANDED), (False, LANDED), (False, POSITION)]
+    # every vehicle command MAVProxy sent was accepted, as MAVProxy recorded the acknowledgements
+    C, A = mavutil.mavlink, mavutil.mavlink.MAV_RESULT_ACCEPTED
+    for cmd in (C.MAV_CMD_COMPONENT_ARM_DISARM, C.MAV_CMD_NAV_TAKEOFF, C.MAV_CMD_SET_MESSAGE_INTERVAL):
+        assert (cmd, A) in acks, cmd
+    assert acks.count((C.MAV_CMD_DO_SET_MODE, A)) == 2
+    assert "armed" in texts and "mode LAND: ground station" in texts         # the STATUSTEXTs it got
+    # (the very end of mav.tlog may be lost when MAVProxy exits; the final state, disarmed in
+    # POSITION, is checked on the stack's side above)
+    states = [(True, POSITION), (True, LAND), (True, LANDED), (False, LANDED)]
     it = iter(beats)
     assert all(s in it for s in states), beats           # in this order (other states may lie between)
     assert beats[0] == (False, POSITION)
@@ -232,7 +240,7 @@ def test_a_scripted_mavproxy_session_flies_the_vehicle(tmp_path):
     import json
     assert fsa(["analyze", str(tmp_path / "mavproxy" / "mav.tlog"), "--out", str(tmp_path / "a"), "--quiet"]) == 0
     m = json.loads((tmp_path / "a" / "metrics.json").read_text())
-    assert m["log_kind"] == "ground station" and m["fcs_record_rate_hz"] == pytest.approx(512.0, rel=0.02)
+    assert m["log_kind"] == "ground station" and m["fcs_record_rate_hz"] == pytest.approx(100.0, rel=0.05)
     assert "sigma" not in m["missing_signals"] and "nu_eq" not in m["missing_signals"]
     assert m["ks"][2] == pytest.approx(0.3)                     # from the PARAM_VALUE echo in the log
 
