@@ -49,10 +49,9 @@ import math
 import numpy as np
 
 from flightstack.control.outer import wrap_pi
-from flightstack.link.telemetry import DEBUG_NAME
 from flightstack.params import STUDY_SCHEMA
 
-from .flightlog import CHANNELS, FlightLog, Signal
+from .flightlog import CHANNELS, FlightLog, Signal, fcs_records
 from .metrics import FROM_S, HEIGHT_FROM_S, euler_rms, rms, sliding_band, sliding_lost_time
 
 __all__ = ["analysis_metrics", "gain_advice", "summary_markdown", "gains_text", "compare_markdown",
@@ -365,10 +364,9 @@ def _events(log: FlightLog, timing) -> dict:
         tk = {"count": int(t.size), "rate_hz": rate, "gaps": int(np.count_nonzero(gaps)),
               "missing_ticks": int(np.sum(np.round(d[gaps] / per) - 1)) if gaps.any() else 0,
               "max_interval_s": float(d.max()) if d.size else None}
-        dbg = tl.get("DEBUG_FLOAT_ARRAY")
-        fcs = dbg.data["name"] == DEBUG_NAME
-        stamps = dbg.stamp_us[fcs]
-        lag = stamps - dbg.data["time_usec"][fcs].astype(np.int64)
+        fcs = fcs_records(tl)
+        stamps = fcs.stamp_us
+        lag = stamps - fcs.data["time_usec"].astype(np.int64)
         if np.ptp(lag) == 0:
             tk["timing"] = "lockstep: the log stamps are the simulated clock (no wall-clock timing in the log)"
         else:

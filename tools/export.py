@@ -21,7 +21,7 @@ import numpy as np
 
 from flightstack.link.telemetry import DEBUG_LAYOUT, DEBUG_NAME
 
-from .flightlog import latlon_to_ned_arrays, statustexts, quat_to_euler_rad
+from .flightlog import statustexts, truth_values
 from .tlogread import TlogData
 
 __all__ = ["export_csv", "debug_columns", "FILE_NAMES"]
@@ -165,11 +165,9 @@ def export_csv(tl: TlogData, out_dir) -> dict:
                 for lo in range(0, len(m), _BLOCK):
                     hi = min(lo + _BLOCK, len(m))
                     d = m.data[lo:hi]
-                    eul = quat_to_euler_rad(d["attitude_quaternion"])
-                    x, y = latlon_to_ned_arrays(d["lat"].astype(float), d["lon"].astype(float))
-                    yield np.column_stack([d["time_usec"] * 1e-6, eul, d["rollspeed"], d["pitchspeed"],
-                                           d["yawspeed"], x, y, -d["alt"] * 1e-3, d["vx"] * 0.01, d["vy"] * 0.01,
-                                           d["vz"] * 0.01])
+                    tv = truth_values(d)
+                    yield np.column_stack([d["time_usec"] * 1e-6, tv["euler_rad"], tv["rates_rad_s"],
+                                           tv["position_ned_m"], tv["velocity_ned_m_s"]])
             written["truth.csv"] = _write(out / "truth.csv", [
                 "t_s", "phi_rad", "theta_rad", "psi_rad", "p_rad_s", "q_rad_s", "r_rad_s", "x_ned_m", "y_ned_m",
                 "z_ned_m", "vx_ned_m_s", "vy_ned_m_s", "vz_ned_m_s"], tblocks(), ["%.10g"] + ["%.9g"] * 12)
