@@ -1,4 +1,4 @@
-"""The ground-station link (first part of issue 4): a vehicle as ground stations expect it.
+"""The ground-station link (issue 4): a vehicle as ground stations expect it.
 
 A separate MAVLink UDP endpoint of the flight stack. It sends, from component 1
 (MAV_COMP_ID_AUTOPILOT1): HEARTBEAT at 1 Hz (MAV_TYPE_QUADROTOR, MAV_AUTOPILOT_GENERIC, armed and
