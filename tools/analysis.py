@@ -547,7 +547,7 @@ def summary_markdown(m: dict, figures: list, skipped: dict, adv: dict | None = N
     pk, rc = m["peak_transient"] or {}, m["recovery_time_s"] or {}
     L.append(f"| peak transient in {TRANSIENT_WINDOW_S:g} s after the fault [deg] | "
              + " | ".join(_vec(pk.get(f"{k}_deg")) for k in _ANGLES) + f" | {_vec(pk.get('height_m'))} |")
-    L.append(f"| recovery time [s] | " + " | ".join(_vec(rc.get(k)) for k in _ANGLES) + f" | {_vec(rc.get('height'))} |")
+    L.append("| recovery time [s] | " + " | ".join(_vec(rc.get(k)) for k in _ANGLES) + f" | {_vec(rc.get('height'))} |")
     L += ["", f"Recovery: the time after the fault from which the error stays within max({RECOVERY_FACTOR:g} x "
               f"its pre-fault RMS, 1 deg | 0.05 m) for {RECOVERY_HOLD_S:g} s ('-': never, or no fault time). "
               f"Sources: " + "; ".join(f"{k}: {v}" for k, v in m["tracking_sources"].items()), ""]

@@ -79,7 +79,14 @@ def _mark_fault(ax, logs, colors):
             ax.axvline(tf, color=colors[j % len(colors)] if len(logs) > 1 else "0.4", ls="--", lw=0.8)
 
 
-def _finish(fig, axes, path, logs, colors, legend=True, fault=True):
+def _finish(fig, axes, path, logs, colors, titles=(), xlabel="t [s]", legend=True, fault=True):
+    """Titles on the top row (one per column), ``xlabel`` on the bottom row, grid, fault marks,
+    legend; save to ``path`` and close. Returns ``path``."""
+    grid = np.asarray(axes).reshape(np.shape(axes)[0], -1)
+    for ax, t in zip(grid[0], titles):
+        ax.set_title(t, fontsize=9)
+    for ax in grid[-1]:
+        ax.set_xlabel(xlabel)
     for ax in np.ravel(axes):
         ax.grid(True, lw=0.3)
         if fault:
@@ -93,6 +100,7 @@ def _finish(fig, axes, path, logs, colors, legend=True, fault=True):
                         hspace=0.18, wspace=0.32)   # fixed margins: tight_layout costs seconds per figure
     fig.savefig(path, dpi=110)
     plt.close(fig)
+    return path
 
 
 def write_analysis_figures(logs: list, out_dir, title: str = "") -> tuple[list, dict]:
@@ -134,11 +142,8 @@ def write_analysis_figures(logs: list, out_dir, title: str = "") -> tuple[list, 
                 _plot(axes[3], lg["height_m"].t_s, lg["height_m"].values, color=c, lw=1.0)
         for ax, n in zip(axes, names):
             ax.set_ylabel(n)
-        axes[0].set_title("attitude and height tracking" + suffix, fontsize=9)
-        axes[-1].set_xlabel("t [s]")
-        p = out / "tracking.png"
-        _finish(fig, axes, p, logs, colors)
-        written.append(p)
+        written.append(_finish(fig, axes, out / "tracking.png", logs, colors,
+                               titles=("attitude and height tracking" + suffix,)))
     else:
         skipped["tracking.png"] = "no attitude or height in any log"
 
@@ -162,13 +167,8 @@ def write_analysis_figures(logs: list, out_dir, title: str = "") -> tuple[list, 
         for i in range(4):
             axes[i, 0].set_ylabel(r"$\sigma$ " + _CH[i])
             axes[i, 1].set_ylabel(r"$s$ " + _CH[i])
-        axes[0, 0].set_title("sliding variables" + suffix, fontsize=9)
-        axes[0, 1].set_title("s (band F K_s dt dotted)" if not multi else "s", fontsize=9)
-        axes[-1, 0].set_xlabel("t [s]")
-        axes[-1, 1].set_xlabel("t [s]")
-        p = out / "sliding.png"
-        _finish(fig, axes, p, logs, colors)
-        written.append(p)
+        written.append(_finish(fig, axes, out / "sliding.png", logs, colors,
+                               titles=("sliding variables" + suffix, "s (band F K_s dt dotted)" if not multi else "s")))
     else:
         skipped["sliding.png"] = "sigma and s are only in the flight stack's tlog (DEBUG_FLOAT_ARRAY FCS)"
 
@@ -191,11 +191,8 @@ def write_analysis_figures(logs: list, out_dir, title: str = "") -> tuple[list, 
         units = (r"[rad/s$^2$]",) * 3 + (r"[m/s$^2$]",)
         for i in range(4):
             axes[i].set_ylabel(r"$\hat\nu_{eq}$ " + _CH[i] + " " + units[i])
-        axes[0].set_title(r"observed perturbation $\hat\nu_{eq}$ ($\pm K_s$ dotted)" + suffix, fontsize=9)
-        axes[-1].set_xlabel("t [s]")
-        p = out / "nu_eq.png"
-        _finish(fig, axes, p, logs, colors)
-        written.append(p)
+        written.append(_finish(fig, axes, out / "nu_eq.png", logs, colors,
+                               titles=(r"observed perturbation $\hat\nu_{eq}$ ($\pm K_s$ dotted)" + suffix,)))
     else:
         skipped["nu_eq.png"] = "nu_eq is only in the flight stack's tlog (DEBUG_FLOAT_ARRAY FCS), and only with an SMDO"
 
@@ -220,11 +217,8 @@ def write_analysis_figures(logs: list, out_dir, title: str = "") -> tuple[list, 
             axes[i].axhline(lo, color="r", lw=0.6, ls=":")
             axes[i].axhline(hi, color="r", lw=0.6, ls=":")
             axes[i].set_ylabel(rf"$\omega_{i + 1}$ [rpm]")
-        axes[0].set_title("rotor speeds: measured (ESC), commands light, limits dotted" + suffix, fontsize=9)
-        axes[-1].set_xlabel("t [s]")
-        p = out / "rotors.png"
-        _finish(fig, axes, p, logs, colors)
-        written.append(p)
+        written.append(_finish(fig, axes, out / "rotors.png", logs, colors,
+                               titles=("rotor speeds: measured (ESC), commands light, limits dotted" + suffix,)))
     else:
         skipped["rotors.png"] = "no ESC_TELEMETRY_1_TO_4, no rotor commands in any log"
 
@@ -250,14 +244,9 @@ def write_analysis_figures(logs: list, out_dir, title: str = "") -> tuple[list, 
                 drawn = True
         for i in range(4):
             axes[i, 0].set_ylabel(rf"rotor {i + 1}" + "\n" + r"PSD [(rad/s)$^4$/Hz]")
-        axes[0, 0].set_title(r"PSD of $u_s$ (SMC/SMDO part)" + suffix, fontsize=9)
-        axes[0, 1].set_title(r"PSD of $u$ (whole command)", fontsize=9)
-        axes[-1, 0].set_xlabel("f [Hz]")
-        axes[-1, 1].set_xlabel("f [Hz]")
-        p = out / "psd.png"
         if drawn:
-            _finish(fig, axes, p, logs, colors, fault=False)
-            written.append(p)
+            written.append(_finish(fig, axes, out / "psd.png", logs, colors, xlabel="f [Hz]", fault=False,
+                                   titles=(r"PSD of $u_s$ (SMC/SMDO part)" + suffix, r"PSD of $u$ (whole command)")))
         else:
             plt.close(fig)
             skipped["psd.png"] = "fewer than 64 ticks after 1 s"
