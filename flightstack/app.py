@@ -33,9 +33,9 @@ from flightstack.control.setpoints import setpoints_on_grid
 from flightstack.estimation.ins import Ins, fill_measurement
 from flightstack.jit import bound_kernel
 from flightstack.link.codec import Signing, load_signing_key
-from flightstack.link.mavio import MavUdp, TlogWriter, mavlink, parse_address, write_text_atomic
+from flightstack.link.mavio import MavUdp, TlogWriter, mavlink, parse_address, start_or_report, write_text_atomic
 from flightstack.link.parameters import ParameterTable
-from flightstack.link.telemetry import (DEBUG_LAYOUT, DEBUG_NAME, DEBUG_SIZE, END_OF_FLIGHT,
+from flightstack.link.telemetry import (DEBUG_LAYOUT, DEBUG_NAME, END_OF_FLIGHT,
                                         controls_from_speeds, statustext_messages)
 from flightstack.loop import LockstepClock, PeriodMeter, Scheduler, WallClock
 from flightstack.modes import FAILSAFE, LANDED, Modes
@@ -488,20 +488,18 @@ def main(argv=None) -> int:
                    help="MAVLink 2 signing key file (64 hex characters or a passphrase) for both links: "
                         "sign everything sent, refuse unsigned, wrongly signed and replayed input")
     a = p.parse_args(argv)
-    try:
+
+    def make():
         try:
             ks = parse_ks(a.ks) if a.ks else None
         except ValueError as exc:
             raise ValueError(f"--ks: {exc}") from None
-        fs = FlightStack(a.scenario, a.controller, a.params, parse_address(a.plant, "--plant"), a.log,
-                         a.realtime, ks, parse_address(a.bind, "--bind", allow_any_port=True) if a.bind else None,
-                         parse_address(a.gcs, "--gcs") if a.gcs and a.gcs != "none" else None,
-                         load_signing_key(a.signing_key) if a.signing_key else None)
-    except (ParamError, ValueError) as exc:
-        print(f"flightstack: error: {exc}", file=sys.stderr)
-        return 2
-    except OSError as exc:
-        print(f"flightstack: error: --bind {a.bind}: {exc.strerror}", file=sys.stderr)
+        return FlightStack(a.scenario, a.controller, a.params, parse_address(a.plant, "--plant"), a.log,
+                           a.realtime, ks, parse_address(a.bind, "--bind", allow_any_port=True) if a.bind else None,
+                           parse_address(a.gcs, "--gcs") if a.gcs and a.gcs != "none" else None,
+                           load_signing_key(a.signing_key) if a.signing_key else None)
+    fs = start_or_report("flightstack", a.bind, make)
+    if fs is None:
         return 2
     rc = fs.run()
     s = fs.stats

@@ -30,17 +30,16 @@ from numba import njit
 from flightstack.config import load_scenario, load_sensors
 from flightstack.jit import bound_kernel
 from flightstack.link.codec import Signing, load_signing_key
-from flightstack.link.mavio import MavUdp, TlogWriter, mavlink, parse_address, write_text_atomic
-from flightstack.link.telemetry import END_OF_FLIGHT, ned_to_latlon, speeds_from_controls
+from flightstack.link.mavio import MavUdp, TlogWriter, mavlink, parse_address, start_or_report, write_text_atomic
+from flightstack.link.telemetry import END_OF_FLIGHT, esc_rpm, ned_to_latlon, speeds_from_controls
 from flightstack.loop import LockstepClock, WallClock
-from flightstack.params import ParamError
 from tools.history import History, save_history
 
 from .fly import _crash_code, _initial
 from .rotors import effectiveness_at
 from .sensors.imu import Imu
 from .sensors.wifi import WifiLink
-from .vehicle import OUT_SIZE, advance, build_plant_params, initial_state, quat_to_euler
+from .vehicle import OUT_SIZE, advance, build_plant_params, quat_to_euler
 from .wind import wind_on_grid
 
 __all__ = ["PlantProcess", "main"]
@@ -164,8 +163,7 @@ class PlantProcess:
             if t_s * e["rate_hz"] + 1e-9 >= self._next_esc:
                 self._next_esc = int(math.floor(t_s * e["rate_hz"] + 1e-9)) + 1
                 w = x[13:17] * (1.0 + self.rng_esc.standard_normal(4) * e["noise_rel"]) if e["noise_rel"] else x[13:17]
-                self._esc_queue.append((t_s + e["delay_s"], [max(0, min(65535, int(round(v * 60.0 / (2 * math.pi)))))
-                                                             for v in w.tolist()]))
+                self._esc_queue.append((t_s + e["delay_s"], esc_rpm(w.tolist())))
             while self._esc_queue and self._esc_queue[0][0] <= t_s + 1e-12:
                 rpm = self._esc_queue.pop(0)[1]          # wire order: voltage, current, total, rpm, count, temp.
                 pkts.append(encode(mavlink.MAVLink_esc_telemetry_1_to_4_message, *_ZEROS12, *rpm, *_ZEROS8))
@@ -355,15 +353,10 @@ class PlantProcess:
 
 
 def main_run(args) -> int:
-    try:
-        key = load_signing_key(args.signing_key) if args.signing_key else None
-        p = PlantProcess(args.scenario, args.sensors, parse_address(args.bind, "--bind", allow_any_port=True), args.log,
-                         args.realtime, signing_key=key)
-    except (ParamError, ValueError) as exc:
-        print(f"sitl: error: {exc}", file=sys.stderr)
-        return 2
-    except OSError as exc:
-        print(f"sitl: error: --bind {args.bind}: {exc.strerror}", file=sys.stderr)
+    p = start_or_report("sitl", args.bind, lambda: PlantProcess(
+        args.scenario, args.sensors, parse_address(args.bind, "--bind", allow_any_port=True), args.log,
+        args.realtime, signing_key=load_signing_key(args.signing_key) if args.signing_key else None))
+    if p is None:
         return 2
     rc = p.run()
     print(f"sitl: {p.k} ticks, stopped: {p.stop_reason}; refused input: {p.link.stats.refused()}; "

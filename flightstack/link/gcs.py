@@ -35,7 +35,7 @@ from ..control.outer import euler_to_quat
 from ..modes import FORCE_DISARM
 from .codec import Signing
 from .mavio import MavUdp, mavlink
-from .telemetry import DEBUG_NAME
+from .telemetry import DEBUG_NAME, esc_rpm
 
 __all__ = ["DEFAULT_RATES_HZ", "GroundStationLink"]
 
@@ -126,9 +126,8 @@ class GroundStationLink:
             pwm = [int(1000 + 1000 * min(max((wi - s.w_min) / (s.w_max - s.w_min), 0.0), 1.0)) for wi in w]
             return mavlink.MAVLink_servo_output_raw_message(int(t_s * 1e6) & 0xFFFFFFFF, 0, *pwm, 0, 0, 0, 0)
         if mid == mavlink.MAVLINK_MSG_ID_ESC_TELEMETRY_1_TO_4:
-            rpm = [int(round(x * 60.0 / (2 * math.pi))) for x in meas[9:13]]
             return mavlink.MAVLink_esc_telemetry_1_to_4_message([0] * 4, [0] * 4, [0] * 4, [0] * 4,
-                                                                [max(0, min(65535, r)) for r in rpm], [0] * 4)
+                                                                esc_rpm(meas[9:13]), [0] * 4)
         if mid == mavlink.MAVLINK_MSG_ID_DEBUG_FLOAT_ARRAY:        # the tick's internals (DEBUG_LAYOUT)
             return mavlink.MAVLink_debug_float_array_message(s.imu_time_us, DEBUG_NAME, 1, s._debug.tolist())
         return None
@@ -138,17 +137,20 @@ class GroundStationLink:
         self.link.send(mavlink.MAVLink_command_ack_message(command, result, 0, 0, m.get_srcSystem(),
                                                           m.get_srcComponent()))
 
+    def _deny(self, m, why: str) -> None:
+        """A vehicle command refused: COMMAND_ACK DENIED, counted, and a STATUSTEXT saying why."""
+        self._ack(m.command, mavlink.MAV_RESULT_DENIED, m)
+        self.refused_commands += 1
+        self.stack.statustext(mavlink.MAV_SEVERITY_WARNING, why)
+
     def _command(self, m, t_s: float) -> None:
         self.commands += 1
-        own = self.stack.cfg["stack"]["system_id"]
-        if m.target_system not in (0, own) or m.target_component not in (0, mavlink.MAV_COMP_ID_AUTOPILOT1):
+        if not self._for_us(m):
             return                                            # not for us: no answer (MAVLink rule)
         c = m.command
-        used = _INT_PARAMS.get(c, ())
-        if any(not math.isfinite(getattr(m, f"param{i}")) for i in used):
-            self._ack(c, mavlink.MAV_RESULT_DENIED, m)         # a NaN or infinity where a number is needed
-            self.refused_commands += 1
-            self.stack.statustext(mavlink.MAV_SEVERITY_WARNING, f"command {c} refused: param not finite")
+        own = self.stack.cfg["stack"]["system_id"]
+        if any(not math.isfinite(getattr(m, f"param{i}")) for i in _INT_PARAMS.get(c, ())):
+            self._deny(m, f"command {c} refused: param not finite")   # NaN or inf where a number is needed
             return
         if c == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
             mid, us = int(m.param1), m.param2
@@ -191,10 +193,10 @@ class GroundStationLink:
             self.link.send(self._message(int(m.param1), t_s))
         elif c in self._VEHICLE_COMMANDS:
             ok, why = self._VEHICLE_COMMANDS[c](self, m)
-            self._ack(c, mavlink.MAV_RESULT_ACCEPTED if ok else mavlink.MAV_RESULT_DENIED, m)
-            if not ok:
-                self.refused_commands += 1
-                self.stack.statustext(mavlink.MAV_SEVERITY_WARNING, why)
+            if ok:
+                self._ack(c, mavlink.MAV_RESULT_ACCEPTED, m)
+            else:
+                self._deny(m, why)
         else:
             self._ack(c, mavlink.MAV_RESULT_UNSUPPORTED, m)
 

@@ -19,6 +19,7 @@ import os
 import select
 import socket
 import struct
+import sys
 import time
 from dataclasses import dataclass, field
 
@@ -26,7 +27,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from .codec import Codec, CodecError, RawPacket, Signing
 
-__all__ = ["mavlink", "write_text_atomic", "TlogWriter", "LinkStats", "MavUdp", "parse_address"]
+__all__ = ["mavlink", "write_text_atomic", "TlogWriter", "LinkStats", "MavUdp", "parse_address", "start_or_report"]
 
 _STAMP = struct.Struct(">Q")
 
@@ -39,6 +40,19 @@ def parse_address(text: str, what: str, allow_any_port: bool = False) -> tuple[s
     if not sep or not port.isdigit() or not lo <= int(port) < 65536:
         raise ValueError(f"{what}: expected HOST:PORT with a port in {lo}..65535, got {text!r}")
     return host or "127.0.0.1", int(port)
+
+
+def start_or_report(prog: str, bind_text, make):
+    """``make()`` (a process object that loads parameter files and binds a socket), or None
+    after one line on stderr saying what was wrong: a refused file, key or option (ParamError is a
+    ValueError), or a ``--bind`` address that cannot be bound. No traceback for user mistakes."""
+    try:
+        return make()
+    except ValueError as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+    except OSError as exc:
+        print(f"{prog}: error: --bind {bind_text}: {exc.strerror}", file=sys.stderr)
+    return None
 
 
 def write_text_atomic(path, text: str) -> None:
@@ -150,7 +164,7 @@ class MavUdp:
         ids = {getattr(mavlink, f"MAVLINK_MSG_ID_{name}") for name in log_only_types}
         self._unpack_ids = {i for i in mavlink.mavlink_map if i not in ids} if ids else None
         self._unlogged = []
-        self._log_codec = Codec(system_id, component_id)       # log-only packets: own sequence, unsigned
+        self.log_codec = Codec(system_id, component_id)        # log-only packets: own sequence, unsigned
         self.mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
         self.mav.robust_parsing = True                         # MAVLink 1 and damaged datagram tails
         self.accept_system = accept_system
@@ -200,17 +214,12 @@ class MavUdp:
     def log_only(self, msg) -> None:
         """Write ``msg`` to the tlog without sending it (stack internals for the analysis)."""
         if self.tlog is not None:
-            self.tlog.write(self.clock_us(), self._log_codec.encode(msg))
+            self.tlog.write(self.clock_us(), self.log_codec.encode(msg))
 
     def log_packet(self, pkt: bytes) -> None:
         """Write a packet encoded with :attr:`log_codec` to the tlog (not sent)."""
         if self.tlog is not None:
             self.tlog.write(self.clock_us(), pkt)
-
-    @property
-    def log_codec(self) -> Codec:
-        """The codec of log-only packets (their own sequence, never signed)."""
-        return self._log_codec
 
     def log_received(self, msgs) -> None:
         """Write accepted received messages to the tlog now (see ``receive(log=False)``)."""

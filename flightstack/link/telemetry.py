@@ -32,7 +32,7 @@ from .mavio import mavlink
 
 __all__ = ["DEBUG_NAME", "DEBUG_LAYOUT", "DEBUG_SIZE", "MODES", "controls_from_speeds",
            "speeds_from_controls", "ned_to_latlon", "latlon_to_ned", "REF_LAT_DEG", "REF_LON_DEG",
-           "END_OF_FLIGHT", "statustext_messages"]
+           "END_OF_FLIGHT", "statustext_messages", "esc_rpm"]
 
 DEBUG_NAME = b"FCS"
 #: name -> slice in the DEBUG_FLOAT_ARRAY data (channels p, q, r, T/m for 4-vectors)
@@ -65,6 +65,11 @@ def controls_from_speeds(w_cmd: np.ndarray, w_min: float, w_max: float, c: list 
 def speeds_from_controls(controls, w_min: float, w_max: float) -> np.ndarray:
     """Rotor-speed commands (4,), rad/s, from HIL_ACTUATOR_CONTROLS ``controls``."""
     return np.array([w_min + min(max(controls[i], 0.0), 1.0) * (w_max - w_min) for i in range(4)])
+
+
+def esc_rpm(speeds_rad_s) -> list:
+    """ESC_TELEMETRY_1_TO_4 ``rpm`` values (uint16) of rotor speeds in rad/s."""
+    return [max(0, min(65535, int(round(float(w) * 60.0 / (2.0 * math.pi))))) for w in speeds_rad_s]
 
 
 def ned_to_latlon(x_m: float, y_m: float):
