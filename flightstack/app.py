@@ -35,8 +35,9 @@ from flightstack.jit import bound_kernel
 from flightstack.link.codec import Signing, load_signing_key
 from flightstack.link.mavio import MavUdp, TlogWriter, mavlink, parse_address, start_or_report, write_text_atomic
 from flightstack.link.parameters import ParameterTable
-from flightstack.link.telemetry import (DEBUG_LAYOUT, DEBUG_NAME, END_OF_FLIGHT,
-                                        controls_from_speeds, statustext_messages)
+from flightstack.link import wire
+from flightstack.link.telemetry import (DEBUG_LAYOUT, DEBUG_NAME, END_OF_FLIGHT, controls_from_speeds,
+                                        imu_from_hil_sensor, statustext_messages)
 from flightstack.loop import LockstepClock, PeriodMeter, Scheduler, WallClock
 from flightstack.modes import FAILSAFE, LANDED, Modes
 from flightstack.params import ParamError, dump_yaml, parse_ks
@@ -46,6 +47,8 @@ __all__ = ["FlightStack", "main"]
 
 RPM_TO_RAD_S = 2.0 * math.pi / 60.0
 LOG_EPOCH_UNIX_S = 1.7e9          # lockstep tlog stamps: this epoch + simulated time
+_ACTUATORS = wire.layout(mavlink.MAVLink_hil_actuator_controls_message)
+_DEBUG = wire.layout(mavlink.MAVLink_debug_float_array_message)
 
 
 class FlightStack:
@@ -104,6 +107,7 @@ class FlightStack:
         self.link = MavUdp(bind, plant, st["system_id"], mavlink.MAV_COMP_ID_AUTOPILOT1,
                            accept_system=st["plant_system_id"], tlog=self.tlog, clock_us=self.clock.stamp_us,
                            log_only_types=("HIL_STATE_QUATERNION",),     # truth: for the log only
+                           hot_types=("HIL_SENSOR",),
                            signing=Signing(signing_key, link_id=1) if signing_key else None)
         self.signing_key = signing_key     # for the ground-station link; never logged
         # state
@@ -117,8 +121,10 @@ class FlightStack:
         self.esc_fallback = False
         self.u_act = np.full(4, self.w_min ** 2)
         self.meas = np.zeros(MEAS_SIZE)
-        self.gyro = np.zeros(3)
-        self.accel = np.array([0.0, 0.0, -self.g])
+        self._imu = np.array([0.0, 0.0, 0.0, 0.0, 0.0, -self.g])    # gyro rad/s, accel m/s^2 (FRD)
+        self.gyro, self.accel = self._imu[0:3], self._imu[3:6]
+        self._imu_new = np.zeros(6)
+        self._imu_from_hil_sensor = bound_kernel(imu_from_hil_sensor, np.zeros(16), self._imu_new)
         self.imu_time_us = 0
         self.imu_fresh = False
         self.stop_reason = ""
@@ -138,8 +144,15 @@ class FlightStack:
             self.sched.add("ground station", self.rate, self.gcs.tick)
         self._fill_measurement = bound_kernel(fill_measurement, self.ins.q, self.ins.p, self.ins.v, self.gyro,
                                               self.ins.gyro_bias, self.accel, np.zeros(4), self.meas)
-        self._debug = np.zeros(58)
-        self._controls = [0.0] * 16
+        # the per-tick messages' values (wire order) and kernels (hot lane: flightstack.link.wire)
+        self._actuator_values = np.zeros(_ACTUATORS.n_values)
+        self._controls = self._actuator_values[_ACTUATORS.index["controls"]][:4]
+        self._controls_from_speeds = bound_kernel(controls_from_speeds, np.zeros(4), 0.0, 1.0, self._controls)
+        self._debug_values = np.zeros(_DEBUG.n_values)
+        self._debug_values[_DEBUG.index["array_id"]] = 1
+        name = _DEBUG.index["name"]
+        self._debug_values[name.start:name.start + len(DEBUG_NAME)] = list(DEBUG_NAME)
+        self._debug = self._debug_values[_DEBUG.index["data"]]
         # controller outputs copied into the debug array with one fancy-index assignment
         names = ("sigma", "s", "nu_eq", "omega_dot0", "u0", "du", "omega_c", "thrust_c", "u", "u_smc", "saturated")
         self._dbg_dst = np.concatenate([np.arange(DEBUG_LAYOUT[n].start, DEBUG_LAYOUT[n].stop) for n in names])
@@ -223,19 +236,19 @@ class FlightStack:
         got_imu = False
         for m in msgs:
             t = m.get_type()
-            if t == "HIL_SENSOR":
-                imu = (m.xgyro, m.ygyro, m.zgyro, m.xacc, m.yacc, m.zacc)
-                if not all(map(math.isfinite, imu)):
+            if t == "HIL_SENSOR":                  # hot lane: codec.Fields
+                if not self._imu_from_hil_sensor(m.values, self._imu_new):
                     self.rejected_values += 1
                     continue
-                if m.time_usec == self.last_tick_us and self.ticks:
+                t_us = int(m.values[0])
+                if t_us == self.last_tick_us and self.ticks:
                     self.duplicate_samples += 1   # the plant repeated a sample we answered: answer again
                     self.link.resend(self._answer)
                     continue
                 if got_imu:
                     self.samples_skipped += 1     # an older sample superseded before its tick ran
-                self.gyro[0], self.gyro[1], self.gyro[2], self.accel[0], self.accel[1], self.accel[2] = imu
-                self.imu_time_us = m.time_usec
+                self._imu[:] = self._imu_new
+                self.imu_time_us = t_us
                 got_imu = True
             elif t == "ATT_POS_MOCAP":
                 q = np.array(m.q, dtype=float)
@@ -318,10 +331,10 @@ class FlightStack:
         # commands count (armed flag) only once the stack has a fix and has seen the rotors:
         # before that the plant keeps its own initial command (idle on the ground, trim in the air)
         active = self.armed and ins.initialised and (self.esc_time > -np.inf or t_s > self.cfg["estimator"]["esc_timeout_s"])
-        self.link.send_packets([self.link.codec.encode_values(      # wire order: time, flags, controls, mode
-            mavlink.MAVLink_hil_actuator_controls_message, self.imu_time_us, 0 if self.realtime else 1,
-            *controls_from_speeds(w_cmd, self.w_min, self.w_max, self._controls),
-            mavlink.MAV_MODE_FLAG_SAFETY_ARMED if active else 0)])
+        a = self._actuator_values                 # wire order: time, flags, controls, mode
+        a[0], a[1], a[-1] = self.imu_time_us, 0 if self.realtime else 1, mavlink.MAV_MODE_FLAG_SAFETY_ARMED if active else 0
+        self._controls_from_speeds(w_cmd, self.w_min, self.w_max, self._controls)
+        self.link.send_packets([self.link.codec.encode_array(_ACTUATORS, a)])
         self._answer = self.link.last_datagram
         self.last_tick_us = self.imu_time_us
         self._log_internals(sp, meas, w_cmd, esc_fresh, mocap_age)
@@ -339,8 +352,8 @@ class FlightStack:
         d[L["w_cmd"]] = w_cmd
         d[L["esc_fresh"]] = 1.0 if esc_fresh else 0.0
         d[L["mocap_age_s"]] = min(mocap_age, 1e6)
-        self.link.log_packet(self.link.log_codec.encode_values(
-            mavlink.MAVLink_debug_float_array_message, self.imu_time_us, 1, DEBUG_NAME, *d.tolist()))
+        self._debug_values[0] = self.imu_time_us
+        self.link.log_packet(self.link.log_codec.encode_array(_DEBUG, self._debug_values))
 
     # ---------------------------------------------------------------- loops
     def run(self) -> int:
@@ -387,7 +400,7 @@ class FlightStack:
                     if self.gcs is not None:          # time stands still, but the vehicle is there
                         self.gcs.link.send(self._heartbeat())
                 continue
-            msgs = self.link.receive(log=False)
+            msgs = self.link.receive(log=False, max_datagrams=1)     # one at a time: one tick each
             repeats = self.duplicate_samples
             got = self._dispatch(msgs)
             if got:

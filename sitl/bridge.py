@@ -31,7 +31,9 @@ from flightstack.config import load_scenario, load_sensors
 from flightstack.jit import bound_kernel
 from flightstack.link.codec import Signing, load_signing_key
 from flightstack.link.mavio import MavUdp, TlogWriter, mavlink, parse_address, start_or_report, write_text_atomic
-from flightstack.link.telemetry import END_OF_FLIGHT, esc_rpm, ned_to_latlon, speeds_from_controls
+from flightstack.link import wire
+from flightstack.link.telemetry import (END_OF_FLIGHT, esc_rpm, hil_sensor_values, hil_state_values,
+                                        speeds_from_controls)
 from flightstack.loop import LockstepClock, WallClock
 from tools.history import History, save_history
 
@@ -47,7 +49,9 @@ __all__ = ["PlantProcess", "main"]
 LOG_EPOCH_UNIX_S = 1.7e9
 _MOCAP_COVARIANCE = [float("nan")] + [0.0] * 20     # NaN first: covariance unknown
 _ZEROS12, _ZEROS8 = [0] * 12, [0] * 8
-_MG_PER_M_S2 = 1000.0 / 9.80665
+_TRUTH = wire.layout(mavlink.MAVLink_hil_state_quaternion_message)
+_SENSOR = wire.layout(mavlink.MAVLink_hil_sensor_message)
+_CONTROLS = wire.layout(mavlink.MAVLink_hil_actuator_controls_message).index
 
 
 def _small_rotation(q, rng, sigma):
@@ -121,7 +125,8 @@ class PlantProcess:
         self.tlog = TlogWriter(self.log_dir / "sitl.tlog")
         self.link = MavUdp(bind, None, self.SYSTEM_ID, mavlink.MAV_COMP_ID_AUTOPILOT1,
                            accept_system=stack_system_id, tlog=self.tlog, clock_us=self.clock.stamp_us,
-                           signing=Signing(signing_key, link_id=1) if signing_key else None)
+                           signing=Signing(signing_key, link_id=1) if signing_key else None,
+                           hot_types=("HIL_ACTUATOR_CONTROLS",))
         self.x = _initial(self.sc, self.plant, self.mu_grid[0] if self.n_ticks else np.ones(4))
         self.out = np.zeros(OUT_SIZE)
         advance(self.x, self.x[13:17].copy(), self.wind[0:1], np.ones(4), 0, self.dt_plant, self.plant, self.out)
@@ -131,6 +136,14 @@ class PlantProcess:
                                      if self.n_ticks else np.ones(4), self.n_sub, self.dt_plant, self.plant, self.out)
         self._crash_code = bound_kernel(_crash_code, self.x, self.out, 0.0, 0.0, 1.0, 1.0, False)
         self._truth_row = bound_kernel(_truth_row, np.zeros(23), 0.0, self.x, self.w_cmd, 1.0, 0.0)
+        # the two messages of every tick: values computed and packed by compiled kernels
+        self._truth_values, self._sensor_values = np.zeros(_TRUTH.n_values), np.zeros(_SENSOR.n_values)
+        self._hil_state_values = bound_kernel(hil_state_values, 0, self.x, self.out[3:6], self._truth_values)
+        self._hil_sensor_values = bound_kernel(hil_sensor_values, 0, self.imu._out, self._sensor_values)
+        self._speeds_from_controls = bound_kernel(speeds_from_controls, np.zeros(19), 0.0, 1.0, self.w_cmd)
+        self._new_cmd = np.zeros(4)
+        self._specific_force = self.out[3:6]
+        self._rates = self.x[10:13]
         self.running = True
         self.stop_reason = ""
         self.k = 0
@@ -167,17 +180,12 @@ class PlantProcess:
             while self._esc_queue and self._esc_queue[0][0] <= t_s + 1e-12:
                 rpm = self._esc_queue.pop(0)[1]          # wire order: voltage, current, total, rpm, count, temp.
                 pkts.append(encode(mavlink.MAVLink_esc_telemetry_1_to_4_message, *_ZEROS12, *rpm, *_ZEROS8))
-        # the two messages of every tick, packed straight from their values (wire order)
-        xl = x.tolist()
-        lat, lon = ned_to_latlon(xl[0], xl[1])
-        f = self.out[3:6].tolist()
-        pkts.append(encode(mavlink.MAVLink_hil_state_quaternion_message, t_us, *xl[6:13], lat, lon,
-                           int(round(-xl[2] * 1000.0)), int(round(xl[3] * 100.0)), int(round(xl[4] * 100.0)),
-                           int(round(xl[5] * 100.0)), 0, 0, *[int(max(-32768, min(32767, round(v * _MG_PER_M_S2))))
-                                                              for v in f]))
-        imu = self.imu.sample(x[10:13], self.out[3:6])
-        pkts.append(encode(mavlink.MAVLink_hil_sensor_message, t_us, *imu[3:6], *imu[0:3],
-                           0.0, 0.0, 0.0, 1013.25, 0.0, 0.0, 20.0, 0x3F, 0))
+        # the two messages of every tick (hot lane: flightstack.link.wire)
+        encode_array = self.link.codec.encode_array
+        self._hil_state_values(t_us, x, self._specific_force, self._truth_values)
+        pkts.append(encode_array(_TRUTH, self._truth_values))
+        self._hil_sensor_values(t_us, self.imu.sample(self._rates, self._specific_force), self._sensor_values)
+        pkts.append(encode_array(_SENSOR, self._sensor_values))
         return pkts
 
     def _handle(self, msgs, t_us: int) -> bool:
@@ -185,14 +193,15 @@ class PlantProcess:
         answered = False
         for m in msgs:
             t = m.get_type()
-            if t == "HIL_ACTUATOR_CONTROLS":
-                c = m.controls[:4]
-                if not all(map(math.isfinite, c)):
+            if t == "HIL_ACTUATOR_CONTROLS":                 # hot lane: codec.Fields
+                v = m.values
+                if not self._speeds_from_controls(v[_CONTROLS["controls"]], self.plant.w_min, self.plant.w_max,
+                                                  self._new_cmd):
                     self.rejected_values += 1
                     continue
-                if m.mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:   # disarmed: keep the current command
-                    self.w_cmd = speeds_from_controls(c, self.plant.w_min, self.plant.w_max)
-                if m.time_usec == t_us:
+                if int(v[_CONTROLS["mode"].start]) & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:   # disarmed: keep
+                    self.w_cmd[:] = self._new_cmd                                           # the command
+                if v[_CONTROLS["time_usec"].start] == t_us:
                     answered = True
             elif t == "COMMAND_LONG" and m.command == mavlink.MAV_CMD_INJECT_FAILURE:
                 self.link.send(mavlink.MAVLink_command_ack_message(m.command, self._inject(m), 0, 0,
@@ -282,7 +291,7 @@ class PlantProcess:
                     # without it, send the sample again (a datagram may have been lost)
                     sent_at = last_try = time.perf_counter()
                     while self.running:
-                        if self.link.wait(0.02, spin_s=0.005) and self._handle(self.link.receive(), t_us):
+                        if self.link.wait(0.02, spin_s=0.005) and self._handle(self.link.receive(max_datagrams=1), t_us):
                             break
                         now = time.perf_counter()
                         if now - sent_at >= stack_timeout_s:

@@ -21,12 +21,16 @@ import os
 import struct
 import time
 
+import numpy as np
 from fastcrc import crc16
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-__all__ = ["CodecError", "Signing", "Codec", "RawPacket", "load_signing_key"]
+__all__ = ["CodecError", "Signing", "Codec", "RawPacket", "Fields", "load_signing_key"]
+
+from . import wire
 
 _HEADER = struct.Struct("<BBBBBBBHB")
+HEADER_LEN = wire.HEADER_LEN
 _CRC = struct.Struct("<H")
 _MCRF4XX = crc16.mcrf4xx
 _SIGN_EPOCH_UNIX_S = 1420070400          # 2015-01-01 00:00:00 UTC
@@ -128,6 +132,34 @@ class RawPacket:
         return self._msgbuf
 
 
+class Fields:
+    """A checked packet of a hot-lane message (:mod:`flightstack.link.wire`), unpacked into
+    float64 ``values`` in wire order; ``layout.index`` names them (``m.values[m.layout.index["time_usec"]]``).
+    Attribute access by field name also works (slow: for tests and rare use)."""
+
+    __slots__ = ("layout", "values", "_msgbuf")
+
+    def __init__(self, lay, values, pkt: bytes):
+        self.layout, self.values, self._msgbuf = lay, values, pkt
+
+    def get_type(self) -> str:
+        return self.layout.name
+
+    def get_srcSystem(self) -> int:
+        return self._msgbuf[5]
+
+    def get_msgbuf(self) -> bytes:
+        return self._msgbuf
+
+    def __getattr__(self, name):
+        try:
+            sl = self.layout.index[name]
+        except KeyError:
+            raise AttributeError(name) from None
+        v = self.values[sl].tolist()
+        return v[0] if sl.stop - sl.start == 1 and name not in self.layout.arrays else v
+
+
 class _Plan:
     """Per message type: how its object maps to the wire, from pymavlink's class attributes."""
 
@@ -184,6 +216,7 @@ class Codec:
         self.system_id, self.component_id = system_id, component_id
         self.signing = signing
         self.seq = 0
+        self._buf = np.zeros(HEADER_LEN + 255 + 2, dtype=np.uint8)      # encode_array's packet
 
     def _finish(self, plan: _Plan, payload: bytes, seq: int, sign: bool) -> bytes:
         payload = payload.rstrip(b"\0") or b"\0"          # MAVLink 2 trailing-zero truncation
@@ -220,6 +253,28 @@ class Codec:
         return self._finish(plan, plan.struct.pack(*values), self._next_seq() if sequence else 0,
                             self.signing is not None)
 
+    def encode_array(self, lay, values, sequence: bool = True) -> bytes:
+        """The packet of ``lay``'s message (a :class:`flightstack.link.wire.Layout`) from float64
+        ``values`` in wire order, packed by the compiled kernels: the hot lane, byte for byte
+        what :meth:`encode_values` gives for the same values."""
+        seq = self._next_seq() if sequence else 0
+        buf = self._buf
+        if self.signing is None:
+            end = _kernels()["encode_into"](buf, lay.table, values, lay.size, seq, self.system_id,
+                                            self.component_id, lay.msg_id, lay.crc_extra)
+            return buf[:end].tobytes()
+        _kernels()["pack_payload"](buf, 10, lay.table, values)
+        return self._finish(_PLANS[lay.msg_id], buf[10:10 + lay.size].tobytes(), seq, True)
+
+    def signature_refusal(self, pkt: bytes) -> str:
+        """With signing on: '' if ``pkt`` (CRC already checked) is signed, genuine and new, else
+        the refusal reason ("unsigned", "bad_signature", "replay"). Without signing: ''."""
+        if self.signing is None:
+            return ""
+        if not pkt[2] & IFLAG_SIGNED:
+            return "unsigned"
+        return self.signing.check(pkt, pkt[5], pkt[6])
+
     def decode(self, pkt: bytes, unpack_ids=None):
         """A pymavlink message object from one whole MAVLink 2 packet; raises :class:`CodecError`.
 
@@ -237,12 +292,9 @@ class Codec:
             raise CodecError("unknown_id", str(mid))
         if _MCRF4XX(plan.extra_byte, _MCRF4XX(pkt[1:end])) != _CRC.unpack_from(pkt, end)[0]:
             raise CodecError("crc", f"message id {mid}")
-        if self.signing is not None:
-            if not signed:
-                raise CodecError("unsigned", f"message id {mid}")
-            why = self.signing.check(pkt, pkt[5], pkt[6])
-            if why:
-                raise CodecError(why, f"message id {mid}")
+        why = self.signature_refusal(pkt)
+        if why:
+            raise CodecError(why, f"message id {mid}")
         if unpack_ids is not None and mid not in unpack_ids:
             return RawPacket(plan.cls.msgname, pkt)
         payload = pkt[10:end]
@@ -278,3 +330,18 @@ class Codec:
         d["_signed"] = bool(signed)
         d["_link_id"] = pkt[-13] if signed else None
         return m
+
+
+_KERNELS: dict = {}
+
+
+def _kernels() -> dict:
+    """The hot lane's kernels, bound to their one signature on first use (see flightstack.jit)."""
+    if not _KERNELS:
+        from ..jit import bound_kernel
+        b, t, v = np.zeros(HEADER_LEN + 257, dtype=np.uint8), np.zeros((1, 2), dtype=np.int64), np.zeros(1)
+        _KERNELS["encode_into"] = bound_kernel(wire.encode_into, b, t, v, 1, 0, 0, 0, 0, 0)
+        _KERNELS["pack_payload"] = bound_kernel(wire.pack_payload, b, 10, t, v)
+        _KERNELS["scan"] = bound_kernel(wire.scan, b, 0, wire.crc_extra_table(), np.zeros((1, 6), dtype=np.int64))
+        _KERNELS["unpack_payload"] = bound_kernel(wire.unpack_payload, b, 0, 0, t, v)
+    return _KERNELS

@@ -25,11 +25,15 @@ from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from .codec import Codec, CodecError, RawPacket, Signing
+import numpy as np
+
+from . import wire
+from .codec import Codec, CodecError, Fields, RawPacket, Signing, _kernels
 
 __all__ = ["mavlink", "write_text_atomic", "TlogWriter", "LinkStats", "MavUdp", "parse_address", "start_or_report"]
 
 _STAMP = struct.Struct(">Q")
+_CRC_EXTRAS = wire.crc_extra_table()
 
 
 def parse_address(text: str, what: str, allow_any_port: bool = False) -> tuple[str, int]:
@@ -147,14 +151,13 @@ class MavUdp:
         received must be signed with the same key and new (see :mod:`flightstack.link.codec`)
     log_only_types : message names this endpoint receives only to log them: checked, counted and
         logged, not unpacked, not returned by :meth:`receive`
+    hot_types : message names this endpoint receives every tick: unpacked by the compiled hot
+        lane and returned as :class:`~flightstack.link.codec.Fields` (float64 values in wire order)
     """
-
-    _REFUSAL = {"crc": "bad_crc", "garbage": "garbage", "unknown_id": "unknown_id", "unsigned": "unsigned",
-                "bad_signature": "bad_signature", "replay": "replay"}
 
     def __init__(self, bind, peer, system_id: int, component_id: int, accept_system=None,
                  tlog: TlogWriter | None = None, clock_us=None, signing: Signing | None = None,
-                 log_only_types=()):
+                 log_only_types=(), hot_types=()):
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
         self.sock.bind(bind if bind is not None else ("127.0.0.1", 0))
@@ -164,6 +167,12 @@ class MavUdp:
         ids = {getattr(mavlink, f"MAVLINK_MSG_ID_{name}") for name in log_only_types}
         self._unpack_ids = {i for i in mavlink.mavlink_map if i not in ids} if ids else None
         self._unlogged = []
+        self._hot = {getattr(mavlink, f"MAVLINK_MSG_ID_{name}"): wire.layout(mavlink.mavlink_map[
+            getattr(mavlink, f"MAVLINK_MSG_ID_{name}")]) for name in hot_types}
+        self._records = np.zeros((self.MAX_PACKETS, len(wire.RECORD_FIELDS)), dtype=np.int64)
+        self._rx = bytearray(65536)                            # the receive buffer and its array view
+        self._rx_u8 = np.frombuffer(self._rx, dtype=np.uint8)
+        self._scan, self._unpack = _kernels()["scan"], _kernels()["unpack_payload"]
         self.log_codec = Codec(system_id, component_id)        # log-only packets: own sequence, unsigned
         self.mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
         self.mav.robust_parsing = True                         # MAVLink 1 and damaged datagram tails
@@ -253,16 +262,19 @@ class MavUdp:
         return bool(r)
 
     MAX_DATAGRAMS = 64
+    MAX_PACKETS = 256              # per datagram; packets past it go to the robust parser
 
-    def receive(self, log: bool = True) -> list:
-        """Accepted messages of the waiting datagrams, at most :attr:`MAX_DATAGRAMS` per call so a
-        flood cannot hold the loop (never raises on bad input). With ``log=False`` the caller logs
-        them with :meth:`log_received` (after setting its clock from them)."""
+    def receive(self, log: bool = True, max_datagrams: int | None = None) -> list:
+        """Accepted messages of the waiting datagrams, at most ``max_datagrams`` (default
+        :attr:`MAX_DATAGRAMS`) per call so a flood cannot hold the loop (never raises on bad
+        input). A lockstep loop that waits for one answer reads one datagram at a time. With
+        ``log=False`` the caller logs them with :meth:`log_received` (after setting its clock)."""
         out = []
         self._log_now = log
-        for _ in range(self.MAX_DATAGRAMS):
+        sock, rx = self.sock, self._rx
+        for _ in range(max_datagrams or self.MAX_DATAGRAMS):
             try:
-                data, addr = self.sock.recvfrom(65536)
+                n, addr = sock.recvfrom_into(rx)
             except (BlockingIOError, InterruptedError):
                 return out
             except ConnectionError:   # ICMP error of an earlier send, reported once: read on
@@ -270,79 +282,93 @@ class MavUdp:
             except OSError:
                 return out
             self.stats.datagrams += 1
-            out.extend(self._parse(data, addr))
+            out.extend(self._parse(n, addr))
         return out
 
-    def _split(self, data: bytes):
-        """Cut a datagram of MAVLink 2 packets at their header lengths.
-
-        Returns (packets, rest): ``rest`` is the unparsed tail (garbage, MAVLink 1, a truncated
-        packet), left to pymavlink's robust byte-wise parser.
-        """
-        pkts, i, n = [], 0, len(data)
-        while i < n:
-            if data[i] != mavlink.PROTOCOL_MARKER_V2 or i + 12 > n:
-                return pkts, data[i:]
-            length = 12 + data[i + 1] + (mavlink.MAVLINK_SIGNATURE_BLOCK_LEN if data[i + 2] & 1 else 0)
-            if i + length > n:
-                return pkts, data[i:]
-            pkts.append(data[i:i + length])
-            i += length
-        return pkts, b""
-
-    def _parse(self, data: bytes, addr) -> list:
-        st = self.stats
-        pkts, rest = self._split(data)
-        msgs = []
-        decode, unpack_ids = self.codec.decode, self._unpack_ids
-        for pkt in pkts:
+    def _parse(self, n: int, addr) -> list:
+        """The accepted messages of the datagram of ``n`` bytes in the receive buffer, in order.
+        Its whole MAVLink 2 packets are cut
+        and CRC-checked by the compiled :func:`flightstack.link.wire.scan`; hot-lane messages come
+        back as :class:`~flightstack.link.codec.Fields`, log-only ones as RawPacket, the others as
+        pymavlink objects. An unscanned tail (garbage, MAVLink 1, a truncated packet) goes to
+        pymavlink's robust byte-wise parser."""
+        st, codec, buf, data = self.stats, self.codec, self._rx_u8, self._rx
+        k, end = self._scan(buf, n, _CRC_EXTRAS, self._records)
+        good = []
+        for start, length, mid, status, system, _ in self._records[:k].tolist():
+            if status != wire.PACKET_OK:
+                if status == wire.PACKET_BAD_CRC:
+                    st.bad_crc += 1
+                else:
+                    st.unknown_id += 1
+                continue
+            pkt = bytes(data[start:start + length])
+            lay = self._hot.get(mid)
+            if lay is not None or self._unpack_ids is not None and mid not in self._unpack_ids:
+                why = codec.signature_refusal(pkt)
+                if why:
+                    setattr(st, why, getattr(st, why) + 1)
+                    continue
+                if lay is not None:
+                    values = np.empty(lay.n_values)
+                    self._unpack(buf, start + wire.HEADER_LEN, data[start + 1], lay.table, values)
+                    m = Fields(lay, values, pkt)
+                else:
+                    m = RawPacket(mavlink.mavlink_map[mid].msgname, pkt)
+            else:
+                try:
+                    m = codec.decode(pkt)
+                except CodecError as exc:
+                    reason = "bad_crc" if exc.reason == "crc" else exc.reason
+                    setattr(st, reason, getattr(st, reason) + 1)
+                    continue
+            self._accept(m, system, addr, good)
+        if end < n:
             try:
-                msgs.append(decode(pkt, unpack_ids))
-            except CodecError as exc:
-                setattr(st, self._REFUSAL[exc.reason], getattr(st, self._REFUSAL[exc.reason]) + 1)
-        if rest:
-            try:
-                tail = self.mav.parse_buffer(rest) or []
+                tail = self.mav.parse_buffer(bytes(data[end:n])) or []
             except Exception:             # pymavlink raises on some malformed input despite robust mode
                 tail = []
                 st.garbage += 1
-            if self.codec.signing is not None:     # MAVLink 1 or after garbage: not verifiable
-                st.unsigned += sum(1 for m in tail if m.get_type() != "BAD_DATA")
-                tail = [m for m in tail if m.get_type() == "BAD_DATA"]
-            msgs.extend(tail)
             if self.mav.buf_len() > 0:
                 st.truncated += 1
             _reset_parser(self.mav)
-        good = []
-        for m in msgs:
-            t = m.get_type()
-            if t == "BAD_DATA":
-                if "CRC" in getattr(m, "reason", ""):
-                    st.bad_crc += 1
-                else:
-                    st.garbage += 1
-                continue
-            if t.startswith("UNKNOWN"):
-                st.unknown_id += 1
-                continue
-            if self.accept_system is not None and m.get_srcSystem() != self.accept_system:
-                st.wrong_system += 1
-                continue
-            st.packets += 1
-            st.by_type[t] = st.by_type.get(t, 0) + 1
-            if self.peer is None:          # learn the peer once, from its first accepted packet
-                self.peer = addr
-            if type(m) is RawPacket:           # a log-only message
-                if self.tlog is not None:
-                    if self._log_now:
-                        self.tlog.write(self.clock_us(), m._msgbuf)
+            for m in tail:
+                t = m.get_type()
+                if t == "BAD_DATA":
+                    if "CRC" in getattr(m, "reason", ""):
+                        st.bad_crc += 1
                     else:
-                        self._unlogged.append(m._msgbuf)
-                continue
-            if self.tlog is not None and self._log_now:
-                self.tlog.write(self.clock_us(), bytes(m.get_msgbuf()))
-            good.append(m)
+                        st.garbage += 1
+                elif t.startswith("UNKNOWN"):
+                    st.unknown_id += 1
+                elif codec.signing is not None:   # MAVLink 1 or after garbage: not verifiable
+                    st.unsigned += 1
+                else:
+                    self._accept(m, m.get_srcSystem(), addr, good)
         return good
+
+    def _accept(self, m, system: int, addr, good: list) -> None:
+        """Count, log and keep (in ``good``) a checked message, unless from a system not accepted."""
+        st = self.stats
+        if self.accept_system is not None and system != self.accept_system:
+            st.wrong_system += 1
+            return
+        t = m.get_type()
+        st.packets += 1
+        by_type = st.by_type
+        by_type[t] = by_type.get(t, 0) + 1
+        if self.peer is None:          # learn the peer once, from its first accepted packet
+            self.peer = addr
+        if type(m) is RawPacket:           # a log-only message: only logged
+            if self.tlog is not None:
+                if self._log_now:
+                    self.tlog.write(self.clock_us(), m._msgbuf)
+                else:
+                    self._unlogged.append(m._msgbuf)
+            return
+        if self.tlog is not None and self._log_now:
+            self.tlog.write(self.clock_us(), m._msgbuf if type(m) is Fields else bytes(m.get_msgbuf()))
+        good.append(m)
 
     def close(self) -> None:
         self.sock.close()

@@ -26,13 +26,15 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 from ..modes import MODE_NAMES
 from .mavio import mavlink
 
 __all__ = ["DEBUG_NAME", "DEBUG_LAYOUT", "DEBUG_SIZE", "MODES", "controls_from_speeds",
            "speeds_from_controls", "ned_to_latlon", "latlon_to_ned", "REF_LAT_DEG", "REF_LON_DEG",
-           "END_OF_FLIGHT", "statustext_messages", "esc_rpm"]
+           "END_OF_FLIGHT", "statustext_messages", "esc_rpm", "hil_state_values", "hil_sensor_values",
+           "imu_from_hil_sensor"]
 
 DEBUG_NAME = b"FCS"
 #: name -> slice in the DEBUG_FLOAT_ARRAY data (channels p, q, r, T/m for 4-vectors)
@@ -51,20 +53,29 @@ END_OF_FLIGHT = "sitl: end of flight"
 REF_LAT_DEG = 51.99    # TU Delft CyberZoo, the origin of NED for HIL_STATE_QUATERNION
 REF_LON_DEG = 4.377
 _R_EARTH = 6378137.0
+_RAD_TO_DEG = 180.0 / math.pi                                      # as math.degrees
+_LON_SCALE_M = _R_EARTH * math.cos(math.radians(REF_LAT_DEG))
+_MG_PER_M_S2 = 1000.0 / 9.80665
 
 
-def controls_from_speeds(w_cmd: np.ndarray, w_min: float, w_max: float, c: list | None = None) -> list:
-    """HIL_ACTUATOR_CONTROLS ``controls`` (16 floats) from rotor-speed commands, rad/s
-    (written into ``c`` when given)."""
-    c = [0.0] * 16 if c is None else c
+@njit(cache=True)
+def controls_from_speeds(w_cmd, w_min, w_max, out):
+    """HIL_ACTUATOR_CONTROLS ``controls[0:4]`` into ``out`` (4,) from rotor-speed commands (4,),
+    rad/s."""
     for i in range(4):
-        c[i] = float(min(max((w_cmd[i] - w_min) / (w_max - w_min), 0.0), 1.0))
-    return c
+        out[i] = min(max((w_cmd[i] - w_min) / (w_max - w_min), 0.0), 1.0)
 
 
-def speeds_from_controls(controls, w_min: float, w_max: float) -> np.ndarray:
-    """Rotor-speed commands (4,), rad/s, from HIL_ACTUATOR_CONTROLS ``controls``."""
-    return np.array([w_min + min(max(controls[i], 0.0), 1.0) * (w_max - w_min) for i in range(4)])
+@njit(cache=True)
+def speeds_from_controls(controls, w_min, w_max, out):
+    """Rotor-speed commands, rad/s, into ``out`` (4,) from HIL_ACTUATOR_CONTROLS ``controls``
+    (its first 4 values); False, with ``out`` untouched, if one of them is not finite."""
+    for i in range(4):
+        if not math.isfinite(controls[i]):
+            return False
+    for i in range(4):
+        out[i] = w_min + min(max(controls[i], 0.0), 1.0) * (w_max - w_min)
+    return True
 
 
 def esc_rpm(speeds_rad_s) -> list:
@@ -72,11 +83,68 @@ def esc_rpm(speeds_rad_s) -> list:
     return [max(0, min(65535, int(round(float(w) * 60.0 / (2.0 * math.pi))))) for w in speeds_rad_s]
 
 
+@njit(cache=True)
+def _latlon_deg(x_m, y_m):
+    """(lat, lon), deg, of a NED offset from the reference point (flat earth)."""
+    return REF_LAT_DEG + (x_m / _R_EARTH) * _RAD_TO_DEG, REF_LON_DEG + (y_m / _LON_SCALE_M) * _RAD_TO_DEG
+
+
+@njit(cache=True)
+def imu_from_hil_sensor(values, imu):
+    """The inverse of :func:`hil_sensor_values`: [gyro (rad/s), accel (m/s^2)], body FRD, into
+    ``imu`` (6,) from HIL_SENSOR values; False, with ``imu`` untouched, if one is not finite."""
+    for i in range(6):
+        if not math.isfinite(values[1 + i]):
+            return False
+    for i in range(3):
+        imu[i] = values[4 + i]
+        imu[3 + i] = values[1 + i]
+    return True
+
+
 def ned_to_latlon(x_m: float, y_m: float):
     """(lat, lon) in degE7 of a NED offset from the reference point (flat earth)."""
-    lat = REF_LAT_DEG + math.degrees(x_m / _R_EARTH)
-    lon = REF_LON_DEG + math.degrees(y_m / (_R_EARTH * math.cos(math.radians(REF_LAT_DEG))))
+    lat, lon = _latlon_deg(x_m, y_m)
     return int(round(lat * 1e7)), int(round(lon * 1e7))
+
+
+@njit(cache=True)
+def hil_state_values(t_us, x, specific_force, values):
+    """HIL_STATE_QUATERNION values in wire order (``flightstack.link.wire``) into ``values``
+    (18,): from the plant state ``x`` (``sitl.vehicle`` layout: NED position, velocity, q, body
+    rates) and the specific force, m/s^2, body FRD; speeds 0 (not simulated)."""
+    values[0] = t_us
+    for i in range(7):
+        values[1 + i] = x[6 + i]                  # attitude_quaternion, rollspeed .. yawspeed
+    lat, lon = _latlon_deg(x[0], x[1])
+    values[8] = np.rint(lat * 1e7)
+    values[9] = np.rint(lon * 1e7)
+    values[10] = np.rint(-x[2] * 1000.0)          # alt, mm
+    for i in range(3):
+        values[11 + i] = np.rint(x[3 + i] * 100.0)  # vx, vy, vz, cm/s
+    values[14] = 0.0                              # ind_airspeed, true_airspeed
+    values[15] = 0.0
+    for i in range(3):                            # xacc, yacc, zacc, mG
+        values[16 + i] = max(-32768.0, min(32767.0, np.rint(specific_force[i] * _MG_PER_M_S2)))
+
+
+@njit(cache=True)
+def hil_sensor_values(t_us, imu, values):
+    """HIL_SENSOR values in wire order into ``values`` (16,): ``imu`` = [gyro (rad/s), accel
+    (m/s^2)], body FRD; no magnetometer, 1013.25 hPa, 20 degC; fields_updated 0x3F."""
+    values[0] = t_us
+    for i in range(3):
+        values[1 + i] = imu[3 + i]                # xacc, yacc, zacc
+        values[4 + i] = imu[i]                    # xgyro, ygyro, zgyro
+    values[7] = 0.0
+    values[8] = 0.0
+    values[9] = 0.0
+    values[10] = 1013.25
+    values[11] = 0.0
+    values[12] = 0.0
+    values[13] = 20.0
+    values[14] = 0x3F
+    values[15] = 0.0
 
 
 def latlon_to_ned(lat_e7: int, lon_e7: int):

@@ -52,13 +52,13 @@ class Imu:
         self._i += 1
         return row
 
-    def sample(self, rates_rad_s: np.ndarray, specific_force_m_s2: np.ndarray) -> list:
+    def sample(self, rates_rad_s: np.ndarray, specific_force_m_s2: np.ndarray) -> np.ndarray:
         """[gyro x, y, z (rad/s), accel x, y, z (m/s^2)], body FRD, from the true rates and
-        specific force ((3,) float64 C-contiguous arrays each)."""
+        specific force ((3,) float64 C-contiguous arrays each): (6,), overwritten by the next call."""
         self._kernel(rates_rad_s, specific_force_m_s2, self._noise_row(), self.gyro_bias, self.accel_bias,
                     self._gyro_walk, self._accel_walk, self.gyro_sigma, self.accel_sigma, self._full_scale,
                     self._lsb_or_zero, self._out)
-        return self._out.tolist()
+        return self._out
 
 
 @njit(cache=True)
