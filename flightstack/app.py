@@ -37,7 +37,7 @@ from flightstack.link.mavio import MavUdp, TlogWriter, mavlink, parse_address, s
 from flightstack.link.parameters import ParameterTable
 from flightstack.link import wire
 from flightstack.link.telemetry import (DEBUG_LAYOUT, DEBUG_NAME, END_OF_FLIGHT, controls_from_speeds,
-                                        imu_from_hil_sensor, statustext_messages)
+                                        imu_from_hil_sensor, pose_from_att_pos_mocap, statustext_messages)
 from flightstack.loop import LockstepClock, PeriodMeter, Scheduler, WallClock
 from flightstack.modes import FAILSAFE, LANDED, Modes
 from flightstack.params import ParamError, dump_yaml, parse_ks
@@ -49,6 +49,7 @@ RPM_TO_RAD_S = 2.0 * math.pi / 60.0
 LOG_EPOCH_UNIX_S = 1.7e9          # lockstep tlog stamps: this epoch + simulated time
 _ACTUATORS = wire.layout(mavlink.MAVLink_hil_actuator_controls_message)
 _DEBUG = wire.layout(mavlink.MAVLink_debug_float_array_message)
+_ESC_RPM = wire.layout(mavlink.MAVLink_esc_telemetry_1_to_4_message).index["rpm"]
 
 
 class FlightStack:
@@ -107,7 +108,7 @@ class FlightStack:
         self.link = MavUdp(bind, plant, st["system_id"], mavlink.MAV_COMP_ID_AUTOPILOT1,
                            accept_system=st["plant_system_id"], tlog=self.tlog, clock_us=self.clock.stamp_us,
                            log_only_types=("HIL_STATE_QUATERNION",),     # truth: for the log only
-                           hot_types=("HIL_SENSOR",),
+                           hot_types=("HIL_SENSOR", "ATT_POS_MOCAP", "ESC_TELEMETRY_1_TO_4"),
                            signing=Signing(signing_key, link_id=1) if signing_key else None)
         self.signing_key = signing_key     # for the ground-station link; never logged
         # state
@@ -125,6 +126,7 @@ class FlightStack:
         self.gyro, self.accel = self._imu[0:3], self._imu[3:6]
         self._imu_new = np.zeros(6)
         self._imu_from_hil_sensor = bound_kernel(imu_from_hil_sensor, np.zeros(16), self._imu_new)
+        self._pose_from_att_pos_mocap = bound_kernel(pose_from_att_pos_mocap, np.zeros(29), np.zeros(4), np.zeros(3))
         self.imu_time_us = 0
         self.imu_fresh = False
         self.stop_reason = ""
@@ -250,15 +252,14 @@ class FlightStack:
                 self._imu[:] = self._imu_new
                 self.imu_time_us = t_us
                 got_imu = True
-            elif t == "ATT_POS_MOCAP":
-                q = np.array(m.q, dtype=float)
-                p = np.array([m.x, m.y, m.z])
-                if not (np.all(np.isfinite(q)) and np.all(np.isfinite(p)) and abs(np.linalg.norm(q) - 1.0) < 0.01):
+            elif t == "ATT_POS_MOCAP":             # hot lane
+                q, p = np.empty(4), np.empty(3)
+                if not self._pose_from_att_pos_mocap(m.values, q, p):
                     self.rejected_values += 1
                     continue
-                self.pending_mocap.append((m.time_usec * 1e-6, q, p))
-            elif t == "ESC_TELEMETRY_1_TO_4":
-                self.esc_speeds = np.array(m.rpm[:4], dtype=float) * RPM_TO_RAD_S
+                self.pending_mocap.append((m.values[0] * 1e-6, q, p))
+            elif t == "ESC_TELEMETRY_1_TO_4":      # hot lane
+                self.esc_speeds = m.values[_ESC_RPM][:4] * RPM_TO_RAD_S
                 if self.esc_time == -np.inf:
                     self.u_act[:] = self.esc_speeds ** 2    # the actuator model starts where the rotors are
                 self.esc_time = self.t

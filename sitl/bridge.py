@@ -72,17 +72,26 @@ def _small_rotation(q, rng, sigma):
 
 
 @njit(cache=True)
-def _truth_row(row, t_s, x, w_cmd, mu3, wind_x):
-    """One row of ``plant_history.npz`` (layout in ``PlantProcess._save``)."""
-    row[0] = t_s
+def _tick(hist, k, dt, x, w_cmd, wind, mu_grid, n_sub, dt_plant, plant, out, h_c, limits, airborne, stats):
+    """Tick ``k`` of the plant, compiled: its row of ``plant_history.npz`` (layout in
+    ``PlantProcess._save``), the plant over one control period with the command in force
+    (``sitl.vehicle.advance``), the crash check (``sitl.fly._crash_code``; ``limits``: cos of
+    the tilt limit, touchdown speed limit). ``stats[0]``: the largest touchdown speed so far.
+    Returns the crash code (0: flying on)."""
+    row = hist[k]
+    row[0] = k * dt
     row[1:7] = x[0:6]
     e = np.empty(3)
     quat_to_euler(x[6:10], e)
     row[7:10] = e
     row[10:17] = x[10:17]
     row[17:21] = w_cmd
-    row[21] = mu3
-    row[22] = wind_x
+    mu = mu_grid[k]
+    row[21] = mu[2]
+    row[22] = wind[k * n_sub, 0]
+    advance(x, w_cmd, wind[k * n_sub:(k + 1) * n_sub + 1], mu, n_sub, dt_plant, plant, out)
+    stats[0] = max(stats[0], out[6])
+    return _crash_code(x, out, h_c, limits[0], 1e9, limits[1], airborne)
 
 
 class PlantProcess:
@@ -132,10 +141,10 @@ class PlantProcess:
         advance(self.x, self.x[13:17].copy(), self.wind[0:1], np.ones(4), 0, self.dt_plant, self.plant, self.out)
         self.w_cmd = self.x[13:17].copy()      # the initial command: idle on the ground, trim in the air
         # the tick's kernels, compiled (or loaded) now and called without per-call type resolution
-        self._advance = bound_kernel(advance, self.x, self.w_cmd, self.wind[0:self.n_sub + 1], self.mu_grid[0]
-                                     if self.n_ticks else np.ones(4), self.n_sub, self.dt_plant, self.plant, self.out)
-        self._crash_code = bound_kernel(_crash_code, self.x, self.out, 0.0, 0.0, 1.0, 1.0, False)
-        self._truth_row = bound_kernel(_truth_row, np.zeros(23), 0.0, self.x, self.w_cmd, 1.0, 0.0)
+        self._stats = np.zeros(1)              # the largest touchdown speed, m/s
+        self._h_c = float(self.sc.data["commands"]["height_m"])
+        self._tick = bound_kernel(_tick, np.zeros((1, 23)), 0, self.dt, self.x, self.w_cmd, self.wind, self.mu_grid,
+                                  self.n_sub, self.dt_plant, self.plant, self.out, 0.0, np.zeros(2), False, self._stats)
         # the two messages of every tick: values computed and packed by compiled kernels
         self._truth_values, self._sensor_values = np.zeros(_TRUTH.n_values), np.zeros(_SENSOR.n_values)
         self._hil_state_values = bound_kernel(hil_state_values, 0, self.x, self.out[3:6], self._truth_values)
@@ -147,7 +156,6 @@ class PlantProcess:
         self.running = True
         self.stop_reason = ""
         self.k = 0
-        self.max_touchdown = 0.0
         self.late_answers = 0          # real time: ticks integrated without this tick's answer
         self.rejected_values = 0
         self.retries = 0
@@ -235,8 +243,7 @@ class PlantProcess:
         self._esc_queue = []
         hist = np.full((self.n_ticks, 23), np.nan)
         crit = self.sc.data["metrics"]
-        limits = (math.cos(math.radians(crit["crash_tilt_deg"])), crit["crash_height_error_m"],
-                  crit["crash_touchdown_speed_m_s"])
+        limits = np.array([math.cos(math.radians(crit["crash_tilt_deg"])), crit["crash_touchdown_speed_m_s"]])
         airborne = False
         try:
             gc.collect()
@@ -324,14 +331,8 @@ class PlantProcess:
     def _integrate(self, k: int, hist, limits, airborne: bool) -> bool:
         """Tick ``k``: its truth row, then the plant over one control period with the command in
         force; sets ``stop_reason`` on a crash. Returns whether the vehicle has been airborne."""
-        t_s = k * self.dt
-        mu = self.mu_grid[k]
-        self._truth_row(hist[k], t_s, self.x, self.w_cmd, float(mu[2]), float(self.wind[k * self.n_sub, 0]))
-        self._advance(self.x, self.w_cmd, self.wind[k * self.n_sub:(k + 1) * self.n_sub + 1], mu, self.n_sub,
-                      self.dt_plant, self.plant, self.out)
-        self.max_touchdown = max(self.max_touchdown, self.out[6])
-        code = self._crash_code(self.x, self.out, self.sc.data["commands"]["height_m"], limits[0], 1e9, limits[2],
-                                airborne)
+        code = self._tick(hist, k, self.dt, self.x, self.w_cmd, self.wind, self.mu_grid, self.n_sub, self.dt_plant,
+                          self.plant, self.out, self._h_c, limits, airborne, self._stats)
         if code:
             self.stop_reason = {1: "non-finite state", 2: "crashed: tilt", 4: "crashed: hard ground contact"}.get(
                 code, "crashed")
@@ -346,7 +347,7 @@ class PlantProcess:
         meta = {"scenario": self.sc.name, "sensors": self.sensors["sensors"]["description"],
                 "stop_reason": self.stop_reason, "ticks": n, "link": self.link.stats.as_dict(),
                 "wifi_sent": self.wifi.sent, "wifi_lost": self.wifi.lost, "realtime": self.realtime,
-                "simulated_s": n * self.dt, "max_touchdown_speed_m_s": self.max_touchdown,
+                "simulated_s": n * self.dt, "max_touchdown_speed_m_s": float(self._stats[0]),
                 "rejected_values": self.rejected_values, "retries": self.retries, "injected_faults": self.injected,
                 "landed": bool(self.x[17] > 0.5), "loop_wall_s": getattr(self, "loop_wall_s", None),
                 "real_time_factor": (n * self.dt / self.loop_wall_s) if getattr(self, "loop_wall_s", None) else None}

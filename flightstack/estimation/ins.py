@@ -77,6 +77,27 @@ def _propagate(q, p, v, bg, gyro, accel, dt, g):
 
 
 @njit(cache=True)
+def _propagate_buffered(q, p, v, bg, gyro, accel, dt, g, t_s, head, ht, hq, hp, hv):
+    """:func:`_propagate`, then the estimate of tick ``t_s`` into history row ``head``."""
+    _propagate(q, p, v, bg, gyro, accel, dt, g)
+    ht[head] = t_s
+    hq[head] = q
+    hp[head] = p
+    hv[head] = v
+
+
+@njit(cache=True)
+def _newest_at_or_before(ht, head, n, t_s):
+    """Index of the newest buffered tick not after ``t_s``, or -1 (none, or not yet filled)."""
+    j = head
+    for _ in range(n):
+        if ht[j] <= t_s + 1e-9:
+            return j if math.isfinite(ht[j]) else -1
+        j = (j - 1) % n
+    return -1
+
+
+@njit(cache=True)
 def _correct(hq, hp, hv, ht, j_from, n_hist, head, q, p, v, bg, t_now, q_m, p_m, k_att, k_b, k_p, k_v, first):
     """Apply a mocap pose measured at buffered index ``j_from`` (see module docstring)."""
     # attitude error (world frame) e = q_m * conj(q_j)
@@ -153,40 +174,32 @@ class Ins:
         self.initialised = False
         self.t = 0.0
         self.rejected_old = 0
-        self._propagate = bound_kernel(_propagate, self.q, self.p, self.v, self.gyro_bias, np.zeros(3),
-                                       np.zeros(3), self.dt, self.g)
+        self._propagate = bound_kernel(_propagate_buffered, self.q, self.p, self.v, self.gyro_bias, np.zeros(3),
+                                       np.zeros(3), self.dt, self.g, 0.0, 0, self.ht, self.hq, self.hp, self.hv)
+        self._find = bound_kernel(_newest_at_or_before, self.ht, 0, n, 0.0)
+        self._gains = (cfg["mocap_attitude_gain"], cfg["gyro_bias_gain"], cfg["mocap_position_gain"],
+                       cfg["mocap_velocity_gain"])
+        self._correct = bound_kernel(_correct, self.hq, self.hp, self.hv, self.ht, 0, n, 0, self.q, self.p, self.v,
+                                     self.gyro_bias, 0.0, np.zeros(4), np.zeros(3), *self._gains, False)
 
     def propagate(self, t_s: float, gyro: np.ndarray, accel: np.ndarray) -> None:
         """Integrate one IMU sample taken at ``t_s`` over the tick, then buffer the estimate.
         ``gyro`` rad/s, ``accel`` m/s^2: (3,) C-contiguous float64, body FRD."""
-        self._propagate(self.q, self.p, self.v, self.gyro_bias, gyro, accel, self.dt, self.g)
         self.t = t_s
         self.head = (self.head + 1) % self.n
-        self.ht[self.head] = t_s
-        self.hq[self.head] = self.q
-        self.hp[self.head] = self.p
-        self.hv[self.head] = self.v
+        self._propagate(self.q, self.p, self.v, self.gyro_bias, gyro, accel, self.dt, self.g, t_s, self.head,
+                        self.ht, self.hq, self.hp, self.hv)
 
     def mocap(self, t_capture_s: float, q_m: np.ndarray, p_m: np.ndarray) -> bool:
-        """Correct with a pose captured at ``t_capture_s``; False if older than the history."""
-        # the buffered tick closest to (not after) the capture time
-        j = self.head
-        for _ in range(self.n):
-            if self.ht[j] <= t_capture_s + 1e-9:
-                break
-            j = (j - 1) % self.n
-        else:
+        """Correct with a pose captured at ``t_capture_s`` (``q_m`` (4,), ``p_m`` (3,): C-contiguous
+        float64); False if older than the history."""
+        j = self._find(self.ht, self.head, self.n, t_capture_s)   # the buffered tick closest to
+        if j < 0:                                                  # (not after) the capture time
             self.rejected_old += 1
             return False
-        if not np.isfinite(self.ht[j]):
-            self.rejected_old += 1
-            return False
-        c = self.cfg
         first = not self.initialised
-        _correct(self.hq, self.hp, self.hv, self.ht, j, self.n, self.head, self.q, self.p, self.v,
-                 self.gyro_bias, self.t, np.asarray(q_m, dtype=float), np.asarray(p_m, dtype=float),
-                 c["mocap_attitude_gain"], c["gyro_bias_gain"], c["mocap_position_gain"],
-                 c["mocap_velocity_gain"], first)
+        self._correct(self.hq, self.hp, self.hv, self.ht, j, self.n, self.head, self.q, self.p, self.v,
+                      self.gyro_bias, self.t, q_m, p_m, *self._gains, first)
         if first:
             # the estimate before the first fix is meaningless: forget it, so that a pose captured
             # earlier but delivered later is refused instead of compared with it

@@ -34,7 +34,7 @@ from .mavio import mavlink
 __all__ = ["DEBUG_NAME", "DEBUG_LAYOUT", "DEBUG_SIZE", "MODES", "controls_from_speeds",
            "speeds_from_controls", "ned_to_latlon", "latlon_to_ned", "REF_LAT_DEG", "REF_LON_DEG",
            "END_OF_FLIGHT", "statustext_messages", "esc_rpm", "hil_state_values", "hil_sensor_values",
-           "imu_from_hil_sensor"]
+           "imu_from_hil_sensor", "att_pos_mocap_values", "pose_from_att_pos_mocap"]
 
 DEBUG_NAME = b"FCS"
 #: name -> slice in the DEBUG_FLOAT_ARRAY data (channels p, q, r, T/m for 4-vectors)
@@ -87,6 +87,34 @@ def esc_rpm(speeds_rad_s) -> list:
 def _latlon_deg(x_m, y_m):
     """(lat, lon), deg, of a NED offset from the reference point (flat earth)."""
     return REF_LAT_DEG + (x_m / _R_EARTH) * _RAD_TO_DEG, REF_LON_DEG + (y_m / _LON_SCALE_M) * _RAD_TO_DEG
+
+
+@njit(cache=True)
+def att_pos_mocap_values(t_capture_us, q, p, values):
+    """ATT_POS_MOCAP values in wire order into ``values`` (29,): capture time, q (w, x, y, z;
+    body FRD -> NED), NED position, m; covariance unknown (NaN first, then zeros)."""
+    values[0] = t_capture_us
+    values[1:5] = q
+    values[5:8] = p
+    values[8] = np.nan
+    values[9:] = 0.0
+
+
+@njit(cache=True)
+def pose_from_att_pos_mocap(values, q, p):
+    """The inverse of :func:`att_pos_mocap_values`: q (4,) and NED position (3,) from
+    ATT_POS_MOCAP values; False (``q``, ``p`` then meaningless) unless all are finite and
+    ``|q|`` is within 0.01 of 1."""
+    n2 = 0.0
+    for i in range(4):
+        q[i] = values[1 + i]
+        n2 += q[i] * q[i]
+    for i in range(3):
+        p[i] = values[5 + i]
+    for i in range(7):
+        if not math.isfinite(values[1 + i]):
+            return False
+    return abs(math.sqrt(n2) - 1.0) < 0.01
 
 
 @njit(cache=True)
