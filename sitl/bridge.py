@@ -32,8 +32,8 @@ from flightstack.jit import bound_kernel
 from flightstack.link.codec import Signing, load_signing_key
 from flightstack.link.mavio import MavUdp, TlogWriter, mavlink, parse_address, start_or_report, write_text_atomic
 from flightstack.link import wire
-from flightstack.link.telemetry import (END_OF_FLIGHT, esc_rpm, hil_sensor_values, hil_state_values,
-                                        speeds_from_controls)
+from flightstack.link.telemetry import (END_OF_FLIGHT, att_pos_mocap_values, esc_rpm, hil_sensor_values,
+                                        hil_state_values, speeds_from_controls)
 from flightstack.loop import LockstepClock, WallClock
 from tools.history import History, save_history
 
@@ -47,28 +47,30 @@ from .wind import wind_on_grid
 __all__ = ["PlantProcess", "main"]
 
 LOG_EPOCH_UNIX_S = 1.7e9
-_MOCAP_COVARIANCE = [float("nan")] + [0.0] * 20     # NaN first: covariance unknown
-_ZEROS12, _ZEROS8 = [0] * 12, [0] * 8
 _TRUTH = wire.layout(mavlink.MAVLink_hil_state_quaternion_message)
 _SENSOR = wire.layout(mavlink.MAVLink_hil_sensor_message)
 _CONTROLS = wire.layout(mavlink.MAVLink_hil_actuator_controls_message).index
+_MOCAP = wire.layout(mavlink.MAVLink_att_pos_mocap_message)
+_ESC = wire.layout(mavlink.MAVLink_esc_telemetry_1_to_4_message)
 
 
-def _small_rotation(q, rng, sigma):
-    """q perturbed by a random small rotation of std ``sigma`` rad per axis (body frame)."""
-    if sigma <= 0.0:
-        return q
-    r = rng.standard_normal(3) * sigma
-    ang = float(np.linalg.norm(r))
+@njit(cache=True)
+def _perturbed(q, r, out):
+    """``q`` (w, x, y, z) turned by the small body-frame rotation vector ``r`` (rad), into ``out``."""
+    ang = math.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
     if ang < 1e-15:
-        return q
-    ax = r / ang
-    d = np.array([math.cos(ang / 2), *(ax * math.sin(ang / 2))])
-    w0, x0, y0, z0 = q
-    w1, x1, y1, z1 = d
-    out = np.array([w0 * w1 - x0 * x1 - y0 * y1 - z0 * z1, w0 * x1 + x0 * w1 + y0 * z1 - z0 * y1,
-                    w0 * y1 - x0 * z1 + y0 * w1 + z0 * x1, w0 * z1 + x0 * y1 - y0 * x1 + z0 * w1])
-    return out / np.linalg.norm(out)
+        out[:] = q
+        return
+    c, sn = math.cos(ang / 2), math.sin(ang / 2) / ang
+    w1, x1, y1, z1 = c, r[0] * sn, r[1] * sn, r[2] * sn
+    w0, x0, y0, z0 = q[0], q[1], q[2], q[3]
+    out[0] = w0 * w1 - x0 * x1 - y0 * y1 - z0 * z1
+    out[1] = w0 * x1 + x0 * w1 + y0 * z1 - z0 * y1
+    out[2] = w0 * y1 - x0 * z1 + y0 * w1 + z0 * x1
+    out[3] = w0 * z1 + x0 * y1 - y0 * x1 + z0 * w1
+    n = math.sqrt(out[0] ** 2 + out[1] ** 2 + out[2] ** 2 + out[3] ** 2)
+    for i in range(4):
+        out[i] /= n
 
 
 @njit(cache=True)
@@ -151,6 +153,15 @@ class PlantProcess:
         self._hil_sensor_values = bound_kernel(hil_sensor_values, 0, self.imu._out, self._sensor_values)
         self._speeds_from_controls = bound_kernel(speeds_from_controls, np.zeros(19), 0.0, 1.0, self.w_cmd)
         self._new_cmd = np.zeros(4)
+        self._mocap_values, self._esc_values = np.zeros(_MOCAP.n_values), np.zeros(_ESC.n_values)
+        self._esc_rpm = self._esc_values[_ESC.index["rpm"]]
+        self._att_pos_mocap_values = bound_kernel(att_pos_mocap_values, 0, np.zeros(4), np.zeros(3),
+                                                  self._mocap_values)
+        self._perturbed = bound_kernel(_perturbed, np.zeros(4), np.zeros(3), np.zeros(4))
+        m, e = self.sensors["mocap"], self.sensors["esc"]
+        self._mocap_rate, self._mocap_latency = m["rate_hz"], m["latency_s"]
+        self._mocap_noise_att, self._mocap_noise_pos = m["attitude_noise_rad"], m["position_noise_m"]
+        self._esc_rate, self._esc_delay, self._esc_noise = e["rate_hz"], e["delay_s"], e["noise_rel"]
         self._specific_force = self.out[3:6]
         self._rates = self.x[10:13]
         self.running = True
@@ -166,30 +177,31 @@ class PlantProcess:
     def _sensor_messages(self, t_s: float, t_us: int) -> list:
         """The packets of tick ``t_s``: mocap poses the Wi-Fi link delivers now, ESC telemetry
         due now, truth (HIL_STATE_QUATERNION) and the IMU sample (HIL_SENSOR), in that order."""
-        x, s = self.x, self.sensors
-        encode = self.link.codec.encode_values
+        x = self.x
+        encode_array = self.link.codec.encode_array          # the hot lane: flightstack.link.wire
         pkts = []
-        m = s["mocap"]
-        if t_s * m["rate_hz"] + 1e-9 >= self._next_frame:    # a camera frame is due: capture the pose now
-            self._next_frame = int(math.floor(t_s * m["rate_hz"] + 1e-9)) + 1
-            q = _small_rotation(x[6:10].copy(), self.rng_mocap, m["attitude_noise_rad"])
-            p = x[0:3] + (self.rng_mocap.standard_normal(3) * m["position_noise_m"] if m["position_noise_m"] else 0.0)
-            self.wifi.send(t_s + m["latency_s"], (t_us, q, p))
+        rate = self._mocap_rate
+        if t_s * rate + 1e-9 >= self._next_frame:    # a camera frame is due: capture the pose now
+            self._next_frame = int(math.floor(t_s * rate + 1e-9)) + 1
+            q = x[6:10].copy()
+            if self._mocap_noise_att > 0.0:
+                self._perturbed(x[6:10], self.rng_mocap.standard_normal(3) * self._mocap_noise_att, q)
+            p = x[0:3] + (self.rng_mocap.standard_normal(3) * self._mocap_noise_pos if self._mocap_noise_pos else 0.0)
+            self.wifi.send(t_s + self._mocap_latency, (t_us, q, p))
         if self.wifi.waiting(t_s):
-            for cap_us, q, p in self.wifi.deliver(t_s):        # wire order: time, q, x, y, z, covariance
-                pkts.append(encode(mavlink.MAVLink_att_pos_mocap_message, cap_us, *q.tolist(), *p.tolist(),
-                                   *_MOCAP_COVARIANCE))
-        e = s["esc"]
-        if e["rate_hz"] > 0.0:
-            if t_s * e["rate_hz"] + 1e-9 >= self._next_esc:
-                self._next_esc = int(math.floor(t_s * e["rate_hz"] + 1e-9)) + 1
-                w = x[13:17] * (1.0 + self.rng_esc.standard_normal(4) * e["noise_rel"]) if e["noise_rel"] else x[13:17]
-                self._esc_queue.append((t_s + e["delay_s"], esc_rpm(w.tolist())))
+            for cap_us, q, p in self.wifi.deliver(t_s):
+                self._att_pos_mocap_values(cap_us, q, p, self._mocap_values)
+                pkts.append(encode_array(_MOCAP, self._mocap_values))
+        if self._esc_rate > 0.0:
+            if t_s * self._esc_rate + 1e-9 >= self._next_esc:
+                self._next_esc = int(math.floor(t_s * self._esc_rate + 1e-9)) + 1
+                w = x[13:17] * (1.0 + self.rng_esc.standard_normal(4) * self._esc_noise) if self._esc_noise \
+                    else x[13:17]
+                self._esc_queue.append((t_s + self._esc_delay, esc_rpm(w.tolist())))
             while self._esc_queue and self._esc_queue[0][0] <= t_s + 1e-12:
-                rpm = self._esc_queue.pop(0)[1]          # wire order: voltage, current, total, rpm, count, temp.
-                pkts.append(encode(mavlink.MAVLink_esc_telemetry_1_to_4_message, *_ZEROS12, *rpm, *_ZEROS8))
-        # the two messages of every tick (hot lane: flightstack.link.wire)
-        encode_array = self.link.codec.encode_array
+                self._esc_rpm[:] = self._esc_queue.pop(0)[1]      # the other fields stay 0
+                pkts.append(encode_array(_ESC, self._esc_values))
+        # the two messages of every tick
         self._hil_state_values(t_us, x, self._specific_force, self._truth_values)
         pkts.append(encode_array(_TRUTH, self._truth_values))
         self._hil_sensor_values(t_us, self.imu.sample(self._rates, self._specific_force), self._sensor_values)
