@@ -26,6 +26,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from numba import njit
 
 from flightstack.config import load_controller, load_scenario, load_stack
 from flightstack.control.model import build_controller_params
@@ -50,6 +51,26 @@ LOG_EPOCH_UNIX_S = 1.7e9          # lockstep tlog stamps: this epoch + simulated
 _ACTUATORS = wire.layout(mavlink.MAVLink_hil_actuator_controls_message)
 _DEBUG = wire.layout(mavlink.MAVLink_debug_float_array_message)
 _ESC_RPM = wire.layout(mavlink.MAVLink_esc_telemetry_1_to_4_message).index["rpm"]
+MAV_MODE_FLAG_SAFETY_ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+
+
+@njit(cache=True)
+def rotor_command(w_src, idle, w_min, w_max, u_act, actuator_gain, t_us, lockstep, active, w_cmd, values):
+    """The tick's rotor-speed command and its HIL_ACTUATOR_CONTROLS values (wire order: time,
+    flags, controls, mode; ``flightstack.link.telemetry``).
+
+    ``w_cmd`` (4,) = ``w_src`` (the controller's command or the held speeds), rad/s, or ``w_min``
+    when ``idle``; the actuator model ``u_act`` (w^2) follows it with ``actuator_gain`` per tick;
+    ``values`` (19,) get the time (us), the lockstep flag, the controls and the armed flag
+    (``active``: commands count).
+    """
+    for i in range(4):
+        w_cmd[i] = w_min if idle else w_src[i]
+        u_act[i] += actuator_gain * (w_cmd[i] * w_cmd[i] - u_act[i])
+    values[0] = t_us
+    values[1] = 1.0 if lockstep else 0.0
+    controls_from_speeds(w_cmd, w_min, w_max, values[2:6])
+    values[-1] = MAV_MODE_FLAG_SAFETY_ARMED if active else 0
 
 
 class FlightStack:
@@ -148,8 +169,11 @@ class FlightStack:
                                               self.ins.gyro_bias, self.accel, np.zeros(4), self.meas)
         # the per-tick messages' values (wire order) and kernels (hot lane: flightstack.link.wire)
         self._actuator_values = np.zeros(_ACTUATORS.n_values)
-        self._controls = self._actuator_values[_ACTUATORS.index["controls"]][:4]
-        self._controls_from_speeds = bound_kernel(controls_from_speeds, np.zeros(4), 0.0, 1.0, self._controls)
+        self._w_cmd = np.zeros(4)
+        self._rotor_command = bound_kernel(rotor_command, np.zeros(4), False, 0.0, 1.0, self.u_act, 0.0, 0, True,
+                                           True, self._w_cmd, self._actuator_values)
+        self._tick_msgs = []
+        self._tick_mark = None
         self._debug_values = np.zeros(_DEBUG.n_values)
         self._debug_values[_DEBUG.index["array_id"]] = 1
         name = _DEBUG.index["name"]
@@ -323,22 +347,26 @@ class FlightStack:
                 if meas[6] > 0.1:           # first fix shows the vehicle airborne: bumpless engagement
                     self.controller.engage(meas, sp, w ** 2)
                     self.statustext(mavlink.MAV_SEVERITY_INFO, "controller engaged in flight (bumpless)")
-            w_cmd = self.controller.step(meas, sp).copy()
+            w_src = self.controller.step(meas, sp)
         else:                       # no position fix yet (or disarmed): hold the rotors where they are
-            w_cmd = w.copy()
-        if modes.mode == LANDED or not modes.armed:
-            w_cmd[:] = self.w_min
-        self.u_act += self.cfg["estimator"]["actuator_model_gain"] * (w_cmd ** 2 - self.u_act)
+            w_src = w
         # commands count (armed flag) only once the stack has a fix and has seen the rotors:
         # before that the plant keeps its own initial command (idle on the ground, trim in the air)
-        active = self.armed and ins.initialised and (self.esc_time > -np.inf or t_s > self.cfg["estimator"]["esc_timeout_s"])
-        a = self._actuator_values                 # wire order: time, flags, controls, mode
-        a[0], a[1], a[-1] = self.imu_time_us, 0 if self.realtime else 1, mavlink.MAV_MODE_FLAG_SAFETY_ARMED if active else 0
-        self._controls_from_speeds(w_cmd, self.w_min, self.w_max, self._controls)
-        self.link.send_packets([self.link.codec.encode_array(_ACTUATORS, a)])
+        est = self.cfg["estimator"]
+        active = modes.armed and ins.initialised and (self.esc_time > -np.inf or t_s > est["esc_timeout_s"])
+        self._rotor_command(w_src, modes.mode == LANDED or not modes.armed, self.w_min, self.w_max, self.u_act,
+                            est["actuator_model_gain"], self.imu_time_us, not self.realtime, active, self._w_cmd,
+                            self._actuator_values)
+        answer = self.link.codec.encode_array(_ACTUATORS, self._actuator_values)
+        self.link.send_packets([answer], log=False)
+        # the tick's log records once the answer is on its way: what came in (before whatever the
+        # tick has logged so far), then the answer
+        self.link.log_received(self._tick_msgs, self._tick_mark)
+        self._tick_msgs = []
+        self.link.log_packet(answer)
         self._answer = self.link.last_datagram
         self.last_tick_us = self.imu_time_us
-        self._log_internals(sp, meas, w_cmd, esc_fresh, mocap_age)
+        self._log_internals(sp, meas, self._w_cmd, esc_fresh, mocap_age)
         self.ticks += 1
 
     def _log_internals(self, sp, meas, w_cmd, esc_fresh, mocap_age):
@@ -406,7 +434,9 @@ class FlightStack:
             got = self._dispatch(msgs)
             if got:
                 self.clock.set(self.imu_time_us)
-            if got or self.duplicate_samples == repeats:
+                self._tick_msgs = msgs           # logged by the tick, after its answer is sent
+                self._tick_mark = self.tlog.mark()
+            elif self.duplicate_samples == repeats:
                 self.link.log_received(msgs)
             else:                     # only the plant's retry of a sample already logged: not logged
                 self.link.discard_unlogged()     # again, so the log does not depend on retries

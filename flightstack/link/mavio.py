@@ -34,6 +34,7 @@ __all__ = ["mavlink", "write_text_atomic", "TlogWriter", "LinkStats", "MavUdp", 
 
 _STAMP = struct.Struct(">Q")
 _CRC_EXTRAS = wire.crc_extra_table()
+_NAMES = {mid: cls.msgname for mid, cls in mavlink.mavlink_map.items()}
 
 
 def parse_address(text: str, what: str, allow_any_port: bool = False) -> tuple[str, int]:
@@ -85,6 +86,17 @@ class TlogWriter:
             self._pending.append(_STAMP.pack(stamp_us))
             self._pending.append(packet)
             self.records += 1
+
+    def mark(self) -> int:
+        """A place in the pending records for :meth:`insert` (valid until the next flush)."""
+        return len(self._pending)
+
+    def insert(self, mark: int, stamp_us: int, packets) -> None:
+        """Records of ``packets`` (one stamp) at ``mark``: before everything written since."""
+        if self._fd >= 0 and packets:
+            stamp = _STAMP.pack(stamp_us)
+            self._pending[mark:mark] = [b for pkt in packets for b in (stamp, pkt)]
+            self.records += len(packets)
 
     def flush(self) -> None:
         """Write the pending records (one system call)."""
@@ -165,14 +177,16 @@ class MavUdp:
         self.peer = peer
         self.codec = Codec(system_id, component_id, signing)
         ids = {getattr(mavlink, f"MAVLINK_MSG_ID_{name}") for name in log_only_types}
-        self._unpack_ids = {i for i in mavlink.mavlink_map if i not in ids} if ids else None
+        self._log_only_ids = frozenset(ids)
         self._unlogged = []
         self._hot = {getattr(mavlink, f"MAVLINK_MSG_ID_{name}"): wire.layout(mavlink.mavlink_map[
             getattr(mavlink, f"MAVLINK_MSG_ID_{name}")]) for name in hot_types}
+        self._hot_index, self._hot_tables, width = wire.hot_lane_tables(self._hot.values())
         self._records = np.zeros((self.MAX_PACKETS, len(wire.RECORD_FIELDS)), dtype=np.int64)
+        self._values = np.zeros((self.MAX_PACKETS, width))
         self._rx = bytearray(65536)                            # the receive buffer and its array view
         self._rx_u8 = np.frombuffer(self._rx, dtype=np.uint8)
-        self._scan, self._unpack = _kernels()["scan"], _kernels()["unpack_payload"]
+        self._scan = _kernels()["scan"]
         self.log_codec = Codec(system_id, component_id)        # log-only packets: own sequence, unsigned
         self.mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
         self.mav.robust_parsing = True                         # MAVLink 1 and damaged datagram tails
@@ -226,18 +240,20 @@ class MavUdp:
             self.tlog.write(self.clock_us(), self.log_codec.encode(msg))
 
     def log_packet(self, pkt: bytes) -> None:
-        """Write a packet encoded with :attr:`log_codec` to the tlog (not sent)."""
+        """Write a packet to the tlog now: one encoded with :attr:`log_codec` (logged, not sent),
+        or one sent with ``send_packets(..., log=False)`` whose record the caller places."""
         if self.tlog is not None:
             self.tlog.write(self.clock_us(), pkt)
 
-    def log_received(self, msgs) -> None:
-        """Write accepted received messages to the tlog now (see ``receive(log=False)``)."""
+    def log_received(self, msgs, mark: int | None = None) -> None:
+        """Write accepted received messages to the tlog (see ``receive(log=False)``): now, or
+        at ``mark`` (:meth:`TlogWriter.mark`), before what was logged since."""
         if self.tlog is not None:
-            stamp = self.clock_us()
-            for m in msgs:
-                self.tlog.write(stamp, m._msgbuf)
-            for pkt in self._unlogged:
-                self.tlog.write(stamp, pkt)
+            pkts = [m._msgbuf for m in msgs] + self._unlogged
+            if mark is None:
+                self.tlog.insert(self.tlog.mark(), self.clock_us(), pkts)
+            else:
+                self.tlog.insert(mark, self.clock_us(), pkts)
         self._unlogged.clear()
 
     def discard_unlogged(self) -> None:
@@ -287,45 +303,46 @@ class MavUdp:
 
     def _parse(self, n: int, addr) -> list:
         """The accepted messages of the datagram of ``n`` bytes in the receive buffer, in order.
-        Its whole MAVLink 2 packets are cut
-        and CRC-checked by the compiled :func:`flightstack.link.wire.scan`; hot-lane messages come
-        back as :class:`~flightstack.link.codec.Fields`, log-only ones as RawPacket, the others as
+
+        Its whole MAVLink 2 packets are cut and CRC-checked by the compiled
+        :func:`flightstack.link.wire.scan`; hot-lane messages come back as
+        :class:`~flightstack.link.codec.Fields`, log-only ones are only logged, the others are
         pymavlink objects. An unscanned tail (garbage, MAVLink 1, a truncated packet) goes to
-        pymavlink's robust byte-wise parser."""
-        st, codec, buf, data = self.stats, self.codec, self._rx_u8, self._rx
-        k, end = self._scan(buf, n, _CRC_EXTRAS, self._records)
-        good = []
-        for start, length, mid, status, system, _ in self._records[:k].tolist():
-            if status != wire.PACKET_OK:
-                if status == wire.PACKET_BAD_CRC:
-                    st.bad_crc += 1
-                else:
-                    st.unknown_id += 1
+        pymavlink's robust byte-wise parser.
+        """
+        st, codec, buf = self.stats, self.codec, self._rx_u8
+        k, end = self._scan(buf, n, _CRC_EXTRAS, self._hot_index, self._hot_tables, self._records, self._values)
+        data = bytes(self._rx[:n])
+        checked = []                      # (message, its system id), in datagram order
+        log_only, signing = self._log_only_ids, codec.signing is not None
+        for j, (start, length, mid, status, system, _) in enumerate(self._records[:k].tolist()):
+            if status == wire.PACKET_BAD_CRC:
+                st.bad_crc += 1
                 continue
-            pkt = bytes(data[start:start + length])
-            lay = self._hot.get(mid)
-            if lay is not None or self._unpack_ids is not None and mid not in self._unpack_ids:
-                why = codec.signature_refusal(pkt)
-                if why:
-                    setattr(st, why, getattr(st, why) + 1)
-                    continue
-                if lay is not None:
-                    values = np.empty(lay.n_values)
-                    self._unpack(buf, start + wire.HEADER_LEN, data[start + 1], lay.table, values)
-                    m = Fields(lay, values, pkt)
+            if status == wire.PACKET_UNKNOWN_ID:
+                st.unknown_id += 1
+                continue
+            pkt = data[start:start + length]
+            if status == wire.PACKET_HOT or mid in log_only:
+                if signing:
+                    why = codec.signature_refusal(pkt)
+                    if why:
+                        setattr(st, why, getattr(st, why) + 1)
+                        continue
+                if status == wire.PACKET_HOT:
+                    lay = self._hot[mid]
+                    checked.append((Fields(lay, self._values[j, :lay.n_values].copy(), pkt), system))
                 else:
-                    m = RawPacket(mavlink.mavlink_map[mid].msgname, pkt)
-            else:
-                try:
-                    m = codec.decode(pkt)
-                except CodecError as exc:
-                    reason = "bad_crc" if exc.reason == "crc" else exc.reason
-                    setattr(st, reason, getattr(st, reason) + 1)
-                    continue
-            self._accept(m, system, addr, good)
+                    checked.append((RawPacket(_NAMES[mid], pkt), system))
+                continue
+            try:
+                checked.append((codec.decode(pkt), system))
+            except CodecError as exc:
+                reason = "bad_crc" if exc.reason == "crc" else exc.reason
+                setattr(st, reason, getattr(st, reason) + 1)
         if end < n:
             try:
-                tail = self.mav.parse_buffer(bytes(data[end:n])) or []
+                tail = self.mav.parse_buffer(data[end:n]) or []
             except Exception:             # pymavlink raises on some malformed input despite robust mode
                 tail = []
                 st.garbage += 1
@@ -341,34 +358,33 @@ class MavUdp:
                         st.garbage += 1
                 elif t.startswith("UNKNOWN"):
                     st.unknown_id += 1
-                elif codec.signing is not None:   # MAVLink 1 or after garbage: not verifiable
+                elif signing:                 # MAVLink 1 or after garbage: not verifiable
                     st.unsigned += 1
                 else:
-                    self._accept(m, m.get_srcSystem(), addr, good)
+                    checked.append((m, m.get_srcSystem()))
+        # accepted: from the expected system; counted, logged, returned (log-only: logged only)
+        good = []
+        tlog, accept, by_type = self.tlog, self.accept_system, st.by_type
+        stamp = self.clock_us() if tlog is not None and self._log_now else None
+        for m, system in checked:
+            if accept is not None and system != accept:
+                st.wrong_system += 1
+                continue
+            t = m.get_type()
+            st.packets += 1
+            by_type[t] = by_type.get(t, 0) + 1
+            if self.peer is None:          # learn the peer once, from its first accepted packet
+                self.peer = addr
+            light = type(m) is RawPacket
+            if tlog is not None:
+                pkt = m._msgbuf if light or type(m) is Fields else bytes(m.get_msgbuf())
+                if stamp is not None:
+                    tlog.write(stamp, pkt)
+                elif light:
+                    self._unlogged.append(pkt)
+            if not light:
+                good.append(m)
         return good
-
-    def _accept(self, m, system: int, addr, good: list) -> None:
-        """Count, log and keep (in ``good``) a checked message, unless from a system not accepted."""
-        st = self.stats
-        if self.accept_system is not None and system != self.accept_system:
-            st.wrong_system += 1
-            return
-        t = m.get_type()
-        st.packets += 1
-        by_type = st.by_type
-        by_type[t] = by_type.get(t, 0) + 1
-        if self.peer is None:          # learn the peer once, from its first accepted packet
-            self.peer = addr
-        if type(m) is RawPacket:           # a log-only message: only logged
-            if self.tlog is not None:
-                if self._log_now:
-                    self.tlog.write(self.clock_us(), m._msgbuf)
-                else:
-                    self._unlogged.append(m._msgbuf)
-            return
-        if self.tlog is not None and self._log_now:
-            self.tlog.write(self.clock_us(), m._msgbuf if type(m) is Fields else bytes(m.get_msgbuf()))
-        good.append(m)
 
     def close(self) -> None:
         self.sock.close()

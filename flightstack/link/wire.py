@@ -29,7 +29,8 @@ from numba import njit
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 __all__ = ["Layout", "layout", "pack_payload", "frame", "encode_into", "scan", "unpack_payload", "crc_extra_table",
-           "PACKET_OK", "PACKET_BAD_CRC", "PACKET_UNKNOWN_ID", "RECORD_FIELDS"]
+           "PACKET_OK", "PACKET_BAD_CRC", "PACKET_UNKNOWN_ID", "PACKET_HOT", "RECORD_FIELDS",
+           "hot_lane_tables"]
 
 # wire type codes (struct letters of pymavlink's formats)
 _CODE = {"B": 0, "s": 0, "c": 0, "b": 1, "H": 2, "h": 3, "I": 4, "i": 5, "Q": 6, "q": 7, "f": 8, "d": 9}
@@ -37,7 +38,7 @@ _SIZE = np.array([1, 1, 2, 2, 4, 4, 8, 8, 4, 8], dtype=np.int64)
 HEADER_LEN = 10                   # MAVLink 2: magic .. msgid (3 bytes)
 SIGNATURE_LEN = mavlink.MAVLINK_SIGNATURE_BLOCK_LEN
 
-PACKET_OK, PACKET_BAD_CRC, PACKET_UNKNOWN_ID = 0, 1, 2
+PACKET_OK, PACKET_BAD_CRC, PACKET_UNKNOWN_ID, PACKET_HOT = 0, 1, 2, 3
 #: columns of :func:`scan`'s records
 RECORD_FIELDS = ("start", "length", "msg_id", "status", "system", "component")
 
@@ -94,13 +95,30 @@ def crc_extra_table() -> np.ndarray:
     return t
 
 
+def _crc_table() -> np.ndarray:
+    """The byte table of CRC-16/MCRF4XX (reflected polynomial 0x8408)."""
+    t = np.zeros(256, dtype=np.uint16)
+    for i in range(256):
+        c = i
+        for _ in range(8):
+            c = (c >> 1) ^ 0x8408 if c & 1 else c >> 1
+        t[i] = c
+    return t
+
+
+_CRC_TABLE = _crc_table()
+
+
+@njit(cache=True)
+def _crc_byte(b, crc):
+    return (crc >> 8) ^ np.int64(_CRC_TABLE[(crc ^ b) & 0xFF])
+
+
 @njit(cache=True)
 def _crc(buf, start, stop, crc):
     """CRC-16/MCRF4XX (MAVLink's X.25) of ``buf[start:stop]`` continued from ``crc``."""
     for i in range(start, stop):
-        tmp = (buf[i] ^ (crc & 0xFF)) & 0xFF
-        tmp = (tmp ^ (tmp << 4)) & 0xFF
-        crc = ((crc >> 8) ^ (tmp << 8) ^ (tmp << 3) ^ (tmp >> 4)) & 0xFFFF
+        crc = (crc >> 8) ^ np.int64(_CRC_TABLE[(crc ^ np.int64(buf[i])) & 0xFF])
     return crc
 
 
@@ -154,8 +172,7 @@ def frame(buf, pos, size, seq, system, component, msg_id, crc_extra, signed):
     buf[pos + 7] = msg_id & 0xFF
     buf[pos + 8] = (msg_id >> 8) & 0xFF
     buf[pos + 9] = (msg_id >> 16) & 0xFF
-    crc = _crc(buf, pos + 1, p + n, 0xFFFF)
-    crc = _crc(np.array([crc_extra], dtype=np.uint8), 0, 1, crc)
+    crc = _crc_byte(crc_extra, _crc(buf, pos + 1, p + n, 0xFFFF))
     buf[p + n] = crc & 0xFF
     buf[p + n + 1] = crc >> 8
     return p + n + 2
@@ -170,13 +187,17 @@ def encode_into(buf, table, values, size, seq, system, component, msg_id, crc_ex
 
 
 @njit(cache=True)
-def scan(buf, n, crc_extras, records):
-    """Cut ``buf[:n]`` (one datagram) into MAVLink 2 packets and check their CRCs.
+def scan(buf, n, crc_extras, hot_index, hot_tables, records, values):
+    """Cut ``buf[:n]`` (one datagram) into MAVLink 2 packets, check their CRCs and unpack the
+    hot-lane ones.
 
     Writes one row of ``records`` ((max, 6) int64, columns :data:`RECORD_FIELDS`) per whole
-    packet, status PACKET_OK, PACKET_BAD_CRC or PACKET_UNKNOWN_ID. Stops at a byte that does not
-    start a MAVLink 2 packet, at a packet cut short, or when ``records`` is full. Returns
-    (packets, offset of the unscanned rest).
+    packet, status PACKET_OK, PACKET_HOT (CRC good and unpacked into the same row of ``values``,
+    float64 (max, >= values of the message)), PACKET_BAD_CRC or PACKET_UNKNOWN_ID. A message id
+    ``mid`` is hot if ``hot_index[mid, 1] > 0``: its :attr:`Layout.table` is
+    ``hot_tables[hot_index[mid, 0] : hot_index[mid, 0] + hot_index[mid, 1]]``. Stops at a byte
+    that does not start a MAVLink 2 packet, at a packet cut short, or when ``records`` is full.
+    Returns (packets, offset of the unscanned rest).
     """
     i = 0
     k = 0
@@ -190,13 +211,13 @@ def scan(buf, n, crc_extras, records):
         mid = np.int64(buf[i + 7]) | (np.int64(buf[i + 8]) << 8) | (np.int64(buf[i + 9]) << 16)
         status = PACKET_UNKNOWN_ID
         if mid < crc_extras.shape[0] and crc_extras[mid] >= 0:
-            crc = _crc(buf, i + 1, i + 10 + mlen, 0xFFFF)
-            e = crc_extras[mid]
-            tmp = (e ^ (crc & 0xFF)) & 0xFF
-            tmp = (tmp ^ (tmp << 4)) & 0xFF
-            crc = ((crc >> 8) ^ (tmp << 8) ^ (tmp << 3) ^ (tmp >> 4)) & 0xFFFF
+            crc = _crc_byte(np.int64(crc_extras[mid]), _crc(buf, i + 1, i + 10 + mlen, 0xFFFF))
             got = np.int64(buf[i + 10 + mlen]) | (np.int64(buf[i + 11 + mlen]) << 8)
             status = PACKET_OK if crc == got else PACKET_BAD_CRC
+            if status == PACKET_OK and hot_index[mid, 1] > 0:
+                t0 = hot_index[mid, 0]
+                unpack_payload(buf, i + HEADER_LEN, mlen, hot_tables[t0:t0 + hot_index[mid, 1]], values[k])
+                status = PACKET_HOT
         records[k, 0] = i
         records[k, 1] = length
         records[k, 2] = mid
@@ -208,10 +229,23 @@ def scan(buf, n, crc_extras, records):
     return k, i
 
 
+def hot_lane_tables(layouts) -> tuple:
+    """(hot_index, hot_tables, max values) of :func:`scan` for these :class:`Layout` s."""
+    index = np.zeros((max(mavlink.mavlink_map) + 1, 2), dtype=np.int64)
+    tables, start = [np.zeros((0, 2), dtype=np.int64)], 0
+    for lay in layouts:
+        index[lay.msg_id] = (start, lay.n_values)
+        tables.append(lay.table)
+        start += lay.n_values
+    return index, np.ascontiguousarray(np.concatenate(tables)), max([lay.n_values for lay in layouts] or [1])
+
+
 @njit(cache=True)
 def unpack_payload(buf, pos, mlen, table, values):
     """Read the payload at ``buf[pos : pos + mlen]`` into ``values`` (float64, wire order) with
     the wire types of ``table``; bytes past ``mlen`` (MAVLink 2 truncation) read as zero."""
+    raw = np.zeros(264, dtype=np.uint8)            # the payload, zero-padded (255 + 8 < 264)
+    raw[:mlen] = buf[pos:pos + mlen]
     f4 = np.empty(1, np.float32)
     f8 = np.empty(1, np.float64)
     b4 = f4.view(np.uint8)
@@ -219,26 +253,27 @@ def unpack_payload(buf, pos, mlen, table, values):
     for j in range(table.shape[0]):
         off = table[j, 0]
         code = table[j, 1]
-        if code == 8:
+        if code == 0:
+            values[j] = raw[off]
+        elif code == 8:
             for k in range(4):
-                b4[k] = buf[pos + off + k] if off + k < mlen else 0
+                b4[k] = raw[off + k]
             values[j] = f4[0]
         elif code == 9:
             for k in range(8):
-                b8[k] = buf[pos + off + k] if off + k < mlen else 0
+                b8[k] = raw[off + k]
             values[j] = f8[0]
         else:
             nb = 1 << (code >> 1)
             u = np.uint64(0)
             for k in range(nb):
-                if off + k < mlen:
-                    u |= np.uint64(buf[pos + off + k]) << np.uint64(8 * k)
-            if code & 1 and code != 9:                 # signed: sign-extend
+                u |= np.uint64(raw[off + k]) << np.uint64(8 * k)
+            if code & 1:                                   # signed: sign-extend
                 bits = 8 * nb
-                if bits < 64 and u >= (np.uint64(1) << np.uint64(bits - 1)):
-                    values[j] = np.float64(np.int64(u) - (np.int64(1) << bits))
-                elif bits == 64:
+                if bits == 64:
                     values[j] = np.float64(np.int64(u))
+                elif u >= (np.uint64(1) << np.uint64(bits - 1)):
+                    values[j] = np.float64(np.int64(u) - (np.int64(1) << bits))
                 else:
                     values[j] = np.float64(u)
             else:
