@@ -130,6 +130,8 @@ class LinkStats:
     sent: int = 0
     resent: int = 0
     by_type: dict = field(default_factory=dict)
+    #: accepted packets per message id counted by the compiled scan (plain datagrams)
+    by_id: np.ndarray = field(default_factory=lambda: np.zeros(max(mavlink.mavlink_map) + 1, dtype=np.int64))
 
     def refused(self) -> int:
         return (self.bad_crc + self.garbage + self.truncated + self.unknown_id + self.wrong_system
@@ -137,6 +139,11 @@ class LinkStats:
 
     def as_dict(self) -> dict:
         d = dict(vars(self))
+        by_type = dict(self.by_type)
+        for mid in np.flatnonzero(self.by_id).tolist():
+            by_type[_NAMES[mid]] = by_type.get(_NAMES[mid], 0) + int(self.by_id[mid])
+        d["by_type"] = by_type
+        del d["by_id"]
         d["refused"] = self.refused()
         return d
 
@@ -181,11 +188,12 @@ class MavUdp:
         self._unlogged = []
         self._hot = {getattr(mavlink, f"MAVLINK_MSG_ID_{name}"): wire.layout(mavlink.mavlink_map[
             getattr(mavlink, f"MAVLINK_MSG_ID_{name}")]) for name in hot_types}
-        self._hot_index, self._hot_tables, width = wire.hot_lane_tables(self._hot.values())
+        self._kinds, self._hot_tables = wire.hot_lane_tables(self._hot.values(), self._log_only_ids)
         self._records = np.zeros((self.MAX_PACKETS, len(wire.RECORD_FIELDS)), dtype=np.int64)
-        self._values = np.zeros((self.MAX_PACKETS, width))
+        self._values = np.zeros(self.MAX_PACKETS * 64)
         self._rx = bytearray(65536)                            # the receive buffer and its array view
         self._rx_u8 = np.frombuffer(self._rx, dtype=np.uint8)
+        self._held = None                                      # (n, addr) of a datagram wait() read
         self._scan = _kernels()["scan"]
         self.log_codec = Codec(system_id, component_id)        # log-only packets: own sequence, unsigned
         self.mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
@@ -265,14 +273,23 @@ class MavUdp:
 
         ``spin_s`` > 0 polls without sleeping for up to that long first: in lockstep the peer
         answers within a fraction of a millisecond, and a sleeping wake-up costs more than that.
+        The poll is a non-blocking read (one system call per try, none more once the datagram is
+        there): the datagram it gets is the first that :meth:`receive` returns.
         """
         if self.tlog is not None:
             self.tlog.flush()                 # this tick's records are on disk before we idle
+        if self._held is not None:
+            return True
         if spin_s > 0.0:
             end = time.perf_counter() + min(spin_s, timeout_s)
-            sel, sock = select.select, [self.sock]
+            recv, rx = self.sock.recvfrom_into, self._rx
             while time.perf_counter() < end:
-                if sel(sock, [], [], 0)[0]:
+                try:
+                    self._held = recv(rx)
+                    return True
+                except (BlockingIOError, InterruptedError):
+                    pass
+                except OSError:               # an ICMP error of an earlier send: receive() reads on
                     return True
         r, _, _ = select.select([self.sock], [], [], max(timeout_s, 0.0))
         return bool(r)
@@ -290,7 +307,10 @@ class MavUdp:
         sock, rx = self.sock, self._rx
         for _ in range(max_datagrams or self.MAX_DATAGRAMS):
             try:
-                n, addr = sock.recvfrom_into(rx)
+                if self._held is not None:            # read by wait()
+                    (n, addr), self._held = self._held, None
+                else:
+                    n, addr = sock.recvfrom_into(rx)
             except (BlockingIOError, InterruptedError):
                 return out
             except ConnectionError:   # ICMP error of an earlier send, reported once: read on
@@ -311,11 +331,18 @@ class MavUdp:
         pymavlink's robust byte-wise parser.
         """
         st, codec, buf = self.stats, self.codec, self._rx_u8
-        k, end = self._scan(buf, n, _CRC_EXTRAS, self._hot_index, self._hot_tables, self._records, self._values)
+        signing = codec.signing is not None
+        k, end, used, plain = self._scan(buf, n, _CRC_EXTRAS, self._kinds, self._hot_tables,
+                                         -1 if self.accept_system is None else self.accept_system, not signing,
+                                         self._records, self._values, st.by_id)
         data = bytes(self._rx[:n])
+        rows = self._records[:k].tolist()
+        values = self._values[:used].copy()
+        if plain:             # hot and log-only packets only, all checked and counted by the scan
+            return self._accept_plain(data, rows, values, addr)
         checked = []                      # (message, its system id), in datagram order
-        log_only, signing = self._log_only_ids, codec.signing is not None
-        for j, (start, length, mid, status, system, _) in enumerate(self._records[:k].tolist()):
+        log_only = self._log_only_ids
+        for start, length, mid, status, system, _, at in rows:
             if status == wire.PACKET_BAD_CRC:
                 st.bad_crc += 1
                 continue
@@ -331,7 +358,7 @@ class MavUdp:
                         continue
                 if status == wire.PACKET_HOT:
                     lay = self._hot[mid]
-                    checked.append((Fields(lay, self._values[j, :lay.n_values].copy(), pkt), system))
+                    checked.append((Fields(lay, values[at:at + lay.n_values], pkt), system))
                 else:
                     checked.append((RawPacket(_NAMES[mid], pkt), system))
                 continue
@@ -384,6 +411,26 @@ class MavUdp:
                     self._unlogged.append(pkt)
             if not light:
                 good.append(m)
+        return good
+
+    def _accept_plain(self, data: bytes, rows: list, values, addr) -> list:
+        """:meth:`_parse` of a plain datagram (see :func:`flightstack.link.wire.scan`): every
+        packet is accepted and counted already; only the hot ones are returned."""
+        self.stats.packets += len(rows)
+        if self.peer is None:
+            self.peer = addr
+        hot, good, tlog = self._hot, [], self.tlog
+        stamp = self.clock_us() if tlog is not None and self._log_now else None
+        for start, length, mid, status, _, _, at in rows:
+            pkt = data[start:start + length]
+            if status == wire.PACKET_HOT:
+                lay = hot[mid]
+                good.append(Fields(lay, values[at:at + lay.n_values], pkt))
+            elif tlog is not None and stamp is None:     # log-only, logged with the caller's stamp
+                self._unlogged.append(pkt)
+                continue
+            if stamp is not None:
+                tlog.write(stamp, pkt)
         return good
 
     def close(self) -> None:

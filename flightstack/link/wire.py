@@ -30,6 +30,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 __all__ = ["Layout", "layout", "pack_payload", "frame", "encode_into", "scan", "unpack_payload", "crc_extra_table",
            "PACKET_OK", "PACKET_BAD_CRC", "PACKET_UNKNOWN_ID", "PACKET_HOT", "RECORD_FIELDS",
+           "KIND_OTHER", "KIND_HOT", "KIND_LOG_ONLY",
            "hot_lane_tables"]
 
 # wire type codes (struct letters of pymavlink's formats)
@@ -39,8 +40,9 @@ HEADER_LEN = 10                   # MAVLink 2: magic .. msgid (3 bytes)
 SIGNATURE_LEN = mavlink.MAVLINK_SIGNATURE_BLOCK_LEN
 
 PACKET_OK, PACKET_BAD_CRC, PACKET_UNKNOWN_ID, PACKET_HOT = 0, 1, 2, 3
+KIND_OTHER, KIND_HOT, KIND_LOG_ONLY = 0, 1, 2
 #: columns of :func:`scan`'s records
-RECORD_FIELDS = ("start", "length", "msg_id", "status", "system", "component")
+RECORD_FIELDS = ("start", "length", "msg_id", "status", "system", "component", "values_at")
 
 
 class Layout:
@@ -187,57 +189,83 @@ def encode_into(buf, table, values, size, seq, system, component, msg_id, crc_ex
 
 
 @njit(cache=True)
-def scan(buf, n, crc_extras, hot_index, hot_tables, records, values):
+def scan(buf, n, crc_extras, kinds, hot_tables, accept_system, plain_ok, records, values, counts):
     """Cut ``buf[:n]`` (one datagram) into MAVLink 2 packets, check their CRCs and unpack the
     hot-lane ones.
 
-    Writes one row of ``records`` ((max, 6) int64, columns :data:`RECORD_FIELDS`) per whole
-    packet, status PACKET_OK, PACKET_HOT (CRC good and unpacked into the same row of ``values``,
-    float64 (max, >= values of the message)), PACKET_BAD_CRC or PACKET_UNKNOWN_ID. A message id
-    ``mid`` is hot if ``hot_index[mid, 1] > 0``: its :attr:`Layout.table` is
-    ``hot_tables[hot_index[mid, 0] : hot_index[mid, 0] + hot_index[mid, 1]]``. Stops at a byte
-    that does not start a MAVLink 2 packet, at a packet cut short, or when ``records`` is full.
-    Returns (packets, offset of the unscanned rest).
+    ``kinds`` ((max id + 1, 3) int64, :func:`hot_lane_tables`) per message id: start and length
+    of its :attr:`Layout.table` in ``hot_tables`` and its kind (KIND_OTHER, KIND_HOT,
+    KIND_LOG_ONLY). Writes one row of ``records`` ((max, 7) int64, columns
+    :data:`RECORD_FIELDS`) per whole packet: status PACKET_OK, PACKET_HOT (CRC good and its
+    values unpacked into ``values`` (float64) from the row's ``values_at``), PACKET_BAD_CRC or
+    PACKET_UNKNOWN_ID. Stops at a byte that does not start a MAVLink 2 packet, at a packet cut
+    short, or when ``records`` or ``values`` is full.
+
+    Returns (packets, offset of the unscanned rest, values used, plain). ``plain`` (never
+    unless ``plain_ok``; a signed link passes False): the whole datagram is unsigned packets
+    with good CRCs, each of a hot or log-only kind, from ``accept_system`` (< 0: any); then,
+    and only then, ``counts[id]`` is incremented per packet (the receiver needs no further check
+    of such a datagram).
     """
     i = 0
     k = 0
+    v = 0
+    plain = plain_ok
     while i < n and k < records.shape[0]:
         if buf[i] != 0xFD or i + 12 > n:
             break
         mlen = np.int64(buf[i + 1])
-        length = 12 + mlen + (SIGNATURE_LEN if buf[i + 2] & 1 else 0)
+        signed = buf[i + 2] & 1
+        length = 12 + mlen + (SIGNATURE_LEN if signed else 0)
         if i + length > n:
             break
         mid = np.int64(buf[i + 7]) | (np.int64(buf[i + 8]) << 8) | (np.int64(buf[i + 9]) << 16)
         status = PACKET_UNKNOWN_ID
+        at = -1
         if mid < crc_extras.shape[0] and crc_extras[mid] >= 0:
             crc = _crc_byte(np.int64(crc_extras[mid]), _crc(buf, i + 1, i + 10 + mlen, 0xFFFF))
             got = np.int64(buf[i + 10 + mlen]) | (np.int64(buf[i + 11 + mlen]) << 8)
             status = PACKET_OK if crc == got else PACKET_BAD_CRC
-            if status == PACKET_OK and hot_index[mid, 1] > 0:
-                t0 = hot_index[mid, 0]
-                unpack_payload(buf, i + HEADER_LEN, mlen, hot_tables[t0:t0 + hot_index[mid, 1]], values[k])
+            if status == PACKET_OK and kinds[mid, 2] == KIND_HOT:
+                nv = kinds[mid, 1]
+                if v + nv > values.shape[0]:
+                    break
+                t0 = kinds[mid, 0]
+                unpack_payload(buf, i + HEADER_LEN, mlen, hot_tables[t0:t0 + nv], values[v:v + nv])
                 status = PACKET_HOT
+                at = v
+                v += nv
+        if status == PACKET_BAD_CRC or status == PACKET_UNKNOWN_ID or signed or kinds[mid, 2] == KIND_OTHER \
+                or (accept_system >= 0 and buf[i + 5] != accept_system):
+            plain = False
         records[k, 0] = i
         records[k, 1] = length
         records[k, 2] = mid
         records[k, 3] = status
         records[k, 4] = buf[i + 5]
         records[k, 5] = buf[i + 6]
+        records[k, 6] = at
         k += 1
         i += length
-    return k, i
+    plain = plain and i == n and k > 0
+    if plain:
+        for j in range(k):
+            counts[records[j, 2]] += 1
+    return k, i, v, plain
 
 
-def hot_lane_tables(layouts) -> tuple:
-    """(hot_index, hot_tables, max values) of :func:`scan` for these :class:`Layout` s."""
-    index = np.zeros((max(mavlink.mavlink_map) + 1, 2), dtype=np.int64)
+def hot_lane_tables(hot=(), log_only=()) -> tuple:
+    """(kinds, hot_tables) of :func:`scan` for these :class:`Layout` s (hot) and message ids
+    (log-only)."""
+    kinds = np.zeros((max(mavlink.mavlink_map) + 1, 3), dtype=np.int64)
     tables, start = [np.zeros((0, 2), dtype=np.int64)], 0
-    for lay in layouts:
-        index[lay.msg_id] = (start, lay.n_values)
+    for lay in hot:
+        kinds[lay.msg_id] = (start, lay.n_values, KIND_HOT)
         tables.append(lay.table)
         start += lay.n_values
-    return index, np.ascontiguousarray(np.concatenate(tables)), max([lay.n_values for lay in layouts] or [1])
+    for mid in log_only:
+        kinds[mid, 2] = KIND_LOG_ONLY
+    return kinds, np.ascontiguousarray(np.concatenate(tables))
 
 
 @njit(cache=True)
