@@ -32,6 +32,7 @@ from flightstack.jit import bound_kernel
 from flightstack.link.codec import Signing, load_signing_key
 from flightstack.link.mavio import MavUdp, TlogWriter, mavlink, parse_address, start_or_report, write_text_atomic
 from flightstack.link import wire
+from flightstack.link.wire import encode_into
 from flightstack.link.telemetry import (END_OF_FLIGHT, att_pos_mocap_values, esc_rpm, hil_sensor_values,
                                         hil_state_values, speeds_from_controls)
 from flightstack.loop import LockstepClock, WallClock
@@ -49,7 +50,12 @@ __all__ = ["PlantProcess", "main"]
 LOG_EPOCH_UNIX_S = 1.7e9
 _TRUTH = wire.layout(mavlink.MAVLink_hil_state_quaternion_message)
 _SENSOR = wire.layout(mavlink.MAVLink_hil_sensor_message)
-_CONTROLS = wire.layout(mavlink.MAVLink_hil_actuator_controls_message).index
+_CONTROLS_LAYOUT = wire.layout(mavlink.MAVLink_hil_actuator_controls_message)
+_CONTROLS = _CONTROLS_LAYOUT.index
+_ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+_TRUTH_TABLE, _TRUTH_SIZE, _TRUTH_ID, _TRUTH_EXTRA = _TRUTH.table, _TRUTH.size, _TRUTH.msg_id, _TRUTH.crc_extra
+_SENSOR_TABLE, _SENSOR_SIZE, _SENSOR_ID, _SENSOR_EXTRA = _SENSOR.table, _SENSOR.size, _SENSOR.msg_id, _SENSOR.crc_extra
+_C0, _C_MODE, _C_TIME = _CONTROLS["controls"].start, _CONTROLS["mode"].start, _CONTROLS["time_usec"].start
 _MOCAP = wire.layout(mavlink.MAVLink_att_pos_mocap_message)
 _ESC = wire.layout(mavlink.MAVLink_esc_telemetry_1_to_4_message)
 
@@ -71,6 +77,35 @@ def _perturbed(q, r, out):
     n = math.sqrt(out[0] ** 2 + out[1] ** 2 + out[2] ** 2 + out[3] ** 2)
     for i in range(4):
         out[i] /= n
+
+
+@njit(cache=True)
+def _apply_controls(values, t_us, w_min, w_max, w_cmd):
+    """HIL_ACTUATOR_CONTROLS values (wire order) to the rotor command ``w_cmd`` (4,), rad/s
+    (``flightstack.link.telemetry.speeds_from_controls``), kept as it is while disarmed.
+    Returns -1 (refused: a control not finite), 1 (applied or kept), 2 (and it answers
+    ``t_us``)."""
+    new = np.empty(4)
+    if not speeds_from_controls(values[_C0:_C0 + 4], w_min, w_max, new):
+        return -1
+    if np.int64(values[_C_MODE]) & _ARMED:
+        w_cmd[:] = new
+    return 2 if values[_C_TIME] == t_us else 1
+
+
+@njit(cache=True)
+def _tick_packets(t_us, x, specific_force, imu, truth_values, sensor_values, buf, seq, system, component, framed):
+    """The two messages of every tick: HIL_STATE_QUATERNION (truth) and HIL_SENSOR (the IMU
+    sample ``imu``) values, and, if ``framed``, both packets at ``buf`` (sequence numbers
+    ``seq``, ``seq + 1``). Returns the ends of the two packets in ``buf``."""
+    hil_state_values(t_us, x, specific_force, truth_values)
+    hil_sensor_values(t_us, imu, sensor_values)
+    if not framed:
+        return 0, 0
+    n1 = encode_into(buf, _TRUTH_TABLE, truth_values, _TRUTH_SIZE, seq, system, component, _TRUTH_ID, _TRUTH_EXTRA)
+    n2 = encode_into(buf[n1:], _SENSOR_TABLE, sensor_values, _SENSOR_SIZE, (seq + 1) & 0xFF, system, component,
+                     _SENSOR_ID, _SENSOR_EXTRA)
+    return n1, n1 + n2
 
 
 @njit(cache=True)
@@ -148,11 +183,14 @@ class PlantProcess:
         self._tick = bound_kernel(_tick, np.zeros((1, 23)), 0, self.dt, self.x, self.w_cmd, self.wind, self.mu_grid,
                                   self.n_sub, self.dt_plant, self.plant, self.out, 0.0, np.zeros(2), False, self._stats)
         # the two messages of every tick: values computed and packed by compiled kernels
+        self._specific_force = self.out[3:6]
+        self._rates = self.x[10:13]
         self._truth_values, self._sensor_values = np.zeros(_TRUTH.n_values), np.zeros(_SENSOR.n_values)
-        self._hil_state_values = bound_kernel(hil_state_values, 0, self.x, self.out[3:6], self._truth_values)
-        self._hil_sensor_values = bound_kernel(hil_sensor_values, 0, self.imu._out, self._sensor_values)
-        self._speeds_from_controls = bound_kernel(speeds_from_controls, np.zeros(19), 0.0, 1.0, self.w_cmd)
-        self._new_cmd = np.zeros(4)
+        self._answer_values = np.zeros(_CONTROLS_LAYOUT.n_values)
+        self._apply_controls = bound_kernel(_apply_controls, self._answer_values, 0, 0.0, 1.0, self.w_cmd)
+        self._txbuf = np.zeros(512, dtype=np.uint8)
+        self._tick_packets = bound_kernel(_tick_packets, 0, self.x, self._specific_force, self.imu._out,
+                                          self._truth_values, self._sensor_values, self._txbuf, 0, 0, 0, True)
         self._mocap_values, self._esc_values = np.zeros(_MOCAP.n_values), np.zeros(_ESC.n_values)
         self._esc_rpm = self._esc_values[_ESC.index["rpm"]]
         self._att_pos_mocap_values = bound_kernel(att_pos_mocap_values, 0, np.zeros(4), np.zeros(3),
@@ -162,8 +200,6 @@ class PlantProcess:
         self._mocap_rate, self._mocap_latency = m["rate_hz"], m["latency_s"]
         self._mocap_noise_att, self._mocap_noise_pos = m["attitude_noise_rad"], m["position_noise_m"]
         self._esc_rate, self._esc_delay, self._esc_noise = e["rate_hz"], e["delay_s"], e["noise_rel"]
-        self._specific_force = self.out[3:6]
-        self._rates = self.x[10:13]
         self.running = True
         self.stop_reason = ""
         self.k = 0
@@ -202,11 +238,35 @@ class PlantProcess:
                 self._esc_rpm[:] = self._esc_queue.pop(0)[1]      # the other fields stay 0
                 pkts.append(encode_array(_ESC, self._esc_values))
         # the two messages of every tick
-        self._hil_state_values(t_us, x, self._specific_force, self._truth_values)
-        pkts.append(encode_array(_TRUTH, self._truth_values))
-        self._hil_sensor_values(t_us, self.imu.sample(self._rates, self._specific_force), self._sensor_values)
-        pkts.append(encode_array(_SENSOR, self._sensor_values))
+        codec = self.link.codec
+        imu = self.imu.sample(self._rates, self._specific_force)
+        framed = codec.signing is None                # a signed link signs in the codec
+        seq = codec.take_sequence(2) if framed else 0
+        n1, n2 = self._tick_packets(t_us, x, self._specific_force, imu, self._truth_values, self._sensor_values,
+                                    self._txbuf, seq, codec.system_id, codec.component_id, framed)
+        if framed:
+            pkts.append(self._txbuf[:n1].tobytes())
+            pkts.append(self._txbuf[n1:n2].tobytes())
+        else:
+            pkts.append(encode_array(_TRUTH, self._truth_values))
+            pkts.append(encode_array(_SENSOR, self._sensor_values))
         return pkts
+
+    def _receive_answer(self, t_us: int) -> bool:
+        """Read one datagram from the stack and apply it; True if it answered sample ``t_us``.
+        The usual datagram, a lone HIL_ACTUATOR_CONTROLS, takes the link's single-packet lane."""
+        msgs = self.link.receive_single(_CONTROLS_LAYOUT, self._answer_values)
+        if msgs is None:
+            return self._apply(self._answer_values, t_us)
+        return self._handle(msgs, t_us)
+
+    def _apply(self, values, t_us: int) -> bool:
+        """HIL_ACTUATOR_CONTROLS values: the command in force unless refused (not finite) or
+        disarmed; True if they answer sample ``t_us``."""
+        code = self._apply_controls(values, t_us, self.plant.w_min, self.plant.w_max, self.w_cmd)
+        if code < 0:
+            self.rejected_values += 1
+        return code == 2
 
     def _handle(self, msgs, t_us: int) -> bool:
         """Apply messages from the stack; True if the actuator answer for ``t_us`` arrived."""
@@ -214,15 +274,7 @@ class PlantProcess:
         for m in msgs:
             t = m.get_type()
             if t == "HIL_ACTUATOR_CONTROLS":                 # hot lane: codec.Fields
-                v = m.values
-                if not self._speeds_from_controls(v[_CONTROLS["controls"]], self.plant.w_min, self.plant.w_max,
-                                                  self._new_cmd):
-                    self.rejected_values += 1
-                    continue
-                if int(v[_CONTROLS["mode"].start]) & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:   # disarmed: keep
-                    self.w_cmd[:] = self._new_cmd                                           # the command
-                if v[_CONTROLS["time_usec"].start] == t_us:
-                    answered = True
+                answered = self._apply(m.values, t_us) or answered
             elif t == "COMMAND_LONG" and m.command == mavlink.MAV_CMD_INJECT_FAILURE:
                 self.link.send(mavlink.MAVLink_command_ack_message(m.command, self._inject(m), 0, 0,
                                                                   m.get_srcSystem(), m.get_srcComponent()))
@@ -310,7 +362,7 @@ class PlantProcess:
                     # without it, send the sample again (a datagram may have been lost)
                     sent_at = last_try = time.perf_counter()
                     while self.running:
-                        if self.link.wait(0.02, spin_s=0.005) and self._handle(self.link.receive(max_datagrams=1), t_us):
+                        if self.link.wait(0.02, spin_s=0.005) and self._receive_answer(t_us):
                             break
                         now = time.perf_counter()
                         if now - sent_at >= stack_timeout_s:

@@ -232,6 +232,13 @@ class Codec:
         self.seq = (s + 1) & 0xFF
         return s
 
+    def take_sequence(self, n: int) -> int:
+        """The first of ``n`` consecutive sequence numbers, for packets framed elsewhere
+        (a compiled kernel with :func:`flightstack.link.wire.encode_into`)."""
+        s = self.seq
+        self.seq = (s + n) & 0xFF
+        return s
+
     def encode(self, msg, sequence: bool = True) -> bytes:
         """The packet of a pymavlink message object. ``sequence=False``: a separate sequence of 0
         for packets that are only logged, never sent, so the link's own sequence stays gap-free."""

@@ -321,6 +321,38 @@ class MavUdp:
             out.extend(self._parse(n, addr))
         return out
 
+    def receive_single(self, lay, values):
+        """The lockstep fast lane: read one datagram; if it is a lone plain packet (see
+        :func:`flightstack.link.wire.scan`) of ``lay``'s hot-lane message, unpack it into
+        ``values`` ((lay.n_values,) float64), count and log it and return None; otherwise return
+        its accepted messages as :meth:`receive` does (``[]``: nothing was waiting)."""
+        self._log_now = True
+        try:
+            if self._held is not None:            # read by wait()
+                (n, addr), self._held = self._held, None
+            else:
+                n, addr = self.sock.recvfrom_into(self._rx)
+        except (BlockingIOError, InterruptedError):
+            return []
+        except OSError:
+            return []
+        st = self.stats
+        st.datagrams += 1
+        k, end, used, plain = self._scan(self._rx_u8, n, _CRC_EXTRAS, self._kinds, self._hot_tables,
+                                         -1 if self.accept_system is None else self.accept_system,
+                                         self.codec.signing is None, self._records, values, st.by_id)
+        if plain and k == 1 and self._records[0, 2] == lay.msg_id:
+            st.packets += 1
+            if self.peer is None:
+                self.peer = addr
+            if self.tlog is not None:
+                self.tlog.write(self.clock_us(), bytes(self._rx[:n]))
+            return None
+        if plain:                           # plain, but not the one expected: count it the usual way
+            for mid in self._records[:k, 2].tolist():
+                st.by_id[mid] -= 1
+        return self._parse(n, addr)
+
     def _parse(self, n: int, addr) -> list:
         """The accepted messages of the datagram of ``n`` bytes in the receive buffer, in order.
 
