@@ -39,7 +39,7 @@ from flightstack.link.parameters import ParameterTable
 from flightstack.link import wire
 from flightstack.link.telemetry import (DEBUG_LAYOUT, DEBUG_NAME, END_OF_FLIGHT, controls_from_speeds,
                                         imu_from_hil_sensor, pose_from_att_pos_mocap, statustext_messages)
-from flightstack.loop import LockstepClock, PeriodMeter, Scheduler, WallClock
+from flightstack.loop import LockstepClock, PeriodMeter, Scheduler, WallClock, pin_to_cpu
 from flightstack.modes import FAILSAFE, LANDED, Modes
 from flightstack.params import ParamError, dump_yaml, parse_ks
 from flightstack.stack import MEAS_SIZE, OUTPUT_FIELDS, FlightController
@@ -52,6 +52,7 @@ _ACTUATORS = wire.layout(mavlink.MAVLink_hil_actuator_controls_message)
 _DEBUG = wire.layout(mavlink.MAVLink_debug_float_array_message)
 _ESC_RPM = wire.layout(mavlink.MAVLink_esc_telemetry_1_to_4_message).index["rpm"]
 MAV_MODE_FLAG_SAFETY_ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+MAX_CATCH_UP = 2                  # real time: waiting IMU samples flown one tick each, at most this many
 
 
 @njit(cache=True)
@@ -445,15 +446,21 @@ class FlightStack:
                 self.sched.run_tick(self.imu_time_us * 1e-6)
 
     def _run_realtime(self):
-        """Real time: the IMU drives the loop (one tick per HIL_SENSOR, as it arrives); silence
-        beyond ``imu_timeout_s`` sends the motors to idle; TIMESYNC at 1 Hz measures the offset
-        between the plant's and this process's clocks."""
+        """Real time: the IMU drives the loop, one tick per HIL_SENSOR in the order they came
+        (a sample that waited behind a late tick gets its own tick at once; beyond
+        :data:`MAX_CATCH_UP` waiting samples only the newest is flown and the others count as
+        skipped). Between samples the loop sleeps until shortly before the next one is due
+        (the phase of the plant's schedule, learnt from the arrivals) and then polls, so its
+        wake-up does not add the operating system's sleep latency. Silence beyond
+        ``imu_timeout_s`` sends the motors to idle; TIMESYNC at 1 Hz measures the offset between
+        the plant's and this process's clocks."""
         fs = self.cfg["failsafe"]
         meter = self.meter
         silent_since = time.perf_counter()
         safe = False
         next_sync = 0.0
         last_beat = silent_since
+        phase = None                  # min over samples of (arrival - sample time), s: the plant's schedule
         while self.running:
             now = time.perf_counter()
             if now - silent_since > fs["plant_timeout_s"]:
@@ -468,25 +475,54 @@ class FlightStack:
                 if now - last_beat >= 1.0:             # still a vehicle to the ground station
                     last_beat = now
                     self.link.send(self._heartbeat())
+            poll = self.cfg["stack"]["realtime_poll_s"]
+            if phase is not None and not safe and poll > 0.0:   # sleep until just before the next
+                due = phase + self.imu_time_us * 1e-6 + self.dt   # sample is due, then poll
+                if due - poll > now and not self.link.wait(due - poll - now):
+                    self.link.wait(fs["imu_timeout_s"] / 2, spin_s=2 * poll)
             if not self.link.wait(fs["imu_timeout_s"] / 2):
                 continue
+            arrived = time.perf_counter()
             msgs = self.link.receive()
             for m in msgs:
                 if m.get_type() == "TIMESYNC" and m.tc1 != 0:
                     now_ns = time.perf_counter_ns()
                     rtt = now_ns - m.ts1
                     self.clock_offset_us = (m.tc1 - (m.ts1 + rtt / 2)) / 1000.0
-            if not self._dispatch(msgs):
-                continue
-            silent_since = meter.start()
-            if safe:
-                safe = False
-                self.statustext(mavlink.MAV_SEVERITY_NOTICE, "IMU back")
-            self.sched.run_tick(self.imu_time_us * 1e-6)
-            if silent_since >= next_sync:
-                next_sync = silent_since + 1.0
-                self.link.send(mavlink.MAVLink_timesync_message(0, time.perf_counter_ns()))
-            meter.end()
+            for sample in self._samples(msgs):
+                if not self._dispatch(sample):
+                    continue
+                # the schedule's phase: the earliest arrival seen, creeping later by 1 us per sample
+                # so that it follows a drift between the two clocks
+                late = arrived - self.imu_time_us * 1e-6
+                phase = late if phase is None else min(phase + 1e-6, late)
+                silent_since = meter.start()
+                if safe:
+                    safe = False
+                    self.statustext(mavlink.MAV_SEVERITY_NOTICE, "IMU back")
+                self.sched.run_tick(self.imu_time_us * 1e-6)
+                if silent_since >= next_sync:
+                    next_sync = silent_since + 1.0
+                    self.link.send(mavlink.MAVLink_timesync_message(0, time.perf_counter_ns()))
+                meter.end()
+
+    def _samples(self, msgs) -> list:
+        """``msgs`` cut after each HIL_SENSOR: one group per tick (the plant sends a sample's
+        other messages before it); with more than :data:`MAX_CATCH_UP` samples only the last
+        group keeps its HIL_SENSOR, the older samples count as skipped."""
+        groups, cur = [], []
+        for m in msgs:
+            cur.append(m)
+            if m.get_type() == "HIL_SENSOR":
+                groups.append(cur)
+                cur = []
+        if cur:
+            groups.append(cur)
+        n = sum(1 for g in groups if g[-1].get_type() == "HIL_SENSOR")
+        if n <= MAX_CATCH_UP:
+            return groups
+        merged = [m for g in groups for m in g]       # _dispatch keeps the newest, counts the others
+        return [merged]
 
     def _finish(self):
         stats = {"ticks": self.ticks, "stop_reason": self.stop_reason, "mode": self.mode,
@@ -528,12 +564,15 @@ def main(argv=None) -> int:
                    help="ground station HOST:PORT (default 127.0.0.1:14550, the usual; 'none': no ground-station link)")
     r.add_argument("--log", default="runs/flight", help="log folder")
     r.add_argument("--realtime", action="store_true")
+    r.add_argument("--cpu", type=int, help="run on this CPU only (real time: not on the plant's)")
     r.add_argument("--signing-key", metavar="FILE",
                    help="MAVLink 2 signing key file (64 hex characters or a passphrase) for both links: "
                         "sign everything sent, refuse unsigned, wrongly signed and replayed input")
     a = p.parse_args(argv)
 
     def make():
+        if a.cpu is not None:
+            pin_to_cpu(a.cpu, "--cpu")
         try:
             ks = parse_ks(a.ks) if a.ks else None
         except ValueError as exc:

@@ -9,12 +9,17 @@ period late).
 """
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Task", "Scheduler", "LockstepClock", "WallClock", "PeriodMeter"]
+__all__ = ["Task", "Scheduler", "LockstepClock", "WallClock", "PeriodMeter", "SPIN_BEFORE_S", "pin_to_cpu"]
+
+#: how long before a due time a real-time loop stops sleeping and polls (the operating system's
+#: wake-up from a sleep is late by up to about this much)
+SPIN_BEFORE_S = 1e-3
 
 
 @dataclass
@@ -67,7 +72,7 @@ class LockstepClock:
 class WallClock:
     """Wall-clock tick scheduling with jitter statistics."""
 
-    def __init__(self, rate_hz: float, spin_s: float = 2e-4):
+    def __init__(self, rate_hz: float, spin_s: float = SPIN_BEFORE_S):
         self.period = 1.0 / rate_hz
         self.spin = spin_s
         self.t0 = None
@@ -104,6 +109,8 @@ class WallClock:
                 break
             if rest > self.spin:
                 time.sleep(rest - self.spin)
+            else:
+                os.sched_yield()      # polling, but kernel work queued on this CPU (the network's) runs
         self.late_s.append(now - target)
         self._work_start = now
         return self.k * self.period
@@ -149,3 +156,16 @@ class PeriodMeter:
         return {"p50": float(np.percentile(dev, 50)), "p99": float(np.percentile(dev, 99)),
                 "max": float(dev.max()), "ticks": int(a.size + 1),
                 "missed_deadlines": int(np.count_nonzero(a > 1.5 * self.period))}
+
+
+def pin_to_cpu(cpu: int, what: str) -> None:
+    """Run this process on CPU ``cpu`` only (``--cpu``): a real-time loop that polls should not
+    share a core with the other process of the pair, whose wake-up it would delay. Raises
+    ValueError naming ``what`` if the CPU does not exist or pinning is not supported here."""
+    import os
+    if not hasattr(os, "sched_setaffinity"):
+        raise ValueError(f"{what}: pinning to a CPU is not supported on this system")
+    try:
+        os.sched_setaffinity(0, {cpu})
+    except (OSError, ValueError):
+        raise ValueError(f"{what}: expected one of the CPUs {sorted(os.sched_getaffinity(0))}, got {cpu}") from None

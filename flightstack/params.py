@@ -460,6 +460,9 @@ STACK_SCHEMA = {
         "loop_rate_hz": Float(10.0, 10000.0, "Hz", "control loop rate (Paparazzi PERIODIC_FREQUENCY)"),
         "system_id": Int(1, 255, default=1),
         "plant_system_id": Int(1, 255, doc="system id the plant must use", default=100),
+        "realtime_poll_s": Float(0.0, 0.1, "s", "real time: the loop stops sleeping this long before the next "
+                                 "IMU sample is due and polls for it (longer: steadier tick starts, more CPU)",
+                                 default=5e-4),
     },
     "estimator": {
         "mocap_attitude_gain": Float(0.0, 1.0, "", "share of the mocap attitude error corrected per frame"),

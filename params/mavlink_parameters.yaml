@@ -60,4 +60,5 @@ parameters:
   - {name: "POS_LAND_RATE", file: "stack", key: "position_control.land_descent_m_s", type: "REAL32", unit: "m/s", min: 0.05, max: 5.0, description: "LAND mode descent rate"}
   - {name: "OFB_TIMEOUT", file: "stack", key: "offboard.timeout_s", type: "REAL32", unit: "s", min: 0.02, max: 60.0, description: "no offboard setpoint for this long: hold position"}
   - {name: "OFB_HOLD", file: "stack", key: "offboard.hold_s", type: "REAL32", unit: "s", min: 0.0, max: 600.0, description: "then, after holding this long: land"}
+  - {name: "RT_POLL_S", file: "stack", key: "stack.realtime_poll_s", type: "REAL32", unit: "s", min: 0.0, max: 0.1, description: "real time: poll for the next IMU sample from this long before it is due"}
   - {name: "LOOP_RATE_HZ", file: "stack", key: "stack.loop_rate_hz", type: "REAL32", unit: "Hz", min: 10.0, max: 10000.0, description: "control loop rate (Paparazzi PERIODIC_FREQUENCY)", read_only: true}

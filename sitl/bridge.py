@@ -35,7 +35,7 @@ from flightstack.link import wire
 from flightstack.link.wire import encode_into
 from flightstack.link.telemetry import (END_OF_FLIGHT, att_pos_mocap_values, esc_rpm, hil_sensor_values,
                                         hil_state_values, speeds_from_controls)
-from flightstack.loop import LockstepClock, WallClock
+from flightstack.loop import LockstepClock, WallClock, pin_to_cpu
 from tools.history import History, save_history
 
 from .fly import _crash_code, _initial
@@ -346,6 +346,7 @@ class PlantProcess:
                     self.clock.set(t_us)
                 self.link.send_packets(self._sensor_messages(t_s, t_us))
                 sensor_datagram = self.link.last_datagram
+                self.imu.prepare()                  # off the critical path: the stack has the sample
                 if self.realtime:
                     # the answer to this sample usually comes within a fraction of a tick: wait
                     # for it up to half a period, then integrate with the newest command
@@ -427,6 +428,12 @@ class PlantProcess:
 
 
 def main_run(args) -> int:
+    if args.cpu is not None:
+        try:
+            pin_to_cpu(args.cpu, "--cpu")
+        except ValueError as exc:
+            print(f"sitl: error: {exc}", file=sys.stderr)
+            return 2
     p = start_or_report("sitl", args.bind, lambda: PlantProcess(
         args.scenario, args.sensors, parse_address(args.bind, "--bind", allow_any_port=True), args.log,
         args.realtime, signing_key=load_signing_key(args.signing_key) if args.signing_key else None))
@@ -445,6 +452,7 @@ def add_run_parser(sub) -> None:
     r.add_argument("--bind", default="127.0.0.1:14560", help="HOST:PORT to listen on (port 0: any free port)")
     r.add_argument("--log", default="runs/flight", help="log folder")
     r.add_argument("--realtime", action="store_true")
+    r.add_argument("--cpu", type=int, help="run on this CPU only (real time: not on the flight stack's)")
     r.add_argument("--signing-key", metavar="FILE",
                    help="MAVLink 2 signing key file (64 hex characters or a passphrase): sign and require signatures")
 

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 import os
+import select
 import signal
 import socket
 import subprocess
@@ -51,6 +52,10 @@ def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, 
     if realtime:
         plant_cmd.append("--realtime")
         stack_cmd.append("--realtime")
+        cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+        if len(cpus) >= 2:        # each polling loop on a core of its own (flightstack.loop.pin_to_cpu)
+            plant_cmd += ["--cpu", str(cpus[0])]
+            stack_cmd += ["--cpu", str(cpus[1])]
     if signing_key_file:
         plant_cmd += ["--signing-key", str(signing_key_file)]
         stack_cmd += ["--signing-key", str(signing_key_file)]
@@ -71,6 +76,7 @@ def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, 
         t0 = time.monotonic()
         old_term = signal.signal(signal.SIGTERM, _raise_interrupt)   # SIGTERM to us: stop both, as Ctrl-C
         first_exit = None
+        exits = _ExitWatch(plant, stack)
         try:
             while plant.poll() is None or stack.poll() is None:
                 now = time.monotonic()
@@ -82,7 +88,9 @@ def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, 
                     raise TimeoutError
                 if while_flying is not None:
                     while_flying(now - t0, plant, stack)
-                time.sleep(0.02)
+                    time.sleep(0.02)
+                else:                    # sleep until one of them exits (no periodic wake-up that
+                    exits(0.5)           # would take a core from a real-time pair), or 0.5 s
         except (KeyboardInterrupt, TimeoutError):
             for p in (stack, plant):
                 if p.poll() is None:
@@ -95,6 +103,7 @@ def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, 
                     p.wait()
         finally:
             signal.signal(signal.SIGTERM, old_term)
+            exits.close()
         wall = time.monotonic() - t0
     res = {"plant_rc": plant.returncode, "stack_rc": stack.returncode, "wall_s": wall, "out": str(out), **res_ports}
     for name in ("sitl_stats.json", "flightstack_stats.json"):
@@ -104,6 +113,28 @@ def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, 
         except ValueError:
             res[name.split("_")[0]] = None
     return res
+
+
+class _ExitWatch:
+    """``watch(timeout_s)`` sleeps until one of ``procs`` exits or the timeout passes: on process
+    file descriptors where the system has them (Linux), else in 20 ms polls."""
+
+    def __init__(self, *procs):
+        try:
+            self.fds = [os.pidfd_open(p.pid) for p in procs]
+        except (AttributeError, OSError):
+            self.fds = []
+
+    def __call__(self, timeout_s: float) -> None:
+        if self.fds:
+            select.select(self.fds, [], [], timeout_s)
+        else:
+            time.sleep(0.02)
+
+    def close(self) -> None:
+        for fd in self.fds:
+            os.close(fd)
+        self.fds = []
 
 
 def _raise_interrupt(signum, frame):

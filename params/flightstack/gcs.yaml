@@ -6,6 +6,7 @@ stack:
   loop_rate_hz: 512.0
   system_id: 1
   plant_system_id: 100
+  realtime_poll_s: 0.0005          # real time: poll for the IMU sample from this long before it is due
 estimator:
   mocap_attitude_gain: 0.2
   mocap_position_gain: 0.3

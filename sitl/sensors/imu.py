@@ -52,6 +52,13 @@ class Imu:
         self._i += 1
         return row
 
+    def prepare(self) -> None:
+        """Draw the next block of noise now if this one is used up: a loop calls it where time
+        is not critical, so that no sample waits for a block (the stream is the same)."""
+        if self._i >= self._block.shape[0]:
+            self._block = self.rng.standard_normal((self._BLOCK, 12))
+            self._i = 0
+
     def sample(self, rates_rad_s: np.ndarray, specific_force_m_s2: np.ndarray) -> np.ndarray:
         """[gyro x, y, z (rad/s), accel x, y, z (m/s^2)], body FRD, from the true rates and
         specific force ((3,) float64 C-contiguous arrays each): (6,), overwritten by the next call."""
