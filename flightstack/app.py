@@ -37,8 +37,10 @@ from flightstack.link.codec import Signing, load_signing_key
 from flightstack.link.mavio import MavUdp, TlogWriter, mavlink, parse_address, start_or_report, write_text_atomic
 from flightstack.link.parameters import ParameterTable
 from flightstack.link import wire
+from flightstack.link.wire import encode_into
 from flightstack.link.telemetry import (DEBUG_LAYOUT, DEBUG_NAME, END_OF_FLIGHT, controls_from_speeds,
-                                        imu_from_hil_sensor, pose_from_att_pos_mocap, statustext_messages)
+                                        IMU_REFUSED, imu_from_hil_sensor, pose_from_att_pos_mocap,
+                                        statustext_messages)
 from flightstack.loop import LockstepClock, PeriodMeter, Scheduler, WallClock, pin_to_cpu
 from flightstack.modes import FAILSAFE, LANDED, Modes
 from flightstack.params import ParamError, dump_yaml, parse_ks
@@ -49,21 +51,26 @@ __all__ = ["FlightStack", "main"]
 RPM_TO_RAD_S = 2.0 * math.pi / 60.0
 LOG_EPOCH_UNIX_S = 1.7e9          # lockstep tlog stamps: this epoch + simulated time
 _ACTUATORS = wire.layout(mavlink.MAVLink_hil_actuator_controls_message)
+_ACTUATORS_TABLE, _ACTUATORS_SIZE, _ACTUATORS_ID, _ACTUATORS_EXTRA = (_ACTUATORS.table, _ACTUATORS.size,
+                                                                      _ACTUATORS.msg_id, _ACTUATORS.crc_extra)
 _DEBUG = wire.layout(mavlink.MAVLink_debug_float_array_message)
 _ESC_RPM = wire.layout(mavlink.MAVLink_esc_telemetry_1_to_4_message).index["rpm"]
+_SENSOR = wire.layout(mavlink.MAVLink_hil_sensor_message)
 MAV_MODE_FLAG_SAFETY_ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 MAX_CATCH_UP = 2                  # real time: waiting IMU samples flown one tick each, at most this many
 
 
 @njit(cache=True)
-def rotor_command(w_src, idle, w_min, w_max, u_act, actuator_gain, t_us, lockstep, active, w_cmd, values):
-    """The tick's rotor-speed command and its HIL_ACTUATOR_CONTROLS values (wire order: time,
-    flags, controls, mode; ``flightstack.link.telemetry``).
+def rotor_command(w_src, idle, w_min, w_max, u_act, actuator_gain, t_us, lockstep, active, w_cmd, values,
+                  buf, seq, system, component):
+    """The tick's rotor-speed command and its HIL_ACTUATOR_CONTROLS (wire order: time, flags,
+    controls, mode; ``flightstack.link.telemetry``).
 
     ``w_cmd`` (4,) = ``w_src`` (the controller's command or the held speeds), rad/s, or ``w_min``
     when ``idle``; the actuator model ``u_act`` (w^2) follows it with ``actuator_gain`` per tick;
     ``values`` (19,) get the time (us), the lockstep flag, the controls and the armed flag
-    (``active``: commands count).
+    (``active``: commands count). With ``seq`` >= 0 the packet is framed at ``buf`` (unsigned
+    link; sequence number ``seq``) and its length returned, else 0.
     """
     for i in range(4):
         w_cmd[i] = w_min if idle else w_src[i]
@@ -72,6 +79,10 @@ def rotor_command(w_src, idle, w_min, w_max, u_act, actuator_gain, t_us, lockste
     values[1] = 1.0 if lockstep else 0.0
     controls_from_speeds(w_cmd, w_min, w_max, values[2:6])
     values[-1] = MAV_MODE_FLAG_SAFETY_ARMED if active else 0
+    if seq < 0:
+        return 0
+    return encode_into(buf, _ACTUATORS_TABLE, values, _ACTUATORS_SIZE, seq, system, component, _ACTUATORS_ID,
+                       _ACTUATORS_EXTRA)
 
 
 class FlightStack:
@@ -146,8 +157,7 @@ class FlightStack:
         self.meas = np.zeros(MEAS_SIZE)
         self._imu = np.array([0.0, 0.0, 0.0, 0.0, 0.0, -self.g])    # gyro rad/s, accel m/s^2 (FRD)
         self.gyro, self.accel = self._imu[0:3], self._imu[3:6]
-        self._imu_new = np.zeros(6)
-        self._imu_from_hil_sensor = bound_kernel(imu_from_hil_sensor, np.zeros(16), self._imu_new)
+        self._imu_from_hil_sensor = bound_kernel(imu_from_hil_sensor, np.zeros(16), 0, self._imu)
         self._pose_from_att_pos_mocap = bound_kernel(pose_from_att_pos_mocap, np.zeros(29), np.zeros(4), np.zeros(3))
         self.imu_time_us = 0
         self.imu_fresh = False
@@ -171,10 +181,11 @@ class FlightStack:
         # the per-tick messages' values (wire order) and kernels (hot lane: flightstack.link.wire)
         self._actuator_values = np.zeros(_ACTUATORS.n_values)
         self._w_cmd = np.zeros(4)
+        self._txbuf = np.zeros(300, dtype=np.uint8)
         self._rotor_command = bound_kernel(rotor_command, np.zeros(4), False, 0.0, 1.0, self.u_act, 0.0, 0, True,
-                                           True, self._w_cmd, self._actuator_values)
-        self._tick_msgs = []
+                                           True, self._w_cmd, self._actuator_values, self._txbuf, 0, 0, 0)
         self._tick_mark = None
+        self._sensor_in = np.zeros(_SENSOR.n_values)       # HIL_SENSOR values of the fast lane
         self._debug_values = np.zeros(_DEBUG.n_values)
         self._debug_values[_DEBUG.index["array_id"]] = 1
         name = _DEBUG.index["name"]
@@ -264,19 +275,7 @@ class FlightStack:
         for m in msgs:
             t = m.get_type()
             if t == "HIL_SENSOR":                  # hot lane: codec.Fields
-                if not self._imu_from_hil_sensor(m.values, self._imu_new):
-                    self.rejected_values += 1
-                    continue
-                t_us = int(m.values[0])
-                if t_us == self.last_tick_us and self.ticks:
-                    self.duplicate_samples += 1   # the plant repeated a sample we answered: answer again
-                    self.link.resend(self._answer)
-                    continue
-                if got_imu:
-                    self.samples_skipped += 1     # an older sample superseded before its tick ran
-                self._imu[:] = self._imu_new
-                self.imu_time_us = t_us
-                got_imu = True
+                got_imu = self._imu_sample(m.values, got_imu) or got_imu
             elif t == "ATT_POS_MOCAP":             # hot lane
                 q, p = np.empty(4), np.empty(3)
                 if not self._pose_from_att_pos_mocap(m.values, q, p):
@@ -302,6 +301,23 @@ class FlightStack:
                     self.running = False
                     self.stop_reason = "end of flight"
         return got_imu
+
+    def _imu_sample(self, values, superseding: bool = False) -> bool:
+        """HIL_SENSOR values (wire order): the tick's IMU sample; True if it is a new one.
+        Refused if not finite; a repeat of the sample just answered (the plant's lockstep retry)
+        gets the same answer again; ``superseding``: a newer sample replaces one not flown."""
+        t_us = self._imu_from_hil_sensor(values, self.last_tick_us if self.ticks else -1, self._imu)
+        if t_us < 0:
+            if t_us == IMU_REFUSED:
+                self.rejected_values += 1
+            else:
+                self.duplicate_samples += 1
+                self.link.resend(self._answer)
+            return False
+        if superseding:
+            self.samples_skipped += 1
+        self.imu_time_us = t_us
+        return True
 
     # ---------------------------------------------------------------- one tick
     def _control_task(self, t_s):
@@ -355,15 +371,17 @@ class FlightStack:
         # before that the plant keeps its own initial command (idle on the ground, trim in the air)
         est = self.cfg["estimator"]
         active = modes.armed and ins.initialised and (self.esc_time > -np.inf or t_s > est["esc_timeout_s"])
-        self._rotor_command(w_src, modes.mode == LANDED or not modes.armed, self.w_min, self.w_max, self.u_act,
-                            est["actuator_model_gain"], self.imu_time_us, not self.realtime, active, self._w_cmd,
-                            self._actuator_values)
-        answer = self.link.codec.encode_array(_ACTUATORS, self._actuator_values)
+        codec = self.link.codec
+        framed = codec.signing is None                 # a signed link signs in the codec
+        n = self._rotor_command(w_src, modes.mode == LANDED or not modes.armed, self.w_min, self.w_max, self.u_act,
+                                est["actuator_model_gain"], self.imu_time_us, not self.realtime, active, self._w_cmd,
+                                self._actuator_values, self._txbuf, codec.take_sequence(1) if framed else -1,
+                                codec.system_id, codec.component_id)
+        answer = self._txbuf[:n].tobytes() if framed else codec.encode_array(_ACTUATORS, self._actuator_values)
         self.link.send_packets([answer], log=False)
         # the tick's log records once the answer is on its way: what came in (before whatever the
         # tick has logged so far), then the answer
-        self.link.log_received(self._tick_msgs, self._tick_mark)
-        self._tick_msgs = []
+        self.link.log_received(self._tick_mark)
         self.link.log_packet(answer)
         self._answer = self.link.last_datagram
         self.last_tick_us = self.imu_time_us
@@ -430,15 +448,16 @@ class FlightStack:
                     if self.gcs is not None:          # time stands still, but the vehicle is there
                         self.gcs.link.send(self._heartbeat())
                 continue
-            msgs = self.link.receive(log=False, max_datagrams=1)     # one at a time: one tick each
+            # one datagram at a time, one tick each; the usual one (a sample and the truth) takes
+            # the link's fast lane
+            msgs = self.link.receive_single(_SENSOR, self._sensor_in, log=False)
             repeats = self.duplicate_samples
-            got = self._dispatch(msgs)
+            got = self._imu_sample(self._sensor_in) if msgs is None else self._dispatch(msgs)
             if got:
                 self.clock.set(self.imu_time_us)
-                self._tick_msgs = msgs           # logged by the tick, after its answer is sent
-                self._tick_mark = self.tlog.mark()
+                self._tick_mark = self.tlog.mark()   # logged by the tick, after its answer is sent
             elif self.duplicate_samples == repeats:
-                self.link.log_received(msgs)
+                self.link.log_received()
             else:                     # only the plant's retry of a sample already logged: not logged
                 self.link.discard_unlogged()     # again, so the log does not depend on retries
             if got:

@@ -33,7 +33,7 @@ from flightstack.link.codec import Signing, load_signing_key
 from flightstack.link.mavio import MavUdp, TlogWriter, mavlink, parse_address, start_or_report, write_text_atomic
 from flightstack.link import wire
 from flightstack.link.wire import encode_into
-from flightstack.link.telemetry import (END_OF_FLIGHT, att_pos_mocap_values, esc_rpm, hil_sensor_values,
+from flightstack.link.telemetry import (END_OF_FLIGHT, att_pos_mocap_values, esc_rpm_into, hil_sensor_values,
                                         hil_state_values, speeds_from_controls)
 from flightstack.loop import LockstepClock, WallClock, pin_to_cpu
 from tools.history import History, save_history
@@ -200,6 +200,10 @@ class PlantProcess:
         self._mocap_rate, self._mocap_latency = m["rate_hz"], m["latency_s"]
         self._mocap_noise_att, self._mocap_noise_pos = m["attitude_noise_rad"], m["position_noise_m"]
         self._esc_rate, self._esc_delay, self._esc_noise = e["rate_hz"], e["delay_s"], e["noise_rel"]
+        self._rotors = self.x[13:17]
+        self._esc_rpm_into = bound_kernel(esc_rpm_into, self._rotors, np.ones(4), np.zeros(4))
+        self._esc_noise_block, self._esc_i = np.zeros((0, 4)), 0
+        self._no_esc_error = np.ones(4)
         self.running = True
         self.stop_reason = ""
         self.k = 0
@@ -231,9 +235,9 @@ class PlantProcess:
         if self._esc_rate > 0.0:
             if t_s * self._esc_rate + 1e-9 >= self._next_esc:
                 self._next_esc = int(math.floor(t_s * self._esc_rate + 1e-9)) + 1
-                w = x[13:17] * (1.0 + self.rng_esc.standard_normal(4) * self._esc_noise) if self._esc_noise \
-                    else x[13:17]
-                self._esc_queue.append((t_s + self._esc_delay, esc_rpm(w.tolist())))
+                rpm = np.empty(4)
+                self._esc_rpm_into(self._rotors, self._esc_error(), rpm)
+                self._esc_queue.append((t_s + self._esc_delay, rpm))
             while self._esc_queue and self._esc_queue[0][0] <= t_s + 1e-12:
                 self._esc_rpm[:] = self._esc_queue.pop(0)[1]      # the other fields stay 0
                 pkts.append(encode_array(_ESC, self._esc_values))
@@ -251,6 +255,17 @@ class PlantProcess:
             pkts.append(encode_array(_TRUTH, self._truth_values))
             pkts.append(encode_array(_SENSOR, self._sensor_values))
         return pkts
+
+    def _esc_error(self) -> np.ndarray:
+        """1 + the relative error of the next ESC measurement, per rotor (4,): white noise of
+        ``noise_rel``, drawn in blocks (the same stream as one draw per measurement)."""
+        if not self._esc_noise:
+            return self._no_esc_error
+        if self._esc_i >= self._esc_noise_block.shape[0]:
+            self._esc_noise_block = 1.0 + self.rng_esc.standard_normal((64, 4)) * self._esc_noise
+            self._esc_i = 0
+        self._esc_i += 1
+        return self._esc_noise_block[self._esc_i - 1]
 
     def _receive_answer(self, t_us: int) -> bool:
         """Read one datagram from the stack and apply it; True if it answered sample ``t_us``.

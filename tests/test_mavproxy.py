@@ -178,7 +178,9 @@ def test_a_scripted_mavproxy_session_flies_the_vehicle(tmp_path):
 
     try:
         assert mp.wait_for(r"Waiting for heartbeat", 30.0), f"MAVProxy did not start:\n{mp}"
-        res = fly_mavlink(str(scenario), tmp_path / "f", timeout_s=120, gcs=f"127.0.0.1:{port}",
+        # in real time, as a ground station meets a vehicle: in lockstep the streams come at their
+        # rates in simulated time, ten and more times faster than MAVProxy reads them
+        res = fly_mavlink(str(scenario), tmp_path / "f", timeout_s=120, gcs=f"127.0.0.1:{port}", realtime=True,
                           while_flying=script)
     finally:
         mp.close()

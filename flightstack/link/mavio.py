@@ -253,20 +253,17 @@ class MavUdp:
         if self.tlog is not None:
             self.tlog.write(self.clock_us(), pkt)
 
-    def log_received(self, msgs, mark: int | None = None) -> None:
-        """Write accepted received messages to the tlog (see ``receive(log=False)``): now, or
-        at ``mark`` (:meth:`TlogWriter.mark`), before what was logged since."""
-        if self.tlog is not None:
-            pkts = [m._msgbuf for m in msgs] + self._unlogged
-            if mark is None:
-                self.tlog.insert(self.tlog.mark(), self.clock_us(), pkts)
-            else:
-                self.tlog.insert(mark, self.clock_us(), pkts)
-        self._unlogged.clear()
+    def log_received(self, mark: int | None = None) -> None:
+        """Write the packets received with ``log=False`` since the last call to the tlog, in the
+        order they came: now, or at ``mark`` (:meth:`TlogWriter.mark`), before what was logged
+        since."""
+        if self.tlog is not None and self._unlogged:
+            self.tlog.insert(self.tlog.mark() if mark is None else mark, self.clock_us(), self._unlogged)
+        self._unlogged = []
 
     def discard_unlogged(self) -> None:
         """Forget the received packets :meth:`log_received` would have written."""
-        self._unlogged.clear()
+        self._unlogged = []
 
     def wait(self, timeout_s: float, spin_s: float = 0.0) -> bool:
         """True if a datagram is waiting (or arrives within ``timeout_s``).
@@ -321,37 +318,46 @@ class MavUdp:
             out.extend(self._parse(n, addr))
         return out
 
-    def receive_single(self, lay, values):
-        """The lockstep fast lane: read one datagram; if it is a lone plain packet (see
-        :func:`flightstack.link.wire.scan`) of ``lay``'s hot-lane message, unpack it into
-        ``values`` ((lay.n_values,) float64), count and log it and return None; otherwise return
-        its accepted messages as :meth:`receive` does (``[]``: nothing was waiting)."""
-        self._log_now = True
+    def receive_single(self, lay, values, log: bool = True):
+        """The lockstep fast lane: read one datagram; if it is plain (see
+        :func:`flightstack.link.wire.scan`) with one hot-lane packet, of ``lay``'s message (and
+        any log-only ones), unpack that packet into ``values`` ((lay.n_values,) float64), count
+        and log (or, ``log=False``, keep for :meth:`log_received`) the datagram and return None;
+        otherwise return its accepted messages as :meth:`receive` does (``[]``: nothing was
+        waiting)."""
+        self._log_now = log
         try:
             if self._held is not None:            # read by wait()
                 (n, addr), self._held = self._held, None
             else:
                 n, addr = self.sock.recvfrom_into(self._rx)
-        except (BlockingIOError, InterruptedError):
-            return []
-        except OSError:
+        except OSError:                           # nothing waiting, or an ICMP error of a send
             return []
         st = self.stats
         st.datagrams += 1
         k, end, used, plain = self._scan(self._rx_u8, n, _CRC_EXTRAS, self._kinds, self._hot_tables,
                                          -1 if self.accept_system is None else self.accept_system,
                                          self.codec.signing is None, self._records, values, st.by_id)
-        if plain and k == 1 and self._records[0, 2] == lay.msg_id:
-            st.packets += 1
-            if self.peer is None:
-                self.peer = addr
-            if self.tlog is not None:
-                self.tlog.write(self.clock_us(), bytes(self._rx[:n]))
-            return None
-        if plain:                           # plain, but not the one expected: count it the usual way
-            for mid in self._records[:k, 2].tolist():
-                st.by_id[mid] -= 1
+        if plain:
+            rows = self._records[:k].tolist()
+            if [r[2] for r in rows if r[3] == wire.PACKET_HOT] == [lay.msg_id]:
+                st.packets += k
+                if self.peer is None:
+                    self.peer = addr
+                if self.tlog is not None:
+                    data = bytes(self._rx[:n])
+                    self._log([data[r[0]:r[0] + r[1]] for r in rows])
+                return None
+            for r in rows:                 # plain, but not the one expected: counted the usual way
+                st.by_id[r[2]] -= 1
         return self._parse(n, addr)
+
+    def _log(self, pkts: list) -> None:
+        """Received packets to the tlog: now (``receive(log=True)``) or for :meth:`log_received`."""
+        if self._log_now:
+            self.tlog.insert(self.tlog.mark(), self.clock_us(), pkts)
+        else:
+            self._unlogged.extend(pkts)
 
     def _parse(self, n: int, addr) -> list:
         """The accepted messages of the datagram of ``n`` bytes in the receive buffer, in order.
@@ -422,9 +428,8 @@ class MavUdp:
                 else:
                     checked.append((m, m.get_srcSystem()))
         # accepted: from the expected system; counted, logged, returned (log-only: logged only)
-        good = []
-        tlog, accept, by_type = self.tlog, self.accept_system, st.by_type
-        stamp = self.clock_us() if tlog is not None and self._log_now else None
+        good, pkts = [], []
+        accept, by_type = self.accept_system, st.by_type
         for m, system in checked:
             if accept is not None and system != accept:
                 st.wrong_system += 1
@@ -434,15 +439,11 @@ class MavUdp:
             by_type[t] = by_type.get(t, 0) + 1
             if self.peer is None:          # learn the peer once, from its first accepted packet
                 self.peer = addr
-            light = type(m) is RawPacket
-            if tlog is not None:
-                pkt = m._msgbuf if light or type(m) is Fields else bytes(m.get_msgbuf())
-                if stamp is not None:
-                    tlog.write(stamp, pkt)
-                elif light:
-                    self._unlogged.append(pkt)
-            if not light:
+            pkts.append(m._msgbuf if type(m) in (RawPacket, Fields) else bytes(m.get_msgbuf()))
+            if type(m) is not RawPacket:
                 good.append(m)
+        if self.tlog is not None and pkts:
+            self._log(pkts)
         return good
 
     def _accept_plain(self, data: bytes, rows: list, values, addr) -> list:
@@ -451,18 +452,15 @@ class MavUdp:
         self.stats.packets += len(rows)
         if self.peer is None:
             self.peer = addr
-        hot, good, tlog = self._hot, [], self.tlog
-        stamp = self.clock_us() if tlog is not None and self._log_now else None
+        hot, good, pkts = self._hot, [], []
         for start, length, mid, status, _, _, at in rows:
             pkt = data[start:start + length]
+            pkts.append(pkt)
             if status == wire.PACKET_HOT:
                 lay = hot[mid]
                 good.append(Fields(lay, values[at:at + lay.n_values], pkt))
-            elif tlog is not None and stamp is None:     # log-only, logged with the caller's stamp
-                self._unlogged.append(pkt)
-                continue
-            if stamp is not None:
-                tlog.write(stamp, pkt)
+        if self.tlog is not None:
+            self._log(pkts)
         return good
 
     def close(self) -> None:

@@ -33,8 +33,8 @@ from .mavio import mavlink
 
 __all__ = ["DEBUG_NAME", "DEBUG_LAYOUT", "DEBUG_SIZE", "MODES", "controls_from_speeds",
            "speeds_from_controls", "ned_to_latlon", "latlon_to_ned", "REF_LAT_DEG", "REF_LON_DEG",
-           "END_OF_FLIGHT", "statustext_messages", "esc_rpm", "hil_state_values", "hil_sensor_values",
-           "imu_from_hil_sensor", "att_pos_mocap_values", "pose_from_att_pos_mocap"]
+           "END_OF_FLIGHT", "statustext_messages", "esc_rpm", "esc_rpm_into", "hil_state_values", "hil_sensor_values",
+           "imu_from_hil_sensor", "IMU_REFUSED", "IMU_REPEAT", "att_pos_mocap_values", "pose_from_att_pos_mocap"]
 
 DEBUG_NAME = b"FCS"
 #: name -> slice in the DEBUG_FLOAT_ARRAY data (channels p, q, r, T/m for 4-vectors)
@@ -78,9 +78,19 @@ def speeds_from_controls(controls, w_min, w_max, out):
     return True
 
 
+@njit(cache=True)
+def esc_rpm_into(speeds_rad_s, scale, out):
+    """ESC_TELEMETRY_1_TO_4 ``rpm`` values (uint16, as floats) into ``out`` (4,) of rotor speeds
+    in rad/s, each times ``scale`` (1 + the ESC's relative measurement error)."""
+    for i in range(4):
+        out[i] = max(0.0, min(65535.0, np.rint(speeds_rad_s[i] * scale[i] * 60.0 / (2.0 * math.pi))))
+
+
 def esc_rpm(speeds_rad_s) -> list:
     """ESC_TELEMETRY_1_TO_4 ``rpm`` values (uint16) of rotor speeds in rad/s."""
-    return [max(0, min(65535, int(round(float(w) * 60.0 / (2.0 * math.pi))))) for w in speeds_rad_s]
+    out = np.empty(4)
+    esc_rpm_into(np.asarray(speeds_rad_s, dtype=float), np.ones(4), out)
+    return [int(v) for v in out]
 
 
 @njit(cache=True)
@@ -117,17 +127,24 @@ def pose_from_att_pos_mocap(values, q, p):
     return abs(math.sqrt(n2) - 1.0) < 0.01
 
 
+IMU_REFUSED, IMU_REPEAT = -1, -2          # imu_from_hil_sensor: not a new sample
+
+
 @njit(cache=True)
-def imu_from_hil_sensor(values, imu):
+def imu_from_hil_sensor(values, repeat_us, imu):
     """The inverse of :func:`hil_sensor_values`: [gyro (rad/s), accel (m/s^2)], body FRD, into
-    ``imu`` (6,) from HIL_SENSOR values; False, with ``imu`` untouched, if one is not finite."""
+    ``imu`` (6,) from HIL_SENSOR values. Returns the sample time, us, or, with ``imu``
+    untouched, IMU_REFUSED (a value not finite) or IMU_REPEAT (the time is ``repeat_us``)."""
     for i in range(6):
         if not math.isfinite(values[1 + i]):
-            return False
+            return IMU_REFUSED
+    t_us = np.int64(values[0])
+    if t_us == repeat_us:
+        return IMU_REPEAT
     for i in range(3):
         imu[i] = values[4 + i]
         imu[3 + i] = values[1 + i]
-    return True
+    return t_us
 
 
 def ned_to_latlon(x_m: float, y_m: float):
