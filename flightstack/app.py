@@ -378,11 +378,12 @@ class FlightStack:
                                 self._actuator_values, self._txbuf, codec.take_sequence(1) if framed else -1,
                                 codec.system_id, codec.component_id)
         answer = self._txbuf[:n].tobytes() if framed else codec.encode_array(_ACTUATORS, self._actuator_values)
-        self.link.send_packets([answer], log=False)
+        sent = self.link.send_packets([answer], log=False)
         # the tick's log records once the answer is on its way: what came in (before whatever the
         # tick has logged so far), then the answer
         self.link.log_received(self._tick_mark)
-        self.link.log_packet(answer)
+        if sent:
+            self.link.log_packet(answer)
         self._answer = self.link.last_datagram
         self.last_tick_us = self.imu_time_us
         self._log_internals(sp, meas, self._w_cmd, esc_fresh, mocap_age)

@@ -120,21 +120,27 @@ class _ExitWatch:
     file descriptors where the system has them (Linux), else in 20 ms polls."""
 
     def __init__(self, *procs):
+        self.fds = {}                  # process -> its descriptor, while it runs
         try:
-            self.fds = [os.pidfd_open(p.pid) for p in procs]
+            for p in procs:
+                self.fds[p] = os.pidfd_open(p.pid)
+            self.ok = True
         except (AttributeError, OSError):
-            self.fds = []
+            self.close()
+            self.ok = False
 
     def __call__(self, timeout_s: float) -> None:
-        if self.fds:
-            select.select(self.fds, [], [], timeout_s)
+        for p in [p for p in self.fds if p.poll() is not None]:    # an exited one stays readable:
+            os.close(self.fds.pop(p))                               # watch only those still running
+        if self.ok and self.fds:
+            select.select(list(self.fds.values()), [], [], timeout_s)
         else:
             time.sleep(0.02)
 
     def close(self) -> None:
-        for fd in self.fds:
+        for fd in self.fds.values():
             os.close(fd)
-        self.fds = []
+        self.fds = {}
 
 
 def _raise_interrupt(signum, frame):

@@ -349,9 +349,9 @@ def _kernels() -> dict:
         b, t, v = np.zeros(HEADER_LEN + 257, dtype=np.uint8), np.zeros((1, 2), dtype=np.int64), np.zeros(1)
         _KERNELS["encode_into"] = bound_kernel(wire.encode_into, b, t, v, 1, 0, 0, 0, 0, 0)
         _KERNELS["pack_payload"] = bound_kernel(wire.pack_payload, b, 10, t, v)
+        _KERNELS["unpack_payload"] = bound_kernel(wire.unpack_payload, b, 0, 0, t, v)
         kinds, tables = wire.hot_lane_tables()
-        _KERNELS["scan"] = bound_kernel(wire.scan, b, 0, wire.crc_extra_table(), kinds, tables, 0, True,
+        _KERNELS["scan"] = bound_kernel(wire.scan, b, 0, 0, wire.crc_extra_table(), kinds, tables, 0, True,
                                         np.zeros((1, len(wire.RECORD_FIELDS)), dtype=np.int64), np.zeros(1),
                                         np.zeros(1, dtype=np.int64))
-        _KERNELS["unpack_payload"] = bound_kernel(wire.unpack_payload, b, 0, 0, t, v)
     return _KERNELS

@@ -215,21 +215,22 @@ class MavUdp:
             encode = self.codec.encode
             self.send_packets([encode(m) for m in msgs], log)
 
-    def send_packets(self, bufs: list, log: bool = True) -> None:
+    def send_packets(self, bufs: list, log: bool = True) -> bool:
         """Send packets already encoded with :attr:`codec` (``codec.encode_values``, the hot
-        path) as one datagram."""
+        path) as one datagram; False if it could not be sent (no peer yet, or the peer gone)."""
         if self.peer is None:
-            return
+            return False
         self.last_datagram = b"".join(bufs)
         try:
             self.sock.sendto(self.last_datagram, self.peer)
         except OSError:
-            return                  # peer gone (ICMP unreachable): the caller's timeout decides
+            return False            # peer gone (ICMP unreachable): the caller's timeout decides
         self.stats.sent += len(bufs)
         if self.tlog is not None and log:
             stamp = self.clock_us()
             for b in bufs:
                 self.tlog.write(stamp, b)
+        return True
 
     def resend(self, datagram: bytes | None = None) -> None:
         """Send ``datagram`` (default: the last one) again, unchanged and unlogged: a lockstep
@@ -335,9 +336,9 @@ class MavUdp:
             return []
         st = self.stats
         st.datagrams += 1
-        k, end, used, plain = self._scan(self._rx_u8, n, _CRC_EXTRAS, self._kinds, self._hot_tables,
-                                         -1 if self.accept_system is None else self.accept_system,
-                                         self.codec.signing is None, self._records, values, st.by_id)
+        k, end, used, plain, _ = self._scan(self._rx_u8, 0, n, _CRC_EXTRAS, self._kinds, self._hot_tables,
+                                            -1 if self.accept_system is None else self.accept_system,
+                                            self.codec.signing is None, self._records, values, st.by_id)
         if plain:
             rows = self._records[:k].tolist()
             if [r[2] for r in rows if r[3] == wire.PACKET_HOT] == [lay.msg_id]:
@@ -370,41 +371,45 @@ class MavUdp:
         """
         st, codec, buf = self.stats, self.codec, self._rx_u8
         signing = codec.signing is not None
-        k, end, used, plain = self._scan(buf, n, _CRC_EXTRAS, self._kinds, self._hot_tables,
-                                         -1 if self.accept_system is None else self.accept_system, not signing,
-                                         self._records, self._values, st.by_id)
+        accept = -1 if self.accept_system is None else self.accept_system
+        k, end, used, plain, full = self._scan(buf, 0, n, _CRC_EXTRAS, self._kinds, self._hot_tables, accept,
+                                               not signing, self._records, self._values, st.by_id)
         data = bytes(self._rx[:n])
-        rows = self._records[:k].tolist()
-        values = self._values[:used].copy()
         if plain:             # hot and log-only packets only, all checked and counted by the scan
-            return self._accept_plain(data, rows, values, addr)
+            return self._accept_plain(data, self._records[:k].tolist(), self._values[:used].copy(), addr)
         checked = []                      # (message, its system id), in datagram order
         log_only = self._log_only_ids
-        for start, length, mid, status, system, _, at in rows:
-            if status == wire.PACKET_BAD_CRC:
-                st.bad_crc += 1
-                continue
-            if status == wire.PACKET_UNKNOWN_ID:
-                st.unknown_id += 1
-                continue
-            pkt = data[start:start + length]
-            if status == wire.PACKET_HOT or mid in log_only:
-                if signing:
-                    why = codec.signature_refusal(pkt)
-                    if why:
-                        setattr(st, why, getattr(st, why) + 1)
-                        continue
-                if status == wire.PACKET_HOT:
-                    lay = self._hot[mid]
-                    checked.append((Fields(lay, values[at:at + lay.n_values], pkt), system))
-                else:
-                    checked.append((RawPacket(_NAMES[mid], pkt), system))
-                continue
-            try:
-                checked.append((codec.decode(pkt), system))
-            except CodecError as exc:
-                reason = "bad_crc" if exc.reason == "crc" else exc.reason
-                setattr(st, reason, getattr(st, reason) + 1)
+        while True:
+            values = self._values[:used].copy()
+            for start, length, mid, status, system, _, at in self._records[:k].tolist():
+                if status == wire.PACKET_BAD_CRC:
+                    st.bad_crc += 1
+                    continue
+                if status == wire.PACKET_UNKNOWN_ID:
+                    st.unknown_id += 1
+                    continue
+                pkt = data[start:start + length]
+                if status == wire.PACKET_HOT or mid in log_only:
+                    if signing:
+                        why = codec.signature_refusal(pkt)
+                        if why:
+                            setattr(st, why, getattr(st, why) + 1)
+                            continue
+                    if status == wire.PACKET_HOT:
+                        lay = self._hot[mid]
+                        checked.append((Fields(lay, values[at:at + lay.n_values], pkt), system))
+                    else:
+                        checked.append((RawPacket(_NAMES[mid], pkt), system))
+                    continue
+                try:
+                    checked.append((codec.decode(pkt), system))
+                except CodecError as exc:
+                    reason = "bad_crc" if exc.reason == "crc" else exc.reason
+                    setattr(st, reason, getattr(st, reason) + 1)
+            if not full:
+                break
+            k, end, used, plain, full = self._scan(buf, end, n, _CRC_EXTRAS, self._kinds, self._hot_tables, accept,
+                                                   False, self._records, self._values, st.by_id)
         if end < n:
             try:
                 tail = self.mav.parse_buffer(data[end:n]) or []
@@ -426,7 +431,7 @@ class MavUdp:
                 elif signing:                 # MAVLink 1 or after garbage: not verifiable
                     st.unsigned += 1
                 else:
-                    checked.append((m, m.get_srcSystem()))
+                    checked.append((self._light(m), m.get_srcSystem()))
         # accepted: from the expected system; counted, logged, returned (log-only: logged only)
         good, pkts = [], []
         accept, by_type = self.accept_system, st.by_type
@@ -445,6 +450,20 @@ class MavUdp:
         if self.tlog is not None and pkts:
             self._log(pkts)
         return good
+
+    def _light(self, m):
+        """A pymavlink message of a hot-lane or log-only type (from the byte-wise parser) as the
+        compiled lane gives it: Fields or RawPacket; any other message as it is."""
+        mid = m.get_msgId()
+        if mid in self._log_only_ids:
+            return RawPacket(m.get_type(), bytes(m.get_msgbuf()))
+        lay = self._hot.get(mid)
+        if lay is None:
+            return m
+        payload = np.frombuffer(bytes(m.get_payload()), dtype=np.uint8)
+        values = np.empty(lay.n_values)
+        _kernels()["unpack_payload"](payload, 0, min(len(payload), lay.size), lay.table, values)
+        return Fields(lay, values, bytes(m.get_msgbuf()))
 
     def _accept_plain(self, data: bytes, rows: list, values, addr) -> list:
         """:meth:`_parse` of a plain datagram (see :func:`flightstack.link.wire.scan`): every

@@ -189,9 +189,9 @@ def encode_into(buf, table, values, size, seq, system, component, msg_id, crc_ex
 
 
 @njit(cache=True)
-def scan(buf, n, crc_extras, kinds, hot_tables, accept_system, plain_ok, records, values, counts):
-    """Cut ``buf[:n]`` (one datagram) into MAVLink 2 packets, check their CRCs and unpack the
-    hot-lane ones.
+def scan(buf, start, n, crc_extras, kinds, hot_tables, accept_system, plain_ok, records, values, counts):
+    """Cut ``buf[start:n]`` (a datagram, or the rest of one) into MAVLink 2 packets, check their
+    CRCs and unpack the hot-lane ones.
 
     ``kinds`` ((max id + 1, 3) int64, :func:`hot_lane_tables`) per message id: start and length
     of its :attr:`Layout.table` in ``hot_tables`` and its kind (KIND_OTHER, KIND_HOT,
@@ -199,19 +199,23 @@ def scan(buf, n, crc_extras, kinds, hot_tables, accept_system, plain_ok, records
     :data:`RECORD_FIELDS`) per whole packet: status PACKET_OK, PACKET_HOT (CRC good and its
     values unpacked into ``values`` (float64) from the row's ``values_at``), PACKET_BAD_CRC or
     PACKET_UNKNOWN_ID. Stops at a byte that does not start a MAVLink 2 packet, at a packet cut
-    short, or when ``records`` or ``values`` is full.
+    short, or when ``records`` or ``values`` is full (then ``full``: scan on from the offset).
 
-    Returns (packets, offset of the unscanned rest, values used, plain). ``plain`` (never
+    Returns (packets, offset of the unscanned rest, values used, plain, full). ``plain`` (never
     unless ``plain_ok``; a signed link passes False): the whole datagram is unsigned packets
     with good CRCs, each of a hot or log-only kind, from ``accept_system`` (< 0: any); then,
     and only then, ``counts[id]`` is incremented per packet (the receiver needs no further check
     of such a datagram).
     """
-    i = 0
+    i = start
     k = 0
     v = 0
-    plain = plain_ok
-    while i < n and k < records.shape[0]:
+    plain = plain_ok and start == 0
+    full = False
+    while i < n:
+        if k == records.shape[0]:
+            full = True
+            break
         if buf[i] != 0xFD or i + 12 > n:
             break
         mlen = np.int64(buf[i + 1])
@@ -229,6 +233,7 @@ def scan(buf, n, crc_extras, kinds, hot_tables, accept_system, plain_ok, records
             if status == PACKET_OK and kinds[mid, 2] == KIND_HOT:
                 nv = kinds[mid, 1]
                 if v + nv > values.shape[0]:
+                    full = True
                     break
                 t0 = kinds[mid, 0]
                 unpack_payload(buf, i + HEADER_LEN, mlen, hot_tables[t0:t0 + nv], values[v:v + nv])
@@ -251,7 +256,7 @@ def scan(buf, n, crc_extras, kinds, hot_tables, accept_system, plain_ok, records
     if plain:
         for j in range(k):
             counts[records[j, 2]] += 1
-    return k, i, v, plain
+    return k, i, v, plain, full
 
 
 def hot_lane_tables(hot=(), log_only=()) -> tuple:
