@@ -51,6 +51,7 @@ bench: $(STAMP)
 	$(VENV)/bin/python benchmarks/bench_mavlink.py --realtime-s 60
 	$(VENV)/bin/python benchmarks/bench_mavlink.py --realtime-s 60 --gcs-full-rate
 	$(VENV)/bin/python benchmarks/bench_analysis.py
+	$(VENV)/bin/python benchmarks/bench_stalls.py
 
 clean:
 	rm -rf $(VENV) runs

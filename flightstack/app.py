@@ -57,7 +57,7 @@ _DEBUG = wire.layout(mavlink.MAVLink_debug_float_array_message)
 _ESC_RPM = wire.layout(mavlink.MAVLink_esc_telemetry_1_to_4_message).index["rpm"]
 _SENSOR = wire.layout(mavlink.MAVLink_hil_sensor_message)
 MAV_MODE_FLAG_SAFETY_ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-MAX_CATCH_UP = 2                  # real time: waiting IMU samples flown one tick each, at most this many
+MAX_CATCH_UP = 8                  # real time: waiting IMU samples flown one tick each, at most this many (16 ms)
 
 
 @njit(cache=True)

@@ -259,34 +259,31 @@ def test_a_cpu_that_does_not_exist_is_a_one_line_error(module):
 
 
 def test_real_time_ticks_every_waiting_sample_up_to_the_catch_up_limit(tmp_path):
+    import time
     from flightstack.app import MAX_CATCH_UP, FlightStack
     fs = FlightStack("flight_nofault", None, None, ("127.0.0.1", 9), tmp_path, realtime=True)
+    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
         c = Codec(100, 1)
         pkts = []
-        for k in range(3):                  # three samples, each after its truth; one mocap pose
+        for k in range(MAX_CATCH_UP + 1):
             v = np.zeros(SENSOR.n_values)
             hil_sensor_values(k * 1953, np.array([0.0, 0, 0, 0, 0, -9.8]), v)
             pkts.append(c.encode_array(SENSOR, v))
-        tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        for pkt in pkts[:2]:
-            tx.sendto(pkt, fs.link.address)
-        assert fs.link.wait(1.0)
-        import time
-        time.sleep(0.05)
-        msgs = fs.link.receive()
-        groups = fs._samples(msgs)
-        assert MAX_CATCH_UP == 2 and len(groups) == 2          # two waiting: a tick each, in order
-        assert [int(g[-1].values[0]) for g in groups] == [0, 1953]
-        for pkt in pkts:
+        for pkt in pkts[:MAX_CATCH_UP]:                  # as many as may wait: a tick each, in order
             tx.sendto(pkt, fs.link.address)
         time.sleep(0.05)
         groups = fs._samples(fs.link.receive())
-        assert len(groups) == 1 and len(groups[0]) == 3        # three: only the newest is flown ...
-        assert fs._dispatch(groups[0]) and fs.imu_time_us == 2 * 1953
-        assert fs.samples_skipped == 2                          # ... and the older two count as skipped
-        tx.close()
+        assert [int(g[-1].values[0]) for g in groups] == [k * 1953 for k in range(MAX_CATCH_UP)]
+        for pkt in pkts:                                  # one more: only the newest is flown ...
+            tx.sendto(pkt, fs.link.address)
+        time.sleep(0.05)
+        groups = fs._samples(fs.link.receive())
+        assert len(groups) == 1 and len(groups[0]) == MAX_CATCH_UP + 1
+        assert fs._dispatch(groups[0]) and fs.imu_time_us == MAX_CATCH_UP * 1953
+        assert fs.samples_skipped == MAX_CATCH_UP         # ... and the older ones count as skipped
     finally:
+        tx.close()
         fs.link.close()
 
 
