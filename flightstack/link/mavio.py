@@ -11,7 +11,10 @@
   MAVLink 2 signing), several packets per datagram, a fresh parse state per datagram, and
   counters for whatever is refused: garbage bytes, bad CRCs, unknown message ids, truncated
   packets, messages from an unexpected system id and, with signing, unsigned, wrongly signed and
-  replayed packets. Refused input never raises.
+  replayed packets. Refused input never raises. Each datagram is first cut and CRC-checked by
+  the compiled scan of :mod:`flightstack.link.wire`, which also unpacks the endpoint's
+  ``hot_types`` (returned as :class:`~flightstack.link.codec.Fields`); a lockstep loop takes its
+  usual datagram through :meth:`MavUdp.receive_single`, straight into a value array.
 """
 from __future__ import annotations
 
