@@ -305,22 +305,27 @@ class MavUdp:
         ``log=False`` the caller logs them with :meth:`log_received` (after setting its clock)."""
         out = []
         self._log_now = log
-        sock, rx = self.sock, self._rx
         for _ in range(max_datagrams or self.MAX_DATAGRAMS):
-            try:
-                if self._held is not None:            # read by wait()
-                    (n, addr), self._held = self._held, None
-                else:
-                    n, addr = sock.recvfrom_into(rx)
-            except (BlockingIOError, InterruptedError):
-                return out
-            except ConnectionError:   # ICMP error of an earlier send, reported once: read on
-                continue
-            except OSError:
+            got = self._read()
+            if got is None:
                 return out
             self.stats.datagrams += 1
-            out.extend(self._parse(n, addr))
+            out.extend(self._parse(*got))
         return out
+
+    def _read(self):
+        """The next datagram as (its length in the receive buffer, its sender), or None if none
+        is waiting: the one :meth:`wait` read, else a non-blocking read."""
+        if self._held is not None:
+            held, self._held = self._held, None
+            return held
+        while True:
+            try:
+                return self.sock.recvfrom_into(self._rx)
+            except ConnectionError:   # ICMP error of an earlier send, reported once: read on
+                continue
+            except OSError:           # nothing waiting (or interrupted, or closed)
+                return None
 
     def receive_single(self, lay, values, log: bool = True):
         """The lockstep fast lane: read one datagram; if it is plain (see
@@ -330,13 +335,10 @@ class MavUdp:
         otherwise return its accepted messages as :meth:`receive` does (``[]``: nothing was
         waiting)."""
         self._log_now = log
-        try:
-            if self._held is not None:            # read by wait()
-                (n, addr), self._held = self._held, None
-            else:
-                n, addr = self.sock.recvfrom_into(self._rx)
-        except OSError:                           # nothing waiting, or an ICMP error of a send
+        got = self._read()
+        if got is None:
             return []
+        n, addr = got
         st = self.stats
         st.datagrams += 1
         k, end, used, plain, _ = self._scan(self._rx_u8, 0, n, _CRC_EXTRAS, self._kinds, self._hot_tables,
@@ -345,12 +347,7 @@ class MavUdp:
         if plain:
             rows = self._records[:k].tolist()
             if [r[2] for r in rows if r[3] == wire.PACKET_HOT] == [lay.msg_id]:
-                st.packets += k
-                if self.peer is None:
-                    self.peer = addr
-                if self.tlog is not None:
-                    data = bytes(self._rx[:n])
-                    self._log([data[r[0]:r[0] + r[1]] for r in rows])
+                self._accept_plain(n, rows, addr)
                 return None
             for r in rows:                 # plain, but not the one expected: counted the usual way
                 st.by_id[r[2]] -= 1
@@ -377,9 +374,9 @@ class MavUdp:
         accept = -1 if self.accept_system is None else self.accept_system
         k, end, used, plain, full = self._scan(buf, 0, n, _CRC_EXTRAS, self._kinds, self._hot_tables, accept,
                                                not signing, self._records, self._values, st.by_id)
-        data = bytes(self._rx[:n])
         if plain:             # hot and log-only packets only, all checked and counted by the scan
-            return self._accept_plain(data, self._records[:k].tolist(), self._values[:used].copy(), addr)
+            return self._accept_plain(n, self._records[:k].tolist(), addr, self._values[:used].copy())
+        data = bytes(self._rx[:n])
         checked = []                      # (message, its system id), in datagram order
         log_only = self._log_only_ids
         while True:
@@ -468,19 +465,25 @@ class MavUdp:
         _kernels()["unpack_payload"](payload, 0, min(len(payload), lay.size), lay.table, values)
         return Fields(lay, values, bytes(m.get_msgbuf()))
 
-    def _accept_plain(self, data: bytes, rows: list, values, addr) -> list:
-        """:meth:`_parse` of a plain datagram (see :func:`flightstack.link.wire.scan`): every
-        packet is accepted and counted already; only the hot ones are returned."""
+    def _accept_plain(self, n: int, rows: list, addr, values=None) -> list:
+        """A plain datagram of ``n`` bytes (see :func:`flightstack.link.wire.scan`), its scan
+        records ``rows``: every packet is accepted and counted already; counted as received and
+        logged here. Returns its hot packets as Fields of ``values`` (the scan's), or none if
+        ``values`` is None (the caller took them)."""
         self.stats.packets += len(rows)
         if self.peer is None:
             self.peer = addr
-        hot, good, pkts = self._hot, [], []
-        for start, length, mid, status, _, _, at in rows:
-            pkt = data[start:start + length]
-            pkts.append(pkt)
-            if status == wire.PACKET_HOT:
-                lay = hot[mid]
-                good.append(Fields(lay, values[at:at + lay.n_values], pkt))
+        if values is None and self.tlog is None:
+            return []
+        data = bytes(self._rx[:n])
+        pkts = [data[r[0]:r[0] + r[1]] for r in rows]
+        good = []
+        if values is not None:
+            hot = self._hot
+            for pkt, (_, _, mid, status, _, _, at) in zip(pkts, rows):
+                if status == wire.PACKET_HOT:
+                    lay = hot[mid]
+                    good.append(Fields(lay, values[at:at + lay.n_values], pkt))
         if self.tlog is not None:
             self._log(pkts)
         return good
