@@ -69,8 +69,8 @@ def rotor_command(w_src, idle, w_min, w_max, u_act, actuator_gain, t_us, lockste
     ``w_cmd`` (4,) = ``w_src`` (the controller's command or the held speeds), rad/s, or ``w_min``
     when ``idle``; the actuator model ``u_act`` (w^2) follows it with ``actuator_gain`` per tick;
     ``values`` (19,) get the time (us), the lockstep flag, the controls and the armed flag
-    (``active``: commands count). With ``seq`` >= 0 the packet is framed at ``buf`` (unsigned
-    link; sequence number ``seq``) and its length returned, else 0.
+    (``active``: commands count). With ``seq`` >= 0 (``Codec.kernel_sequence``) the packet is
+    framed at ``buf`` and its length returned, else 0.
     """
     for i in range(4):
         w_cmd[i] = w_min if idle else w_src[i]
@@ -372,12 +372,11 @@ class FlightStack:
         est = self.cfg["estimator"]
         active = modes.armed and ins.initialised and (self.esc_time > -np.inf or t_s > est["esc_timeout_s"])
         codec = self.link.codec
-        framed = codec.signing is None                 # a signed link signs in the codec
         n = self._rotor_command(w_src, modes.mode == LANDED or not modes.armed, self.w_min, self.w_max, self.u_act,
                                 est["actuator_model_gain"], self.imu_time_us, not self.realtime, active, self._w_cmd,
-                                self._actuator_values, self._txbuf, codec.take_sequence(1) if framed else -1,
-                                codec.system_id, codec.component_id)
-        answer = self._txbuf[:n].tobytes() if framed else codec.encode_array(_ACTUATORS, self._actuator_values)
+                                self._actuator_values, self._txbuf, codec.kernel_sequence(1), codec.system_id,
+                                codec.component_id)
+        answer, = codec.kernel_packets(self._txbuf, (n,), ((_ACTUATORS, self._actuator_values),))
         sent = self.link.send_packets([answer], log=False)
         # the tick's log records once the answer is on its way: what came in (before whatever the
         # tick has logged so far), then the answer

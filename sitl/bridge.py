@@ -94,13 +94,13 @@ def _apply_controls(values, t_us, w_min, w_max, w_cmd):
 
 
 @njit(cache=True)
-def _tick_packets(t_us, x, specific_force, imu, truth_values, sensor_values, buf, seq, system, component, framed):
+def _tick_packets(t_us, x, specific_force, imu, truth_values, sensor_values, buf, seq, system, component):
     """The two messages of every tick: HIL_STATE_QUATERNION (truth) and HIL_SENSOR (the IMU
-    sample ``imu``) values, and, if ``framed``, both packets at ``buf`` (sequence numbers
-    ``seq``, ``seq + 1``). Returns the ends of the two packets in ``buf``."""
+    sample ``imu``) values, and, with ``seq`` >= 0 (``Codec.kernel_sequence``), both packets at
+    ``buf`` (sequence numbers ``seq``, ``seq + 1``). Returns the ends of the two packets."""
     hil_state_values(t_us, x, specific_force, truth_values)
     hil_sensor_values(t_us, imu, sensor_values)
-    if not framed:
+    if seq < 0:
         return 0, 0
     n1 = encode_into(buf, _TRUTH_TABLE, truth_values, _TRUTH_SIZE, seq, system, component, _TRUTH_ID, _TRUTH_EXTRA)
     n2 = encode_into(buf[n1:], _SENSOR_TABLE, sensor_values, _SENSOR_SIZE, (seq + 1) & 0xFF, system, component,
@@ -190,7 +190,7 @@ class PlantProcess:
         self._apply_controls = bound_kernel(_apply_controls, self._answer_values, 0, 0.0, 1.0, self.w_cmd)
         self._txbuf = np.zeros(512, dtype=np.uint8)
         self._tick_packets = bound_kernel(_tick_packets, 0, self.x, self._specific_force, self.imu._out,
-                                          self._truth_values, self._sensor_values, self._txbuf, 0, 0, 0, True)
+                                          self._truth_values, self._sensor_values, self._txbuf, 0, 0, 0)
         self._mocap_values, self._esc_values = np.zeros(_MOCAP.n_values), np.zeros(_ESC.n_values)
         self._esc_rpm = self._esc_values[_ESC.index["rpm"]]
         self._att_pos_mocap_values = bound_kernel(att_pos_mocap_values, 0, np.zeros(4), np.zeros(3),
@@ -244,16 +244,9 @@ class PlantProcess:
         # the two messages of every tick
         codec = self.link.codec
         imu = self.imu.sample(self._rates, self._specific_force)
-        framed = codec.signing is None                # a signed link signs in the codec
-        seq = codec.take_sequence(2) if framed else 0
-        n1, n2 = self._tick_packets(t_us, x, self._specific_force, imu, self._truth_values, self._sensor_values,
-                                    self._txbuf, seq, codec.system_id, codec.component_id, framed)
-        if framed:
-            pkts.append(self._txbuf[:n1].tobytes())
-            pkts.append(self._txbuf[n1:n2].tobytes())
-        else:
-            pkts.append(encode_array(_TRUTH, self._truth_values))
-            pkts.append(encode_array(_SENSOR, self._sensor_values))
+        ends = self._tick_packets(t_us, x, self._specific_force, imu, self._truth_values, self._sensor_values,
+                                  self._txbuf, codec.kernel_sequence(2), codec.system_id, codec.component_id)
+        pkts += codec.kernel_packets(self._txbuf, ends, ((_TRUTH, self._truth_values), (_SENSOR, self._sensor_values)))
         return pkts
 
     def _esc_error(self) -> np.ndarray:

@@ -232,12 +232,28 @@ class Codec:
         self.seq = (s + 1) & 0xFF
         return s
 
-    def take_sequence(self, n: int) -> int:
-        """The first of ``n`` consecutive sequence numbers, for packets framed elsewhere
-        (a compiled kernel with :func:`flightstack.link.wire.encode_into`)."""
+    def kernel_sequence(self, n: int) -> int:
+        """For a compiled kernel that frames ``n`` packets itself
+        (:func:`flightstack.link.wire.encode_into`): the first of ``n`` consecutive sequence
+        numbers, or -1 on a signed link, where the kernel only fills the values and
+        :meth:`kernel_packets` packs and signs them."""
+        if self.signing is not None:
+            return -1
         s = self.seq
         self.seq = (s + n) & 0xFF
         return s
+
+    def kernel_packets(self, buf, ends, messages) -> list:
+        """The packets a kernel framed in ``buf`` (uint8) ending at ``ends``, given
+        :meth:`kernel_sequence`; on a signed link those of ``messages`` ((Layout, values) pairs,
+        the same packets in the same order) packed and signed here."""
+        if self.signing is not None:
+            return [self.encode_array(lay, values) for lay, values in messages]
+        out, start = [], 0
+        for end in ends:
+            out.append(buf[start:end].tobytes())
+            start = end
+        return out
 
     def encode(self, msg, sequence: bool = True) -> bytes:
         """The packet of a pymavlink message object. ``sequence=False``: a separate sequence of 0
@@ -270,8 +286,8 @@ class Codec:
             end = _kernels()["encode_into"](buf, lay.table, values, lay.size, seq, self.system_id,
                                             self.component_id, lay.msg_id, lay.crc_extra)
             return buf[:end].tobytes()
-        _kernels()["pack_payload"](buf, 10, lay.table, values)
-        return self._finish(_PLANS[lay.msg_id], buf[10:10 + lay.size].tobytes(), seq, True)
+        _kernels()["pack_payload"](buf, HEADER_LEN, lay.table, values)
+        return self._finish(_PLANS[lay.msg_id], buf[HEADER_LEN:HEADER_LEN + lay.size].tobytes(), seq, True)
 
     def signature_refusal(self, pkt: bytes) -> str:
         """With signing on: '' if ``pkt`` (CRC already checked) is signed, genuine and new, else
