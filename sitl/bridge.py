@@ -41,6 +41,7 @@ from tools.history import History, save_history
 from .fly import _crash_code, _initial
 from .rotors import effectiveness_at
 from .sensors.imu import Imu
+from .sensors.noise import NormalBlocks
 from .sensors.wifi import WifiLink
 from .vehicle import OUT_SIZE, advance, build_plant_params, quat_to_euler
 from .wind import wind_on_grid
@@ -201,9 +202,9 @@ class PlantProcess:
         self._mocap_noise_att, self._mocap_noise_pos = m["attitude_noise_rad"], m["position_noise_m"]
         self._esc_rate, self._esc_delay, self._esc_noise = e["rate_hz"], e["delay_s"], e["noise_rel"]
         self._rotors = self.x[13:17]
-        self._esc_rpm_into = bound_kernel(esc_rpm_into, self._rotors, np.ones(4), np.zeros(4))
-        self._esc_noise_block, self._esc_i = np.zeros((0, 4)), 0
-        self._no_esc_error = np.ones(4)
+        self._esc_rpm_into = bound_kernel(esc_rpm_into, self._rotors, np.zeros(4), 0.0, np.zeros(4))
+        self._esc_draws = NormalBlocks(self.rng_esc, 4, 64)
+        self._no_draws = np.zeros(4)
         self.running = True
         self.stop_reason = ""
         self.k = 0
@@ -236,7 +237,8 @@ class PlantProcess:
             if t_s * self._esc_rate + 1e-9 >= self._next_esc:
                 self._next_esc = int(math.floor(t_s * self._esc_rate + 1e-9)) + 1
                 rpm = np.empty(4)
-                self._esc_rpm_into(self._rotors, self._esc_error(), rpm)
+                z = self._esc_draws.next() if self._esc_noise else self._no_draws   # no noise: no draw
+                self._esc_rpm_into(self._rotors, z, self._esc_noise, rpm)
                 self._esc_queue.append((t_s + self._esc_delay, rpm))
             while self._esc_queue and self._esc_queue[0][0] <= t_s + 1e-12:
                 self._esc_rpm[:] = self._esc_queue.pop(0)[1]      # the other fields stay 0
@@ -248,17 +250,6 @@ class PlantProcess:
                                   self._txbuf, codec.kernel_sequence(2), codec.system_id, codec.component_id)
         pkts += codec.kernel_packets(self._txbuf, ends, ((_TRUTH, self._truth_values), (_SENSOR, self._sensor_values)))
         return pkts
-
-    def _esc_error(self) -> np.ndarray:
-        """1 + the relative error of the next ESC measurement, per rotor (4,): white noise of
-        ``noise_rel``, drawn in blocks (the same stream as one draw per measurement)."""
-        if not self._esc_noise:
-            return self._no_esc_error
-        if self._esc_i >= self._esc_noise_block.shape[0]:
-            self._esc_noise_block = 1.0 + self.rng_esc.standard_normal((64, 4)) * self._esc_noise
-            self._esc_i = 0
-        self._esc_i += 1
-        return self._esc_noise_block[self._esc_i - 1]
 
     def _receive_answer(self, t_us: int) -> bool:
         """Read one datagram from the stack and apply it; True if it answered sample ``t_us``.

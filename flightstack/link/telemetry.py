@@ -79,17 +79,18 @@ def speeds_from_controls(controls, w_min, w_max, out):
 
 
 @njit(cache=True)
-def esc_rpm_into(speeds_rad_s, scale, out):
+def esc_rpm_into(speeds_rad_s, z, noise_rel, out):
     """ESC_TELEMETRY_1_TO_4 ``rpm`` values (uint16, as floats) into ``out`` (4,) of rotor speeds
-    in rad/s, each times ``scale`` (1 + the ESC's relative measurement error)."""
+    in rad/s measured with the relative error ``z[i] * noise_rel`` (``z``: unit normal draws)."""
     for i in range(4):
-        out[i] = max(0.0, min(65535.0, np.rint(speeds_rad_s[i] * scale[i] * 60.0 / (2.0 * math.pi))))
+        w = speeds_rad_s[i] * (1.0 + z[i] * noise_rel)
+        out[i] = max(0.0, min(65535.0, np.rint(w * 60.0 / (2.0 * math.pi))))
 
 
 def esc_rpm(speeds_rad_s) -> list:
     """ESC_TELEMETRY_1_TO_4 ``rpm`` values (uint16) of rotor speeds in rad/s."""
     out = np.empty(4)
-    esc_rpm_into(np.asarray(speeds_rad_s, dtype=float), np.ones(4), out)
+    esc_rpm_into(np.asarray(speeds_rad_s, dtype=float), np.zeros(4), 0.0, out)
     return [int(v) for v in out]
 
 

@@ -12,6 +12,8 @@ from numba import njit
 
 from flightstack.jit import bound_kernel
 
+from .noise import NormalBlocks
+
 __all__ = ["Imu"]
 
 
@@ -34,35 +36,21 @@ class Imu:
         self._gyro_walk = cfg["gyro_bias_walk"] * sq
         self._accel_walk = cfg["accel_bias_walk"] * sq
         self._out = np.zeros(6)
-        self._block = np.zeros((0, 12))
-        self._i = 0
+        # per sample: gyro noise, accel noise, gyro walk, accel walk (3 each)
+        self._draws = NormalBlocks(rng, 12, 512)
         self._kernel = bound_kernel(_imu_sample, np.zeros(3), np.zeros(3), np.zeros(12), self.gyro_bias,
                                     self.accel_bias, self._gyro_walk, self._accel_walk, self.gyro_sigma,
                                     self.accel_sigma, self._full_scale, self._lsb_or_zero, self._out)
 
-    _BLOCK = 512
-
-    def _noise_row(self):
-        """Unit normal draws for one sample (12: gyro noise, accel noise, gyro walk, accel walk),
-        drawn in blocks: the same stream as one draw per sample, at a fraction of the cost."""
-        if self._i >= self._block.shape[0]:
-            self._block = self.rng.standard_normal((self._BLOCK, 12))
-            self._i = 0
-        row = self._block[self._i]
-        self._i += 1
-        return row
-
     def prepare(self) -> None:
-        """Draw the next block of noise now if this one is used up: a loop calls it where time
-        is not critical, so that no sample waits for a block (the stream is the same)."""
-        if self._i >= self._block.shape[0]:
-            self._block = self.rng.standard_normal((self._BLOCK, 12))
-            self._i = 0
+        """Draw the next block of noise now if this one is used up (:meth:`NormalBlocks.prepare`):
+        a loop calls it where time is not critical, so that no sample waits for a block."""
+        self._draws.prepare()
 
     def sample(self, rates_rad_s: np.ndarray, specific_force_m_s2: np.ndarray) -> np.ndarray:
         """[gyro x, y, z (rad/s), accel x, y, z (m/s^2)], body FRD, from the true rates and
         specific force ((3,) float64 C-contiguous arrays each): (6,), overwritten by the next call."""
-        self._kernel(rates_rad_s, specific_force_m_s2, self._noise_row(), self.gyro_bias, self.accel_bias,
+        self._kernel(rates_rad_s, specific_force_m_s2, self._draws.next(), self.gyro_bias, self.accel_bias,
                     self._gyro_walk, self._accel_walk, self.gyro_sigma, self.accel_sigma, self._full_scale,
                     self._lsb_or_zero, self._out)
         return self._out
