@@ -24,6 +24,9 @@ class NormalBlocks:
 
     def next(self) -> np.ndarray:
         """The draws of the next sample, (width,) (a view: read it before the next call)."""
-        self.prepare()
-        self._i += 1
-        return self._rows[self._i - 1]
+        i = self._i
+        if i >= self._rows.shape[0]:       # prepare() was not called in time
+            self.prepare()
+            i = 0
+        self._i = i + 1
+        return self._rows[i]
