@@ -372,11 +372,12 @@ class FlightStack:
         est = self.cfg["estimator"]
         active = modes.armed and ins.initialised and (self.esc_time > -np.inf or t_s > est["esc_timeout_s"])
         codec = self.link.codec
+        seq = codec.kernel_sequence(1)
         n = self._rotor_command(w_src, modes.mode == LANDED or not modes.armed, self.w_min, self.w_max, self.u_act,
                                 est["actuator_model_gain"], self.imu_time_us, not self.realtime, active, self._w_cmd,
-                                self._actuator_values, self._txbuf, codec.kernel_sequence(1), codec.system_id,
-                                codec.component_id)
-        answer, = codec.kernel_packets(self._txbuf, (n,), ((_ACTUATORS, self._actuator_values),))
+                                self._actuator_values, self._txbuf, seq, codec.system_id, codec.component_id)
+        # a signed link: packed and signed by the codec
+        answer = self._txbuf[:n].tobytes() if seq >= 0 else codec.encode_array(_ACTUATORS, self._actuator_values)
         sent = self.link.send_packets([answer], log=False)
         # the tick's log records once the answer is on its way: what came in (before whatever the
         # tick has logged so far), then the answer

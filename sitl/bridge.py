@@ -246,9 +246,13 @@ class PlantProcess:
         # the two messages of every tick
         codec = self.link.codec
         imu = self.imu.sample(self._rates, self._specific_force)
-        ends = self._tick_packets(t_us, x, self._specific_force, imu, self._truth_values, self._sensor_values,
-                                  self._txbuf, codec.kernel_sequence(2), codec.system_id, codec.component_id)
-        pkts += codec.kernel_packets(self._txbuf, ends, ((_TRUTH, self._truth_values), (_SENSOR, self._sensor_values)))
+        seq = codec.kernel_sequence(2)
+        n1, n2 = self._tick_packets(t_us, x, self._specific_force, imu, self._truth_values, self._sensor_values,
+                                    self._txbuf, seq, codec.system_id, codec.component_id)
+        if seq >= 0:
+            pkts += (self._txbuf[:n1].tobytes(), self._txbuf[n1:n2].tobytes())
+        else:                                         # a signed link: packed and signed by the codec
+            pkts += (encode_array(_TRUTH, self._truth_values), encode_array(_SENSOR, self._sensor_values))
         return pkts
 
     def _receive_answer(self, t_us: int) -> bool:

@@ -235,25 +235,13 @@ class Codec:
     def kernel_sequence(self, n: int) -> int:
         """For a compiled kernel that frames ``n`` packets itself
         (:func:`flightstack.link.wire.encode_into`): the first of ``n`` consecutive sequence
-        numbers, or -1 on a signed link, where the kernel only fills the values and
-        :meth:`kernel_packets` packs and signs them."""
+        numbers, or -1 on a signed link, where the kernel only fills the values and the caller
+        packs and signs them with :meth:`encode_array`."""
         if self.signing is not None:
             return -1
         s = self.seq
         self.seq = (s + n) & 0xFF
         return s
-
-    def kernel_packets(self, buf, ends, messages) -> list:
-        """The packets a kernel framed in ``buf`` (uint8) ending at ``ends``, given
-        :meth:`kernel_sequence`; on a signed link those of ``messages`` ((Layout, values) pairs,
-        the same packets in the same order) packed and signed here."""
-        if self.signing is not None:
-            return [self.encode_array(lay, values) for lay, values in messages]
-        out, start = [], 0
-        for end in ends:
-            out.append(buf[start:end].tobytes())
-            start = end
-        return out
 
     def encode(self, msg, sequence: bool = True) -> bytes:
         """The packet of a pymavlink message object. ``sequence=False``: a separate sequence of 0
