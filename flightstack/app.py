@@ -491,7 +491,9 @@ class FlightStack:
                 if not safe:
                     safe = True
                     self.statustext(mavlink.MAV_SEVERITY_EMERGENCY, "IMU silent: motors to idle")
-                self.link.send(mavlink.MAVLink_hil_actuator_controls_message(self.imu_time_us, [0.0] * 16, 0, 0))
+                # controls 0: every rotor at its idle speed w_min; armed, or the plant keeps its command
+                self.link.send(mavlink.MAVLink_hil_actuator_controls_message(
+                    self.imu_time_us, [0.0] * 16, MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0, 0))
                 if now - last_beat >= 1.0:             # still a vehicle to the ground station
                     last_beat = now
                     self.link.send(self._heartbeat())
@@ -604,6 +606,8 @@ def main(argv=None) -> int:
     fs = start_or_report("flightstack", a.bind, make)
     if fs is None:
         return 2
+    host, port = fs.link.address
+    print(f"flightstack: listening on {host}:{port}", flush=True)     # the plant link (--bind port 0: any)
     rc = fs.run()
     s = fs.stats
     print(f"flightstack: {s['ticks']} ticks, stopped: {s['stop_reason']}; refused input: {s['link']['refused']}"

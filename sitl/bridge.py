@@ -40,6 +40,7 @@ from tools.history import History, save_history
 
 from .fly import _crash_code, _initial
 from .rotors import effectiveness_at
+from .progress import ProgressFile
 from .sensors.imu import Imu
 from .sensors.noise import NormalBlocks
 from .sensors.wifi import WifiLink
@@ -141,11 +142,17 @@ class PlantProcess:
     bind : (host, port) to listen on; log_dir : folder for the plant's logs
     realtime : bool; stack_system_id : the flight stack's system id
     signing_key : 32-byte MAVLink 2 signing key or None (then the link is unsigned)
+    progress : path of a :class:`sitl.progress.ProgressFile` or None: the simulated time of
+        every tick is written there
+    paced : lockstep only: start no tick past the time the progress file allows
     """
 
     SYSTEM_ID = 100
 
-    def __init__(self, scenario, sensors, bind, log_dir, realtime=False, stack_system_id=1, signing_key=None):
+    def __init__(self, scenario, sensors, bind, log_dir, realtime=False, stack_system_id=1, signing_key=None,
+                 progress=None, paced=False):
+        if paced and (realtime or progress is None):
+            raise ValueError("--paced: needs --progress FILE and lockstep (not --realtime)")
         self.sc = load_scenario(scenario)
         self.sensors = load_sensors(sensors or self.sc.data["sensors"])
         d = self.sc.data["scenario"]
@@ -213,6 +220,11 @@ class PlantProcess:
         self.retries = 0
         self.injected: list = []       # faults injected by MAV_CMD_INJECT_FAILURE
         self.skipped_ticks = 0         # real time: ticks integrated without sensor output (late process)
+        try:
+            self.progress = ProgressFile(progress) if progress is not None else None
+        except OSError as exc:
+            raise ValueError(f"--progress {progress}: {exc.strerror}") from None
+        self.paced = paced
 
     # ---------------------------------------------------------------- sensors
     def _sensor_messages(self, t_s: float, t_us: int) -> list:
@@ -345,6 +357,10 @@ class PlantProcess:
                         break
                 t_s = k * self.dt
                 t_us = int(round(t_s * 1e6))
+                if self.progress is not None:
+                    self.progress.values[0] = t_us
+                    if self.paced:
+                        self._wait_for_allowance(t_us)
                 if not self.realtime:
                     self.clock.set(t_us)
                 self.link.send_packets(self._sensor_messages(t_s, t_us))
@@ -396,6 +412,12 @@ class PlantProcess:
             for s, h in old.items():
                 signal.signal(s, h)
 
+    def _wait_for_allowance(self, t_us: int) -> None:
+        """Paced lockstep: hold tick ``t_us`` until the progress file allows it (or a signal)."""
+        allowed = self.progress.values
+        while t_us > allowed[1] and self.running:
+            time.sleep(0.0005)
+
     def _integrate(self, k: int, hist, limits, airborne: bool) -> bool:
         """Tick ``k``: its truth row, then the plant over one control period with the command in
         force; sets ``stop_reason`` on a crash. Returns whether the vehicle has been airborne."""
@@ -428,6 +450,8 @@ class PlantProcess:
         write_text_atomic(self.log_dir / "sitl_stats.json", json.dumps(meta, indent=2))
         self.tlog.close()
         self.link.close()
+        if self.progress is not None:
+            self.progress.close()
 
 
 def main_run(args) -> int:
@@ -439,7 +463,8 @@ def main_run(args) -> int:
             return 2
     p = start_or_report("sitl", args.bind, lambda: PlantProcess(
         args.scenario, args.sensors, parse_address(args.bind, "--bind", allow_any_port=True), args.log,
-        args.realtime, signing_key=load_signing_key(args.signing_key) if args.signing_key else None))
+        args.realtime, signing_key=load_signing_key(args.signing_key) if args.signing_key else None,
+        progress=args.progress, paced=args.paced))
     if p is None:
         return 2
     rc = p.run()
@@ -458,6 +483,10 @@ def add_run_parser(sub) -> None:
     r.add_argument("--cpu", type=int, help="run on this CPU only (real time: not on the flight stack's)")
     r.add_argument("--signing-key", metavar="FILE",
                    help="MAVLink 2 signing key file (64 hex characters or a passphrase): sign and require signatures")
+    r.add_argument("--progress", metavar="FILE",
+                   help="write the simulated time of every tick to FILE (sitl.progress.ProgressFile, 16 bytes)")
+    r.add_argument("--paced", action="store_true",
+                   help="lockstep: fly no further than the simulated time another process allows in --progress FILE")
 
 
 def main(argv=None) -> int:

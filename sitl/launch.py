@@ -5,39 +5,91 @@ import json
 import os
 import select
 import signal
-import socket
 import subprocess
 import sys
 import time
 from pathlib import Path
 
-__all__ = ["free_udp_port", "fly_mavlink", "mavlink_history", "add_flight_parser", "main_flight"]
+__all__ = ["POLL_S", "Flight", "fly_mavlink", "mavlink_history", "add_flight_parser", "main_flight"]
 
 
-def free_udp_port() -> int:
-    """A UDP port on 127.0.0.1 that was free a moment ago."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+POLL_S = 0.02
+"""How often ``while_flying`` is called, s of wall time (``tests/conftest.py --poll-speed``
+scales it, to show that no test depends on it)."""
+
+
+class Flight:
+    """A running two-process flight, as a ``while_flying`` callback sees it.
+
+    Attributes
+    ----------
+    plant, stack : subprocess.Popen of the two processes
+    out : Path of the log folder
+    plant_port : int, the plant's UDP port
+    """
+
+    def __init__(self, out: Path, plant, stack, progress, plant_port: int):
+        self.out, self.plant, self.stack, self.plant_port = out, plant, stack, plant_port
+        self._progress = progress
+        self._stack_port = None
+
+    @property
+    def sim_s(self) -> float:
+        """Simulated time of the tick the plant is flying, s (< 0 before the first tick)."""
+        return self._progress.sim_s if self._progress.values is not None else float("nan")
+
+    @property
+    def stack_port(self) -> int | None:
+        """The stack's plant-link UDP port once it has said it (``flightstack: listening on``), else None."""
+        if self._stack_port is None:
+            self._stack_port = _listening_port(self.out / "flightstack.out", "flightstack")
+        return self._stack_port
+
+
+def _listening_port(path: Path, prog: str) -> int | None:
+    """The port of the ``PROG: listening on HOST:PORT`` line a process printed, or None yet."""
+    try:
+        for line in path.read_text().splitlines():
+            if line.startswith(f"{prog}: listening on "):
+                return int(line.rsplit(":", 1)[1])
+    except (OSError, ValueError):
+        pass
+    return None
 
 
 def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, stack=None,
-                realtime=False, timeout_s=None, port=None, extra_env=None, stack_port=None,
-                while_flying=None, gcs=None, signing_key_file=None) -> dict:
+                realtime=False, timeout_s=None, extra_env=None, while_flying=None, pace_s=None, via=None,
+                gcs=None, signing_key_file=None) -> dict:
     """Run plant and stack as two processes; return both stats dicts and the exit codes.
 
     Both processes are stopped (SIGTERM, then SIGKILL) on a timeout or on Ctrl-C; their logs
-    stay in ``out_dir``. ``while_flying(elapsed_s, plant_proc, stack_proc)``, if given, is called
-    about every 20 ms while they run (tests use it to inject traffic or signals).
+    stay in ``out_dir``.
+
+    Parameters
+    ----------
+    while_flying : callable(Flight) or None, called every :data:`POLL_S` while they run (tests
+        use it to talk to the vehicle, inject traffic or send signals)
+    pace_s : float or None, lockstep with ``while_flying`` only: the plant flies at most this much
+        simulated time past where it was when ``while_flying`` last returned
+        (:class:`sitl.progress.ProgressFile`), so what the callback does lands at a known moment
+        of the flight whatever the machine's speed
+    via : callable(plant_port) -> (host, port) or None: the address the stack is given for the
+        plant (a relay in between)
     """
+    from .progress import ProgressFile
+
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    port = port or 0                 # 0: the plant binds any free port and says which
-    res_ports = {"plant_port": port, "stack_port": stack_port}
+    if pace_s is not None and (realtime or while_flying is None):
+        raise ValueError("pace_s: only for a lockstep flight driven by while_flying")
+    progress = ProgressFile(out / "sitl.progress", create=True)
+    if pace_s is not None:
+        progress.allow(pace_s)
     py = sys.executable
     env = dict(os.environ, **(extra_env or {}))
-    plant_cmd = [py, "-m", "sitl.bridge", "run", str(scenario), "--bind", f"127.0.0.1:{port}", "--log", str(out)]
-    stack_cmd = [py, "-m", "flightstack.app", "run", str(scenario), "--log", str(out)]
+    plant_cmd = [py, "-m", "sitl.bridge", "run", str(scenario), "--bind", "127.0.0.1:0", "--log", str(out),
+                 "--progress", progress.path] + (["--paced"] if pace_s is not None else [])
+    stack_cmd = [py, "-m", "flightstack.app", "run", str(scenario), "--log", str(out), "--bind", "127.0.0.1:0"]
     if sensors:
         plant_cmd += ["--sensors", str(sensors)]
     if controller:
@@ -46,8 +98,6 @@ def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, 
         stack_cmd += ["--ks", ",".join(f"{v:g}" for v in ks)]
     if stack:
         stack_cmd += ["--params", str(stack)]
-    if stack_port:
-        stack_cmd += ["--bind", f"127.0.0.1:{stack_port}"]
     stack_cmd += ["--gcs", str(gcs) if gcs else "none"]      # batch runs: no ground-station traffic
     if realtime:
         plant_cmd.append("--realtime")
@@ -62,17 +112,16 @@ def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, 
     with open(out / "sitl.out", "w") as po, open(out / "flightstack.out", "w") as so:
         plant = subprocess.Popen(plant_cmd, stdout=po, stderr=subprocess.STDOUT, env=env)
         t_ready = time.monotonic()
-        listening = None
-        while listening is None:                     # the plant owns time: let it bind first
-            for line in (out / "sitl.out").read_text().splitlines():
-                if line.startswith("sitl: listening on "):
-                    listening = line.rsplit(":", 1)[1]
+        plant_port = None
+        while plant_port is None:                    # the plant owns time: let it bind first
+            plant_port = _listening_port(out / "sitl.out", "sitl")
             if plant.poll() is not None or time.monotonic() - t_ready > 120.0:
                 break
             time.sleep(0.01)
-        res_ports["plant_port"] = int(listening) if listening else port
-        stack_cmd += ["--plant", f"127.0.0.1:{res_ports['plant_port']}"]
+        host, port = via(plant_port) if via is not None and plant_port else ("127.0.0.1", plant_port or 0)
+        stack_cmd += ["--plant", f"{host}:{port}"]
         stack = subprocess.Popen(stack_cmd, stdout=so, stderr=subprocess.STDOUT, env=env)
+        flight = Flight(out, plant, stack, progress, plant_port)
         t0 = time.monotonic()
         old_term = signal.signal(signal.SIGTERM, _raise_interrupt)   # SIGTERM to us: stop both, as Ctrl-C
         first_exit = None
@@ -87,8 +136,10 @@ def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, 
                 if first_exit is not None and now - first_exit > 8.0:   # the other outlived its own timeout
                     raise TimeoutError
                 if while_flying is not None:
-                    while_flying(now - t0, plant, stack)
-                    time.sleep(0.02)
+                    while_flying(flight)
+                    if pace_s is not None:
+                        progress.allow(max(flight.sim_s, 0.0) + pace_s)
+                    time.sleep(POLL_S)
                 else:                    # sleep until one of them exits (no periodic wake-up that
                     exits(0.5)           # would take a core from a real-time pair), or 0.5 s
         except (KeyboardInterrupt, TimeoutError):
@@ -104,8 +155,11 @@ def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, 
         finally:
             signal.signal(signal.SIGTERM, old_term)
             exits.close()
+            progress.close()
+            os.unlink(progress.path)
         wall = time.monotonic() - t0
-    res = {"plant_rc": plant.returncode, "stack_rc": stack.returncode, "wall_s": wall, "out": str(out), **res_ports}
+    res = {"plant_rc": plant.returncode, "stack_rc": stack.returncode, "wall_s": wall, "out": str(out),
+           "plant_port": plant_port, "stack_port": flight.stack_port}
     for name in ("sitl_stats.json", "flightstack_stats.json"):
         f = out / name
         try:

@@ -15,3 +15,17 @@ def airframe():
 def plant(airframe):
     """:class:`sitl.vehicle.PlantParams` of the Bebop 2."""
     return build_plant_params(airframe)
+
+
+def pytest_addoption(parser):
+    parser.addoption("--poll-speed", type=float, default=1.0, metavar="F",
+                     help="call the launcher's while_flying F times as often as usual (0.3: polls 3.3x further "
+                          "apart; 3: 3x closer), to show that no test depends on the poll")
+
+
+def pytest_configure(config):
+    import sitl.launch
+    speed = config.getoption("--poll-speed")
+    if not speed > 0:
+        raise pytest.UsageError(f"--poll-speed: expected a number > 0, got {speed}")
+    sitl.launch.POLL_S = sitl.launch.POLL_S / speed

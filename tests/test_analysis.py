@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import json
 import math
-import os
+import random
 import struct
 import subprocess
 import sys
@@ -21,8 +21,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 from groundstation import GroundStation
+from support import scenario_copy, tlog_records
 from pymavlink import mavutil
 
 from flightstack.config import load_scenario
@@ -34,22 +34,16 @@ from tools.analysis import DEFAULT_MARGIN, DEFAULT_MAX_LOST_S, chattering
 from tools.metrics import flight_metrics
 from tools.tlog import read_stack_tlog
 
+pytestmark = pytest.mark.slow   # two-process SITL flights
+
 CHANNELS = ("p", "q", "r", "T")
 
 
 # --------------------------------------------------------------------------- flights
-def _scenario_copy(folder: Path, name: str, duration_s: float = 6.0) -> Path:
-    data = yaml.safe_load(load_scenario(name).path.read_text())
-    data["scenario"]["duration_s"] = duration_s
-    p = folder / f"{name}_{duration_s:g}s.yaml"
-    p.write_text(yaml.safe_dump(data))
-    return p
-
-
 def _fly(folder: Path, name: str, controller=None, ks=None) -> dict:
     """Fly a 6 s copy of ``name``; the runner's metrics as ``sitl flight`` computes them."""
     folder.mkdir(parents=True, exist_ok=True)
-    sc = _scenario_copy(folder, name)
+    sc = scenario_copy(folder, name, 6.0)
     res = fly_mavlink(str(sc), folder / "run", controller=controller, ks=ks, timeout_s=180)
     assert res["plant_rc"] == 0 and res["stack_rc"] == 0
     ref = flight_metrics(mavlink_history(res, load_scenario(sc)))
@@ -61,7 +55,7 @@ def nofault(tmp_path_factory):
     """INDI-SMC/SMDO, flight_nofault, flown with the ``sitl flight`` command itself (its metrics.json)."""
     from sitl.cli import main as sitl_main
     d = tmp_path_factory.mktemp("nofault")
-    sc = _scenario_copy(d, "flight_nofault")
+    sc = scenario_copy(d, "flight_nofault", 6.0)
     assert sitl_main(["flight", str(sc), "--out", str(d / "run"), "--gcs", "none"]) == 0
     ref = json.loads((d / "run" / "metrics.json").read_text())
     return {"dir": d / "run", "tlog": d / "run" / "flightstack.tlog", "scenario": sc, "ref": ref}
@@ -100,23 +94,21 @@ def gcs_flight(tmp_path_factory):
     d = tmp_path_factory.mktemp("gcs")
     gcs = GroundStation(d)
     tlog, tlog_fcs = TlogWriter(d / "gcs.tlog"), TlogWriter(d / "gcs_fcs.tlog")
-    st = {"asked": False, "fault": False, "t_ms": 0}
+    st = {"asked": False, "fault": False}
 
-    def poll(elapsed, plant, stack):
-        now = int(time.time() * 1e6)
-        for m in gcs.received():
+    def poll(flight):
+        now = int(time.time() * 1e6)                 # a ground station stamps what it receives
+        for m in gcs.new:
             tlog_fcs.write(now, bytes(m.get_msgbuf()))
             if m.get_type() != "DEBUG_FLOAT_ARRAY":
                 tlog.write(now, bytes(m.get_msgbuf()))
-            if m.get_type() == "ATTITUDE":
-                st["t_ms"] = m.time_boot_ms
         tlog.flush()
         tlog_fcs.flush()
         if gcs.addr and not st["asked"]:
             st["asked"] = True
             gcs.send(mavlink.MAVLink_param_request_list_message(1, 1))
             gcs.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAVLINK_MSG_ID_DEBUG_FLOAT_ARRAY, 1e6 / 64)
-        if gcs.addr and not st["fault"] and st["t_ms"] > 3000:
+        if gcs.addr and not st["fault"] and gcs.t_ms > 3000:
             st["fault"] = True
             gcs.command(mavlink.MAV_CMD_INJECT_FAILURE, mavlink.FAILURE_UNIT_SYSTEM_MOTOR,
                         mavlink.FAILURE_TYPE_WRONG, 3, 0.5)
@@ -146,11 +138,11 @@ def _count(path: Path, mtype: str) -> int:
 
 
 def _record_starts(data: bytes) -> list:
-    """Byte offsets of the records of a tlog (8-byte stamp + MAVLink 2 packet)."""
-    i, starts = 0, []
-    while i + 11 <= len(data):
+    """The byte offset of every record of a tlog's bytes."""
+    starts, i = [], 0
+    for _, pkt in tlog_records(data):
         starts.append(i)
-        i += 8 + 12 + data[i + 9] + (13 if data[i + 10] & 1 else 0)
+        i += 8 + len(pkt)
     return starts
 
 
@@ -307,7 +299,7 @@ def test_corrupted_bytes_are_skipped_and_reported(nofault, tmp_path, capsys):
     data = bytearray(nofault["tlog"].read_bytes())
     starts = _record_starts(bytes(data))
     at = len(data) // 3
-    data[at:at + 300] = os.urandom(300)
+    data[at:at + 300] = random.Random(300).randbytes(300)
     bad = tmp_path / "corrupt.tlog"
     bad.write_bytes(bytes(data))
     rc, _, err = _fsa(["analyze", bad, "--out", tmp_path / "c", "--no-figures", "--ks", "20,20,1,1"], capsys)

@@ -1,37 +1,14 @@
 """The MAVLink codec against pymavlink: the same bytes for every message, the same objects back,
 and MAVLink 2 signing (genuine packets accepted, forged, unsigned and replayed ones refused)."""
 import random
-import struct
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from flightstack.link.codec import Codec, CodecError, RawPacket, Signing, load_signing_key
+from support import random_message
 
 ALL_TYPES = sorted(mavlink.mavlink_map.values(), key=lambda c: c.id)
-
-
-def _random_args(cls, rng):
-    args = []
-    for i, (t, name) in enumerate(zip(cls.fieldtypes, cls.fieldnames)):
-        n = cls.array_lengths[cls.orders[i]]
-
-        def val():
-            if t == "float":
-                return struct.unpack("<f", struct.pack("<f", rng.uniform(-100, 100)))[0]
-            if t == "double":
-                return rng.uniform(-1e6, 1e6)
-            bits = int(t.rstrip("_t").lstrip("uint"))
-            lo, hi = (0, 2 ** bits) if t.startswith("u") else (-2 ** (bits - 1), 2 ** (bits - 1))
-            return rng.randrange(lo, hi) if rng.random() > 0.2 else 0     # zeros: trailing truncation
-
-        if t == "char":
-            args.append(bytes(rng.choice(b"abcdef") for _ in range(rng.randrange(0, max(n, 1) + 1))))
-        elif n:
-            args.append([val() for _ in range(n)])
-        else:
-            args.append(val())
-    return args
 
 
 @pytest.mark.parametrize("cls", ALL_TYPES, ids=lambda c: c.msgname)
@@ -40,7 +17,7 @@ def test_same_bytes_and_fields_as_pymavlink(cls):
     mav = mavlink.MAVLink(None, srcSystem=7, srcComponent=3)
     codec = Codec(7, 3)
     for seq in range(3):
-        m = cls(*_random_args(cls, rng))
+        m = random_message(cls, rng)
         ref = m.pack(mav)
         mav.seq = (mav.seq + 1) % 256
         assert codec.encode(m) == ref

@@ -7,25 +7,19 @@ from groundstation import GroundStation
 
 from flightstack.link.mavio import mavlink
 
+pytestmark = pytest.mark.slow   # two-process SITL flights
+
 
 def test_ground_station_sees_a_quadrotor_and_can_change_a_rate(tmp_path):
     gcs = GroundStation(tmp_path)
-    seen = {"by_type": {}, "asked": False, "acks": [], "att_times": [], "version": 0}
+    seen = {"asked": False, "att_times": [], "debug_us": []}
 
-    def poll(elapsed, plant, stack):
-        for m in gcs.received():
-            t = m.get_type()
-            seen["by_type"][t] = seen["by_type"].get(t, 0) + 1
-            if t == "HEARTBEAT":
-                seen["hb"] = m
-            elif t == "COMMAND_ACK":
-                seen["acks"].append((m.command, m.result))
-            elif t == "ATTITUDE":
+    def poll(flight):
+        for m in gcs.new:
+            if m.get_type() == "ATTITUDE":
                 seen["att_times"].append(m.time_boot_ms)
-            elif t == "AUTOPILOT_VERSION":
-                seen["version"] += 1
-            elif t == "DEBUG_FLOAT_ARRAY":
-                seen.setdefault("debug_us", []).append(m.time_usec)
+            elif m.get_type() == "DEBUG_FLOAT_ARRAY":
+                seen["debug_us"].append(m.time_usec)
         if gcs.addr and not seen["asked"] and len(seen["att_times"]) > 20:
             seen["asked"] = True
             seen["switch_ms"] = seen["att_times"][-1]
@@ -40,16 +34,16 @@ def test_ground_station_sees_a_quadrotor_and_can_change_a_rate(tmp_path):
                 gcs.send(cmd)
 
     res = gcs.fly(tmp_path / "f", poll)
-    hb = seen["hb"]
+    hb = gcs.last["HEARTBEAT"]
     assert hb.type == mavlink.MAV_TYPE_QUADROTOR and hb.autopilot == mavlink.MAV_AUTOPILOT_GENERIC
     assert hb.get_srcComponent() == mavlink.MAV_COMP_ID_AUTOPILOT1 and hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
     for t in ("SYS_STATUS", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "ATTITUDE_TARGET", "SERVO_OUTPUT_RAW"):
-        assert seen["by_type"].get(t, 0) > 0, t
+        assert gcs.counts.get(t, 0) > 0, t
     # every command answered; the interval change took effect (50 Hz -> 10 Hz of simulated time)
-    assert (mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAV_RESULT_ACCEPTED) in seen["acks"]
-    assert (mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAV_RESULT_ACCEPTED) in seen["acks"]
-    assert (mavlink.MAV_CMD_DO_PARACHUTE, mavlink.MAV_RESULT_UNSUPPORTED) in seen["acks"]
-    assert seen["version"] == 1
+    assert (mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAV_RESULT_ACCEPTED) in gcs.acks
+    assert (mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAV_RESULT_ACCEPTED) in gcs.acks
+    assert (mavlink.MAV_CMD_DO_PARACHUTE, mavlink.MAV_RESULT_UNSUPPORTED) in gcs.acks
+    assert gcs.counts["AUTOPILOT_VERSION"] == 1
     # the controller internals at the loop rate once asked (off before): one per 512 Hz tick
     d = np.diff(seen["debug_us"])
     # (a datagram may be lost on a loaded machine: then one interval spans two ticks)
@@ -70,51 +64,50 @@ def test_parameters_list_read_set_and_refuse(tmp_path):
 
     from tools.tlog import read_stack_tlog
     gcs = GroundStation(tmp_path)
-    st = {"values": {}, "count": None, "phase": 0, "echo": [], "texts": [], "hb": 0}
+    st = {"values": {}, "phase": 0, "echo": []}
     real, i32 = mavlink.MAV_PARAM_TYPE_REAL32, mavlink.MAV_PARAM_TYPE_INT32
     send = gcs.send
 
-    def poll(elapsed, plant, stack):
-        for m in gcs.received():
-            t = m.get_type()
-            if t == "PARAM_VALUE":
+    def poll(flight):
+        for m in gcs.new:
+            if m.get_type() == "PARAM_VALUE":
                 st["values"][m.param_id] = (m.param_value, m.param_type, m.param_index)
-                st["count"] = m.param_count
                 if st["phase"] >= 2:
-                    st["echo"].append((m.param_id, m.param_value))
-            elif t == "STATUSTEXT":
-                st["texts"].append(m.text)
-            elif t == "HEARTBEAT":
-                st["hb"] += 1
-        if gcs.addr and st["phase"] == 0 and st["hb"] >= 2:
+                    st["echo"].append((m.param_id, m.param_value, m.param_index))
+        if gcs.addr and st["phase"] == 0 and gcs.counts.get("HEARTBEAT", 0) >= 2:
             send(mavlink.MAVLink_param_request_list_message(1, 1))
             st["phase"] = 1
-        elif st["phase"] == 1 and st["count"] and len(st["values"]) == st["count"]:
+        elif st["phase"] == 1 and gcs.param_count and len(st["values"]) == gcs.param_count:
             st["phase"] = 2
             for name, value, ptype in (("KS_R", 0.2, real), ("KS_P", float("nan"), real), ("KS_Q", math.inf, real),
                                        ("KSIG_P", 1e9, real), ("NO_SUCH_GAIN", 1.0, real), ("KS_T", 1.0, i32),
                                        ("CTRL_TYPE", 0.0, i32), ("EST_HISTORY_S", 1.0, real),
                                        ("POS_KP_XY", 1.5, real), ("MIN_TILT_COS", 0.6, real)):
                 send(mavlink.MAVLink_param_set_message(1, 1, name.encode(), value, ptype))
-            send(mavlink.MAVLink_param_request_read_message(1, 1, b"", 4))
+            send(mavlink.MAVLink_param_request_read_message(1, 1, b"", 5))          # by index
+            send(mavlink.MAVLink_param_request_read_message(1, 1, b"KC_R", -1))     # by name
             send(mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_PREFLIGHT_STORAGE, 0, 1, 0, 0, 0, 0, 0, 0))
 
     res = gcs.fly(tmp_path / "p", poll)
     assert st["phase"] == 2
     from flightstack.link.parameters import load_registry
     registry = load_registry()
-    assert st["count"] == len(st["values"]) == len(registry)         # every declared parameter, in order
+    assert gcs.param_count == len(st["values"]) == len(registry)     # every declared parameter, in order
     assert [st["values"][r.name][2] for r in registry] == list(range(len(registry)))
     assert all(len(n) <= 16 and n.isupper() for n in st["values"])
     assert st["values"]["KS_P"][0] == 20.0 and st["values"]["CTRL_TYPE"][1] == i32
-    echoes = dict(st["echo"])
+    echoes = {name: value for name, value, _ in st["echo"]}
     assert echoes["KS_R"] == pytest.approx(0.2)              # accepted, echoed
     assert echoes["KS_P"] == 20.0 and echoes["KS_Q"] == 20.0  # NaN, inf refused: old value echoed
     assert echoes["KSIG_P"] == 0.5 and echoes["KS_T"] == 1.0 and echoes["CTRL_TYPE"] == 1.0
     assert echoes["EST_HISTORY_S"] == 0.5                     # read-only: refused
     assert echoes["POS_KP_XY"] == 1.5 and echoes["MIN_TILT_COS"] == pytest.approx(0.6)   # settings and scalars
     assert "NO_SUCH_GAIN" not in echoes
-    texts = " ".join(st["texts"])
+    # read by index and by name: the declared parameter at that place, with the value in force
+    assert [(n, v) for n, v, i in st["echo"] if i == 5] == [(registry[5].name, st["values"][registry[5].name][0])]
+    kc_r = next(i for i, r in enumerate(registry) if r.name == "KC_R")
+    assert [(v, i) for n, v, i in st["echo"] if n == "KC_R"] == [(st["values"]["KC_R"][0], kc_r)]
+    texts = " ".join(gcs.texts)
     for why in ("not a finite number", "outside", "unknown name", "wrong type", "locked while armed", "read-only"):
         assert why in texts
     assert res["flightstack"]["gcs"]["param_refused"] == 7
@@ -126,7 +119,7 @@ def test_parameters_list_read_set_and_refuse(tmp_path):
     assert saved["controller"]["type"] == "indi-smc" and saved["outer_loop"]["min_tilt_cos"] == pytest.approx(0.6)
     from flightstack.config import load_stack
     assert load_stack(str(tmp_path / "p" / "flightstack_saved.yaml"))["position_control"]["k_p_xy"] == 1.5
-    assert any("params saved" in t for t in st["texts"])
+    assert any("params saved" in t for t in gcs.texts)
     # the new gain acts from the next tick on: after the change |nu_eq,r| <= 0.2 (before: up to 1)
     h = read_stack_tlog(tmp_path / "p" / "flightstack.tlog")
     t_set = next(e["t_s"] for e in res["flightstack"]["events"] if e["text"].startswith("param KS_R"))

@@ -1,65 +1,33 @@
 """The flight-test mirror: plant and flight stack as two processes talking MAVLink over UDP."""
 from __future__ import annotations
 
-import copy
-import os
+import random
 import signal
 import socket
-import struct
 
 import numpy as np
 import pytest
-import yaml
 from pymavlink import mavutil
 
-from flightstack.config import load_sensors
 from flightstack.link.mavio import mavlink
-from flightstack.params import dump_yaml
 from sitl.fly import fly, load_controller, load_scenario
-from sitl.launch import fly_mavlink, free_udp_port, mavlink_history
+from sitl.launch import fly_mavlink, mavlink_history
+from support import LossyRelay, scenario_copy, sensors_copy, tlog_records
 from tools.history import load_history
 from tools.metrics import flight_metrics
 
-
-def _scenario_file(tmp_path, name, duration, **overrides):
-    """A copy of a shipped scenario with a shorter duration (and other top-level overrides)."""
-    data = yaml.safe_load(load_scenario(name).path.read_text())
-    data["scenario"]["duration_s"] = duration
-    for k, v in overrides.items():
-        data[k] = v
-    p = tmp_path / f"{name}_{duration:g}s.yaml"
-    p.write_text(yaml.safe_dump(data))
-    return p
-
-
-def _sensors_file(tmp_path, base, **wifi):
-    s = load_sensors(base)
-    s["wifi"].update(wifi)
-    p = tmp_path / "sensors.yaml"
-    p.write_text(dump_yaml(s))
-    return p
-
-
-def _records(path):
-    """(stamps, packets) of a tlog, read with the format's own framing (8-byte BE stamp + packet)."""
-    data = open(path, "rb").read()
-    i, stamps, pkts = 0, [], []
-    while i < len(data):
-        stamps.append(struct.unpack(">Q", data[i:i + 8])[0])
-        n = 12 + data[i + 9] + (13 if data[i + 10] & 1 else 0)
-        pkts.append(data[i + 8:i + 8 + n])
-        i += 8 + n
-    assert i == len(data), "the tlog ends in the middle of a record"
-    return stamps, pkts
+pytestmark = pytest.mark.slow   # two-process SITL flights
 
 
 def test_lockstep_is_deterministic(tmp_path):
     """Same scenario and seed (noisy IMU, lossy Wi-Fi): byte-identical stack tlogs."""
-    sc = _scenario_file(tmp_path, "flight_fault55", 1.5)
+    sc = scenario_copy(tmp_path, "flight_fault55", 1.5)
     a = fly_mavlink(str(sc), tmp_path / "a", timeout_s=120)
     b = fly_mavlink(str(sc), tmp_path / "b", timeout_s=120)
     assert a["sitl"]["ticks"] == b["sitl"]["ticks"] == 768
-    assert a["sitl"]["wifi_lost"] > 0 or a["sitl"]["wifi_sent"] > 0
+    # 1.5 s of 120 Hz poses over the 2 %-loss Wi-Fi: the same frames lost in both runs
+    assert a["sitl"]["wifi_sent"] == b["sitl"]["wifi_sent"] == 180
+    assert a["sitl"]["wifi_lost"] == b["sitl"]["wifi_lost"] > 0
     # an airborne start: the rotors stay at the hover trim until the stack takes over
     ph = load_history(tmp_path / "a" / "plant_history.npz")
     np.testing.assert_allclose(ph["w_cmd"][0], ph["rotor_speed_rad_s"][0])
@@ -73,7 +41,7 @@ def test_the_bridge_adds_nothing(tmp_path):
     """Ideal sensors, perfect link: the MAVLink flight follows the in-process flight of the same
     scenario. Stated tolerance: attitude within 0.1 deg, position within 5 mm (float32 fields,
     the INS integrating between 120 Hz mocap frames)."""
-    sc_path = _scenario_file(tmp_path, "mav_check", 6.0)
+    sc_path = scenario_copy(tmp_path, "mav_check", 6.0)
     res = fly_mavlink(str(sc_path), tmp_path / "m", timeout_s=120)
     p = load_history(tmp_path / "m" / "plant_history.npz")
     h = fly(load_scenario(sc_path), load_controller("indi_smc"))
@@ -84,17 +52,22 @@ def test_the_bridge_adds_nothing(tmp_path):
     d_pos = np.abs(p["position_ned_m"] - h["position_ned_m"]).max()
     assert d_att < 0.1
     assert d_pos < 5e-3
-    # the fault really happened in both, and the flight went somewhere
+    # the flight went somewhere (the doublets), and the 50 % fault at 5 s happened in both: rotor 3
+    # at half effectiveness from then on, and spun up to make up for it
     assert np.ptp(h["euler_rad"][:, 1]) > np.deg2rad(15)
+    t = p.t
+    assert (p["effectiveness_rotor3"][t < 5.0 - 1e-9] == 1.0).all() and (p["effectiveness_rotor3"][t >= 5.0] == 0.5).all()
+    for w3 in (p["rotor_speed_rad_s"][:, 2], h["rotor_speed_rad_s"][:, 2]):
+        assert w3[t > 5.5].mean() > 1.2 * w3[(t > 4.5) & (t < 5.0)].mean()
     assert res["flightstack"]["stop_reason"] == "end of flight"
 
 
 def test_tlog_is_standard_and_complete(tmp_path):
-    sc = _scenario_file(tmp_path, "flight_nofault", 1.0)
+    sc = scenario_copy(tmp_path, "flight_nofault", 1.0)
     res = fly_mavlink(str(sc), tmp_path / "t", timeout_s=120)
     for name in ("flightstack.tlog", "sitl.tlog"):
         path = tmp_path / "t" / name
-        stamps, pkts = _records(path)
+        stamps, pkts = zip(*tlog_records(path))
         assert np.all(np.diff(stamps) >= 0)
         conn = mavutil.mavlink_connection(str(path), dialect="ardupilotmega")
         types = {}
@@ -118,45 +91,45 @@ def _garbage_packets():
     unknown[7] = 0xEE                                      # message id 0xEE (no such message)
     stranger = mavlink.MAVLink(None, srcSystem=77, srcComponent=1)
     sensor = mavlink.MAVLink_hil_sensor_message(0, 0, 0, -9.8, 50, 50, 50, 0, 0, 0, 0, 0, 0, 0, 0x3F, 0).pack(stranger)
-    return [b"\x00garbage\xff" * 5, bytes(bad_crc), bytes(unknown), sensor, hb[:9], b"", os.urandom(300)]
+    noise = random.Random(300).randbytes(300)
+    return [b"\x00garbage\xff" * 5, bytes(bad_crc), bytes(unknown), sensor, hb[:9], b"", noise]
 
 
 def test_bad_input_is_counted_never_acted_on(tmp_path):
     """Garbage, bad CRCs, unknown ids, a foreign system's sensor data and truncated packets on both
-    ports: the flight completes unchanged and every kind is counted."""
-    sc = _scenario_file(tmp_path, "mav_check", 1.0)
-    stack_port = free_udp_port()
+    ports, 40 rounds spread over the flight (paced: one round per 0.02 s of flight at most): the
+    flight completes unchanged and every kind is counted."""
+    sc = scenario_copy(tmp_path, "mav_check", 1.0)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    sent = {"n": 0}
+    sent = {"n": 0, "at_s": []}
+    garbage = _garbage_packets()
 
-    plant_log = tmp_path / "g" / "sitl.tlog"
-
-    def inject(elapsed, plant, stack):
-        flying = plant_log.exists() and plant_log.stat().st_size > 30_000      # the flight is on
-        if flying and sent["n"] < 40:
-            for pkt in _garbage_packets():
-                for port in (res_port["plant"], stack_port):
+    def inject(flight):
+        if flight.sim_s > 0.0 and flight.stack_port and sent["n"] < 40:      # the flight is on
+            for pkt in garbage:
+                for port in (flight.plant_port, flight.stack_port):
                     sock.sendto(pkt, ("127.0.0.1", port))
             sent["n"] += 1
+            sent["at_s"].append(flight.sim_s)
 
-    res_port = {"plant": free_udp_port()}     # known in advance, to aim the garbage at it
-    res = fly_mavlink(str(sc), tmp_path / "g", timeout_s=120, port=res_port["plant"], stack_port=stack_port,
-                      while_flying=inject)
+    res = fly_mavlink(str(sc), tmp_path / "g", timeout_s=120, while_flying=inject, pace_s=0.02)
     clean = fly_mavlink(str(sc), tmp_path / "c", timeout_s=120)
-    assert sent["n"] > 0
+    sock.close()
+    assert sent["n"] == 40 and sent["at_s"][-1] < 1.0          # every round landed during the flight
     for who in ("sitl", "flightstack"):
         st = res[who]["link"]
         assert st["garbage"] > 0 and st["bad_crc"] > 0 and st["unknown_id"] > 0 and st["wrong_system"] > 0
         assert st["truncated"] > 0
-    assert res["sitl"]["ticks"] == 512
+    assert res["sitl"]["ticks"] == clean["sitl"]["ticks"] == 512
     a = load_history(tmp_path / "g" / "plant_history.npz")
     b = load_history(tmp_path / "c" / "plant_history.npz")
-    np.testing.assert_array_equal(a["euler_rad"], b["euler_rad"])    # nothing refused was acted on
+    for key in ("euler_rad", "position_ned_m", "w_cmd"):
+        np.testing.assert_array_equal(a[key], b[key])          # nothing refused was acted on
 
 
 def test_mocap_outage_starts_failsafe_and_lands(tmp_path):
-    sc = _scenario_file(tmp_path, "flight_nofault", 4.0)
-    sens = _sensors_file(tmp_path, "bebop2_flight", outages=[{"start_s": 1.0, "end_s": 100.0}])
+    sc = scenario_copy(tmp_path, "flight_nofault", 4.0)
+    sens = sensors_copy(tmp_path, "bebop2_flight", wifi={"outages": [{"start_s": 1.0, "end_s": 100.0}]})
     res = fly_mavlink(str(sc), tmp_path / "f", sensors=str(sens), timeout_s=120)
     events = [e for e in res["flightstack"]["events"] if e["text"].startswith("FAILSAFE")]
     assert events[0]["text"].startswith("FAILSAFE: mocap lost")
@@ -168,11 +141,9 @@ def test_mocap_outage_starts_failsafe_and_lands(tmp_path):
 
 
 def test_missing_esc_telemetry_falls_back_to_actuator_model(tmp_path):
-    sens = load_sensors("bebop2_flight")
-    sens["esc"]["rate_hz"] = 0.0
-    (tmp_path / "noesc.yaml").write_text(dump_yaml(sens))
-    sc = _scenario_file(tmp_path, "flight_nofault", 2.0)
-    res = fly_mavlink(str(sc), tmp_path / "e", sensors=str(tmp_path / "noesc.yaml"), timeout_s=120)
+    sens = sensors_copy(tmp_path, "bebop2_flight", esc={"rate_hz": 0.0})
+    sc = scenario_copy(tmp_path, "flight_nofault", 2.0)
+    res = fly_mavlink(str(sc), tmp_path / "e", sensors=str(sens), timeout_s=120)
     texts = [e["text"] for e in res["flightstack"]["events"]]
     assert "no ESC telemetry: actuator model for u0" in texts
     assert res["sitl"]["stop_reason"] == "end of flight"
@@ -180,20 +151,21 @@ def test_missing_esc_telemetry_falls_back_to_actuator_model(tmp_path):
 
 @pytest.mark.parametrize("victim, sig", [("stack", signal.SIGTERM), ("plant", signal.SIGKILL)])
 def test_a_process_gone_leaves_complete_logs(tmp_path, victim, sig):
-    """Kill one process mid-flight: the other says so and stops; both tlogs end on a whole record."""
-    sc = _scenario_file(tmp_path, "flight_nofault", 30.0)
-    done = {"k": False}
+    """Kill one process 1 s into the flight (paced, so it is 1 s of flight however fast the
+    machine): the other says so and stops; both tlogs end on a whole record."""
+    sc = scenario_copy(tmp_path, "flight_nofault", 30.0)
+    done = {"at_s": None}
 
-    def kill(elapsed, plant, stack):
-        if elapsed > 2.5 and not done["k"]:
-            (stack if victim == "stack" else plant).send_signal(sig)
-            done["k"] = True
+    def kill(flight):
+        if flight.sim_s >= 1.0 and done["at_s"] is None:
+            (flight.stack if victim == "stack" else flight.plant).send_signal(sig)
+            done["at_s"] = flight.sim_s
 
-    res = fly_mavlink(str(sc), tmp_path / "k", timeout_s=60, while_flying=kill)
-    assert done["k"]
+    res = fly_mavlink(str(sc), tmp_path / "k", timeout_s=120, while_flying=kill, pace_s=0.05)
+    assert 1.0 <= done["at_s"] < 1.1
     for name in ("flightstack.tlog", "sitl.tlog"):
-        stamps, pkts = _records(tmp_path / "k" / name)
-        assert len(pkts) > 100
+        records = tlog_records(tmp_path / "k" / name)          # fails on a record cut short
+        assert records[-1][0] >= records[0][0] + 0.9e6          # about a second of flight in each
     if victim == "stack":
         assert res["flightstack"]["stop_reason"] == "signal SIGTERM"
         assert res["sitl"]["stop_reason"].startswith("flight stack silent")
@@ -202,21 +174,47 @@ def test_a_process_gone_leaves_complete_logs(tmp_path, victim, sig):
         assert res["stack_rc"] == 1
 
 
+def test_lockstep_retries_leave_the_flight_and_its_log_unchanged(tmp_path):
+    """Datagrams lost each way on the plant link (a relay drops chosen ones): the plant re-sends
+    the sample after 20 ms, the stack answers a repeated sample again without a second tick; the
+    flight (plant history) and the stack's tlog are byte-identical to the flight without losses."""
+    sc = scenario_copy(tmp_path, "flight_nofault", 1.0)
+    relay = LossyRelay(drop_to_stack=(100, 300), drop_to_plant=(200, 400))
+    try:
+        lossy = fly_mavlink(str(sc), tmp_path / "lossy", timeout_s=120, via=relay.start)
+    finally:
+        relay.close()
+    clean = fly_mavlink(str(sc), tmp_path / "clean", timeout_s=120)
+    assert relay.dropped == {"stack": 2, "plant": 2}
+    lost_samples = sum(1 for d in relay.dropped_datagrams["stack"] if mavlink.MAVLINK_MSG_ID_HIL_SENSOR in d)
+    lost_answers = sum(1 for d in relay.dropped_datagrams["plant"]
+                       if mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS in d)
+    assert lost_samples + lost_answers >= 3                   # the drops hit the lockstep exchange
+    assert lossy["sitl"]["retries"] == lost_samples + lost_answers
+    assert lossy["flightstack"]["duplicate_samples"] == lost_answers
+    assert clean["sitl"]["retries"] == 0 and clean["flightstack"]["duplicate_samples"] == 0
+    a = load_history(tmp_path / "lossy" / "plant_history.npz")
+    b = load_history(tmp_path / "clean" / "plant_history.npz")
+    for key in a.data:
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+    assert (tmp_path / "lossy" / "flightstack.tlog").read_bytes() == (tmp_path / "clean" / "flightstack.tlog").read_bytes()
+
+
+@pytest.mark.realtime
 def test_realtime_imu_silence_sends_motors_to_idle(tmp_path):
-    """Real time: the plant frozen for 0.3 s (SIGSTOP) -> the stack idles the motors and says so,
-    then resumes when the IMU is back; the run ends normally."""
-    sc = _scenario_file(tmp_path, "flight_nofault", 4.0)
-    state = {"stopped": None, "resumed": False}
+    """Real time: the plant frozen (SIGSTOP) 1 s into the flight until the stack has said "IMU
+    silent" -> the stack sends every rotor to idle (armed, controls 0: w_min) and says so, then
+    resumes control when the IMU is back; the run ends normally."""
+    sc = scenario_copy(tmp_path, "flight_nofault", 4.0)
+    state = {"stopped": False, "resumed": False}
+    stack_log = tmp_path / "rt" / "flightstack.tlog"
 
-    tlog = tmp_path / "rt" / "sitl.tlog"
-
-    def freeze(elapsed, plant, stack):
-        flying = tlog.exists() and tlog.stat().st_size > 200_000     # about 1 s into the flight
-        if state["stopped"] is None and flying:
-            plant.send_signal(signal.SIGSTOP)
-            state["stopped"] = elapsed
-        elif state["stopped"] is not None and not state["resumed"] and elapsed > state["stopped"] + 0.3:
-            plant.send_signal(signal.SIGCONT)
+    def freeze(flight):
+        if not state["stopped"] and flight.sim_s >= 1.0:
+            flight.plant.send_signal(signal.SIGSTOP)
+            state["stopped"] = True
+        elif state["stopped"] and not state["resumed"] and b"IMU silent" in stack_log.read_bytes():
+            flight.plant.send_signal(signal.SIGCONT)
             state["resumed"] = True
 
     res = fly_mavlink(str(sc), tmp_path / "rt", realtime=True, timeout_s=90, while_flying=freeze)
@@ -225,3 +223,12 @@ def test_realtime_imu_silence_sends_motors_to_idle(tmp_path):
     assert "IMU silent: motors to idle" in texts and "IMU back" in texts
     assert texts.index("IMU silent: motors to idle") < texts.index("IMU back")
     assert res["flightstack"]["jitter_us"]["ticks"] > 100
+    # what the stack sent while the IMU was silent: every rotor at idle, armed (the plant obeys)
+    idle, phase = [], None
+    for _, pkt in tlog_records(stack_log):
+        m = mavlink.MAVLink(None).decode(bytearray(pkt))
+        if m.get_type() == "STATUSTEXT":
+            phase = {"IMU silent: motors to idle": "silent", "IMU back": "back"}.get(m.text, phase)
+        elif m.get_type() == "HIL_ACTUATOR_CONTROLS" and phase == "silent":
+            idle.append((tuple(m.controls[:4]), m.mode))
+    assert idle and set(idle) == {((0.0, 0.0, 0.0, 0.0), mavlink.MAV_MODE_FLAG_SAFETY_ARMED)}

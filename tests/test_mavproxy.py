@@ -32,8 +32,11 @@ from pymavlink import mavutil  # noqa: E402
 from flightstack.config import load_scenario  # noqa: E402
 from flightstack.link.parameters import load_registry  # noqa: E402
 from flightstack.modes import LAND, LANDED, POSITION  # noqa: E402
-from sitl.launch import fly_mavlink, free_udp_port  # noqa: E402
+from sitl.launch import fly_mavlink  # noqa: E402
+from support import tlog_records, udp_port_of  # noqa: E402
 from tools.history import load_history  # noqa: E402
+
+pytestmark = [pytest.mark.slow, pytest.mark.realtime]
 
 ARMED = mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 
@@ -91,7 +94,6 @@ class MAVProxySession:
 
     def close(self) -> int:
         """End of input: MAVProxy stops (its exit status is 1 by design)."""
-        time.sleep(0.3)                             # its log thread drops what is still queued at exit
         try:
             self.proc.stdin.close()
         except OSError:
@@ -110,6 +112,17 @@ class MAVProxySession:
         return "\n".join(self.transcript[-80:])
 
 
+def heartbeats(tlog) -> list[tuple[bool, int]]:
+    """(armed, custom_mode) of every HEARTBEAT of the vehicle (system 1, component 1) in a tlog,
+    read from the records' bytes (cheap enough to ask while MAVProxy writes it)."""
+    out = []
+    for _, pkt in tlog_records(tlog):
+        if pkt[0] == 0xFD and pkt[5:10] == bytes([1, 1, 0, 0, 0]):         # system 1, component 1, id 0
+            payload = pkt[10:10 + pkt[1]].ljust(9, b"\x00")
+            out.append((bool(payload[6] & ARMED), int.from_bytes(payload[0:4], "little")))
+    return out
+
+
 HEARTBEAT = r"HEARTBEAT \{type : 2, autopilot : 0, base_mode : (\d+), custom_mode : (\d+)"
 LOCAL_POS = r"LOCAL_POSITION_NED \{time_boot_ms : (\d+), x : (\S+), y : (\S+), z : ([-0-9.e+]+)"
 
@@ -119,25 +132,28 @@ def test_a_scripted_mavproxy_session_flies_the_vehicle(tmp_path):
     data["scenario"]["duration_s"] = 60.0              # an upper bound: the script ends the flight
     scenario = tmp_path / "flight_gcs_mavproxy.yaml"
     scenario.write_text(yaml.safe_dump(data))
-    port = free_udp_port()
-    mp = MAVProxySession(tmp_path / "mavproxy", port)
-    st = {"step": "connect", "since": 0, "next_status": 0.0, "fetched": None, "marks": {}}
+    mp = MAVProxySession(tmp_path / "mavproxy", 0)          # udpin on any free port: read back below
+    st = {"step": "connect", "since": 0, "asked": None, "fetched": None}
 
-    def local_position(since):
-        """(t_s, z) of the vehicle from MAVProxy's ``status LOCAL_POSITION_NED``, asked every 0.2 s."""
-        now = time.monotonic()
-        if now >= st["next_status"]:
-            st["next_status"] = now + 0.2
-            mp.send("status LOCAL_POSITION_NED")
-        m = mp.find(LOCAL_POS, since)
+    def ask(command, answer):
+        """The newest match of ``answer`` since ``command`` was last typed; types it again once
+        the previous one was answered (never more than one question waiting)."""
+        m = mp.find(answer, st["asked"]) if st["asked"] is not None else None
+        if st["asked"] is None or m is not None:
+            st["asked"] = mp.send(command)
+        return m
+
+    def local_position():
+        """(t_s, z) of the vehicle from MAVProxy's ``status LOCAL_POSITION_NED``."""
+        m = ask("status LOCAL_POSITION_NED", LOCAL_POS)
         return (int(m.group(1)) / 1000.0, float(m.group(4))) if m else (None, None)
 
     def go(step, command=None):
-        st["marks"][step] = time.monotonic() - mp.t0
         st["step"] = step
+        st["asked"] = None
         st["since"] = mp.send(command) if command else len(mp.lines)
 
-    def script(elapsed, plant, stack):
+    def script(flight):
         s, since = st["step"], st["since"]
         if s == "connect" and mp.find(r"online system 1"):
             go("fetch", "param fetch")
@@ -147,37 +163,35 @@ def test_a_scripted_mavproxy_session_flies_the_vehicle(tmp_path):
         elif s == "debug" and mp.find(r"SET_MESSAGE_INTERVAL: ACCEPTED", since):
             go("set", "param set KS_R 0.3")
         elif s == "set":                            # MAVProxy's cache changes only on the stack's echo
-            m = mp.find(r"KS_R\s+([-0-9.e+]+)$", since)
+            m = ask("param show KS_R", r"KS_R\s+([-0-9.e+]+)$")
             if m and abs(float(m.group(1)) - 0.3) < 1e-6:
                 go("wait_fix")
-            elif time.monotonic() >= st["next_status"]:
-                st["next_status"] = time.monotonic() + 0.2
-                mp.send("param show KS_R")
         elif s == "wait_fix":                       # mocap fix since 2 s of the vehicle's time
-            t, _ = local_position(since)
+            t, _ = local_position()
             if t is not None and t >= 3.0:
                 go("arm", "arm throttle")
         elif s == "arm" and mp.find(r"^(\S+> )*ARMED", since):
             go("takeoff", "takeoff 1.0")
         elif s == "takeoff":
-            _, z = local_position(since)
+            _, z = local_position()
             if z is not None and z < -0.9:
                 go("land", f"mode {LAND}")
         elif s == "land" and mp.find(r"DISARMED", since):
             go("position", f"long DO_SET_MODE 1 {POSITION}")
         elif s == "position" and mp.find(r"DO_SET_MODE: ACCEPTED", since):
             go("final")
-        elif s == "final":                          # MAVProxy sees the vehicle disarmed in POSITION
-            if time.monotonic() >= st["next_status"]:
-                st["next_status"] = time.monotonic() + 0.2
-                mp.send("status HEARTBEAT")
-            m = mp.find(HEARTBEAT, since)
+        elif s == "final":                          # MAVProxy sees the vehicle disarmed in POSITION ...
+            m = ask("status HEARTBEAT", HEARTBEAT)
             if m and not int(m.group(1)) & ARMED and int(m.group(2)) == POSITION:
+                go("logged")
+        elif s == "logged":                         # ... and has logged it
+            if (False, POSITION) in heartbeats(tmp_path / "mavproxy" / "mav.tlog"):
                 go("done")
-                plant.send_signal(signal.SIGTERM)       # the plant ends the flight: no need to fly on
+                flight.plant.send_signal(signal.SIGTERM)   # the plant ends the flight: no need to fly on
 
     try:
-        assert mp.wait_for(r"Waiting for heartbeat", 30.0), f"MAVProxy did not start:\n{mp}"
+        assert mp.wait_for(r"Waiting for heartbeat", 60.0), f"MAVProxy did not start:\n{mp}"
+        port = udp_port_of(mp.proc.pid)
         # in real time, as a ground station meets a vehicle: in lockstep the streams come at their
         # rates in simulated time, ten and more times faster than MAVProxy reads them
         res = fly_mavlink(str(scenario), tmp_path / "f", timeout_s=120, gcs=f"127.0.0.1:{port}", realtime=True,
@@ -230,9 +244,7 @@ def test_a_scripted_mavproxy_session_flies_the_vehicle(tmp_path):
         assert (cmd, A) in acks, cmd
     assert acks.count((C.MAV_CMD_DO_SET_MODE, A)) == 2
     assert "armed" in texts and "mode LAND: ground station" in texts         # the STATUSTEXTs it got
-    # (the very end of mav.tlog may be lost when MAVProxy exits; the final state, disarmed in
-    # POSITION, is checked on the stack's side above)
-    states = [(True, POSITION), (True, LAND), (True, LANDED), (False, LANDED)]
+    states = [(True, POSITION), (True, LAND), (True, LANDED), (False, LANDED), (False, POSITION)]
     it = iter(beats)
     assert all(s in it for s in states), beats           # in this order (other states may lie between)
     assert beats[0] == (False, POSITION)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 import yaml
 from groundstation import GroundStation
 
@@ -15,46 +16,33 @@ from flightstack.modes import LAND, LANDED, OFFBOARD, POSITION
 from tools.history import load_history
 from tools.tlog import read_stack_tlog
 
+pytestmark = pytest.mark.slow   # two-process SITL flights
+
 TARGET = (1.0, 0.5, -1.2)          # NED, m
 
 
 def test_fly_from_a_ground_station_end_to_end(tmp_path):
     gcs = GroundStation(tmp_path, "flight_gcs", duration_s=36.0)
-    st = {"phase": "wait", "params": {}, "count": None, "acks": [], "texts": [], "hb": None, "pos": None,
-          "t_ms": 0, "marks": {}}
+    st = {"phase": "wait", "marks": {}}
     C = mavlink
 
     def mark(name):
-        st["marks"][name] = st["t_ms"] / 1000.0
+        st["marks"][name] = gcs.t_ms / 1000.0
 
-    def poll(elapsed, plant, stack):
-        for m in gcs.received():
-            t = m.get_type()
-            if t == "HEARTBEAT":
-                st["hb"] = m
-            elif t == "PARAM_VALUE":
-                st["params"][m.param_id] = m.param_value
-                st["count"] = m.param_count
-            elif t == "COMMAND_ACK":
-                st["acks"].append((m.command, m.result))
-            elif t == "STATUSTEXT":
-                st["texts"].append(m.text)
-            elif t == "LOCAL_POSITION_NED":
-                st["pos"] = (m.x, m.y, m.z)
-                st["t_ms"] = m.time_boot_ms
-            elif t == "SYS_STATUS":
-                st["healthy"] = m.onboard_control_sensors_health
-        ph, hb, pos = st["phase"], st["hb"], st["pos"]
-        if gcs.addr is None or hb is None or pos is None:
+    def poll(flight):
+        ph, lp = st["phase"], gcs.last.get("LOCAL_POSITION_NED")
+        if gcs.addr is None or "HEARTBEAT" not in gcs.last or lp is None:
             return
-        if ph == "wait" and st.get("healthy", 0) & C.MAV_SYS_STATUS_SENSOR_VISION_POSITION \
-                and st.get("healthy", 0) & C.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS:
+        pos = (lp.x, lp.y, lp.z)
+        healthy = gcs.last["SYS_STATUS"].onboard_control_sensors_health if "SYS_STATUS" in gcs.last else 0
+        if ph == "wait" and healthy & C.MAV_SYS_STATUS_SENSOR_VISION_POSITION \
+                and healthy & C.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS:
             gcs.send(C.MAVLink_param_request_list_message(1, 1))
             st["phase"] = "params"
-        elif ph == "params" and st["count"] and len(st["params"]) == st["count"]:
+        elif ph == "params" and gcs.param_count and len(gcs.params) == gcs.param_count:
             gcs.command(C.MAV_CMD_COMPONENT_ARM_DISARM, 1)
             st["phase"] = "arming"
-        elif ph == "arming" and hb.base_mode & C.MAV_MODE_FLAG_SAFETY_ARMED:
+        elif ph == "arming" and gcs.armed:
             mark("armed")
             gcs.command(C.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 1.0)
             st["phase"] = "takeoff"
@@ -65,8 +53,8 @@ def test_fly_from_a_ground_station_end_to_end(tmp_path):
             st["phase"] = "offboard"
         elif ph in ("offboard", "tracking", "fault"):
             gcs.send(C.MAVLink_set_position_target_local_ned_message(
-                st["t_ms"], 1, 1, C.MAV_FRAME_LOCAL_NED, 0b110111111000, *TARGET, 0, 0, 0, 0, 0, 0, 0, 0))
-            if ph == "offboard" and hb.custom_mode != OFFBOARD:
+                gcs.t_ms, 1, 1, C.MAV_FRAME_LOCAL_NED, 0b110111111000, *TARGET, 0, 0, 0, 0, 0, 0, 0, 0))
+            if ph == "offboard" and gcs.mode != OFFBOARD:
                 gcs.command(C.MAV_CMD_DO_SET_MODE, C.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, OFFBOARD)
             elif ph == "offboard":
                 mark("offboard")
@@ -75,39 +63,41 @@ def test_fly_from_a_ground_station_end_to_end(tmp_path):
                 mark("on_target")
                 gcs.command(C.MAV_CMD_INJECT_FAILURE, C.FAILURE_UNIT_SYSTEM_MOTOR, C.FAILURE_TYPE_WRONG, 3, 0.5)
                 st["phase"] = "fault"
-            elif ph == "fault" and st["t_ms"] / 1000.0 > st["marks"]["on_target"] + 6.0:
+            elif ph == "fault" and gcs.t_ms / 1000.0 > st["marks"]["on_target"] + 6.0:
                 mark("stop_streaming")
                 st["phase"] = "hold"                              # setpoints stop: hold, then we land
-        elif ph == "hold" and hb.custom_mode == POSITION:
+        elif ph == "hold" and gcs.mode == POSITION:
             mark("holding")
             gcs.command(C.MAV_CMD_NAV_LAND)
             st["phase"] = "landing"
-        elif ph == "landing" and hb.custom_mode == LANDED:
+        elif ph == "landing" and gcs.mode == LANDED:
             mark("landed")
             gcs.command(C.MAV_CMD_COMPONENT_ARM_DISARM, 0)
             st["phase"] = "disarming"
-        elif ph == "disarming" and not hb.base_mode & C.MAV_MODE_FLAG_SAFETY_ARMED:
+        elif ph == "disarming" and not gcs.armed:
             mark("disarmed")
             st["phase"] = "done"
 
     res = gcs.fly(tmp_path / "f", poll)
-    assert st["phase"] == "done", (st["phase"], st["marks"], st["texts"])
-    acks = st["acks"]
+    assert st["phase"] == "done", (st["phase"], st["marks"], gcs.texts)
+    acks = gcs.acks
     # every step accepted; the disarm in flight refused with a reason
     for cmd in (C.MAV_CMD_NAV_TAKEOFF, C.MAV_CMD_DO_SET_MODE, C.MAV_CMD_INJECT_FAILURE, C.MAV_CMD_NAV_LAND):
         assert (cmd, C.MAV_RESULT_ACCEPTED) in acks, cmd
     assert acks.count((C.MAV_CMD_COMPONENT_ARM_DISARM, C.MAV_RESULT_ACCEPTED)) == 2
     assert (C.MAV_CMD_COMPONENT_ARM_DISARM, C.MAV_RESULT_DENIED) in acks
-    texts = " | ".join(st["texts"])
+    texts = " | ".join(gcs.texts)
     assert "disarm refused: in flight" in texts and "FAULT: rotor 3 effectiveness 50 %" in texts
     assert "offboard setpoints stopped" in texts
-    assert st["count"] == len(st["params"]) and st["params"]["KS_P"] == 20.0
+    assert gcs.param_count == len(gcs.params) and gcs.params["KS_P"] == 20.0
     # the truth: the vehicle reached the target, held it with the damaged rotor, landed
     ph = load_history(tmp_path / "f" / "plant_history.npz")
     mk = st["marks"]
     fault_t = res["sitl"]["injected_faults"][0]["t_s"]
     assert res["sitl"]["injected_faults"][0] == {"t_s": fault_t, "rotor": 3, "effectiveness": 0.5}
-    assert ph.data["effectiveness_rotor3"][ph.t > fault_t + 0.01].max() == 0.5
+    mu3 = ph.data["effectiveness_rotor3"]
+    at = np.abs(ph.t - fault_t) < 1e-6                             # t_s is stated to the microsecond
+    assert at.sum() == 1 and (mu3[:np.argmax(at)] == 1.0).all() and (mu3[np.argmax(at):] == 0.5).all()
     held = (ph.t > fault_t + 2.0) & (ph.t < mk["stop_streaming"])
     err = np.linalg.norm(ph.data["position_ned_m"][held] - np.array(TARGET), axis=1)
     assert held.sum() > 500 and err.max() < 0.25, err.max()
@@ -117,9 +107,8 @@ def test_fly_from_a_ground_station_end_to_end(tmp_path):
     h = read_stack_tlog(tmp_path / "f" / "flightstack.tlog")
     t_set = next(e["t_s"] for e in res["flightstack"]["events"] if e["text"].startswith("param KS_R"))
     assert abs(h["nu_eq"][h.t > t_set + 0.01, 2]).max() <= 0.3 + 1e-6
-    modes = h["mode"] if "mode" in h.data else None
-    if modes is not None:
-        assert LAND in set(np.round(modes).astype(int))
+    modes = set(np.round(h["mode"]).astype(int))
+    assert {OFFBOARD, POSITION, LAND, LANDED} <= modes
 
 
 def _sensors_with_mocap_outage(tmp_path, end_s):
@@ -137,21 +126,10 @@ def test_refused_commands_change_nothing(tmp_path):
     a reason (COMMAND_ACK DENIED + STATUSTEXT, or counted), and the vehicle does not move."""
     gcs = GroundStation(tmp_path, "flight_gcs", duration_s=8.0)
     C = mavlink
-    st = {"phase": 0, "acks": [], "texts": [], "hb": None, "armed_seen": False, "t_ms": 0}
+    st = {"phase": 0}
 
-    def poll(elapsed, plant, stack):
-        for m in gcs.received():
-            t = m.get_type()
-            if t == "HEARTBEAT":
-                st["hb"] = m
-                st["armed_seen"] |= bool(m.base_mode & C.MAV_MODE_FLAG_SAFETY_ARMED)
-            elif t == "COMMAND_ACK":
-                st["acks"].append((m.command, m.result))
-            elif t == "STATUSTEXT":
-                st["texts"].append(m.text)
-            elif t == "LOCAL_POSITION_NED":
-                st["t_ms"] = m.time_boot_ms
-        if gcs.addr is None or st["hb"] is None:
+    def poll(flight):
+        if gcs.addr is None or "HEARTBEAT" not in gcs.last:
             return
         if st["phase"] == 0:                      # mocap still out: no fix yet
             gcs.command(C.MAV_CMD_COMPONENT_ARM_DISARM, 1)
@@ -164,7 +142,7 @@ def test_refused_commands_change_nothing(tmp_path):
             gcs.command(C.MAV_CMD_INJECT_FAILURE, C.FAILURE_UNIT_SYSTEM_MOTOR, C.FAILURE_TYPE_WRONG, 3, 1.5)
             gcs.command(C.MAV_CMD_INJECT_FAILURE, C.FAILURE_UNIT_SENSOR_GYRO, C.FAILURE_TYPE_OFF, 1)
             st["phase"] = 1
-        elif st["phase"] == 1 and st["t_ms"] > 3000:          # fix since 2 s: arm, then bad offboard input
+        elif st["phase"] == 1 and gcs.t_ms > 3000:            # fix since 2 s: arm, then bad offboard input
             gcs.command(C.MAV_CMD_COMPONENT_ARM_DISARM, 1)
             gcs.command(C.MAV_CMD_DO_SET_MODE, C.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, OFFBOARD)
             gcs.send(C.MAVLink_set_position_target_local_ned_message(0, 1, 1, C.MAV_FRAME_BODY_NED, 0b110111111000,
@@ -177,11 +155,11 @@ def test_refused_commands_change_nothing(tmp_path):
     res = gcs.fly(tmp_path / "r", poll, sensors=_sensors_with_mocap_outage(tmp_path, 2.0))
     assert st["phase"] == 2
     D, A = C.MAV_RESULT_DENIED, C.MAV_RESULT_ACCEPTED
-    acks = st["acks"]
+    acks = gcs.acks
     assert acks[:9] == [(C.MAV_CMD_COMPONENT_ARM_DISARM, D), (C.MAV_CMD_NAV_TAKEOFF, D)] + \
         [(C.MAV_CMD_DO_SET_MODE, D)] * 4 + [(C.MAV_CMD_INJECT_FAILURE, D)] * 3
     assert acks[9:] == [(C.MAV_CMD_COMPONENT_ARM_DISARM, A), (C.MAV_CMD_DO_SET_MODE, D), (C.MAV_CMD_DO_SET_MODE, D)]
-    texts = " | ".join(st["texts"])
+    texts = " | ".join(gcs.texts)
     for why in ("arming refused: no position fix", "takeoff refused: disarmed", "mode OFFBOARD refused: disarmed",
                 "mode 99: unknown", "mode FAILSAFE is not selectable", "only custom modes", "rotor 7",
                 "param4 (mu) not in [0, 1]", "only motors", "no setpoints streaming", "param not finite"):
@@ -191,7 +169,7 @@ def test_refused_commands_change_nothing(tmp_path):
     assert res["flightstack"]["stop_reason"] == "end of flight"
     # nothing changed: no fault reached the plant, the vehicle stayed on the ground in POSITION
     assert res["sitl"]["injected_faults"] == []
-    assert st["hb"].custom_mode == POSITION
+    assert gcs.mode == POSITION
     ph = load_history(tmp_path / "r" / "plant_history.npz")
     assert np.abs(ph.data["position_ned_m"]).max() < 0.05
     assert (ph.data["effectiveness_rotor3"] == 1.0).all()
@@ -213,34 +191,31 @@ def test_signed_links_refuse_unsigned_forged_and_replayed_commands(tmp_path):
     forger.signing.secret_key, forger.signing.sign_outgoing = bytes(32), True
     forger.signing.timestamp = gcs.me.signing.timestamp
     arm = mavlink.MAVLink_command_long_message(1, 1, C.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
-    st = {"phase": 0, "hb": None, "armed_log": [], "signed_hb": 0, "t_ms": 0, "acks": []}
+    st = {"phase": 0, "armed_log": [], "signed_hb": 0, "acks": []}
 
-    def poll(elapsed, plant, stack):
-        for m in gcs.received():
+    def poll(flight):
+        for m in gcs.new:
             if m.get_type() == "HEARTBEAT":
-                st["hb"] = m
                 st["signed_hb"] += m.get_signed()
                 st["armed_log"].append((st["phase"], bool(m.base_mode & C.MAV_MODE_FLAG_SAFETY_ARMED)))
-            elif m.get_type() == "LOCAL_POSITION_NED":
-                st["t_ms"] = m.time_boot_ms
             elif m.get_type() == "COMMAND_ACK":
                 st["acks"].append((st["phase"], m.command, m.result))
-        if gcs.addr is None or st["t_ms"] < 1500:
+        if gcs.addr is None or gcs.t_ms < 1500:
             return
         if st["phase"] == 0:
             gcs.sock.sendto(arm.pack(unsigned), gcs.addr)
             gcs.sock.sendto(arm.pack(forger), gcs.addr)
-            st["phase"], st["t0"] = 1, st["t_ms"]
-        elif st["phase"] == 1 and st["t_ms"] > st["t0"] + 1500:      # still disarmed: now the real one
+            st["phase"], st["t0"] = 1, gcs.t_ms
+        elif st["phase"] == 1 and gcs.t_ms > st["t0"] + 1500:      # still disarmed: now the real one
             st["genuine"] = arm.pack(gcs.me)
             gcs.sock.sendto(st["genuine"], gcs.addr)
-            st["phase"], st["t0"] = 2, st["t_ms"]
-        elif st["phase"] == 2 and st["t_ms"] > st["t0"] + 1500:
+            st["phase"], st["t0"] = 2, gcs.t_ms
+        elif st["phase"] == 2 and gcs.t_ms > st["t0"] + 1500:
             gcs.command(C.MAV_CMD_COMPONENT_ARM_DISARM, 0)
-            st["phase"], st["t0"] = 3, st["t_ms"]
-        elif st["phase"] == 3 and st["t_ms"] > st["t0"] + 1500:
+            st["phase"], st["t0"] = 3, gcs.t_ms
+        elif st["phase"] == 3 and gcs.t_ms > st["t0"] + 1500:
             gcs.sock.sendto(st["genuine"], gcs.addr)                   # replay of the ARM
-            st["phase"], st["t0"] = 4, st["t_ms"]
+            st["phase"], st["t0"] = 4, gcs.t_ms
 
     res = gcs.fly(tmp_path / "s", poll, signing_key_file=keyfile)
     assert st["phase"] == 4 and st["signed_hb"] >= 3                 # the stack signs what it sends
@@ -261,21 +236,23 @@ def test_signed_links_refuse_unsigned_forged_and_replayed_commands(tmp_path):
 
 
 def test_a_fault_scheduled_from_the_ground_station_starts_at_its_time(tmp_path):
+    """INJECT_FAILURE with param5 = 3.5 s: the plant applies the 50 % fault from that tick on,
+    the stack says so, and INDI-SMC/SMDO flies on (rotor 3 speeds up to make up for it)."""
     gcs = GroundStation(tmp_path, "flight_nofault", duration_s=5.0)
     C = mavlink
-    st = {"sent": False, "texts": []}
+    st = {"sent": False}
 
-    def poll(elapsed, plant, stack):
-        for m in gcs.received():
-            if m.get_type() == "STATUSTEXT":
-                st["texts"].append(m.text)
+    def poll(flight):
         if gcs.addr and not st["sent"]:
-            gcs.command(C.MAV_CMD_INJECT_FAILURE, C.FAILURE_UNIT_SYSTEM_MOTOR, C.FAILURE_TYPE_WRONG, 3, 0.25, 3.5)
+            gcs.command(C.MAV_CMD_INJECT_FAILURE, C.FAILURE_UNIT_SYSTEM_MOTOR, C.FAILURE_TYPE_WRONG, 3, 0.5, 3.5)
             st["sent"] = True
 
     res = gcs.fly(tmp_path / "t", poll)
-    assert res["sitl"]["injected_faults"] == [{"t_s": 3.5, "rotor": 3, "effectiveness": 0.25}]
+    assert res["sitl"]["injected_faults"] == [{"t_s": 3.5, "rotor": 3, "effectiveness": 0.5}]
     ph = load_history(tmp_path / "t" / "plant_history.npz")
     mu3 = ph.data["effectiveness_rotor3"]
-    assert (mu3[ph.t < 3.5 - 1e-9] == 1.0).all() and (mu3[ph.t >= 3.5 - 1e-9] == 0.25).all()
-    assert any("FAULT: rotor 3 effectiveness 25 % at t = 3.5 s" in t for t in st["texts"])
+    assert (mu3[ph.t < 3.5 - 1e-9] == 1.0).all() and (mu3[ph.t >= 3.5 - 1e-9] == 0.5).all()
+    assert any("FAULT: rotor 3 effectiveness 50 % at t = 3.5 s" in t for t in gcs.texts)
+    assert res["sitl"]["stop_reason"] == "end of flight" and ph.t[-1] > 4.99
+    w3 = ph.data["rotor_speed_rad_s"][:, 2]
+    assert w3[(ph.t > 4.5)].mean() > 1.2 * w3[(ph.t > 3.0) & (ph.t < 3.5)].mean()

@@ -15,39 +15,11 @@ from flightstack.app import rotor_command
 from flightstack.link import wire
 from flightstack.link.codec import Codec, Fields, Signing, _kernels
 from flightstack.link.mavio import MavUdp, TlogWriter
+from support import loopback_barrier, random_wire_values, struct_args, tlog_records
 from flightstack.link.telemetry import (IMU_REFUSED, IMU_REPEAT, att_pos_mocap_values, controls_from_speeds,
                                         esc_rpm, hil_sensor_values, imu_from_hil_sensor, pose_from_att_pos_mocap)
 
 ALL_TYPES = sorted(mavlink.mavlink_map.values(), key=lambda c: c.id)
-
-
-def _random_values(lay, rng):
-    """Values in wire order for every value of ``lay`` (integers integral, floats float32)."""
-    vals = []
-    for _, code in lay.table:
-        if code == 8:
-            vals.append(float(np.float32(rng.uniform(-100, 100))) if rng.random() > 0.3 else 0.0)
-        elif code == 9:
-            vals.append(rng.uniform(-1e6, 1e6))
-        else:
-            bits = 8 << (code >> 1)
-            top = min(bits, 53)                    # float64 holds integers exactly up to 2^53
-            lo, hi = (-(2 ** (top - 1)), 2 ** (top - 1)) if code & 1 else (0, 2 ** top)
-            vals.append(rng.randrange(lo, hi) if rng.random() > 0.3 else 0)
-    return vals
-
-
-def _struct_args(cls, vals):
-    """The same values as ``struct`` takes them (a ``char[n]`` field as n bytes)."""
-    out, j = [], 0
-    for count, letter in re.findall(r"(\d*)([a-zA-Z])", cls.unpacker.format):
-        n = int(count or 1)
-        if letter in "sc":
-            out.append(bytes(int(v) for v in vals[j:j + n]))
-        else:
-            out.extend(vals[j:j + n])
-        j += n
-    return out
 
 
 @pytest.mark.parametrize("cls", ALL_TYPES, ids=lambda c: c.msgname)
@@ -59,9 +31,9 @@ def test_framed_from_values_like_pymavlink_and_back(cls):
     ref, hot = Codec(7, 3), Codec(7, 3)
     kinds, tables = wire.hot_lane_tables([lay])
     for _ in range(3):
-        vals = _random_values(lay, rng)
+        vals = random_wire_values(cls, rng)
         pkt = hot.encode_array(lay, np.array(vals, dtype=float))
-        assert pkt == ref.encode_values(cls, *_struct_args(cls, vals))
+        assert pkt == ref.encode_values(cls, *struct_args(cls, vals))
         buf = np.frombuffer(pkt, dtype=np.uint8)
         records = np.zeros((4, len(wire.RECORD_FIELDS)), dtype=np.int64)
         values, counts = np.zeros(300), np.zeros(len(kinds), dtype=np.int64)
@@ -131,13 +103,7 @@ def link(tmp_path):
 
 def _read(tlog):
     tlog.flush()
-    raw, i, recs = open(tlog.path, "rb").read(), 0, []
-    while i < len(raw):
-        stamp = int.from_bytes(raw[i:i + 8], "big")
-        n = 12 + raw[i + 9]
-        recs.append((stamp, raw[i + 8:i + 8 + n]))
-        i += 8 + n
-    return recs
+    return tlog_records(tlog.path)
 
 
 def test_the_fast_lane_counts_and_logs_as_the_general_path(link):
@@ -259,7 +225,6 @@ def test_a_cpu_that_does_not_exist_is_a_one_line_error(module):
 
 
 def test_real_time_ticks_every_waiting_sample_up_to_the_catch_up_limit(tmp_path):
-    import time
     from flightstack.app import MAX_CATCH_UP, FlightStack
     fs = FlightStack("flight_nofault", None, None, ("127.0.0.1", 9), tmp_path, realtime=True)
     tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -272,12 +237,12 @@ def test_real_time_ticks_every_waiting_sample_up_to_the_catch_up_limit(tmp_path)
             pkts.append(c.encode_array(SENSOR, v))
         for pkt in pkts[:MAX_CATCH_UP]:                  # as many as may wait: a tick each, in order
             tx.sendto(pkt, fs.link.address)
-        time.sleep(0.05)
+        loopback_barrier(tx)                              # every datagram sent is there
         groups = fs._samples(fs.link.receive())
         assert [int(g[-1].values[0]) for g in groups] == [k * 1953 for k in range(MAX_CATCH_UP)]
         for pkt in pkts:                                  # one more: only the newest is flown ...
             tx.sendto(pkt, fs.link.address)
-        time.sleep(0.05)
+        loopback_barrier(tx)
         groups = fs._samples(fs.link.receive())
         assert len(groups) == 1 and len(groups[0]) == MAX_CATCH_UP + 1
         assert fs._dispatch(groups[0]) and fs.imu_time_us == MAX_CATCH_UP * 1953
