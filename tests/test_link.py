@@ -1,0 +1,223 @@
+"""The link's promises, in process (``tests/inprocess.py``): STATUSTEXT chunking, the cap on
+datagrams read per pass, and non-finite values refused, counted and never acted on, on both ends
+of the plant link."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from inprocess import TIMEOUT_S, InProcessVehicle, of_type, pack, udp_socket
+
+from flightstack.link import wire
+from flightstack.link.mavio import MavUdp, mavlink as C
+from flightstack.link.telemetry import statustext_messages
+
+SENSOR = wire.layout(C.MAVLink_hil_sensor_message)
+CONTROLS = wire.layout(C.MAVLink_hil_actuator_controls_message)
+ARMED = C.MAV_MODE_FLAG_SAFETY_ARMED
+TEXT_LEN = 50                             # STATUSTEXT.text: char[50]
+
+
+@pytest.fixture
+def vehicle(tmp_path):
+    """The ground-station vehicle (``flight_gcs``), its plant link and ground-station link on
+    sockets of the test."""
+    v = InProcessVehicle(tmp_path / "stack")
+    yield v
+    v.close()
+
+
+@pytest.fixture
+def plant_process(tmp_path):
+    """The SITL plant (``flight_nofault``: in hover, its initial command the trim), not running."""
+    from sitl.bridge import PlantProcess
+    p = PlantProcess("flight_nofault", None, ("127.0.0.1", 0), tmp_path / "plant")
+    yield p
+    p.tlog.close()
+    p.link.close()
+
+
+# ---------------------------------------------------------------------------- STATUSTEXT
+def _reassemble(msgs) -> list:
+    """The texts a receiver makes of STATUSTEXT messages, as the MAVLink 2 definition says: id 0
+    is a text on its own; chunks of one id in chunk_seq order, the text ending with the first
+    chunk of fewer than 50 characters (a NUL in the field)."""
+    out, parts = [], {}
+    for m in msgs:
+        if m.id == 0:
+            out.append(m.text)
+            continue
+        seqs = parts.setdefault(m.id, [])
+        assert m.chunk_seq == len(seqs), "chunks out of order or missing"
+        seqs.append(m.text)
+        if len(m.text) < TEXT_LEN:
+            out.append("".join(seqs))
+    return out
+
+
+def _text(n: int, seed: int = 0) -> str:
+    rng = np.random.default_rng(seed)
+    return "".join(chr(c) for c in rng.integers(ord("a"), ord("z") + 1, n))
+
+
+@pytest.mark.parametrize("n, chunks", [(51, 2), (120, 3), (100, 3), (149, 3)])
+def test_a_long_statustext_goes_out_in_mavlink2_chunks(vehicle, n, chunks):
+    """A text of more than 50 characters: consecutive MAVLink 2 STATUSTEXTs with one id > 0 and
+    chunk_seq 0, 1, 2, ..., every chunk but the last full (50 characters) and the last shorter
+    (empty if the text is a multiple of 50), so a receiver reassembles exactly the text; on both
+    links, with the severity given."""
+    text = _text(n, seed=n)
+    vehicle.fs.statustext(C.MAV_SEVERITY_WARNING, text)
+    for got in (vehicle.from_gcs_link(), vehicle.from_plant_link()):
+        msgs = of_type(got, "STATUSTEXT")
+        assert len(msgs) == chunks
+        assert all(bytes(m.get_msgbuf())[0] == C.PROTOCOL_MARKER_V2 for m in msgs)
+        assert len({m.id for m in msgs}) == 1 and msgs[0].id > 0
+        assert [m.chunk_seq for m in msgs] == list(range(chunks))
+        assert [len(m.text) for m in msgs[:-1]] == [TEXT_LEN] * (chunks - 1) and len(msgs[-1].text) < TEXT_LEN
+        assert {m.severity for m in msgs} == {C.MAV_SEVERITY_WARNING}
+        assert _reassemble(msgs) == [text]
+
+
+@pytest.mark.parametrize("n", [1, 49, 50])
+def test_a_statustext_of_at_most_50_characters_is_one_message(n):
+    """Up to 50 characters: one STATUSTEXT, id 0 (no chunks), the whole text."""
+    text = _text(n)
+    msgs = statustext_messages(C.MAV_SEVERITY_INFO, text)
+    assert len(msgs) == 1 and (msgs[0].id, msgs[0].chunk_seq) == (0, 0)
+    pkt = msgs[0].pack(C.MAVLink(None))
+    decoded = C.MAVLink(None).decode(bytearray(pkt))
+    assert decoded.text == text
+
+
+def test_two_long_texts_have_different_ids():
+    """Chunks of two texts sent one after the other are told apart by their id."""
+    a = statustext_messages(C.MAV_SEVERITY_INFO, _text(80, 1))
+    b = statustext_messages(C.MAV_SEVERITY_INFO, _text(80, 2))
+    assert a[0].id != b[0].id and a[0].id > 0 and b[0].id > 0
+
+
+# ---------------------------------------------------------------------------- datagram cap
+def test_a_receive_reads_at_most_its_cap_of_datagrams():
+    """A flood cannot hold the loop: one receive() returns the messages of at most
+    MAX_DATAGRAMS (64, README) datagrams; the others wait for the next call, none lost, in order.
+
+    (Which datagrams have arrived when a call starts is up to the kernel, so the test checks
+    what holds whatever the timing: no call above the cap, at least two calls for 100.)"""
+    assert MavUdp.MAX_DATAGRAMS == 64
+    rx = MavUdp(None, None, 1, 1)
+    tx = udp_socket()
+    sender = C.MAVLink(None, srcSystem=2, srcComponent=1)
+    n = 100
+    try:
+        for k in range(n):
+            tx.sendto(pack(sender, C.MAVLink_named_value_int_message(k, b"K", k)), rx.address)
+        per_call, got = [], []
+        while len(got) < n:
+            assert rx.wait(TIMEOUT_S), f"only {len(got)} of {n} datagrams arrived"
+            msgs = rx.receive()
+            per_call.append(len(msgs))
+            got += [m.value for m in msgs]
+        assert got == list(range(n))
+        assert max(per_call) <= MavUdp.MAX_DATAGRAMS and len(per_call) >= 2, per_call
+        assert rx.stats.datagrams == n
+    finally:
+        tx.close()
+        rx.close()
+
+
+# ---------------------------------------------------------------------------- non-finite values
+def _controls(c1, armed=True, t_us=0):
+    return C.MAVLink_hil_actuator_controls_message(t_us, [0.5, c1, 0.5, 0.5] + [0.0] * 12, ARMED if armed else 0, 1)
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+@pytest.mark.parametrize("lane", ["single", "general"])
+def test_a_non_finite_rotor_command_is_refused_and_the_command_kept(plant_process, lane, bad):
+    """HIL_ACTUATOR_CONTROLS with a control not finite, alone in its datagram (the lockstep fast
+    lane) or after another message (the general path): refused, counted in ``rejected_values``,
+    not taken as the answer, and the rotors keep the command in force; the next finite command
+    is taken."""
+    p = plant_process
+    w0 = p.w_cmd.copy()
+    stack = C.MAVLink(None, srcSystem=1, srcComponent=1)
+    extra = [] if lane == "single" else [C.MAVLink_heartbeat_message(2, 0, 0, 0, 0, 3)]
+    sock = udp_socket()
+    try:
+        for controls, answered in ((_controls(bad), False), (_controls(0.5), True)):
+            sock.sendto(pack(stack, *extra, controls), p.link.address)
+            assert p.link.wait(TIMEOUT_S)
+            assert p._receive_answer(0) is answered
+            if not answered:
+                assert p.rejected_values == 1
+                np.testing.assert_array_equal(p.w_cmd, w0)
+    finally:
+        sock.close()
+    assert p.rejected_values == 1
+    w_mid = p.plant.w_min + 0.5 * (p.plant.w_max - p.plant.w_min)
+    np.testing.assert_allclose(p.w_cmd, [w_mid] * 4, rtol=1e-7)
+    assert not np.allclose(w0, w_mid)                       # the hover trim is not mid-range: a change
+
+
+def _loop_input(fs):
+    """What the stack's lockstep loop does with one datagram: the fast lane for a lone sample,
+    else the general path. Returns (fast lane taken, a new IMU sample)."""
+    msgs = fs.link.receive_single(SENSOR, fs._sensor_in, log=False)
+    return msgs is None, (fs._imu_sample(fs._sensor_in) if msgs is None else fs._dispatch(msgs))
+
+
+def _sensor(t_us, gyro=(0.1, -0.2, 0.3), accel=(0.5, 0.0, -9.8)):
+    return C.MAVLink_hil_sensor_message(t_us, *accel, *gyro, 0, 0, 0, 1013.25, 0, 0, 20.0, 0x3F, 0)
+
+
+@pytest.mark.parametrize("field, bad", [(("gyro", 1), math.nan), (("accel", 2), math.nan), (("gyro", 0), math.inf)])
+@pytest.mark.parametrize("lane", ["single", "general"])
+def test_a_non_finite_imu_sample_is_refused_and_not_flown(vehicle, lane, field, bad):
+    """HIL_SENSOR with a value not finite: refused and counted (``rejected_values``), no tick
+    (not a new sample), the IMU values and the sample time unchanged; a finite sample next is
+    flown."""
+    fs = vehicle.fs
+    imu0, t0 = fs._imu.copy(), fs.imu_time_us
+    vec = {"gyro": [0.1, -0.2, 0.3], "accel": [0.5, 0.0, -9.8]}
+    vec[field[0]][field[1]] = bad
+    extra = [] if lane == "single" else [C.MAVLink_heartbeat_message(2, 0, 0, 0, 0, 3)]
+    vehicle.send_from_plant(pack(vehicle.sim, *extra, _sensor(1953, vec["gyro"], vec["accel"])))
+    fast, got = _loop_input(fs)
+    assert fast is (lane == "single")
+    assert not got and fs.rejected_values == 1
+    np.testing.assert_array_equal(fs._imu, imu0)
+    assert fs.imu_time_us == t0
+    vehicle.send_from_plant(pack(vehicle.sim, *extra, _sensor(1953)))
+    fast, got = _loop_input(fs)
+    assert got and fs.rejected_values == 1 and fs.imu_time_us == 1953
+    np.testing.assert_allclose(fs._imu, [0.1, -0.2, 0.3, 0.5, 0.0, -9.8], rtol=1e-7)
+
+
+def _mocap(t_us, q=(1.0, 0.0, 0.0, 0.0), p=(0.2, -0.1, -0.05)):
+    cov = [math.nan] + [0.0] * 20                # as the plant sends it: covariance unknown
+    return C.MAVLink_att_pos_mocap_message(t_us, list(q), *p, cov)
+
+
+@pytest.mark.parametrize("q, p", [
+    pytest.param((1.0, 0.0, 0.0, 0.0), (math.nan, -0.1, -0.05), id="x NaN"),
+    pytest.param((1.0, 0.0, 0.0, 0.0), (0.2, -0.1, math.inf), id="z inf"),
+    pytest.param((math.nan, 0.0, 0.0, 0.0), (0.2, -0.1, -0.05), id="q NaN"),
+])
+def test_a_non_finite_mocap_pose_is_refused_and_not_used(vehicle, q, p):
+    """ATT_POS_MOCAP with a pose value not finite: refused and counted (``rejected_values``),
+    never handed to the estimator: after the next tick there is still no position fix. The same
+    pose made finite (covariance unknown, NaN, as the plant sends it) gives the fix."""
+    fs = vehicle.fs
+    dt_us = 1953
+    vehicle.send_from_plant(pack(vehicle.sim, _mocap(0, q, p), _sensor(dt_us)))
+    _, got = _loop_input(fs)
+    assert got and fs.rejected_values == 1 and fs.pending_mocap == []
+    fs._control_task(dt_us * 1e-6)
+    assert fs.last_mocap_t is None and not fs.ins.initialised
+    vehicle.send_from_plant(pack(vehicle.sim, _mocap(dt_us), _sensor(2 * dt_us)))
+    _, got = _loop_input(fs)
+    assert got and fs.rejected_values == 1 and len(fs.pending_mocap) == 1
+    fs._control_task(2 * dt_us * 1e-6)
+    assert fs.last_mocap_t == pytest.approx(dt_us * 1e-6) and fs.ins.initialised
+    np.testing.assert_allclose(fs.ins.p, [0.2, -0.1, -0.05], atol=1e-4)     # carried forward one tick
