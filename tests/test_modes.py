@@ -194,3 +194,62 @@ def test_a_descent_is_not_taken_for_a_touchdown():
     for k in range(512, 700):                                    # stopped on the ground
         m.step(1.0 + k * DT, _meas(0.0), np.zeros(3), np.zeros(3), 0.6, 0.3 * G)
     assert m.mode == LANDED
+
+
+def _in_failsafe(h0=2.0, t_loss=1.0):
+    """Armed, flying at ``h0`` m, mocap lost at ``t_loss`` s: FAILSAFE from there."""
+    m = _modes()
+    v = np.zeros(3)
+    m.step(0.0, _meas(), np.zeros(3), v, 0.0, G)
+    assert m.arm(True, False, OK, _meas(), np.zeros(3), v)[0]
+    m.step(t_loss, _meas(h0), np.array([0.0, 0.0, -h0]), v, 0.6, G)
+    assert m.mode == FAILSAFE and m.armed
+    return m
+
+
+def test_the_failsafe_lands_when_the_descent_should_be_over():
+    """FAILSAFE from 2 m at 1.5 m/s: even if the touchdown is never seen (the thrust command
+    stays at hover, the height estimate stuck), LANDED (motors idle) once the descent should be
+    over, h0 / rate + landing_margin_s after it began; the setpoint descends all the while."""
+    h0, t_loss = 2.0, 1.0
+    m = _in_failsafe(h0, t_loss)
+    fs = m.cfg["failsafe"]
+    t_over = t_loss + h0 / fs["descent_rate_m_s"] + fs["landing_margin_s"]
+    k, sp = 0, None
+    while m.mode == FAILSAFE and k < 10 * 512:
+        k += 1
+        sp = m.step(t_loss + k * DT, _meas(h0), np.array([0.0, 0.0, -h0]), np.zeros(3), 0.6, G)
+        if m.mode == FAILSAFE:
+            assert sp[7] == -fs["descent_rate_m_s"]
+    t_landed = t_loss + k * DT
+    assert m.mode == LANDED and t_over < t_landed <= t_over + DT
+    assert m.events[-1] == (2, "FAILSAFE: landed, motors idle (descent time over)")
+
+
+def test_a_disarm_in_flight_is_refused_unless_forced():
+    """Disarming at 1 m: refused (still armed, POSITION), unless forced, which disarms at once."""
+    m = _modes()
+    p, v = np.array([0.0, 0.0, -1.0]), np.zeros(3)
+    m.step(0.0, _meas(), np.zeros(3), v, 0.0, G)
+    m.arm(True, False, OK, _meas(), np.zeros(3), v)
+    m.step(DT, _meas(1.0), p, v, 0.0, G)
+    ok, why = m.arm(False, False, OK, _meas(1.0), p, v)
+    assert not ok and why == "disarm refused: in flight (force: param2 21196)" and m.armed and m.mode == POSITION
+    ok, _ = m.arm(False, True, OK, _meas(1.0), p, v)
+    assert ok and not m.armed and m.events[-1] == (4, "disarmed (forced)")
+
+
+def test_no_arming_in_failsafe():
+    """Disarmed (forced) during a FAILSAFE descent and then on the ground with every health check
+    good: arming is still refused "in FAILSAFE" until the failsafe has landed."""
+    m = _in_failsafe()
+    assert m.arm(False, True, OK, _meas(1.0), np.array([0.0, 0.0, -1.0]), np.zeros(3))[0]
+    m.step(1.1, _meas(0.0), np.zeros(3), np.zeros(3), 0.0, G)         # mocap back, on the ground
+    assert m.mode == FAILSAFE and not m.armed
+    ok, why = m.arm(True, False, OK, _meas(0.0), np.zeros(3), np.zeros(3))
+    assert not ok and why == "arming refused: in FAILSAFE" and not m.armed and m.mode == FAILSAFE
+    t = 1.1
+    while m.mode == FAILSAFE:                                            # touchdown seen: LANDED
+        t += DT
+        m.step(t, _meas(0.0), np.zeros(3), np.zeros(3), 0.0, 0.1 * G)
+    assert m.mode == LANDED and m.arm(True, False, OK, _meas(0.0), np.zeros(3), np.zeros(3))[0]
