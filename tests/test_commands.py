@@ -138,8 +138,7 @@ def _to_plant(p, sock, data: bytes) -> list:
     pytest.param(C.FAILURE_TYPE_WRONG, 3, 0.25, 3.5, [2], 0.25, 1792, id="rotor 3 from t = 3.5 s"),
     pytest.param(C.FAILURE_TYPE_OK, 2, math.nan, 0.0, [1], 1.0, 1, id="rotor 2 restored"),
 ])
-def test_the_plant_applies_the_relayed_fault(vehicle, plant_process, tmp_path, kind, rotor, mu, at_s, columns,
-                                             mu_after, k0):
+def test_the_plant_applies_the_relayed_fault(vehicle, plant_process, kind, rotor, mu, at_s, columns, mu_after, k0):
     """The COMMAND_LONG the stack relays, delivered to the plant process: the plant ACCEPTS it
     and rotor param3 (0: all four) keeps the effectiveness param4 from its next tick, or from
     the tick of flight time param5, to the end of the flight; the other rotors are untouched."""
