@@ -82,16 +82,21 @@ def _perturbed(q, r, out):
 
 
 @njit(cache=True)
-def _apply_controls(values, t_us, w_min, w_max, w_cmd):
+def _apply_controls(values, t_us, w_min, w_max, w_cmd, engaged):
     """HIL_ACTUATOR_CONTROLS values (wire order) to the rotor command ``w_cmd`` (4,), rad/s
-    (``flightstack.link.telemetry.speeds_from_controls``), kept as it is while disarmed.
-    Returns -1 (refused: a control not finite), 1 (applied or kept), 2 (and it answers
-    ``t_us``)."""
+    (``flightstack.link.telemetry.speeds_from_controls``). Armed: the command in force, and
+    ``engaged[0]`` set. Disarmed: before the stack's first armed answer the plant keeps its
+    initial command (idle on the ground, the trim in the air); after it, disarmed means the
+    motors at idle, ``w_min`` (a forced disarm in flight is a kill switch). Returns -1
+    (refused: a control not finite), 1 (applied or kept), 2 (and it answers ``t_us``)."""
     new = np.empty(4)
     if not speeds_from_controls(values[_C0:_C0 + 4], w_min, w_max, new):
         return -1
     if np.int64(values[_C_MODE]) & _ARMED:
         w_cmd[:] = new
+        engaged[0] = 1.0
+    elif engaged[0] != 0.0:
+        w_cmd[:] = w_min
     return 2 if values[_C_TIME] == t_us else 1
 
 
@@ -195,7 +200,9 @@ class PlantProcess:
         self._rates = self.x[10:13]
         self._truth_values, self._sensor_values = np.zeros(_TRUTH.n_values), np.zeros(_SENSOR.n_values)
         self._answer_values = np.zeros(_CONTROLS_LAYOUT.n_values)
-        self._apply_controls = bound_kernel(_apply_controls, self._answer_values, 0, 0.0, 1.0, self.w_cmd)
+        self._engaged = np.zeros(1)            # 1 once the stack has sent an armed answer
+        self._apply_controls = bound_kernel(_apply_controls, self._answer_values, 0, 0.0, 1.0, self.w_cmd,
+                                            self._engaged)
         self._txbuf = np.zeros(512, dtype=np.uint8)
         self._tick_packets = bound_kernel(_tick_packets, 0, self.x, self._specific_force, self.imu._out,
                                           self._truth_values, self._sensor_values, self._txbuf, 0, 0, 0)
@@ -278,7 +285,7 @@ class PlantProcess:
     def _apply(self, values, t_us: int) -> bool:
         """HIL_ACTUATOR_CONTROLS values: the command in force unless refused (not finite) or
         disarmed; True if they answer sample ``t_us``."""
-        code = self._apply_controls(values, t_us, self.plant.w_min, self.plant.w_max, self.w_cmd)
+        code = self._apply_controls(values, t_us, self.plant.w_min, self.plant.w_max, self.w_cmd, self._engaged)
         if code < 0:
             self.rejected_values += 1
         return code == 2

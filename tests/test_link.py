@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 from inprocess import TIMEOUT_S, InProcessVehicle, of_type, pack, udp_socket
+from support import loopback_barrier
 
 from flightstack.link import wire
 from flightstack.link.mavio import MavUdp, mavlink as C
@@ -104,7 +105,9 @@ def test_a_receive_reads_at_most_its_cap_of_datagrams():
     MAX_DATAGRAMS (64, README) datagrams; the others wait for the next call, none lost, in order.
 
     (Which datagrams have arrived when a call starts is up to the kernel, so the test checks
-    what holds whatever the timing: no call above the cap, at least two calls for 100.)"""
+    what holds whatever the timing: no call above the cap, at least two calls for 100; once a
+    barrier datagram has come through, all 100 are waiting and the first call takes exactly the
+    cap.)"""
     assert MavUdp.MAX_DATAGRAMS == 64
     rx = MavUdp(None, None, 1, 1)
     tx = udp_socket()
@@ -113,6 +116,7 @@ def test_a_receive_reads_at_most_its_cap_of_datagrams():
     try:
         for k in range(n):
             tx.sendto(pack(sender, C.MAVLink_named_value_int_message(k, b"K", k)), rx.address)
+        loopback_barrier(tx)
         per_call, got = [], []
         while len(got) < n:
             assert rx.wait(TIMEOUT_S), f"only {len(got)} of {n} datagrams arrived"
@@ -120,7 +124,7 @@ def test_a_receive_reads_at_most_its_cap_of_datagrams():
             per_call.append(len(msgs))
             got += [m.value for m in msgs]
         assert got == list(range(n))
-        assert max(per_call) <= MavUdp.MAX_DATAGRAMS and len(per_call) >= 2, per_call
+        assert per_call == [MavUdp.MAX_DATAGRAMS, n - MavUdp.MAX_DATAGRAMS], per_call
         assert rx.stats.datagrams == n
     finally:
         tx.close()
@@ -158,6 +162,27 @@ def test_a_non_finite_rotor_command_is_refused_and_the_command_kept(plant_proces
     w_mid = p.plant.w_min + 0.5 * (p.plant.w_max - p.plant.w_min)
     np.testing.assert_allclose(p.w_cmd, [w_mid] * 4, rtol=1e-7)
     assert not np.allclose(w0, w_mid)                       # the hover trim is not mid-range: a change
+
+
+def test_a_disarmed_answer_idles_the_rotors_once_the_stack_has_flown(plant_process):
+    """Disarmed answers before the stack's first armed one leave the plant's initial command (the
+    hover trim of an airborne start); after an armed one, a disarmed answer (a forced disarm in
+    flight) sends every rotor to idle, w_min, however the controls read."""
+    p = plant_process
+    trim = p.w_cmd.copy()
+    stack = C.MAVLink(None, srcSystem=1, srcComponent=1)
+    sock = udp_socket()
+    w_mid = p.plant.w_min + 0.5 * (p.plant.w_max - p.plant.w_min)
+    try:
+        for controls, expected in ((_controls(0.5, armed=False), trim), (_controls(0.5), [w_mid] * 4),
+                                   (_controls(0.5, armed=False), [p.plant.w_min] * 4)):
+            sock.sendto(pack(stack, controls), p.link.address)
+            assert p.link.wait(TIMEOUT_S)
+            assert p._receive_answer(0)
+            np.testing.assert_allclose(p.w_cmd, expected, rtol=1e-7)
+    finally:
+        sock.close()
+    assert p.plant.w_min < trim.min() and not np.allclose(trim, w_mid)
 
 
 def _loop_input(fs):
