@@ -423,7 +423,7 @@ class PlantProcess:
         """Paced lockstep: hold tick ``t_us`` until the progress file allows it (or a signal)."""
         allowed = self.progress.values
         while t_us > allowed[1] and self.running:
-            time.sleep(0.0005)
+            time.sleep(0.001)
 
     def _integrate(self, k: int, hist, limits, airborne: bool) -> bool:
         """Tick ``k``: its truth row, then the plant over one control period with the command in
