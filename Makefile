@@ -24,19 +24,19 @@ test: $(STAMP)
 
 # The README figure set: Sec. 4 conditions over MAVLink (mav_check: sim_fault50's gusts, inertia
 # error and 50 % fault at 5 s, ideal sensors) and the Sec. 5 flight tests, each flown with
-# `sitl flight`, then `fsa analyze` per flight and `fsa compare` per scenario into runs/figures.
+# `sitl fly --mavlink`, then `fsa analyze` per flight and `fsa compare` per scenario into runs/figures.
 FIG := runs/figures
 FIG_RUNS := mav_check_indi mav_check_ndi nofault_indi nofault_ndi nofault_ndi_hg fault55_indi fault55_ndi fault55_ndi_vhg
 .PHONY: figures
 figures: $(STAMP)
-	$(VENV)/bin/sitl flight mav_check --gcs none --out $(FIG)/mav_check_indi
-	$(VENV)/bin/sitl flight mav_check --gcs none --controller ndi_smc --ks 150,90,5,12 --out $(FIG)/mav_check_ndi
-	$(VENV)/bin/sitl flight flight_nofault --gcs none --out $(FIG)/nofault_indi
-	$(VENV)/bin/sitl flight flight_nofault --gcs none --controller flight_ndi_smc --ks 20,20,1,1 --out $(FIG)/nofault_ndi
-	$(VENV)/bin/sitl flight flight_nofault --gcs none --controller flight_ndi_smc --out $(FIG)/nofault_ndi_hg
-	$(VENV)/bin/sitl flight flight_fault55 --gcs none --out $(FIG)/fault55_indi
-	$(VENV)/bin/sitl flight flight_fault55 --gcs none --controller flight_ndi_smc --ks 20,20,1,1 --out $(FIG)/fault55_ndi
-	$(VENV)/bin/sitl flight flight_fault55 --gcs none --controller flight_ndi_smc --ks 80,100,20,10 --out $(FIG)/fault55_ndi_vhg
+	$(VENV)/bin/sitl fly --mavlink mav_check --gcs none --out $(FIG)/mav_check_indi
+	$(VENV)/bin/sitl fly --mavlink mav_check --gcs none --controller ndi_smc --ks 150,90,5,12 --out $(FIG)/mav_check_ndi
+	$(VENV)/bin/sitl fly --mavlink flight_nofault --gcs none --out $(FIG)/nofault_indi
+	$(VENV)/bin/sitl fly --mavlink flight_nofault --gcs none --controller flight_ndi_smc --ks 20,20,1,1 --out $(FIG)/nofault_ndi
+	$(VENV)/bin/sitl fly --mavlink flight_nofault --gcs none --controller flight_ndi_smc --out $(FIG)/nofault_ndi_hg
+	$(VENV)/bin/sitl fly --mavlink flight_fault55 --gcs none --out $(FIG)/fault55_indi
+	$(VENV)/bin/sitl fly --mavlink flight_fault55 --gcs none --controller flight_ndi_smc --ks 20,20,1,1 --out $(FIG)/fault55_ndi
+	$(VENV)/bin/sitl fly --mavlink flight_fault55 --gcs none --controller flight_ndi_smc --ks 80,100,20,10 --out $(FIG)/fault55_ndi_vhg
 	for r in $(FIG_RUNS); do $(VENV)/bin/fsa analyze $(FIG)/$$r/flightstack.tlog --out $(FIG)/$$r/analysis --quiet || exit 1; done
 	$(VENV)/bin/fsa compare $(FIG)/mav_check_indi/flightstack.tlog $(FIG)/mav_check_ndi/flightstack.tlog \
 		--labels INDI-SMC/SMDO,NDI-SMC/SMDO --out $(FIG)/sec4_fault50 --quiet

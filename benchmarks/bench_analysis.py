@@ -27,9 +27,10 @@ from pathlib import Path
 
 import numpy as np
 
-from flightstack.link.codec import Codec
-from flightstack.link.mavio import TlogWriter, mavlink
-from flightstack.link.telemetry import DEBUG_LAYOUT, DEBUG_NAME, END_OF_FLIGHT, ned_to_latlon
+from flightstack.mavlink.codec import Codec
+from flightstack.mavlink.tlog import TlogWriter
+from flightstack.mavlink.udp import mavlink
+from flightstack.mavlink.messages import DEBUG_LAYOUT, DEBUG_NAME, END_OF_FLIGHT, ned_to_latlon
 
 RATE_HZ = 512.0
 EPOCH_US = 1_700_000_000_000_000

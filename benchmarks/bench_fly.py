@@ -12,7 +12,7 @@ import copy
 import statistics
 import time
 
-from sitl.fly import fly, load_controller, load_scenario
+from sitl.inprocess import fly, load_controller, load_scenario
 
 
 def bench(control_hz: float, plant_hz: float, controller: str, repeats: int = 5) -> float:

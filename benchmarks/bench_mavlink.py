@@ -24,11 +24,11 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from flightstack.app import FlightStack
+from flightstack.process import FlightStack
 from flightstack.config import load_scenario
-from flightstack.link.gcs import DEFAULT_RATES_HZ
-from flightstack.link.mavio import mavlink
-from sitl.launch import fly_mavlink
+from flightstack.gcs.link import DEFAULT_RATES_HZ
+from flightstack.mavlink.udp import mavlink
+from sitl.launcher import fly_mavlink
 
 
 def lockstep_rtf(repeats: int = 3) -> float:

@@ -4,7 +4,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from .params import (AIRFRAME_SCHEMA, CONTROLLER_SCHEMA, SCENARIO_SCHEMA, SENSORS_SCHEMA, STACK_SCHEMA,
+from flightstack.params import (AIRFRAME_SCHEMA, CONTROLLER_SCHEMA, SCENARIO_SCHEMA, SENSORS_SCHEMA, STACK_SCHEMA,
                      ParamError, load, resolve)
 
 __all__ = ["Scenario", "load_scenario", "load_controller", "load_sensors", "load_stack"]

@@ -34,8 +34,8 @@ import math
 
 import numpy as np
 
-from .control.outer import position_tilt_command
-from .control.setpoints import SETPOINT_SIZE, setpoints_on_grid
+from flightstack.control.outer import position_tilt_command
+from flightstack.control.setpoints import SETPOINT_SIZE, setpoints_on_grid
 
 __all__ = ["MISSION", "FAILSAFE", "LANDED", "ATTITUDE", "POSITION", "OFFBOARD", "LAND", "MODE_NAMES",
            "SELECTABLE", "Modes", "FORCE_DISARM"]

@@ -1,4 +1,6 @@
-"""Command line: ``sitl fly SCENARIO ...`` (one in-process run) and ``sitl study`` (Sec. 4).
+"""Command line ``sitl``: ``fly`` (one flight: in process, or ``--mavlink`` as the plant and the
+flight stack in two processes), ``study`` (a list of flights and the paper's claims), ``run``
+(the plant process alone).
 
 User mistakes (a bad parameter file, an unknown scenario, a malformed ``--ks``) end with one
 line naming the file, key or option and what was expected, and exit status 2.
@@ -10,7 +12,15 @@ import json
 import sys
 from pathlib import Path
 
+from flightstack.config import load_controller, load_scenario
 from flightstack.params import ParamError, parse_ks
+from sitl.inprocess import fly
+from sitl.launcher import fly_mavlink, mavlink_history
+from sitl.plant_process import add_run_parser, main_run
+from sitl.study import format_table, run_study
+from tools.figures import write_figures
+from tools.history import save_history
+from tools.metrics import flight_metrics, summary_text
 
 __all__ = ["main"]
 
@@ -23,38 +33,11 @@ def _ks(text: str):
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
-def _summary(m: dict) -> str:
-    def f(v):
-        return "-" if v is None else ("(" + ", ".join(f"{x:.3g}" for x in v) + ")" if isinstance(v, list) else f"{v:.3g}")
-    e = m["rms_error_deg"] or {}
-    pf = m["rms_error_post_fault_deg"] or {}
-    lines = [
-        f"scenario {m['scenario']}  controller {m['controller']}  K_s {f(m['ks'])}",
-        f"crashed: {m['crashed']}" + (f" ({m['crash_reason']})" if m["crashed"] else "")
-        + f"   simulated {m['simulated_s']:.2f} s at {m['real_time_factor']:.0f}x real time",
-        "RMS attitude error from 1 s [deg]: phi {0} theta {1} psi {2}".format(
-            f(e.get("phi")), f(e.get("theta")), f(e.get("psi"))),
-        "RMS attitude error after t_f [deg]: phi {0} theta {1} psi {2}".format(
-            f(pf.get("phi")), f(pf.get("theta")), f(pf.get("psi"))),
-        f"height RMS error from 3 s: {f(m['height_rms_error_m'])} m",
-        f"max |nu_eq| (p, q, r, T/m): {f(m['max_abs_nu_eq'])}",
-        f"max |sigma| (p, q, r, T/m): {f(m['max_abs_sigma'])}",
-        f"time off the sliding band [s]: {f(m['sliding_lost_s'])}",
-        f"rotor saturated [s]: {f(m['rotor_saturated_s'])}",
-    ]
-    return "\n".join(lines)
-
-
 def _cmd_fly(args) -> int:
-    from tools.figures import write_figures
-    from tools.history import save_history
-    from tools.metrics import flight_metrics
-
-    from .fly import fly, load_controller, load_scenario
-
-    sc = load_scenario(args.scenario)
-    ctrl = load_controller(args.controller or sc.data["controller"])
-    hist = fly(sc, ctrl, args.ks)
+    sc = load_scenario(args.scenario)           # refuse a bad scenario before starting anything
+    if args.mavlink:
+        return _fly_mavlink(args, sc)
+    hist = fly(sc, load_controller(args.controller or sc.data["controller"]), args.ks)
     m = flight_metrics(hist)
     out = Path(args.out or f"runs/{sc.name}_{m['controller']}")
     out.mkdir(parents=True, exist_ok=True)
@@ -62,14 +45,37 @@ def _cmd_fly(args) -> int:
     (out / "metrics.json").write_text(json.dumps(m, indent=2))
     if not args.no_figures:
         write_figures([hist], [m["controller"]], out, f"{sc.name}: {m['controller']} K_s {m['ks']}")
-    print(_summary(m))
+    print(summary_text(m))
     print(f"wrote {out}/ (history.npz, metrics.json{'' if args.no_figures else ', figures'})")
     return 0
 
 
-def _cmd_study(args) -> int:
-    from .study import format_table, run_study
+def _fly_mavlink(args, sc) -> int:
+    out = Path(args.out or f"runs/flight_{sc.name}")
+    res = fly_mavlink(str(sc.path), out, args.controller, args.ks, args.sensors, args.params, args.realtime,
+                      gcs=None if args.gcs == "none" else args.gcs, signing_key_file=args.signing_key)
+    fs, pl = res.get("flightstack"), res.get("sitl")
+    rate = sc.data["scenario"]["control_rate_hz"]
+    print(f"plant: {pl['stop_reason'] if pl else 'no stats'}; stack: {fs['stop_reason'] if fs else 'no stats'}")
+    if fs:
+        for e in fs["events"]:
+            print(f"  t = {e['t_s']:.3f} s: {e['text']}")
+        print(f"  stack refused input: {fs['link']['refused']}, ticks {fs['ticks']}")
+    if pl:
+        print(f"simulated {pl['ticks'] / rate:.2f} s; lockstep loop at {pl.get('real_time_factor') or 0:.1f}x real time")
+    if fs and (out / "flightstack.tlog").exists() and (out / "plant_history.npz").exists():
+        h = mavlink_history(res, sc)
+        m = flight_metrics(h)
+        (out / "metrics.json").write_text(json.dumps(m, indent=2))
+        if not args.no_figures:
+            write_figures([h], [m["controller"]], out, f"{sc.name} over MAVLink: {m['controller']} K_s {m['ks']}")
+        print(summary_text(m))
+    kept = sorted(p.name for p in out.iterdir() if p.suffix in (".tlog", ".npz", ".json", ".png"))
+    print(f"logs in {out}/: {', '.join(kept) if kept else 'none'}")
+    return 0 if res["plant_rc"] == 0 and res["stack_rc"] == 0 else 1
 
+
+def _cmd_study(args) -> int:
     res = run_study(args.study, args.out, figures=not args.no_figures)
     print()
     print(format_table(res["runs"]))
@@ -80,36 +86,46 @@ def _cmd_study(args) -> int:
     return 0
 
 
-def main(argv=None) -> int:
+def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="sitl", description="Bebop 2 SITL: fly the INDI-/NDI-SMC/SMDO flight stack.")
     sub = p.add_subparsers(dest="command", required=True)
-    f = sub.add_parser("fly", help="fly one scenario in-process")
+    f = sub.add_parser("fly", help="fly one scenario: in process, or with --mavlink as two MAVLink processes")
     f.add_argument("scenario", help="scenario name in params/scenarios or a YAML path")
     f.add_argument("--controller", help="indi-smc | ndi-smc | indi, or a controller YAML path "
                                         "(default: the scenario's)")
     f.add_argument("--ks", type=_ks, help="SMDO switching gains KP,KQ,KR,KT (replace the file's)")
-    f.add_argument("--out", help="output folder (default runs/SCENARIO_CONTROLLER)")
+    f.add_argument("--out", help="output folder (default runs/SCENARIO_CONTROLLER; with --mavlink runs/flight_SCENARIO)")
     f.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    m = f.add_argument_group("two processes over MAVLink (paper Sec. 5)")
+    m.add_argument("--mavlink", action="store_true",
+                   help="the plant (sitl run) and the flight stack (flightstack run) as two processes over UDP")
+    m.add_argument("--sensors", help="sensors name or path (default: the scenario's)")
+    m.add_argument("--params", help="flight-stack settings name or path (default: the scenario's)")
+    m.add_argument("--realtime", action="store_true", help="on the wall clock instead of lockstep")
+    m.add_argument("--gcs", default="127.0.0.1:14550",
+                   help="ground station HOST:PORT (default 127.0.0.1:14550; 'none': no ground-station link)")
+    m.add_argument("--signing-key", metavar="FILE", help="MAVLink 2 signing key file for all links")
     s = sub.add_parser("study", help="fly the Sec. 4 study and print the comparison table")
     s.add_argument("--study", default="sec4", help="study name in params/studies or a YAML path")
     s.add_argument("--out", default="runs/sec4", help="output folder")
     s.add_argument("--no-figures", action="store_true")
-    from .bridge import add_run_parser, main_run
-    from .launch import add_flight_parser, main_flight
     add_run_parser(sub)
-    add_flight_parser(sub)
+    return p
+
+
+def main(argv=None) -> int:
+    p = _parser()
     args = p.parse_args(argv)
+    if args.command == "fly" and not args.mavlink:
+        given = [o for o in ("sensors", "params", "realtime", "signing_key") if getattr(args, o)]
+        if given:
+            p.error(f"--{given[0].replace('_', '-')}: only with --mavlink")
     try:
         if args.command == "run":
             return main_run(args)
-        if args.command == "flight":
-            return main_flight(args, _ks(args.ks) if args.ks else None)
         return {"fly": _cmd_fly, "study": _cmd_study}[args.command](args)
     except ParamError as exc:
         print(f"sitl: error: {exc}", file=sys.stderr)
-        return 2
-    except argparse.ArgumentTypeError as exc:
-        print(f"sitl: error: --ks: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("sitl: interrupted; outputs written so far are kept", file=sys.stderr)

@@ -16,7 +16,9 @@ from tools.figures import write_figures
 from tools.history import save_history
 from tools.metrics import flight_metrics
 
-from .fly import fly, load_controller, load_scenario
+from flightstack.config import load_sensors
+from sitl.inprocess import fly, load_controller, load_scenario
+from sitl.launcher import fly_mavlink, mavlink_history
 
 __all__ = ["run_study", "evaluate_claims", "format_table"]
 
@@ -189,9 +191,6 @@ def format_table(results: list[dict]) -> str:
 
 def _fly_mavlink_run(run, sc, ctrl, d):
     """One study run as two MAVLink processes; sensor overrides go to a sensors file in ``d``."""
-    from flightstack.config import load_sensors
-
-    from .launch import fly_mavlink, mavlink_history
     sensors = load_sensors(run["sensors"] or sc.data["sensors"])
     if run["mocap_loss"] is not None:
         sensors["wifi"]["loss"] = run["mocap_loss"]

@@ -36,8 +36,8 @@ from numba import njit
 
 from flightstack.control.outer import euler_to_quat
 
-from .aero import AeroParams, aero_loads, build_aero_params
-from .rotors import RPM_TO_RAD_S, rotor_acceleration
+from sitl.aero import AeroParams, aero_loads, build_aero_params
+from sitl.rotors import RPM_TO_RAD_S, rotor_acceleration
 
 __all__ = ["PlantParams", "build_plant_params", "STATE_SIZE", "initial_state", "derivative",
            "advance", "hover_trim_speeds", "quat_to_dcm", "quat_to_euler", "euler_to_quat", "OUT_SIZE",

@@ -24,8 +24,8 @@ def pytest_addoption(parser):
 
 
 def pytest_configure(config):
-    import sitl.launch
+    import sitl.launcher
     speed = config.getoption("--poll-speed")
     if not speed > 0:
         raise pytest.UsageError(f"--poll-speed: expected a number > 0, got {speed}")
-    sitl.launch.POLL_S = sitl.launch.POLL_S / speed
+    sitl.launcher.POLL_S = sitl.launcher.POLL_S / speed

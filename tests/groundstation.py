@@ -4,8 +4,8 @@ from __future__ import annotations
 import socket
 import time
 
-from flightstack.link.mavio import mavlink
-from sitl.launch import fly_mavlink
+from flightstack.mavlink.udp import mavlink
+from sitl.launcher import fly_mavlink
 from support import scenario_copy
 
 
@@ -96,7 +96,7 @@ class GroundStation:
     def fly(self, out_dir, step, pace_s=0.1, **kw):
         """Fly the scenario with this ground station; ``step(flight)`` is called after every
         :meth:`update` while it flies. Lockstep flights are paced: at most ``pace_s`` of
-        simulated time passes between two looks (``sitl.launch.fly_mavlink``)."""
+        simulated time passes between two looks (``sitl.launcher.fly_mavlink``)."""
         def poll(flight):
             self.update()
             step(flight)

@@ -13,8 +13,8 @@ from __future__ import annotations
 import select
 import socket
 
-from flightstack.app import FlightStack
-from flightstack.link.mavio import mavlink
+from flightstack.process import FlightStack
+from flightstack.mavlink.udp import mavlink
 
 __all__ = ["TIMEOUT_S", "InProcessVehicle", "udp_socket", "read_until_barrier", "pack", "of_type", "acks", "texts"]
 
@@ -44,7 +44,7 @@ _barriers = [0]
 
 
 def read_until_barrier(sock: socket.socket, link) -> list:
-    """Every message ``link`` (a :class:`~flightstack.link.mavio.MavUdp`) has sent to ``sock``,
+    """Every message ``link`` (a :class:`~flightstack.mavlink.udp.MavUdp`) has sent to ``sock``,
     read up to a marker that ``link`` is made to send now (NAMED_VALUE_INT "BARRIER"), in order."""
     _barriers[0] += 1
     mark = _barriers[0]
@@ -63,7 +63,7 @@ def read_until_barrier(sock: socket.socket, link) -> list:
 
 
 class InProcessVehicle:
-    """A :class:`flightstack.app.FlightStack` (lockstep clock) whose plant link and
+    """A :class:`flightstack.process.FlightStack` (lockstep clock) whose plant link and
     ground-station link talk to two local sockets of the test.
 
     Parameters

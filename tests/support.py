@@ -14,8 +14,8 @@ import numpy as np
 import yaml
 
 from flightstack.config import load_scenario, load_sensors
-from flightstack.link import wire
-from flightstack.link.mavio import mavlink
+from flightstack.mavlink import wire
+from flightstack.mavlink.udp import mavlink
 from flightstack.params import dump_yaml
 
 __all__ = ["scenario_copy", "sensors_copy", "tlog_records", "random_wire_values", "struct_args",

@@ -26,9 +26,10 @@ from support import scenario_copy, tlog_records
 from pymavlink import mavutil
 
 from flightstack.config import load_scenario
-from flightstack.link.mavio import TlogWriter, mavlink
-from flightstack.link.telemetry import DEBUG_SIZE, END_OF_FLIGHT
-from sitl.launch import fly_mavlink, mavlink_history
+from flightstack.mavlink.tlog import TlogWriter
+from flightstack.mavlink.udp import mavlink
+from flightstack.mavlink.messages import DEBUG_SIZE, END_OF_FLIGHT
+from sitl.launcher import fly_mavlink, mavlink_history
 from tools import cli
 from tools.analysis import DEFAULT_MARGIN, DEFAULT_MAX_LOST_S, chattering
 from tools.metrics import flight_metrics
@@ -56,7 +57,7 @@ def nofault(tmp_path_factory):
     from sitl.cli import main as sitl_main
     d = tmp_path_factory.mktemp("nofault")
     sc = scenario_copy(d, "flight_nofault", 6.0)
-    assert sitl_main(["flight", str(sc), "--out", str(d / "run"), "--gcs", "none"]) == 0
+    assert sitl_main(["fly", str(sc), "--mavlink", "--out", str(d / "run"), "--gcs", "none"]) == 0
     ref = json.loads((d / "run" / "metrics.json").read_text())
     return {"dir": d / "run", "tlog": d / "run" / "flightstack.tlog", "scenario": sc, "ref": ref}
 
@@ -451,7 +452,7 @@ def test_chattering_is_the_rms_first_difference():
 
 
 def test_reader_agrees_with_pymavlink(nofault):
-    from tools.tlogread import read_tlog
+    from flightstack.mavlink.tlog import read_tlog
     tl = read_tlog(nofault["tlog"])
     conn = mavutil.mavlink_connection(str(nofault["tlog"]), dialect="ardupilotmega")
     seen = {}

@@ -19,7 +19,7 @@ import pytest
 import yaml
 from inprocess import InProcessVehicle, acks, of_type, pack, read_until_barrier, texts, udp_socket
 
-from flightstack.link.mavio import mavlink as C
+from flightstack.mavlink.udp import mavlink as C
 from flightstack.params import params_dir
 
 MOTOR = C.FAILURE_UNIT_SYSTEM_MOTOR
@@ -117,7 +117,7 @@ def test_a_refused_fault_is_denied_with_its_reason_and_not_relayed(vehicle, unit
 @pytest.fixture
 def plant_process(tmp_path):
     """The SITL plant (``flight_nofault``, 512 Hz ticks) behind its MAVLink port, not running."""
-    from sitl.bridge import PlantProcess
+    from sitl.plant_process import PlantProcess
     p = PlantProcess("flight_nofault", None, ("127.0.0.1", 0), tmp_path / "plant")
     yield p
     p.tlog.close()

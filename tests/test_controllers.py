@@ -22,10 +22,10 @@ from flightstack.control.outer import (attitude_rate_command, euler_rates_to_bod
 from flightstack.control.setpoints import SETPOINT_SIZE, setpoints_on_grid, sigmoid_doublet
 from flightstack.control.sliding import sliding_variable, smdo_integrate, smdo_switching
 from flightstack.estimation.washout import butterworth2_coefficients, filter_reset, filter_step
-from flightstack.stack import (MEAS_EULER, MEAS_HEIGHT, MEAS_HEIGHT_RATE, MEAS_OMEGA_DOT, MEAS_RATES,
+from flightstack.control.controller import (MEAS_EULER, MEAS_HEIGHT, MEAS_HEIGHT_RATE, MEAS_OMEGA_DOT, MEAS_RATES,
                                MEAS_ROTOR_SPEEDS, MEAS_SIZE, MEAS_THRUST_PER_MASS, OUTPUT_FIELDS,
                                OUTPUT_SIZE, control_step, new_state)
-from sitl.fly import load_controller
+from sitl.inprocess import load_controller
 
 CONTROL_RATE_HZ = 500.0          # paper Sec. 4 (and params/scenarios/*.yaml)
 DT = 1.0 / CONTROL_RATE_HZ

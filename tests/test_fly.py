@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from sitl.cli import main as sitl_main
-from sitl.fly import fly, load_controller, load_scenario
+from sitl.inprocess import fly, load_controller, load_scenario
 from tools.history import load_history, save_history
 from tools.metrics import flight_metrics, sliding_lost_time
 

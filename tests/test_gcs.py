@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from groundstation import GroundStation
 
-from flightstack.link.mavio import mavlink
+from flightstack.mavlink.udp import mavlink
 
 pytestmark = pytest.mark.slow   # two-process SITL flights
 
@@ -90,7 +90,7 @@ def test_parameters_list_read_set_and_refuse(tmp_path):
 
     res = gcs.fly(tmp_path / "p", poll)
     assert st["phase"] == 2
-    from flightstack.link.parameters import load_registry
+    from flightstack.gcs.parameters import load_registry
     registry = load_registry()
     assert gcs.param_count == len(st["values"]) == len(registry)     # every declared parameter, in order
     assert [st["values"][r.name][2] for r in registry] == list(range(len(registry)))
@@ -112,7 +112,7 @@ def test_parameters_list_read_set_and_refuse(tmp_path):
         assert why in texts
     assert res["flightstack"]["gcs"]["param_refused"] == 7
     # written back to a controller file that loads again unchanged
-    from sitl.fly import load_controller
+    from sitl.inprocess import load_controller
     saved = load_controller(str(tmp_path / "p" / "controller_saved.yaml"))
     np.testing.assert_allclose(saved["inner_loop"]["k_s"], [20.0, 20.0, 0.2, 1.0])
     np.testing.assert_allclose(saved["inner_loop"]["k_sigma"], [0.5, 0.5, 0.5, 1.0])

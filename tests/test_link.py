@@ -10,9 +10,9 @@ import pytest
 from inprocess import TIMEOUT_S, InProcessVehicle, of_type, pack, udp_socket
 from support import loopback_barrier
 
-from flightstack.link import wire
-from flightstack.link.mavio import MavUdp, mavlink as C
-from flightstack.link.telemetry import statustext_messages
+from flightstack.mavlink import wire
+from flightstack.mavlink.udp import MavUdp, mavlink as C
+from flightstack.mavlink.messages import statustext_messages
 
 SENSOR = wire.layout(C.MAVLink_hil_sensor_message)
 CONTROLS = wire.layout(C.MAVLink_hil_actuator_controls_message)
@@ -32,7 +32,7 @@ def vehicle(tmp_path):
 @pytest.fixture
 def plant_process(tmp_path):
     """The SITL plant (``flight_nofault``: in hover, its initial command the trim), not running."""
-    from sitl.bridge import PlantProcess
+    from sitl.plant_process import PlantProcess
     p = PlantProcess("flight_nofault", None, ("127.0.0.1", 0), tmp_path / "plant")
     yield p
     p.tlog.close()

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from pymavlink import mavutil
 
-from flightstack.link.mavio import mavlink
-from sitl.fly import fly, load_controller, load_scenario
-from sitl.launch import fly_mavlink, mavlink_history
+from flightstack.mavlink.udp import mavlink
+from sitl.inprocess import fly, load_controller, load_scenario
+from sitl.launcher import fly_mavlink, mavlink_history
 from support import LossyRelay, scenario_copy, sensors_copy, tlog_records
 from tools.history import load_history
 from tools.metrics import flight_metrics

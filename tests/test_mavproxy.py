@@ -30,9 +30,9 @@ pytest.importorskip("MAVProxy", reason="MAVProxy is not installed (it is in the 
 from pymavlink import mavutil  # noqa: E402
 
 from flightstack.config import load_scenario  # noqa: E402
-from flightstack.link.parameters import load_registry  # noqa: E402
+from flightstack.gcs.parameters import load_registry  # noqa: E402
 from flightstack.modes import LAND, LANDED, POSITION  # noqa: E402
-from sitl.launch import fly_mavlink  # noqa: E402
+from sitl.launcher import fly_mavlink  # noqa: E402
 from support import tlog_records, udp_port_of  # noqa: E402
 from tools.history import load_history  # noqa: E402
 

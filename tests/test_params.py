@@ -15,7 +15,7 @@ import yaml
 from flightstack.control.model import LAW_CODES, build_controller_params
 from flightstack.params import (AIRFRAME_SCHEMA, CONTROLLER_SCHEMA, STUDY_SCHEMA, ParamError, load,
                                 params_dir, resolve)
-from sitl.fly import load_controller, load_scenario
+from sitl.inprocess import load_controller, load_scenario
 
 PARAMS = params_dir()
 GOOD_CONTROLLER = PARAMS / "controllers" / "indi_smc.yaml"
@@ -428,7 +428,7 @@ _NOT_PARAMETERS = {"controller.description", "stack.description", "stack.system_
 
 
 def test_every_tunable_value_is_a_declared_mavlink_parameter():
-    from flightstack.link.parameters import load_registry
+    from flightstack.gcs.parameters import load_registry
     from flightstack.params import CONTROLLER_SCHEMA, STACK_SCHEMA
     reg = load_registry()
     declared = {}
@@ -458,7 +458,7 @@ def test_every_tunable_value_is_a_declared_mavlink_parameter():
      "file controller|stack"),
 ])
 def test_a_bad_parameter_declaration_is_refused_naming_the_entry(tmp_path, entry, complaint):
-    from flightstack.link.parameters import load_registry
+    from flightstack.gcs.parameters import load_registry
     f = tmp_path / "reg.yaml"
     f.write_text(yaml.safe_dump({"parameters": [entry]}))
     with pytest.raises(ParamError, match=complaint) as e:

@@ -11,8 +11,8 @@ import hashlib
 import pytest
 from inprocess import TIMEOUT_S, pack, udp_socket
 
-from flightstack.link.codec import Codec, CodecError, Signing, load_signing_key
-from flightstack.link.mavio import MavUdp, mavlink as C
+from flightstack.mavlink.codec import Codec, CodecError, Signing, load_signing_key
+from flightstack.mavlink.udp import MavUdp, mavlink as C
 
 KEY = bytes(range(32))
 NOW = 3_200_000_000_000        # the receiver's clock: 10 us units since 2015-01-01 (early 2025)

@@ -10,7 +10,7 @@ import pytest
 import yaml
 from groundstation import GroundStation
 
-from flightstack.link.mavio import mavlink
+from flightstack.mavlink.udp import mavlink
 from flightstack.params import resolve
 from flightstack.modes import LAND, LANDED, OFFBOARD, POSITION
 from tools.history import load_history

@@ -1,4 +1,4 @@
-"""The hot lane (``flightstack.link.wire``) and the link's fast paths: packets framed from value
+"""The hot lane (``flightstack.mavlink.wire``) and the link's fast paths: packets framed from value
 arrays are byte for byte pymavlink's, scanned packets unpack to the values they were made of,
 the scan's verdicts (CRC, unknown id, plain) are right, and a datagram taken by the fast lane
 is counted and logged as the general path would."""
@@ -11,12 +11,13 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from flightstack.app import rotor_command
-from flightstack.link import wire
-from flightstack.link.codec import Codec, Fields, Signing, _kernels
-from flightstack.link.mavio import MavUdp, TlogWriter
+from flightstack.process import rotor_command
+from flightstack.mavlink import wire
+from flightstack.mavlink.codec import Codec, Fields, Signing, _kernels
+from flightstack.mavlink.tlog import TlogWriter
+from flightstack.mavlink.udp import MavUdp
 from support import loopback_barrier, random_wire_values, struct_args, tlog_records
-from flightstack.link.telemetry import (IMU_REFUSED, IMU_REPEAT, att_pos_mocap_values, controls_from_speeds,
+from flightstack.mavlink.messages import (IMU_REFUSED, IMU_REPEAT, att_pos_mocap_values, controls_from_speeds,
                                         esc_rpm, hil_sensor_values, imu_from_hil_sensor, pose_from_att_pos_mocap)
 
 ALL_TYPES = sorted(mavlink.mavlink_map.values(), key=lambda c: c.id)
@@ -212,12 +213,12 @@ def test_the_output_kernel_frames_what_the_codec_would():
     assert w_cmd.tolist() == [100.0] * 4 and values[1] == 0.0 and values[-1] == 0      # idle, disarmed
 
 
-@pytest.mark.parametrize("module", ["sitl.bridge", "flightstack.app"])
+@pytest.mark.parametrize("module", ["sitl.plant_process", "flightstack.process"])
 def test_a_cpu_that_does_not_exist_is_a_one_line_error(module):
     import subprocess
     import sys
     r = subprocess.run([sys.executable, "-m", module, "run", "flight_nofault", "--cpu", "999", "--gcs", "none"]
-                       if module == "flightstack.app" else
+                       if module == "flightstack.process" else
                        [sys.executable, "-m", module, "run", "flight_nofault", "--cpu", "999", "--bind", "127.0.0.1:0"],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 2
@@ -225,7 +226,7 @@ def test_a_cpu_that_does_not_exist_is_a_one_line_error(module):
 
 
 def test_real_time_ticks_every_waiting_sample_up_to_the_catch_up_limit(tmp_path):
-    from flightstack.app import MAX_CATCH_UP, FlightStack
+    from flightstack.process import MAX_CATCH_UP, FlightStack
     fs = FlightStack("flight_nofault", None, None, ("127.0.0.1", 9), tmp_path, realtime=True)
     tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
@@ -293,7 +294,7 @@ def test_a_datagram_of_more_packets_than_one_scan_holds_is_read_whole(signed):
 def test_the_launcher_watches_only_running_processes():
     import subprocess
     import sys
-    from sitl.launch import _ExitWatch
+    from sitl.launcher import _ExitWatch
     done = subprocess.Popen([sys.executable, "-c", "pass"])
     running = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
     w = _ExitWatch(done, running)

@@ -51,8 +51,8 @@ import numpy as np
 from flightstack.control.outer import wrap_pi
 from flightstack.params import STUDY_SCHEMA
 
-from .flightlog import CHANNELS, FlightLog, Signal, fcs_records
-from .metrics import FROM_S, HEIGHT_FROM_S, euler_rms, rms, sliding_band, sliding_lost_time
+from tools.flightlog import CHANNELS, FlightLog, Signal, fcs_records
+from tools.metrics import FROM_S, HEIGHT_FROM_S, euler_rms, rms, sliding_band, sliding_lost_time
 
 __all__ = ["analysis_metrics", "gain_advice", "summary_markdown", "gains_text", "compare_markdown",
            "chattering", "TRANSIENT_WINDOW_S", "RECOVERY_HOLD_S", "RECOVERY_FACTOR", "RECOVERY_FLOOR", "MERGE_GAP_S",

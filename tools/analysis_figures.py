@@ -23,7 +23,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from scipy.signal import welch  # noqa: E402
 
-from .metrics import FROM_S, sliding_band  # noqa: E402
+from tools.metrics import FROM_S, sliding_band  # noqa: E402
 
 __all__ = ["write_analysis_figures", "FIGURE_NAMES", "envelope", "psd", "MAX_POINTS", "PSD_SEGMENT"]
 

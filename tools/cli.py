@@ -153,7 +153,7 @@ def _warn_damage(tl) -> None:
 
 
 def _load(path, args, label=None):
-    from .flightlog import load_flight
+    from tools.flightlog import load_flight
     prog = None if args.quiet else ProgressBar(Path(path).name)
     log = load_flight(path, ks=args.ks, fault_time_s=args.fault_time, scenario=args.scenario,
                       rotor_limits_rpm=args.rotor_limits_rpm, label=label, progress=prog)
@@ -172,18 +172,18 @@ def _fmt(v):
 
 
 def _advice(log, margin=None, eta=None, max_lost_s=None):
-    from .analysis import DEFAULT_MARGIN, DEFAULT_MAX_LOST_S, gain_advice
+    from tools.analysis import DEFAULT_MARGIN, DEFAULT_MAX_LOST_S, gain_advice
     return gain_advice(log, margin=DEFAULT_MARGIN if margin is None else margin, eta=eta,
                        max_lost_s=DEFAULT_MAX_LOST_S if max_lost_s is None else max_lost_s)
 
 
 def _write_json(path: Path, data) -> None:
-    from flightstack.link.mavio import write_text_atomic
+    from flightstack.runtime import write_text_atomic
     write_text_atomic(path, json.dumps(data, indent=2, default=float))
 
 
 def _cmd_analyze(args) -> int:
-    from .analysis import analysis_metrics, summary_markdown
+    from tools.analysis import analysis_metrics, summary_markdown
     log = _load(args.tlog, args, args.label)
     out = Path(args.out) if args.out else Path(args.tlog).parent / f"analysis_{Path(args.tlog).stem}"
     out.mkdir(parents=True, exist_ok=True)
@@ -197,10 +197,10 @@ def _cmd_analyze(args) -> int:
     if args.no_figures:
         figs, skipped = [], {"figures": "--no-figures"}
     else:
-        from .analysis_figures import write_analysis_figures      # matplotlib only when drawing
+        from tools.analysis_figures import write_analysis_figures      # matplotlib only when drawing
         figs, skipped = write_analysis_figures([log], out, f"{log.label}: {m['controller']}")
     _write_json(out / "metrics.json", m)
-    from flightstack.link.mavio import write_text_atomic
+    from flightstack.runtime import write_text_atomic
     write_text_atomic(out / "summary.md", summary_markdown(m, figs, skipped, adv))
     print(f"fsa: {log.path}: {log.kind} log, {m['flight_s']:.2f} s, controller {m['controller']}, "
           f"K_s {_fmt(m['ks'])} ({m['ks_source'] or 'unknown'}), fault time "
@@ -222,8 +222,8 @@ def _cmd_analyze(args) -> int:
 
 
 def _cmd_compare(args) -> int:
-    from .analysis import analysis_metrics, compare_markdown
-    from .analysis_figures import write_analysis_figures
+    from tools.analysis import analysis_metrics, compare_markdown
+    from tools.analysis_figures import write_analysis_figures
     labels = args.labels.split(",") if args.labels else None
     if labels is not None and len(labels) != len(args.tlogs):
         print(f"fsa: error: --labels: {len(labels)} labels for {len(args.tlogs)} tlogs", file=sys.stderr)
@@ -239,7 +239,7 @@ def _cmd_compare(args) -> int:
     ms = [analysis_metrics(lg) for lg in logs]
     figs, skipped = write_analysis_figures(logs, out)
     table = compare_markdown(ms, [lg.label for lg in logs])
-    from flightstack.link.mavio import write_text_atomic
+    from flightstack.runtime import write_text_atomic
     notes = [f"- `{lg.label}`: `{lg.path}`, {lg.kind} log; lacks: " + (", ".join(sorted(lg.missing)) or "nothing")
              for lg in logs]
     write_text_atomic(out / "compare.md", "# Flights compared\n\n" + table + "\n" + "\n".join(notes) + "\n\n"
@@ -253,7 +253,7 @@ def _cmd_compare(args) -> int:
 
 
 def _cmd_gains(args) -> int:
-    from .analysis import gains_text
+    from tools.analysis import gains_text
     log = _load(args.tlog, args)
     try:
         adv = _advice(log, args.margin, args.eta, args.max_lost_s)
@@ -269,8 +269,8 @@ def _cmd_gains(args) -> int:
 
 
 def _cmd_export(args) -> int:
-    from .export import export_csv
-    from .tlogread import read_tlog
+    from tools.export import export_csv
+    from flightstack.mavlink.tlog import read_tlog
     tl = read_tlog(args.tlog, None, None if args.quiet else ProgressBar(Path(args.tlog).name))
     _warn_damage(tl)
     rows = export_csv(tl, args.csv)
@@ -286,7 +286,7 @@ def main(argv=None) -> int:
         args = _parser().parse_args(argv)
     except SystemExit as exc:          # a malformed command line (one line, status 2) or --help (0)
         return int(exc.code or 0)
-    from .tlogread import TlogError
+    from flightstack.mavlink.tlog import TlogError
     target = getattr(args, "tlog", None) or ", ".join(getattr(args, "tlogs", []) or [])
     try:
         return {"analyze": _cmd_analyze, "compare": _cmd_compare, "gains": _cmd_gains,

@@ -1,12 +1,12 @@
 """Time histories of a tlog as CSV files, one per message type or signal group.
 
 - ``fcs_debug.csv``: the flight stack's DEBUG_FLOAT_ARRAY "FCS" records, one row per record,
-  columns ``t_s``, ``time_usec`` and one per element of ``flightstack.link.telemetry.DEBUG_LAYOUT``
+  columns ``t_s``, ``time_usec`` and one per element of ``flightstack.mavlink.messages.DEBUG_LAYOUT``
   (``sigma_p .. sigma_T``, ``u_1 .. u_4`` per rotor, ...; see :func:`debug_columns`);
 - ``truth.csv``: HIL_STATE_QUATERNION (the plant's truth) with Euler angles and NED position;
 - ``statustext.csv``: STATUSTEXT with chunked texts joined (``t_s``, ``severity``, ``sysid``, ``text``);
 - one ``<message>.csv`` (lower case, e.g. ``attitude.csv``, ``esc.csv`` for ESC_TELEMETRY_1_TO_4)
-  for every other message type in the log: ``t_s`` (flight time, see ``tools.tlogread``),
+  for every other message type in the log: ``t_s`` (flight time, see ``flightstack.mavlink.tlog``),
   ``stamp_us`` (log stamp), ``sysid``, ``compid`` and every field (arrays as ``name_1 .. name_n``,
   character fields as text).
 
@@ -19,10 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
-from flightstack.link.telemetry import DEBUG_LAYOUT, DEBUG_NAME
+from flightstack.mavlink.messages import DEBUG_LAYOUT, DEBUG_NAME
 
-from .flightlog import statustexts, truth_values
-from .tlogread import TlogData
+from tools.flightlog import statustexts, truth_values
+from flightstack.mavlink.tlog import TlogData
 
 __all__ = ["export_csv", "debug_columns", "FILE_NAMES"]
 

@@ -18,7 +18,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .history import History  # noqa: E402
+from tools.history import History  # noqa: E402
 
 __all__ = ["write_figures", "FIGURES"]
 

@@ -5,7 +5,7 @@ Two kinds of log are understood:
 
 - **flight stack** (``runs/.../flightstack.tlog``, recognised by its plant-link traffic,
   HIL_SENSOR and HIL_ACTUATOR_CONTROLS): the stack's DEBUG_FLOAT_ARRAY "FCS" record of every
-  control tick (layout ``flightstack.link.telemetry.DEBUG_LAYOUT``) is the tick grid; the truth
+  control tick (layout ``flightstack.mavlink.messages.DEBUG_LAYOUT``) is the tick grid; the truth
   (HIL_STATE_QUATERNION, sent by the plant and logged by the stack) is matched to it by
   ``time_usec``; ESC_TELEMETRY_1_TO_4, ATT_POS_MOCAP, HEARTBEAT, STATUSTEXT, PARAM_VALUE as logged.
 - **ground station** (a tlog of what a ground station received on the stack's ground-station
@@ -43,10 +43,10 @@ from pathlib import Path
 
 import numpy as np
 
-from flightstack.link.telemetry import DEBUG_LAYOUT, DEBUG_NAME, END_OF_FLIGHT, latlon_to_ned
+from flightstack.mavlink.messages import DEBUG_LAYOUT, DEBUG_NAME, END_OF_FLIGHT, latlon_to_ned
 from flightstack.modes import MODE_NAMES
 
-from .tlogread import MessageArrays, TlogData, read_tlog
+from flightstack.mavlink.tlog import MessageArrays, TlogData, read_tlog
 
 __all__ = ["Signal", "FlightLog", "load_flight", "ANALYSIS_TYPES", "CHANNELS", "RPM_TO_RAD_S", "quat_to_euler_rad",
            "latlon_to_ned_arrays", "statustexts", "fcs_records", "fcs_columns", "truth_values", "truth_at"]
@@ -98,7 +98,7 @@ class FlightLog:
     ``kind``: ``"flight stack"`` or ``"ground station"``; ``signals``: name -> Signal;
     ``missing``: name -> why it is not there; ``events``: STATUSTEXT records (``t_s``, ``text``,
     ``severity``, ``sysid``); ``meta``: settings and where each came from; ``tlog``: the decoded
-    log (:class:`tools.tlogread.TlogData`).
+    log (:class:`flightstack.mavlink.tlog.TlogData`).
     """
 
     path: Path
@@ -204,12 +204,12 @@ def load_flight(path, ks=None, fault_time_s=None, scenario=None, rotor_limits_rp
     scenario : scenario name or YAML path (fault time, band factor, rotor limits), or None
     rotor_limits_rpm : (lo, hi) rotor speed limits, rpm, or None
     label : name of the flight in figures and tables (default: the file name)
-    progress : reading progress callback (see :func:`tools.tlogread.read_tlog`)
+    progress : reading progress callback (see :func:`flightstack.mavlink.tlog.read_tlog`)
     tlog : an already decoded log (skips reading)
 
     Raises
     ------
-    tools.tlogread.TlogError : the file cannot be read as a tlog
+    flightstack.mavlink.tlog.TlogError : the file cannot be read as a tlog
     """
     path = Path(path)
     tl = tlog if tlog is not None else read_tlog(path, ANALYSIS_TYPES, progress)
@@ -333,7 +333,7 @@ def _fcs_signals(log: FlightLog, dbg, sc) -> None:
 
 
 def latlon_to_ned_arrays(lat_e7: np.ndarray, lon_e7: np.ndarray):
-    """Vectorised ``flightstack.link.telemetry.latlon_to_ned``, m: that function itself, called
+    """Vectorised ``flightstack.mavlink.messages.latlon_to_ned``, m: that function itself, called
     once for each distinct latitude and longitude (flat earth about its reference point: north
     depends on the latitude alone, east on the longitude alone), so the two agree to the bit."""
     lat_u, lat_i = np.unique(np.asarray(lat_e7, dtype=np.float64).ravel(), return_inverse=True)

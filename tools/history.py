@@ -3,7 +3,7 @@
 A :class:`History` is a mapping of named arrays, one row per control tick, plus metadata.
 Saved as ``history.npz`` (``numpy.load``-able; every array under its name, the metadata as
 JSON text under ``meta_json``). Field names carry their units (``_rad``, ``_m_s``); the
-controller fields are those of ``flightstack.stack.OUTPUT_FIELDS``.
+controller fields are those of ``flightstack.control.controller.OUTPUT_FIELDS``.
 """
 from __future__ import annotations
 

@@ -21,9 +21,9 @@ import numpy as np
 
 from flightstack.control.outer import wrap_pi
 
-from .history import History
+from tools.history import History
 
-__all__ = ["flight_metrics", "rms", "sliding_lost_time", "euler_rms", "sliding_band", "FROM_S", "HEIGHT_FROM_S",
+__all__ = ["flight_metrics", "summary_text", "rms", "sliding_lost_time", "euler_rms", "sliding_band", "FROM_S", "HEIGHT_FROM_S",
            "CHANNELS"]
 
 CHANNELS = ("p", "q", "r", "T/m")
@@ -107,3 +107,27 @@ def flight_metrics(h: History) -> dict:
         "rotor_saturated_s": [float(v) for v in (np.count_nonzero(sat, axis=0) * dt)],
         "real_time_factor": float(meta.get("real_time_factor", float("nan"))),
     }
+
+
+def summary_text(m: dict) -> str:
+    """The lines ``sitl fly`` prints of a flight's metrics (:func:`flight_metrics`)."""
+    def f(v):
+        return "-" if v is None else ("(" + ", ".join(f"{x:.3g}" for x in v) + ")" if isinstance(v, list) else f"{v:.3g}")
+    e = m["rms_error_deg"] or {}
+    pf = m["rms_error_post_fault_deg"] or {}
+    lines = [
+        f"scenario {m['scenario']}  controller {m['controller']}  K_s {f(m['ks'])}",
+        f"crashed: {m['crashed']}" + (f" ({m['crash_reason']})" if m["crashed"] else "")
+        + f"   simulated {m['simulated_s']:.2f} s at {m['real_time_factor']:.0f}x real time",
+        "RMS attitude error from 1 s [deg]: phi {0} theta {1} psi {2}".format(
+            f(e.get("phi")), f(e.get("theta")), f(e.get("psi"))),
+        "RMS attitude error after t_f [deg]: phi {0} theta {1} psi {2}".format(
+            f(pf.get("phi")), f(pf.get("theta")), f(pf.get("psi"))),
+        f"height RMS error from 3 s: {f(m['height_rms_error_m'])} m",
+        f"max |nu_eq| (p, q, r, T/m): {f(m['max_abs_nu_eq'])}",
+        f"max |sigma| (p, q, r, T/m): {f(m['max_abs_sigma'])}",
+        f"time off the sliding band [s]: {f(m['sliding_lost_s'])}",
+        f"rotor saturated [s]: {f(m['rotor_saturated_s'])}",
+    ]
+    return "\n".join(lines)
+

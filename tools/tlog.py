@@ -1,7 +1,7 @@
 """Read a flight stack's ``.tlog`` into a :class:`tools.history.History` (the same schema as the
 in-process runner's), so that ``tools.metrics`` and ``tools.figures`` serve both.
 
-Built on the one tlog reader (:func:`tools.tlogread.read_tlog`) and the one decoding of the
+Built on the one tlog reader (:func:`flightstack.mavlink.tlog.read_tlog`) and the one decoding of the
 stack's records (``tools.flightlog``): rows are the stack's ticks (its DEBUG_FLOAT_ARRAY "FCS"
 records: controller internals, commands, estimates, mode); the truth (HIL_STATE_QUATERNION, from
 the plant) is matched to them by ``time_usec``. A damaged log is read past the damage, a
@@ -13,11 +13,11 @@ from pathlib import Path
 
 import numpy as np
 
-from flightstack.link.telemetry import DEBUG_LAYOUT
+from flightstack.mavlink.messages import DEBUG_LAYOUT
 
-from .flightlog import fcs_columns, fcs_records, statustexts, truth_at
-from .history import History
-from .tlogread import TlogError, read_tlog
+from tools.flightlog import fcs_columns, fcs_records, statustexts, truth_at
+from tools.history import History
+from flightstack.mavlink.tlog import TlogError, read_tlog
 
 __all__ = ["read_stack_tlog"]
 
@@ -37,7 +37,7 @@ def read_stack_tlog(path: str | Path, meta: dict | None = None) -> History:
 
     Raises
     ------
-    tools.tlogread.TlogError : the file is missing or cannot be read
+    flightstack.mavlink.tlog.TlogError : the file is missing or cannot be read
     """
     try:
         tl = read_tlog(path, _TYPES)

@@ -18,7 +18,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from ..estimation.washout import butterworth2_coefficients
+from flightstack.estimation.washout import butterworth2_coefficients
 
 __all__ = ["LAW_NDI_SMC", "LAW_INDI_SMC", "LAW_INDI", "LAW_CODES", "ControllerParams",
            "effectiveness_matrix", "build_controller_params", "f_bar"]
@@ -92,7 +92,7 @@ def build_controller_params(controller: dict, airframe: dict, control_rate_hz: f
     if law != LAW_INDI:
         for key in ("k_sigma", "k_s", "tau_s"):
             if il[key] is None:
-                from ..params import ParamError
+                from flightstack.params import ParamError
                 raise ParamError("<controller>", f"inner_loop.{key}",
                                  f"a list of 4 numbers for a {controller['controller']['type']} controller",
                                  "missing value")

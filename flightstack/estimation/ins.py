@@ -23,7 +23,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ..jit import bound_kernel
+from flightstack.jit import bound_kernel
 
 __all__ = ["Ins", "fill_measurement"]
 
@@ -212,7 +212,7 @@ class Ins:
 
 @njit(cache=True)
 def fill_measurement(q, p, v, gyro, gyro_bias, accel, rotor_speeds, meas):
-    """The controller's measurement vector (``flightstack.stack`` layout) from the INS estimate.
+    """The controller's measurement vector (``flightstack.control.controller`` layout) from the INS estimate.
 
     Rates: bias-corrected gyro; Euler angles (ZYX) of ``q``; height and height rate from NED
     position and velocity; T/m from the accelerometer (-f_z); the rotor speeds given.

@@ -12,7 +12,7 @@ from numba import njit
 
 from flightstack.jit import bound_kernel
 
-from .noise import NormalBlocks
+from sitl.sensors.noise import NormalBlocks
 
 __all__ = ["Imu"]
 

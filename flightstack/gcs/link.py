@@ -31,11 +31,11 @@ import struct
 
 import numpy as np
 
-from ..control.outer import euler_to_quat
-from ..modes import FORCE_DISARM
-from .codec import Signing
-from .mavio import MavUdp, mavlink
-from .telemetry import DEBUG_NAME, esc_rpm
+from flightstack.control.outer import euler_to_quat
+from flightstack.modes import FORCE_DISARM
+from flightstack.mavlink.codec import Signing
+from flightstack.mavlink.udp import MavUdp, mavlink
+from flightstack.mavlink.messages import DEBUG_NAME, esc_rpm
 
 __all__ = ["DEFAULT_RATES_HZ", "GroundStationLink"]
 
@@ -62,7 +62,7 @@ _HEALTH_BITS = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_S
 
 
 class GroundStationLink:
-    """Ground-station endpoint of a :class:`flightstack.app.FlightStack`.
+    """Ground-station endpoint of a :class:`flightstack.process.FlightStack`.
 
     Parameters
     ----------

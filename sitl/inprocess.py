@@ -16,12 +16,12 @@ from numba import njit
 from flightstack.control.model import build_controller_params
 from flightstack.control.setpoints import setpoints_on_grid
 from flightstack.config import Scenario, load_controller, load_scenario
-from flightstack.stack import MEAS_SIZE, OUTPUT_FIELDS, OUTPUT_SIZE, FlightController, control_step, new_state
+from flightstack.control.controller import MEAS_SIZE, OUTPUT_FIELDS, OUTPUT_SIZE, FlightController, control_step, new_state
 from tools.history import History
 
-from .rotors import effectiveness_at
-from .vehicle import OUT_SIZE, advance, build_plant_params, hover_trim_speeds, initial_state, quat_to_euler
-from .wind import wind_on_grid
+from sitl.rotors import effectiveness_at
+from sitl.vehicle import OUT_SIZE, advance, build_plant_params, hover_trim_speeds, initial_state, quat_to_euler
+from sitl.wind import wind_on_grid
 
 __all__ = ["Scenario", "load_scenario", "load_controller", "fly", "LOG_COLUMNS"]
 

@@ -1,4 +1,14 @@
-"""Fast, streaming, damage-tolerant reader of MAVLink telemetry logs (``.tlog``).
+"""MAVLink telemetry logs (``.tlog``): the writer both processes log with, and a fast, streaming,
+damage-tolerant reader.
+
+:class:`TlogWriter` writes the standard format: per packet an 8-byte big-endian
+microseconds-since-epoch stamp and the raw MAVLink packet. The records of one tick are written
+with one ``os.write`` (to a file opened without user-space buffering) before the process waits
+for its next input (``MavUdp.wait``) and on close, so a log is complete up to the last packet and
+readable after Ctrl-C, SIGTERM or a crash of the other process; even SIGKILL of the writer loses
+at most the records of the tick it was in.
+
+The reader:
 
 A tlog is a sequence of records: an 8-byte big-endian time stamp (microseconds since the Unix
 epoch) followed by one raw MAVLink packet (v2: magic 0xFD, 10-byte header, payload, CRC,
@@ -25,6 +35,7 @@ from __future__ import annotations
 
 import os
 import re
+import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -32,7 +43,53 @@ import numpy as np
 from numba import njit
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-__all__ = ["TlogError", "Damage", "MessageArrays", "TlogData", "read_tlog", "message_dtype",
+_STAMP = struct.Struct(">Q")
+
+
+class TlogWriter:
+    """Append-only ``.tlog`` writer (see module docstring)."""
+
+    def __init__(self, path: str | os.PathLike):
+        self.path = os.fspath(path)
+        self._fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_APPEND, 0o644)
+        self.records = 0
+        self._pending = []
+
+    def write(self, stamp_us: int, packet: bytes) -> None:
+        """One record: ``stamp_us`` (int, microseconds since the Unix epoch) and a raw packet;
+        on disk at the next :meth:`flush`."""
+        if self._fd >= 0:
+            self._pending.append(_STAMP.pack(stamp_us))
+            self._pending.append(packet)
+            self.records += 1
+
+    def mark(self) -> int:
+        """A place in the pending records for :meth:`insert` (valid until the next flush)."""
+        return len(self._pending)
+
+    def insert(self, mark: int, stamp_us: int, packets) -> None:
+        """Records of ``packets`` (one stamp) at ``mark``: before everything written since."""
+        if self._fd >= 0 and packets:
+            stamp = _STAMP.pack(stamp_us)
+            self._pending[mark:mark] = [b for pkt in packets for b in (stamp, pkt)]
+            self.records += len(packets)
+
+    def flush(self) -> None:
+        """Write the pending records (one system call)."""
+        if self._pending and self._fd >= 0:
+            data = b"".join(self._pending)
+            self._pending.clear()
+            while data:
+                data = data[os.write(self._fd, data):]
+
+    def close(self) -> None:
+        if self._fd >= 0:
+            self.flush()
+            os.close(self._fd)
+            self._fd = -1
+
+
+__all__ = ["TlogWriter", "TlogError", "Damage", "MessageArrays", "TlogData", "read_tlog", "message_dtype",
            "CHUNK_BYTES", "OWN_TIME"]
 
 CHUNK_BYTES = 8 << 20                        #: bytes read per pass

@@ -1,28 +1,19 @@
-"""MAVLink over UDP with a telemetry log: the one edge both processes use.
+"""MAVLink over UDP: the one network edge both processes use.
 
-- :class:`TlogWriter` writes the standard ``.tlog`` format: per packet an 8-byte big-endian
-  microseconds-since-epoch stamp and the raw MAVLink packet. The records of one tick are written
-  with one ``os.write`` (to a file opened without user-space buffering) before the process waits
-  for its next input (:meth:`MavUdp.wait`) and on close, so a log is complete up to the last
-  packet and readable after Ctrl-C, SIGTERM or a crash of the other process; even SIGKILL of the
-  writer loses at most the records of the tick it was in.
 - :class:`MavUdp` is one endpoint: pymavlink's message classes and definitions for every message,
-  packed and decoded by :mod:`flightstack.link.codec` (byte-identical to pymavlink, faster, with
+  packed and decoded by :mod:`flightstack.mavlink.codec` (byte-identical to pymavlink, faster, with
   MAVLink 2 signing), several packets per datagram, a fresh parse state per datagram, and
   counters for whatever is refused: garbage bytes, bad CRCs, unknown message ids, truncated
   packets, messages from an unexpected system id and, with signing, unsigned, wrongly signed and
   replayed packets. Refused input never raises. Each datagram is first cut and CRC-checked by
-  the compiled scan of :mod:`flightstack.link.wire`, which also unpacks the endpoint's
-  ``hot_types`` (returned as :class:`~flightstack.link.codec.Fields`); a lockstep loop takes its
+  the compiled scan of :mod:`flightstack.mavlink.wire`, which also unpacks the endpoint's
+  ``hot_types`` (returned as :class:`~flightstack.mavlink.codec.Fields`); a lockstep loop takes its
   usual datagram through :meth:`MavUdp.receive_single`, straight into a value array.
 """
 from __future__ import annotations
 
-import os
 import select
 import socket
-import struct
-import sys
 import time
 from dataclasses import dataclass, field
 
@@ -30,90 +21,14 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 import numpy as np
 
-from . import wire
-from .codec import Codec, CodecError, Fields, RawPacket, Signing, _kernels
+from flightstack.mavlink import wire
+from flightstack.mavlink.codec import Codec, CodecError, Fields, RawPacket, Signing, _kernels
+from flightstack.mavlink.tlog import TlogWriter
 
-__all__ = ["mavlink", "write_text_atomic", "TlogWriter", "LinkStats", "MavUdp", "parse_address", "start_or_report"]
+__all__ = ["mavlink", "LinkStats", "MavUdp"]
 
-_STAMP = struct.Struct(">Q")
 _CRC_EXTRAS = wire.crc_extra_table()
 _NAMES = {mid: cls.msgname for mid, cls in mavlink.mavlink_map.items()}
-
-
-def parse_address(text: str, what: str, allow_any_port: bool = False) -> tuple[str, int]:
-    """``HOST:PORT`` -> (host, port); raises ValueError naming ``what`` on a malformed address.
-    ``allow_any_port``: port 0 (bind any free port) is accepted."""
-    host, sep, port = text.rpartition(":")
-    lo = 0 if allow_any_port else 1
-    if not sep or not port.isdigit() or not lo <= int(port) < 65536:
-        raise ValueError(f"{what}: expected HOST:PORT with a port in {lo}..65535, got {text!r}")
-    return host or "127.0.0.1", int(port)
-
-
-def start_or_report(prog: str, bind_text, make):
-    """``make()`` (a process object that loads parameter files and binds a socket), or None
-    after one line on stderr saying what was wrong: a refused file, key or option (ParamError is a
-    ValueError), or a ``--bind`` address that cannot be bound. No traceback for user mistakes."""
-    try:
-        return make()
-    except ValueError as exc:
-        print(f"{prog}: error: {exc}", file=sys.stderr)
-    except OSError as exc:
-        print(f"{prog}: error: --bind {bind_text}: {exc.strerror}", file=sys.stderr)
-    return None
-
-
-def write_text_atomic(path, text: str) -> None:
-    """Write ``text`` beside ``path`` and rename it into place: a reader (or a process killed
-    while writing) never sees half a file."""
-    path = os.fspath(path)
-    tmp = path + ".tmp"
-    with open(tmp, "w") as f:
-        f.write(text)
-    os.replace(tmp, path)
-
-
-class TlogWriter:
-    """Append-only ``.tlog`` writer (see module docstring)."""
-
-    def __init__(self, path: str | os.PathLike):
-        self.path = os.fspath(path)
-        self._fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_APPEND, 0o644)
-        self.records = 0
-        self._pending = []
-
-    def write(self, stamp_us: int, packet: bytes) -> None:
-        """One record: ``stamp_us`` (int, microseconds since the Unix epoch) and a raw packet;
-        on disk at the next :meth:`flush`."""
-        if self._fd >= 0:
-            self._pending.append(_STAMP.pack(stamp_us))
-            self._pending.append(packet)
-            self.records += 1
-
-    def mark(self) -> int:
-        """A place in the pending records for :meth:`insert` (valid until the next flush)."""
-        return len(self._pending)
-
-    def insert(self, mark: int, stamp_us: int, packets) -> None:
-        """Records of ``packets`` (one stamp) at ``mark``: before everything written since."""
-        if self._fd >= 0 and packets:
-            stamp = _STAMP.pack(stamp_us)
-            self._pending[mark:mark] = [b for pkt in packets for b in (stamp, pkt)]
-            self.records += len(packets)
-
-    def flush(self) -> None:
-        """Write the pending records (one system call)."""
-        if self._pending and self._fd >= 0:
-            data = b"".join(self._pending)
-            self._pending.clear()
-            while data:
-                data = data[os.write(self._fd, data):]
-
-    def close(self) -> None:
-        if self._fd >= 0:
-            self.flush()
-            os.close(self._fd)
-            self._fd = -1
 
 
 @dataclass
@@ -170,11 +85,11 @@ class MavUdp:
     tlog : TlogWriter or None; every accepted received packet and every sent packet is logged
     clock_us : callable returning the log stamp (int microseconds since the epoch)
     signing : codec.Signing or None; with it every packet sent is signed and every packet
-        received must be signed with the same key and new (see :mod:`flightstack.link.codec`)
+        received must be signed with the same key and new (see :mod:`flightstack.mavlink.codec`)
     log_only_types : message names this endpoint receives only to log them: checked, counted and
         logged, not unpacked, not returned by :meth:`receive`
     hot_types : message names this endpoint receives every tick: unpacked by the compiled hot
-        lane and returned as :class:`~flightstack.link.codec.Fields` (float64 values in wire order)
+        lane and returned as :class:`~flightstack.mavlink.codec.Fields` (float64 values in wire order)
     """
 
     def __init__(self, bind, peer, system_id: int, component_id: int, accept_system=None,
@@ -329,7 +244,7 @@ class MavUdp:
 
     def receive_single(self, lay, values, log: bool = True):
         """The lockstep fast lane: read one datagram; if it is plain (see
-        :func:`flightstack.link.wire.scan`) with one hot-lane packet, of ``lay``'s message (and
+        :func:`flightstack.mavlink.wire.scan`) with one hot-lane packet, of ``lay``'s message (and
         any log-only ones), unpack that packet into ``values`` ((lay.n_values,) float64), count
         and log (or, ``log=False``, keep for :meth:`log_received`) the datagram and return None;
         otherwise return its accepted messages as :meth:`receive` does (``[]``: nothing was
@@ -364,8 +279,8 @@ class MavUdp:
         """The accepted messages of the datagram of ``n`` bytes in the receive buffer, in order.
 
         Its whole MAVLink 2 packets are cut and CRC-checked by the compiled
-        :func:`flightstack.link.wire.scan`; hot-lane messages come back as
-        :class:`~flightstack.link.codec.Fields`, log-only ones are only logged, the others are
+        :func:`flightstack.mavlink.wire.scan`; hot-lane messages come back as
+        :class:`~flightstack.mavlink.codec.Fields`, log-only ones are only logged, the others are
         pymavlink objects. An unscanned tail (garbage, MAVLink 1, a truncated packet) goes to
         pymavlink's robust byte-wise parser.
         """
@@ -466,7 +381,7 @@ class MavUdp:
         return Fields(lay, values, bytes(m.get_msgbuf()))
 
     def _accept_plain(self, n: int, rows: list, addr, values=None) -> list:
-        """A plain datagram of ``n`` bytes (see :func:`flightstack.link.wire.scan`), its scan
+        """A plain datagram of ``n`` bytes (see :func:`flightstack.mavlink.wire.scan`), its scan
         records ``rows``: every packet is accepted and counted already; counted as received and
         logged here. Returns its hot packets as Fields of ``values`` (the scan's), or none if
         ``values`` is None (the caller took them)."""

@@ -24,10 +24,10 @@ from pathlib import Path
 
 import yaml
 
-from ..control.model import LAW_CODES
-from ..estimation.washout import butterworth2_coefficients
-from ..params import CONTROLLER_SCHEMA, STACK_SCHEMA, ParamError, params_dir
-from .mavio import mavlink
+from flightstack.control.model import LAW_CODES
+from flightstack.estimation.washout import butterworth2_coefficients
+from flightstack.params import CONTROLLER_SCHEMA, STACK_SCHEMA, ParamError, params_dir
+from flightstack.mavlink.udp import mavlink
 
 __all__ = ["REGISTRY_FILE", "Parameter", "load_registry", "ParameterTable"]
 

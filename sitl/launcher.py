@@ -1,4 +1,4 @@
-"""``sitl flight``: start the plant and the flight stack for one scenario, wait, stop both, keep logs."""
+"""``sitl fly --mavlink``: start the plant and the flight stack for one scenario, wait, stop both, keep logs."""
 from __future__ import annotations
 
 import json
@@ -10,7 +10,14 @@ import sys
 import time
 from pathlib import Path
 
-__all__ = ["POLL_S", "Flight", "fly_mavlink", "mavlink_history", "add_flight_parser", "main_flight"]
+import numpy as np
+
+from sitl.progress import ProgressFile
+from sitl.vehicle import build_plant_params
+from tools.history import load_history
+from tools.tlog import read_stack_tlog
+
+__all__ = ["POLL_S", "Flight", "fly_mavlink", "mavlink_history"]
 
 
 POLL_S = 0.02
@@ -76,8 +83,6 @@ def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, 
     via : callable(plant_port) -> (host, port) or None: the address the stack is given for the
         plant (a relay in between)
     """
-    from .progress import ProgressFile
-
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     if pace_s is not None and (realtime or while_flying is None):
@@ -87,9 +92,9 @@ def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, 
         progress.allow(pace_s)
     py = sys.executable
     env = dict(os.environ, **(extra_env or {}))
-    plant_cmd = [py, "-m", "sitl.bridge", "run", str(scenario), "--bind", "127.0.0.1:0", "--log", str(out),
+    plant_cmd = [py, "-m", "sitl.plant_process", "run", str(scenario), "--bind", "127.0.0.1:0", "--log", str(out),
                  "--progress", progress.path] + (["--paced"] if pace_s is not None else [])
-    stack_cmd = [py, "-m", "flightstack.app", "run", str(scenario), "--log", str(out), "--bind", "127.0.0.1:0"]
+    stack_cmd = [py, "-m", "flightstack.process", "run", str(scenario), "--log", str(out), "--bind", "127.0.0.1:0"]
     if sensors:
         plant_cmd += ["--sensors", str(sensors)]
     if controller:
@@ -204,10 +209,6 @@ def _raise_interrupt(signum, frame):
 def mavlink_history(res: dict, scenario):
     """The flight's History from the stack's tlog, with the plant's truth (rotor speeds) merged
     by tick and the metadata ``tools.metrics`` needs."""
-    import numpy as np
-
-    from tools.history import load_history
-    from tools.tlog import read_stack_tlog
 
     out = Path(res["out"])
     fs, pl = res.get("flightstack") or {}, res.get("sitl") or {}
@@ -233,54 +234,6 @@ def mavlink_history(res: dict, scenario):
             v = np.full((len(h.t),) + p[key].shape[1:], np.nan)
             v[ok] = p[key][rows[ok]]
             h.data[key] = v
-    from sitl.vehicle import build_plant_params
     pp = build_plant_params(scenario.airframe)
     h.meta["rotor_limits_rad_s"] = [pp.w_min, pp.w_max]
     return h
-
-
-def add_flight_parser(sub) -> None:
-    f = sub.add_parser("flight", help="fly a scenario with the plant and the flight stack as two MAVLink processes")
-    f.add_argument("scenario")
-    f.add_argument("--controller", help="controller name or path (default: the scenario's)")
-    f.add_argument("--ks", help="K_s override KP,KQ,KR,KT")
-    f.add_argument("--sensors", help="sensors name or path (default: the scenario's)")
-    f.add_argument("--params", help="flight-stack settings name or path")
-    f.add_argument("--out", help="log folder (default runs/flight_SCENARIO)")
-    f.add_argument("--realtime", action="store_true")
-    f.add_argument("--gcs", help="ground station HOST:PORT (default 127.0.0.1:14550; 'none': no ground-station link)",
-                   default="127.0.0.1:14550")
-    f.add_argument("--signing-key", metavar="FILE", help="MAVLink 2 signing key file for all links")
-
-
-def main_flight(args, ks) -> int:
-    from flightstack.config import load_scenario
-    sc = load_scenario(args.scenario)           # refuse a bad scenario before starting anything
-    out = args.out or f"runs/flight_{sc.name}"
-    res = fly_mavlink(str(sc.path), out, args.controller, ks, args.sensors, args.params, args.realtime,
-                      gcs=None if args.gcs == "none" else args.gcs, signing_key_file=args.signing_key)
-    fs, pl = res.get("flightstack"), res.get("sitl")
-    ticks = pl["ticks"] if pl else 0
-    rate = sc.data["scenario"]["control_rate_hz"]
-    print(f"plant: {pl['stop_reason'] if pl else 'no stats'}; stack: {fs['stop_reason'] if fs else 'no stats'}")
-    if fs:
-        for e in fs["events"]:
-            print(f"  t = {e['t_s']:.3f} s: {e['text']}")
-        print(f"  stack refused input: {fs['link']['refused']}, ticks {fs['ticks']}")
-    print(f"simulated {ticks / rate:.2f} s; lockstep loop at {pl.get('real_time_factor') or 0:.1f}x real time"
-          if pl else "")
-    if fs and (Path(out) / "flightstack.tlog").exists() and (Path(out) / "plant_history.npz").exists():
-        import json as _json
-
-        from tools.figures import write_figures
-        from tools.metrics import flight_metrics
-
-        from .cli import _summary
-        h = mavlink_history(res, sc)
-        m = flight_metrics(h)
-        (Path(out) / "metrics.json").write_text(_json.dumps(m, indent=2))
-        write_figures([h], [m["controller"]], out, f"{sc.name} over MAVLink: {m['controller']} K_s {m['ks']}")
-        print(_summary(m))
-    kept = sorted(p.name for p in Path(out).iterdir() if p.suffix in (".tlog", ".npz", ".json", ".png"))
-    print(f"logs in {out}/: {', '.join(kept) if kept else 'none'}")
-    return 0 if res["plant_rc"] == 0 and res["stack_rc"] == 0 else 1

@@ -11,7 +11,7 @@ Real time (``--realtime``): a wall-clock loop at the loop rate uses the newest I
 
 Modes, arming, take-off and landing, offboard setpoints and the failsafes that land the vehicle
 are ``flightstack.modes`` (a pure state machine this process feeds every tick); the
-ground-station link is ``flightstack.link.gcs``. In real time, IMU silence sends the motors to a
+ground-station link is ``flightstack.gcs.link``. In real time, IMU silence sends the motors to a
 safe state.
 """
 from __future__ import annotations
@@ -33,18 +33,20 @@ from flightstack.control.model import build_controller_params
 from flightstack.control.setpoints import setpoints_on_grid
 from flightstack.estimation.ins import Ins, fill_measurement
 from flightstack.jit import bound_kernel
-from flightstack.link.codec import Signing, load_signing_key
-from flightstack.link.mavio import MavUdp, TlogWriter, mavlink, parse_address, start_or_report, write_text_atomic
-from flightstack.link.parameters import ParameterTable
-from flightstack.link import wire
-from flightstack.link.wire import encode_into
-from flightstack.link.telemetry import (DEBUG_LAYOUT, DEBUG_NAME, END_OF_FLIGHT, controls_from_speeds,
+from flightstack.mavlink.codec import Signing, load_signing_key
+from flightstack.mavlink.tlog import TlogWriter
+from flightstack.mavlink.udp import MavUdp, mavlink
+from flightstack.runtime import parse_address, start_or_report, write_text_atomic
+from flightstack.gcs.parameters import ParameterTable
+from flightstack.mavlink import wire
+from flightstack.mavlink.wire import encode_into
+from flightstack.mavlink.messages import (DEBUG_LAYOUT, DEBUG_NAME, END_OF_FLIGHT, controls_from_speeds,
                                         IMU_REFUSED, imu_from_hil_sensor, pose_from_att_pos_mocap,
                                         statustext_messages)
 from flightstack.loop import LockstepClock, PeriodMeter, Scheduler, WallClock, pin_to_cpu
 from flightstack.modes import FAILSAFE, LANDED, Modes
 from flightstack.params import ParamError, dump_yaml, parse_ks
-from flightstack.stack import MEAS_SIZE, OUTPUT_FIELDS, FlightController
+from flightstack.control.controller import MEAS_SIZE, OUTPUT_FIELDS, FlightController
 
 __all__ = ["FlightStack", "main"]
 
@@ -64,7 +66,7 @@ MAX_CATCH_UP = 8                  # real time: waiting IMU samples flown one tic
 def rotor_command(w_src, idle, w_min, w_max, u_act, actuator_gain, t_us, lockstep, active, w_cmd, values,
                   buf, seq, system, component):
     """The tick's rotor-speed command and its HIL_ACTUATOR_CONTROLS (wire order: time, flags,
-    controls, mode; ``flightstack.link.telemetry``).
+    controls, mode; ``flightstack.mavlink.messages``).
 
     ``w_cmd`` (4,) = ``w_src`` (the controller's command or the held speeds), rad/s, or ``w_min``
     when ``idle``; the actuator model ``u_act`` (w^2) follows it with ``actuator_gain`` per tick;
@@ -172,13 +174,13 @@ class FlightStack:
         self.sched.add("heartbeat", 1.0, self._heartbeat_task)
         self.param_table = ParameterTable(self)     # every tunable value as a MAVLink parameter
         self.gcs = None
-        if gcs is not None:                    # the ground-station link (flightstack.link.gcs)
-            from flightstack.link.gcs import GroundStationLink
+        if gcs is not None:                    # the ground-station link (flightstack.gcs.link)
+            from flightstack.gcs.link import GroundStationLink
             self.gcs = GroundStationLink(self, gcs)
             self.sched.add("ground station", self.rate, self.gcs.tick)
         self._fill_measurement = bound_kernel(fill_measurement, self.ins.q, self.ins.p, self.ins.v, self.gyro,
                                               self.ins.gyro_bias, self.accel, np.zeros(4), self.meas)
-        # the per-tick messages' values (wire order) and kernels (hot lane: flightstack.link.wire)
+        # the per-tick messages' values (wire order) and kernels (hot lane: flightstack.mavlink.wire)
         self._actuator_values = np.zeros(_ACTUATORS.n_values)
         self._w_cmd = np.zeros(4)
         self._txbuf = np.zeros(300, dtype=np.uint8)

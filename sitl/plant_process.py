@@ -10,7 +10,7 @@ Wi-Fi, ESC telemetry, ground truth, and HIL_SENSOR last), and then:
 
 The plant, wind and faults are exactly those of the in-process runner (``sitl.vehicle.advance``,
 ``sitl.wind``, ``sitl.rotors``). Message contents and the control mapping:
-``flightstack.link.telemetry``. Writes ``sitl.tlog`` (both directions) and
+``flightstack.mavlink.messages``. Writes ``sitl.tlog`` (both directions) and
 ``plant_history.npz`` (truth, one row per tick).
 """
 from __future__ import annotations
@@ -29,23 +29,25 @@ from numba import njit
 
 from flightstack.config import load_scenario, load_sensors
 from flightstack.jit import bound_kernel
-from flightstack.link.codec import Signing, load_signing_key
-from flightstack.link.mavio import MavUdp, TlogWriter, mavlink, parse_address, start_or_report, write_text_atomic
-from flightstack.link import wire
-from flightstack.link.wire import encode_into
-from flightstack.link.telemetry import (END_OF_FLIGHT, att_pos_mocap_values, esc_rpm_into, hil_sensor_values,
+from flightstack.mavlink.codec import Signing, load_signing_key
+from flightstack.mavlink.tlog import TlogWriter
+from flightstack.mavlink.udp import MavUdp, mavlink
+from flightstack.runtime import parse_address, start_or_report, write_text_atomic
+from flightstack.mavlink import wire
+from flightstack.mavlink.wire import encode_into
+from flightstack.mavlink.messages import (END_OF_FLIGHT, att_pos_mocap_values, esc_rpm_into, hil_sensor_values,
                                         hil_state_values, speeds_from_controls)
 from flightstack.loop import LockstepClock, WallClock, pin_to_cpu
 from tools.history import History, save_history
 
-from .fly import _crash_code, _initial
-from .rotors import effectiveness_at
-from .progress import ProgressFile
-from .sensors.imu import Imu
-from .sensors.noise import NormalBlocks
-from .sensors.wifi import WifiLink
-from .vehicle import OUT_SIZE, advance, build_plant_params, quat_to_euler
-from .wind import wind_on_grid
+from sitl.inprocess import _crash_code, _initial
+from sitl.rotors import effectiveness_at
+from sitl.progress import ProgressFile
+from sitl.sensors.imu import Imu
+from sitl.sensors.noise import NormalBlocks
+from sitl.sensors.wifi import WifiLink
+from sitl.vehicle import OUT_SIZE, advance, build_plant_params, quat_to_euler
+from sitl.wind import wind_on_grid
 
 __all__ = ["PlantProcess", "main"]
 
@@ -84,7 +86,7 @@ def _perturbed(q, r, out):
 @njit(cache=True)
 def _apply_controls(values, t_us, w_min, w_max, w_cmd, engaged):
     """HIL_ACTUATOR_CONTROLS values (wire order) to the rotor command ``w_cmd`` (4,), rad/s
-    (``flightstack.link.telemetry.speeds_from_controls``). Armed: the command in force, and
+    (``flightstack.mavlink.messages.speeds_from_controls``). Armed: the command in force, and
     ``engaged[0]`` set. Disarmed: before the stack's first armed answer the plant keeps its
     initial command (idle on the ground, the trim in the air); after it, disarmed means the
     motors at idle, ``w_min`` (a forced disarm in flight is a kill switch). Returns -1
@@ -119,7 +121,7 @@ def _tick_packets(t_us, x, specific_force, imu, truth_values, sensor_values, buf
 def _tick(hist, k, dt, x, w_cmd, wind, mu_grid, n_sub, dt_plant, plant, out, h_c, limits, airborne, stats):
     """Tick ``k`` of the plant, compiled: its row of ``plant_history.npz`` (layout in
     ``PlantProcess._save``), the plant over one control period with the command in force
-    (``sitl.vehicle.advance``), the crash check (``sitl.fly._crash_code``; ``limits``: cos of
+    (``sitl.vehicle.advance``), the crash check (``sitl.inprocess._crash_code``; ``limits``: cos of
     the tilt limit, touchdown speed limit). ``stats[0]``: the largest touchdown speed so far.
     Returns the crash code (0: flying on)."""
     row = hist[k]
@@ -238,7 +240,7 @@ class PlantProcess:
         """The packets of tick ``t_s``: mocap poses the Wi-Fi link delivers now, ESC telemetry
         due now, truth (HIL_STATE_QUATERNION) and the IMU sample (HIL_SENSOR), in that order."""
         x = self.x
-        encode_array = self.link.codec.encode_array          # the hot lane: flightstack.link.wire
+        encode_array = self.link.codec.encode_array          # the hot lane: flightstack.mavlink.wire
         pkts = []
         rate = self._mocap_rate
         if t_s * rate + 1e-9 >= self._next_frame:    # a camera frame is due: capture the pose now

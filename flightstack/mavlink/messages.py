@@ -28,8 +28,8 @@ import math
 import numpy as np
 from numba import njit
 
-from ..modes import MODE_NAMES
-from .mavio import mavlink
+from flightstack.modes import MODE_NAMES
+from flightstack.mavlink.udp import mavlink
 
 __all__ = ["DEBUG_NAME", "DEBUG_LAYOUT", "DEBUG_SIZE", "MODES", "controls_from_speeds",
            "speeds_from_controls", "ned_to_latlon", "latlon_to_ned", "REF_LAT_DEG", "REF_LON_DEG",
@@ -156,7 +156,7 @@ def ned_to_latlon(x_m: float, y_m: float):
 
 @njit(cache=True)
 def hil_state_values(t_us, x, specific_force, values):
-    """HIL_STATE_QUATERNION values in wire order (``flightstack.link.wire``) into ``values``
+    """HIL_STATE_QUATERNION values in wire order (``flightstack.mavlink.wire``) into ``values``
     (18,): from the plant state ``x`` (``sitl.vehicle`` layout: NED position, velocity, q, body
     rates) and the specific force, m/s^2, body FRD; speeds 0 (not simulated)."""
     values[0] = t_us

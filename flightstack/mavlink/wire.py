@@ -16,7 +16,7 @@ pymavlink packs (tested on every message):
   reads a (possibly truncated) payload back into float64 values.
 
 Signing is not done here: a signed link packs the payload with these kernels and signs in
-:mod:`flightstack.link.codec`.
+:mod:`flightstack.mavlink.codec`.
 """
 from __future__ import annotations
 

@@ -27,7 +27,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 __all__ = ["CodecError", "Signing", "Codec", "RawPacket", "Fields", "load_signing_key"]
 
-from . import wire
+from flightstack.mavlink import wire
 
 _HEADER = struct.Struct("<BBBBBBBHB")
 HEADER_LEN = wire.HEADER_LEN
@@ -133,7 +133,7 @@ class RawPacket:
 
 
 class Fields:
-    """A checked packet of a hot-lane message (:mod:`flightstack.link.wire`), unpacked into
+    """A checked packet of a hot-lane message (:mod:`flightstack.mavlink.wire`), unpacked into
     float64 ``values`` in wire order; ``layout.index`` names them (``m.values[m.layout.index["time_usec"]]``).
     Attribute access by field name also works (slow: for tests and rare use)."""
 
@@ -234,7 +234,7 @@ class Codec:
 
     def kernel_sequence(self, n: int) -> int:
         """For a compiled kernel that frames ``n`` packets itself
-        (:func:`flightstack.link.wire.encode_into`): the first of ``n`` consecutive sequence
+        (:func:`flightstack.mavlink.wire.encode_into`): the first of ``n`` consecutive sequence
         numbers, or -1 on a signed link, where the kernel only fills the values and the caller
         packs and signs them with :meth:`encode_array`."""
         if self.signing is not None:
@@ -265,7 +265,7 @@ class Codec:
                             self.signing is not None)
 
     def encode_array(self, lay, values, sequence: bool = True) -> bytes:
-        """The packet of ``lay``'s message (a :class:`flightstack.link.wire.Layout`) from float64
+        """The packet of ``lay``'s message (a :class:`flightstack.mavlink.wire.Layout`) from float64
         ``values`` in wire order, packed by the compiled kernels: the hot lane, byte for byte
         what :meth:`encode_values` gives for the same values."""
         seq = self._next_seq() if sequence else 0
@@ -349,7 +349,7 @@ _KERNELS: dict = {}
 def _kernels() -> dict:
     """The hot lane's kernels, bound to their one signature on first use (see flightstack.jit)."""
     if not _KERNELS:
-        from ..jit import bound_kernel
+        from flightstack.jit import bound_kernel
         b, t, v = np.zeros(HEADER_LEN + 257, dtype=np.uint8), np.zeros((1, 2), dtype=np.int64), np.zeros(1)
         _KERNELS["encode_into"] = bound_kernel(wire.encode_into, b, t, v, 1, 0, 0, 0, 0, 0)
         _KERNELS["pack_payload"] = bound_kernel(wire.pack_payload, b, 10, t, v)

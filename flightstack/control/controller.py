@@ -26,13 +26,13 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from .control.allocation import allocate
-from .control.model import LAW_INDI, LAW_NDI_SMC, ControllerParams, f_bar
-from .control.outer import attitude_rate_command, height_thrust_command
-from .control.setpoints import SETPOINT_SIZE
-from .control.sliding import sliding_variable, smdo_integrate, smdo_switching
-from .estimation.washout import filter_reset, filter_step
-from .jit import bound_kernel
+from flightstack.control.allocation import allocate
+from flightstack.control.model import LAW_INDI, LAW_NDI_SMC, ControllerParams, f_bar
+from flightstack.control.outer import attitude_rate_command, height_thrust_command
+from flightstack.control.setpoints import SETPOINT_SIZE
+from flightstack.control.sliding import sliding_variable, smdo_integrate, smdo_switching
+from flightstack.estimation.washout import filter_reset, filter_step
+from flightstack.jit import bound_kernel
 
 __all__ = ["MEAS_RATES", "MEAS_EULER", "MEAS_HEIGHT", "MEAS_HEIGHT_RATE", "MEAS_THRUST_PER_MASS",
            "MEAS_ROTOR_SPEEDS", "MEAS_OMEGA_DOT", "MEAS_SIZE", "OUTPUT_FIELDS", "OUTPUT_SIZE",

@@ -1,0 +1,41 @@
+"""The edges every process of the project shares: addresses on the command line, start-up errors
+as one line, files written whole."""
+from __future__ import annotations
+
+import os
+import sys
+
+__all__ = ["parse_address", "start_or_report", "write_text_atomic"]
+
+
+def parse_address(text: str, what: str, allow_any_port: bool = False) -> tuple[str, int]:
+    """``HOST:PORT`` -> (host, port); raises ValueError naming ``what`` on a malformed address.
+    ``allow_any_port``: port 0 (bind any free port) is accepted."""
+    host, sep, port = text.rpartition(":")
+    lo = 0 if allow_any_port else 1
+    if not sep or not port.isdigit() or not lo <= int(port) < 65536:
+        raise ValueError(f"{what}: expected HOST:PORT with a port in {lo}..65535, got {text!r}")
+    return host or "127.0.0.1", int(port)
+
+
+def start_or_report(prog: str, bind_text, make):
+    """``make()`` (a process object that loads parameter files and binds a socket), or None
+    after one line on stderr saying what was wrong: a refused file, key or option (ParamError is a
+    ValueError), or a ``--bind`` address that cannot be bound. No traceback for user mistakes."""
+    try:
+        return make()
+    except ValueError as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+    except OSError as exc:
+        print(f"{prog}: error: --bind {bind_text}: {exc.strerror}", file=sys.stderr)
+    return None
+
+
+def write_text_atomic(path, text: str) -> None:
+    """Write ``text`` beside ``path`` and rename it into place: a reader (or a process killed
+    while writing) never sees half a file."""
+    path = os.fspath(path)
+    tmp = path + ".tmp"
+    with open(tmp, "w") as f:
+        f.write(text)
+    os.replace(tmp, path)
