@@ -33,15 +33,16 @@ from flightstack.link.codec import Signing, load_signing_key
 from flightstack.link.mavio import MavUdp, TlogWriter, mavlink, parse_address, start_or_report, write_text_atomic
 from flightstack.link import wire
 from flightstack.link.wire import encode_into
-from flightstack.link.telemetry import (END_OF_FLIGHT, att_pos_mocap_values, esc_rpm_into, hil_sensor_values,
-                                        hil_state_values, speeds_from_controls)
+from flightstack.link.telemetry import (END_OF_FLIGHT, att_pos_mocap_values, hil_sensor_values, hil_state_values,
+                                        speeds_from_controls)
 from flightstack.loop import LockstepClock, WallClock, pin_to_cpu
 from tools.history import History, save_history
 
 from .fly import _crash_code, _initial
 from .rotors import effectiveness_at
+from .sensors.esc import Esc
 from .sensors.imu import Imu
-from .sensors.noise import NormalBlocks
+from .sensors.mocap import Mocap
 from .sensors.wifi import WifiLink
 from .vehicle import OUT_SIZE, advance, build_plant_params, quat_to_euler
 from .wind import wind_on_grid
@@ -59,25 +60,6 @@ _SENSOR_TABLE, _SENSOR_SIZE, _SENSOR_ID, _SENSOR_EXTRA = _SENSOR.table, _SENSOR.
 _C0, _C_MODE, _C_TIME = _CONTROLS["controls"].start, _CONTROLS["mode"].start, _CONTROLS["time_usec"].start
 _MOCAP = wire.layout(mavlink.MAVLink_att_pos_mocap_message)
 _ESC = wire.layout(mavlink.MAVLink_esc_telemetry_1_to_4_message)
-
-
-@njit(cache=True)
-def _perturbed(q, r, out):
-    """``q`` (w, x, y, z) turned by the small body-frame rotation vector ``r`` (rad), into ``out``."""
-    ang = math.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
-    if ang < 1e-15:
-        out[:] = q
-        return
-    c, sn = math.cos(ang / 2), math.sin(ang / 2) / ang
-    w1, x1, y1, z1 = c, r[0] * sn, r[1] * sn, r[2] * sn
-    w0, x0, y0, z0 = q[0], q[1], q[2], q[3]
-    out[0] = w0 * w1 - x0 * x1 - y0 * y1 - z0 * z1
-    out[1] = w0 * x1 + x0 * w1 + y0 * z1 - z0 * y1
-    out[2] = w0 * y1 - x0 * z1 + y0 * w1 + z0 * x1
-    out[3] = w0 * z1 + x0 * y1 - y0 * x1 + z0 * w1
-    n = math.sqrt(out[0] ** 2 + out[1] ** 2 + out[2] ** 2 + out[3] ** 2)
-    for i in range(4):
-        out[i] /= n
 
 
 @njit(cache=True)
@@ -196,15 +178,9 @@ class PlantProcess:
         self._esc_rpm = self._esc_values[_ESC.index["rpm"]]
         self._att_pos_mocap_values = bound_kernel(att_pos_mocap_values, 0, np.zeros(4), np.zeros(3),
                                                   self._mocap_values)
-        self._perturbed = bound_kernel(_perturbed, np.zeros(4), np.zeros(3), np.zeros(4))
-        m, e = self.sensors["mocap"], self.sensors["esc"]
-        self._mocap_rate, self._mocap_latency = m["rate_hz"], m["latency_s"]
-        self._mocap_noise_att, self._mocap_noise_pos = m["attitude_noise_rad"], m["position_noise_m"]
-        self._esc_rate, self._esc_delay, self._esc_noise = e["rate_hz"], e["delay_s"], e["noise_rel"]
+        self.mocap = Mocap(self.sensors["mocap"], self.rng_mocap)
+        self.esc = Esc(self.sensors["esc"], self.rng_esc)
         self._rotors = self.x[13:17]
-        self._esc_rpm_into = bound_kernel(esc_rpm_into, self._rotors, np.zeros(4), 0.0, np.zeros(4))
-        self._esc_draws = NormalBlocks(self.rng_esc, 4, 64)
-        self._no_draws = np.zeros(4)
         self.running = True
         self.stop_reason = ""
         self.k = 0
@@ -221,28 +197,16 @@ class PlantProcess:
         x = self.x
         encode_array = self.link.codec.encode_array          # the hot lane: flightstack.link.wire
         pkts = []
-        rate = self._mocap_rate
-        if t_s * rate + 1e-9 >= self._next_frame:    # a camera frame is due: capture the pose now
-            self._next_frame = int(math.floor(t_s * rate + 1e-9)) + 1
-            q = x[6:10].copy()
-            if self._mocap_noise_att > 0.0:
-                self._perturbed(x[6:10], self.rng_mocap.standard_normal(3) * self._mocap_noise_att, q)
-            p = x[0:3] + (self.rng_mocap.standard_normal(3) * self._mocap_noise_pos if self._mocap_noise_pos else 0.0)
-            self.wifi.send(t_s + self._mocap_latency, (t_us, q, p))
+        pose = self.mocap.capture(t_s, x)           # a camera frame is due: the pose captured now
+        if pose is not None:
+            self.wifi.send(t_s + self.mocap.latency, (t_us, *pose))
         if self.wifi.waiting(t_s):
             for cap_us, q, p in self.wifi.deliver(t_s):
                 self._att_pos_mocap_values(cap_us, q, p, self._mocap_values)
                 pkts.append(encode_array(_MOCAP, self._mocap_values))
-        if self._esc_rate > 0.0:
-            if t_s * self._esc_rate + 1e-9 >= self._next_esc:
-                self._next_esc = int(math.floor(t_s * self._esc_rate + 1e-9)) + 1
-                rpm = np.empty(4)
-                z = self._esc_draws.next() if self._esc_noise else self._no_draws   # no noise: no draw
-                self._esc_rpm_into(self._rotors, z, self._esc_noise, rpm)
-                self._esc_queue.append((t_s + self._esc_delay, rpm))
-            while self._esc_queue and self._esc_queue[0][0] <= t_s + 1e-12:
-                self._esc_rpm[:] = self._esc_queue.pop(0)[1]      # the other fields stay 0
-                pkts.append(encode_array(_ESC, self._esc_values))
+        for rpm in self.esc.step(t_s, self._rotors):           # ESC telemetry that arrives now
+            self._esc_rpm[:] = rpm                              # the other fields stay 0
+            pkts.append(encode_array(_ESC, self._esc_values))
         # the two messages of every tick
         codec = self.link.codec
         imu = self.imu.sample(self._rates, self._specific_force)
@@ -305,9 +269,6 @@ class PlantProcess:
             self.running = False
             self.stop_reason = f"signal {signal.Signals(signum).name}"
         old = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
-        self._next_frame = 0
-        self._next_esc = 0
-        self._esc_queue = []
         hist = np.full((self.n_ticks, 23), np.nan)
         crit = self.sc.data["metrics"]
         limits = np.array([math.cos(math.radians(crit["crash_tilt_deg"])), crit["crash_touchdown_speed_m_s"]])
