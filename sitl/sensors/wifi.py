@@ -14,6 +14,11 @@ import numpy as np
 
 __all__ = ["WifiLink"]
 
+#: a packet held back one period is also held this much longer, so that it arrives after a
+#: successor offered exactly one period later with the same delay instead of tying with it (ties
+#: leave in the order offered, and rounding of ``t + latency + period`` goes either way), s
+_AFTER = 1e-9
+
 
 class WifiLink:
     """Parameters: the validated ``wifi`` section, the packet rate (Hz), an RNG."""
@@ -47,7 +52,7 @@ class WifiLink:
             return
         delay = c["latency_s"] + (r.exponential(c["jitter_s"]) if c["jitter_s"] > 0.0 else 0.0)
         if c["reorder"] > 0.0 and r.random() < c["reorder"]:
-            delay += self.period
+            delay += self.period + _AFTER
         self._n += 1
         heapq.heappush(self._queue, (t_s + delay, self._n, item))
 
