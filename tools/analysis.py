@@ -129,14 +129,14 @@ def _intervals(off: np.ndarray, t: np.ndarray, dt: float, merge_s: float = MERGE
 
 def _after_first_entry(s: np.ndarray, band: np.ndarray) -> np.ndarray:
     """Mask of the samples from the first one inside the band or at a sign change (the start of
-    ``tools.metrics.sliding_lost_time``)."""
+    ``tools.metrics.sliding_lost_time``); all of them if ``s`` never gets there (that metric then
+    counts the whole record as off the band)."""
     inside = np.abs(s) <= band
     crossed = np.zeros_like(inside)
     crossed[1:] = np.signbit(s[1:]) != np.signbit(s[:-1])
     hit = np.flatnonzero(inside | crossed)
     m = np.zeros(s.shape, dtype=bool)
-    if hit.size:
-        m[hit[0]:] = True
+    m[hit[0] if hit.size else 0:] = True
     return m
 
 
