@@ -57,7 +57,8 @@ def evaluate_claims(results: list[dict], thr: float) -> list[dict]:
     """The paper's Sec. 4 statements next to what was measured.
 
     Returns a list of ``{"paper", "measured", "reproduced"}`` with ``reproduced`` one of
-    ``"yes"``, ``"no"``, ``"n/a"`` (the measurement cannot speak to the claim).
+    ``"yes"``, ``"no"``, ``"n/a"`` (the measurement cannot speak to the claim, or a run it needs
+    is not in the study).
     """
     claims = []
     indi = [_find(results, s, "indi-smc", INDI_KS) for s in PAPER_NDI_KS]
@@ -67,20 +68,20 @@ def evaluate_claims(results: list[dict], thr: float) -> list[dict]:
         "paper": "INDI-SMC/SMDO with fixed K_s = diag(2, 2, 0.5, 1) keeps all sliding variables on their "
                  "surfaces in all three cases",
         "measured": measured or "not run",
-        "reproduced": _yes(all(m is not None and _held(m, "sliding_lost_s", thr) for m in indi))})
+        "reproduced": "n/a" if None in indi else _yes(all(_held(m, "sliding_lost_s", thr) for m in indi))})
     m = _find(results, "sim_fault50", "ndi-smc", INDI_KS)
     claims.append({
         "paper": "NDI-SMC/SMDO with the same K_s does not keep sliding after the 50 % fault",
         "measured": (f"post-fault lost {_fmt(m['sliding_lost_post_fault_s'], 2)} s"
                      + (f", crashed ({m['crash_reason']})" if m["crashed"] else "")) if m else "not run",
-        "reproduced": _yes(m is not None and not _held(m, "sliding_lost_post_fault_s", thr))})
+        "reproduced": "n/a" if m is None else _yes(not _held(m, "sliding_lost_post_fault_s", thr))})
     for s, ks in PAPER_NDI_KS.items():
         m = _find(results, s, "ndi-smc", ks)
         claims.append({
             "paper": f"NDI-SMC/SMDO keeps sliding in {s} with K_s = diag{ks}",
             "measured": (f"lost {_fmt(m['sliding_lost_s'], 2)} s, max|nu_eq| {_fmt(m['max_abs_nu_eq'])}"
                          + (f", crashed ({m['crash_reason']})" if m["crashed"] else "")) if m else "not run",
-            "reproduced": _yes(m is not None and _held(m, "sliding_lost_s", thr))})
+            "reproduced": "n/a" if m is None else _yes(_held(m, "sliding_lost_s", thr))})
     ndi = _find(results, "sim_fault50", "ndi-smc", PAPER_NDI_KS["sim_fault50"])
     ind = indi[2]
     if ndi and ind:
