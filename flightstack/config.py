@@ -20,6 +20,13 @@ class Scenario:
     airframe: dict
 
     @property
+    def plant_steps_per_tick(self) -> int:
+        """RK4 steps of the plant per control tick: ``plant_rate_hz / control_rate_hz``, an
+        integer (:func:`load_scenario` refuses any other ratio)."""
+        sc = self.data["scenario"]
+        return int(round(sc["plant_rate_hz"] / sc["control_rate_hz"]))
+
+    @property
     def fault_time_s(self) -> float | None:
         """Start of the post-fault window: the metrics override, else the first fault."""
         m = self.data["metrics"]["post_fault_from_s"]

@@ -132,7 +132,7 @@ class PlantProcess:
         self.sensors = load_sensors(sensors or self.sc.data["sensors"])
         d = self.sc.data["scenario"]
         self.rate = d["control_rate_hz"]
-        self.n_sub = int(round(d["plant_rate_hz"] / self.rate))
+        self.n_sub = self.sc.plant_steps_per_tick
         self.dt = 1.0 / self.rate
         self.dt_plant = self.dt / self.n_sub
         self.n_ticks = int(round(d["duration_s"] * self.rate))

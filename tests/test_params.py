@@ -265,13 +265,18 @@ def test_scenario_file_refused(tmp_path, mutate, key, fragment, got):
     _assert_refused(ei.value, p, key, fragment, got)
 
 
-@pytest.mark.parametrize("control, plant", [(500.0, 2000.0), (500.0, 1000.0), (250.0, 5000.0), (512.0, 2048.0)])
-def test_scenario_integer_rate_ratio_accepted(tmp_path, control, plant):
+@pytest.mark.parametrize("control, plant, steps", [(500.0, 2000.0, 4), (500.0, 1000.0, 2), (250.0, 5000.0, 20),
+                                                   (512.0, 2048.0, 4), (1000.0, 1000.0, 1)])
+def test_scenario_integer_rate_ratio_accepted(tmp_path, control, plant, steps):
+    """An integer ratio is accepted, the rates kept as given, and the runner integrates that
+    many RK4 steps per control tick (``Scenario.plant_steps_per_tick``, used by ``sitl.fly`` and
+    the plant process)."""
     p = _mutated(tmp_path, GOOD_SCENARIO,
                  lambda d: d["scenario"].update(control_rate_hz=control, plant_rate_hz=plant), "ok.yaml")
     sc = load_scenario(p)
-    ratio = sc.data["scenario"]["plant_rate_hz"] / sc.data["scenario"]["control_rate_hz"]
-    assert ratio == round(ratio) and ratio >= 1
+    assert (sc.data["scenario"]["control_rate_hz"], sc.data["scenario"]["plant_rate_hz"]) == (control, plant)
+    n = sc.plant_steps_per_tick
+    assert type(n) is int and n == steps
 
 
 def _airframe_fixed(d):
