@@ -66,10 +66,18 @@ def test_deterministic():
 
 def test_fault_lowers_rotor3_effectiveness_and_raises_its_speed():
     """After rotor 3 loses half its effectiveness, the controller must spin it faster to trim
-    (paper Sec. 4.1: "w_3 increases after t = 5 s")."""
-    sc = _short("sim_fault50", 7.0)
-    h = fly(sc, load_controller("indi_smc"))
+    (paper Sec. 4.1: "w_3 increases after t = 5 s"), and INDI-SMC/SMDO flies the whole of
+    sim_fault50 (README, Results: not crashed) with the attitude bounded: tracking error within
+    25 deg in roll and pitch (19 and 14 deg measured, in the doublets right after the fault;
+    crash at 80 deg tilt), 5 deg in yaw, height within 5 cm of 1 m from 3 s."""
+    h = fly(load_scenario("sim_fault50"), load_controller("indi_smc"))
     t = h.t
+    assert not h.meta["crashed"] and h.meta["crash_reason"] == ""
+    assert t[-1] == pytest.approx(12.0 - 1.0 / 500)                     # flown to the end
+    err = np.rad2deg(h["euler_c_rad"] - h["euler_rad"])
+    err[:, 2] = (err[:, 2] + 180.0) % 360.0 - 180.0
+    assert np.all(np.abs(err[t >= 1.0]).max(axis=0) < [25.0, 25.0, 5.0])
+    assert np.max(np.abs(-h["position_ned_m"][t >= 3.0, 2] - 1.0)) < 0.05
     assert np.all(h["effectiveness"][t < 5.0] == 1.0)
     assert np.all(h["effectiveness"][t >= 5.0, 2] == 0.5)
     w3_before = h["rotor_speed_rad_s"][(t > 4.5) & (t < 5.0), 2].mean()
