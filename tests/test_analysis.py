@@ -439,10 +439,20 @@ def test_ground_station_tlog_with_fcs_below_the_loop_rate(gcs_flight, tmp_path, 
     assert abs(m["fcs_record_rate_hz"] - 64.0) < 1.0 and m["control_rate_hz"] == 512.0
     assert "per_tick_fcs" in m["missing_signals"] and "nu_eq" not in m["missing_signals"]
     assert m["chattering"]["nu_eq"] is None and m["height_rms_error_m"] is not None
-    # the 64 Hz records are a subset of the stack's ticks: their largest |nu_eq| cannot exceed the stack's
+    # the 64 Hz records are a subset of the stack's ticks: their largest |nu_eq| cannot exceed the stack's,
+    # and it is the largest over the stack's ticks at the recorded stamps (the same float32 values)
     h = read_stack_tlog(gcs_flight["stack_tlog"])
     full = np.abs(h["nu_eq"][h.t >= 1.0]).max(axis=0)
     assert np.all(np.asarray(m["max_abs_nu_eq"]) <= full + 1e-12)
+    from tools.flightlog import load_flight
+    rec = load_flight(gcs_flight["gcs_fcs_tlog"])["nu_eq"]
+    rows = np.searchsorted(h.t, rec.t_s)
+    assert np.all(rows < h.t.size) and np.array_equal(h.t[rows], rec.t_s)         # every record is a tick
+    np.testing.assert_array_equal(h["nu_eq"][rows], rec.values)
+    at_stamps = np.abs(h["nu_eq"][rows][rec.t_s >= 1.0]).max(axis=0)
+    np.testing.assert_allclose(m["max_abs_nu_eq"], at_stamps, rtol=0, atol=1e-12)
+    # nu_eq is a low-pass (tau >= 0.1 s) of K_s sign(s): sampled at 64 Hz its peaks are not missed
+    assert np.all(at_stamps >= 0.5 * full) and np.all(full > 0)
     js = tmp_path / "g.json"
     rc, _, _ = _fsa(["gains", gcs_flight["gcs_fcs_tlog"], "--json", js], capsys)
     adv = json.loads(js.read_text())
