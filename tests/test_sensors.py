@@ -200,7 +200,7 @@ def _runs(mask: np.ndarray) -> np.ndarray:
 def test_wifi_independent_loss_fraction(p):
     """Independent loss only: the lost fraction is ``loss`` (the flight's 2 %, and 30 %), and a
     loss is as likely after a loss as after a delivery (no clustering). n = 2e5 packets: 4 SE is
-    6 % of 2 % (1.6 % of 30 %); 4 SE of the conditional fraction is 45 % of 2 % (4 % of 30 %)."""
+    6 % of 2 % (1.4 % of 30 %); 4 SE of the conditional fraction is 45 % of 2 % (2.5 % of 30 %)."""
     n = 200_000
     delivered, link = _offer({**IDEAL_WIFI, "loss": p}, n, seed=21)
     lost = _lost_mask(delivered, n)
@@ -215,8 +215,8 @@ def test_wifi_gilbert_elliott_bursts(burst_s, gap_s):
     """Bursts only (no independent loss): a run of lost packets lasts ``burst_mean_s`` on
     average (the flight's 50 ms = 6 packets, and 200 ms), a run of delivered packets
     ``burst_gap_mean_s``, and the lost fraction is burst / (burst + gap). Both runs are
-    geometric; n = 4e5 packets, about 6000 and 2800 bursts: 4 SE of the mean burst is 4-5 %, of
-    the mean gap 7-8 %, of the fraction (renewal-reward variance) 6-7 %. (The flight's own gap,
+    geometric; n = 4e5 packets, about 6000 and 2800 bursts: 4 SE of the mean burst is 5-7 %, of
+    the mean gap 5-8 %, of the fraction (renewal-reward variance) 6-9 %. (The flight's own gap,
     10 s, gives only about 1 burst per 1200 packets: shortened here to have many.)"""
     n = 400_000
     delivered, link = _offer({**IDEAL_WIFI, "burst_mean_s": burst_s, "burst_gap_mean_s": gap_s}, n, seed=22)
@@ -289,7 +289,7 @@ def test_wifi_reordering_when_allowed(reorder, jitter):
     (which alone reorders), the fraction of packets delivered after their successor is the
     model's (:func:`_out_of_order_rate`: r (1 - r) without jitter; 3.1 % from the flight's
     3 ms jitter alone at 120 Hz). n = 1e5; neighbouring pairs share a packet, which here makes
-    the count's variance smaller than the binomial one used for the 4-SE tolerance (6-20 %)."""
+    the count's variance smaller than the binomial one used for the 4-SE tolerance (3-13 %)."""
     n = 100_000
     delivered, _ = _offer({**IDEAL_WIFI, "reorder": reorder, "jitter_s": jitter}, n, seed=24)
     assert delivered.size == n
