@@ -13,7 +13,7 @@ from scipy.optimize import brentq
 from flightstack.control.model import effectiveness_matrix
 from sitl.aero import aero_loads, rotor_coefficients, thrust_coefficient_regressor
 from sitl.rotors import effectiveness_at
-from sitl.vehicle import (OUT_SIZE, OUT_SPECIFIC_FORCE, OUT_TOUCHDOWN_SPEED, STATE_SIZE, advance,
+from sitl.vehicle import (OUT_SIZE, OUT_SPECIFIC_FORCE, OUT_TOUCHDOWN_SPEED, advance,
                           derivative, euler_to_quat, initial_state, quat_to_dcm, quat_to_euler)
 
 ONES = np.ones(4)
