@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import gc
 import json
-import math
 import signal
 import sys
 import time
@@ -31,6 +30,7 @@ from numba import njit
 from flightstack.config import load_controller, load_scenario, load_stack
 from flightstack.control.model import build_controller_params
 from flightstack.control.setpoints import setpoints_on_grid
+from flightstack.frames import RPM_TO_RAD_S
 from flightstack.estimation.ins import Ins, fill_measurement
 from flightstack.jit import bound_kernel
 from flightstack.mavlink.codec import Signing, load_signing_key
@@ -50,7 +50,6 @@ from flightstack.control.controller import MEAS_SIZE, OUTPUT_FIELDS, FlightContr
 
 __all__ = ["FlightStack", "main"]
 
-RPM_TO_RAD_S = 2.0 * math.pi / 60.0
 LOG_EPOCH_UNIX_S = 1.7e9          # lockstep tlog stamps: this epoch + simulated time
 _ACTUATORS = wire.layout(mavlink.MAVLink_hil_actuator_controls_message)
 _ACTUATORS_TABLE, _ACTUATORS_SIZE, _ACTUATORS_ID, _ACTUATORS_EXTRA = (_ACTUATORS.table, _ACTUATORS.size,

@@ -20,7 +20,8 @@ from flightstack.control.controller import MEAS_SIZE, OUTPUT_FIELDS, OUTPUT_SIZE
 from tools.history import History
 
 from sitl.rotors import effectiveness_at
-from sitl.vehicle import OUT_SIZE, advance, build_plant_params, hover_trim_speeds, initial_state, quat_to_euler
+from flightstack.frames import quat_to_euler
+from sitl.vehicle import OUT_SIZE, advance, build_plant_params, hover_trim_speeds, initial_state
 from sitl.wind import wind_on_grid
 
 __all__ = ["Scenario", "load_scenario", "load_controller", "fly", "LOG_COLUMNS"]

@@ -47,7 +47,8 @@ from sitl.sensors.esc import Esc
 from sitl.sensors.imu import Imu
 from sitl.sensors.mocap import Mocap
 from sitl.sensors.wifi import WifiLink
-from sitl.vehicle import OUT_SIZE, advance, build_plant_params, quat_to_euler
+from flightstack.frames import quat_to_euler
+from sitl.vehicle import OUT_SIZE, advance, build_plant_params
 from sitl.wind import wind_on_grid
 
 __all__ = ["PlantProcess", "main"]

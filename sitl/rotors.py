@@ -9,9 +9,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["RPM_TO_RAD_S", "rotor_acceleration", "effectiveness_at"]
-
-RPM_TO_RAD_S = 2.0 * np.pi / 60.0
+__all__ = ["rotor_acceleration", "effectiveness_at"]
 
 
 @njit(cache=True, error_model="numpy")

@@ -34,13 +34,13 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from flightstack.control.outer import euler_to_quat
+from flightstack.frames import RPM_TO_RAD_S, euler_to_quat, quat_to_dcm, quat_to_euler
 
 from sitl.aero import AeroParams, aero_loads, build_aero_params
-from sitl.rotors import RPM_TO_RAD_S, rotor_acceleration
+from sitl.rotors import rotor_acceleration
 
 __all__ = ["PlantParams", "build_plant_params", "STATE_SIZE", "initial_state", "derivative",
-           "advance", "hover_trim_speeds", "quat_to_dcm", "quat_to_euler", "euler_to_quat", "OUT_SIZE",
+           "advance", "hover_trim_speeds", "OUT_SIZE",
            "OUT_OMEGA_DOT", "OUT_SPECIFIC_FORCE", "OUT_TOUCHDOWN_SPEED", "OUT_THRUST"]
 
 STATE_SIZE = 18
@@ -100,31 +100,6 @@ def initial_state(params: PlantParams, yaw_rad: float = 0.0, on_ground: bool = T
     x[13:17] = params.w_min if rotor_speed_rad_s is None else rotor_speed_rad_s
     x[17] = 1.0 if on_ground else 0.0
     return x
-
-
-@njit(cache=True, error_model="numpy")
-def quat_to_dcm(q, R):
-    """Fill R (3, 3), body -> NED, from the unit quaternion q = (w, x, y, z)."""
-    w, x, y, z = q[0], q[1], q[2], q[3]
-    R[0, 0] = 1 - 2 * (y * y + z * z)
-    R[0, 1] = 2 * (x * y - w * z)
-    R[0, 2] = 2 * (x * z + w * y)
-    R[1, 0] = 2 * (x * y + w * z)
-    R[1, 1] = 1 - 2 * (x * x + z * z)
-    R[1, 2] = 2 * (y * z - w * x)
-    R[2, 0] = 2 * (x * z - w * y)
-    R[2, 1] = 2 * (y * z + w * x)
-    R[2, 2] = 1 - 2 * (x * x + y * y)
-
-
-@njit(cache=True, error_model="numpy")
-def quat_to_euler(q, out):
-    """Fill out (3,) with ZYX Euler angles (phi, theta, psi), rad, from q = (w, x, y, z)."""
-    w, x, y, z = q[0], q[1], q[2], q[3]
-    out[0] = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    s = 2 * (w * y - z * x)
-    out[1] = math.asin(min(1.0, max(-1.0, s)))
-    out[2] = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
 
 
 @njit(cache=True, error_model="numpy")
@@ -209,8 +184,9 @@ def derivative(x, w_cmd, wind_ned, effectiveness, P, dx, thrusts, scratch):
 @njit(cache=True, error_model="numpy")
 def _hold_on_ground(x):
     """Stop the rigid body on the ground, level at its heading."""
-    qw, qx, qy, qz = x[6], x[7], x[8], x[9]
-    psi = math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
+    e = np.empty(3)
+    quat_to_euler(x[6:10], e)
+    psi = e[2]
     x[2] = 0.0
     x[3:6] = 0.0
     x[6] = math.cos(psi / 2)

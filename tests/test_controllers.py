@@ -15,7 +15,8 @@ import scipy.integrate
 import scipy.signal
 
 from flightstack.control.allocation import allocate
-from flightstack.control.model import (LAW_INDI, LAW_INDI_SMC, LAW_NDI_SMC, RPM_TO_RAD_S,
+from flightstack.frames import RPM_TO_RAD_S
+from flightstack.control.model import (LAW_INDI, LAW_INDI_SMC, LAW_NDI_SMC,
                                        build_controller_params, effectiveness_matrix, f_bar)
 from flightstack.control.outer import (attitude_rate_command, euler_rates_to_body_rates,
                                        height_thrust_command, wrap_pi)

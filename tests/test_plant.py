@@ -13,8 +13,9 @@ from scipy.optimize import brentq
 from flightstack.control.model import effectiveness_matrix
 from sitl.aero import aero_loads, rotor_coefficients, thrust_coefficient_regressor
 from sitl.rotors import effectiveness_at
+from flightstack.frames import euler_to_quat, quat_to_dcm, quat_to_euler
 from sitl.vehicle import (OUT_SIZE, OUT_SPECIFIC_FORCE, OUT_TOUCHDOWN_SPEED, advance,
-                          derivative, euler_to_quat, initial_state, quat_to_dcm, quat_to_euler)
+                          derivative, initial_state)
 
 ONES = np.ones(4)
 ZERO3 = np.zeros(3)

@@ -23,6 +23,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from scipy.signal import welch  # noqa: E402
 
+from flightstack.frames import RAD_S_TO_RPM  # noqa: E402
 from tools.metrics import FROM_S, sliding_band  # noqa: E402
 
 __all__ = ["write_analysis_figures", "FIGURE_NAMES", "envelope", "psd", "MAX_POINTS", "PSD_SEGMENT"]
@@ -31,7 +32,6 @@ FIGURE_NAMES = ("tracking.png", "sliding.png", "nu_eq.png", "rotors.png", "psd.p
 MAX_POINTS = 4000
 PSD_SEGMENT = 1024            #: Welch segment length, samples (2 s at 512 Hz)
 _CH = (r"$p$", r"$q$", r"$r$", r"$T/m$")
-_RAD_S_TO_RPM = 60.0 / (2.0 * np.pi)
 
 
 def envelope(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS):
@@ -205,14 +205,14 @@ def write_analysis_figures(logs: list, out_dir, title: str = "") -> tuple[list, 
             if lg.has("w_cmd"):
                 w = lg["w_cmd"]
                 for i in range(4):
-                    _plot(axes[i], w.t_s, w.values[:, i] * _RAD_S_TO_RPM, color=c, lw=0.5, alpha=0.45,
+                    _plot(axes[i], w.t_s, w.values[:, i] * RAD_S_TO_RPM, color=c, lw=0.5, alpha=0.45,
                           label=("command" if not multi else None) if i == 0 else None)
             if lg.has("rotor_speed_rad_s"):
                 w = lg["rotor_speed_rad_s"]
                 for i in range(4):
-                    _plot(axes[i], w.t_s, w.values[:, i] * _RAD_S_TO_RPM, color=c, lw=0.9,
+                    _plot(axes[i], w.t_s, w.values[:, i] * RAD_S_TO_RPM, color=c, lw=0.9,
                           label=(lg.label if multi else "measured (ESC)") if i == 0 else None)
-        lo, hi = np.asarray(logs[0].meta["rotor_limits_rad_s"]) * _RAD_S_TO_RPM
+        lo, hi = np.asarray(logs[0].meta["rotor_limits_rad_s"]) * RAD_S_TO_RPM
         for i in range(4):
             axes[i].axhline(lo, color="r", lw=0.6, ls=":")
             axes[i].axhline(hi, color="r", lw=0.6, ls=":")

@@ -18,13 +18,13 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from flightstack.frames import RAD_S_TO_RPM
 from tools.history import History  # noqa: E402
 
 __all__ = ["write_figures", "FIGURES"]
 
 FIGURES = ("tracking.png", "sliding.png", "nu_eq.png", "rotors.png")
 _CH = (r"$p$", r"$q$", r"$r$", r"$T/m$")
-RAD_S_TO_RPM = 60.0 / (2.0 * np.pi)
 
 
 def _mark_fault(ax, hists):

@@ -43,16 +43,16 @@ from pathlib import Path
 
 import numpy as np
 
+from flightstack.frames import RPM_TO_RAD_S, quat_to_euler_array
 from flightstack.mavlink.messages import DEBUG_LAYOUT, DEBUG_NAME, END_OF_FLIGHT, latlon_to_ned
 from flightstack.modes import MODE_NAMES
 
 from flightstack.mavlink.tlog import MessageArrays, TlogData, read_tlog
 
-__all__ = ["Signal", "FlightLog", "load_flight", "ANALYSIS_TYPES", "CHANNELS", "RPM_TO_RAD_S", "quat_to_euler_rad",
+__all__ = ["Signal", "FlightLog", "load_flight", "ANALYSIS_TYPES", "CHANNELS", 
            "latlon_to_ned_arrays", "statustexts", "fcs_records", "fcs_columns", "truth_values", "truth_at"]
 
 CHANNELS = ("p", "q", "r", "T")
-RPM_TO_RAD_S = 2.0 * math.pi / 60.0
 _CTRL_TYPES = {0: "ndi-smc", 1: "indi-smc", 2: "indi"}      # CTRL_TYPE parameter (flightstack.control.model)
 _KS_NAMES = ("KS_P", "KS_Q", "KS_R", "KS_T")
 _MAV_TYPE_GCS = 6
@@ -118,18 +118,6 @@ class FlightLog:
     @property
     def label(self) -> str:
         return self.meta.get("label") or self.path.stem
-
-
-def quat_to_euler_rad(q: np.ndarray) -> np.ndarray:
-    """(n, 3) ZYX Euler angles (phi, theta, psi), rad, of (n, 4) quaternions (w, x, y, z); the
-    formulas of ``sitl.vehicle.quat_to_euler``."""
-    q = np.asarray(q, dtype=np.float64)
-    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    out = np.empty((q.shape[0], 3))
-    out[:, 0] = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    out[:, 1] = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
-    out[:, 2] = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return out
 
 
 def _text(raw) -> str:
@@ -266,7 +254,7 @@ def truth_values(rec: np.ndarray) -> dict:
     ``velocity_ned_m_s``; (n, 3) float64 each."""
     x, y = latlon_to_ned_arrays(rec["lat"], rec["lon"])
     return {
-        "euler_rad": quat_to_euler_rad(rec["attitude_quaternion"]),
+        "euler_rad": quat_to_euler_array(rec["attitude_quaternion"]),
         "rates_rad_s": np.column_stack([rec["rollspeed"], rec["pitchspeed"], rec["yawspeed"]]).astype(np.float64),
         "position_ned_m": np.column_stack([x, y, -rec["alt"].astype(np.float64) * 1e-3]),
         "velocity_ned_m_s": np.column_stack([rec["vx"], rec["vy"], rec["vz"]]).astype(np.float64) * 0.01,
@@ -376,7 +364,7 @@ def _ground_station_signals(log: FlightLog) -> None:
                                             "ATTITUDE rates (the stack's estimate)")
     tgt = _from_vehicle(tl, "ATTITUDE_TARGET", sysid)
     if tgt is not None:
-        log.signals["euler_c_rad"] = Signal(tgt.t_s, quat_to_euler_rad(tgt["q"]), "ATTITUDE_TARGET q (attitude command)")
+        log.signals["euler_c_rad"] = Signal(tgt.t_s, quat_to_euler_array(tgt["q"]), "ATTITUDE_TARGET q (attitude command)")
         log.signals["omega_c"] = Signal(tgt.t_s, np.column_stack([tgt["body_roll_rate"], tgt["body_pitch_rate"],
                                                                   tgt["body_yaw_rate"]]).astype(np.float64),
                                         "ATTITUDE_TARGET body rates (rate command)")

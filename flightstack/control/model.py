@@ -19,13 +19,13 @@ import numpy as np
 from numba import njit
 
 from flightstack.estimation.washout import butterworth2_coefficients
+from flightstack.frames import RPM_TO_RAD_S
 
 __all__ = ["LAW_NDI_SMC", "LAW_INDI_SMC", "LAW_INDI", "LAW_CODES", "ControllerParams",
            "effectiveness_matrix", "build_controller_params", "f_bar"]
 
 LAW_NDI_SMC, LAW_INDI_SMC, LAW_INDI = 0, 1, 2
 LAW_CODES = {"ndi-smc": LAW_NDI_SMC, "indi-smc": LAW_INDI_SMC, "indi": LAW_INDI}
-RPM_TO_RAD_S = 2.0 * np.pi / 60.0
 
 
 class ControllerParams(NamedTuple):

@@ -17,10 +17,9 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
 
-__all__ = ["euler_to_quat", "wrap_pi", "euler_rates_to_body_rates", "attitude_rate_command", "height_thrust_command",
+__all__ = ["wrap_pi", "euler_rates_to_body_rates", "attitude_rate_command", "height_thrust_command",
            "position_tilt_command"]
 
 
@@ -83,12 +82,3 @@ def position_tilt_command(p, v, p_c, v_c, a_ff, psi, k_p, k_d, max_speed, max_ti
     theta_c = min(max(-math.atan(a_fwd / g), -max_tilt), max_tilt)
     phi_c = min(max(math.atan(a_right * math.cos(theta_c) / g), -max_tilt), max_tilt)
     return phi_c, theta_c
-
-
-def euler_to_quat(phi: float, theta: float, psi: float) -> np.ndarray:
-    """Unit quaternion (w, x, y, z) body -> NED of ZYX Euler angles, rad."""
-    cr, sr = math.cos(phi / 2), math.sin(phi / 2)
-    cp, sp = math.cos(theta / 2), math.sin(theta / 2)
-    cy, sy = math.cos(psi / 2), math.sin(psi / 2)
-    return np.array([cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-                     cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy])

@@ -23,42 +23,17 @@ import math
 import numpy as np
 from numba import njit
 
+from flightstack.frames import quat_multiply, quat_to_euler, rotation_vector_to_quat
 from flightstack.jit import bound_kernel
 
 __all__ = ["Ins", "fill_measurement"]
 
 
 @njit(cache=True)
-def _qmul(a, b, out):
-    out[0] = a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3]
-    out[1] = a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2]
-    out[2] = a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1]
-    out[3] = a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0]
-
-
-@njit(cache=True)
-def _rotvec_quat(rx, ry, rz, out):
-    ang = math.sqrt(rx * rx + ry * ry + rz * rz)
-    if ang < 1e-12:
-        out[0] = 1.0
-        out[1] = 0.5 * rx
-        out[2] = 0.5 * ry
-        out[3] = 0.5 * rz
-    else:
-        s = math.sin(0.5 * ang) / ang
-        out[0] = math.cos(0.5 * ang)
-        out[1] = rx * s
-        out[2] = ry * s
-        out[3] = rz * s
-    n = math.sqrt(out[0] ** 2 + out[1] ** 2 + out[2] ** 2 + out[3] ** 2)
-    out[:] /= n
-
-
-@njit(cache=True)
 def _propagate(q, p, v, bg, gyro, accel, dt, g):
     """One tick of strapdown integration (in place)."""
     dq = np.empty(4)
-    _rotvec_quat((gyro[0] - bg[0]) * dt, (gyro[1] - bg[1]) * dt, (gyro[2] - bg[2]) * dt, dq)
+    rotation_vector_to_quat((gyro[0] - bg[0]) * dt, (gyro[1] - bg[1]) * dt, (gyro[2] - bg[2]) * dt, dq)
     w, x, y, z = q[0], q[1], q[2], q[3]
     # specific force to NED with the attitude at the start of the tick
     fx, fy, fz = accel[0], accel[1], accel[2]
@@ -72,7 +47,7 @@ def _propagate(q, p, v, bg, gyro, accel, dt, g):
     v[1] += ay * dt
     v[2] += az * dt
     qn = np.empty(4)
-    _qmul(q, dq, qn)
+    quat_multiply(q, dq, qn)
     q[:] = qn
 
 
@@ -104,7 +79,7 @@ def _correct(hq, hp, hv, ht, j_from, n_hist, head, q, p, v, bg, t_now, q_m, p_m,
     qj = hq[j_from]
     qc = np.array([qj[0], -qj[1], -qj[2], -qj[3]])
     e = np.empty(4)
-    _qmul(q_m, qc, e)
+    quat_multiply(q_m, qc, e)
     if e[0] < 0.0:
         e[:] = -e
     sa = math.sqrt(e[1] ** 2 + e[2] ** 2 + e[3] ** 2)
@@ -113,7 +88,7 @@ def _correct(hq, hp, hv, ht, j_from, n_hist, head, q, p, v, bg, t_now, q_m, p_m,
     rx, ry, rz = e[1] * scale, e[2] * scale, e[3] * scale
     ka = 1.0 if first else k_att
     corr = np.empty(4)
-    _rotvec_quat(ka * rx, ka * ry, ka * rz, corr)
+    rotation_vector_to_quat(ka * rx, ka * ry, ka * rz, corr)
     tmp = np.empty(4)
     ep = p_m - hp[j_from]
     kp = 1.0 if first else k_p
@@ -123,13 +98,13 @@ def _correct(hq, hp, hv, ht, j_from, n_hist, head, q, p, v, bg, t_now, q_m, p_m,
     n = (head - j_from) % n_hist
     for s in range(n + 1):
         i = (j_from + s) % n_hist
-        _qmul(corr, hq[i], tmp)
+        quat_multiply(corr, hq[i], tmp)
         hq[i] = tmp
         dt = ht[i] - tj
         for a in range(3):
             hp[i, a] += kp * ep[a] + kv * ep[a] * dt
             hv[i, a] += kv * ep[a]
-    _qmul(corr, q, tmp)
+    quat_multiply(corr, q, tmp)
     q[:] = tmp
     dtn = t_now - tj
     for a in range(3):
@@ -220,9 +195,7 @@ def fill_measurement(q, p, v, gyro, gyro_bias, accel, rotor_speeds, meas):
     meas[0] = gyro[0] - gyro_bias[0]
     meas[1] = gyro[1] - gyro_bias[1]
     meas[2] = gyro[2] - gyro_bias[2]
-    meas[3] = math.atan2(2 * (q[0] * q[1] + q[2] * q[3]), 1 - 2 * (q[1] ** 2 + q[2] ** 2))
-    meas[4] = math.asin(max(-1.0, min(1.0, 2 * (q[0] * q[2] - q[3] * q[1]))))
-    meas[5] = math.atan2(2 * (q[0] * q[3] + q[1] * q[2]), 1 - 2 * (q[2] ** 2 + q[3] ** 2))
+    quat_to_euler(q, meas[3:6])
     meas[6] = -p[2]
     meas[7] = -v[2]
     meas[8] = -accel[2]

@@ -31,7 +31,7 @@ import struct
 
 import numpy as np
 
-from flightstack.control.outer import euler_to_quat
+from flightstack.frames import euler_to_quat, quat_to_euler
 from flightstack.modes import FORCE_DISARM
 from flightstack.mavlink.codec import Signing
 from flightstack.mavlink.udp import MavUdp, mavlink
@@ -278,10 +278,8 @@ class GroundStationLink:
                     or abs(math.sqrt(sum(c * c for c in m.q)) - 1.0) > 0.01:
                 self.setpoints_refused += 1                   # needs a finite unit quaternion
                 return
-            w, x, y, z = m.q
-            euler = (math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y)),
-                     math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x)))),
-                     math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+            euler = np.empty(3)
+            quat_to_euler(np.array(m.q, dtype=float), euler)
             climb = 0.0 if not use_thrust else \
                 (min(max(m.thrust, 0.0), 1.0) - 0.5) * 2.0 * self.stack.cfg["position_control"]["max_climb_m_s"]
             modes.attitude_target(euler, climb)
