@@ -30,7 +30,8 @@ import numpy as np
 from flightstack.mavlink.codec import Codec
 from flightstack.mavlink.tlog import TlogWriter
 from flightstack.mavlink.udp import mavlink
-from flightstack.mavlink.messages import DEBUG_LAYOUT, DEBUG_NAME, END_OF_FLIGHT, ned_to_latlon
+from flightstack.mavlink.fcs import DEBUG_LAYOUT, DEBUG_NAME
+from flightstack.mavlink.messages import END_OF_FLIGHT, ned_to_latlon
 
 RATE_HZ = 512.0
 EPOCH_US = 1_700_000_000_000_000

@@ -17,9 +17,7 @@ safe state.
 from __future__ import annotations
 
 import argparse
-import gc
 import json
-import signal
 import sys
 import time
 from pathlib import Path
@@ -36,11 +34,12 @@ from flightstack.jit import bound_kernel
 from flightstack.mavlink.codec import Signing, load_signing_key
 from flightstack.mavlink.tlog import TlogWriter
 from flightstack.mavlink.udp import MavUdp, mavlink
-from flightstack.runtime import parse_address, start_or_report, write_text_atomic
+from flightstack.runtime import LOG_EPOCH_UNIX_S, loop_process, parse_address, start_or_report, write_text_atomic
 from flightstack.gcs.parameters import ParameterTable
 from flightstack.mavlink import wire
 from flightstack.mavlink.wire import encode_into
-from flightstack.mavlink.messages import (DEBUG_LAYOUT, DEBUG_NAME, END_OF_FLIGHT, controls_from_speeds,
+from flightstack.mavlink.fcs import DEBUG_LAYOUT, DEBUG_NAME
+from flightstack.mavlink.messages import (END_OF_FLIGHT, controls_from_speeds,
                                         IMU_REFUSED, imu_from_hil_sensor, pose_from_att_pos_mocap,
                                         statustext_messages)
 from flightstack.loop import LockstepClock, PeriodMeter, Scheduler, WallClock, pin_to_cpu
@@ -50,7 +49,6 @@ from flightstack.control.controller import MEAS_SIZE, OUTPUT_FIELDS, FlightContr
 
 __all__ = ["FlightStack", "main"]
 
-LOG_EPOCH_UNIX_S = 1.7e9          # lockstep tlog stamps: this epoch + simulated time
 _ACTUATORS = wire.layout(mavlink.MAVLink_hil_actuator_controls_message)
 _ACTUATORS_TABLE, _ACTUATORS_SIZE, _ACTUATORS_ID, _ACTUATORS_EXTRA = (_ACTUATORS.table, _ACTUATORS.size,
                                                                       _ACTUATORS.msg_id, _ACTUATORS.crc_extra)
@@ -406,28 +404,23 @@ class FlightStack:
         self.link.log_packet(self.link.log_codec.encode_array(_DEBUG, self._debug_values))
 
     # ---------------------------------------------------------------- loops
+    def _stop(self, signal_name: str) -> None:
+        self.running = False
+        self.stop_reason = f"signal {signal_name}"
+
     def run(self) -> int:
         """Fly until the plant ends the flight, goes silent, or a signal arrives. Returns 0/1."""
-        def stop(signum, frame):
-            self.running = False
-            self.stop_reason = f"signal {signal.Signals(signum).name}"
-        old = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
-        try:
-            gc.collect()
-            gc.freeze()                                # no collector pauses in the loop: the loop
-            gc.disable()                               # makes no reference cycles (refcounting frees)
-            for i in range(len(self.param_table)):    # the parameters in force open the log
-                self.link.log_only(self.param_table.value_message(i))
-            self.link.send(self._heartbeat())          # the stack speaks first
-            if self.realtime:
-                self._run_realtime()
-            else:
-                self._run_lockstep()
-        finally:
-            gc.enable()
-            self._finish()                             # logs first, then the default handlers
-            for s, h in old.items():
-                signal.signal(s, h)
+        with loop_process(self._stop):
+            try:
+                for i in range(len(self.param_table)):    # the parameters in force open the log
+                    self.link.log_only(self.param_table.value_message(i))
+                self.link.send(self._heartbeat())          # the stack speaks first
+                if self.realtime:
+                    self._run_realtime()
+                else:
+                    self._run_lockstep()
+            finally:
+                self._finish()                             # logs first, then the default handlers
         return 0 if self.stop_reason in ("end of flight",) or self.stop_reason.startswith("signal") else 1
 
     def _run_lockstep(self):

@@ -1,11 +1,18 @@
 """The edges every process of the project shares: addresses on the command line, start-up errors
-as one line, files written whole."""
+as one line, files written whole, and the set-up of a process that runs a fixed-rate loop."""
 from __future__ import annotations
 
+import gc
 import os
+import signal
 import sys
+from contextlib import contextmanager
 
-__all__ = ["parse_address", "start_or_report", "write_text_atomic"]
+__all__ = ["LOG_EPOCH_UNIX_S", "parse_address", "start_or_report", "write_text_atomic", "loop_process"]
+
+LOG_EPOCH_UNIX_S = 1.7e9
+"""Lockstep tlog stamps are this epoch (s since 1970) plus simulated time: the same flight gives
+the same log."""
 
 
 def parse_address(text: str, what: str, allow_any_port: bool = False) -> tuple[str, int]:
@@ -39,3 +46,25 @@ def write_text_atomic(path, text: str) -> None:
     with open(tmp, "w") as f:
         f.write(text)
     os.replace(tmp, path)
+
+
+@contextmanager
+def loop_process(on_signal):
+    """While inside: SIGINT and SIGTERM call ``on_signal(name)`` (the loop then stops at its next
+    check, so whatever it recorded is written) and the garbage collector is off, its objects
+    frozen (no collector pause in a tick: the loops make no reference cycles, reference counting
+    frees). Whatever the block does on its way out (writing logs) runs before the default
+    handlers are back."""
+    def handler(signum, frame):
+        on_signal(signal.Signals(signum).name)
+    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    gc.collect()
+    gc.freeze()
+    gc.disable()
+    try:
+        yield
+    finally:
+        gc.enable()
+        for s, h in old.items():
+            signal.signal(s, h)
+

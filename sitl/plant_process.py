@@ -16,10 +16,8 @@ The plant, wind and faults are exactly those of the in-process runner (``sitl.ve
 from __future__ import annotations
 
 import argparse
-import gc
 import json
 import math
-import signal
 import sys
 import time
 from pathlib import Path
@@ -32,7 +30,7 @@ from flightstack.jit import bound_kernel
 from flightstack.mavlink.codec import Signing, load_signing_key
 from flightstack.mavlink.tlog import TlogWriter
 from flightstack.mavlink.udp import MavUdp, mavlink
-from flightstack.runtime import parse_address, start_or_report, write_text_atomic
+from flightstack.runtime import LOG_EPOCH_UNIX_S, loop_process, parse_address, start_or_report, write_text_atomic
 from flightstack.mavlink import wire
 from flightstack.mavlink.wire import encode_into
 from flightstack.mavlink.messages import (END_OF_FLIGHT, att_pos_mocap_values, hil_sensor_values, hil_state_values,
@@ -53,7 +51,6 @@ from sitl.wind import wind_on_grid
 
 __all__ = ["PlantProcess", "main"]
 
-LOG_EPOCH_UNIX_S = 1.7e9
 _TRUTH = wire.layout(mavlink.MAVLink_hil_state_quaternion_message)
 _SENSOR = wire.layout(mavlink.MAVLink_hil_sensor_message)
 _CONTROLS_LAYOUT = wire.layout(mavlink.MAVLink_hil_actuator_controls_message)
@@ -287,101 +284,101 @@ class PlantProcess:
 
     # ---------------------------------------------------------------- run
     def run(self, startup_timeout_s: float = 60.0, stack_timeout_s: float = 5.0) -> int:
-        def stop(signum, frame):
-            self.running = False
-            self.stop_reason = f"signal {signal.Signals(signum).name}"
-        old = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
+        """Serve the flight until its end, a crash, a signal or a silent stack; the logs are
+        written whatever ends it. Returns 0, or 1 when no flight stack came."""
         hist = np.full((self.n_ticks, 23), np.nan)
         crit = self.sc.data["metrics"]
         limits = np.array([math.cos(math.radians(crit["crash_tilt_deg"])), crit["crash_touchdown_speed_m_s"]])
+        with loop_process(self._stop):
+            try:
+                return self._fly(hist, limits, startup_timeout_s, stack_timeout_s)
+            finally:
+                self._save(hist)                           # logs first, then the default handlers
+
+    def _stop(self, signal_name: str) -> None:
+        self.running = False
+        self.stop_reason = f"signal {signal_name}"
+
+    def _fly(self, hist, limits, startup_timeout_s: float, stack_timeout_s: float) -> int:
         airborne = False
-        try:
-            gc.collect()
-            gc.freeze()                                # no collector pauses in the loop: the loop
-            gc.disable()                               # makes no reference cycles (refcounting frees)
-            print(f"sitl: listening on {self.link.address[0]}:{self.link.address[1]}", flush=True)
-            waited = 0.0
-            while self.running and self.link.peer is None:       # the stack speaks first
-                if self.link.wait(0.2):
-                    self._handle(self.link.receive(), -1)
-                else:
-                    waited += 0.2
-                    if waited > startup_timeout_s:
-                        self.stop_reason = "no flight stack"
-                        print("sitl: no HEARTBEAT from a flight stack; stopping", file=sys.stderr)
-                        return 1
-            self._t_loop0 = time.perf_counter()
-            k = 0
-            self.k = 0
-            while k < self.n_ticks and self.running:
-                self.k = k
-                if self.realtime:
-                    self.clock.wait_next()
-                    # ticks the wall clock skipped (the process was late): the world went on with
-                    # the command in force, so integrate them, without sensor output
-                    while k < min(self.clock.k, self.n_ticks - 1) and not self.stop_reason:
-                        airborne = self._integrate(k, hist, limits, airborne)
-                        self.skipped_ticks += 1
-                        k += 1
-                        self.k = k
-                    if self.stop_reason:
-                        break
-                t_s = k * self.dt
-                t_us = int(round(t_s * 1e6))
-                if self.progress is not None:
-                    self.progress.values[0] = t_us
-                    if self.paced:
-                        self._wait_for_allowance(t_us)
-                if not self.realtime:
-                    self.clock.set(t_us)
-                self.link.send_packets(self._sensor_messages(t_s, t_us))
-                sensor_datagram = self.link.last_datagram
-                self.imu.prepare()                  # off the critical path: the stack has the sample
-                if self.realtime:
-                    # the answer to this sample usually comes within a fraction of a tick: wait
-                    # for it up to half a period, then integrate with the newest command
-                    deadline = time.perf_counter() + 0.5 * self.dt
-                    answered = self._handle(self.link.receive(), t_us)
-                    while not answered and self.running:
-                        rest = deadline - time.perf_counter()
-                        if rest <= 0 or not self.link.wait(rest):
-                            break
-                        answered = self._handle(self.link.receive(), t_us)
-                    self.late_answers += 0 if answered else 1
-                else:
-                    # wait for this sample's answer; other traffic does not count; after 20 ms
-                    # without it, send the sample again (a datagram may have been lost)
-                    sent_at = last_try = time.perf_counter()
-                    while self.running:
-                        if self.link.wait(0.02, spin_s=0.005) and self._receive_answer(t_us):
-                            break
-                        now = time.perf_counter()
-                        if now - sent_at >= stack_timeout_s:
-                            self.running = False
-                            self.stop_reason = f"flight stack silent for {stack_timeout_s:g} s"
-                            print(f"sitl: {self.stop_reason}; stopping", file=sys.stderr)
-                        elif now - last_try >= 0.02:
-                            self.link.resend(sensor_datagram)
-                            self.retries += 1
-                            last_try = now
-                    if not self.running:
-                        break
-                airborne = self._integrate(k, hist, limits, airborne)
-                k += 1
-                self.k = k
+        print(f"sitl: listening on {self.link.address[0]}:{self.link.address[1]}", flush=True)
+        waited = 0.0
+        while self.running and self.link.peer is None:       # the stack speaks first
+            if self.link.wait(0.2):
+                self._handle(self.link.receive(), -1)
+            else:
+                waited += 0.2
+                if waited > startup_timeout_s:
+                    self.stop_reason = "no flight stack"
+                    print("sitl: no HEARTBEAT from a flight stack; stopping", file=sys.stderr)
+                    return 1
+        self._t_loop0 = time.perf_counter()
+        k = 0
+        self.k = 0
+        while k < self.n_ticks and self.running:
+            self.k = k
+            if self.realtime:
+                self.clock.wait_next()
+                # ticks the wall clock skipped (the process was late): the world went on with
+                # the command in force, so integrate them, without sensor output
+                while k < min(self.clock.k, self.n_ticks - 1) and not self.stop_reason:
+                    airborne = self._integrate(k, hist, limits, airborne)
+                    self.skipped_ticks += 1
+                    k += 1
+                    self.k = k
                 if self.stop_reason:
                     break
-            self.loop_wall_s = time.perf_counter() - self._t_loop0
-            if not self.stop_reason:
-                self.stop_reason = "end of flight"
-            self.link.send(mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_NOTICE,
-                                                              f"{END_OF_FLIGHT} ({self.stop_reason})".encode()[:50]))
-            return 0
-        finally:
-            gc.enable()
-            self._save(hist)                           # logs first, then the default handlers
-            for s, h in old.items():
-                signal.signal(s, h)
+            t_s = k * self.dt
+            t_us = int(round(t_s * 1e6))
+            if self.progress is not None:
+                self.progress.values[0] = t_us
+                if self.paced:
+                    self._wait_for_allowance(t_us)
+            if not self.realtime:
+                self.clock.set(t_us)
+            self.link.send_packets(self._sensor_messages(t_s, t_us))
+            sensor_datagram = self.link.last_datagram
+            self.imu.prepare()                  # off the critical path: the stack has the sample
+            if self.realtime:
+                # the answer to this sample usually comes within a fraction of a tick: wait
+                # for it up to half a period, then integrate with the newest command
+                deadline = time.perf_counter() + 0.5 * self.dt
+                answered = self._handle(self.link.receive(), t_us)
+                while not answered and self.running:
+                    rest = deadline - time.perf_counter()
+                    if rest <= 0 or not self.link.wait(rest):
+                        break
+                    answered = self._handle(self.link.receive(), t_us)
+                self.late_answers += 0 if answered else 1
+            else:
+                # wait for this sample's answer; other traffic does not count; after 20 ms
+                # without it, send the sample again (a datagram may have been lost)
+                sent_at = last_try = time.perf_counter()
+                while self.running:
+                    if self.link.wait(0.02, spin_s=0.005) and self._receive_answer(t_us):
+                        break
+                    now = time.perf_counter()
+                    if now - sent_at >= stack_timeout_s:
+                        self.running = False
+                        self.stop_reason = f"flight stack silent for {stack_timeout_s:g} s"
+                        print(f"sitl: {self.stop_reason}; stopping", file=sys.stderr)
+                    elif now - last_try >= 0.02:
+                        self.link.resend(sensor_datagram)
+                        self.retries += 1
+                        last_try = now
+                if not self.running:
+                    break
+            airborne = self._integrate(k, hist, limits, airborne)
+            k += 1
+            self.k = k
+            if self.stop_reason:
+                break
+        self.loop_wall_s = time.perf_counter() - self._t_loop0
+        if not self.stop_reason:
+            self.stop_reason = "end of flight"
+        self.link.send(mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_NOTICE,
+                                                          f"{END_OF_FLIGHT} ({self.stop_reason})".encode()[:50]))
+        return 0
 
     def _wait_for_allowance(self, t_us: int) -> None:
         """Paced lockstep: hold tick ``t_us`` until the progress file allows it (or a signal)."""

@@ -28,7 +28,8 @@ from pymavlink import mavutil
 from flightstack.config import load_scenario
 from flightstack.mavlink.tlog import TlogWriter
 from flightstack.mavlink.udp import mavlink
-from flightstack.mavlink.messages import DEBUG_SIZE, END_OF_FLIGHT
+from flightstack.mavlink.fcs import DEBUG_SIZE
+from flightstack.mavlink.messages import END_OF_FLIGHT
 from sitl.launcher import fly_mavlink, mavlink_history
 from tools import cli
 from tools.analysis import DEFAULT_MARGIN, DEFAULT_MAX_LOST_S, chattering

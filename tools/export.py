@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from flightstack.mavlink.messages import DEBUG_LAYOUT, DEBUG_NAME
+from flightstack.mavlink.fcs import DEBUG_LAYOUT, DEBUG_NAME
 
 from tools.flightlog import statustexts, truth_values
 from flightstack.mavlink.tlog import TlogData

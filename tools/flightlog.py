@@ -44,7 +44,8 @@ from pathlib import Path
 import numpy as np
 
 from flightstack.frames import RPM_TO_RAD_S, quat_to_euler_array
-from flightstack.mavlink.messages import DEBUG_LAYOUT, DEBUG_NAME, END_OF_FLIGHT, latlon_to_ned
+from flightstack.mavlink.fcs import DEBUG_LAYOUT, DEBUG_NAME
+from flightstack.mavlink.messages import END_OF_FLIGHT, latlon_to_ned
 from flightstack.modes import MODE_NAMES
 
 from flightstack.mavlink.tlog import MessageArrays, TlogData, read_tlog

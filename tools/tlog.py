@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from flightstack.mavlink.messages import DEBUG_LAYOUT
+from flightstack.mavlink.fcs import DEBUG_LAYOUT
 
 from tools.flightlog import fcs_columns, fcs_records, statustexts, truth_at
 from tools.history import History

@@ -35,7 +35,8 @@ from flightstack.frames import euler_to_quat, quat_to_euler
 from flightstack.modes import FORCE_DISARM
 from flightstack.mavlink.codec import Signing
 from flightstack.mavlink.udp import MavUdp, mavlink
-from flightstack.mavlink.messages import DEBUG_NAME, esc_rpm
+from flightstack.mavlink.fcs import DEBUG_NAME
+from flightstack.mavlink.messages import esc_rpm
 
 __all__ = ["DEFAULT_RATES_HZ", "GroundStationLink"]
 

@@ -1,4 +1,4 @@
-"""What travels on the plant link, in one place: message choices, mappings, the debug layout.
+"""What travels on the plant link, in one place: message choices and mappings.
 
 Plant -> stack (one datagram per tick, HIL_SENSOR last):
   ATT_POS_MOCAP (138)        mocap pose as it arrives over the emulated Wi-Fi; ``time_usec`` is
@@ -17,9 +17,7 @@ Stack -> plant:
                              rotors i = 1..4 (indices 0..3); ``mode`` has MAV_MODE_FLAG_SAFETY_ARMED
                              when armed; ``flags`` bit 0 = lockstep; ``time_usec`` echoes HIL_SENSOR
   STATUSTEXT (253)           events (failsafe, ESC fallback, ...)
-Stack tlog only (not sent):
-  DEBUG_FLOAT_ARRAY (350), name "FCS", array_id 1: the controller internals of every tick with
-  the layout :data:`DEBUG_LAYOUT`.
+Stack tlog only (not sent): the FCS record (``flightstack.mavlink.fcs``).
 """
 from __future__ import annotations
 
@@ -28,26 +26,13 @@ import math
 import numpy as np
 from numba import njit
 
-from flightstack.modes import MODE_NAMES
 from flightstack.mavlink.udp import mavlink
 
-__all__ = ["DEBUG_NAME", "DEBUG_LAYOUT", "DEBUG_SIZE", "MODES", "controls_from_speeds",
+__all__ = ["controls_from_speeds",
            "speeds_from_controls", "ned_to_latlon", "latlon_to_ned", "REF_LAT_DEG", "REF_LON_DEG",
            "END_OF_FLIGHT", "statustext_messages", "esc_rpm", "esc_rpm_into", "hil_state_values", "hil_sensor_values",
            "imu_from_hil_sensor", "IMU_REFUSED", "IMU_REPEAT", "att_pos_mocap_values", "pose_from_att_pos_mocap"]
 
-DEBUG_NAME = b"FCS"
-#: name -> slice in the DEBUG_FLOAT_ARRAY data (channels p, q, r, T/m for 4-vectors)
-DEBUG_LAYOUT = {
-    "sigma": slice(0, 4), "s": slice(4, 8), "nu_eq": slice(8, 12), "omega_dot0": slice(12, 15),
-    "u0": slice(15, 19), "du": slice(19, 23), "omega_c": slice(23, 26), "thrust_c": slice(26, 27),
-    "euler_c_rad": slice(27, 30), "height_c_m": slice(30, 31), "mode": slice(31, 32),
-    "u": slice(32, 36), "euler_est_rad": slice(36, 39), "height_est_m": slice(39, 40),
-    "height_rate_est_m_s": slice(40, 41), "w_cmd": slice(41, 45), "u_smc": slice(45, 49),
-    "saturated": slice(49, 53), "esc_fresh": slice(53, 54), "mocap_age_s": slice(54, 55),
-}
-DEBUG_SIZE = 55
-MODES = MODE_NAMES          # custom_mode -> name (flightstack.modes)
 END_OF_FLIGHT = "sitl: end of flight"
 
 REF_LAT_DEG = 51.99    # TU Delft CyberZoo, the origin of NED for HIL_STATE_QUATERNION
