@@ -21,7 +21,8 @@ from flightstack.control.model import (LAW_INDI, LAW_INDI_SMC, LAW_NDI_SMC,
 from flightstack.control.outer import (attitude_rate_command, euler_rates_to_body_rates,
                                        height_thrust_command, wrap_pi)
 from flightstack.control.setpoints import SETPOINT_SIZE, setpoints_on_grid, sigmoid_doublet
-from flightstack.control.sliding import sliding_variable, smdo_integrate, smdo_switching
+from flightstack.control.smc import sliding_variable
+from flightstack.control.smdo import smdo_integrate, smdo_switching
 from flightstack.estimation.washout import butterworth2_coefficients, filter_reset, filter_step
 from flightstack.control.controller import (MEAS_EULER, MEAS_HEIGHT, MEAS_HEIGHT_RATE, MEAS_OMEGA_DOT, MEAS_RATES,
                                MEAS_ROTOR_SPEEDS, MEAS_SIZE, MEAS_THRUST_PER_MASS, OUTPUT_FIELDS,

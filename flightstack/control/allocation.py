@@ -2,7 +2,7 @@
 
 Saturation: each rotor's ``u_i`` is clipped independently to ``[w_min^2, w_max^2]`` (no
 re-distribution between rotors or axes). The clipped value is what the rotors are commanded
-and what the SMDO integrates (``flightstack.control.sliding.smdo_integrate``); the number of
+and what the SMDO integrates (``flightstack.control.smdo.smdo_integrate``); the number of
 clipped rotors is reported per tick so that saturation time can be measured.
 """
 from __future__ import annotations

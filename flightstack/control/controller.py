@@ -1,12 +1,13 @@
-"""One control tick of the flight stack, following the paper's Fig. 1 block diagram:
+"""One control tick of the flight stack: the paper's Fig. 1 block diagram, composed.
 
-measurements -> estimation (Omega_dot_0, T_0/m, u0: ideal or wash-out with synchronised input)
--> outer loops (attitude NDI, height) -> inner loop (NDI or INDI core + SMC + SMDO, or plain
-INDI) -> allocation -> rotor-speed commands.
+measurements -> estimation (``flightstack.estimation.angular_acceleration``: Omega_dot_0,
+T_0/m, u0) -> outer loops (``control.outer``: attitude NDI, height) -> inner law
+(``control.smc`` sigma, ``control.smdo`` the observer, ``control.inner`` the NDI or INDI core)
+-> allocation (``control.allocation``) -> rotor-speed commands.
 
 :func:`control_step` is a pure function of (measurement, setpoint, parameters, state): no
 clock, no I/O. :class:`FlightController` holds the state and is what every runner calls (the
-in-process simulation now, the MAVLink loop later).
+in-process simulation, the MAVLink flight stack, batch runs).
 
 Layouts (float64 vectors)
 -------------------------
@@ -27,11 +28,13 @@ import numpy as np
 from numba import njit
 
 from flightstack.control.allocation import allocate
-from flightstack.control.model import LAW_INDI, LAW_NDI_SMC, ControllerParams, f_bar
+from flightstack.control.inner import command_derivative, input_command, psi_bar, virtual_input
+from flightstack.control.model import LAW_INDI, LAW_NDI_SMC, ControllerParams
 from flightstack.control.outer import attitude_rate_command, height_thrust_command
 from flightstack.control.setpoints import SETPOINT_SIZE
-from flightstack.control.sliding import sliding_variable, smdo_integrate, smdo_switching
-from flightstack.estimation.washout import filter_reset, filter_step
+from flightstack.control.smc import sliding_variable, tracking_error
+from flightstack.control.smdo import smdo_integrate, smdo_switching
+from flightstack.estimation.angular_acceleration import indi_references
 from flightstack.jit import bound_kernel
 
 __all__ = ["MEAS_RATES", "MEAS_EULER", "MEAS_HEIGHT", "MEAS_HEIGHT_RATE", "MEAS_THRUST_PER_MASS",
@@ -88,7 +91,7 @@ def new_state() -> ControllerState:
 
 @njit(cache=True)
 def control_step(meas, sp, P, S, out):
-    """One tick: estimation -> outer loops -> inner loop -> allocation.
+    """One tick of Fig. 1: estimation -> outer loops -> inner law (SMC, SMDO) -> allocation.
 
     Parameters
     ----------
@@ -103,94 +106,47 @@ def control_step(meas, sp, P, S, out):
     rates = meas[0:3]
     euler = meas[3:6]
     t_m = meas[8]
-    w_meas = meas[9:13]
+    smc = P.law != LAW_INDI
 
-    # ---- estimation: Omega_dot_0, T_0/m and u0 (Eqs. 19, 36; indi_practice.md) -------------
-    raw = np.empty(8)
-    raw[0:3] = rates
-    raw[3] = t_m
-    for i in range(4):
-        raw[4 + i] = w_meas[i] * w_meas[i]
+    # estimation: the measured state the INDI increment starts from
     omega_dot0 = np.empty(3)
     u0 = np.empty(4)
-    if P.washout == 1:
-        if first:
-            filter_reset(S.filt, raw)
-            S.filt_rate_prev[:] = rates
-        y = np.empty(8)
-        filter_step(P.filter_coef, S.filt, raw, y)
-        for i in range(3):
-            omega_dot0[i] = (y[i] - S.filt_rate_prev[i]) / dt
-            S.filt_rate_prev[i] = y[i]
-        tm0 = y[3]
-        u0[:] = y[4:8]
-    else:
-        omega_dot0[:] = meas[13:16]
-        tm0 = t_m
-        u0[:] = raw[4:8]
-
-    # ---- outer loops (Sec. 3.2) ------------------------------------------------------------
+    tm0 = indi_references(rates, t_m, meas[9:13], meas[13:16], P.washout, P.filter_coef, S.filt,
+                          S.filt_rate_prev, first, dt, omega_dot0, u0)
+    # outer loops: attitude -> body-rate command, height -> specific-thrust command
     omega_c = np.empty(3)
     attitude_rate_command(euler, sp[0:3], sp[3:6], P.k_att, omega_c)
     tc_m = height_thrust_command(meas[6], meas[7], sp[6], sp[7], sp[8], euler, P.k_height[0],
                                  P.k_height[1], P.gravity, P.min_tilt_cos)
-
-    # ---- inner loop: y = [Omega, int T/m], y_c = [Omega_c, int T_c/m] -----------------------
+    # inner law: SMC on the tracking error, the SMDO's estimate, the NDI or INDI core
     e = np.empty(4)
-    for i in range(3):
-        e[i] = omega_c[i] - rates[i]
-    S.e_thrust[0] += dt * (tc_m - t_m)
-    e[3] = S.e_thrust[0]
-    for i in range(4):
-        S.int_e[i] += dt * e[i]
+    tracking_error(omega_c, rates, tc_m, t_m, dt, S.e_thrust, S.int_e, e)
     sigma = np.empty(4)
-    sliding_variable(e, S.int_e, P.k_c, sigma)                       # Eq. (3)
+    sliding_variable(e, S.int_e, P.k_c, sigma)
     ydot_c = np.empty(4)
-    for i in range(3):
-        if P.rate_cmd_derivative == 1 and not first:
-            ydot_c[i] = (omega_c[i] - S.omega_c_prev[i]) / dt
-        else:
-            ydot_c[i] = 0.0
-        S.omega_c_prev[i] = omega_c[i]
-    ydot_c[3] = tc_m
+    command_derivative(omega_c, tc_m, P.rate_cmd_derivative, S.omega_c_prev, first, dt, ydot_c)
     psi = np.empty(4)
-    if P.law == LAW_NDI_SMC:
-        fb = np.empty(4)
-        f_bar(rates, P, fb)
-        for i in range(4):
-            psi[i] = ydot_c[i] + P.k_c[i] * e[i] - fb[i]                 # Psi_bar, Eq. (4)
-    else:
-        for i in range(3):
-            psi[i] = ydot_c[i] + P.k_c[i] * e[i] - omega_dot0[i]         # Psi_bar', Eq. (13)
-        psi[3] = ydot_c[3] + P.k_c[3] * e[3] - tm0
-
+    psi_bar(ydot_c, e, rates, omega_dot0, tm0, P, psi)
     s = np.zeros(4)
     nu0 = np.zeros(4)
     v_smc = np.zeros(4)
-    if P.law != LAW_INDI:
-        smdo_switching(sigma, S.z, P.k_s, P.tau_s, dt, s, nu0, S.nu_eq)  # Eqs. (5, 8) / (14, 18)
-        for i in range(4):
-            v_smc[i] = P.k_sigma[i] * sigma[i] + S.nu_eq[i]
-    v = psi + v_smc
-    du = P.g_bar_inv @ v                     # Eq. (10) (u) or Eq. (19) (du)
-    u_cmd = du.copy()
-    if P.law != LAW_NDI_SMC:
-        u_cmd += u0                          # u = u0 + du
+    if smc:
+        smdo_switching(sigma, S.z, P.k_s, P.tau_s, dt, s, nu0, S.nu_eq)
+        virtual_input(sigma, S.nu_eq, P.k_sigma, v_smc)
+    u_cmd = input_command(psi, v_smc, u0, P)
+    # allocation; the SMDO integrates the input actually applied
     u = np.empty(4)
     w_cmd = np.empty(4)
     sat = np.empty(4)
     allocate(u_cmd, P.u_min, P.u_max, u, w_cmd, sat)
-    if P.law == LAW_NDI_SMC:
-        applied = u.copy()
-    else:
-        applied = u - u0
-    if P.law != LAW_INDI:
+    applied = u.copy() if P.law == LAW_NDI_SMC else u - u0
+    if smc:
         smdo_integrate(S.z, psi, P.g_bar @ applied, nu0, dt)
     S.ticks[0] += 1.0
 
     out[0:4] = sigma
     out[4:8] = s
-    out[8:12] = S.nu_eq if P.law != LAW_INDI else np.zeros(4)
+    out[8:12] = S.nu_eq if smc else np.zeros(4)
     out[12:16] = u
     out[16:20] = applied
     out[20:24] = u0

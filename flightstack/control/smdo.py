@@ -1,7 +1,8 @@
-"""Sliding variable (Eq. 3) and the sliding mode disturbance observer (Eqs. 5, 8 / 14, 18).
+"""The sliding mode disturbance observer (SMDO), Eqs. (5), (8) for NDI and (14), (18) for INDI.
 
-The SMDO is the same for NDI and INDI; only ``Psi_bar`` and the input term differ:
-NDI uses ``Psi_bar`` of Eq. (4) and ``u``; INDI uses ``Psi_bar'`` of Eq. (13) and ``du``.
+The observer is the same for both laws; only ``Psi_bar`` and the input term differ (NDI: Eq. (4)
+and ``u``; INDI: Eq. (13) and ``du``; ``flightstack.control.inner``). Its equivalent control
+``nu_eq`` estimates the perturbation the inner law then cancels. Channels p, q, r, T/m.
 """
 from __future__ import annotations
 
@@ -9,14 +10,7 @@ import math
 
 from numba import njit
 
-__all__ = ["sliding_variable", "smdo_switching", "smdo_integrate"]
-
-
-@njit(cache=True)
-def sliding_variable(e, int_e, k_c, sigma):
-    """Eq. (3): ``sigma = e + K_c int(e) dt`` (all (4,), in place into ``sigma``)."""
-    for i in range(4):
-        sigma[i] = e[i] + k_c[i] * int_e[i]
+__all__ = ["smdo_switching", "smdo_integrate"]
 
 
 @njit(cache=True)

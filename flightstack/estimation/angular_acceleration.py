@@ -1,0 +1,53 @@
+"""The measured state an INDI increment starts from: ``Omega_dot_0``, ``T_0/m`` and ``u0``.
+
+Eq. (13) subtracts ``y_dot_0 = [Omega_dot_0; T_0/m]`` and Eq. (19) adds the increment to ``u0``,
+the rotor input of the same instant. With the wash-out source (Sec. 5; ``indi_practice.md``)
+``Omega_dot_0`` is the backward difference of the filtered gyro rate, and the same filter runs
+on ``T/m`` and on ``u = w^2`` (:mod:`flightstack.estimation.washout`), so the three carry the same
+delay (synchronisation). The ideal source takes the true angular acceleration and the unfiltered
+input (noise-free simulation only).
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from flightstack.estimation.washout import filter_reset, filter_step
+
+__all__ = ["indi_references"]
+
+
+@njit(cache=True)
+def indi_references(rates, t_m, w_meas, omega_dot_ideal, washout, coef, filt, rate_prev, first, dt,
+                    omega_dot0, u0):
+    """``Omega_dot_0`` (3,, rad/s^2) and ``u0`` (4,, (rad/s)^2) into the given arrays; returns
+    ``T_0/m`` (m/s^2).
+
+    Parameters
+    ----------
+    rates : (3,) body rates, rad/s; t_m : specific thrust T/m, m/s^2; w_meas : (4,) rotor speeds, rad/s
+    omega_dot_ideal : (3,) the true angular acceleration (read when ``washout`` is 0)
+    washout : 1 wash-out filter with synchronised input, 0 ideal sources
+    coef : (5,) filter coefficients; filt : (8, 4) filter bank state (p, q, r, T/m, u_1..u_4)
+    rate_prev : (3,) the previous filtered rate; first : the first tick (the filter starts at rest)
+    dt : tick period, s
+    """
+    raw = np.empty(8)
+    raw[0:3] = rates
+    raw[3] = t_m
+    for i in range(4):
+        raw[4 + i] = w_meas[i] * w_meas[i]
+    if washout == 1:
+        if first:
+            filter_reset(filt, raw)
+            rate_prev[:] = rates
+        y = np.empty(8)
+        filter_step(coef, filt, raw, y)
+        for i in range(3):
+            omega_dot0[i] = (y[i] - rate_prev[i]) / dt
+            rate_prev[i] = y[i]
+        u0[:] = y[4:8]
+        return y[3]
+    omega_dot0[:] = omega_dot_ideal
+    u0[:] = raw[4:8]
+    return t_m
