@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import copy
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -700,3 +701,25 @@ def test_setpoints_on_grid_superposes_doublets():
     np.testing.assert_array_equal(sp[:, 4], 0.0)
     np.testing.assert_array_equal(sp[:, 6], 1.0)
     np.testing.assert_array_equal(sp[:, 7:9], 0.0)
+
+
+def test_the_kernel_cache_is_keyed_by_every_source_file(tmp_path):
+    """numba reuses a cached kernel while its own file is unchanged, even when a kernel it calls
+    changed elsewhere; the cache folder is named for all the sources, so any edit starts afresh."""
+    import numba
+
+    from flightstack.jit import CACHE_PACKAGES, source_key
+    for pkg in CACHE_PACKAGES:
+        (tmp_path / pkg / "sub").mkdir(parents=True)
+        (tmp_path / pkg / "sub" / "kernel.py").write_text("x = 1\n")
+    (tmp_path / "tests").mkdir()
+    key = source_key(tmp_path)
+    (tmp_path / "tests" / "test_x.py").write_text("y = 2\n")          # not a package source
+    assert source_key(tmp_path) == key
+    for pkg in CACHE_PACKAGES:
+        f = tmp_path / pkg / "sub" / "kernel.py"
+        f.write_text("x = 2\n")
+        assert source_key(tmp_path) != key, pkg
+        f.write_text("x = 1\n")
+        assert source_key(tmp_path) == key
+    assert Path(numba.config.CACHE_DIR).name == source_key(Path(__file__).resolve().parent.parent)
