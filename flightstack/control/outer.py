@@ -7,7 +7,7 @@ Height (corrected as in paper_errata.md): ``a_zc = -h_c_ddot - K_d (h_c_dot - h_
 ``T_c/m = (g - a_zc) / (cos(theta) cos(phi))``, the cosine product bounded below by
 ``min_tilt_cos`` and ``T_c/m`` by zero.
 
-Horizontal position (issue 4; the paper: "the position control of quadrotors can be designed in
+Horizontal position (for the ground-station modes; the paper: "the position control of quadrotors can be designed in
 the same way"): a PD law on the mocap position in NED, ``a_c = K_p,xy (p_c - p) + K_d,xy (v_c - v)
 + a_ff`` (the velocity error bounded by ``max_speed``), turned into the heading frame and into
 tilt commands for the attitude loop: ``theta_c = -atan(a_fwd / g)``, ``phi_c = atan(a_right cos(theta_c)
