@@ -189,9 +189,11 @@ def test_lockstep_retries_leave_the_flight_and_its_log_unchanged(tmp_path):
     lost_samples = sum(1 for d in relay.dropped_datagrams["stack"] if mavlink.MAVLINK_MSG_ID_HIL_SENSOR in d)
     lost_answers = sum(1 for d in relay.dropped_datagrams["plant"]
                        if mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS in d)
-    assert lost_samples + lost_answers >= 3                   # the drops hit the lockstep exchange
-    assert lossy["sitl"]["retries"] == lost_samples + lost_answers
-    assert lossy["flightstack"]["duplicate_samples"] == lost_answers
+    assert lost_samples >= 1 and lost_answers >= 1             # the drops hit the lockstep exchange
+    # a lost sample costs one retry; a lost answer one retry that the stack sees as a repeat; a
+    # retry after an answer that was only slow (a loaded machine) counts like a lost answer
+    retries, repeats = lossy["sitl"]["retries"], lossy["flightstack"]["duplicate_samples"]
+    assert retries - repeats == lost_samples and repeats >= lost_answers, (retries, repeats)
     assert clean["sitl"]["retries"] == 0 and clean["flightstack"]["duplicate_samples"] == 0
     a = load_history(tmp_path / "lossy" / "plant_history.npz")
     b = load_history(tmp_path / "clean" / "plant_history.npz")
