@@ -19,7 +19,7 @@ from sitl.launcher import fly_mavlink, mavlink_history
 from sitl.plant_process import add_run_parser, main_run
 from sitl.study import format_table, run_study
 from tools.figures import write_figures
-from tools.history import save_history
+from tools.flightdata import save_flight_data
 from tools.metrics import flight_metrics, summary_text
 
 __all__ = ["main"]
@@ -41,10 +41,10 @@ def _cmd_fly(args) -> int:
     m = flight_metrics(hist)
     out = Path(args.out or f"runs/{sc.name}_{m['controller']}")
     out.mkdir(parents=True, exist_ok=True)
-    save_history(out / "history.npz", hist)
+    save_flight_data(out / "history.npz", hist)
     (out / "metrics.json").write_text(json.dumps(m, indent=2))
     if not args.no_figures:
-        write_figures([hist], [m["controller"]], out, f"{sc.name}: {m['controller']} K_s {m['ks']}")
+        write_figures([hist], out, f"{sc.name}: {m['controller']} K_s {m['ks']}", [m["controller"]])
     print(summary_text(m))
     print(f"wrote {out}/ (history.npz, metrics.json{'' if args.no_figures else ', figures'})")
     return 0
@@ -68,7 +68,7 @@ def _fly_mavlink(args, sc) -> int:
         m = flight_metrics(h)
         (out / "metrics.json").write_text(json.dumps(m, indent=2))
         if not args.no_figures:
-            write_figures([h], [m["controller"]], out, f"{sc.name} over MAVLink: {m['controller']} K_s {m['ks']}")
+            write_figures([h], out, f"{sc.name} over MAVLink: {m['controller']} K_s {m['ks']}", [m["controller"]])
         print(summary_text(m))
     kept = sorted(p.name for p in out.iterdir() if p.suffix in (".tlog", ".npz", ".json", ".png"))
     print(f"logs in {out}/: {', '.join(kept) if kept else 'none'}")

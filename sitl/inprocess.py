@@ -17,7 +17,8 @@ from flightstack.control.model import build_controller_params
 from flightstack.control.setpoints import setpoints_on_grid
 from flightstack.config import Scenario, load_controller, load_scenario
 from flightstack.control.controller import MEAS_SIZE, OUTPUT_FIELDS, OUTPUT_SIZE, FlightController, control_step, new_state
-from tools.history import History
+from tools.flight_settings import scenario_fault_window
+from tools.flightdata import FlightData
 
 from sitl.rotors import effectiveness_at
 from flightstack.frames import quat_to_euler
@@ -113,7 +114,7 @@ def _run(x, plant_out, plant, cparams, cstate, ctrl_out, setpoints, wind, mu_gri
     return n_ticks, 0
 
 
-def fly(scenario: Scenario, controller: dict, ks=None) -> History:
+def fly(scenario: Scenario, controller: dict, ks=None) -> FlightData:
     """Fly one scenario with one controller in-process.
 
     Parameters
@@ -124,7 +125,7 @@ def fly(scenario: Scenario, controller: dict, ks=None) -> History:
 
     Returns
     -------
-    History
+    FlightData
         Time histories (one row per control tick), the run's metadata and ``crashed`` /
         ``crash_reason`` / ``real_time_factor``.
     """
@@ -180,10 +181,10 @@ def fly(scenario: Scenario, controller: dict, ks=None) -> History:
         "scenario": scenario.name, "controller": controller["controller"]["type"],
         "controller_file": controller.get("_path", ""), "ks": [float(v) for v in cparams.k_s],
         "control_rate_hz": rate, "plant_rate_hz": sc["plant_rate_hz"], "duration_s": sc["duration_s"],
-        "fault_time_s": scenario.fault_time_s, "faults": faults,
+        **scenario_fault_window(scenario), "faults": faults,
         "sliding_band_factor": crit["sliding_band_factor"],
         "rotor_limits_rad_s": [plant.w_min, plant.w_max],
         "crashed": crashed, "crash_reason": reason, "simulated_s": sim_time,
         "real_time_factor": sim_time / wall if wall > 0 else float("inf"),
     }
-    return History(data=data, meta=meta)
+    return FlightData.from_ticks(data, meta, "in-process runner")

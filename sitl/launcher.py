@@ -14,8 +14,9 @@ import numpy as np
 
 from sitl.progress import ProgressFile
 from sitl.vehicle import build_plant_params
-from tools.history import load_history
-from tools.tlog import read_stack_tlog
+from tools.flight_settings import scenario_fault_window
+from tools.flightdata import FlightData, Signal, load_flight_data
+from tools.tlog_flight import flight_from_tlog
 
 __all__ = ["POLL_S", "Flight", "fly_mavlink", "mavlink_history"]
 
@@ -206,34 +207,38 @@ def _raise_interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
-def mavlink_history(res: dict, scenario):
-    """The flight's History from the stack's tlog, with the plant's truth (rotor speeds) merged
-    by tick and the metadata ``tools.metrics`` needs."""
-
+def mavlink_history(res: dict, scenario) -> FlightData:
+    """The flight of a two-process run: the stack's tlog (``tools.tlog_flight``) with the plant's
+    truth (``plant_history.npz``: attitude, rates, position, velocity, rotor speeds) in place of
+    the logged one, matched by tick, and the runner's metadata (``tools.metrics.flight_metrics``):
+    the gains and controller of ``flightstack_stats.json``, the scenario's post-fault window, the
+    plant's stop reason."""
     out = Path(res["out"])
     fs, pl = res.get("flightstack") or {}, res.get("sitl") or {}
     sc = scenario.data
-    meta = {
+    fd = flight_from_tlog(out / "flightstack.tlog", scenario=scenario, empty_ok=True)
+    fd.meta.update({
         "scenario": scenario.name, "controller": fs.get("controller", "?"), "ks": fs.get("ks", [0.0] * 4),
-        "control_rate_hz": sc["scenario"]["control_rate_hz"], "fault_time_s": scenario.fault_time_s,
+        "control_rate_hz": sc["scenario"]["control_rate_hz"], **scenario_fault_window(scenario),
         "faults": sc["faults"], "sliding_band_factor": sc["metrics"]["sliding_band_factor"],
         "crashed": str(pl.get("stop_reason", "")).startswith(("crashed", "non-finite")),
         "crash_reason": pl.get("stop_reason", ""), "simulated_s": pl.get("simulated_s", 0.0),
         "real_time_factor": pl.get("real_time_factor") or float("nan"), "transport": "mavlink",
-        "stack_events": fs.get("events", []), "rotor_limits_rad_s": None,
-        "mocap_sent": pl.get("wifi_sent"), "mocap_lost": pl.get("wifi_lost"),
-    }
-    h = read_stack_tlog(out / "flightstack.tlog", meta)
+        "stack_events": fs.get("events", []), "mocap_sent": pl.get("wifi_sent"), "mocap_lost": pl.get("wifi_lost"),
+    })
+    fd.set_constant_ks(fd.meta["ks"], "flightstack_stats.json ks")
     ph = out / "plant_history.npz"
     if ph.exists():
-        p = load_history(ph)
+        p = load_flight_data(ph)
         idx = {int(round(t * 1e6)): i for i, t in enumerate(p.t)}
-        rows = np.array([idx.get(int(round(t * 1e6)), -1) for t in h.t], dtype=int)
+        rows = np.array([idx.get(int(round(t * 1e6)), -1) for t in fd.t], dtype=int)
         ok = rows >= 0
         for key in ("rotor_speed_rad_s", "position_ned_m", "euler_rad", "rates_rad_s", "velocity_ned_m_s"):
-            v = np.full((len(h.t),) + p[key].shape[1:], np.nan)
+            v = np.full((len(fd.t),) + p[key].shape[1:], np.nan)
             v[ok] = p[key][rows[ok]]
-            h.data[key] = v
+            fd.signals[key] = Signal(fd.t, v, f"plant_history.npz {key} (truth)", fd.signals["s"].rate_hz)
+        fd.signals.pop("height_m", None)
+        fd.add_tick_derived("plant_history.npz")
     pp = build_plant_params(scenario.airframe)
-    h.meta["rotor_limits_rad_s"] = [pp.w_min, pp.w_max]
-    return h
+    fd.meta["rotor_limits_rad_s"] = [pp.w_min, pp.w_max]
+    return fd

@@ -36,7 +36,7 @@ from flightstack.mavlink.wire import encode_into
 from flightstack.mavlink.messages import (END_OF_FLIGHT, att_pos_mocap_values, hil_sensor_values, hil_state_values,
                                           speeds_from_controls)
 from flightstack.loop import LockstepClock, WallClock, pin_to_cpu
-from tools.history import History, save_history
+from tools.flightdata import FlightData, save_flight_data
 
 from sitl.inprocess import _crash_code, _initial
 from sitl.rotors import effectiveness_at
@@ -414,7 +414,7 @@ class PlantProcess:
             meta["missed_deadlines"] = self.clock.missed
             meta["late_answers"] = self.late_answers
             meta["skipped_ticks"] = self.skipped_ticks
-        save_history(self.log_dir / "plant_history.npz", History(data=data, meta=meta))
+        save_flight_data(self.log_dir / "plant_history.npz", FlightData.from_ticks(data, meta, "plant"))
         write_text_atomic(self.log_dir / "sitl_stats.json", json.dumps(meta, indent=2))
         self.tlog.close()
         self.link.close()

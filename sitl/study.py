@@ -13,7 +13,7 @@ import numpy as np
 
 from flightstack.params import STUDY_SCHEMA, dump_yaml, load, resolve
 from tools.figures import write_figures
-from tools.history import save_history
+from tools.flightdata import CHANNELS, save_flight_data
 from tools.metrics import flight_metrics
 
 from flightstack.config import load_sensors
@@ -104,7 +104,7 @@ def evaluate_claims(results: list[dict], thr: float) -> list[dict]:
             return "yes" if ok else "no"
 
         note = ((f"; {' and '.join(crash)} run crashed" if crash else "")
-                + (f"; observer saturated at K_s in channels {[('p', 'q', 'r', 'T/m')[i] for i in sat]}"
+                + (f"; observer saturated at K_s in channels {[CHANNELS[i] for i in sat]}"
                    if sat else ""))
         claims.append({
             "paper": "50 % fault: |nu_eq,p|, |nu_eq,q| about two orders of magnitude smaller under INDI",
@@ -240,18 +240,18 @@ def run_study(study: str, out_dir: str | Path, figures: bool = True, echo=print)
             sent, lost = h.meta.get("mocap_sent"), h.meta.get("mocap_lost")
             m["mocap_lost_fraction"] = (lost / sent) if sent else None
             m["mocap_burst_s"] = run["mocap_burst_s"]
-        save_history(d / "history.npz", h)
+        save_flight_data(d / "history.npz", h)
         (d / "metrics.json").write_text(json.dumps(m, indent=2))
         if figures:
-            write_figures([h], [label], d, f"{sc.name}: {label}")
+            write_figures([h], d, f"{sc.name}: {label}", [label])
         results.append({"label": label, "dir": str(d), "metrics": m})
         by_scenario.setdefault(sc.name, []).append((h, label))
         echo(f"[{i + 1}/{len(spec['runs'])}] {sc.name:12s} {label:40s} crashed={m['crashed']!s:5s} "
              f"lost={_fmt(m['sliding_lost_s'], 2)} RTF={m['real_time_factor']:.0f}")
     if figures:
         for name, runs in by_scenario.items():
-            write_figures([h for h, _ in runs], [lab for _, lab in runs], out / name / "comparison",
-                          f"{name}: comparison")
+            write_figures([h for h, _ in runs], out / name / "comparison", f"{name}: comparison",
+                          [lab for _, lab in runs])
     kind = spec["study"]["claims"]
     claims = evaluate_claims(results, thr) if kind == "sec4" else (
         evaluate_flight_claims(results, thr) if kind == "sec5" else [])

@@ -2,7 +2,7 @@
 SITL flights (plant and flight stack as two processes, lockstep, 6 s copies of the Sec. 5
 scenarios) and from a pymavlink ground station on the stack's ground-station link.
 
-Tolerances: the runner's metrics (``sitl flight``: ``mavlink_history`` + ``flight_metrics``) take
+Tolerances: the runner's metrics (``sitl fly --mavlink``: ``mavlink_history`` + ``flight_metrics``) take
 the truth from the plant's float64 history, ``fsa`` from the HIL_STATE_QUATERNION the stack
 logged (float32 quaternion, altitude in whole millimetres): attitude RMS within 1e-4 deg, height
 RMS within 5e-5 m (0.5 mm rounding, averaged). Everything computed from the FCS record
@@ -32,9 +32,9 @@ from flightstack.mavlink.fcs import DEBUG_SIZE
 from flightstack.mavlink.messages import END_OF_FLIGHT
 from sitl.launcher import fly_mavlink, mavlink_history
 from tools import cli
-from tools.analysis import DEFAULT_MARGIN, DEFAULT_MAX_LOST_S, chattering
-from tools.metrics import flight_metrics
-from tools.tlog import read_stack_tlog
+from tools.gains import DEFAULT_MARGIN, DEFAULT_MAX_LOST_S
+from tools.metrics import TRANSIENT_WINDOW_S, chattering, flight_metrics
+from tools.tlog_flight import flight_from_tlog
 
 pytestmark = pytest.mark.slow   # two-process SITL flights
 
@@ -152,7 +152,8 @@ def _record_starts(data: bytes) -> list:
 def _assert_metrics_match(m: dict, ref: dict) -> None:
     assert m["crashed"] == ref["crashed"]
     assert m["controller"] == ref["controller"] and m["ks"] == ref["ks"]
-    assert m["fault_time_s"] == pytest.approx(ref["fault_time_s"])
+    # the runner's fault_time_s is the start of the post-fault window, fsa's post_fault_from_s
+    assert m["post_fault_from_s"] == pytest.approx(ref["fault_time_s"])
     for key in ("rms_error_deg", "rms_error_post_fault_deg"):
         if ref[key] is None:
             assert m[key] is None
@@ -183,14 +184,18 @@ def test_analyze_matches_the_runner_without_fault(nofault, tmp_path, capsys):
     m = json.loads((out / "metrics.json").read_text())
     assert m["log_kind"] == "flight stack" and m["control_rate_hz"] == 512.0
     _assert_metrics_match(m, nofault["ref"])
+    # no fault: no fault time, the post-fault metrics from the scenario's window, said so
+    assert m["fault_time_s"] is None and m["fault_source"] is None
+    assert m["post_fault_source"].endswith("metrics.post_fault_from_s")
+    assert "no fault in the flight; post-fault window from 1.000 s" in stdout and "fault time" not in stdout
     # every figure of the paper's set, and the report names the chattering measure
     for name in ("tracking.png", "sliding.png", "nu_eq.png", "rotors.png", "psd.png"):
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     summary = (out / "summary.md").read_text()
     assert "RMS of the first difference per control tick" in summary
     # chattering as defined: the RMS first difference of the logged w_cmd from 1 s
-    h = read_stack_tlog(nofault["tlog"])
-    w = h["w_cmd"][h.t >= 1.0]
+    h = flight_from_tlog(nofault["tlog"])
+    w = h["w_cmd"][h.t >= 1.0].astype(np.float64)                  # logged as float32
     expect = np.sqrt(np.mean(np.diff(w, axis=0) ** 2, axis=0))
     np.testing.assert_allclose(m["chattering"]["w_cmd_rad_s"], expect, rtol=1e-9)
     # the plant's end-of-flight text and the mocap record are read from the log
@@ -205,10 +210,9 @@ def test_analyze_matches_the_runner_with_the_damaged_rotor(fault55, tmp_path, ca
     assert rc == 0
     m = json.loads((out / "metrics.json").read_text())
     _assert_metrics_match(m, fault55["ref"])
-    assert m["fault_source"].startswith("scenario")
+    assert m["fault_source"].startswith("scenario") and m["fault_time_s"] == m["post_fault_from_s"]
     # peak transient: the largest error in [t_f, t_f + 2 s], against the plant's float64 truth
     from flightstack.control.outer import wrap_pi
-    from tools.analysis import TRANSIENT_WINDOW_S
     h = mavlink_history(fault55["res"], load_scenario(fault55["scenario"]))
     tf = fault55["ref"]["fault_time_s"]
     win = (h.t >= tf) & (h.t <= tf + TRANSIENT_WINDOW_S)
@@ -294,7 +298,7 @@ def test_truncated_log_is_analysed_up_to_the_damage(nofault, tmp_path):
     assert m["events"]["ticks"]["count"] == _count(good, "DEBUG_FLOAT_ARRAY")
     assert m["damage"] == [{"kind": "truncated", "offset": cut_record, "length": 17,
                             "after_t_s": m["damage"][0]["after_t_s"]}]
-    assert abs(m["damage"][0]["after_t_s"] - read_stack_tlog(good).t[-1]) < 2e-3
+    assert abs(m["damage"][0]["after_t_s"] - flight_from_tlog(good).t[-1]) < 2e-3
 
 
 def test_corrupted_bytes_are_skipped_and_reported(nofault, tmp_path, capsys):
@@ -309,7 +313,7 @@ def test_corrupted_bytes_are_skipped_and_reported(nofault, tmp_path, capsys):
     first_hit = max(s for s in starts if s <= at)          # the record the damage starts in
     assert f"damaged data at byte {first_hit} " in err
     m = json.loads((tmp_path / "c" / "metrics.json").read_text())
-    full = read_stack_tlog(nofault["tlog"])
+    full = flight_from_tlog(nofault["tlog"])
     assert m["flight_s"] == pytest.approx(full.t[-1], abs=1e-6)     # read on past the damage
     assert 0 < len(full.t) - m["events"]["ticks"]["count"] <= 2      # at most the ticks in 300 bytes
 
@@ -341,7 +345,7 @@ def test_export_csv_one_row_per_packet(nofault, tmp_path, capsys):
     header, body = rows[0], rows[1:]
     assert len(body) == _count(nofault["tlog"], "DEBUG_FLOAT_ARRAY")
     assert len(header) == 2 + DEBUG_SIZE and header[2:6] == ["sigma_p", "sigma_q", "sigma_r", "sigma_T"]
-    h = read_stack_tlog(nofault["tlog"])
+    h = flight_from_tlog(nofault["tlog"])
     col = header.index("nu_eq_q")
     np.testing.assert_allclose([float(r[col]) for r in body], h["nu_eq"][:, 1], rtol=1e-7, atol=1e-12)
     with open(out / "esc.csv") as f:
@@ -393,7 +397,7 @@ def test_ground_station_tlog(gcs_flight, tmp_path, capsys):
     t_event = next(e["t_s"] for e in stats["events"] if e["text"].startswith("FAULT:"))
     assert m["fault_source"].startswith("STATUSTEXT") and abs(m["fault_time_s"] - t_event) < 0.05
     # the attitude tracking error is the stack's (estimate vs command) at the streamed ticks
-    h = read_stack_tlog(gcs_flight["stack_tlog"])
+    h = flight_from_tlog(gcs_flight["stack_tlog"])
     conn = mavutil.mavlink_connection(str(gcs_flight["gcs_tlog"]), dialect="ardupilotmega")
     att_ms = []
     while (msg := conn.recv_match(type="ATTITUDE")) is not None:
@@ -435,11 +439,10 @@ def test_ground_station_tlog_with_fcs_below_the_loop_rate(gcs_flight, tmp_path, 
     assert m["chattering"]["nu_eq"] is None and m["height_rms_error_m"] is not None
     # the 64 Hz records are a subset of the stack's ticks: their largest |nu_eq| cannot exceed the stack's,
     # and it is the largest over the stack's ticks at the recorded stamps (the same float32 values)
-    h = read_stack_tlog(gcs_flight["stack_tlog"])
+    h = flight_from_tlog(gcs_flight["stack_tlog"])
     full = np.abs(h["nu_eq"][h.t >= 1.0]).max(axis=0)
     assert np.all(np.asarray(m["max_abs_nu_eq"]) <= full + 1e-12)
-    from tools.flightlog import load_flight
-    rec = load_flight(gcs_flight["gcs_fcs_tlog"])["nu_eq"]
+    rec = flight_from_tlog(gcs_flight["gcs_fcs_tlog"]).signals["nu_eq"]
     rows = np.searchsorted(h.t, rec.t_s)
     assert np.all(rows < h.t.size) and np.array_equal(h.t[rows], rec.t_s)         # every record is a tick
     np.testing.assert_array_equal(h["nu_eq"][rows], rec.values)

@@ -5,13 +5,14 @@ import copy
 import json
 import subprocess
 import sys
+import warnings
 
 import numpy as np
 import pytest
 
 from sitl.cli import main as sitl_main
 from sitl.inprocess import fly, load_controller, load_scenario
-from tools.history import load_history, save_history
+from tools.flightdata import load_flight_data, save_flight_data
 from tools.metrics import flight_metrics, sliding_lost_time
 
 REQUIRED_KEYS = {"controller", "scenario", "ks", "crashed", "rms_error_deg", "rms_error_post_fault_deg",
@@ -60,7 +61,7 @@ def test_deterministic():
     sc = _short("sim_fault50", 6.0)
     a = fly(sc, load_controller("ndi_smc"))
     b = fly(sc, load_controller("ndi_smc"))
-    for k in a.data:
+    for k in a.signals:
         np.testing.assert_array_equal(a[k], b[k])
 
 
@@ -87,10 +88,12 @@ def test_fault_lowers_rotor3_effectiveness_and_raises_its_speed():
 
 
 def test_history_roundtrip(tmp_path, nofault_indi):
-    p = save_history(tmp_path / "h.npz", nofault_indi)
-    back = load_history(p)
+    p = save_flight_data(tmp_path / "h.npz", nofault_indi)
+    back = load_flight_data(p)
     assert back.meta == json.loads(json.dumps(nofault_indi.meta))
     np.testing.assert_array_equal(back["sigma"], nofault_indi["sigma"])
+    assert set(back.signals) == set(nofault_indi.signals)            # height_m and ks derived again
+    np.testing.assert_array_equal(back.t, nofault_indi.t)
 
 
 @pytest.mark.parametrize("s, band, expected_ticks", [
@@ -114,6 +117,19 @@ def test_cli_fly_writes_outputs(tmp_path, capsys):
     for f in ("history.npz", "tracking.png", "sliding.png", "nu_eq.png", "rotors.png"):
         assert (tmp_path / "run" / f).stat().st_size > 0
     assert "RMS attitude error" in capsys.readouterr().out
+
+
+def test_figures_of_a_constant_command_leave_out_its_psd_panels(tmp_path):
+    """Plain INDI has no SMC part: u_smc is zero throughout, its PSD too. Those panels are left
+    out with a note (no matplotlib "no positive values" warning); the PSD of u is drawn."""
+    from tools.figures import write_figures
+    h = fly(_short("sim_nofault", 2.0), load_controller("indi"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        written, skipped = write_figures([h], tmp_path, "indi")
+    assert tmp_path / "psd.png" in written
+    assert "u_smc is constant" in skipped["psd.png panels of u_smc"] and "psd.png panels of u" not in skipped
+    assert "nu_eq.png" in skipped                                    # no SMDO
 
 
 @pytest.mark.parametrize("args, needle", [

@@ -62,7 +62,7 @@ def test_parameters_list_read_set_and_refuse(tmp_path):
     logged |nu_eq,r| stays within the new K_s,r), and refusals echo the old value."""
     import math
 
-    from tools.tlog import read_stack_tlog
+    from tools.tlog_flight import flight_from_tlog
     gcs = GroundStation(tmp_path)
     st = {"values": {}, "phase": 0, "echo": []}
     real, i32 = mavlink.MAV_PARAM_TYPE_REAL32, mavlink.MAV_PARAM_TYPE_INT32
@@ -121,7 +121,7 @@ def test_parameters_list_read_set_and_refuse(tmp_path):
     assert load_stack(str(tmp_path / "p" / "flightstack_saved.yaml"))["position_control"]["k_p_xy"] == 1.5
     assert any("params saved" in t for t in gcs.texts)
     # the new gain acts from the next tick on: after the change |nu_eq,r| <= 0.2 (before: up to 1)
-    h = read_stack_tlog(tmp_path / "p" / "flightstack.tlog")
+    h = flight_from_tlog(tmp_path / "p" / "flightstack.tlog")
     t_set = next(e["t_s"] for e in res["flightstack"]["events"] if e["text"].startswith("param KS_R"))
     after = h.t > t_set + 0.5
     assert after.any() and abs(h["nu_eq"][after, 2]).max() <= 0.2 + 1e-6

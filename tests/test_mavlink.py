@@ -13,7 +13,7 @@ from flightstack.mavlink.udp import mavlink
 from sitl.inprocess import fly, load_controller, load_scenario
 from sitl.launcher import fly_mavlink, mavlink_history
 from support import LossyRelay, scenario_copy, sensors_copy, tlog_records
-from tools.history import load_history
+from tools.flightdata import load_flight_data
 from tools.metrics import flight_metrics
 
 pytestmark = pytest.mark.slow   # two-process SITL flights
@@ -29,7 +29,7 @@ def test_lockstep_is_deterministic(tmp_path):
     assert a["sitl"]["wifi_sent"] == b["sitl"]["wifi_sent"] == 180
     assert a["sitl"]["wifi_lost"] == b["sitl"]["wifi_lost"] > 0
     # an airborne start: the rotors stay at the hover trim until the stack takes over
-    ph = load_history(tmp_path / "a" / "plant_history.npz")
+    ph = load_flight_data(tmp_path / "a" / "plant_history.npz")
     np.testing.assert_allclose(ph["w_cmd"][0], ph["rotor_speed_rad_s"][0])
     assert np.all(np.abs(ph["rotor_speed_rad_s"][:8] / ph["rotor_speed_rad_s"][0] - 1.0) < 0.02)
     ta = (tmp_path / "a" / "flightstack.tlog").read_bytes()
@@ -43,7 +43,7 @@ def test_the_bridge_adds_nothing(tmp_path):
     the INS integrating between 120 Hz mocap frames)."""
     sc_path = scenario_copy(tmp_path, "mav_check", 6.0)
     res = fly_mavlink(str(sc_path), tmp_path / "m", timeout_s=120)
-    p = load_history(tmp_path / "m" / "plant_history.npz")
+    p = load_flight_data(tmp_path / "m" / "plant_history.npz")
     h = fly(load_scenario(sc_path), load_controller("indi_smc"))
     n = len(h.t)
     assert len(p.t) == n == 3072
@@ -121,8 +121,8 @@ def test_bad_input_is_counted_never_acted_on(tmp_path):
         assert st["garbage"] > 0 and st["bad_crc"] > 0 and st["unknown_id"] > 0 and st["wrong_system"] > 0
         assert st["truncated"] > 0
     assert res["sitl"]["ticks"] == clean["sitl"]["ticks"] == 512
-    a = load_history(tmp_path / "g" / "plant_history.npz")
-    b = load_history(tmp_path / "c" / "plant_history.npz")
+    a = load_flight_data(tmp_path / "g" / "plant_history.npz")
+    b = load_flight_data(tmp_path / "c" / "plant_history.npz")
     for key in ("euler_rad", "position_ned_m", "w_cmd"):
         np.testing.assert_array_equal(a[key], b[key])          # nothing refused was acted on
 
@@ -193,9 +193,9 @@ def test_lockstep_retries_leave_the_flight_and_its_log_unchanged(tmp_path):
     assert lossy["sitl"]["retries"] == lost_samples + lost_answers
     assert lossy["flightstack"]["duplicate_samples"] == lost_answers
     assert clean["sitl"]["retries"] == 0 and clean["flightstack"]["duplicate_samples"] == 0
-    a = load_history(tmp_path / "lossy" / "plant_history.npz")
-    b = load_history(tmp_path / "clean" / "plant_history.npz")
-    for key in a.data:
+    a = load_flight_data(tmp_path / "lossy" / "plant_history.npz")
+    b = load_flight_data(tmp_path / "clean" / "plant_history.npz")
+    for key in a.signals:
         np.testing.assert_array_equal(a[key], b[key], err_msg=key)
     assert (tmp_path / "lossy" / "flightstack.tlog").read_bytes() == (tmp_path / "clean" / "flightstack.tlog").read_bytes()
 

@@ -34,7 +34,7 @@ from flightstack.gcs.parameters import load_registry  # noqa: E402
 from flightstack.modes import LAND, LANDED, POSITION  # noqa: E402
 from sitl.launcher import fly_mavlink  # noqa: E402
 from support import tlog_records, udp_port_of  # noqa: E402
-from tools.history import load_history  # noqa: E402
+from tools.flightdata import load_flight_data  # noqa: E402
 
 pytestmark = [pytest.mark.slow, pytest.mark.realtime]
 
@@ -259,6 +259,6 @@ def test_a_scripted_mavproxy_session_flies_the_vehicle(tmp_path):
     assert m["ks"][2] == pytest.approx(0.3)                     # from the PARAM_VALUE echo in the log
 
     # the truth: it flew to about 1 m and is back on the ground
-    ph = load_history(tmp_path / "f" / "plant_history.npz")
-    z = ph.data["position_ned_m"][:, 2]
+    ph = load_flight_data(tmp_path / "f" / "plant_history.npz")
+    z = ph["position_ned_m"][:, 2]
     assert z.min() < -0.9 and z[-1] > -0.05

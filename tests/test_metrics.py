@@ -8,10 +8,10 @@ is exactly 1/2), steps of known duration (saturation and off-band times), and er
 return inside a threshold at known times (recovery). The expected values below are written from
 those piece definitions (durations and amplitudes), never computed from the samples by the code
 under test. Each piece before a window's start is made large, so a wrong window start changes
-the answer. The same flight goes through ``tools.metrics.flight_metrics`` (on a
-``tools.history.History``) and through ``fsa``'s functions in ``tools.analysis`` (on a
-``tools.flightlog.FlightLog``); each is compared with the analytic value. Tolerance 1e-9 (the
-sums are exact up to floating-point rounding).
+the answer. The same flight goes through ``tools.metrics.flight_metrics`` (built per tick,
+``tools.flightdata.FlightData.from_ticks``, as the runner's) and through the metric functions
+``fsa`` composes (on the same signals built one by one, as a tlog's); each is compared with the
+analytic value. Tolerance 1e-9 (the sums are exact up to floating-point rounding).
 """
 from __future__ import annotations
 
@@ -23,10 +23,9 @@ import pytest
 import yaml
 
 from flightstack.config import load_scenario
-from tools import analysis
-from tools.flightlog import FlightLog, Signal
-from tools.history import History
-from tools.metrics import flight_metrics
+from tools.flightdata import FlightData, Signal
+from tools.gains import gain_advice, gains_text
+from tools.metrics import control_timing, flight_metrics, rotor_metrics, sliding_metrics, tracking_metrics
 
 RATE = 500.0
 DT = 1.0 / RATE
@@ -136,32 +135,32 @@ def _signals() -> dict:
     }
 
 
-def _history(controller: str = "indi-smc") -> History:
-    meta = {"control_rate_hz": RATE, "fault_time_s": TF, "ks": list(KS), "controller": controller,
+def _history(controller: str = "indi-smc") -> FlightData:
+    meta = {"control_rate_hz": RATE, "post_fault_from_s": TF, "fault": True, "ks": list(KS), "controller": controller,
             "sliding_band_factor": 3.0, "crashed": False, "scenario": "synthetic", "simulated_s": N * DT}
-    return History(data=_signals(), meta=meta)
+    return FlightData.from_ticks(_signals(), meta)
 
 
-def _flightlog(ks_per_tick=None) -> FlightLog:
+def _flightlog(ks_per_tick=None) -> FlightData:
     d = _signals()
     src = "synthetic"
     sig = {k: Signal(T, d[k], src) for k in ("euler_rad", "euler_c_rad", "height_c_m", "sigma", "s", "nu_eq",
                                               "saturated", "w_cmd")}
     sig["height_m"] = Signal(T, -d["position_ned_m"][:, 2], src)
     sig["ks"] = Signal(T, np.tile(KS, (N, 1)) if ks_per_tick is None else ks_per_tick, src)
-    meta = {"fault_time_s": TF, "controller": "indi-smc", "per_tick": True, "sliding_band_factor": 3.0,
-            "nominal_control_rate_hz": RATE, "ks_source": "synthetic"}
-    return FlightLog(path=Path("synthetic.tlog"), kind="flight stack", signals=sig, meta=meta)
+    meta = {"post_fault_from_s": TF, "fault": True, "controller": "indi-smc", "per_tick": True,
+            "sliding_band_factor": 3.0, "nominal_control_rate_hz": RATE, "ks_source": "synthetic"}
+    return FlightData(path=Path("synthetic.tlog"), kind="flight stack", signals=sig, meta=meta, t=T)
 
 
-def _fsa(log: FlightLog) -> dict:
+def _fsa(log: FlightData) -> dict:
     """fsa's metrics of the synthetic log (``analysis_metrics`` without the tlog-only parts)."""
-    timing = analysis._fcs_timing(log)
-    assert timing["per_tick"] and timing["rate_hz"] == RATE
+    timing = control_timing(log)
+    assert timing["per_tick"] and timing["rate_hz"] == RATE and not timing["declared"]
     out = {}
-    out.update(analysis._tracking(log, TF))
-    out.update(analysis._sliding(log, TF, timing))
-    out.update(analysis._rotors(log, timing))
+    out.update(tracking_metrics(log, TF))
+    out.update(sliding_metrics(log, TF, timing))
+    out.update(rotor_metrics(log, timing))
     return out
 
 
@@ -209,7 +208,7 @@ def test_post_fault_window_start(tmp_path, scenario, start):
     assert load_scenario(scenario).fault_time_s == start
     if start is None:
         h = _history()
-        h.meta["fault_time_s"] = None
+        h.meta["post_fault_from_s"] = None
         m = flight_metrics(h)
         assert m["rms_error_post_fault_deg"] is None and m["sliding_lost_post_fault_s"] is None
 
@@ -284,11 +283,11 @@ def test_fsa_gain_advice():
     |eps|. p: |nu_eq| 5 while inside (0.2-1 s); its excursion jumps from 0.9 to 1.5 bands in one
     tick: 0.6 x 0.012 / 0.002 + 2 = 5.6, so needed 6.16 > 2: too low. q never reached its band:
     no |eps| while inside, off the band the whole 12 s (one interval), too low."""
-    adv = analysis.gain_advice(_flightlog())
+    adv = gain_advice(_flightlog())
     p, q = adv["channels"][0], adv["channels"][1]
     assert p["eps_held_max"] == pytest.approx(5.0, abs=TOL)
     assert p["eps_off_band_lower_bound"] == pytest.approx(5.6, abs=TOL)
     assert p["ks_needed"] == pytest.approx(6.16, abs=TOL) and p["verdict"] == "too low"
     assert q["eps_held_max"] is None and q["sliding_lost_s"] == pytest.approx(12.0, abs=TOL)
     assert q["lost_intervals_s"] == [[0.0, 12.0]] and q["verdict"] == "too low"
-    assert "q: s stayed inside its band" not in analysis.gains_text(adv)
+    assert "q: s stayed inside its band" not in gains_text(adv)

@@ -13,8 +13,8 @@ from groundstation import GroundStation
 from flightstack.mavlink.udp import mavlink
 from flightstack.params import resolve
 from flightstack.modes import LAND, LANDED, OFFBOARD, POSITION
-from tools.history import load_history
-from tools.tlog import read_stack_tlog
+from tools.flightdata import load_flight_data
+from tools.tlog_flight import flight_from_tlog
 
 pytestmark = pytest.mark.slow   # two-process SITL flights
 
@@ -91,20 +91,20 @@ def test_fly_from_a_ground_station_end_to_end(tmp_path):
     assert "offboard setpoints stopped" in texts
     assert gcs.param_count == len(gcs.params) and gcs.params["KS_P"] == 20.0
     # the truth: the vehicle reached the target, held it with the damaged rotor, landed
-    ph = load_history(tmp_path / "f" / "plant_history.npz")
+    ph = load_flight_data(tmp_path / "f" / "plant_history.npz")
     mk = st["marks"]
     fault_t = res["sitl"]["injected_faults"][0]["t_s"]
     assert res["sitl"]["injected_faults"][0] == {"t_s": fault_t, "rotor": 3, "effectiveness": 0.5}
-    mu3 = ph.data["effectiveness_rotor3"]
+    mu3 = ph["effectiveness_rotor3"]
     at = np.abs(ph.t - fault_t) < 1e-6                             # t_s is stated to the microsecond
     assert at.sum() == 1 and (mu3[:np.argmax(at)] == 1.0).all() and (mu3[np.argmax(at):] == 0.5).all()
     held = (ph.t > fault_t + 2.0) & (ph.t < mk["stop_streaming"])
-    err = np.linalg.norm(ph.data["position_ned_m"][held] - np.array(TARGET), axis=1)
+    err = np.linalg.norm(ph["position_ned_m"][held] - np.array(TARGET), axis=1)
     assert held.sum() > 500 and err.max() < 0.25, err.max()
-    assert ph.data["position_ned_m"][-1, 2] > -0.05                  # on the ground at the end
+    assert ph["position_ned_m"][-1, 2] > -0.05                  # on the ground at the end
     assert res["sitl"]["stop_reason"] == "end of flight"
     # the gain set in flight acted: |nu_eq,r| <= 0.3 from then on (logged internals)
-    h = read_stack_tlog(tmp_path / "f" / "flightstack.tlog")
+    h = flight_from_tlog(tmp_path / "f" / "flightstack.tlog")
     t_set = next(e["t_s"] for e in res["flightstack"]["events"] if e["text"].startswith("param KS_R"))
     assert abs(h["nu_eq"][h.t > t_set + 0.01, 2]).max() <= 0.3 + 1e-6
     modes = set(np.round(h["mode"]).astype(int))
@@ -170,9 +170,9 @@ def test_refused_commands_change_nothing(tmp_path):
     # nothing changed: no fault reached the plant, the vehicle stayed on the ground in POSITION
     assert res["sitl"]["injected_faults"] == []
     assert gcs.mode == POSITION
-    ph = load_history(tmp_path / "r" / "plant_history.npz")
-    assert np.abs(ph.data["position_ned_m"]).max() < 0.05
-    assert (ph.data["effectiveness_rotor3"] == 1.0).all()
+    ph = load_flight_data(tmp_path / "r" / "plant_history.npz")
+    assert np.abs(ph["position_ned_m"]).max() < 0.05
+    assert (ph["effectiveness_rotor3"] == 1.0).all()
 
 
 KEY = bytes(range(100, 132))
@@ -249,10 +249,10 @@ def test_a_fault_scheduled_from_the_ground_station_starts_at_its_time(tmp_path):
 
     res = gcs.fly(tmp_path / "t", poll)
     assert res["sitl"]["injected_faults"] == [{"t_s": 3.5, "rotor": 3, "effectiveness": 0.5}]
-    ph = load_history(tmp_path / "t" / "plant_history.npz")
-    mu3 = ph.data["effectiveness_rotor3"]
+    ph = load_flight_data(tmp_path / "t" / "plant_history.npz")
+    mu3 = ph["effectiveness_rotor3"]
     assert (mu3[ph.t < 3.5 - 1e-9] == 1.0).all() and (mu3[ph.t >= 3.5 - 1e-9] == 0.5).all()
     assert any("FAULT: rotor 3 effectiveness 50 % at t = 3.5 s" in t for t in gcs.texts)
     assert res["sitl"]["stop_reason"] == "end of flight" and ph.t[-1] > 4.99
-    w3 = ph.data["rotor_speed_rad_s"][:, 2]
+    w3 = ph["rotor_speed_rad_s"][:, 2]
     assert w3[(ph.t > 4.5)].mean() > 1.2 * w3[(ph.t > 3.0) & (ph.t < 3.5)].mean()

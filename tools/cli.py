@@ -1,4 +1,4 @@
-"""``fsa``: flight-stack analysis of telemetry logs (issue 5).
+"""``fsa``: flight-stack analysis of telemetry logs.
 
 Commands::
 
@@ -12,7 +12,7 @@ Common options: ``--ks KP,KQ,KR,KT`` (gains flown, when the log has no PARAM_VAL
 ``--fault-time S`` (start of the post-fault window), ``--scenario NAME|FILE`` (fault time,
 sliding band factor and rotor limits of the flight's scenario), ``--rotor-limits-rpm LO,HI``,
 ``--quiet`` (no progress bar). Both the flight stack's own tlog and a ground station's tlog of
-the stack's ground-station link are understood (see ``tools.flightlog``); what a log lacks is
+the stack's ground-station link are understood (see ``tools.tlog_flight``); what a log lacks is
 listed, and the rest analysed.
 
 Exit status: 0 done; 1 the analysis asked for is not possible with this log (for example
@@ -28,6 +28,15 @@ import os
 import sys
 import time
 from pathlib import Path
+
+from flightstack.mavlink.tlog import TlogError, read_tlog
+from flightstack.params import parse_ks
+from flightstack.runtime import write_text_atomic
+from tools.analysis import analysis_metrics
+from tools.export import export_csv
+from tools.gains import DEFAULT_MARGIN, DEFAULT_MAX_LOST_S, gain_advice, gains_text
+from tools.report import compare_markdown, fault_text, summary_markdown
+from tools.tlog_flight import flight_from_tlog
 
 __all__ = ["main", "ProgressBar"]
 
@@ -66,7 +75,6 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _ks(text: str):
-    from flightstack.params import parse_ks
     try:
         return parse_ks(text)
     except ValueError as exc:
@@ -153,12 +161,11 @@ def _warn_damage(tl) -> None:
 
 
 def _load(path, args, label=None):
-    from tools.flightlog import load_flight
     prog = None if args.quiet else ProgressBar(Path(path).name)
-    log = load_flight(path, ks=args.ks, fault_time_s=args.fault_time, scenario=args.scenario,
-                      rotor_limits_rpm=args.rotor_limits_rpm, label=label, progress=prog)
-    _warn_damage(log.tlog)
-    return log
+    fd = flight_from_tlog(path, ks=args.ks, fault_time_s=args.fault_time, scenario=args.scenario,
+                          rotor_limits_rpm=args.rotor_limits_rpm, label=label, progress=prog)
+    _warn_damage(fd.tlog)
+    return fd
 
 
 def _fmt(v):
@@ -171,25 +178,28 @@ def _fmt(v):
     return f"{v:.3g}"
 
 
-def _advice(log, margin=None, eta=None, max_lost_s=None):
-    from tools.analysis import DEFAULT_MARGIN, DEFAULT_MAX_LOST_S, gain_advice
-    return gain_advice(log, margin=DEFAULT_MARGIN if margin is None else margin, eta=eta,
+def _advice(fd, margin=None, eta=None, max_lost_s=None):
+    return gain_advice(fd, margin=DEFAULT_MARGIN if margin is None else margin, eta=eta,
                        max_lost_s=DEFAULT_MAX_LOST_S if max_lost_s is None else max_lost_s)
 
 
 def _write_json(path: Path, data) -> None:
-    from flightstack.runtime import write_text_atomic
     write_text_atomic(path, json.dumps(data, indent=2, default=float))
 
 
+def _figures(flights, out, title=""):
+    """The figures (``tools.figures``; matplotlib imported only when drawing)."""
+    from tools.figures import write_figures
+    return write_figures(flights, out, title)
+
+
 def _cmd_analyze(args) -> int:
-    from tools.analysis import analysis_metrics, summary_markdown
-    log = _load(args.tlog, args, args.label)
+    fd = _load(args.tlog, args, args.label)
     out = Path(args.out) if args.out else Path(args.tlog).parent / f"analysis_{Path(args.tlog).stem}"
     out.mkdir(parents=True, exist_ok=True)
-    m = analysis_metrics(log)
+    m = analysis_metrics(fd)
     try:
-        adv = _advice(log)
+        adv = _advice(fd)
     except ValueError as exc:
         adv = None
         m["gain_advice_note"] = str(exc)
@@ -197,16 +207,16 @@ def _cmd_analyze(args) -> int:
     if args.no_figures:
         figs, skipped = [], {"figures": "--no-figures"}
     else:
-        from tools.analysis_figures import write_analysis_figures      # matplotlib only when drawing
-        figs, skipped = write_analysis_figures([log], out, f"{log.label}: {m['controller']}")
+        figs, skipped = _figures([fd], out, f"{fd.label}: {m['controller']}")
     _write_json(out / "metrics.json", m)
-    from flightstack.runtime import write_text_atomic
     write_text_atomic(out / "summary.md", summary_markdown(m, figs, skipped, adv))
-    print(f"fsa: {log.path}: {log.kind} log, {m['flight_s']:.2f} s, controller {m['controller']}, "
-          f"K_s {_fmt(m['ks'])} ({m['ks_source'] or 'unknown'}), fault time "
-          f"{_fmt(m['fault_time_s'])} s ({m['fault_source'] or 'none'})")
+    print(f"fsa: {fd.path}: {fd.kind} log, {m['flight_s']:.2f} s, controller {m['controller']}, "
+          f"K_s {_fmt(m['ks'])} ({m['ks_source'] or 'unknown'}), {fault_text(m)}")
+    after = ("the fault" if m["fault_time_s"] is not None else f"{m['post_fault_from_s']:g} s (no fault)"
+             if m["post_fault_from_s"] is not None else "t_f (no post-fault window)")
     print(f"  RMS attitude error from 1 s [deg] (phi, theta, psi): {_fmt(m['rms_error_deg'])}; "
-          f"after the fault: {_fmt(m['rms_error_post_fault_deg'])}; height from 3 s [m]: {_fmt(m['height_rms_error_m'])}")
+          f"after {after}: "
+          f"{_fmt(m['rms_error_post_fault_deg'])}; height from 3 s [m]: {_fmt(m['height_rms_error_m'])}")
     print(f"  time off the sliding band [s] (p, q, r, T): {_fmt(m['sliding_lost_s'])}; "
           f"rotor saturated [s]: {_fmt(m['rotor_saturated_s'])}")
     print(f"  chattering (RMS first difference per tick) nu_eq: {_fmt(m['chattering']['nu_eq'])}; "
@@ -222,26 +232,23 @@ def _cmd_analyze(args) -> int:
 
 
 def _cmd_compare(args) -> int:
-    from tools.analysis import analysis_metrics, compare_markdown
-    from tools.analysis_figures import write_analysis_figures
     labels = args.labels.split(",") if args.labels else None
     if labels is not None and len(labels) != len(args.tlogs):
         print(f"fsa: error: --labels: {len(labels)} labels for {len(args.tlogs)} tlogs", file=sys.stderr)
         return 2
-    logs = [_load(p, args, labels[i] if labels else None) for i, p in enumerate(args.tlogs)]
+    flights = [_load(p, args, labels[i] if labels else None) for i, p in enumerate(args.tlogs)]
     if labels is None:                          # file names, made unique with their folder
-        names = [lg.path.name for lg in logs]
+        names = [f.path.name for f in flights]
         if len(set(names)) < len(names):
-            for lg in logs:
-                lg.meta["label"] = f"{lg.path.parent.name}/{lg.path.name}"
+            for f in flights:
+                f.meta["label"] = f"{f.path.parent.name}/{f.path.name}"
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    ms = [analysis_metrics(lg) for lg in logs]
-    figs, skipped = write_analysis_figures(logs, out)
-    table = compare_markdown(ms, [lg.label for lg in logs])
-    from flightstack.runtime import write_text_atomic
-    notes = [f"- `{lg.label}`: `{lg.path}`, {lg.kind} log; lacks: " + (", ".join(sorted(lg.missing)) or "nothing")
-             for lg in logs]
+    ms = [analysis_metrics(f) for f in flights]
+    figs, skipped = _figures(flights, out)
+    table = compare_markdown(ms, [f.label for f in flights])
+    notes = [f"- `{f.label}`: `{f.path}`, {f.kind} log; lacks: " + (", ".join(sorted(f.missing)) or "nothing")
+             for f in flights]
     write_text_atomic(out / "compare.md", "# Flights compared\n\n" + table + "\n" + "\n".join(notes) + "\n\n"
                       + "Chattering: " + ms[0]["chattering"]["definition"] + ".\n")
     _write_json(out / "metrics.json", ms)
@@ -253,14 +260,13 @@ def _cmd_compare(args) -> int:
 
 
 def _cmd_gains(args) -> int:
-    from tools.analysis import gains_text
-    log = _load(args.tlog, args)
+    fd = _load(args.tlog, args)
     try:
-        adv = _advice(log, args.margin, args.eta, args.max_lost_s)
+        adv = _advice(fd, args.margin, args.eta, args.max_lost_s)
     except ValueError as exc:
-        print(f"fsa: gains: {log.path}: cannot advise: {exc}", file=sys.stderr)
-        if log.missing:
-            print("fsa: gains: the log lacks: " + ", ".join(sorted(log.missing)), file=sys.stderr)
+        print(f"fsa: gains: {fd.path}: cannot advise: {exc}", file=sys.stderr)
+        if fd.missing:
+            print("fsa: gains: the log lacks: " + ", ".join(sorted(fd.missing)), file=sys.stderr)
         return 1
     print(gains_text(adv))
     if args.json:
@@ -269,8 +275,6 @@ def _cmd_gains(args) -> int:
 
 
 def _cmd_export(args) -> int:
-    from tools.export import export_csv
-    from flightstack.mavlink.tlog import read_tlog
     tl = read_tlog(args.tlog, None, None if args.quiet else ProgressBar(Path(args.tlog).name))
     _warn_damage(tl)
     rows = export_csv(tl, args.csv)
@@ -286,7 +290,6 @@ def main(argv=None) -> int:
         args = _parser().parse_args(argv)
     except SystemExit as exc:          # a malformed command line (one line, status 2) or --help (0)
         return int(exc.code or 0)
-    from flightstack.mavlink.tlog import TlogError
     target = getattr(args, "tlog", None) or ", ".join(getattr(args, "tlogs", []) or [])
     try:
         return {"analyze": _cmd_analyze, "compare": _cmd_compare, "gains": _cmd_gains,

@@ -1,7 +1,7 @@
 """Time histories of a tlog as CSV files, one per message type or signal group.
 
 - ``fcs_debug.csv``: the flight stack's DEBUG_FLOAT_ARRAY "FCS" records, one row per record,
-  columns ``t_s``, ``time_usec`` and one per element of ``flightstack.mavlink.messages.DEBUG_LAYOUT``
+  columns ``t_s``, ``time_usec`` and one per element of ``flightstack.mavlink.fcs.DEBUG_LAYOUT``
   (``sigma_p .. sigma_T``, ``u_1 .. u_4`` per rotor, ...; see :func:`debug_columns`);
 - ``truth.csv``: HIL_STATE_QUATERNION (the plant's truth) with Euler angles and NED position;
 - ``statustext.csv``: STATUSTEXT with chunked texts joined (``t_s``, ``severity``, ``sysid``, ``text``);
@@ -21,8 +21,9 @@ import numpy as np
 
 from flightstack.mavlink.fcs import DEBUG_LAYOUT, DEBUG_NAME
 
-from tools.flightlog import statustexts, truth_values
 from flightstack.mavlink.tlog import TlogData
+
+from tools.tlog_messages import statustexts, truth_values
 
 __all__ = ["export_csv", "debug_columns", "FILE_NAMES"]
 
@@ -31,7 +32,6 @@ FILE_NAMES = {"DEBUG_FLOAT_ARRAY": "fcs_debug.csv", "HIL_STATE_QUATERNION": "tru
               "ESC_TELEMETRY_1_TO_4": "esc.csv", "STATUSTEXT": "statustext.csv"}
 _BLOCK = 20000
 _ROTOR_FIELDS = ("u0", "du", "u", "w_cmd", "u_smc", "saturated")
-_CHANNEL_FIELDS = ("sigma", "s", "nu_eq")
 _SUFFIX = {3: ("p", "q", "r"), 4: ("p", "q", "r", "T")}
 
 

@@ -1,12 +1,18 @@
-"""Figures in the style of the paper's Figs. 4-11 from one or several time histories.
+"""Figures in the style of the paper's Figs. 4-20 from one or several flights
+(:class:`tools.flightdata.FlightData`; one line per flight, t_f dashed for a flight with a fault),
+for ``sitl fly``, ``sitl study`` and ``fsa``:
 
-Every figure overlays any number of flights (one for ``sitl fly``, several for a comparison),
-marks the fault time with a dashed vertical line, and is written as PNG:
+- ``tracking.png``  attitude and height against their commands (Figs. 4, 8, 13, 16)
+- ``sliding.png``   sigma and s per channel, the sliding band of s dotted (Figs. 5, 9, 15, 18)
+- ``nu_eq.png``     the SMDO's nu_eq per channel, +-K_s dotted (Figs. 6, 10, 14, 17)
+- ``rotors.png``    measured rotor speeds and commands, the limits dotted (Figs. 7, 11, 19)
+- ``psd.png``       Welch PSD of the SMC/SMDO part of the command ``u_smc`` (left) and of the
+  whole command ``u`` (right) per rotor (Fig. 20)
 
-- ``tracking.png``  attitude and height against their commands (Figs. 4, 8)
-- ``sliding.png``   sigma and s per channel (Figs. 5, 9)
-- ``nu_eq.png``     SMDO equivalent control per channel (Figs. 6, 10)
-- ``rotors.png``    rotor speeds with their limits (Figs. 7, 11)
+Long flights are drawn through a min/max envelope of at most ``MAX_POINTS`` points per line, so
+a 10-minute 512 Hz log plots as fast as a short one and keeps its chattering envelope. A figure
+whose signals no flight has is not written, nor a PSD panel of a constant command (its PSD is
+zero: no log scale); :func:`write_figures` says why.
 """
 from __future__ import annotations
 
@@ -17,96 +23,270 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from scipy.signal import welch  # noqa: E402
 
-from flightstack.frames import RAD_S_TO_RPM
-from tools.history import History  # noqa: E402
+from flightstack.frames import RAD_S_TO_RPM  # noqa: E402
+from tools.metrics import FROM_S, control_timing, sliding_band  # noqa: E402
 
-__all__ = ["write_figures", "FIGURES"]
+__all__ = ["write_figures", "envelope", "psd", "MAX_POINTS", "PSD_SEGMENT"]
 
-FIGURES = ("tracking.png", "sliding.png", "nu_eq.png", "rotors.png")
+MAX_POINTS = 4000
+PSD_SEGMENT = 1024            #: Welch segment length, samples (2 s at 512 Hz)
 _CH = (r"$p$", r"$q$", r"$r$", r"$T/m$")
 
 
-def _mark_fault(ax, hists):
-    for h in hists:
-        tf = h.meta.get("fault_time_s")
-        if tf is not None and h.meta.get("faults"):
-            ax.axvline(tf, color="0.4", ls="--", lw=0.8)
-            return
+def envelope(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS):
+    """(t, y) reduced to the min and max of ``y`` in each of ``max_points // 2`` equal buckets
+    (each pair in time order; NaN ignored), or unchanged when short enough."""
+    n = t.size
+    if n <= max_points:
+        return t, y
+    nb = max_points // 2
+    size = -(-n // nb)
+    nb = -(-n // size)
+    yy = np.full(nb * size, np.nan)
+    yy[:n] = y
+    yy = yy.reshape(nb, size)
+    nan = np.isnan(yy)
+    i0 = np.argmin(np.where(nan, np.inf, yy), axis=1)
+    i1 = np.argmax(np.where(nan, -np.inf, yy), axis=1)
+    base = np.arange(nb) * size
+    a = np.minimum(base + np.minimum(i0, i1), n - 1)
+    b = np.minimum(base + np.maximum(i0, i1), n - 1)
+    idx = np.column_stack([a, b]).ravel()
+    return t[idx], y[idx]
 
 
-def _finish(fig, axes, path, hists, labels):
+def psd(x: np.ndarray, rate_hz: float):
+    """Welch PSD (``scipy.signal.welch``, Hann, ``PSD_SEGMENT`` samples, mean removed) per column
+    of ``x`` (n, k); returns (f_hz, (n_f, k)); ``None`` when too short."""
+    x = np.asarray(x, dtype=float)
+    x = x[np.all(np.isfinite(x), axis=1)]
+    if x.shape[0] < 64:
+        return None
+    f, p = welch(x, fs=rate_hz, nperseg=min(PSD_SEGMENT, x.shape[0]), axis=0, detrend="constant")
+    return f, p
+
+
+def _plot(ax, t, y, **kw):
+    tt, yy = envelope(t, y)
+    ax.plot(tt, yy, **kw)
+
+
+def _mark_fault(ax, flights, colors):
+    for j, fd in enumerate(flights):
+        tf = fd.meta.get("post_fault_from_s")
+        if tf is not None and fd.meta.get("fault"):
+            ax.axvline(tf, color=colors[j % len(colors)] if len(flights) > 1 else "0.4", ls="--", lw=0.8)
+
+
+def _finish(fig, axes, path, flights, colors, titles=(), xlabel="t [s]", fault=True):
+    """Titles on the top row (one per column), ``xlabel`` on the bottom row, grid, fault marks,
+    legend; save to ``path`` and close. Returns ``path``."""
+    grid = np.asarray(axes).reshape(np.shape(axes)[0], -1)
+    for ax, t in zip(grid[0], titles):
+        ax.set_title(t, fontsize=9)
+    for ax in grid[-1]:
+        ax.set_xlabel(xlabel)
     for ax in np.ravel(axes):
         ax.grid(True, lw=0.3)
-        _mark_fault(ax, hists)
-    np.ravel(axes)[-1].set_xlabel("t [s]")
-    if len(hists) > 1 or labels[0]:
+        if fault:
+            _mark_fault(ax, flights, colors)
+    if np.ravel(axes)[0].get_legend_handles_labels()[0]:
         np.ravel(axes)[0].legend(fontsize=7, loc="upper right")
-    fig.tight_layout()
+    ncols = np.shape(axes)[1] if np.ndim(axes) == 2 else 1
+    fig.subplots_adjust(left=0.11 if ncols == 1 else 0.09, right=0.98, top=0.95, bottom=0.07,
+                        hspace=0.18, wspace=0.32)   # fixed margins: tight_layout costs seconds per figure
     fig.savefig(path, dpi=110)
     plt.close(fig)
+    return path
 
 
-def write_figures(hists: list[History], labels: list[str], out_dir: str | Path, title: str = "") -> list[Path]:
-    """Write the four figures for the flights ``hists`` into ``out_dir``; return their paths."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    paths = [out / f for f in FIGURES]
-    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-
-    # tracking (Figs. 4, 8)
-    fig, axes = plt.subplots(4, 1, figsize=(7, 8), sharex=True)
-    names = (r"$\phi$ [deg]", r"$\theta$ [deg]", r"$\psi$ [deg]", "h [m]")
-    for j, (h, lab) in enumerate(zip(hists, labels)):
+def _tracking(flights, labels, colors, multi):
+    fig, axes = plt.subplots(4, 1, figsize=(7.5, 8), sharex=True)
+    cmd_drawn = False
+    for j, fd in enumerate(flights):
         c = colors[j % len(colors)]
-        for i in range(3):
-            if j == 0:
-                axes[i].plot(h.t, np.rad2deg(h["euler_c_rad"][:, i]), "k--", lw=1.0, label="command")
-            axes[i].plot(h.t, np.rad2deg(h["euler_rad"][:, i]), color=c, lw=1.0, label=lab or "response")
-        if j == 0:
-            axes[3].plot(h.t, h["height_c_m"], "k--", lw=1.0)
-        axes[3].plot(h.t, -h["position_ned_m"][:, 2], color=c, lw=1.0)
-    for ax, n in zip(axes, names):
+        lab = labels[j] if multi else "response"
+        if fd.has("euler_c_rad"):
+            ec = fd.signals["euler_c_rad"]
+            for i in range(3):
+                _plot(axes[i], ec.t_s, np.rad2deg(ec.values[:, i]), color="k", ls="--", lw=0.9,
+                      label=None if cmd_drawn else "command")
+            cmd_drawn = True
+        if fd.has("height_c_m"):
+            _plot(axes[3], fd.signals["height_c_m"].t_s, fd["height_c_m"], color="k", ls="--", lw=0.9)
+        if fd.has("euler_rad"):
+            e = fd.signals["euler_rad"]
+            for i in range(3):
+                _plot(axes[i], e.t_s, np.rad2deg(e.values[:, i]), color=c, lw=1.0, label=lab if i == 0 else None)
+        if fd.has("height_m"):
+            _plot(axes[3], fd.signals["height_m"].t_s, fd["height_m"], color=c, lw=1.0)
+    for ax, n in zip(axes, (r"$\phi$ [deg]", r"$\theta$ [deg]", r"$\psi$ [deg]", "h [m]")):
         ax.set_ylabel(n)
-    axes[0].set_title(title or "attitude and height tracking")
-    _finish(fig, axes, paths[0], hists, labels)
+    return fig, axes
 
-    # sliding variables (Figs. 5, 9)
-    fig, axes = plt.subplots(4, 2, figsize=(9, 8), sharex=True)
-    for j, (h, lab) in enumerate(zip(hists, labels)):
+
+def _sliding(flights, labels, colors, multi):
+    fig, axes = plt.subplots(4, 2, figsize=(9.5, 8), sharex=True)
+    for j, fd in enumerate(flights):
+        if not (fd.has("sigma") and fd.has("s")):
+            continue
         c = colors[j % len(colors)]
+        sg, s = fd.signals["sigma"], fd.signals["s"]
         for i in range(4):
-            axes[i, 0].plot(h.t, h["sigma"][:, i], color=c, lw=0.8, label=lab or None)
-            axes[i, 1].plot(h.t, h["s"][:, i], color=c, lw=0.8)
+            _plot(axes[i, 0], sg.t_s, sg.values[:, i], color=c, lw=0.8, label=labels[j] if (multi and i == 0) else None)
+            _plot(axes[i, 1], s.t_s, s.values[:, i], color=c, lw=0.8)
+        band_dt = control_timing(fd)["band_dt"]
+        if fd.has("ks") and not multi and band_dt:
+            band = sliding_band(fd["ks"], fd.meta["sliding_band_factor"], band_dt)
+            for i in range(4):
+                _plot(axes[i, 1], s.t_s, band[:, i], color="r", ls=":", lw=0.7)
+                _plot(axes[i, 1], s.t_s, -band[:, i], color="r", ls=":", lw=0.7)
     for i in range(4):
         axes[i, 0].set_ylabel(r"$\sigma$ " + _CH[i])
         axes[i, 1].set_ylabel(r"$s$ " + _CH[i])
-    axes[0, 0].set_title(title or "sliding variables")
-    _finish(fig, axes, paths[1], hists, labels)
+    return fig, axes
 
-    # equivalent control (Figs. 6, 10)
-    fig, axes = plt.subplots(4, 1, figsize=(7, 8), sharex=True)
-    for j, (h, lab) in enumerate(zip(hists, labels)):
+
+def _nu_eq(flights, labels, colors, multi, have):
+    fig, axes = plt.subplots(4, 1, figsize=(7.5, 8), sharex=True)
+    for j, fd in enumerate(flights):
+        if fd not in have:
+            continue
         c = colors[j % len(colors)]
+        nu = fd.signals["nu_eq"]
         for i in range(4):
-            axes[i].plot(h.t, h["nu_eq"][:, i], color=c, lw=0.8, label=lab or None)
+            _plot(axes[i], nu.t_s, nu.values[:, i], color=c, lw=0.8, label=labels[j] if (multi and i == 0) else None)
+        if fd.has("ks"):
+            k = fd.signals["ks"]
+            for i in range(4):
+                _plot(axes[i], k.t_s, k.values[:, i], color=c, ls=":", lw=0.7)
+                _plot(axes[i], k.t_s, -k.values[:, i], color=c, ls=":", lw=0.7)
     units = (r"[rad/s$^2$]",) * 3 + (r"[m/s$^2$]",)
     for i in range(4):
         axes[i].set_ylabel(r"$\hat\nu_{eq}$ " + _CH[i] + " " + units[i])
-    axes[0].set_title(title or r"observed perturbation $\hat\nu_{eq}$")
-    _finish(fig, axes, paths[2], hists, labels)
+    return fig, axes
 
-    # rotor speeds (Figs. 7, 11)
-    fig, axes = plt.subplots(4, 1, figsize=(7, 8), sharex=True)
-    for j, (h, lab) in enumerate(zip(hists, labels)):
+
+def _rotors(flights, labels, colors, multi):
+    fig, axes = plt.subplots(4, 1, figsize=(7.5, 8), sharex=True)
+    for j, fd in enumerate(flights):
         c = colors[j % len(colors)]
-        for i in range(4):
-            axes[i].plot(h.t, h["rotor_speed_rad_s"][:, i] * RAD_S_TO_RPM, color=c, lw=0.8, label=lab or None)
-    lo, hi = np.asarray(hists[0].meta["rotor_limits_rad_s"]) * RAD_S_TO_RPM
+        if fd.has("w_cmd"):
+            w = fd.signals["w_cmd"]
+            for i in range(4):
+                _plot(axes[i], w.t_s, w.values[:, i] * RAD_S_TO_RPM, color=c, lw=0.5, alpha=0.45,
+                      label=("command" if not multi else None) if i == 0 else None)
+        if fd.has("rotor_speed_rad_s"):
+            w = fd.signals["rotor_speed_rad_s"]
+            for i in range(4):
+                _plot(axes[i], w.t_s, w.values[:, i] * RAD_S_TO_RPM, color=c, lw=0.9,
+                      label=(labels[j] if multi else "measured") if i == 0 else None)
+    lo, hi = np.asarray(flights[0].meta["rotor_limits_rad_s"]) * RAD_S_TO_RPM
     for i in range(4):
         axes[i].axhline(lo, color="r", lw=0.6, ls=":")
         axes[i].axhline(hi, color="r", lw=0.6, ls=":")
         axes[i].set_ylabel(rf"$\omega_{i + 1}$ [rpm]")
-    axes[0].set_title(title or "measured rotor speeds (limits dotted)")
-    _finish(fig, axes, paths[3], hists, labels)
-    return paths
+    return fig, axes
+
+
+def _psd(flights, labels, colors, multi, have, skipped):
+    """The PSD figure and why nothing was drawn (None if something was); panels of a zero PSD
+    are left empty and noted in ``skipped``."""
+    fig, axes = plt.subplots(4, 2, figsize=(9.5, 8), sharex=True)
+    drawn, short = False, False
+    for j, fd in enumerate(flights):
+        if fd not in have:
+            continue
+        c = colors[j % len(colors)]
+        for col, name in enumerate(("u_smc", "u")):
+            sig = fd.signals[name]
+            res = psd(sig.values[sig.t_s >= FROM_S], sig.rate_hz)
+            if res is None:
+                short = True
+                continue
+            f, pxx = res
+            flat = []
+            for i in range(4):
+                if not np.any(pxx[1:, i] > 0):
+                    flat.append(i + 1)
+                    continue
+                axes[i, col].loglog(f[1:], pxx[1:, i], color=c, lw=0.8,
+                                    label=labels[j] if (i == 0 and col == 0 and multi) else None)
+                drawn = True
+            if flat:
+                skipped[f"psd.png panels of {name}" + (f" ({labels[j]})" if multi else "")] = (
+                    f"rotor(s) {', '.join(map(str, flat))}: {name} is constant after {FROM_S:g} s (a zero PSD, "
+                    "no log scale)")
+    for i in range(4):
+        axes[i, 0].set_ylabel(rf"rotor {i + 1}" + "\n" + r"PSD [(rad/s)$^4$/Hz]")
+    why = None if drawn else (f"fewer than 64 ticks after {FROM_S:g} s" if short else "every PSD is zero (constant "
+                                                                                      "commands)")
+    return fig, axes, why
+
+
+def write_figures(flights: list, out_dir, title: str = "", labels: list | None = None) -> tuple[list, dict]:
+    """Write the figures of ``flights`` into ``out_dir``.
+
+    Parameters
+    ----------
+    flights : list of FlightData, drawn over each other
+    out_dir : output folder (created)
+    title : added to each figure's title
+    labels : the flights' names in the legends (default: their ``label``)
+
+    Returns
+    -------
+    (paths written, {figure or panels: why not written})
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    labels = list(labels) if labels is not None else [fd.label for fd in flights]
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    written, skipped = [], {}
+    multi = len(flights) > 1
+    suffix = f" ({title})" if title else ""
+
+    if any(fd.has("euler_rad") or fd.has("height_m") for fd in flights):
+        fig, axes = _tracking(flights, labels, colors, multi)
+        written.append(_finish(fig, axes, out / "tracking.png", flights, colors,
+                               titles=("attitude and height tracking" + suffix,)))
+    else:
+        skipped["tracking.png"] = "no attitude or height in any flight"
+
+    if any(fd.has("sigma") and fd.has("s") for fd in flights):
+        fig, axes = _sliding(flights, labels, colors, multi)
+        written.append(_finish(fig, axes, out / "sliding.png", flights, colors,
+                               titles=("sliding variables" + suffix, "s (band F K_s dt dotted)" if not multi else "s")))
+    else:
+        skipped["sliding.png"] = "sigma and s are only in the flight stack's tlog (DEBUG_FLOAT_ARRAY FCS)"
+
+    have = [fd for fd in flights if fd.has("nu_eq") and fd.meta.get("controller") != "indi"]
+    if have:
+        fig, axes = _nu_eq(flights, labels, colors, multi, have)
+        written.append(_finish(fig, axes, out / "nu_eq.png", flights, colors,
+                               titles=(r"observed perturbation $\hat\nu_{eq}$ ($\pm K_s$ dotted)" + suffix,)))
+    else:
+        skipped["nu_eq.png"] = ("no flight has the nu_eq of an SMDO (plain INDI has none; of the tlogs only the "
+                                "flight stack's own records it, DEBUG_FLOAT_ARRAY FCS)")
+
+    if any(fd.has("rotor_speed_rad_s") or fd.has("w_cmd") for fd in flights):
+        fig, axes = _rotors(flights, labels, colors, multi)
+        written.append(_finish(fig, axes, out / "rotors.png", flights, colors,
+                               titles=("rotor speeds: measured, commands light, limits dotted" + suffix,)))
+    else:
+        skipped["rotors.png"] = "no ESC_TELEMETRY_1_TO_4, no rotor commands in any flight"
+
+    have = [fd for fd in flights if fd.has("u_smc") and fd.has("u")]
+    if have:
+        fig, axes, why = _psd(flights, labels, colors, multi, have, skipped)
+        if why is None:
+            written.append(_finish(fig, axes, out / "psd.png", flights, colors, xlabel="f [Hz]", fault=False,
+                                   titles=(r"PSD of $u_s$ (SMC/SMDO part)" + suffix, r"PSD of $u$ (whole command)")))
+        else:
+            plt.close(fig)
+            skipped["psd.png"] = why
+    else:
+        skipped["psd.png"] = "u_smc and u are only in the flight stack's tlog (DEBUG_FLOAT_ARRAY FCS)"
+    return written, skipped

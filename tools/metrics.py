@@ -1,36 +1,68 @@
-"""Flight metrics computed from a :class:`tools.history.History`.
+"""Flight metrics of a :class:`tools.flightdata.FlightData`: the runner's ``metrics.json``
+(:func:`flight_metrics`, ``sitl fly`` and ``sitl study``) and the metric parts of ``fsa``'s
+(``tools.analysis``), computed by the same functions.
 
-Definitions (channels p, q, r, T/m for 4-vectors):
+Definitions (4-vectors in the channels p, q, r, T of ``tools.flightdata.CHANNELS``, rotors 1-4;
+t_f the start of the post-fault window, ``meta["post_fault_from_s"]``):
 
-- ``rms_error_deg``: RMS of ``theta_c - theta`` per Euler angle (yaw wrapped) from t = 1 s;
-  ``rms_error_post_fault_deg`` the same from the fault time (``null`` without one).
-- ``height_rms_error_m``: RMS of ``h_c - h`` from t = 3 s.
-- ``max_abs_nu_eq``, ``max_abs_sigma``: largest ``|nu_eq,i|``, ``|sigma_i|`` from t = 1 s.
-- ``sliding_lost_s``: the band ``b_i = F K_s,i dt`` (``F`` the scenario's
-  ``metrics.sliding_band_factor``, ``dt`` the control period) is the discrete-time sliding band:
-  on the surface, one tick moves ``s_i`` by at most ``(K_s,i + |eps_i|) dt <= 2 K_s,i dt``, so
-  ``|s_i|`` stays within it while Eq. (8)/(18) holds, and leaves it when ``|eps_i| > K_s,i``.
-  The metric is the time, after ``s_i`` first enters the band (or changes sign), during which
-  ``|s_i| > b_i``. ``null`` for a controller without SMDO.
-- ``rotor_saturated_s``: time from t = 1 s during which rotor i's speed command is clipped at a
-  limit.
+- ``rms_error_deg``: RMS of ``theta_c - theta`` per Euler angle (yaw wrapped) from ``FROM_S``;
+  ``rms_error_pre_fault_deg`` over [1 s, t_f), ``rms_error_post_fault_deg`` from t_f (``null``
+  without a window). ``height_rms_error_m``: RMS of ``h_c - h`` from ``HEIGHT_FROM_S``;
+  ``..._pre_fault_m`` over [3 s, t_f), ``..._post_fault_m`` from max(t_f, 3 s). A command at
+  another rate than the response (ground-station logs) is held from its last sample.
+- ``peak_transient``: largest ``|error|`` per angle (deg) and of the height (m) in
+  ``[t_f, t_f + TRANSIENT_WINDOW_S]``; ``recovery_time_s``: time from t_f until the error stays
+  within its threshold for ``RECOVERY_HOLD_S``: ``max(RECOVERY_FACTOR x pre-fault RMS, floor)``,
+  floor ``RECOVERY_FLOOR`` (the floor alone without a pre-fault window); 0 if it never leaves
+  it, ``null`` if it never settles.
+- ``max_abs_nu_eq``, ``max_abs_sigma``: largest ``|nu_eq,i|``, ``|sigma_i|`` from 1 s (``nu_eq``
+  ``null`` for plain INDI, which has no SMDO).
+- ``sliding_band``: ``b_i = F K_s,i dt`` (``F`` the scenario's ``metrics.sliding_band_factor``,
+  ``dt`` the control period) is the discrete-time sliding band: on the surface, one tick moves
+  ``s_i`` by at most ``(K_s,i + |eps_i|) dt <= 2 K_s,i dt``, so ``|s_i|`` stays within it while
+  Eq. (8)/(18) holds, and leaves it when ``|eps_i| > K_s,i``. With K_s changed in flight the band
+  follows it (the last one is reported).
+- ``sliding_lost_s``: the time, after ``s_i`` first enters the band (or changes sign), during
+  which ``|s_i| > b_i`` (the whole record if it never gets there); ``sliding_lost_post_fault_s``
+  the same on the samples from t_f; ``sliding_lost_intervals_s`` the intervals off the band
+  (merged across gaps shorter than ``MERGE_GAP_S``). ``null`` for a controller without SMDO.
+- ``rotor_saturated_s``: time from 1 s during which rotor i's speed command is at a limit (the
+  ``saturated`` flag per tick, or per SERVO_OUTPUT_RAW sample in a ground-station log).
+- ``chattering``: ``CHATTERING_DEFINITION``; only on a per-tick record.
+
+The control period: ``1 / meta["control_rate_hz"]`` where the source declares its rate (the
+runner's flights), else measured from the tick stamps of the FCS record (:func:`control_timing`).
 """
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
 from flightstack.control.outer import wrap_pi
 
-from tools.history import History
+from tools.flightdata import FlightData, Signal
 
-__all__ = ["flight_metrics", "summary_text", "rms", "sliding_lost_time", "euler_rms", "sliding_band", "FROM_S", "HEIGHT_FROM_S",
-           "CHANNELS"]
+__all__ = ["flight_metrics", "summary_text", "tracking_metrics", "sliding_metrics", "rotor_metrics",
+           "control_timing", "tick_rate_hz", "hold", "rms", "euler_rms", "sliding_band", "sliding_lost_time",
+           "after_first_entry", "off_band_intervals", "chattering", "recovery_time", "FROM_S", "HEIGHT_FROM_S",
+           "TRANSIENT_WINDOW_S", "RECOVERY_HOLD_S", "RECOVERY_FACTOR", "RECOVERY_FLOOR", "MERGE_GAP_S",
+           "CHATTERING_DEFINITION"]
 
-CHANNELS = ("p", "q", "r", "T/m")
-FROM_S = 1.0            #: start of the attitude, nu_eq, sigma and saturation windows, s
+FROM_S = 1.0            #: start of the attitude, nu_eq, sigma, saturation and chattering windows, s
 HEIGHT_FROM_S = 3.0     #: start of the height window, s
+TRANSIENT_WINDOW_S = 2.0
+RECOVERY_HOLD_S = 1.0
+RECOVERY_FACTOR = 3.0
+RECOVERY_FLOOR = {"phi": 1.0, "theta": 1.0, "psi": 1.0, "height": 0.05}     # deg, m
+MERGE_GAP_S = 0.05
+CHATTERING_DEFINITION = ("RMS of the first difference per control tick, sqrt(mean((x[k+1]-x[k])^2)), from 1 s, "
+                         "on the per-tick FCS record: nu_eq in rad/s^2 (m/s^2 for T/m) per tick, rotor-speed "
+                         "commands w_cmd in rad/s per tick")
+_ANGLES = ("phi", "theta", "psi")
 
 
+# --------------------------------------------------------------------------- definitions
 def rms(x: np.ndarray) -> float | None:
     """Root mean square over the first axis, ``None`` for an empty window."""
     x = np.asarray(x, dtype=float)
@@ -43,7 +75,7 @@ def euler_rms(err_rad: np.ndarray, mask: np.ndarray) -> dict | None:
     if not mask.any():
         return None
     e = np.rad2deg(err_rad[mask])
-    return {name: rms(e[:, i]) for i, name in enumerate(("phi", "theta", "psi"))}
+    return {name: rms(e[:, i]) for i, name in enumerate(_ANGLES)}
 
 
 def sliding_band(ks, factor: float, dt: float) -> np.ndarray:
@@ -52,42 +84,250 @@ def sliding_band(ks, factor: float, dt: float) -> np.ndarray:
     return factor * np.asarray(ks, dtype=float) * dt
 
 
-def sliding_lost_time(s: np.ndarray, band, dt: float) -> float:
-    """Time during which ``|s| > band`` after ``s`` first enters the band or changes sign
-    (``band`` a number or one per sample)."""
+def _first_entry(s: np.ndarray, band) -> tuple:
+    """(``|s| <= band`` per sample, index of the first sample inside the band or at a sign change,
+    or None if ``s`` never gets there)."""
     s = np.asarray(s, dtype=float)
     inside = np.abs(s) <= band
     crossed = np.zeros_like(inside)
     crossed[1:] = np.signbit(s[1:]) != np.signbit(s[:-1])
     hit = np.flatnonzero(inside | crossed)
-    if hit.size == 0:
-        return float(s.size * dt)
-    return float(np.count_nonzero(~inside[hit[0]:]) * dt)
+    return inside, (int(hit[0]) if hit.size else None)
 
 
-def flight_metrics(h: History) -> dict:
-    """The ``metrics.json`` content of one flight (see the module docstring)."""
-    t = h.t
-    meta = h.meta
+def sliding_lost_time(s: np.ndarray, band, dt: float) -> float:
+    """Time during which ``|s| > band`` after ``s`` first enters the band or changes sign
+    (``band`` a number or one per sample; ``dt`` the time one sample stands for, s)."""
+    inside, k0 = _first_entry(s, band)
+    if k0 is None:
+        return float(np.size(s) * dt)
+    return float(np.count_nonzero(~inside[k0:]) * dt)
+
+
+def after_first_entry(s: np.ndarray, band) -> np.ndarray:
+    """Mask of the samples from the first one inside the band or at a sign change (where
+    :func:`sliding_lost_time` starts counting); all of them if ``s`` never gets there."""
+    _, k0 = _first_entry(s, band)
+    m = np.zeros(np.shape(s), dtype=bool)
+    m[k0 or 0:] = True
+    return m
+
+
+def off_band_intervals(off: np.ndarray, t: np.ndarray, dt: float, merge_s: float = MERGE_GAP_S) -> list:
+    """[t_start, t_end] (s, rounded to 1 µs) of the runs where ``off`` is true, merged across gaps
+    shorter than ``merge_s``."""
+    if not off.any():
+        return []
+    x = np.concatenate([[False], off, [False]]).astype(np.int8)
+    starts = np.flatnonzero(np.diff(x) == 1)
+    ends = np.flatnonzero(np.diff(x) == -1)          # exclusive
+    runs = []
+    for a, b in zip(starts, ends):
+        t0, t1 = float(t[a]), float(t[b - 1] + dt)
+        if runs and t0 - runs[-1][1] < merge_s:
+            runs[-1][1] = t1
+        else:
+            runs.append([t0, t1])
+    return [[round(a, 6), round(b, 6)] for a, b in runs]
+
+
+def chattering(x: np.ndarray) -> list | None:
+    """RMS of the first difference of ``x`` (n, k) per sample, per column (``None`` if n < 2)."""
+    x = np.asarray(x, dtype=float)
+    if x.shape[0] < 2:
+        return None
+    d = np.diff(x, axis=0)
+    return [float(v) for v in np.sqrt(np.nanmean(d ** 2, axis=0))]
+
+
+def recovery_time(t: np.ndarray, a: np.ndarray, tf: float, th: float) -> float | None:
+    """Time after ``tf`` from which ``a`` stays <= ``th`` for ``RECOVERY_HOLD_S`` (about 0 if it
+    never leaves; None if it never settles before the record ends)."""
+    post = t >= tf
+    tt, aa = t[post], a[post]
+    if tt.size == 0:
+        return None
+    idx_bad = np.flatnonzero(~(aa <= th))                  # NaN counts as outside
+    cand = np.concatenate([[0], idx_bad + 1])
+    cand = cand[cand < tt.size]
+    nb = np.searchsorted(idx_bad, cand)                    # first bad sample at or after each candidate
+    next_bad_t = np.full(cand.shape, np.inf)
+    has = nb < idx_bad.size
+    next_bad_t[has] = tt[idx_bad[nb[has]]]
+    ok = (next_bad_t - tt[cand] >= RECOVERY_HOLD_S) & (tt[-1] - tt[cand] >= RECOVERY_HOLD_S)
+    if not ok.any():
+        return None
+    return float(max(tt[cand[np.argmax(ok)]] - tf, 0.0))
+
+
+# --------------------------------------------------------------------------- sampling
+def tick_rate_hz(t: np.ndarray) -> float | None:
+    """Rate of tick times ``t``, Hz: ticks counted on the median period across gaps, rounded to
+    0.01 Hz (integer-microsecond stamps make single periods uneven)."""
+    if t.size < 2:
+        return None
+    d = np.diff(t)
+    p0 = float(np.median(d[d > 0])) if np.any(d > 0) else 0.0
+    if p0 <= 0:
+        return None
+    n = float(np.sum(np.maximum(np.round(d / p0), 0)))
+    span = float(t[-1] - t[0])
+    return round(n / span, 2) if span > 0 else None
+
+
+def control_timing(fd: FlightData) -> dict:
+    """Rates of the per-tick record (``sigma``'s samples): ``rate_hz`` the control rate (declared,
+    else the record rate when every tick is recorded, else the nominal loop rate), ``band_dt`` the
+    control period (the sliding band), ``sample_dt`` the time one record stands for, s,
+    ``record_rate_hz``, ``per_tick``, ``declared``."""
+    if not fd.has("sigma"):
+        return {"rate_hz": None, "record_rate_hz": None, "band_dt": None, "sample_dt": None, "per_tick": False,
+                "declared": False}
+    rec = tick_rate_hz(fd.signals["sigma"].t_s)
+    declared = fd.meta.get("control_rate_hz")
+    if declared:
+        return {"rate_hz": float(declared), "record_rate_hz": rec, "band_dt": 1.0 / declared,
+                "sample_dt": 1.0 / declared, "per_tick": True, "declared": True}
+    per_tick = bool(fd.meta.get("per_tick")) and rec is not None
+    rate = rec if per_tick else fd.meta.get("nominal_control_rate_hz")
+    return {"rate_hz": rate, "record_rate_hz": rec, "band_dt": 1.0 / rate if rate else None,
+            "sample_dt": 1.0 / rec if rec else None, "per_tick": per_tick, "declared": False}
+
+
+def hold(sig: Signal, t: np.ndarray) -> np.ndarray:
+    """``sig`` sampled at ``t`` holding its last sample (NaN before its first)."""
+    if sig.t_s.size == t.size and np.array_equal(sig.t_s, t):
+        return sig.values
+    k = np.searchsorted(sig.t_s, t, side="right") - 1
+    out = sig.values[np.clip(k, 0, None)].astype(np.float64, copy=True)
+    out[k < 0] = np.nan
+    return out
+
+
+# --------------------------------------------------------------------------- metrics
+def tracking_metrics(fd: FlightData, tf: float | None) -> dict:
+    """The tracking metrics (RMS windows, peak transient, recovery) and their sources."""
+    res = {"rms_error_deg": None, "rms_error_pre_fault_deg": None, "rms_error_post_fault_deg": None,
+           "height_rms_error_m": None, "height_rms_error_pre_fault_m": None, "height_rms_error_post_fault_m": None,
+           "peak_transient": None, "recovery_time_s": None, "recovery_threshold": None,
+           "tracking_sources": {}}
+    err = {}
+    if fd.has("euler_rad") and fd.has("euler_c_rad"):
+        att, cmd = fd.signals["euler_rad"], fd.signals["euler_c_rad"]
+        t = att.t_s
+        e = wrap_pi.py_func(hold(cmd, t) - att.values)       # the same wrap as the controller
+        res["tracking_sources"]["attitude"] = f"{cmd.source} - {att.source}"
+        from1 = t >= FROM_S
+        res["rms_error_deg"] = euler_rms(e, from1)
+        if tf is not None:
+            res["rms_error_pre_fault_deg"] = euler_rms(e, from1 & (t < tf))
+            res["rms_error_post_fault_deg"] = euler_rms(e, t >= tf)
+        for i, a in enumerate(_ANGLES):
+            err[a] = (t, np.rad2deg(e[:, i]), FROM_S)
+    if fd.has("height_m") and fd.has("height_c_m"):
+        h, cmd = fd.signals["height_m"], fd.signals["height_c_m"]
+        t = h.t_s
+        eh = hold(cmd, t) - h.values
+        res["tracking_sources"]["height"] = f"{cmd.source} - {h.source}"
+        from3 = t >= HEIGHT_FROM_S
+        res["height_rms_error_m"] = rms(eh[from3]) if from3.any() else None
+        if tf is not None:
+            pre, post = from3 & (t < tf), from3 & (t >= tf)
+            res["height_rms_error_pre_fault_m"] = rms(eh[pre]) if pre.any() else None
+            res["height_rms_error_post_fault_m"] = rms(eh[post]) if post.any() else None
+        err["height"] = (t, eh, HEIGHT_FROM_S)
+    if tf is not None and err:
+        peak, rec, thr = {}, {}, {}
+        for name, (t, e, t0) in err.items():
+            pre = (t >= t0) & (t < tf)
+            pre_rms = rms(e[pre]) if pre.any() else None
+            th = max(RECOVERY_FLOOR[name], RECOVERY_FACTOR * pre_rms) if pre_rms is not None and math.isfinite(pre_rms) \
+                else RECOVERY_FLOOR[name]
+            thr[name] = th
+            win = (t >= tf) & (t <= tf + TRANSIENT_WINDOW_S)
+            a = np.abs(e[win])
+            peak[name] = float(np.nanmax(a)) if a.size and np.isfinite(a).any() else None
+            rec[name] = recovery_time(t, np.abs(e), tf, th)
+        res["peak_transient"] = {("height_m" if k == "height" else f"{k}_deg"): v for k, v in peak.items()}
+        res["recovery_time_s"] = rec
+        res["recovery_threshold"] = {("height_m" if k == "height" else f"{k}_deg"): v for k, v in thr.items()}
+    return res
+
+
+def sliding_metrics(fd: FlightData, tf: float | None, timing: dict) -> dict:
+    """max |sigma|, max |nu_eq|, the band, the time off it and its intervals."""
+    res = {"max_abs_nu_eq": None, "max_abs_sigma": None, "sliding_band": None, "sliding_lost_s": None,
+           "sliding_lost_post_fault_s": None, "sliding_lost_intervals_s": None}
+    if fd.has("sigma"):
+        sg = fd.signals["sigma"]
+        m = sg.t_s >= FROM_S
+        res["max_abs_sigma"] = [float(v) for v in np.abs(sg.values[m]).max(axis=0)] if m.any() else None
+    if not (fd.has("s") and fd.has("nu_eq") and fd.meta["controller"] != "indi"):
+        return res
+    nu = fd.signals["nu_eq"]
+    m = nu.t_s >= FROM_S
+    res["max_abs_nu_eq"] = [float(v) for v in np.abs(nu.values[m]).max(axis=0)] if m.any() else None
+    if not fd.has("ks") or timing["band_dt"] is None or timing["sample_dt"] is None:
+        return res
+    dt = timing["band_dt"] if timing["per_tick"] else timing["sample_dt"]
+    s = fd.signals["s"]
+    band = sliding_band(fd["ks"], fd.meta["sliding_band_factor"], timing["band_dt"])
+    last = band[-1] if band.shape[0] else sliding_band(fd.meta["ks"], fd.meta["sliding_band_factor"], timing["band_dt"])
+    res["sliding_band"] = [float(b) for b in last]
+    res["sliding_lost_s"] = [sliding_lost_time(s.values[:, i], band[:, i], dt) for i in range(4)]
+    if tf is not None:
+        post = s.t_s >= tf
+        if post.any():
+            res["sliding_lost_post_fault_s"] = [sliding_lost_time(s.values[post, i], band[post, i], dt)
+                                                for i in range(4)]
+    ivs = []
+    for i in range(4):
+        off = after_first_entry(s.values[:, i], band[:, i]) & (np.abs(s.values[:, i]) > band[:, i])
+        ivs.append(off_band_intervals(off, s.t_s, dt))
+    res["sliding_lost_intervals_s"] = ivs
+    return res
+
+
+def rotor_metrics(fd: FlightData, timing: dict) -> dict:
+    """Rotor saturation time and chattering."""
+    res = {"rotor_saturated_s": None, "rotor_saturation_source": None,
+           "chattering": {"definition": CHATTERING_DEFINITION, "nu_eq": None, "w_cmd_rad_s": None, "rate_hz": None,
+                          "note": ""}}
+    if fd.has("saturated"):
+        sat = fd.signals["saturated"]
+        m = sat.t_s >= FROM_S
+        r = tick_rate_hz(sat.t_s)
+        period = timing["sample_dt"] if timing["declared"] else (1.0 / r if r else None)
+        if period:
+            res["rotor_saturated_s"] = [float(v) for v in np.count_nonzero(sat.values[m], axis=0) * period]
+            exact = timing["per_tick"] and (timing["declared"] or sat.source.startswith("DEBUG_FLOAT_ARRAY"))
+            res["rotor_saturation_source"] = sat.source + ("" if exact else f" (sampled at {r:.4g} Hz: an estimate)")
+    ch = res["chattering"]
+    if timing["per_tick"]:
+        ch["rate_hz"] = timing["rate_hz"]
+        if fd.has("nu_eq") and fd.meta["controller"] != "indi":
+            nu = fd.signals["nu_eq"]
+            ch["nu_eq"] = chattering(nu.values[nu.t_s >= FROM_S])
+        w = fd.signals["w_cmd"]
+        ch["w_cmd_rad_s"] = chattering(w.values[w.t_s >= FROM_S])
+    else:
+        ch["note"] = ("not computed: the log has no per-tick record of nu_eq and w_cmd (ground-station streams "
+                      "below the loop rate do not resolve chattering)")
+    return res
+
+
+def flight_metrics(fd: FlightData) -> dict:
+    """The runner's ``metrics.json`` of one flight (``sitl fly``, ``sitl study``; definitions in the
+    module docstring). Its ``fault_time_s`` is t_f, the start of the post-fault window
+    (``scenario.fault_time_s``: for a scenario without a fault its ``metrics.post_fault_from_s``)."""
+    meta = fd.meta
+    t = fd.t
     dt = 1.0 / meta["control_rate_hz"]
-    err = wrap_pi.py_func(h["euler_c_rad"] - h["euler_rad"])  # the same wrap as the controller
-    from1 = t >= FROM_S
-    tf = meta.get("fault_time_s")
-    post = (t >= tf) if tf is not None else np.zeros_like(from1)
-    height = -h["position_ned_m"][:, 2]
-    from3 = t >= HEIGHT_FROM_S
+    tf = meta["post_fault_from_s"]
+    timing = control_timing(fd)
+    tr = tracking_metrics(fd, tf)
+    sl = sliding_metrics(fd, tf, timing)
     ks = np.asarray(meta["ks"], dtype=float)
-    has_smdo = meta["controller"] != "indi"
-
-    def maxabs(name):
-        x = np.abs(h[name][from1])
-        return [float(v) for v in x.max(axis=0)] if x.size else None
-
-    band = sliding_band(ks, meta["sliding_band_factor"], dt)
-    lost = [sliding_lost_time(h["s"][:, i], band[i], dt) for i in range(4)] if has_smdo else None
-    lost_post = ([sliding_lost_time(h["s"][post, i], band[i], dt) for i in range(4)]
-                 if has_smdo and post.any() else None)
-    sat = h["saturated"][from1]
     return {
         "controller": meta["controller"],
         "scenario": meta["scenario"],
@@ -96,15 +336,15 @@ def flight_metrics(h: History) -> dict:
         "crash_reason": meta.get("crash_reason", ""),
         "simulated_s": float(meta.get("simulated_s", t[-1] + dt if t.size else 0.0)),
         "fault_time_s": tf,
-        "rms_error_deg": euler_rms(err, from1),
-        "rms_error_post_fault_deg": euler_rms(err, post) if tf is not None else None,
-        "height_rms_error_m": rms(h["height_c_m"][from3] - height[from3]) if from3.any() else None,
-        "max_abs_nu_eq": maxabs("nu_eq") if has_smdo else None,
-        "max_abs_sigma": maxabs("sigma"),
-        "sliding_band": [float(b) for b in band] if has_smdo else None,
-        "sliding_lost_s": lost,
-        "sliding_lost_post_fault_s": lost_post,
-        "rotor_saturated_s": [float(v) for v in (np.count_nonzero(sat, axis=0) * dt)],
+        "rms_error_deg": tr["rms_error_deg"],
+        "rms_error_post_fault_deg": tr["rms_error_post_fault_deg"],
+        "height_rms_error_m": tr["height_rms_error_m"],
+        "max_abs_nu_eq": sl["max_abs_nu_eq"],
+        "max_abs_sigma": sl["max_abs_sigma"],
+        "sliding_band": sl["sliding_band"],
+        "sliding_lost_s": sl["sliding_lost_s"],
+        "sliding_lost_post_fault_s": sl["sliding_lost_post_fault_s"],
+        "rotor_saturated_s": rotor_metrics(fd, timing)["rotor_saturated_s"],
         "real_time_factor": float(meta.get("real_time_factor", float("nan"))),
     }
 
@@ -130,4 +370,3 @@ def summary_text(m: dict) -> str:
         f"rotor saturated [s]: {f(m['rotor_saturated_s'])}",
     ]
     return "\n".join(lines)
-
