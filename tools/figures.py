@@ -221,6 +221,11 @@ def _psd(flights, labels, colors, multi, have, skipped):
                     "no log scale)")
     for i in range(4):
         axes[i, 0].set_ylabel(rf"rotor {i + 1}" + "\n" + r"PSD [(rad/s)$^4$/Hz]")
+        for ax in axes[i]:
+            if not ax.lines:
+                ax.set_yticks([])
+                ax.text(0.5, 0.5, "not drawn: a constant command (zero PSD)", transform=ax.transAxes, ha="center",
+                        va="center", fontsize=8, color="0.4")
     why = None if drawn else (f"fewer than 64 ticks after {FROM_S:g} s" if short else "every PSD is zero (constant "
                                                                                       "commands)")
     return fig, axes, why
