@@ -73,6 +73,17 @@ def _plot(ax, t, y, **kw):
     ax.plot(tt, yy, **kw)
 
 
+def _plot_pm(ax, t, y, **kw):
+    """``y`` and ``-y`` (a band about zero)."""
+    _plot(ax, t, y, **kw)
+    _plot(ax, t, -y, **kw)
+
+
+def _drawn(flights, have, colors):
+    """(index, flight, colour) of the flights in ``have``."""
+    return ((j, fd, colors[j % len(colors)]) for j, fd in enumerate(flights) if fd in have)
+
+
 def _mark_fault(ax, flights, colors):
     for j, fd in enumerate(flights):
         tf = fd.meta.get("post_fault_from_s")
@@ -102,7 +113,8 @@ def _finish(fig, axes, path, flights, colors, titles=(), xlabel="t [s]", fault=T
     return path
 
 
-def _tracking(flights, labels, colors, multi):
+def _tracking(flights, have, labels, colors, suffix, skipped):
+    multi = len(flights) > 1
     fig, axes = plt.subplots(4, 1, figsize=(7.5, 8), sharex=True)
     cmd_drawn = False
     for j, fd in enumerate(flights):
@@ -124,15 +136,13 @@ def _tracking(flights, labels, colors, multi):
             _plot(axes[3], fd.signals["height_m"].t_s, fd["height_m"], color=c, lw=1.0)
     for ax, n in zip(axes, (r"$\phi$ [deg]", r"$\theta$ [deg]", r"$\psi$ [deg]", "h [m]")):
         ax.set_ylabel(n)
-    return fig, axes
+    return fig, axes, {"titles": ("attitude and height tracking" + suffix,)}, None
 
 
-def _sliding(flights, labels, colors, multi):
+def _sliding(flights, have, labels, colors, suffix, skipped):
+    multi = len(flights) > 1
     fig, axes = plt.subplots(4, 2, figsize=(9.5, 8), sharex=True)
-    for j, fd in enumerate(flights):
-        if not (fd.has("sigma") and fd.has("s")):
-            continue
-        c = colors[j % len(colors)]
+    for j, fd, c in _drawn(flights, have, colors):
         sg, s = fd.signals["sigma"], fd.signals["s"]
         for i in range(4):
             _plot(axes[i, 0], sg.t_s, sg.values[:, i], color=c, lw=0.8, label=labels[j] if (multi and i == 0) else None)
@@ -141,35 +151,32 @@ def _sliding(flights, labels, colors, multi):
         if fd.has("ks") and not multi and band_dt:
             band = sliding_band(fd["ks"], fd.meta["sliding_band_factor"], band_dt)
             for i in range(4):
-                _plot(axes[i, 1], s.t_s, band[:, i], color="r", ls=":", lw=0.7)
-                _plot(axes[i, 1], s.t_s, -band[:, i], color="r", ls=":", lw=0.7)
+                _plot_pm(axes[i, 1], s.t_s, band[:, i], color="r", ls=":", lw=0.7)
     for i in range(4):
         axes[i, 0].set_ylabel(r"$\sigma$ " + _CH[i])
         axes[i, 1].set_ylabel(r"$s$ " + _CH[i])
-    return fig, axes
+    return fig, axes, {"titles": ("sliding variables" + suffix, "s (band F K_s dt dotted)" if not multi else "s")}, None
 
 
-def _nu_eq(flights, labels, colors, multi, have):
+def _nu_eq(flights, have, labels, colors, suffix, skipped):
+    multi = len(flights) > 1
     fig, axes = plt.subplots(4, 1, figsize=(7.5, 8), sharex=True)
-    for j, fd in enumerate(flights):
-        if fd not in have:
-            continue
-        c = colors[j % len(colors)]
+    for j, fd, c in _drawn(flights, have, colors):
         nu = fd.signals["nu_eq"]
         for i in range(4):
             _plot(axes[i], nu.t_s, nu.values[:, i], color=c, lw=0.8, label=labels[j] if (multi and i == 0) else None)
         if fd.has("ks"):
             k = fd.signals["ks"]
             for i in range(4):
-                _plot(axes[i], k.t_s, k.values[:, i], color=c, ls=":", lw=0.7)
-                _plot(axes[i], k.t_s, -k.values[:, i], color=c, ls=":", lw=0.7)
+                _plot_pm(axes[i], k.t_s, k.values[:, i], color=c, ls=":", lw=0.7)
     units = (r"[rad/s$^2$]",) * 3 + (r"[m/s$^2$]",)
     for i in range(4):
         axes[i].set_ylabel(r"$\hat\nu_{eq}$ " + _CH[i] + " " + units[i])
-    return fig, axes
+    return fig, axes, {"titles": (r"observed perturbation $\hat\nu_{eq}$ ($\pm K_s$ dotted)" + suffix,)}, None
 
 
-def _rotors(flights, labels, colors, multi):
+def _rotors(flights, have, labels, colors, suffix, skipped):
+    multi = len(flights) > 1
     fig, axes = plt.subplots(4, 1, figsize=(7.5, 8), sharex=True)
     for j, fd in enumerate(flights):
         c = colors[j % len(colors)]
@@ -188,18 +195,16 @@ def _rotors(flights, labels, colors, multi):
         axes[i].axhline(lo, color="r", lw=0.6, ls=":")
         axes[i].axhline(hi, color="r", lw=0.6, ls=":")
         axes[i].set_ylabel(rf"$\omega_{i + 1}$ [rpm]")
-    return fig, axes
+    return fig, axes, {"titles": ("rotor speeds: measured, commands light, limits dotted" + suffix,)}, None
 
 
-def _psd(flights, labels, colors, multi, have, skipped):
-    """The PSD figure and why nothing was drawn (None if something was); panels of a zero PSD
-    are left empty and noted in ``skipped``."""
+def _psd(flights, have, labels, colors, suffix, skipped):
+    """Panels of a zero PSD are left empty and noted in ``skipped``; the figure is not written
+    (the reason returned) if nothing was drawn."""
+    multi = len(flights) > 1
     fig, axes = plt.subplots(4, 2, figsize=(9.5, 8), sharex=True)
     drawn, short = False, False
-    for j, fd in enumerate(flights):
-        if fd not in have:
-            continue
-        c = colors[j % len(colors)]
+    for j, fd, c in _drawn(flights, have, colors):
         for col, name in enumerate(("u_smc", "u")):
             sig = fd.signals[name]
             res = psd(sig.values[sig.t_s >= FROM_S], sig.rate_hz)
@@ -228,7 +233,24 @@ def _psd(flights, labels, colors, multi, have, skipped):
                         va="center", fontsize=8, color="0.4")
     why = None if drawn else (f"fewer than 64 ticks after {FROM_S:g} s" if short else "every PSD is zero (constant "
                                                                                       "commands)")
-    return fig, axes, why
+    return fig, axes, {"xlabel": "f [Hz]", "fault": False,
+                       "titles": (r"PSD of $u_s$ (SMC/SMDO part)" + suffix, r"PSD of $u$ (whole command)")}, why
+
+
+#: name, which flights it draws, how, why not when none
+_FIGURES = (
+    ("tracking.png", lambda fd: fd.has("euler_rad") or fd.has("height_m"), _tracking,
+     "no attitude or height in any flight"),
+    ("sliding.png", lambda fd: fd.has("sigma") and fd.has("s"), _sliding,
+     "sigma and s are only in the flight stack's tlog (DEBUG_FLOAT_ARRAY FCS)"),
+    ("nu_eq.png", lambda fd: fd.has("nu_eq") and fd.meta.get("controller") != "indi", _nu_eq,
+     "no flight has the nu_eq of an SMDO (plain INDI has none; of the tlogs only the flight stack's own records it, "
+     "DEBUG_FLOAT_ARRAY FCS)"),
+    ("rotors.png", lambda fd: fd.has("rotor_speed_rad_s") or fd.has("w_cmd"), _rotors,
+     "no ESC_TELEMETRY_1_TO_4, no rotor commands in any flight"),
+    ("psd.png", lambda fd: fd.has("u_smc") and fd.has("u"), _psd,
+     "u_smc and u are only in the flight stack's tlog (DEBUG_FLOAT_ARRAY FCS)"),
+)
 
 
 def write_figures(flights: list, out_dir, title: str = "", labels: list | None = None) -> tuple[list, dict]:
@@ -250,48 +272,16 @@ def write_figures(flights: list, out_dir, title: str = "", labels: list | None =
     labels = list(labels) if labels is not None else [fd.label for fd in flights]
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     written, skipped = [], {}
-    multi = len(flights) > 1
     suffix = f" ({title})" if title else ""
-
-    if any(fd.has("euler_rad") or fd.has("height_m") for fd in flights):
-        fig, axes = _tracking(flights, labels, colors, multi)
-        written.append(_finish(fig, axes, out / "tracking.png", flights, colors,
-                               titles=("attitude and height tracking" + suffix,)))
-    else:
-        skipped["tracking.png"] = "no attitude or height in any flight"
-
-    if any(fd.has("sigma") and fd.has("s") for fd in flights):
-        fig, axes = _sliding(flights, labels, colors, multi)
-        written.append(_finish(fig, axes, out / "sliding.png", flights, colors,
-                               titles=("sliding variables" + suffix, "s (band F K_s dt dotted)" if not multi else "s")))
-    else:
-        skipped["sliding.png"] = "sigma and s are only in the flight stack's tlog (DEBUG_FLOAT_ARRAY FCS)"
-
-    have = [fd for fd in flights if fd.has("nu_eq") and fd.meta.get("controller") != "indi"]
-    if have:
-        fig, axes = _nu_eq(flights, labels, colors, multi, have)
-        written.append(_finish(fig, axes, out / "nu_eq.png", flights, colors,
-                               titles=(r"observed perturbation $\hat\nu_{eq}$ ($\pm K_s$ dotted)" + suffix,)))
-    else:
-        skipped["nu_eq.png"] = ("no flight has the nu_eq of an SMDO (plain INDI has none; of the tlogs only the "
-                                "flight stack's own records it, DEBUG_FLOAT_ARRAY FCS)")
-
-    if any(fd.has("rotor_speed_rad_s") or fd.has("w_cmd") for fd in flights):
-        fig, axes = _rotors(flights, labels, colors, multi)
-        written.append(_finish(fig, axes, out / "rotors.png", flights, colors,
-                               titles=("rotor speeds: measured, commands light, limits dotted" + suffix,)))
-    else:
-        skipped["rotors.png"] = "no ESC_TELEMETRY_1_TO_4, no rotor commands in any flight"
-
-    have = [fd for fd in flights if fd.has("u_smc") and fd.has("u")]
-    if have:
-        fig, axes, why = _psd(flights, labels, colors, multi, have, skipped)
+    for name, wanted, draw, why_not in _FIGURES:
+        have = [fd for fd in flights if wanted(fd)]
+        if not have:
+            skipped[name] = why_not
+            continue
+        fig, axes, finish, why = draw(flights, have, labels, colors, suffix, skipped)
         if why is None:
-            written.append(_finish(fig, axes, out / "psd.png", flights, colors, xlabel="f [Hz]", fault=False,
-                                   titles=(r"PSD of $u_s$ (SMC/SMDO part)" + suffix, r"PSD of $u$ (whole command)")))
+            written.append(_finish(fig, axes, out / name, flights, colors, **finish))
         else:
             plt.close(fig)
-            skipped["psd.png"] = why
-    else:
-        skipped["psd.png"] = "u_smc and u are only in the flight stack's tlog (DEBUG_FLOAT_ARRAY FCS)"
+            skipped[name] = why
     return written, skipped
