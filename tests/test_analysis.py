@@ -1,4 +1,4 @@
-"""Post-flight analysis of telemetry logs (``fsa``, issue 5), on logs recorded here from real
+"""Post-flight analysis of telemetry logs (``fsa``), on logs recorded here from real
 SITL flights (plant and flight stack as two processes, lockstep, 6 s copies of the Sec. 5
 scenarios) and from a pymavlink ground station on the stack's ground-station link.
 
@@ -43,7 +43,7 @@ CHANNELS = ("p", "q", "r", "T")
 
 # --------------------------------------------------------------------------- flights
 def _fly(folder: Path, name: str, controller=None, ks=None) -> dict:
-    """Fly a 6 s copy of ``name``; the runner's metrics as ``sitl flight`` computes them."""
+    """Fly a 6 s copy of ``name``; the runner's metrics as ``sitl fly --mavlink`` computes them."""
     folder.mkdir(parents=True, exist_ok=True)
     sc = scenario_copy(folder, name, 6.0)
     res = fly_mavlink(str(sc), folder / "run", controller=controller, ks=ks, timeout_s=180)
@@ -54,7 +54,7 @@ def _fly(folder: Path, name: str, controller=None, ks=None) -> dict:
 
 @pytest.fixture(scope="module")
 def nofault(tmp_path_factory):
-    """INDI-SMC/SMDO, flight_nofault, flown with the ``sitl flight`` command itself (its metrics.json)."""
+    """INDI-SMC/SMDO, flight_nofault, flown with the ``sitl fly --mavlink`` command itself (its metrics.json)."""
     from sitl.cli import main as sitl_main
     d = tmp_path_factory.mktemp("nofault")
     sc = scenario_copy(d, "flight_nofault", 6.0)

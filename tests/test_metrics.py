@@ -135,13 +135,13 @@ def _signals() -> dict:
     }
 
 
-def _history(controller: str = "indi-smc") -> FlightData:
+def _ticks_flight(controller: str = "indi-smc") -> FlightData:
     meta = {"control_rate_hz": RATE, "post_fault_from_s": TF, "fault": True, "ks": list(KS), "controller": controller,
             "sliding_band_factor": 3.0, "crashed": False, "scenario": "synthetic", "simulated_s": N * DT}
     return FlightData.from_ticks(_signals(), meta)
 
 
-def _flightlog(ks_per_tick=None) -> FlightData:
+def _signals_flight(ks_per_tick=None) -> FlightData:
     d = _signals()
     src = "synthetic"
     sig = {k: Signal(T, d[k], src) for k in ("euler_rad", "euler_c_rad", "height_c_m", "sigma", "s", "nu_eq",
@@ -183,12 +183,12 @@ def test_flight_metrics_against_hand_computed_values(key):
     """``tools.metrics.flight_metrics``: RMS windows from 1 s and from t_f, height from 3 s,
     max |nu_eq| and |sigma| from 1 s, time off the 3 K_s dt band after first entry (or a sign
     change), rotor saturation from 1 s, each the value the pieces give."""
-    _close(flight_metrics(_history())[key], EXPECTED[key])
+    _close(flight_metrics(_ticks_flight())[key], EXPECTED[key])
 
 
 def test_flight_metrics_without_smdo():
     """Plain INDI has no SMDO: no nu_eq maximum and no time off the band; the rest is computed."""
-    m = flight_metrics(_history("indi"))
+    m = flight_metrics(_ticks_flight("indi"))
     assert m["max_abs_nu_eq"] is None and m["sliding_lost_s"] is None and m["sliding_lost_post_fault_s"] is None
     _close(m["max_abs_sigma"], EXPECTED["max_abs_sigma"])
 
@@ -207,7 +207,7 @@ def test_post_fault_window_start(tmp_path, scenario, start):
         scenario.write_text(yaml.safe_dump(data))
     assert load_scenario(scenario).fault_time_s == start
     if start is None:
-        h = _history()
+        h = _ticks_flight()
         h.meta["post_fault_from_s"] = None
         m = flight_metrics(h)
         assert m["rms_error_post_fault_deg"] is None and m["sliding_lost_post_fault_s"] is None
@@ -219,7 +219,7 @@ FSA_KEYS = RUNNER_KEYS + ["rms_error_pre_fault_deg", "height_rms_error_pre_fault
 
 @pytest.fixture(scope="module")
 def fsa_metrics():
-    return _fsa(_flightlog())
+    return _fsa(_signals_flight())
 
 
 @pytest.mark.parametrize("key", FSA_KEYS)
@@ -259,7 +259,7 @@ def test_fsa_band_follows_ks_changed_in_flight():
     1.5 old bands from 8 s is inside the new band and adds nothing to the 0.1 s off it."""
     ks = np.tile(KS, (N, 1))
     ks[4000:, 3] *= 2.0
-    log = _flightlog(ks)
+    log = _signals_flight(ks)
     log.signals["s"].values[4000:, 3] = 1.5 * BAND[3]
     m = _fsa(log)
     assert m["sliding_lost_s"] == pytest.approx(EXPECTED["sliding_lost_s"], abs=TOL)
@@ -283,7 +283,7 @@ def test_fsa_gain_advice():
     |eps|. p: |nu_eq| 5 while inside (0.2-1 s); its excursion jumps from 0.9 to 1.5 bands in one
     tick: 0.6 x 0.012 / 0.002 + 2 = 5.6, so needed 6.16 > 2: too low. q never reached its band:
     no |eps| while inside, off the band the whole 12 s (one interval), too low."""
-    adv = gain_advice(_flightlog())
+    adv = gain_advice(_signals_flight())
     p, q = adv["channels"][0], adv["channels"][1]
     assert p["eps_held_max"] == pytest.approx(5.0, abs=TOL)
     assert p["eps_off_band_lower_bound"] == pytest.approx(5.6, abs=TOL)

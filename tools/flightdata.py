@@ -40,7 +40,7 @@ import numpy as np
 
 from flightstack.mavlink.tlog import TlogData
 
-__all__ = ["Signal", "FlightData", "save_flight_data", "load_flight_data", "CHANNELS"]
+__all__ = ["Signal", "FlightData", "save_flight_data", "load_flight_data", "median_rate_hz", "CHANNELS"]
 
 CHANNELS = ("p", "q", "r", "T")     #: the sliding channels of 4-vectors (T: thrust, T/m)
 _TIME_PREFIX = "t_s."
@@ -59,10 +59,15 @@ class Signal:
     derived: bool = False
 
     def __post_init__(self):
-        if self.t_s.size > 1 and not math.isfinite(self.rate_hz):
-            dt = np.diff(self.t_s)
-            dt = dt[dt > 0]
-            self.rate_hz = float(1.0 / np.median(dt)) if dt.size else float("nan")
+        if not math.isfinite(self.rate_hz):
+            self.rate_hz = median_rate_hz(self.t_s)
+
+
+def median_rate_hz(t: np.ndarray) -> float:
+    """1 / the median positive interval of the times ``t`` (s), Hz; NaN without one."""
+    dt = np.diff(t)
+    dt = dt[dt > 0]
+    return float(1.0 / np.median(dt)) if dt.size else float("nan")
 
 
 @dataclass(eq=False)
@@ -107,7 +112,7 @@ class FlightData:
         """The flight of per-tick arrays ``data`` (``t_s`` the grid, s; every other array one row
         per tick) and ``meta``; adds ``height_m`` and ``ks`` where missing and derivable."""
         t = np.asarray(data["t_s"])
-        rate = float(meta["control_rate_hz"]) if meta.get("control_rate_hz") else Signal(t, t, "").rate_hz
+        rate = float(meta["control_rate_hz"]) if meta.get("control_rate_hz") else median_rate_hz(t)
         fd = cls(meta=meta, t=t)
         for name, v in data.items():
             if name != "t_s":
