@@ -8,10 +8,10 @@ is exactly 1/2), steps of known duration (saturation and off-band times), and er
 return inside a threshold at known times (recovery). The expected values below are written from
 those piece definitions (durations and amplitudes), never computed from the samples by the code
 under test. Each piece before a window's start is made large, so a wrong window start changes
-the answer. The same flight goes through ``tools.metrics.flight_metrics`` (on a
-``tools.history.History``) and through ``fsa``'s functions in ``tools.analysis`` (on a
-``tools.flightlog.FlightLog``); each is compared with the analytic value. Tolerance 1e-9 (the
-sums are exact up to floating-point rounding).
+the answer. The same flight goes through ``tools.metrics.flight_metrics`` (built per tick,
+``tools.flightdata.FlightData.from_ticks``, as the runner's) and through the metric functions
+``fsa`` composes (on the same signals built one by one, as a tlog's); each is compared with the
+analytic value. Tolerance 1e-9 (the sums are exact up to floating-point rounding).
 """
 from __future__ import annotations
 
@@ -23,10 +23,9 @@ import pytest
 import yaml
 
 from flightstack.config import load_scenario
-from tools import analysis
-from tools.flightlog import FlightLog, Signal
-from tools.history import History
-from tools.metrics import flight_metrics
+from tools.flightdata import FlightData, Signal
+from tools.gains import gain_advice, gains_text
+from tools.metrics import control_timing, flight_metrics, rotor_metrics, sliding_metrics, tracking_metrics
 
 RATE = 500.0
 DT = 1.0 / RATE
@@ -136,32 +135,32 @@ def _signals() -> dict:
     }
 
 
-def _history(controller: str = "indi-smc") -> History:
-    meta = {"control_rate_hz": RATE, "fault_time_s": TF, "ks": list(KS), "controller": controller,
+def _ticks_flight(controller: str = "indi-smc") -> FlightData:
+    meta = {"control_rate_hz": RATE, "post_fault_from_s": TF, "fault": True, "ks": list(KS), "controller": controller,
             "sliding_band_factor": 3.0, "crashed": False, "scenario": "synthetic", "simulated_s": N * DT}
-    return History(data=_signals(), meta=meta)
+    return FlightData.from_ticks(_signals(), meta)
 
 
-def _flightlog(ks_per_tick=None) -> FlightLog:
+def _signals_flight(ks_per_tick=None) -> FlightData:
     d = _signals()
     src = "synthetic"
     sig = {k: Signal(T, d[k], src) for k in ("euler_rad", "euler_c_rad", "height_c_m", "sigma", "s", "nu_eq",
                                               "saturated", "w_cmd")}
     sig["height_m"] = Signal(T, -d["position_ned_m"][:, 2], src)
     sig["ks"] = Signal(T, np.tile(KS, (N, 1)) if ks_per_tick is None else ks_per_tick, src)
-    meta = {"fault_time_s": TF, "controller": "indi-smc", "per_tick": True, "sliding_band_factor": 3.0,
-            "nominal_control_rate_hz": RATE, "ks_source": "synthetic"}
-    return FlightLog(path=Path("synthetic.tlog"), kind="flight stack", signals=sig, meta=meta)
+    meta = {"post_fault_from_s": TF, "fault": True, "controller": "indi-smc", "per_tick": True,
+            "sliding_band_factor": 3.0, "nominal_control_rate_hz": RATE, "ks_source": "synthetic"}
+    return FlightData(path=Path("synthetic.tlog"), kind="flight stack", signals=sig, meta=meta, t=T)
 
 
-def _fsa(log: FlightLog) -> dict:
+def _fsa(log: FlightData) -> dict:
     """fsa's metrics of the synthetic log (``analysis_metrics`` without the tlog-only parts)."""
-    timing = analysis._fcs_timing(log)
-    assert timing["per_tick"] and timing["rate_hz"] == RATE
+    timing = control_timing(log)
+    assert timing["per_tick"] and timing["rate_hz"] == RATE and not timing["declared"]
     out = {}
-    out.update(analysis._tracking(log, TF))
-    out.update(analysis._sliding(log, TF, timing))
-    out.update(analysis._rotors(log, timing))
+    out.update(tracking_metrics(log, TF))
+    out.update(sliding_metrics(log, TF, timing))
+    out.update(rotor_metrics(log, timing))
     return out
 
 
@@ -184,12 +183,12 @@ def test_flight_metrics_against_hand_computed_values(key):
     """``tools.metrics.flight_metrics``: RMS windows from 1 s and from t_f, height from 3 s,
     max |nu_eq| and |sigma| from 1 s, time off the 3 K_s dt band after first entry (or a sign
     change), rotor saturation from 1 s, each the value the pieces give."""
-    _close(flight_metrics(_history())[key], EXPECTED[key])
+    _close(flight_metrics(_ticks_flight())[key], EXPECTED[key])
 
 
 def test_flight_metrics_without_smdo():
     """Plain INDI has no SMDO: no nu_eq maximum and no time off the band; the rest is computed."""
-    m = flight_metrics(_history("indi"))
+    m = flight_metrics(_ticks_flight("indi"))
     assert m["max_abs_nu_eq"] is None and m["sliding_lost_s"] is None and m["sliding_lost_post_fault_s"] is None
     _close(m["max_abs_sigma"], EXPECTED["max_abs_sigma"])
 
@@ -208,8 +207,8 @@ def test_post_fault_window_start(tmp_path, scenario, start):
         scenario.write_text(yaml.safe_dump(data))
     assert load_scenario(scenario).fault_time_s == start
     if start is None:
-        h = _history()
-        h.meta["fault_time_s"] = None
+        h = _ticks_flight()
+        h.meta["post_fault_from_s"] = None
         m = flight_metrics(h)
         assert m["rms_error_post_fault_deg"] is None and m["sliding_lost_post_fault_s"] is None
 
@@ -220,7 +219,7 @@ FSA_KEYS = RUNNER_KEYS + ["rms_error_pre_fault_deg", "height_rms_error_pre_fault
 
 @pytest.fixture(scope="module")
 def fsa_metrics():
-    return _fsa(_flightlog())
+    return _fsa(_signals_flight())
 
 
 @pytest.mark.parametrize("key", FSA_KEYS)
@@ -260,7 +259,7 @@ def test_fsa_band_follows_ks_changed_in_flight():
     1.5 old bands from 8 s is inside the new band and adds nothing to the 0.1 s off it."""
     ks = np.tile(KS, (N, 1))
     ks[4000:, 3] *= 2.0
-    log = _flightlog(ks)
+    log = _signals_flight(ks)
     log.signals["s"].values[4000:, 3] = 1.5 * BAND[3]
     m = _fsa(log)
     assert m["sliding_lost_s"] == pytest.approx(EXPECTED["sliding_lost_s"], abs=TOL)
@@ -284,11 +283,11 @@ def test_fsa_gain_advice():
     |eps|. p: |nu_eq| 5 while inside (0.2-1 s); its excursion jumps from 0.9 to 1.5 bands in one
     tick: 0.6 x 0.012 / 0.002 + 2 = 5.6, so needed 6.16 > 2: too low. q never reached its band:
     no |eps| while inside, off the band the whole 12 s (one interval), too low."""
-    adv = analysis.gain_advice(_flightlog())
+    adv = gain_advice(_signals_flight())
     p, q = adv["channels"][0], adv["channels"][1]
     assert p["eps_held_max"] == pytest.approx(5.0, abs=TOL)
     assert p["eps_off_band_lower_bound"] == pytest.approx(5.6, abs=TOL)
     assert p["ks_needed"] == pytest.approx(6.16, abs=TOL) and p["verdict"] == "too low"
     assert q["eps_held_max"] is None and q["sliding_lost_s"] == pytest.approx(12.0, abs=TOL)
     assert q["lost_intervals_s"] == [[0.0, 12.0]] and q["verdict"] == "too low"
-    assert "q: s stayed inside its band" not in analysis.gains_text(adv)
+    assert "q: s stayed inside its band" not in gains_text(adv)
