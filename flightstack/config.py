@@ -1,54 +1,43 @@
-"""Loading a flight's configuration: scenario (with its airframe), controller, sensors, stack."""
+"""Loading a flight's configuration as the autopilot reads it: its sections of a scenario (with
+the airframe), the controller, the flight-stack settings.
+
+A scenario file is shared: the autopilot reads its own sections
+(:data:`flightstack.params.SCENARIO_AUTOPILOT_SCHEMA`) and ignores the simulated world's, which the
+plant and ``sitl fly`` validate (``sitl.config``, the whole file).
+"""
 from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
 
-from flightstack.params import (AIRFRAME_SCHEMA, CONTROLLER_SCHEMA, SCENARIO_SCHEMA, SENSORS_SCHEMA, STACK_SCHEMA,
-                     ParamError, load, resolve)
+from flightstack.params import (AIRFRAME_SCHEMA, CONTROLLER_SCHEMA, SCENARIO_AUTOPILOT_SCHEMA, STACK_SCHEMA,
+                                ParamError, load, resolve)
 
-__all__ = ["Scenario", "load_scenario", "load_controller", "load_sensors", "load_stack"]
+__all__ = ["Scenario", "load_airframe", "load_scenario", "load_controller", "load_stack"]
 
 
 @dataclass
 class Scenario:
-    """A validated scenario with its airframe."""
+    """A scenario file's validated sections (those of the schema it was read with) and its
+    validated airframe file."""
 
     name: str
     path: Path
     data: dict
     airframe: dict
 
-    @property
-    def plant_steps_per_tick(self) -> int:
-        """RK4 steps of the plant per control tick: ``plant_rate_hz / control_rate_hz``, an
-        integer (:func:`load_scenario` refuses any other ratio)."""
-        sc = self.data["scenario"]
-        return int(round(sc["plant_rate_hz"] / sc["control_rate_hz"]))
 
-    @property
-    def fault_time_s(self) -> float | None:
-        """Start of the post-fault window: the metrics override, else the first fault."""
-        m = self.data["metrics"]["post_fault_from_s"]
-        if m is not None:
-            return m
-        faults = self.data["faults"]
-        return min(f["time_s"] for f in faults) if faults else None
+def load_airframe(name_or_path: str | Path) -> dict:
+    """Load and validate an airframe file (a path, or a name in ``params/airframes``)."""
+    return load(resolve(name_or_path, "airframes"), AIRFRAME_SCHEMA)
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:
-    """Load and validate a scenario (a path, or a name in ``params/scenarios``)."""
+    """The autopilot's sections of a scenario (a path, or a name in ``params/scenarios``),
+    validated, and its airframe; the world's sections are not read."""
     path = resolve(name_or_path, "scenarios")
-    data = load(path, SCENARIO_SCHEMA)
-    sc = data["scenario"]
-    ratio = sc["plant_rate_hz"] / sc["control_rate_hz"]
-    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
-        raise ParamError(str(path), "scenario.plant_rate_hz",
-                         f"an integer multiple of control_rate_hz ({sc['control_rate_hz']:g} Hz)",
-                         sc["plant_rate_hz"])
-    af_path = resolve(data["airframe"], "airframes")
-    airframe = load(af_path, AIRFRAME_SCHEMA)
-    return Scenario(name=path.stem, path=path, data=data, airframe=airframe)
+    data = load(path, SCENARIO_AUTOPILOT_SCHEMA, shared=("scenario",))
+    return Scenario(name=path.stem, path=path, data=data, airframe=load_airframe(data["airframe"]))
 
 
 def load_controller(name_or_path: str | Path) -> dict:
@@ -67,13 +56,6 @@ def load_controller(name_or_path: str | Path) -> dict:
                                  f"a list of 4 numbers for a {data['controller']['type']} controller",
                                  "missing value")
     return data
-
-
-
-
-def load_sensors(name_or_path: str | Path) -> dict:
-    """Load and validate a sensors file (a path, or a name in ``params/sensors``)."""
-    return load(resolve(name_or_path, "sensors"), SENSORS_SCHEMA)
 
 
 def load_stack(name_or_path: str | Path) -> dict:

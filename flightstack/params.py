@@ -1,9 +1,16 @@
-"""Typed, validated parameters loaded from the YAML files in ``params/``.
+"""Typed, validated parameters loaded from the YAML files in ``params/``: the machinery, and the
+autopilot's schemas.
 
-Every file kind (airframe, controller, scenario, study) has a schema: a nested mapping from key to
-a :class:`Spec`. :func:`load` reads a file, refuses unknown keys, missing values, wrong types,
-wrong shapes and out-of-range numbers with a :class:`ParamError` that names the file, the key and
-what was expected, and returns plain nested dicts whose numeric arrays are ``numpy`` arrays.
+Every file kind has a schema: a nested mapping from key to a :class:`Spec`. :func:`load` reads a
+file, refuses unknown keys, missing values, wrong types, wrong shapes and out-of-range numbers with
+a :class:`ParamError` that names the file, the key and what was expected, and returns plain nested
+dicts whose numeric arrays are ``numpy`` arrays. A file that several readers share (a scenario:
+the autopilot's sections, the simulated world's, the analysis's) can be read for one reader's
+sections only (``load(..., shared=...)``).
+
+The autopilot's schemas live here: airframe, controller, flight-stack settings, and its sections
+of a scenario file (:data:`SCENARIO_AUTOPILOT_SCHEMA`). The world's (the rest of a scenario, the
+sensors, the studies) are the simulator's (``sitl.schemas``), the analysis's ``tools.schemas``.
 
 Parameters flow one way: YAML -> these dicts -> the typed objects the step functions use
 (``flightstack.control.model.build_controller_params``, ``sitl.vehicle.build_plant_params``).
@@ -22,7 +29,7 @@ import yaml
 __all__ = [
     "ParamError", "Spec", "Float", "Int", "Str", "Bool", "Array", "ListOf",
     "load", "validate", "params_dir", "resolve", "parse_ks", "dump_yaml", "AIRFRAME_SCHEMA", "CONTROLLER_SCHEMA",
-    "SCENARIO_SCHEMA", "STUDY_SCHEMA", "SENSORS_SCHEMA", "STACK_SCHEMA", "CONTROLLER_TYPES",
+    "SCENARIO_AUTOPILOT_SCHEMA", "STACK_SCHEMA", "CONTROLLER_TYPES",
 ]
 
 CONTROLLER_TYPES = ("indi-smc", "ndi-smc", "indi")
@@ -253,8 +260,15 @@ _Yaml12Loader.add_implicit_resolver(
     list("-+0123456789."))
 
 
-def load(path: str | Path, schema: dict) -> dict:
-    """Read and validate one YAML file (see :func:`validate`)."""
+def load(path: str | Path, schema: dict, shared: tuple | None = None) -> dict:
+    """Read and validate one YAML file (see :func:`validate`).
+
+    ``shared``: None, the file holds exactly what ``schema`` describes. A tuple of section names:
+    the file is shared with other readers and only ``schema``'s sections are read: the file's
+    other sections are theirs and ignored, and so are, in the ``shared`` sections (those that
+    several readers have keys in), the keys that ``schema`` does not name. What is read is
+    validated as the whole file would be, with the same messages.
+    """
     path = Path(path)
     try:
         text = path.read_text()
@@ -264,6 +278,11 @@ def load(path: str | Path, schema: dict) -> dict:
         data = yaml.load(text, Loader=_Yaml12Loader)
     except yaml.YAMLError as exc:
         raise ParamError(str(path), "<file>", "valid YAML", str(exc).splitlines()[0]) from None
+    if shared is not None and isinstance(data, dict):
+        data = {k: v for k, v in data.items() if k in schema}
+        for k in shared:
+            if isinstance(data.get(k), dict):
+                data[k] = {key: v for key, v in data[k].items() if key in schema[k]}
     return validate(data, schema, str(path))
 
 
@@ -335,11 +354,8 @@ CONTROLLER_SCHEMA = {
     },
 }
 
-_FAULT = {
-    "rotor": Int(1, 4, doc="rotor number (1 front-left, 2 front-right, 3 rear-right, 4 rear-left)"),
-    "effectiveness": Float(0.0, 1.0, doc="mu_i: thrust and torque scale from time_s on"),
-    "time_s": Float(0.0, 1e5, "s", "fault time t_f"),
-}
+# The autopilot's sections of a scenario file (``flightstack run`` reads these and ignores the
+# world's: ``sitl.schemas`` composes the whole scenario schema from these and its own).
 _DOUBLET = {
     "axis": Str(("roll", "pitch", "yaw")),
     "amplitude_deg": Float(-90.0, 90.0, "deg"),
@@ -347,24 +363,14 @@ _DOUBLET = {
     "half_period_s": Float(0.01, 1e3, "s", "time between the up and the down transition"),
     "transition_s": Float(1e-3, 10.0, "s", "sigmoid time scale w in 1/(1+exp(-(t-t_k)/w))"),
 }
-_GUST = {
-    "axis": Str(("x", "y", "z"), "NED axis"),
-    "peak_m_s": Float(-50.0, 50.0, "m/s"),
-    "start_s": Float(0.0, 1e5, "s"),
-    "length_s": Float(1e-3, 1e3, "s", "duration of the 1-cos gust"),
-}
-SCENARIO_SCHEMA = {
+SCENARIO_AUTOPILOT_SCHEMA = {
     "scenario": {
         "description": Str(default=""),
         "duration_s": Float(0.01, 3600.0, "s"),
         "control_rate_hz": Float(1.0, 10000.0, "Hz"),
-        "plant_rate_hz": Float(1000.0, 100000.0, "Hz", "integration rate (RK4); a multiple of the control rate"),
-        "seed": Int(0, 2**31 - 1, default=0),
-        "initial_height_m": Float(0.0, 1000.0, "m", "0: start resting on the ground; > 0: start in trimmed hover at this height", default=0.0),
     },
     "airframe": Str(doc="airframe name in params/airframes or a path", default="bebop2"),
     "controller": Str(doc="default controller name in params/controllers", default="indi_smc"),
-    "sensors": Str(doc="sensor and link emulation in params/sensors (MAVLink runs)", default="ideal"),
     "stack": Str(doc="flight-stack settings in params/flightstack (MAVLink runs)", default="default"),
     "model_uncertainty": {
         "inertia_scale": Float(0.01, 10.0, "", "controller inertia = scale x plant inertia"),
@@ -373,84 +379,6 @@ SCENARIO_SCHEMA = {
         "height_m": Float(-100.0, 1000.0, "m", "height command h_c"),
         "height_rise_s": Float(0.0, 1000.0, "s", "0: a step to h_c at t = 0; else a (1 - cos) rise over this time", default=0.0),
         "doublets": ListOf(_DOUBLET, default=[]),
-    },
-    "wind": {
-        "constant_ned_m_s": Array((3,), -50.0, 50.0, "m/s", default=np.zeros(3)),
-        "gusts": ListOf(_GUST, default=[]),
-        "dryden": {
-            "enabled": Bool(default=False),
-            "sigma_m_s": Array((3,), 0.0, 20.0, "m/s", "turbulence intensities u, v, w", default=np.array([1.0, 1.0, 0.5])),
-            "length_m": Array((3,), 1.0, 1e4, "m", "scale lengths L_u, L_v, L_w", default=np.array([200.0, 200.0, 50.0])),
-            "reference_speed_m_s": Float(0.1, 100.0, "m/s", "speed that turns spatial into temporal frequency", default=5.0),
-        },
-    },
-    "faults": ListOf(_FAULT, default=[]),
-    "metrics": {
-        "post_fault_from_s": Float(0.0, 1e5, "s", "start of the post-fault window (default: first fault)", default=None),
-        "sliding_band_factor": Float(0.1, 1e3, "", "|s_i| band = factor x K_s,i x control period", default=3.0),
-        "crash_tilt_deg": Float(1.0, 180.0, "deg", default=80.0),
-        "crash_height_error_m": Float(0.1, 1e4, "m", default=5.0),
-        "crash_touchdown_speed_m_s": Float(0.01, 100.0, "m/s", "ground contact faster than this is a crash", default=1.0),
-    },
-}
-
-_STUDY_RUN = {
-    "scenario": Str(doc="scenario name or path"),
-    "controller": Str(doc="controller name or path"),
-    "ks": Array((4,), 0.0, 1e4, doc="K_s override", default=None),
-    "angular_acceleration": Str(("washout", "ideal"), "override of estimation.angular_acceleration", default=None),
-    "transport": Str(("inprocess", "mavlink"), "in one process, or plant and stack as two MAVLink processes", default="inprocess"),
-    "sensors": Str(doc="sensors name or path for MAVLink runs (default: the scenario's)", default=None),
-    "mocap_loss": Float(0.0, 1.0, "", "override of wifi.loss (MAVLink runs)", default=None),
-    "mocap_burst_s": Float(0.0, 100.0, "s", "override of wifi.burst_mean_s (MAVLink runs)", default=None),
-    "mocap_burst_gap_s": Float(0.001, 1e5, "s", "override of wifi.burst_gap_mean_s (MAVLink runs)", default=None),
-    "washout_cutoff_hz": Float(0.1, 200.0, "Hz", "override of estimation.washout_cutoff_hz", default=None),
-    "label": Str(default=""),
-}
-STUDY_SCHEMA = {
-    "study": {
-        "description": Str(default=""),
-        "sliding_held_max_lost_s": Float(0.0, 1e4, "s", "sliding counts as held if no channel is off its band longer", default=0.1),
-        "claims": Str(("sec4", "sec5", "none"), "which of the paper's claims to check", default="sec4"),
-    },
-    "runs": ListOf(_STUDY_RUN),
-}
-
-_NOISE3 = dict(lo=0.0, hi=1e3)
-SENSORS_SCHEMA = {
-    "sensors": {"description": Str(default="")},
-    "imu": {
-        "gyro_noise_density": Float(0.0, 1.0, "rad/s/sqrt(Hz)", "white noise density (MPU-6050: 0.005 deg/s/sqrt(Hz))"),
-        "gyro_bias_sigma": Float(0.0, 1.0, "rad/s", "std of the constant bias drawn at start"),
-        "gyro_bias_walk": Float(0.0, 1.0, "rad/s/sqrt(s)", "bias random walk"),
-        "gyro_range": Float(0.1, 100.0, "rad/s", "full scale (MPU-6050 1000 deg/s = 17.45 rad/s)"),
-        "accel_noise_density": Float(0.0, 10.0, "m/s^2/sqrt(Hz)", "white noise density (400 ug/sqrt(Hz))"),
-        "accel_bias_sigma": Float(0.0, 10.0, "m/s^2", "std of the constant bias drawn at start"),
-        "accel_bias_walk": Float(0.0, 10.0, "m/s^2/sqrt(s)", "bias random walk"),
-        "accel_range": Float(1.0, 1000.0, "m/s^2", "full scale (8 g)"),
-        "bandwidth_hz": Float(1.0, 10000.0, "Hz", "noise bandwidth of one sample (DLPF)"),
-        "quantization_bits": Int(0, 32, doc="ADC bits over +-range; 0 = no quantization"),
-    },
-    "mocap": {
-        "rate_hz": Float(1.0, 10000.0, "Hz", "OptiTrack frame rate (paper: 120 Hz)"),
-        "latency_s": Float(0.0, 1.0, "s", "camera + NatNet latency before the radio (5.6 + 0.2 ms)"),
-        "position_noise_m": Float(0.0, 1.0, "m"),
-        "attitude_noise_rad": Float(0.0, 1.0, "rad"),
-    },
-    "wifi": {
-        "latency_s": Float(0.0, 1.0, "s", "base one-way latency"),
-        "jitter_s": Float(0.0, 1.0, "s", "mean of the exponential extra delay"),
-        "loss": Float(0.0, 1.0, "", "independent loss probability per packet"),
-        "burst_mean_s": Float(0.0, 100.0, "s", "mean duration of a loss burst (0: no bursts)"),
-        "burst_gap_mean_s": Float(0.001, 1e5, "s", "mean time between bursts"),
-        "reorder": Float(0.0, 1.0, "", "probability that a packet is held back one frame period"),
-        "outages": ListOf({"start_s": Float(0.0, 1e5, "s"), "end_s": Float(0.0, 1e5, "s")},
-                          "windows in which every packet is lost", default=[]),
-    },
-    "esc": {
-        "rate_hz": Float(0.0, 10000.0, "Hz", "ESC_STATUS rate (0: no telemetry)"),
-        "delay_s": Float(0.0, 1.0, "s"),
-        "noise_rel": Float(0.0, 1.0, "", "relative white noise of the rotor speed"),
     },
 }
 

@@ -12,8 +12,9 @@ import json
 import sys
 from pathlib import Path
 
-from flightstack.config import load_controller, load_scenario
+from flightstack.config import load_controller
 from flightstack.params import ParamError, parse_ks
+from sitl.config import load_scenario
 from sitl.inprocess import fly
 from sitl.launcher import fly_mavlink, mavlink_history
 from sitl.plant_process import add_run_parser, main_run

@@ -15,16 +15,17 @@ from numba import njit
 
 from flightstack.control.model import build_controller_params
 from flightstack.control.setpoints import setpoints_on_grid
-from flightstack.config import Scenario, load_controller, load_scenario
+from flightstack.config import load_controller
 from flightstack.control.controller import MEAS_SIZE, OUTPUT_FIELDS, OUTPUT_SIZE, FlightController, control_step, new_state
 from tools.history import History
 
+from sitl.config import SimScenario, load_scenario
 from sitl.rotors import effectiveness_at
 from flightstack.frames import quat_to_euler
 from sitl.vehicle import OUT_SIZE, advance, build_plant_params, hover_trim_speeds, initial_state
 from sitl.wind import wind_on_grid
 
-__all__ = ["Scenario", "load_scenario", "load_controller", "fly", "LOG_COLUMNS"]
+__all__ = ["load_scenario", "load_controller", "fly", "LOG_COLUMNS"]
 
 
 # log row layout: truth, commands, controller outputs
@@ -113,12 +114,12 @@ def _run(x, plant_out, plant, cparams, cstate, ctrl_out, setpoints, wind, mu_gri
     return n_ticks, 0
 
 
-def fly(scenario: Scenario, controller: dict, ks=None) -> History:
+def fly(scenario: SimScenario, controller: dict, ks=None) -> History:
     """Fly one scenario with one controller in-process.
 
     Parameters
     ----------
-    scenario : Scenario
+    scenario : SimScenario
     controller : dict, a validated controller file (:func:`load_controller`)
     ks : (4,) array_like, optional, replaces the controller's K_s
 

@@ -25,7 +25,6 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
-from flightstack.config import load_scenario, load_sensors
 from flightstack.jit import bound_kernel
 from flightstack.mavlink.codec import Signing, load_signing_key
 from flightstack.mavlink.tlog import TlogWriter
@@ -38,6 +37,7 @@ from flightstack.mavlink.messages import (END_OF_FLIGHT, att_pos_mocap_values, h
 from flightstack.loop import LockstepClock, WallClock, pin_to_cpu
 from tools.history import History, save_history
 
+from sitl.config import load_scenario, load_sensors
 from sitl.inprocess import _crash_code, _initial
 from sitl.rotors import effectiveness_at
 from sitl.progress import ProgressFile

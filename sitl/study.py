@@ -11,14 +11,15 @@ from pathlib import Path
 
 import numpy as np
 
-from flightstack.params import STUDY_SCHEMA, dump_yaml, load, resolve
+from flightstack.params import dump_yaml, load, resolve
 from tools.figures import write_figures
 from tools.history import save_history
 from tools.metrics import flight_metrics
 
-from flightstack.config import load_sensors
+from sitl.config import load_sensors
 from sitl.inprocess import fly, load_controller, load_scenario
 from sitl.launcher import fly_mavlink, mavlink_history
+from sitl.schemas import STUDY_SCHEMA
 
 __all__ = ["run_study", "evaluate_claims", "format_table"]
 

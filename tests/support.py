@@ -13,10 +13,10 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from flightstack.config import load_scenario, load_sensors
 from flightstack.mavlink import wire
 from flightstack.mavlink.udp import mavlink
 from flightstack.params import dump_yaml
+from sitl.config import load_scenario, load_sensors
 
 __all__ = ["scenario_copy", "sensors_copy", "tlog_records", "random_wire_values", "struct_args",
            "random_message", "datagram_message_ids", "udp_port_of", "loopback_barrier",

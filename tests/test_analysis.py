@@ -25,7 +25,7 @@ from groundstation import GroundStation
 from support import scenario_copy, tlog_records
 from pymavlink import mavutil
 
-from flightstack.config import load_scenario
+from sitl.config import load_scenario
 from flightstack.mavlink.tlog import TlogWriter
 from flightstack.mavlink.udp import mavlink
 from flightstack.mavlink.fcs import DEBUG_SIZE

@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 import yaml
 
-from flightstack.config import load_scenario
+from sitl.config import load_scenario
 from tools import analysis
 from tools.flightlog import FlightLog, Signal
 from tools.history import History

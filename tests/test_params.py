@@ -13,9 +13,9 @@ import pytest
 import yaml
 
 from flightstack.control.model import LAW_CODES, build_controller_params
-from flightstack.params import (AIRFRAME_SCHEMA, CONTROLLER_SCHEMA, STUDY_SCHEMA, ParamError, load,
-                                params_dir, resolve)
+from flightstack.params import AIRFRAME_SCHEMA, CONTROLLER_SCHEMA, ParamError, load, params_dir, resolve
 from sitl.inprocess import load_controller, load_scenario
+from sitl.schemas import STUDY_SCHEMA
 
 PARAMS = params_dir()
 GOOD_CONTROLLER = PARAMS / "controllers" / "indi_smc.yaml"

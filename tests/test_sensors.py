@@ -23,8 +23,9 @@ import math
 import numpy as np
 import pytest
 
-from flightstack.config import load_sensors
-from flightstack.params import SENSORS_SCHEMA, validate
+from flightstack.params import validate
+from sitl.config import load_sensors
+from sitl.schemas import SENSORS_SCHEMA
 from sitl.sensors.esc import Esc
 from sitl.sensors.imu import Imu
 from sitl.sensors.mocap import Mocap

@@ -49,10 +49,10 @@ import math
 import numpy as np
 
 from flightstack.control.outer import wrap_pi
-from flightstack.params import STUDY_SCHEMA
 
 from tools.flightlog import CHANNELS, FlightLog, Signal, fcs_records
 from tools.metrics import FROM_S, HEIGHT_FROM_S, euler_rms, rms, sliding_band, sliding_lost_time
+from tools.schemas import SLIDING_HELD_MAX_LOST_S
 
 __all__ = ["analysis_metrics", "gain_advice", "summary_markdown", "gains_text", "compare_markdown",
            "chattering", "TRANSIENT_WINDOW_S", "RECOVERY_HOLD_S", "RECOVERY_FACTOR", "RECOVERY_FLOOR", "MERGE_GAP_S",
@@ -64,7 +64,7 @@ RECOVERY_FACTOR = 3.0
 RECOVERY_FLOOR = {"phi": 1.0, "theta": 1.0, "psi": 1.0, "height": 0.05}     # deg, m
 MERGE_GAP_S = 0.05
 DEFAULT_MARGIN = 0.1
-DEFAULT_MAX_LOST_S = float(STUDY_SCHEMA["study"]["sliding_held_max_lost_s"].default)     # 0.1 s
+DEFAULT_MAX_LOST_S = float(SLIDING_HELD_MAX_LOST_S.default)     # 0.1 s
 CHATTERING_DEFINITION = ("RMS of the first difference per control tick, sqrt(mean((x[k+1]-x[k])^2)), from 1 s, "
                          "on the per-tick FCS record: nu_eq in rad/s^2 (m/s^2 for T/m) per tick, rotor-speed "
                          "commands w_cmd in rad/s per tick")

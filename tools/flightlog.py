@@ -173,7 +173,7 @@ def _stats_next_to(path: Path, name: str) -> dict | None:
 
 def _scenario(name_or_path):
     """The validated scenario, or None when it cannot be found or read."""
-    from flightstack.config import load_scenario
+    from tools.schemas import load_scenario
     from flightstack.params import ParamError
     try:
         return load_scenario(name_or_path)
@@ -402,7 +402,8 @@ def _common_signals(log: FlightLog) -> None:
 
 
 def _settings(log: FlightLog, ks, fault_time_s, sc, rotor_limits_rpm, stats, plant_stats) -> None:
-    from flightstack.params import AIRFRAME_SCHEMA, SCENARIO_SCHEMA, load, resolve
+    from flightstack.params import AIRFRAME_SCHEMA, load, resolve
+    from tools.schemas import METRICS_SCHEMA
     meta = log.meta
     params = _param_values(log.tlog)
     # switching gains
@@ -472,7 +473,7 @@ def _settings(log: FlightLog, ks, fault_time_s, sc, rotor_limits_rpm, stats, pla
         meta["rotor_limits_source"] = f"airframe of scenario {sc.name}" if sc is not None else "airframe bebop2 (default)"
     meta["rotor_limits_rad_s"] = [float(lo) * RPM_TO_RAD_S, float(hi) * RPM_TO_RAD_S]
     meta["sliding_band_factor"] = float(sc.data["metrics"]["sliding_band_factor"] if sc is not None
-                                        else SCENARIO_SCHEMA["metrics"]["sliding_band_factor"].default)
+                                        else METRICS_SCHEMA["sliding_band_factor"].default)
     meta["sliding_band_factor_source"] = f"scenario {sc.name}" if sc is not None else "schema default"
     # crash: the plant's end-of-flight STATUSTEXT (logged by the stack), else sitl_stats.json
     end = next((e for e in log.events if e["text"].startswith(END_OF_FLIGHT)), None)

@@ -1,0 +1,46 @@
+"""Loading a simulated flight's configuration: the whole scenario (the autopilot's, the analysis's
+and the world's sections, :data:`sitl.schemas.SCENARIO_SCHEMA`) with its airframe, and the sensors.
+
+The controller and flight-stack files are the autopilot's (``flightstack.config``).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from flightstack.config import load_airframe
+from flightstack.params import ParamError, load, resolve
+from tools.schemas import JudgedScenario
+
+from sitl.schemas import SCENARIO_SCHEMA, SENSORS_SCHEMA
+
+__all__ = ["SimScenario", "load_scenario", "load_sensors"]
+
+
+class SimScenario(JudgedScenario):
+    """A whole scenario, validated, with its airframe."""
+
+    @property
+    def plant_steps_per_tick(self) -> int:
+        """RK4 steps of the plant per control tick: ``plant_rate_hz / control_rate_hz``, an
+        integer (:func:`load_scenario` refuses any other ratio)."""
+        sc = self.data["scenario"]
+        return int(round(sc["plant_rate_hz"] / sc["control_rate_hz"]))
+
+
+def load_scenario(name_or_path: str | Path) -> SimScenario:
+    """Load and validate a whole scenario (a path, or a name in ``params/scenarios``) and its
+    airframe; the plant rate must be an integer multiple of the control rate."""
+    path = resolve(name_or_path, "scenarios")
+    data = load(path, SCENARIO_SCHEMA)
+    sc = data["scenario"]
+    ratio = sc["plant_rate_hz"] / sc["control_rate_hz"]
+    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        raise ParamError(str(path), "scenario.plant_rate_hz",
+                         f"an integer multiple of control_rate_hz ({sc['control_rate_hz']:g} Hz)",
+                         sc["plant_rate_hz"])
+    return SimScenario(name=path.stem, path=path, data=data, airframe=load_airframe(data["airframe"]))
+
+
+def load_sensors(name_or_path: str | Path) -> dict:
+    """Load and validate a sensors file (a path, or a name in ``params/sensors``)."""
+    return load(resolve(name_or_path, "sensors"), SENSORS_SCHEMA)
