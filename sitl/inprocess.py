@@ -7,7 +7,6 @@ a tick hold over that tick. The wind of the whole flight is sampled once on the 
 """
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
@@ -19,11 +18,10 @@ from flightstack.config import load_controller
 from flightstack.control.controller import MEAS_SIZE, OUTPUT_FIELDS, OUTPUT_SIZE, FlightController, control_step, new_state
 from tools.history import History
 
-from sitl.config import SimScenario, load_scenario
-from sitl.rotors import effectiveness_at
 from flightstack.frames import quat_to_euler
-from sitl.vehicle import OUT_SIZE, advance, build_plant_params, hover_trim_speeds, initial_state
-from sitl.wind import wind_on_grid
+from sitl.config import SimScenario, load_scenario
+from sitl.vehicle import advance
+from sitl.world import World, crash_code
 
 __all__ = ["load_scenario", "load_controller", "fly", "LOG_COLUMNS"]
 
@@ -38,15 +36,6 @@ _TRUTH = 22
 for _name, (_sl, _unit, _doc) in OUTPUT_FIELDS.items():
     LOG_COLUMNS[_name] = slice(_TRUTH + _sl.start, _TRUTH + _sl.stop)
 LOG_WIDTH = _TRUTH + OUTPUT_SIZE
-
-
-def _initial(scenario, plant, effectiveness):
-    """The scenario's initial state: resting on the ground, or in trimmed hover (sitl.vehicle)."""
-    h0 = scenario.data["scenario"]["initial_height_m"]
-    if h0 <= 0.0:
-        return initial_state(plant)
-    return initial_state(plant, on_ground=False, position_ned_m=(0.0, 0.0, -h0),
-                         rotor_speed_rad_s=hover_trim_speeds(plant, effectiveness))
 
 
 @njit(cache=True)
@@ -75,28 +64,13 @@ def _log_row(row, x, meas, plant_out, ctrl_out):
 
 
 @njit(cache=True)
-def _crash_code(x, plant_out, h_c, cos_tilt_max, max_height_error, max_touchdown_speed, airborne):
-    """0 if flying on, else why not: 1 non-finite state, 2 tilt, 3 height error, 4 hard contact."""
-    for v in x:
-        if not math.isfinite(v):
-            return 1
-    if 1.0 - 2.0 * (x[7] ** 2 + x[8] ** 2) < cos_tilt_max:   # cos(tilt) = R_33
-        return 2
-    if airborne and abs(-x[2] - h_c) > max_height_error:
-        return 3
-    if plant_out[6] > max_touchdown_speed:
-        return 4
-    return 0
-
-
-@njit(cache=True)
 def _run(x, plant_out, plant, cparams, cstate, ctrl_out, setpoints, wind, mu_grid, n_sub, dt_plant, log,
          limits):
     """The tick loop (compiled): sensors -> control_step -> log -> plant advance -> crash check.
 
     Calls the same ``control_step`` and ``advance`` kernels that the Python-level
     ``FlightController.step`` and the MAVLink plant use; compiling the loop only removes the
-    per-tick Python overhead. Returns (ticks done, crash code of :func:`_crash_code`).
+    per-tick Python overhead. Returns (ticks done, ``sitl.world.crash_code``).
     """
     meas = np.zeros(MEAS_SIZE)
     airborne = False
@@ -107,7 +81,7 @@ def _run(x, plant_out, plant, cparams, cstate, ctrl_out, setpoints, wind, mu_gri
         _log_row(log[k], x, meas, plant_out, ctrl_out)
         advance(x, ctrl_out[31:35], wind[k * n_sub:(k + 1) * n_sub + 1], mu_grid[k], n_sub, dt_plant,
                 plant, plant_out)
-        code = _crash_code(x, plant_out, setpoints[k, 6], limits[0], limits[1], limits[2], airborne)
+        code = crash_code(x, plant_out, setpoints[k, 6], limits[0], limits[1], limits[2], airborne)
         airborne = airborne or x[17] < 0.5
         if code != 0:
             return k + 1, code
@@ -131,27 +105,14 @@ def fly(scenario: SimScenario, controller: dict, ks=None) -> History:
     """
     sc = scenario.data["scenario"]
     crit = scenario.data["metrics"]
-    rate = sc["control_rate_hz"]
-    n_sub = scenario.plant_steps_per_tick
-    dt = 1.0 / rate
-    dt_plant = dt / n_sub
-    n_ticks = int(round(sc["duration_s"] * rate))
-    rng = np.random.default_rng(sc["seed"])
-
-    plant = build_plant_params(scenario.airframe)
+    world = World(scenario)
+    rate, n_sub, dt, dt_plant, n_ticks = world.rate_hz, world.n_sub, world.dt_s, world.dt_plant_s, world.n_ticks
+    plant, wind, faults, mu_grid, x, plant_out = world.plant, world.wind, world.faults, world.mu_grid, world.x, world.out
     cparams = build_controller_params(controller, scenario.airframe, rate,
                                       scenario.data["model_uncertainty"]["inertia_scale"], ks)
     ctrl = FlightController(cparams)
-
     t_ctrl = np.arange(n_ticks) * dt
-    wind = wind_on_grid(np.arange(n_ticks * n_sub + 1) * dt_plant, scenario.data["wind"], rng)
     setpoints = setpoints_on_grid(t_ctrl, scenario.data["commands"])
-    faults = scenario.data["faults"]
-    mu_grid = np.array([effectiveness_at(t, faults) for t in t_ctrl]) if faults else np.ones((n_ticks, 4))
-
-    x = _initial(scenario, plant, mu_grid[0] if n_ticks else np.ones(4))
-    plant_out = np.zeros(OUT_SIZE)
-    advance(x, x[13:17].copy(), wind[0:1], np.ones(4), 0, dt_plant, plant, plant_out)
     log = np.full((n_ticks, LOG_WIDTH), np.nan)
     limits = np.array([np.cos(np.deg2rad(crit["crash_tilt_deg"])), crit["crash_height_error_m"],
                        crit["crash_touchdown_speed_m_s"]])

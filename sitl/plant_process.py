@@ -1,16 +1,16 @@
 """The plant process: ``sitl run SCENARIO``, the plant's MAVLink side.
 
-Owns time. Per tick (the scenario's ``control_rate_hz``, 512 Hz for the flight tests) it samples
-the sensors from the true state, sends one datagram (mocap poses that arrived over the emulated
-Wi-Fi, ESC telemetry, ground truth, and HIL_SENSOR last), and then:
+Owns time. Per tick (the scenario's ``control_rate_hz``, 512 Hz for the flight tests) it sends
+one datagram, built by ``sitl.plant_messages`` from what the sensor models (``sitl.sensors``)
+deliver and from the truth (mocap poses that arrived over the emulated Wi-Fi, ESC telemetry,
+ground truth, and HIL_SENSOR last), and then:
 
 - lockstep (default, as PX4's simulator_mavlink): waits for the HIL_ACTUATOR_CONTROLS that
   answers this HIL_SENSOR (same ``time_usec``) and only then integrates the plant over the tick;
 - real time (``--realtime``): integrates on the wall clock with the newest rotor command.
 
-The plant, wind and faults are exactly those of the in-process runner (``sitl.vehicle.advance``,
-``sitl.wind``, ``sitl.rotors``). Message contents and the control mapping:
-``flightstack.mavlink.messages``. Writes ``sitl.tlog`` (both directions) and
+The plant, wind and faults are exactly those of the in-process runner (``sitl.world``). Message
+contents and the control mapping: ``flightstack.mavlink.messages``. Writes ``sitl.tlog`` (both directions) and
 ``plant_history.npz`` (truth, one row per tick).
 """
 from __future__ import annotations
@@ -25,42 +25,30 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
+from flightstack.frames import quat_to_euler
 from flightstack.jit import bound_kernel
+from flightstack.loop import LockstepClock, WallClock, pin_to_cpu
+from flightstack.mavlink import wire
 from flightstack.mavlink.codec import Signing, load_signing_key
+from flightstack.mavlink.messages import END_OF_FLIGHT, speeds_from_controls
 from flightstack.mavlink.tlog import TlogWriter
 from flightstack.mavlink.udp import MavUdp, mavlink
 from flightstack.runtime import LOG_EPOCH_UNIX_S, loop_process, parse_address, start_or_report, write_text_atomic
-from flightstack.mavlink import wire
-from flightstack.mavlink.wire import encode_into
-from flightstack.mavlink.messages import (END_OF_FLIGHT, att_pos_mocap_values, hil_sensor_values, hil_state_values,
-                                          speeds_from_controls)
-from flightstack.loop import LockstepClock, WallClock, pin_to_cpu
 from tools.history import History, save_history
 
 from sitl.config import load_scenario, load_sensors
-from sitl.inprocess import _crash_code, _initial
-from sitl.rotors import effectiveness_at
+from sitl.plant_messages import TickMessages
 from sitl.progress import ProgressFile
-from sitl.sensors.esc import Esc
-from sitl.sensors.imu import Imu
-from sitl.sensors.mocap import Mocap
-from sitl.sensors.wifi import WifiLink
-from flightstack.frames import quat_to_euler
-from sitl.vehicle import OUT_SIZE, advance, build_plant_params
-from sitl.wind import wind_on_grid
+from sitl.sensors.suite import Sensors
+from sitl.vehicle import advance
+from sitl.world import World, crash_code
 
 __all__ = ["PlantProcess", "main"]
 
-_TRUTH = wire.layout(mavlink.MAVLink_hil_state_quaternion_message)
-_SENSOR = wire.layout(mavlink.MAVLink_hil_sensor_message)
 _CONTROLS_LAYOUT = wire.layout(mavlink.MAVLink_hil_actuator_controls_message)
 _CONTROLS = _CONTROLS_LAYOUT.index
 _ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-_TRUTH_TABLE, _TRUTH_SIZE, _TRUTH_ID, _TRUTH_EXTRA = _TRUTH.table, _TRUTH.size, _TRUTH.msg_id, _TRUTH.crc_extra
-_SENSOR_TABLE, _SENSOR_SIZE, _SENSOR_ID, _SENSOR_EXTRA = _SENSOR.table, _SENSOR.size, _SENSOR.msg_id, _SENSOR.crc_extra
 _C0, _C_MODE, _C_TIME = _CONTROLS["controls"].start, _CONTROLS["mode"].start, _CONTROLS["time_usec"].start
-_MOCAP = wire.layout(mavlink.MAVLink_att_pos_mocap_message)
-_ESC = wire.layout(mavlink.MAVLink_esc_telemetry_1_to_4_message)
 
 
 @njit(cache=True)
@@ -83,25 +71,10 @@ def _apply_controls(values, t_us, w_min, w_max, w_cmd, engaged):
 
 
 @njit(cache=True)
-def _tick_packets(t_us, x, specific_force, imu, truth_values, sensor_values, buf, seq, system, component):
-    """The two messages of every tick: HIL_STATE_QUATERNION (truth) and HIL_SENSOR (the IMU
-    sample ``imu``) values, and, with ``seq`` >= 0 (``Codec.kernel_sequence``), both packets at
-    ``buf`` (sequence numbers ``seq``, ``seq + 1``). Returns the ends of the two packets."""
-    hil_state_values(t_us, x, specific_force, truth_values)
-    hil_sensor_values(t_us, imu, sensor_values)
-    if seq < 0:
-        return 0, 0
-    n1 = encode_into(buf, _TRUTH_TABLE, truth_values, _TRUTH_SIZE, seq, system, component, _TRUTH_ID, _TRUTH_EXTRA)
-    n2 = encode_into(buf[n1:], _SENSOR_TABLE, sensor_values, _SENSOR_SIZE, (seq + 1) & 0xFF, system, component,
-                     _SENSOR_ID, _SENSOR_EXTRA)
-    return n1, n1 + n2
-
-
-@njit(cache=True)
 def _tick(hist, k, dt, x, w_cmd, wind, mu_grid, n_sub, dt_plant, plant, out, h_c, limits, airborne, stats):
     """Tick ``k`` of the plant, compiled: its row of ``plant_history.npz`` (layout in
     ``PlantProcess._save``), the plant over one control period with the command in force
-    (``sitl.vehicle.advance``), the crash check (``sitl.inprocess._crash_code``; ``limits``: cos of
+    (``sitl.vehicle.advance``), the crash check (``sitl.world.crash_code``; ``limits``: cos of
     the tilt limit, touchdown speed limit). ``stats[0]``: the largest touchdown speed so far.
     Returns the crash code (0: flying on)."""
     row = hist[k]
@@ -117,7 +90,7 @@ def _tick(hist, k, dt, x, w_cmd, wind, mu_grid, n_sub, dt_plant, plant, out, h_c
     row[22] = wind[k * n_sub, 0]
     advance(x, w_cmd, wind[k * n_sub:(k + 1) * n_sub + 1], mu, n_sub, dt_plant, plant, out)
     stats[0] = max(stats[0], out[6])
-    return _crash_code(x, out, h_c, limits[0], 1e9, limits[1], airborne)
+    return crash_code(x, out, h_c, limits[0], 1e9, limits[1], airborne)
 
 
 class PlantProcess:
@@ -141,24 +114,13 @@ class PlantProcess:
         if paced and (realtime or progress is None):
             raise ValueError("--paced: needs --progress FILE and lockstep (not --realtime)")
         self.sc = load_scenario(scenario)
-        self.sensors = load_sensors(sensors or self.sc.data["sensors"])
-        d = self.sc.data["scenario"]
-        self.rate = d["control_rate_hz"]
-        self.n_sub = self.sc.plant_steps_per_tick
-        self.dt = 1.0 / self.rate
-        self.dt_plant = self.dt / self.n_sub
-        self.n_ticks = int(round(d["duration_s"] * self.rate))
-        seeds = np.random.SeedSequence(d["seed"]).spawn(4)
-        self.rng_mocap, self.rng_wifi, self.rng_esc = (np.random.default_rng(s) for s in seeds[1:])
-        self.plant = build_plant_params(self.sc.airframe)
-        self.wind = wind_on_grid(np.arange(self.n_ticks * self.n_sub + 1) * self.dt_plant, self.sc.data["wind"],
-                                 np.random.default_rng(d["seed"]))
-        self.faults = self.sc.data["faults"]
-        self.mu_grid = np.array([effectiveness_at(k * self.dt, self.faults) for k in range(self.n_ticks)]) \
-            if self.faults else np.ones((self.n_ticks, 4))
-        self.imu = Imu(self.sensors["imu"], self.dt, np.random.default_rng(seeds[0]))
-        m = self.sensors["mocap"]
-        self.wifi = WifiLink(self.sensors["wifi"], m["rate_hz"], self.rng_wifi)
+        self.sensors_cfg = load_sensors(sensors or self.sc.data["sensors"])
+        world = World(self.sc)
+        self.rate, self.dt, self.n_ticks = world.rate_hz, world.dt_s, world.n_ticks
+        self.n_sub, self.dt_plant = world.n_sub, world.dt_plant_s
+        self.plant, self.wind, self.faults, self.mu_grid = world.plant, world.wind, world.faults, world.mu_grid
+        self.x, self.out = world.x, world.out
+        self.w_cmd = self.x[13:17].copy()      # the initial command: idle on the ground, trim in the air
         self.realtime = realtime
         self.clock = WallClock(self.rate) if realtime else LockstepClock(LOG_EPOCH_UNIX_S)
         self.log_dir = Path(log_dir)
@@ -168,33 +130,19 @@ class PlantProcess:
                            accept_system=stack_system_id, tlog=self.tlog, clock_us=self.clock.stamp_us,
                            signing=Signing(signing_key, link_id=1) if signing_key else None,
                            hot_types=("HIL_ACTUATOR_CONTROLS",))
-        self.x = _initial(self.sc, self.plant, self.mu_grid[0] if self.n_ticks else np.ones(4))
-        self.out = np.zeros(OUT_SIZE)
-        advance(self.x, self.x[13:17].copy(), self.wind[0:1], np.ones(4), 0, self.dt_plant, self.plant, self.out)
-        self.w_cmd = self.x[13:17].copy()      # the initial command: idle on the ground, trim in the air
+        # what the plant tells the stack every tick: the sensors' deliveries and the truth
+        self.sensors = Sensors(self.sensors_cfg, self.dt, self.sc.data["scenario"]["seed"])
+        self.wifi = self.sensors.mocap_link
+        self.messages = TickMessages(self.link.codec, self.x, self.out, self.sensors)
         # the tick's kernels, compiled (or loaded) now and called without per-call type resolution
         self._stats = np.zeros(1)              # the largest touchdown speed, m/s
         self._h_c = float(self.sc.data["commands"]["height_m"])
         self._tick = bound_kernel(_tick, np.zeros((1, 23)), 0, self.dt, self.x, self.w_cmd, self.wind, self.mu_grid,
                                   self.n_sub, self.dt_plant, self.plant, self.out, 0.0, np.zeros(2), False, self._stats)
-        # the two messages of every tick: values computed and packed by compiled kernels
-        self._specific_force = self.out[3:6]
-        self._rates = self.x[10:13]
-        self._truth_values, self._sensor_values = np.zeros(_TRUTH.n_values), np.zeros(_SENSOR.n_values)
         self._answer_values = np.zeros(_CONTROLS_LAYOUT.n_values)
         self._engaged = np.zeros(1)            # 1 once the stack has sent an armed answer
         self._apply_controls = bound_kernel(_apply_controls, self._answer_values, 0, 0.0, 1.0, self.w_cmd,
                                             self._engaged)
-        self._txbuf = np.zeros(512, dtype=np.uint8)
-        self._tick_packets = bound_kernel(_tick_packets, 0, self.x, self._specific_force, self.imu._out,
-                                          self._truth_values, self._sensor_values, self._txbuf, 0, 0, 0)
-        self._mocap_values, self._esc_values = np.zeros(_MOCAP.n_values), np.zeros(_ESC.n_values)
-        self._esc_rpm = self._esc_values[_ESC.index["rpm"]]
-        self._att_pos_mocap_values = bound_kernel(att_pos_mocap_values, 0, np.zeros(4), np.zeros(3),
-                                                  self._mocap_values)
-        self.mocap = Mocap(self.sensors["mocap"], self.rng_mocap)
-        self.esc = Esc(self.sensors["esc"], self.rng_esc)
-        self._rotors = self.x[13:17]
         self.running = True
         self.stop_reason = ""
         self.k = 0
@@ -208,35 +156,6 @@ class PlantProcess:
         except OSError as exc:
             raise ValueError(f"--progress {progress}: {exc.strerror}") from None
         self.paced = paced
-
-    # ---------------------------------------------------------------- sensors
-    def _sensor_messages(self, t_s: float, t_us: int) -> list:
-        """The packets of tick ``t_s``: mocap poses the Wi-Fi link delivers now, ESC telemetry
-        due now, truth (HIL_STATE_QUATERNION) and the IMU sample (HIL_SENSOR), in that order."""
-        x = self.x
-        encode_array = self.link.codec.encode_array          # the hot lane: flightstack.mavlink.wire
-        pkts = []
-        pose = self.mocap.capture(t_s, x)           # a camera frame is due: the pose captured now
-        if pose is not None:
-            self.wifi.send(t_s + self.mocap.latency, (t_us, *pose))
-        if self.wifi.waiting(t_s):
-            for cap_us, q, p in self.wifi.deliver(t_s):
-                self._att_pos_mocap_values(cap_us, q, p, self._mocap_values)
-                pkts.append(encode_array(_MOCAP, self._mocap_values))
-        for rpm in self.esc.step(t_s, self._rotors):           # ESC telemetry that arrives now
-            self._esc_rpm[:] = rpm                              # the other fields stay 0
-            pkts.append(encode_array(_ESC, self._esc_values))
-        # the two messages of every tick
-        codec = self.link.codec
-        imu = self.imu.sample(self._rates, self._specific_force)
-        seq = codec.kernel_sequence(2)
-        n1, n2 = self._tick_packets(t_us, x, self._specific_force, imu, self._truth_values, self._sensor_values,
-                                    self._txbuf, seq, codec.system_id, codec.component_id)
-        if seq >= 0:
-            pkts += (self._txbuf[:n1].tobytes(), self._txbuf[n1:n2].tobytes())
-        else:                                         # a signed link: packed and signed by the codec
-            pkts += (encode_array(_TRUTH, self._truth_values), encode_array(_SENSOR, self._sensor_values))
-        return pkts
 
     def _receive_answer(self, t_us: int) -> bool:
         """Read one datagram from the stack and apply it; True if it answered sample ``t_us``.
@@ -336,9 +255,9 @@ class PlantProcess:
                     self._wait_for_allowance(t_us)
             if not self.realtime:
                 self.clock.set(t_us)
-            self.link.send_packets(self._sensor_messages(t_s, t_us))
+            self.link.send_packets(self.messages.packets(t_s, t_us))
             sensor_datagram = self.link.last_datagram
-            self.imu.prepare()                  # off the critical path: the stack has the sample
+            self.sensors.prepare()              # off the critical path: the stack has the sample
             if self.realtime:
                 # the answer to this sample usually comes within a fraction of a tick: wait
                 # for it up to half a period, then integrate with the newest command
@@ -402,7 +321,7 @@ class PlantProcess:
         data = {"t_s": h[:, 0], "position_ned_m": h[:, 1:4], "velocity_ned_m_s": h[:, 4:7], "euler_rad": h[:, 7:10],
                 "rates_rad_s": h[:, 10:13], "rotor_speed_rad_s": h[:, 13:17], "w_cmd": h[:, 17:21],
                 "effectiveness_rotor3": h[:, 21], "wind_x_m_s": h[:, 22]}
-        meta = {"scenario": self.sc.name, "sensors": self.sensors["sensors"]["description"],
+        meta = {"scenario": self.sc.name, "sensors": self.sensors_cfg["sensors"]["description"],
                 "stop_reason": self.stop_reason, "ticks": n, "link": self.link.stats.as_dict(),
                 "wifi_sent": self.wifi.sent, "wifi_lost": self.wifi.lost, "realtime": self.realtime,
                 "simulated_s": n * self.dt, "max_touchdown_speed_m_s": float(self._stats[0]),

@@ -39,11 +39,19 @@ from flightstack.frames import RPM_TO_RAD_S, euler_to_quat, quat_to_dcm, quat_to
 from sitl.aero import AeroParams, aero_loads, build_aero_params
 from sitl.rotors import rotor_acceleration
 
-__all__ = ["PlantParams", "build_plant_params", "STATE_SIZE", "initial_state", "derivative",
+__all__ = ["PlantParams", "build_plant_params", "STATE_SIZE", "X_POSITION", "X_VELOCITY", "X_QUATERNION", "X_RATES",
+           "X_ROTOR_SPEEDS", "X_ON_GROUND", "initial_state", "derivative",
            "advance", "hover_trim_speeds", "OUT_SIZE",
            "OUT_OMEGA_DOT", "OUT_SPECIFIC_FORCE", "OUT_TOUCHDOWN_SPEED", "OUT_THRUST"]
 
 STATE_SIZE = 18
+# layout of the state vector ``x`` (the table above)
+X_POSITION = slice(0, 3)           # NED, m
+X_VELOCITY = slice(3, 6)           # NED, m/s
+X_QUATERNION = slice(6, 10)        # body -> NED (w, x, y, z)
+X_RATES = slice(10, 13)            # body p, q, r, rad/s
+X_ROTOR_SPEEDS = slice(13, 17)     # rad/s
+X_ON_GROUND = 17                   # 1.0 while resting on the ground
 _DERIV = 17
 # layout of the ``out`` array of :func:`advance`
 OUT_OMEGA_DOT = slice(0, 3)        # body angular acceleration at the end of the step, rad/s^2

@@ -23,6 +23,7 @@ import math
 import numpy as np
 import pytest
 
+from flightstack.mavlink.messages import esc_rpm
 from flightstack.params import validate
 from sitl.config import load_sensors
 from sitl.schemas import SENSORS_SCHEMA
@@ -363,7 +364,7 @@ def test_mocap_frames_on_the_camera_grid():
     j / 120 s, once: 1200 frames in 10 s, at ticks ceil(j 512 / 120)."""
     cam = Mocap(FLIGHT["mocap"], np.random.default_rng(31))
     x = _x()
-    ticks = [k for k in range(5120) if cam.capture(k * DT, x) is not None]
+    ticks = [k for k in range(5120) if cam.capture(k * DT, x[6:10], x[0:3]) is not None]
     j = np.arange(1200)
     np.testing.assert_array_equal(ticks, np.ceil(j * 512 / 120 - 1e-9).astype(int))
 
@@ -379,7 +380,7 @@ def test_mocap_pose_noise():
     n = 30_000
     qs, ps = np.empty((n, 4)), np.empty((n, 3))
     for j in range(n):
-        q, p = cam.capture(j / cfg["rate_hz"], x)
+        q, p = cam.capture(j / cfg["rate_hz"], x[6:10], x[0:3])
         qs[j], ps[j] = q, p
     np.testing.assert_allclose(np.linalg.norm(qs, axis=1), 1.0, rtol=0, atol=1e-12)
     dq = _qmul(np.broadcast_to(x[6:10] * [1, -1, -1, -1], qs.shape), qs)        # q_true^-1 q_measured
@@ -408,7 +409,7 @@ def test_esc_noise():
     n = 20_000
     rpm = []
     for k in range(n + 1):
-        rpm += esc.step(k / cfg["rate_hz"], w)                # one sample per step, delivered a step later
+        rpm += [esc_rpm(m) for m in esc.measure(k / cfg["rate_hz"], w)]   # one sample per step, delivered a step later
     rpm = np.array(rpm)
     assert rpm.shape == (n, 4) and np.all(rpm == np.round(rpm))
     sd = np.sqrt((cfg["noise_rel"] * w * RPM) ** 2 + 1.0 / 12.0)
@@ -428,7 +429,7 @@ def test_esc_rate_and_delay(grid_s):
     got = []
     for k in range(int(round(t_end / grid_s))):
         t = k * grid_s
-        got += [(t, r) for r in esc.step(t, w0 + slope * t)]
+        got += [(t, esc_rpm(m)) for m in esc.measure(t, w0 + slope * t)]
     j = np.arange(int(t_end * cfg["rate_hz"]) + 2)
     cap = np.ceil(j / cfg["rate_hz"] / grid_s - 1e-6) * grid_s         # the capture ticks
     due = np.ceil((cap + cfg["delay_s"]) / grid_s - 1e-6) * grid_s      # the delivery ticks
@@ -442,4 +443,4 @@ def test_esc_rate_and_delay(grid_s):
 def test_esc_without_telemetry():
     """``rate_hz`` 0: no ESC telemetry at all (the stack then falls back to its actuator model)."""
     esc = Esc({**FLIGHT["esc"], "rate_hz": 0.0}, np.random.default_rng(43))
-    assert not any(esc.step(k * DT, np.full(4, 700.0)) for k in range(1000))
+    assert not any(esc.measure(k * DT, np.full(4, 700.0)) for k in range(1000))

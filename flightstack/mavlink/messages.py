@@ -64,18 +64,17 @@ def speeds_from_controls(controls, w_min, w_max, out):
 
 
 @njit(cache=True)
-def esc_rpm_into(speeds_rad_s, z, noise_rel, out):
-    """ESC_TELEMETRY_1_TO_4 ``rpm`` values (uint16, as floats) into ``out`` (4,) of rotor speeds
-    in rad/s measured with the relative error ``z[i] * noise_rel`` (``z``: unit normal draws)."""
+def esc_rpm_into(speeds_rad_s, out):
+    """ESC_TELEMETRY_1_TO_4 ``rpm`` values (uint16, as floats) into ``out`` (4,) of the
+    measured rotor speeds ``speeds_rad_s`` (4,), rad/s: whole rpm, clipped to [0, 65535]."""
     for i in range(4):
-        w = speeds_rad_s[i] * (1.0 + z[i] * noise_rel)
-        out[i] = max(0.0, min(65535.0, np.rint(w * 60.0 / (2.0 * math.pi))))
+        out[i] = max(0.0, min(65535.0, np.rint(speeds_rad_s[i] * 60.0 / (2.0 * math.pi))))
 
 
 def esc_rpm(speeds_rad_s) -> list:
     """ESC_TELEMETRY_1_TO_4 ``rpm`` values (uint16) of rotor speeds in rad/s."""
     out = np.empty(4)
-    esc_rpm_into(np.asarray(speeds_rad_s, dtype=float), np.zeros(4), 0.0, out)
+    esc_rpm_into(np.asarray(speeds_rad_s, dtype=float), out)
     return [int(v) for v in out]
 
 
@@ -140,23 +139,26 @@ def ned_to_latlon(x_m: float, y_m: float):
 
 
 @njit(cache=True)
-def hil_state_values(t_us, x, specific_force, values):
+def hil_state_values(t_us, position_ned_m, velocity_ned_m_s, q, rates_rad_s, specific_force_m_s2, values):
     """HIL_STATE_QUATERNION values in wire order (``flightstack.mavlink.wire``) into ``values``
-    (18,): from the plant state ``x`` (``sitl.vehicle`` layout: NED position, velocity, q, body
-    rates) and the specific force, m/s^2, body FRD; speeds 0 (not simulated)."""
+    (18,): the true position (3,), NED, m (lat/lon about the reference point, alt = -z), the
+    velocity (3,), NED, m/s (cm/s), the attitude q (4,; w, x, y, z, body FRD -> NED), the body
+    rates (3,), rad/s, and the specific force (3,), m/s^2, body FRD (mG); airspeeds 0."""
     values[0] = t_us
-    for i in range(7):
-        values[1 + i] = x[6 + i]                  # attitude_quaternion, rollspeed .. yawspeed
-    lat, lon = _latlon_deg(x[0], x[1])
+    for i in range(4):
+        values[1 + i] = q[i]                      # attitude_quaternion
+    for i in range(3):
+        values[5 + i] = rates_rad_s[i]            # rollspeed, pitchspeed, yawspeed
+    lat, lon = _latlon_deg(position_ned_m[0], position_ned_m[1])
     values[8] = np.rint(lat * 1e7)
     values[9] = np.rint(lon * 1e7)
-    values[10] = np.rint(-x[2] * 1000.0)          # alt, mm
+    values[10] = np.rint(-position_ned_m[2] * 1000.0)     # alt, mm
     for i in range(3):
-        values[11 + i] = np.rint(x[3 + i] * 100.0)  # vx, vy, vz, cm/s
+        values[11 + i] = np.rint(velocity_ned_m_s[i] * 100.0)  # vx, vy, vz, cm/s
     values[14] = 0.0                              # ind_airspeed, true_airspeed
     values[15] = 0.0
     for i in range(3):                            # xacc, yacc, zacc, mG
-        values[16 + i] = max(-32768.0, min(32767.0, np.rint(specific_force[i] * _MG_PER_M_S2)))
+        values[16 + i] = max(-32768.0, min(32767.0, np.rint(specific_force_m_s2[i] * _MG_PER_M_S2)))
 
 
 @njit(cache=True)

@@ -1,42 +1,69 @@
-"""ESC rotor-speed telemetry: sampled at ``rate_hz`` on the tick grid, relative white noise,
-rounded to whole rpm (``flightstack.mavlink.messages.esc_rpm_into``), delivered ``delay_s`` later."""
+"""ESC rotor-speed telemetry: sampled at ``rate_hz`` on the tick grid, with relative white noise,
+delivered ``delay_s`` later (the ESC_TELEMETRY_1_TO_4 encoder, ``flightstack.mavlink.messages``,
+rounds the measured speeds to whole rpm)."""
 from __future__ import annotations
 
 import math
 
 import numpy as np
+from numba import njit
 
 from flightstack.jit import bound_kernel
-from flightstack.mavlink.messages import esc_rpm_into
 
+from sitl.sensors.base import NOTHING, TrueState
 from sitl.sensors.noise import NormalBlocks
 
 __all__ = ["Esc"]
 
 
+@njit(cache=True)
+def _measured(speeds_rad_s, z, noise_rel, out):
+    """Rotor speeds (4,), rad/s, measured with the relative error ``z[i] * noise_rel`` (``z``:
+    unit normal draws), into ``out``."""
+    for i in range(4):
+        out[i] = speeds_rad_s[i] * (1.0 + z[i] * noise_rel)
+
+
 class Esc:
-    """Parameters: the validated ``esc`` section of a sensors file, an RNG."""
+    """A :class:`sitl.sensors.base.SensorModel`: reads the rotor speeds; samples them at
+    ``rate_hz`` (none at 0) and delivers each measurement (4,), rad/s, at the first tick at or
+    after ``delay_s`` past its sample.
+
+    Parameters: the validated ``esc`` section of a sensors file, an RNG.
+    """
 
     def __init__(self, cfg: dict, rng: np.random.Generator):
-        self.rate, self.delay, self.noise = cfg["rate_hz"], cfg["delay_s"], cfg["noise_rel"]
+        self.rng = rng
+        self.rate_hz, self.delay, self.noise = cfg["rate_hz"], cfg["delay_s"], cfg["noise_rel"]
         self._draws = NormalBlocks(rng, 4, 64)
         self._no_draws = np.zeros(4)
         self._queue: list = []
         self._next = 0
-        self._rpm_into = bound_kernel(esc_rpm_into, np.zeros(4), np.zeros(4), 0.0, np.zeros(4))
+        self._measured = bound_kernel(_measured, np.zeros(4), np.zeros(4), 0.0, np.zeros(4))
 
-    def step(self, t_s: float, speeds_rad_s: np.ndarray) -> list:
+    def prepare(self) -> None:
+        """Draw the next block of noise now if this one is used up (:meth:`NormalBlocks.prepare`)."""
+        if self.noise:
+            self._draws.prepare()
+
+    def step(self, t_s: float, truth: TrueState):
+        """The measurements that arrive at tick ``t_s`` (see :meth:`measure`)."""
+        return self.measure(t_s, truth.rotor_speed_rad_s)
+
+    def measure(self, t_s: float, speeds_rad_s: np.ndarray):
         """Sample the rotor speeds ``speeds_rad_s`` (4,), rad/s, if a sample is due at this tick;
-        return the measurements (rpm, (4,) each) that arrive by ``t_s``, oldest first (empty
-        without telemetry, ``rate_hz`` 0)."""
-        if self.rate <= 0.0:
-            return []
-        if t_s * self.rate + 1e-9 >= self._next:
-            self._next = int(math.floor(t_s * self.rate + 1e-9)) + 1
-            rpm = np.empty(4)
+        return the measurements ((4,), rad/s, each) that arrive by ``t_s``, oldest first
+        (:data:`NOTHING` if none)."""
+        if self.rate_hz <= 0.0:
+            return NOTHING
+        if t_s * self.rate_hz + 1e-9 >= self._next:
+            self._next = int(math.floor(t_s * self.rate_hz + 1e-9)) + 1
+            w = np.empty(4)
             z = self._draws.next() if self.noise else self._no_draws      # no noise: no draw
-            self._rpm_into(speeds_rad_s, z, self.noise, rpm)
-            self._queue.append((t_s + self.delay, rpm))
+            self._measured(speeds_rad_s, z, self.noise, w)
+            self._queue.append((t_s + self.delay, w))
+        if not self._queue or self._queue[0][0] > t_s + 1e-12:
+            return NOTHING
         out = []
         while self._queue and self._queue[0][0] <= t_s + 1e-12:
             out.append(self._queue.pop(0)[1])

@@ -12,16 +12,23 @@ from numba import njit
 
 from flightstack.jit import bound_kernel
 
+from sitl.sensors.base import TrueState
 from sitl.sensors.noise import NormalBlocks
 
 __all__ = ["Imu"]
 
 
 class Imu:
-    """Parameters: the validated ``imu`` section of a sensors file, the sample period, an RNG."""
+    """A :class:`sitl.sensors.base.SensorModel`: reads the body rates and the specific force;
+    delivers one sample every tick (``rate_hz`` the tick rate): [gyro (rad/s), accel (m/s^2)],
+    body FRD, (6,).
+
+    Parameters: the validated ``imu`` section of a sensors file, the sample period, an RNG.
+    """
 
     def __init__(self, cfg: dict, dt_s: float, rng: np.random.Generator):
         self.cfg, self.dt, self.rng = cfg, dt_s, rng
+        self.rate_hz = 1.0 / dt_s
         self.gyro_bias = rng.standard_normal(3) * cfg["gyro_bias_sigma"]
         self.accel_bias = rng.standard_normal(3) * cfg["accel_bias_sigma"]
         bw = np.sqrt(cfg["bandwidth_hz"])
@@ -46,6 +53,10 @@ class Imu:
         """Draw the next block of noise now if this one is used up (:meth:`NormalBlocks.prepare`):
         a loop calls it where time is not critical, so that no sample waits for a block."""
         self._draws.prepare()
+
+    def step(self, t_s: float, truth: TrueState) -> tuple:
+        """The sample of tick ``t_s``: ``(sample,)`` (see :meth:`sample`)."""
+        return (self.sample(truth.rates_rad_s, truth.specific_force_m_s2),)
 
     def sample(self, rates_rad_s: np.ndarray, specific_force_m_s2: np.ndarray) -> np.ndarray:
         """[gyro x, y, z (rad/s), accel x, y, z (m/s^2)], body FRD, from the true rates and

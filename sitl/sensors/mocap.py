@@ -14,6 +14,8 @@ from numba import njit
 
 from flightstack.jit import bound_kernel
 
+from sitl.sensors.base import NOTHING, TrueState
+
 __all__ = ["Mocap", "perturbed"]
 
 
@@ -37,23 +39,40 @@ def perturbed(q, r, out):
 
 
 class Mocap:
-    """Parameters: the validated ``mocap`` section of a sensors file, an RNG."""
+    """A :class:`sitl.sensors.base.SensorModel`: reads the attitude and the position; delivers,
+    at each camera frame (``rate_hz``), the pose captured then, stamped with the time it leaves
+    the camera system (capture + ``latency_s``) for the relay (:class:`sitl.sensors.wifi.WifiLink`):
+    ``(t_leave_s, (t_capture_us, q (4,), p (3,)))``.
+
+    Parameters: the validated ``mocap`` section of a sensors file, an RNG.
+    """
 
     def __init__(self, cfg: dict, rng: np.random.Generator):
         self.rng = rng
-        self.rate, self.latency = cfg["rate_hz"], cfg["latency_s"]
+        self.rate_hz, self.latency = cfg["rate_hz"], cfg["latency_s"]
         self.noise_att, self.noise_pos = cfg["attitude_noise_rad"], cfg["position_noise_m"]
         self._next_frame = 0
         self._perturbed = bound_kernel(perturbed, np.zeros(4), np.zeros(3), np.zeros(4))
 
-    def capture(self, t_s: float, x: np.ndarray):
-        """The pose ``(q (4,), p (3,))`` captured at ``t_s`` from the plant state ``x``
-        (``sitl.vehicle`` layout) if a camera frame is due at this tick, else None."""
-        if t_s * self.rate + 1e-9 < self._next_frame:
+    def prepare(self) -> None:
+        """Nothing to do ahead (a pose draws its noise when captured)."""
+
+    def step(self, t_s: float, truth: TrueState):
+        """The pose captured at tick ``t_s`` if a camera frame is due, with the time it leaves
+        the camera system: ``((t_leave_s, (t_capture_us, q, p)),)``, else :data:`NOTHING`."""
+        if t_s * self.rate_hz + 1e-9 < self._next_frame:
+            return NOTHING
+        q, p = self.capture(t_s, truth.q, truth.position_ned_m)
+        return ((t_s + self.latency, (int(round(t_s * 1e6)), q, p)),)
+
+    def capture(self, t_s: float, q_true: np.ndarray, position_ned_m: np.ndarray):
+        """The pose ``(q (4,), p (3,))`` measured at ``t_s`` of the true attitude ``q_true``
+        (w, x, y, z) and position (NED, m) if a camera frame is due at this tick, else None."""
+        if t_s * self.rate_hz + 1e-9 < self._next_frame:
             return None
-        self._next_frame = int(math.floor(t_s * self.rate + 1e-9)) + 1
-        q = x[6:10].copy()
+        self._next_frame = int(math.floor(t_s * self.rate_hz + 1e-9)) + 1
+        q = q_true.copy()
         if self.noise_att > 0.0:
-            self._perturbed(x[6:10], self.rng.standard_normal(3) * self.noise_att, q)
-        p = x[0:3] + (self.rng.standard_normal(3) * self.noise_pos if self.noise_pos else 0.0)
+            self._perturbed(q_true, self.rng.standard_normal(3) * self.noise_att, q)
+        p = position_ned_m + (self.rng.standard_normal(3) * self.noise_pos if self.noise_pos else 0.0)
         return q, p

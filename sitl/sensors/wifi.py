@@ -12,6 +12,8 @@ import heapq
 
 import numpy as np
 
+from sitl.sensors.base import NOTHING, TrueState
+
 __all__ = ["WifiLink"]
 
 #: a packet held back one period is also held this much longer, so that it arrives after a
@@ -21,10 +23,18 @@ _AFTER = 1e-9
 
 
 class WifiLink:
-    """Parameters: the validated ``wifi`` section, the packet rate (Hz), an RNG."""
+    """The relay of the packets of a ``source`` model (the mocap, :class:`sitl.sensors.mocap.Mocap`),
+    itself a :class:`sitl.sensors.base.SensorModel`: reads what its source reads; delivers the
+    source's items that have arrived, in arrival order (``rate_hz``: the source's packet rate).
 
-    def __init__(self, cfg: dict, packet_rate_hz: float, rng: np.random.Generator):
-        self.cfg, self.rng = cfg, rng
+    Parameters: the validated ``wifi`` section, the packet rate (Hz), an RNG, and the source
+    (a model that delivers ``(t_offered_s, item)``), or None for a link offered packets by
+    :meth:`send`.
+    """
+
+    def __init__(self, cfg: dict, packet_rate_hz: float, rng: np.random.Generator, source=None):
+        self.cfg, self.rng, self.source = cfg, rng, source
+        self.rate_hz = packet_rate_hz
         self.period = 1.0 / packet_rate_hz
         self.bad = False
         if cfg["burst_mean_s"] > 0.0:
@@ -37,6 +47,19 @@ class WifiLink:
         self._n = 0
         self.sent = 0
         self.lost = 0
+
+    def prepare(self) -> None:
+        """What the source does ahead (the link itself draws per packet)."""
+        self.source.prepare()
+
+    def step(self, t_s: float, truth: TrueState):
+        """Tick ``t_s``: offer what the source delivers now (each at its time), and return the
+        items that have arrived by ``t_s`` (:data:`NOTHING` if none)."""
+        for t_offered_s, item in self.source.step(t_s, truth):
+            self.send(t_offered_s, item)
+        if not self._queue or self._queue[0][0] > t_s + 1e-12:
+            return NOTHING
+        return self.deliver(t_s)
 
     def send(self, t_s: float, item) -> None:
         """Offer ``item`` to the link at time ``t_s``."""

@@ -1,0 +1,87 @@
+"""The simulated world of one scenario, as both runners (``sitl.inprocess``, ``sitl.plant_process``)
+set it up: the plant on the control-tick grid, its wind, its faults, its initial state, and the
+crash check.
+
+Per control tick ``k`` (period ``dt_s = 1 / control_rate_hz``) the plant integrates
+``n_sub = plant_rate_hz / control_rate_hz`` RK4 steps of ``dt_plant_s`` with the rotor command
+held (``sitl.vehicle.advance``); the wind of the whole flight is sampled once on the plant grid
+(``wind[k * n_sub : (k + 1) * n_sub + 1]`` over tick ``k``), and the rotor effectiveness in force at
+the start of a tick (``mu_grid[k]``, from the scenario's faults) holds over it.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from sitl.rotors import effectiveness_at
+from sitl.vehicle import OUT_SIZE, advance, build_plant_params, hover_trim_speeds, initial_state
+from sitl.wind import wind_on_grid
+
+__all__ = ["World", "scenario_initial_state", "crash_code", "CRASH_NONE", "CRASH_NOT_FINITE", "CRASH_TILT",
+           "CRASH_HEIGHT_ERROR", "CRASH_HARD_CONTACT"]
+
+CRASH_NONE, CRASH_NOT_FINITE, CRASH_TILT, CRASH_HEIGHT_ERROR, CRASH_HARD_CONTACT = 0, 1, 2, 3, 4
+
+
+def scenario_initial_state(scenario, plant, effectiveness) -> np.ndarray:
+    """The scenario's initial state (``sitl.vehicle`` layout): resting on the ground, or, with
+    ``scenario.initial_height_m`` > 0, in trimmed hover (rotor speeds for the effectiveness
+    ``effectiveness`` (4,)) at that height."""
+    h0 = scenario.data["scenario"]["initial_height_m"]
+    if h0 <= 0.0:
+        return initial_state(plant)
+    return initial_state(plant, on_ground=False, position_ned_m=(0.0, 0.0, -h0),
+                         rotor_speed_rad_s=hover_trim_speeds(plant, effectiveness))
+
+
+@njit(cache=True)
+def crash_code(x, plant_out, h_c, cos_tilt_max, max_height_error, max_touchdown_speed, airborne):
+    """Whether the flight ends here, from the state ``x`` and the last ``advance`` output:
+    CRASH_NONE (0, flying on), CRASH_NOT_FINITE (1), CRASH_TILT (2: cos(tilt) = R_33 below
+    ``cos_tilt_max``), CRASH_HEIGHT_ERROR (3: once ``airborne``, |h - h_c| above
+    ``max_height_error``, m), CRASH_HARD_CONTACT (4: ground contact faster than
+    ``max_touchdown_speed``, m/s)."""
+    for v in x:
+        if not math.isfinite(v):
+            return 1
+    if 1.0 - 2.0 * (x[7] ** 2 + x[8] ** 2) < cos_tilt_max:   # cos(tilt) = R_33
+        return 2
+    if airborne and abs(-x[2] - h_c) > max_height_error:
+        return 3
+    if plant_out[6] > max_touchdown_speed:
+        return 4
+    return 0
+
+
+class World:
+    """The plant of one scenario (a validated whole scenario, ``sitl.config.load_scenario``),
+    ready to fly.
+
+    Attributes
+    ----------
+    rate_hz, dt_s : control rate, Hz, and period, s; n_ticks : ticks of the flight
+    n_sub, dt_plant_s : RK4 steps per tick and their step, s
+    plant : sitl.vehicle.PlantParams
+    wind : (n_ticks * n_sub + 1, 3) wind on the plant grid, NED, m/s (seeded by ``scenario.seed``)
+    faults : the scenario's fault list; mu_grid : (n_ticks, 4) rotor effectiveness per tick
+    x : the initial state (``sitl.vehicle`` layout); out : the ``advance`` output of it (no step)
+    """
+
+    def __init__(self, scenario):
+        sc = scenario.data["scenario"]
+        self.rate_hz = sc["control_rate_hz"]
+        self.n_sub = scenario.plant_steps_per_tick
+        self.dt_s = 1.0 / self.rate_hz
+        self.dt_plant_s = self.dt_s / self.n_sub
+        self.n_ticks = int(round(sc["duration_s"] * self.rate_hz))
+        self.plant = build_plant_params(scenario.airframe)
+        self.wind = wind_on_grid(np.arange(self.n_ticks * self.n_sub + 1) * self.dt_plant_s, scenario.data["wind"],
+                                 np.random.default_rng(sc["seed"]))
+        self.faults = scenario.data["faults"]
+        self.mu_grid = np.array([effectiveness_at(k * self.dt_s, self.faults) for k in range(self.n_ticks)]) \
+            if self.faults else np.ones((self.n_ticks, 4))
+        self.x = scenario_initial_state(scenario, self.plant, self.mu_grid[0] if self.n_ticks else np.ones(4))
+        self.out = np.zeros(OUT_SIZE)
+        advance(self.x, self.x[13:17].copy(), self.wind[0:1], np.ones(4), 0, self.dt_plant_s, self.plant, self.out)
