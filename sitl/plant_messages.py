@@ -60,8 +60,7 @@ class TickMessages:
         self.codec, self.x, self.sensors = codec, x, sensors
         self.truth = TrueState(x, plant_out)
         self._specific_force = self.truth.specific_force_m_s2
-        # the messages a model's deliveries become, in datagram order; the IMU sample goes with the truth
-        self._lanes = ((sensors.mocap_link, self._mocap_packet), (sensors.esc, self._esc_packet))
+        self._mocap_link, self._esc, self._imu = sensors.mocap_link, sensors.esc, sensors.imu
         self._truth_values, self._sensor_values = np.zeros(_TRUTH.n_values), np.zeros(_SENSOR.n_values)
         self._txbuf = np.zeros(512, dtype=np.uint8)
         self._tick_packets = bound_kernel(_tick_packets, 0, x, self._specific_force, sensors.imu._out,
@@ -87,10 +86,11 @@ class TickMessages:
         """The packets of tick ``t_s`` (``t_us``, us), in datagram order; steps every sensor model."""
         truth = self.truth
         pkts = []
-        for model, packet in self._lanes:
-            for delivery in model.step(t_s, truth):
-                pkts.append(packet(delivery))
-        (imu,) = self.sensors.imu.step(t_s, truth)
+        for pose in self._mocap_link.step(t_s, truth):
+            pkts.append(self._mocap_packet(pose))
+        for speeds in self._esc.step(t_s, truth):
+            pkts.append(self._esc_packet(speeds))
+        imu = self._imu.step(t_s, truth)[0]
         codec = self.codec
         seq = codec.kernel_sequence(2)
         n1, n2 = self._tick_packets(t_us, self.x, self._specific_force, imu, self._truth_values, self._sensor_values,

@@ -42,9 +42,8 @@ class Esc:
         self._measured = bound_kernel(_measured, np.zeros(4), np.zeros(4), 0.0, np.zeros(4))
 
     def prepare(self) -> None:
-        """Draw the next block of noise now if this one is used up (:meth:`NormalBlocks.prepare`)."""
-        if self.noise:
-            self._draws.prepare()
+        """Nothing to do ahead: a block of noise lasts 64 samples (0.5 s at 128 Hz) and is drawn
+        when the last is used up."""
 
     def step(self, t_s: float, truth: TrueState):
         """The measurements that arrive at tick ``t_s`` (see :meth:`measure`)."""

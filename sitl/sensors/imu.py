@@ -43,6 +43,7 @@ class Imu:
         self._gyro_walk = cfg["gyro_bias_walk"] * sq
         self._accel_walk = cfg["accel_bias_walk"] * sq
         self._out = np.zeros(6)
+        self._delivery = (self._out,)
         # per sample: gyro noise, accel noise, gyro walk, accel walk (3 each)
         self._draws = NormalBlocks(rng, 12, 512)
         self._kernel = bound_kernel(_imu_sample, np.zeros(3), np.zeros(3), np.zeros(12), self.gyro_bias,
@@ -56,7 +57,8 @@ class Imu:
 
     def step(self, t_s: float, truth: TrueState) -> tuple:
         """The sample of tick ``t_s``: ``(sample,)`` (see :meth:`sample`)."""
-        return (self.sample(truth.rates_rad_s, truth.specific_force_m_s2),)
+        self.sample(truth.rates_rad_s, truth.specific_force_m_s2)
+        return self._delivery
 
     def sample(self, rates_rad_s: np.ndarray, specific_force_m_s2: np.ndarray) -> np.ndarray:
         """[gyro x, y, z (rad/s), accel x, y, z (m/s^2)], body FRD, from the true rates and

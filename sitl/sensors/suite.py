@@ -38,9 +38,8 @@ class Sensors:
                                    source=self.mocap)
         self.esc = Esc(cfg["esc"], np.random.default_rng(s_esc))
         self.models = (self.mocap_link, self.esc, self.imu)
-        self._prepare = tuple(m.prepare for m in self.models)
 
     def prepare(self) -> None:
-        """Every model's work ahead (``SensorModel.prepare``): after a tick's messages are sent."""
-        for prepare in self._prepare:
-            prepare()
+        """The models' work ahead (``SensorModel.prepare``), after a tick's messages are sent: the
+        IMU's, the one model with work ahead (the others have none)."""
+        self.imu.prepare()
