@@ -63,7 +63,7 @@ class TickMessages:
         self._mocap_link, self._esc, self._imu = sensors.mocap_link, sensors.esc, sensors.imu
         self._truth_values, self._sensor_values = np.zeros(_TRUTH.n_values), np.zeros(_SENSOR.n_values)
         self._txbuf = np.zeros(512, dtype=np.uint8)
-        self._tick_packets = bound_kernel(_tick_packets, 0, x, self._specific_force, sensors.imu._out,
+        self._tick_packets = bound_kernel(_tick_packets, 0, x, self._specific_force, np.zeros(6),
                                           self._truth_values, self._sensor_values, self._txbuf, 0, 0, 0)
         self._mocap_values, self._esc_values = np.zeros(_MOCAP.n_values), np.zeros(_ESC.n_values)
         self._esc_rpm = self._esc_values[_ESC.index["rpm"]]            # the other fields stay 0

@@ -469,3 +469,61 @@ def test_a_bad_parameter_declaration_is_refused_naming_the_entry(tmp_path, entry
     with pytest.raises(ParamError, match=complaint) as e:
         load_registry(f)
     assert str(f) in str(e.value) and "parameters[0]" in str(e.value)
+
+
+# --------------------------------------------------------------------------- a scenario's readers
+AUTOPILOT_CASES = [
+    ("doublet-axis", _doublet("axis", "x"), "commands.doublets[0].axis", "one of 'roll', 'pitch', 'yaw'", "x"),
+    ("unknown-commands-key", _scen("commands", "height", 1.0), "commands.height", "a known key", "unknown key"),
+    ("rate-string", _scen("scenario", "control_rate_hz", "fast"), "scenario.control_rate_hz", "a number", "fast"),
+    ("inertia-scale-range", _scen("model_uncertainty", "inertia_scale", 0.0), "model_uncertainty.inertia_scale",
+     "in [0.01, 10]", 0.0),
+]
+
+
+@pytest.mark.parametrize("mutate, key, fragment, got", [c[1:] for c in AUTOPILOT_CASES],
+                         ids=[c[0] for c in AUTOPILOT_CASES])
+def test_the_autopilot_refuses_its_sections_as_the_whole_file_is(tmp_path, mutate, key, fragment, got):
+    """``flightstack.config.load_scenario`` (the ``flightstack run`` process) validates the
+    autopilot's sections with the same refusals as the whole loader (``sitl``)."""
+    from flightstack.config import load_scenario as load_autopilot_sections
+    p = _mutated(tmp_path, GOOD_SCENARIO, mutate, "bad_scenario.yaml")
+    for loader in (load_autopilot_sections, load_scenario):
+        with pytest.raises(ParamError) as ei:
+            loader(p)
+        _assert_refused(ei.value, p, key, fragment, got)
+
+
+def test_the_autopilot_reads_its_own_sections_only(tmp_path):
+    """The autopilot reads exactly its sections (``SCENARIO_AUTOPILOT_SCHEMA``), the same values
+    as the whole loader, and leaves the world's and the analysis's alone: a file whose wind,
+    faults or plant rate the plant refuses is no concern of the autopilot's."""
+    from flightstack.config import load_scenario as load_autopilot_sections
+    from flightstack.params import SCENARIO_AUTOPILOT_SCHEMA, dump_yaml
+    whole = load_scenario(GOOD_SCENARIO)
+    mine = load_autopilot_sections(GOOD_SCENARIO)
+    assert list(mine.data) == list(SCENARIO_AUTOPILOT_SCHEMA)
+    assert list(mine.data["scenario"]) == ["description", "duration_s", "control_rate_hz"]
+    assert dump_yaml(mine.data) == dump_yaml({k: {kk: whole.data[k][kk] for kk in mine.data[k]} if k == "scenario"
+                                              else whole.data[k] for k in mine.data})
+    assert dump_yaml(mine.airframe) == dump_yaml(whole.airframe) and mine.name == whole.name
+    for mutate in (lambda d: d["wind"].update(constant_ned_m_s=[1.0, 2.0]), _fault("rotor", 5),
+                   _scen("scenario", "plant_rate_hz", 1250.0), _top("sensors", 3)):
+        p = _mutated(tmp_path, GOOD_SCENARIO, mutate, "world.yaml")
+        with pytest.raises(ParamError):
+            load_scenario(p)
+        assert dump_yaml(load_autopilot_sections(p).data) == dump_yaml(mine.data)
+
+
+def test_flightstack_imports_nothing_of_the_simulator_or_the_analysis():
+    """Every module of ``flightstack`` imports without ``sitl`` or ``tools``."""
+    import subprocess
+    import sys
+    code = ("import importlib, pkgutil, sys, flightstack\n"
+            "for m in pkgutil.walk_packages(flightstack.__path__, 'flightstack.'):\n"
+            "    importlib.import_module(m.name)\n"
+            "bad = sorted(n for n in sys.modules if n.split('.')[0] in ('sitl', 'tools'))\n"
+            "assert not bad, bad\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
+                       cwd=Path(__file__).resolve().parent.parent)
+    assert r.returncode == 0, r.stderr

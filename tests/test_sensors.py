@@ -27,10 +27,13 @@ from flightstack.mavlink.messages import esc_rpm
 from flightstack.params import validate
 from sitl.config import load_sensors
 from sitl.schemas import SENSORS_SCHEMA
+from sitl.sensors.base import TrueState
 from sitl.sensors.esc import Esc
 from sitl.sensors.imu import Imu
 from sitl.sensors.mocap import Mocap
+from sitl.sensors.suite import Sensors
 from sitl.sensors.wifi import WifiLink
+from sitl.vehicle import OUT_SIZE
 
 Z = 4.0                       # tolerance in standard errors (module docstring)
 DT = 1.0 / 512                # the flight tests' loop rate: one IMU sample per tick
@@ -444,3 +447,48 @@ def test_esc_without_telemetry():
     """``rate_hz`` 0: no ESC telemetry at all (the stack then falls back to its actuator model)."""
     esc = Esc({**FLIGHT["esc"], "rate_hz": 0.0}, np.random.default_rng(43))
     assert not any(esc.measure(k * DT, np.full(4, 700.0)) for k in range(1000))
+
+
+# --------------------------------------------------------------------------- one interface
+def _fly_sensors(cfg: dict, ticks: int = 512, seed: int = 7) -> dict:
+    """Step the flight's sensor models (``Sensors``) ``ticks`` ticks on a slowly turning, climbing
+    truth; their deliveries per model, copied."""
+    sensors = Sensors(cfg, DT, seed)
+    x, out = _x(), np.zeros(OUT_SIZE)
+    x[13:17] = [600.0, 610.0, 620.0, 630.0]
+    out[3:6] = FORCE
+    truth = TrueState(x, out)
+    got = {id(m): [] for m in sensors.models}
+    for k in range(ticks):
+        x[2] = -0.001 * k
+        x[10:13] = RATES * math.cos(0.01 * k)
+        for m in sensors.models:
+            got[id(m)] += [copy.deepcopy(d) for d in m.step(k * DT, truth)]
+        sensors.prepare()
+    return {"imu": got[id(sensors.imu)], "mocap": got[id(sensors.mocap_link)], "esc": got[id(sensors.esc)],
+            "models": sensors.models}
+
+
+def test_every_model_is_stepped_alike_and_draws_from_its_own_stream():
+    """The flight's models (``sitl.sensors.suite.Sensors``) share one interface: a rate, an own
+    stream, ``step(t_s, truth)`` returning the deliveries of the tick, ``prepare()``. Over 1 s at
+    512 Hz the IMU delivers every tick, the mocap poses come over the relay at most at 120 Hz
+    (the flight's link loses some), the ESC measurements at 128 Hz (the last ones still in
+    their 2 ms delay). A model's deliveries depend on its own settings and stream only: the IMU
+    samples and the poses are the same bits with and without ESC noise, the ESC's are not."""
+    a = _fly_sensors(FLIGHT)
+    models = a["models"]
+    assert len({id(m.rng) for m in models}) == len(models)
+    for m in models:
+        assert m.rate_hz > 0 and isinstance(m.rng, np.random.Generator) and m.prepare() is None
+    assert len(a["imu"]) == 512 and all(s.shape == (6,) for s in a["imu"])
+    assert 100 <= len(a["mocap"]) <= 120
+    assert all(len(p) == 3 and p[1].shape == (4,) and p[2].shape == (3,) for p in a["mocap"])
+    assert len(a["esc"]) in (127, 128) and all(w.shape == (4,) for w in a["esc"])
+    b = _fly_sensors(_sensors(esc={"noise_rel": 0.0}))
+    np.testing.assert_array_equal(np.array(a["imu"]), np.array(b["imu"]))
+    assert [p[0] for p in a["mocap"]] == [p[0] for p in b["mocap"]]
+    np.testing.assert_array_equal(np.array([np.r_[p[1], p[2]] for p in a["mocap"]]),
+                                  np.array([np.r_[p[1], p[2]] for p in b["mocap"]]))
+    np.testing.assert_array_equal(np.array(b["esc"]), np.array([[600.0, 610.0, 620.0, 630.0]] * len(b["esc"])))
+    assert not np.array_equal(np.array(a["esc"]), np.array(b["esc"]))

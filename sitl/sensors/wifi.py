@@ -50,16 +50,15 @@ class WifiLink:
 
     def prepare(self) -> None:
         """What the source does ahead (the link itself draws per packet)."""
-        self.source.prepare()
+        if self.source is not None:
+            self.source.prepare()
 
     def step(self, t_s: float, truth: TrueState):
         """Tick ``t_s``: offer what the source delivers now (each at its time), and return the
         items that have arrived by ``t_s`` (:data:`NOTHING` if none)."""
         for t_offered_s, item in self.source.step(t_s, truth):
             self.send(t_offered_s, item)
-        if not self._queue or self._queue[0][0] > t_s + 1e-12:
-            return NOTHING
-        return self.deliver(t_s)
+        return self.deliver(t_s) if self.waiting(t_s) else NOTHING
 
     def send(self, t_s: float, item) -> None:
         """Offer ``item`` to the link at time ``t_s``."""
