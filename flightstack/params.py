@@ -11,8 +11,9 @@ sections only (``load(..., shared=...)``).
 The autopilot's schemas live here: airframe, controller, flight-stack settings, and its sections
 of a scenario file (:data:`SCENARIO_AUTOPILOT_SCHEMA`). The world's (the rest of a scenario, the
 sensors, the studies) are the simulator's (``sitl.schemas``), the analysis's ``tools.schemas``.
-This file is longer than 400 lines because the machinery and the autopilot's schemas, which the
-ground-station parameter table also reads, are one module that every reader imports.
+Why this file is long: the machinery (about 260 lines) and the autopilot's schemas (about 170) are
+one module, the one every reader of a parameter file (autopilot, ground-station parameter table,
+simulator, analysis) imports; the schemas are the declarations the machinery checks against.
 
 Parameters flow one way: YAML -> these dicts -> the typed objects the step functions use
 (``flightstack.control.model.build_controller_params``, ``sitl.vehicle.build_plant_params``).

@@ -45,14 +45,14 @@ def crash_code(x, plant_out, h_c, cos_tilt_max, max_height_error, max_touchdown_
     ``max_touchdown_speed``, m/s)."""
     for v in x:
         if not math.isfinite(v):
-            return 1
+            return CRASH_NOT_FINITE
     if 1.0 - 2.0 * (x[7] ** 2 + x[8] ** 2) < cos_tilt_max:   # cos(tilt) = R_33
-        return 2
+        return CRASH_TILT
     if airborne and abs(-x[2] - h_c) > max_height_error:
-        return 3
+        return CRASH_HEIGHT_ERROR
     if plant_out[6] > max_touchdown_speed:
-        return 4
-    return 0
+        return CRASH_HARD_CONTACT
+    return CRASH_NONE
 
 
 class World:
