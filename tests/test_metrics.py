@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 import yaml
 
-from flightstack.config import load_scenario
+from sitl.config import load_scenario
 from tools.flightdata import FlightData, Signal
 from tools.gains import gain_advice, gains_text
 from tools.metrics import control_timing, flight_metrics, rotor_metrics, sliding_metrics, tracking_metrics

@@ -23,12 +23,17 @@ import math
 import numpy as np
 import pytest
 
-from flightstack.config import load_sensors
-from flightstack.params import SENSORS_SCHEMA, validate
+from flightstack.mavlink.messages import esc_rpm
+from flightstack.params import validate
+from sitl.config import load_sensors
+from sitl.schemas import SENSORS_SCHEMA
+from sitl.sensors.base import TrueState
 from sitl.sensors.esc import Esc
 from sitl.sensors.imu import Imu
 from sitl.sensors.mocap import Mocap
+from sitl.sensors.suite import Sensors
 from sitl.sensors.wifi import WifiLink
+from sitl.vehicle import OUT_SIZE
 
 Z = 4.0                       # tolerance in standard errors (module docstring)
 DT = 1.0 / 512                # the flight tests' loop rate: one IMU sample per tick
@@ -362,7 +367,7 @@ def test_mocap_frames_on_the_camera_grid():
     j / 120 s, once: 1200 frames in 10 s, at ticks ceil(j 512 / 120)."""
     cam = Mocap(FLIGHT["mocap"], np.random.default_rng(31))
     x = _x()
-    ticks = [k for k in range(5120) if cam.capture(k * DT, x) is not None]
+    ticks = [k for k in range(5120) if cam.capture(k * DT, x[6:10], x[0:3]) is not None]
     j = np.arange(1200)
     np.testing.assert_array_equal(ticks, np.ceil(j * 512 / 120 - 1e-9).astype(int))
 
@@ -378,7 +383,7 @@ def test_mocap_pose_noise():
     n = 30_000
     qs, ps = np.empty((n, 4)), np.empty((n, 3))
     for j in range(n):
-        q, p = cam.capture(j / cfg["rate_hz"], x)
+        q, p = cam.capture(j / cfg["rate_hz"], x[6:10], x[0:3])
         qs[j], ps[j] = q, p
     np.testing.assert_allclose(np.linalg.norm(qs, axis=1), 1.0, rtol=0, atol=1e-12)
     dq = _qmul(np.broadcast_to(x[6:10] * [1, -1, -1, -1], qs.shape), qs)        # q_true^-1 q_measured
@@ -407,7 +412,7 @@ def test_esc_noise():
     n = 20_000
     rpm = []
     for k in range(n + 1):
-        rpm += esc.step(k / cfg["rate_hz"], w)                # one sample per step, delivered a step later
+        rpm += [esc_rpm(m) for m in esc.measure(k / cfg["rate_hz"], w)]   # one sample per step, delivered a step later
     rpm = np.array(rpm)
     assert rpm.shape == (n, 4) and np.all(rpm == np.round(rpm))
     sd = np.sqrt((cfg["noise_rel"] * w * RPM) ** 2 + 1.0 / 12.0)
@@ -427,7 +432,7 @@ def test_esc_rate_and_delay(grid_s):
     got = []
     for k in range(int(round(t_end / grid_s))):
         t = k * grid_s
-        got += [(t, r) for r in esc.step(t, w0 + slope * t)]
+        got += [(t, esc_rpm(m)) for m in esc.measure(t, w0 + slope * t)]
     j = np.arange(int(t_end * cfg["rate_hz"]) + 2)
     cap = np.ceil(j / cfg["rate_hz"] / grid_s - 1e-6) * grid_s         # the capture ticks
     due = np.ceil((cap + cfg["delay_s"]) / grid_s - 1e-6) * grid_s      # the delivery ticks
@@ -441,4 +446,49 @@ def test_esc_rate_and_delay(grid_s):
 def test_esc_without_telemetry():
     """``rate_hz`` 0: no ESC telemetry at all (the stack then falls back to its actuator model)."""
     esc = Esc({**FLIGHT["esc"], "rate_hz": 0.0}, np.random.default_rng(43))
-    assert not any(esc.step(k * DT, np.full(4, 700.0)) for k in range(1000))
+    assert not any(esc.measure(k * DT, np.full(4, 700.0)) for k in range(1000))
+
+
+# --------------------------------------------------------------------------- one interface
+def _fly_sensors(cfg: dict, ticks: int = 512, seed: int = 7) -> dict:
+    """Step the flight's sensor models (``Sensors``) ``ticks`` ticks on a slowly turning, climbing
+    truth; their deliveries per model, copied."""
+    sensors = Sensors(cfg, DT, seed)
+    x, out = _x(), np.zeros(OUT_SIZE)
+    x[13:17] = [600.0, 610.0, 620.0, 630.0]
+    out[3:6] = FORCE
+    truth = TrueState(x, out)
+    got = {id(m): [] for m in sensors.models}
+    for k in range(ticks):
+        x[2] = -0.001 * k
+        x[10:13] = RATES * math.cos(0.01 * k)
+        for m in sensors.models:
+            got[id(m)] += [copy.deepcopy(d) for d in m.step(k * DT, truth)]
+        sensors.prepare()
+    return {"imu": got[id(sensors.imu)], "mocap": got[id(sensors.mocap_link)], "esc": got[id(sensors.esc)],
+            "models": sensors.models}
+
+
+def test_every_model_is_stepped_alike_and_draws_from_its_own_stream():
+    """The flight's models (``sitl.sensors.suite.Sensors``) share one interface: a rate, an own
+    stream, ``step(t_s, truth)`` returning the deliveries of the tick, ``prepare()``. Over 1 s at
+    512 Hz the IMU delivers every tick, the mocap poses come over the relay at most at 120 Hz
+    (the flight's link loses some), the ESC measurements at 128 Hz (the last ones still in
+    their 2 ms delay). A model's deliveries depend on its own settings and stream only: the IMU
+    samples and the poses are the same bits with and without ESC noise, the ESC's are not."""
+    a = _fly_sensors(FLIGHT)
+    models = a["models"]
+    assert len({id(m.rng) for m in models}) == len(models)
+    for m in models:
+        assert m.rate_hz > 0 and isinstance(m.rng, np.random.Generator) and m.prepare() is None
+    assert len(a["imu"]) == 512 and all(s.shape == (6,) for s in a["imu"])
+    assert 100 <= len(a["mocap"]) <= 120
+    assert all(len(p) == 3 and p[1].shape == (4,) and p[2].shape == (3,) for p in a["mocap"])
+    assert len(a["esc"]) in (127, 128) and all(w.shape == (4,) for w in a["esc"])
+    b = _fly_sensors(_sensors(esc={"noise_rel": 0.0}))
+    np.testing.assert_array_equal(np.array(a["imu"]), np.array(b["imu"]))
+    assert [p[0] for p in a["mocap"]] == [p[0] for p in b["mocap"]]
+    np.testing.assert_array_equal(np.array([np.r_[p[1], p[2]] for p in a["mocap"]]),
+                                  np.array([np.r_[p[1], p[2]] for p in b["mocap"]]))
+    np.testing.assert_array_equal(np.array(b["esc"]), np.array([[600.0, 610.0, 620.0, 630.0]] * len(b["esc"])))
+    assert not np.array_equal(np.array(a["esc"]), np.array(b["esc"]))

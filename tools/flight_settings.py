@@ -19,12 +19,12 @@ from pathlib import Path
 
 import numpy as np
 
-from flightstack.config import Scenario, load_scenario
 from flightstack.frames import RPM_TO_RAD_S
 from flightstack.mavlink.messages import END_OF_FLIGHT
-from flightstack.params import AIRFRAME_SCHEMA, SCENARIO_SCHEMA, ParamError, load, resolve
+from flightstack.params import AIRFRAME_SCHEMA, ParamError, load, resolve
 
 from tools.flightdata import FlightData
+from tools.schemas import METRICS_SCHEMA, JudgedScenario, load_scenario
 from tools.tlog_messages import param_values
 
 __all__ = ["scenario_fault_window", "find_scenario", "stats_next_to", "apply_settings", "KS_PARAMS"]
@@ -33,7 +33,7 @@ KS_PARAMS = ("KS_P", "KS_Q", "KS_R", "KS_T")            #: the parameters of K_s
 _CTRL_TYPES = {0: "ndi-smc", 1: "indi-smc", 2: "indi"}      # CTRL_TYPE parameter (flightstack.control.model)
 
 
-def scenario_fault_window(sc: Scenario) -> dict:
+def scenario_fault_window(sc: JudgedScenario) -> dict:
     """The post-fault window of scenario ``sc``: ``post_fault_from_s`` (``metrics.post_fault_from_s``,
     else its first fault, else None), ``post_fault_source`` (which), ``fault`` (it has a fault)."""
     from_s = sc.fault_time_s
@@ -43,9 +43,9 @@ def scenario_fault_window(sc: Scenario) -> dict:
             "fault": bool(sc.data["faults"])}
 
 
-def find_scenario(name_or_path) -> Scenario | None:
+def find_scenario(name_or_path) -> JudgedScenario | None:
     """The validated scenario (a Scenario, a name or a YAML path), None when it cannot be found or read."""
-    if isinstance(name_or_path, Scenario):
+    if isinstance(name_or_path, JudgedScenario):
         return name_or_path
     try:
         return load_scenario(name_or_path)
@@ -140,7 +140,7 @@ def apply_settings(fd: FlightData, ks, fault_time_s, sc, rotor_limits_rpm, stats
         meta["rotor_limits_source"] = f"airframe of scenario {sc.name}" if sc is not None else "airframe bebop2 (default)"
     meta["rotor_limits_rad_s"] = [float(lo) * RPM_TO_RAD_S, float(hi) * RPM_TO_RAD_S]
     meta["sliding_band_factor"] = float(sc.data["metrics"]["sliding_band_factor"] if sc is not None
-                                        else SCENARIO_SCHEMA["metrics"]["sliding_band_factor"].default)
+                                        else METRICS_SCHEMA["sliding_band_factor"].default)
     meta["sliding_band_factor_source"] = f"scenario {sc.name}" if sc is not None else "schema default"
     end = next((e for e in fd.events if e["text"].startswith(END_OF_FLIGHT)), None)
     if end is not None:

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from flightstack.params import STUDY_SCHEMA
+from tools.schemas import SLIDING_HELD_MAX_LOST_S
 
 from tools.flightdata import CHANNELS, FlightData
 from tools.metrics import after_first_entry, control_timing, off_band_intervals, sliding_band, sliding_lost_time
@@ -22,7 +22,7 @@ from tools.metrics import after_first_entry, control_timing, off_band_intervals,
 __all__ = ["gain_advice", "gains_text", "DEFAULT_MARGIN", "DEFAULT_MAX_LOST_S"]
 
 DEFAULT_MARGIN = 0.1
-DEFAULT_MAX_LOST_S = float(STUDY_SCHEMA["study"]["sliding_held_max_lost_s"].default)     # 0.1 s
+DEFAULT_MAX_LOST_S = float(SLIDING_HELD_MAX_LOST_S.default)     # 0.1 s
 
 
 def _excursion_eps(s: np.ndarray, ks: np.ndarray, off: np.ndarray, t: np.ndarray, dt: float):
