@@ -26,6 +26,7 @@ import yaml
 
 from flightstack.process import FlightStack
 from flightstack.config import load_scenario
+from flightstack.estimation.ins import fill_measurement
 from flightstack.gcs.link import DEFAULT_RATES_HZ
 from flightstack.mavlink.udp import mavlink
 from sitl.launcher import fly_mavlink
@@ -78,19 +79,18 @@ def realtime(seconds: float, gcs_full_rate: bool = False) -> dict:
 def controller_step() -> tuple[float, float]:
     with tempfile.TemporaryDirectory() as d:
         fs = FlightStack("flight_nofault", None, None, ("127.0.0.1", 9), d)
-        fs.ins.mocap(0.0, np.array([1.0, 0.0, 0.0, 0.0]), np.array([0.0, 0.0, -1.0]))
-        sp = fs._mission[0]
+        ins, plant, meas = fs.loop.ins, fs.plant, fs.loop.meas
+        ins.mocap(0.0, np.array([1.0, 0.0, 0.0, 0.0]), np.array([0.0, 0.0, -1.0]))
+        sp = fs.modes.grid[0]
         w = np.full(4, 695.0)
         times = []
         for _ in range(20000):
             t0 = time.perf_counter()
-            fs.ins.propagate(0.0, fs.gyro, fs.accel)                      # estimation
-            from flightstack.estimation.ins import fill_measurement
-            fill_measurement(fs.ins.q, fs.ins.p, fs.ins.v, fs.gyro, fs.ins.gyro_bias, fs.accel, w, fs.meas)
-            fs.controller.step(fs.meas, sp)                               # control + allocation
+            ins.propagate(0.0, plant.gyro, plant.accel)                   # estimation
+            fill_measurement(ins.q, ins.p, ins.v, plant.gyro, ins.gyro_bias, plant.accel, w, meas)
+            fs.controller.step(meas, sp)                                  # control + allocation
             times.append(time.perf_counter() - t0)
-        fs.link.close()
-        fs.tlog.close()
+        fs.close()
     a = np.array(times[1000:]) * 1e6
     return float(np.median(a)), float(np.percentile(a, 99))
 

@@ -3,8 +3,9 @@
 A pure state machine (no I/O, no clock): the flight stack calls :meth:`Modes.step` every tick
 with the tick's time and estimate and gets the setpoint vector for the controller (layout of
 ``flightstack.control.setpoints``); ground-station commands call the other methods, which
-answer (accepted, reason). Events a pilot must know are queued in :attr:`Modes.events` for the
-stack to send as STATUSTEXT.
+answer (accepted, reason). Events a pilot must know are queued in :attr:`Modes.events` (taken
+with :meth:`Modes.pop_events`) for the stack to send as STATUSTEXT; :attr:`Modes.arm_count`
+counts the armings (each flight from the ground starts a fresh controller).
 
 Modes (HEARTBEAT ``custom_mode``):
 
@@ -34,6 +35,7 @@ import math
 
 import numpy as np
 
+from flightstack.control.controller import MEAS_EULER, MEAS_HEIGHT
 from flightstack.control.outer import position_tilt_command
 from flightstack.control.setpoints import SETPOINT_SIZE, setpoints_on_grid
 
@@ -45,6 +47,7 @@ MODE_NAMES = {MISSION: "MISSION", FAILSAFE: "FAILSAFE", LANDED: "LANDED", ATTITU
               POSITION: "POSITION", OFFBOARD: "OFFBOARD", LAND: "LAND"}
 SELECTABLE = (MISSION, ATTITUDE, POSITION, OFFBOARD, LAND)     # by a ground station
 FORCE_DISARM = 21196
+_PSI = MEAS_EULER.start + 2              # heading psi in the measurement vector
 
 
 class Modes:
@@ -79,7 +82,12 @@ class Modes:
         self.descent_h0 = 0.0
         self.landed_timer = 0.0
         self.landed_t = None
-        self.just_armed = False
+        self.arm_count = 0                 # armings so far (the loop starts a fresh controller on each)
+
+    def pop_events(self) -> list:
+        """The queued events, (MAV_SEVERITY_*, text) oldest first; the queue is empty after."""
+        out, self.events = self.events, []
+        return out
 
     # ------------------------------------------------------------------ helpers
     def _event(self, text: str, severity: int = 6) -> None:
@@ -93,16 +101,16 @@ class Modes:
         self.offboard_lost_t = None        # a pending "hold, then land" ends with any mode change
         if mode in (POSITION, LAND, OFFBOARD):
             self.hold_p = np.array(p, dtype=float)
-            self.hold_psi = float(meas[5])
+            self.hold_psi = float(meas[_PSI])
         if mode in (ATTITUDE, OFFBOARD):           # an attitude setpoint holds the height of now
-            self.hold_h = float(meas[6])
+            self.hold_h = float(meas[MEAS_HEIGHT])
         if mode == ATTITUDE:
-            self.att_c[:] = (0.0, 0.0, float(meas[5]))
+            self.att_c[:] = (0.0, 0.0, float(meas[_PSI]))
             self.climb_rate = 0.0
         if mode in (LAND, FAILSAFE):
-            self.descent_t0, self.descent_h0 = self.t, float(meas[6])
+            self.descent_t0, self.descent_h0 = self.t, float(meas[MEAS_HEIGHT])
             self.landed_timer = 0.0
-            self.hold_psi = float(meas[5])
+            self.hold_psi = float(meas[_PSI])
         if mode == MISSION:
             self.mission_t0 = self.t
         if mode == LANDED:
@@ -116,7 +124,7 @@ class Modes:
         """MAV_CMD_COMPONENT_ARM_DISARM. ``health``: {'fix', 'mocap', 'esc'} booleans.
         Returns (accepted, reason)."""
         a = self.cfg["arming"]
-        on_ground = float(meas[6]) <= a["max_ground_height_m"] and float(np.linalg.norm(v)) <= a["max_ground_speed_m_s"]
+        on_ground = float(meas[MEAS_HEIGHT]) <= a["max_ground_height_m"] and float(np.linalg.norm(v)) <= a["max_ground_speed_m_s"]
         if not arm:
             if not self.armed:
                 return True, "already disarmed"
@@ -131,17 +139,17 @@ class Modes:
             return True, "already armed"
         for ok, why in ((health["fix"], "no position fix"), (health["mocap"], "mocap not fresh"),
                         (health["esc"], "no ESC telemetry"), (self.mode != FAILSAFE, "in FAILSAFE"),
-                        (on_ground, f"not on the ground (h {float(meas[6]):.2f} m)")):
+                        (on_ground, f"not on the ground (h {float(meas[MEAS_HEIGHT]):.2f} m)")):
             if not ok:
                 return False, f"arming refused: {why}"       # the caller says so (STATUSTEXT)
         self.armed = True
-        self.just_armed = True
+        self.arm_count += 1
         self.climb_to = None
         self.offboard_lost_t = None
         self._event("armed", 5)
         self._enter(POSITION, meas, p, "armed")
         self.hold_p = np.array(p, dtype=float)
-        self.hold_psi = float(meas[5])
+        self.hold_psi = float(meas[_PSI])
         return True, ""
 
     def set_mode(self, mode: int, meas, p) -> tuple[bool, str]:
@@ -171,7 +179,7 @@ class Modes:
         self.offboard_lost_t = None
         self.hold_p = np.array([p[0], p[1], -h], dtype=float)
         self.climb_to = h
-        self.descent_h0, self.descent_t0 = float(meas[6]), self.t     # ramp start
+        self.descent_h0, self.descent_t0 = float(meas[MEAS_HEIGHT]), self.t     # ramp start
         self._event(f"take-off to {h:.2f} m", 5)
         return True, ""
 
@@ -207,8 +215,8 @@ class Modes:
         fs, pc = self.cfg["failsafe"], self.cfg["position_control"]
         if not self.armed or self.hold_p is None:    # disarmed: the holds follow the vehicle
             self.hold_p = np.array(p, dtype=float)
-            self.hold_psi = float(meas[5])
-            self.hold_h = float(meas[6])
+            self.hold_psi = float(meas[_PSI])
+            self.hold_h = float(meas[MEAS_HEIGHT])
         flying_modes = (MISSION, ATTITUDE, POSITION, OFFBOARD, LAND)
         if self.armed and self.mode in flying_modes and mocap_age_s > fs["mocap_timeout_s"] \
                 and t_s > fs["mocap_timeout_s"]:
@@ -261,7 +269,7 @@ class Modes:
                 self._tilt(sp, p, v, self.hold_p, np.zeros(3), meas)
             return sp
         if mode == LANDED:
-            sp[2] = float(meas[5])
+            sp[2] = float(meas[_PSI])
             return sp
         if mode == OFFBOARD and self.offboard is not None and self.offboard[0] == "attitude":
             _, euler_c, climb = self.offboard
@@ -289,12 +297,12 @@ class Modes:
     def _tilt(self, sp, p, v, p_c, v_c, meas) -> None:
         pc = self.cfg["position_control"]
         sp[0], sp[1] = position_tilt_command(np.asarray(p, dtype=float), np.asarray(v, dtype=float), p_c, v_c,
-                                             np.zeros(3), float(meas[5]), pc["k_p_xy"], pc["k_d_xy"],
+                                             np.zeros(3), float(meas[_PSI]), pc["k_p_xy"], pc["k_d_xy"],
                                              pc["max_speed_m_s"], math.radians(pc["max_tilt_deg"]), self.g)
 
     def _attitude_sp(self, sp, euler_c, climb, meas) -> np.ndarray:
         if self.hold_h is None:
-            self.hold_h = float(meas[6])
+            self.hold_h = float(meas[MEAS_HEIGHT])
         self.hold_h += climb * self.dt
         sp[0:3] = euler_c
         sp[6] = self.hold_h

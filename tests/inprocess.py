@@ -104,17 +104,15 @@ class InProcessVehicle:
     def send_from_plant(self, data: bytes) -> None:
         """A datagram from the plant's side (system 100) to the stack's plant link; returns once
         it is waiting there (the test then reads it with the link, as the loop would)."""
-        self.plant.sendto(data, self.fs.link.address)
-        assert self.fs.link.wait(TIMEOUT_S), "the datagram did not arrive"
+        self.plant.sendto(data, self.fs.plant.address)
+        assert self.fs.plant.wait(TIMEOUT_S), "the datagram did not arrive"
 
     def from_plant_link(self) -> list:
         """What the stack sent the plant since the last call."""
-        return read_until_barrier(self.plant, self.fs.link)
+        return read_until_barrier(self.plant, self.fs.plant.udp)
 
     def close(self) -> None:
-        self.fs.gcs.close()
-        self.fs.link.close()
-        self.fs.tlog.close()
+        self.fs.close()
         self.plant.close()
         self.gcs_sock.close()
 

@@ -19,6 +19,7 @@ import pytest
 import yaml
 from inprocess import InProcessVehicle, acks, of_type, pack, read_until_barrier, texts, udp_socket
 
+from flightstack.control.controller import MEAS_HEIGHT
 from flightstack.mavlink.udp import mavlink as C
 from flightstack.params import params_dir
 
@@ -40,7 +41,7 @@ def vehicle(tmp_path):
 def armed_vehicle(tmp_path):
     """The same vehicle with the scripted flights' settings (``default.yaml``): armed from the start."""
     v = InProcessVehicle(tmp_path / "stack", stack="default")
-    assert v.fs.armed
+    assert v.fs.modes.armed
     yield v
     v.close()
 
@@ -90,9 +91,10 @@ def test_the_plants_answer_to_a_fault_is_a_statustext(vehicle, result, text):
     vehicle.command(INJECT, MOTOR, C.FAILURE_TYPE_WRONG, 3, 0.5)
     vehicle.from_plant_link()
     vehicle.send_from_plant(pack(vehicle.sim, C.MAVLink_command_ack_message(INJECT, result, 0, 0, 1, 1)))
-    vehicle.fs._dispatch(vehicle.fs.link.receive())
+    fs = vehicle.fs
+    fs.plant.dispatch(fs.plant.udp.receive(), fs.loop.t_s)
     assert texts(vehicle.from_gcs_link()) == [text]
-    assert vehicle.fs._faults_pending == []
+    assert fs.plant.faults_pending == []
 
 
 @pytest.mark.parametrize("unit, kind, rotor, mu, why", [
@@ -111,7 +113,7 @@ def test_a_refused_fault_is_denied_with_its_reason_and_not_relayed(vehicle, unit
     assert acks(replies) == [(INJECT, C.MAV_RESULT_DENIED)]
     assert texts(replies) == [why]
     assert of_type(vehicle.from_plant_link(), "COMMAND_LONG") == []
-    assert vehicle.fs._faults_pending == [] and vehicle.gcs.refused_commands == 1
+    assert vehicle.fs.plant.faults_pending == [] and vehicle.gcs.refused_commands == 1
 
 
 @pytest.fixture
@@ -222,7 +224,7 @@ def test_a_read_only_parameter_is_refused_with_its_value_echoed(vehicle, name, v
     echo = of_type(replies, "PARAM_VALUE")
     assert [(e.param_id, e.param_value) for e in echo] == [(name, old)]
     assert texts(replies) == [f"param {name}: read-only"]
-    assert fs.cfg[key[0]][key[1]] == old and fs.rate == RATE_HZ and vehicle.gcs.param_refused == 1
+    assert fs.store.settings[key[0]][key[1]] == old and fs.loop.rate_hz == RATE_HZ and vehicle.gcs.param_refused == 1
 
 
 def _gain(coef, f_hz, fs_hz=RATE_HZ) -> float:
@@ -240,14 +242,14 @@ def test_a_parameter_locked_in_flight_is_refused_while_armed(armed_vehicle, name
     """While armed: refused with the old value echoed and "locked while armed"; the controller's
     parameters (the tuple its step receives, the wash-out coefficients) are untouched."""
     fs = armed_vehicle.fs
-    P = fs.params
+    P = fs.controller.params
     coef = P.filter_coef.copy()
     old = {"WASHOUT_HZ": 10.0, "RATE_CMD_DIFF": 1.0, "CTRL_TYPE": 1.0}[name]     # flight_indi_smc.yaml
     armed_vehicle.send(C.MAVLink_param_set_message(1, 1, name.encode(), value, ptype))
     replies = armed_vehicle.from_gcs_link()
     assert [(e.param_id, e.param_value) for e in of_type(replies, "PARAM_VALUE")] == [(name, old)]
     assert texts(replies) == [f"param {name}: locked while armed"]
-    assert fs.params is P and (P.law, P.rate_cmd_derivative) == (1, 1)
+    assert fs.controller.params is P and (P.law, P.rate_cmd_derivative) == (1, 1)
     np.testing.assert_array_equal(P.filter_coef, coef)
     assert _gain(P.filter_coef, 10.0) == pytest.approx(1 / math.sqrt(2), rel=1e-9)     # still 10 Hz
 
@@ -258,7 +260,7 @@ def test_a_parameter_locked_in_flight_is_set_when_disarmed(vehicle, name, value,
     controller's parameters change: the wash-out filter's -3 dB point moves to the new cut-off,
     the rate-command derivative and the law in the tuple the controller step receives."""
     fs = vehicle.fs
-    assert not fs.armed
+    assert not fs.modes.armed
     vehicle.send(C.MAVLink_param_set_message(1, 1, name.encode(), value, ptype))
     replies = vehicle.from_gcs_link()
     assert [(e.param_id, e.param_value) for e in of_type(replies, "PARAM_VALUE")] == [(name, value)]
@@ -267,11 +269,11 @@ def test_a_parameter_locked_in_flight_is_set_when_disarmed(vehicle, name, value,
     if name == "WASHOUT_HZ":
         assert _gain(P.filter_coef, 20.0) == pytest.approx(1 / math.sqrt(2), rel=1e-9)
         assert _gain(P.filter_coef, 10.0) > 0.95                   # no longer the 10 Hz filter
-        assert fs.ctrl_cfg["estimation"]["washout_cutoff_hz"] == 20.0
+        assert fs.store.controller_file["estimation"]["washout_cutoff_hz"] == 20.0
     elif name == "RATE_CMD_DIFF":
-        assert P.rate_cmd_derivative == 0 and fs.ctrl_cfg["inner_loop"]["rate_command_derivative"] == "zero"
+        assert P.rate_cmd_derivative == 0 and fs.store.controller_file["inner_loop"]["rate_command_derivative"] == "zero"
     else:
-        assert P.law == 0 and fs.ctrl_cfg["controller"]["type"] == "ndi-smc"
+        assert P.law == 0 and fs.store.controller_file["controller"]["type"] == "ndi-smc"
 
 
 # ---------------------------------------------------------------------------- offboard
@@ -322,9 +324,9 @@ def test_a_disarm_in_flight_needs_the_force_code(armed_vehicle, param2, accepted
     """COMPONENT_ARM_DISARM(0) with the estimate 1 m above the ground: refused ("in flight") and
     still armed, unless param2 is 21196 (PX4 and ArduPilot's force code)."""
     fs = armed_vehicle.fs
-    fs.meas[6] = 1.0                                   # the estimated height: airborne
+    fs.loop.meas[MEAS_HEIGHT] = 1.0                    # the estimated height: airborne
     replies = armed_vehicle.command(C.MAV_CMD_COMPONENT_ARM_DISARM, 0, param2)
     result = C.MAV_RESULT_ACCEPTED if accepted else C.MAV_RESULT_DENIED
     assert acks(replies) == [(C.MAV_CMD_COMPONENT_ARM_DISARM, result)]
-    assert fs.armed is not accepted
+    assert fs.modes.armed is not accepted
     assert texts(replies) == ([] if accepted else ["disarm refused: in flight (force: param2 21196)"])

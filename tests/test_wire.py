@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from flightstack.process import rotor_command
+from flightstack.plant_link import rotor_command
 from flightstack.mavlink import wire
 from flightstack.mavlink.codec import Codec, Fields, Signing, _kernels
 from flightstack.mavlink.tlog import TlogWriter
@@ -226,7 +226,8 @@ def test_a_cpu_that_does_not_exist_is_a_one_line_error(module):
 
 
 def test_real_time_ticks_every_waiting_sample_up_to_the_catch_up_limit(tmp_path):
-    from flightstack.process import MAX_CATCH_UP, FlightStack
+    from flightstack.plant_link import MAX_CATCH_UP
+    from flightstack.process import FlightStack
     fs = FlightStack("flight_nofault", None, None, ("127.0.0.1", 9), tmp_path, realtime=True)
     tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
@@ -237,20 +238,20 @@ def test_real_time_ticks_every_waiting_sample_up_to_the_catch_up_limit(tmp_path)
             hil_sensor_values(k * 1953, np.array([0.0, 0, 0, 0, 0, -9.8]), v)
             pkts.append(c.encode_array(SENSOR, v))
         for pkt in pkts[:MAX_CATCH_UP]:                  # as many as may wait: a tick each, in order
-            tx.sendto(pkt, fs.link.address)
+            tx.sendto(pkt, fs.plant.address)
         loopback_barrier(tx)                              # every datagram sent is there
-        groups = fs._samples(fs.link.receive())
+        groups = fs.plant.sample_groups(fs.plant.udp.receive())
         assert [int(g[-1].values[0]) for g in groups] == [k * 1953 for k in range(MAX_CATCH_UP)]
         for pkt in pkts:                                  # one more: only the newest is flown ...
-            tx.sendto(pkt, fs.link.address)
+            tx.sendto(pkt, fs.plant.address)
         loopback_barrier(tx)
-        groups = fs._samples(fs.link.receive())
+        groups = fs.plant.sample_groups(fs.plant.udp.receive())
         assert len(groups) == 1 and len(groups[0]) == MAX_CATCH_UP + 1
-        assert fs._dispatch(groups[0]) and fs.imu_time_us == MAX_CATCH_UP * 1953
-        assert fs.samples_skipped == MAX_CATCH_UP         # ... and the older ones count as skipped
+        assert fs.plant.dispatch(groups[0], 0.0) and fs.plant.imu_time_us == MAX_CATCH_UP * 1953
+        assert fs.plant.samples_skipped == MAX_CATCH_UP         # ... and the older ones count as skipped
     finally:
         tx.close()
-        fs.link.close()
+        fs.close()
 
 
 def test_hot_messages_after_garbage_or_in_mavlink_1_come_back_as_fields(link):

@@ -1,4 +1,4 @@
-"""The ground-station link (issue 4): a vehicle as ground stations expect it.
+"""The ground-station link: a vehicle as ground stations expect it.
 
 A separate MAVLink UDP endpoint of the flight stack. It sends, from component 1
 (MAV_COMP_ID_AUTOPILOT1): HEARTBEAT at 1 Hz (MAV_TYPE_QUADROTOR, MAV_AUTOPILOT_GENERIC, armed and
@@ -7,7 +7,7 @@ health (gyro, accelerometer, mocap as VISION_POSITION, the ESC telemetry as MOTO
 ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED, ATTITUDE_TARGET, SERVO_OUTPUT_RAW and
 ESC_TELEMETRY_1_TO_4 at default rates that MAV_CMD_SET_MESSAGE_INTERVAL changes, and on request
 (SET_MESSAGE_INTERVAL of DEBUG_FLOAT_ARRAY, up to the loop rate) the controller internals as the
-stack logs them (DEBUG_FLOAT_ARRAY "FCS", layout ``telemetry.DEBUG_LAYOUT``); STATUSTEXT for
+stack logs them (the FCS record, ``flightstack.mavlink.fcs``); STATUSTEXT for
 every event. It answers every COMMAND_LONG with a COMMAND_ACK (ACCEPTED, DENIED with a STATUSTEXT
 saying why, or UNSUPPORTED): SET_MESSAGE_INTERVAL (511), REQUEST_MESSAGE (512, AUTOPILOT_VERSION or
 a stream), PREFLIGHT_STORAGE (245, write the parameters to a file), COMPONENT_ARM_DISARM (400, with
@@ -23,6 +23,12 @@ read as a climb-rate stick: 0.5 holds the height, 0 and 1 descend and climb at
 
 Sensor messages arriving here are never used: only the plant link feeds the estimator; they are
 counted.
+
+The link talks to the modes' public API (``flightstack.modes.Modes``), to a read-only view of the
+vehicle (``flightstack.vehicle.VehicleView``), to the parameter service and store
+(``flightstack.gcs.parameters``, ``flightstack.parameter_store``) and to the flight's events
+(``flightstack.vehicle.FlightEvents``); a fault goes to the plant through the ``relay_fault`` it
+is given.
 """
 from __future__ import annotations
 
@@ -35,7 +41,6 @@ from flightstack.frames import euler_to_quat, quat_to_euler
 from flightstack.modes import FORCE_DISARM
 from flightstack.mavlink.codec import Signing
 from flightstack.mavlink.udp import MavUdp, mavlink
-from flightstack.mavlink.fcs import DEBUG_NAME
 from flightstack.mavlink.messages import esc_rpm
 
 __all__ = ["DEFAULT_RATES_HZ", "GroundStationLink"]
@@ -63,74 +68,92 @@ _HEALTH_BITS = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_S
 
 
 class GroundStationLink:
-    """Ground-station endpoint of a :class:`flightstack.process.FlightStack`.
+    """Ground-station endpoint of a flight stack.
 
     Parameters
     ----------
-    stack : the FlightStack whose state is reported
     peer : (host, port) of the ground station (14550 by convention)
+    vehicle : ``flightstack.vehicle.VehicleView``, what is reported
+    modes : ``flightstack.modes.Modes``, what the vehicle commands change
+    parameters : ``flightstack.gcs.parameters.ParameterTable``, the parameter microservice
+    store : ``flightstack.parameter_store.ParameterStore``, the values in force (its settings are
+        read live; PREFLIGHT_STORAGE saves it)
+    events : ``flightstack.vehicle.FlightEvents``; relay_fault : ``(rotor, mu, at_s)`` to the plant
     bind : (host, port) of this endpoint, or None for any free port
+    signing_key : 32-byte MAVLink 2 signing key, or None (unsigned)
     """
 
-    def __init__(self, stack, peer, bind=None):
-        self.stack = stack
-        key = getattr(stack, "signing_key", None)
-        self.link = MavUdp(bind, peer, stack.cfg["stack"]["system_id"], mavlink.MAV_COMP_ID_AUTOPILOT1,
-                           signing=Signing(key, link_id=2) if key else None)
+    def __init__(self, peer, *, vehicle, modes, parameters, store, events, relay_fault, bind=None,
+                 signing_key: bytes | None = None):
+        self.vehicle, self.modes, self.params, self.store = vehicle, modes, parameters, store
+        self.events, self.relay_fault = events, relay_fault
+        self.link = MavUdp(bind, peer, store.settings["stack"]["system_id"], mavlink.MAV_COMP_ID_AUTOPILOT1,
+                           signing=Signing(signing_key, link_id=2) if signing_key else None)
         self.interval_s = {mid: 1.0 / hz if hz > 0 else math.inf for mid, hz in DEFAULT_RATES_HZ.items()}
         self.next_due = {mid: 0.0 for mid in self.interval_s}
         self.sensor_spoofs = 0
         self.commands = 0
-        self.params = stack.param_table
         self._param_queue: list = []          # indices still to stream after PARAM_REQUEST_LIST
         self.param_sets = 0
         self.param_refused = 0
         self.refused_commands = 0
-        self.malformed = 0
         self.setpoints = 0
         self.setpoints_refused = 0
 
+    @property
+    def _settings(self) -> dict:
+        return self.store.settings
+
+    def send_heartbeat(self) -> None:
+        self.link.send(self.vehicle.heartbeat())
+
+    def stats(self) -> dict:
+        """The link's counters for the run summary."""
+        return {"link": self.link.stats.as_dict(), "commands": self.commands,
+                "sensor_messages_ignored": self.sensor_spoofs, "param_sets": self.param_sets,
+                "param_refused": self.param_refused, "refused_commands": self.refused_commands,
+                "setpoints": self.setpoints, "setpoints_refused": self.setpoints_refused}
+
     # ------------------------------------------------------------------ telemetry
     def _message(self, mid: int, t_s: float):
-        s = self.stack
+        v = self.vehicle
         ms = int(t_s * 1000) & 0xFFFFFFFF
-        meas = s.meas
         if mid == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
-            return s._heartbeat()
+            return v.heartbeat()
         if mid == mavlink.MAVLINK_MSG_ID_SYS_STATUS:
             healthy = _HEALTH_BITS
-            if s.last_mocap_t is None or t_s - s.last_mocap_t > s.cfg["failsafe"]["mocap_timeout_s"]:
+            if v.mocap_age_s(t_s) > self._settings["failsafe"]["mocap_timeout_s"]:
                 healthy &= ~mavlink.MAV_SYS_STATUS_SENSOR_VISION_POSITION
-            if s.esc_fallback:
+            if v.esc_telemetry_lost:
                 healthy &= ~mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
             return mavlink.MAVLink_sys_status_message(_HEALTH_BITS, _HEALTH_BITS, healthy, 0, 0xFFFF, -1, -1, 0,
                                                       self.link.stats.refused() % 65536, 0, 0, 0, 0)
         if mid == mavlink.MAVLINK_MSG_ID_ATTITUDE:
-            return mavlink.MAVLink_attitude_message(ms, float(meas[3]), float(meas[4]), float(meas[5]),
-                                                    float(meas[0]), float(meas[1]), float(meas[2]))
+            e, w = v.euler_rad, v.body_rates_rad_s
+            return mavlink.MAVLink_attitude_message(ms, float(e[0]), float(e[1]), float(e[2]),
+                                                    float(w[0]), float(w[1]), float(w[2]))
         if mid == mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION:
-            q = s.ins.q
+            q, w = v.quaternion, v.body_rates_rad_s
             return mavlink.MAVLink_attitude_quaternion_message(ms, float(q[0]), float(q[1]), float(q[2]), float(q[3]),
-                                                               float(meas[0]), float(meas[1]), float(meas[2]))
+                                                               float(w[0]), float(w[1]), float(w[2]))
         if mid == mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
-            p, v = s.ins.p, s.ins.v
-            return mavlink.MAVLink_local_position_ned_message(ms, *(float(x) for x in p), *(float(x) for x in v))
+            p, vel = v.position_ned_m, v.velocity_ned_m_s
+            return mavlink.MAVLink_local_position_ned_message(ms, *(float(x) for x in p), *(float(x) for x in vel))
         if mid == mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET:
-            out = s.controller.output
-            sp = s.last_setpoint
-            oc = out[27:30]
-            thrust = float(min(max(out[30] / (4.0 * s.g), 0.0), 1.0))     # T_c/m over 4 g -> 0..1
-            return mavlink.MAVLink_attitude_target_message(ms, 0, euler_to_quat(*sp[0:3]).tolist(), float(oc[0]),
-                                                           float(oc[1]), float(oc[2]), thrust)
+            oc = v.rate_command_rad_s
+            thrust = float(min(max(v.thrust_command_m_s2 / (4.0 * v.gravity_m_s2), 0.0), 1.0))   # T_c/m over 4 g
+            return mavlink.MAVLink_attitude_target_message(ms, 0, euler_to_quat(*v.attitude_command_rad).tolist(),
+                                                           float(oc[0]), float(oc[1]), float(oc[2]), thrust)
         if mid == mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW:
-            w = s.controller.output[31:35]
-            pwm = [int(1000 + 1000 * min(max((wi - s.w_min) / (s.w_max - s.w_min), 0.0), 1.0)) for wi in w]
+            w_min, w_max = v.rotor_speed_range
+            pwm = [int(1000 + 1000 * min(max((wi - w_min) / (w_max - w_min), 0.0), 1.0))
+                   for wi in v.rotor_speed_commands_rad_s]
             return mavlink.MAVLink_servo_output_raw_message(int(t_s * 1e6) & 0xFFFFFFFF, 0, *pwm, 0, 0, 0, 0)
         if mid == mavlink.MAVLINK_MSG_ID_ESC_TELEMETRY_1_TO_4:
             return mavlink.MAVLink_esc_telemetry_1_to_4_message([0] * 4, [0] * 4, [0] * 4, [0] * 4,
-                                                                esc_rpm(meas[9:13]), [0] * 4)
-        if mid == mavlink.MAVLINK_MSG_ID_DEBUG_FLOAT_ARRAY:        # the tick's internals (DEBUG_LAYOUT)
-            return mavlink.MAVLink_debug_float_array_message(s.imu_time_us, DEBUG_NAME, 1, s._debug.tolist())
+                                                                esc_rpm(v.rotor_speeds_rad_s), [0] * 4)
+        if mid == mavlink.MAVLINK_MSG_ID_DEBUG_FLOAT_ARRAY:        # the tick's FCS record
+            return v.record.message()
         return None
 
     # ------------------------------------------------------------------ commands
@@ -138,20 +161,20 @@ class GroundStationLink:
         self.link.send(mavlink.MAVLink_command_ack_message(command, result, 0, 0, m.get_srcSystem(),
                                                           m.get_srcComponent()))
 
-    def _deny(self, m, why: str) -> None:
+    def _deny(self, m, why: str, t_s: float) -> None:
         """A vehicle command refused: COMMAND_ACK DENIED, counted, and a STATUSTEXT saying why."""
         self._ack(m.command, mavlink.MAV_RESULT_DENIED, m)
         self.refused_commands += 1
-        self.stack.statustext(mavlink.MAV_SEVERITY_WARNING, why)
+        self.events.say(mavlink.MAV_SEVERITY_WARNING, why, t_s)
 
     def _command(self, m, t_s: float) -> None:
         self.commands += 1
         if not self._for_us(m):
             return                                            # not for us: no answer (MAVLink rule)
         c = m.command
-        own = self.stack.cfg["stack"]["system_id"]
+        own = self._settings["stack"]["system_id"]
         if any(not math.isfinite(getattr(m, f"param{i}")) for i in _INT_PARAMS.get(c, ())):
-            self._deny(m, f"command {c} refused: param not finite")   # NaN or inf where a number is needed
+            self._deny(m, f"command {c} refused: param not finite", t_s)   # NaN or inf where a number is needed
             return
         if c == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
             mid, us = int(m.param1), m.param2
@@ -164,7 +187,7 @@ class GroundStationLink:
                 hz = DEFAULT_RATES_HZ[mid]
                 self.interval_s[mid] = 1.0 / hz if hz > 0 else math.inf
             elif us > 0:
-                self.interval_s[mid] = max(us * 1e-6, self.stack.dt)   # at most the loop rate
+                self.interval_s[mid] = max(us * 1e-6, self.vehicle.period_s)   # at most the loop rate
             else:
                 self._ack(c, mavlink.MAV_RESULT_DENIED, m)
                 return
@@ -173,13 +196,13 @@ class GroundStationLink:
         elif c == mavlink.MAV_CMD_PREFLIGHT_STORAGE:
             if int(m.param1) == 1:                            # write the parameters to a file
                 try:
-                    path = self.stack.save_controller_file()
+                    path = self.store.save()
                 except OSError as exc:
                     self._ack(c, mavlink.MAV_RESULT_FAILED, m)
-                    self.stack.statustext(mavlink.MAV_SEVERITY_ERROR, f"param save failed: {exc.strerror}")
+                    self.events.say(mavlink.MAV_SEVERITY_ERROR, f"param save failed: {exc.strerror}", t_s)
                     return
                 self._ack(c, mavlink.MAV_RESULT_ACCEPTED, m)
-                self.stack.statustext(mavlink.MAV_SEVERITY_INFO, f"params saved: {path.name}")
+                self.events.say(mavlink.MAV_SEVERITY_INFO, f"params saved: {path.name}", t_s)
             else:
                 self._ack(c, mavlink.MAV_RESULT_UNSUPPORTED, m)
         elif c == mavlink.MAV_CMD_REQUEST_MESSAGE and int(m.param1) == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
@@ -197,25 +220,26 @@ class GroundStationLink:
             if ok:
                 self._ack(c, mavlink.MAV_RESULT_ACCEPTED, m)
             else:
-                self._deny(m, why)
+                self._deny(m, why, t_s)
         else:
             self._ack(c, mavlink.MAV_RESULT_UNSUPPORTED, m)
 
-    # vehicle commands: each returns (accepted, reason); the stack's Modes decides
+    # vehicle commands: each returns (accepted, reason); the Modes decide
     def _arm(self, m):
-        s = self.stack
-        return s.modes.arm(m.param1 >= 0.5, int(m.param2) == FORCE_DISARM, s.health(), s.meas, s.ins.p, s.ins.v)
+        v = self.vehicle
+        return self.modes.arm(m.param1 >= 0.5, int(m.param2) == FORCE_DISARM, v.health(), v.measurement,
+                              v.position_ned_m, v.velocity_ned_m_s)
 
     def _set_mode(self, m):
         if not int(m.param1) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             return False, "mode refused: only custom modes (base flag 1)"
-        return self.stack.modes.set_mode(int(m.param2), self.stack.meas, self.stack.ins.p)
+        return self.modes.set_mode(int(m.param2), self.vehicle.measurement, self.vehicle.position_ned_m)
 
     def _takeoff(self, m):
-        return self.stack.modes.takeoff(m.param7, self.stack.meas, self.stack.ins.p)
+        return self.modes.takeoff(m.param7, self.vehicle.measurement, self.vehicle.position_ned_m)
 
     def _land(self, m):
-        return self.stack.modes.land(self.stack.meas, self.stack.ins.p)
+        return self.modes.land(self.vehicle.measurement, self.vehicle.position_ned_m)
 
     def _inject_failure(self, m):
         """MAV_CMD_INJECT_FAILURE on a motor: param1 FAILURE_UNIT_SYSTEM_MOTOR, param2 the failure
@@ -234,7 +258,7 @@ class GroundStationLink:
         if not (math.isfinite(mu) and 0.0 <= mu <= 1.0):
             return False, "fault refused: param4 (mu) not in [0, 1]"
         at_s = m.param5 if math.isfinite(m.param5) and m.param5 > 0.0 else 0.0
-        self.stack.relay_fault(rotor, float(mu), float(at_s))
+        self.relay_fault(rotor, float(mu), float(at_s))
         return True, ""
 
     _VEHICLE_COMMANDS = {
@@ -245,22 +269,22 @@ class GroundStationLink:
         mavlink.MAV_CMD_INJECT_FAILURE: _inject_failure,
     }
 
-    def _set_mode_message(self, m) -> None:
+    def _set_mode_message(self, m, t_s: float) -> None:
         """SET_MODE (deprecated, still sent by some ground stations): like MAV_CMD_DO_SET_MODE, no ACK."""
-        if m.target_system not in (0, self.stack.cfg["stack"]["system_id"]):
+        if m.target_system not in (0, self._settings["stack"]["system_id"]):
             return
-        ok, why = (self.stack.modes.set_mode(int(m.custom_mode), self.stack.meas, self.stack.ins.p)
+        ok, why = (self.modes.set_mode(int(m.custom_mode), self.vehicle.measurement, self.vehicle.position_ned_m)
                    if m.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED else
                    (False, "mode refused: only custom modes (base flag 1)"))
         if not ok:
             self.refused_commands += 1
-            self.stack.statustext(mavlink.MAV_SEVERITY_WARNING, why)
+            self.events.say(mavlink.MAV_SEVERITY_WARNING, why, t_s)
 
     def _offboard(self, m) -> None:
         """SET_POSITION_TARGET_LOCAL_NED and SET_ATTITUDE_TARGET (see module docstring)."""
         if not self._for_us(m):
             return
-        modes = self.stack.modes
+        modes = self.modes
         if m.get_type() == "SET_POSITION_TARGET_LOCAL_NED":
             mask = m.type_mask
             if m.coordinate_frame != mavlink.MAV_FRAME_LOCAL_NED or mask & 0b111:
@@ -282,15 +306,15 @@ class GroundStationLink:
             euler = np.empty(3)
             quat_to_euler(np.array(m.q, dtype=float), euler)
             climb = 0.0 if not use_thrust else \
-                (min(max(m.thrust, 0.0), 1.0) - 0.5) * 2.0 * self.stack.cfg["position_control"]["max_climb_m_s"]
+                (min(max(m.thrust, 0.0), 1.0) - 0.5) * 2.0 * self._settings["position_control"]["max_climb_m_s"]
             modes.attitude_target(euler, climb)
         self.setpoints += 1
 
     def _for_us(self, m) -> bool:
-        own = self.stack.cfg["stack"]["system_id"]
+        own = self._settings["stack"]["system_id"]
         return m.target_system in (0, own) and m.target_component in (0, mavlink.MAV_COMP_ID_AUTOPILOT1)
 
-    def _parameter(self, m) -> None:
+    def _parameter(self, m, t_s: float) -> None:
         """The parameter microservice: list, read by index or name, set with echo."""
         if not self._for_us(m):
             return
@@ -306,16 +330,15 @@ class GroundStationLink:
                 self.link.send(self.params.value_message(i))
             return
         self.param_sets += 1
-        i, why = self.params.set(name, float(m.param_value), m.param_type, self.stack.armed)
+        i, why = self.params.set(name, float(m.param_value), m.param_type, self.modes.armed)
         if why is not None:
             self.param_refused += 1
-            self.stack.statustext(mavlink.MAV_SEVERITY_WARNING, why)
+            self.events.say(mavlink.MAV_SEVERITY_WARNING, why, t_s)
         if i is not None:
             echo = self.params.value_message(i)
             self.link.send(echo)
-            if why is None:
-                self.stack.link.log_only(echo)                 # the change is in the flight log
-                self.stack.events.append({"t_s": round(self.stack.t, 6), "text": f"param {name} = {echo.param_value:g}"})
+            if why is None:                                    # the change is in the flight log
+                self.events.note(f"param {name} = {echo.param_value:g}", t_s, logged=echo)
 
     # ------------------------------------------------------------------ the task
     def tick(self, t_s: float) -> None:
@@ -324,10 +347,9 @@ class GroundStationLink:
             for m in self.link.receive():
                 try:
                     self._handle(m, t_s)
-                except (ValueError, OverflowError, TypeError, struct.error) as exc:
-                    self.malformed += 1                        # never let one message stop the loop
-                    self.stack.statustext(mavlink.MAV_SEVERITY_WARNING,
-                                          f"{m.get_type()} refused: {str(exc)[:60]}")
+                except (ValueError, OverflowError, TypeError, struct.error) as exc:   # refused: one
+                    self.events.say(mavlink.MAV_SEVERITY_WARNING,                     # message never
+                                    f"{m.get_type()} refused: {str(exc)[:60]}", t_s)  # stops the loop
         self._streams(t_s)
 
     def _handle(self, m, t_s: float) -> None:
@@ -339,11 +361,11 @@ class GroundStationLink:
             self._command(m, t_s)
         elif mid in (mavlink.MAVLINK_MSG_ID_PARAM_REQUEST_LIST, mavlink.MAVLINK_MSG_ID_PARAM_REQUEST_READ,
                      mavlink.MAVLINK_MSG_ID_PARAM_SET):
-            self._parameter(m)
+            self._parameter(m, t_s)
         elif mid in (mavlink.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED, mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET):
             self._offboard(m)
         elif mid == mavlink.MAVLINK_MSG_ID_SET_MODE:
-            self._set_mode_message(m)
+            self._set_mode_message(m, t_s)
 
     def _streams(self, t_s: float) -> None:
         """Parameters still to list, and the telemetry streams that are due."""

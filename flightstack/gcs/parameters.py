@@ -3,14 +3,8 @@
 Which values, their names, types, units, ranges and descriptions are declared in
 ``params/mavlink_parameters.yaml`` (validated here against the file schemas of
 ``flightstack.params``: the key must exist, the range must lie inside the schema's). Each
-parameter is bound to the running value, so a PARAM_SET changes what the next control tick uses
-and nothing else holds a copy:
-
-- controller file values live in the controller's :class:`ControllerParams` (arrays written in
-  place; scalars by replacing the tuple the controller step receives; the wash-out cut-off by
-  recomputing the filter coefficients) and in the loaded controller file dict, so writing the file
-  back (MAV_CMD_PREFLIGHT_STORAGE) gives the values in force;
-- flight-stack settings live in the settings dict the stack reads every tick.
+parameter is a value of the :class:`~flightstack.parameter_store.ParameterStore`, so a PARAM_SET
+changes what the next control tick uses and nothing else holds a copy.
 
 Refused, with the value in force echoed and a STATUSTEXT saying why: an unknown name, a wrong
 type, NaN, infinity, an out-of-range value, a read-only parameter, a locked one while armed
@@ -24,8 +18,7 @@ from pathlib import Path
 
 import yaml
 
-from flightstack.control.model import LAW_CODES
-from flightstack.estimation.washout import butterworth2_coefficients
+from flightstack.parameter_store import ParameterStore
 from flightstack.params import CONTROLLER_SCHEMA, STACK_SCHEMA, ParamError, params_dir
 from flightstack.mavlink.udp import mavlink
 
@@ -34,10 +27,6 @@ __all__ = ["REGISTRY_FILE", "Parameter", "load_registry", "ParameterTable"]
 REGISTRY_FILE = "mavlink_parameters.yaml"
 _TYPES = {"REAL32": mavlink.MAV_PARAM_TYPE_REAL32, "INT32": mavlink.MAV_PARAM_TYPE_INT32}
 _SCHEMAS = {"controller": CONTROLLER_SCHEMA, "stack": STACK_SCHEMA}
-_LAWS = {v: k for k, v in LAW_CODES.items()}                # law code -> controller type name
-_RATE_DIFF = {1: "backward_difference", 0: "zero"}          # RATE_CMD_DIFF -> file value
-_ARRAY_FIELDS = {"inner_loop.k_c": "k_c", "inner_loop.k_sigma": "k_sigma", "inner_loop.k_s": "k_s",
-                 "inner_loop.tau_s": "tau_s", "outer_loop.k_att": "k_att"}
 _ENTRY_KEYS = {"name", "file", "key", "index", "type", "unit", "min", "max", "description",
                "locked_in_flight", "read_only"}
 
@@ -96,74 +85,27 @@ def load_registry(path: str | Path | None = None) -> list[Parameter]:
 
 
 class ParameterTable:
-    """The declared parameters bound to a running flight stack.
+    """The declared parameters as MAVLink parameters (names, indices, types), over the values of
+    a :class:`~flightstack.parameter_store.ParameterStore`.
 
     Parameters
     ----------
-    stack : the FlightStack (its ``controller``, ``ctrl_cfg`` and ``cfg`` are read and written)
+    store : the values in force (read and written)
     registry : list of Parameter, default :func:`load_registry`
     """
 
-    def __init__(self, stack, registry: list[Parameter] | None = None):
-        self.stack = stack
+    def __init__(self, store: ParameterStore, registry: list[Parameter] | None = None):
+        self.store = store
         self.rows = registry if registry is not None else load_registry()
         self.by_name = {r.name: i for i, r in enumerate(self.rows)}
 
     def __len__(self) -> int:
         return len(self.rows)
 
-    # ------------------------------------------------------------------ values
-    def _section(self, r: Parameter):
-        cfg = self.stack.ctrl_cfg if r.file == "controller" else self.stack.cfg
-        *parents, leaf = r.key.split(".")
-        for p in parents:
-            cfg = cfg[p]
-        return cfg, leaf
-
     def get(self, index: int) -> float:
         """The value in force of parameter ``index`` (as MAVLink carries it: a float)."""
         r = self.rows[index]
-        sec, leaf = self._section(r)
-        if r.file == "stack" or r.key == "estimation.washout_cutoff_hz":
-            return float(sec[leaf])
-        P = self.stack.controller.params                 # the controller's values are the truth
-        if r.key == "controller.type":
-            return float(P.law)
-        if r.key == "inner_loop.rate_command_derivative":
-            return float(P.rate_cmd_derivative)
-        if r.key == "outer_loop.min_tilt_cos":
-            return float(P.min_tilt_cos)
-        if r.key in ("outer_loop.k_p", "outer_loop.k_d"):
-            return float(P.k_height[0 if leaf == "k_p" else 1])
-        return float(getattr(P, _ARRAY_FIELDS[r.key])[r.index])
-
-    def _apply(self, r: Parameter, value: float) -> None:
-        """Write ``value`` where the running code reads it, and into the loaded file dict."""
-        sec, leaf = self._section(r)
-        if r.file == "stack":
-            sec[leaf] = value
-            return
-        fc = self.stack.controller
-        P = fc.params
-        if r.key == "controller.type":
-            sec[leaf] = _LAWS[int(value)]
-            fc.params = P._replace(law=int(value))
-        elif r.key == "inner_loop.rate_command_derivative":
-            sec[leaf] = _RATE_DIFF[int(value)]
-            fc.params = P._replace(rate_cmd_derivative=int(value))
-        elif r.key == "outer_loop.min_tilt_cos":
-            sec[leaf] = value
-            fc.params = P._replace(min_tilt_cos=value)
-        elif r.key == "estimation.washout_cutoff_hz":
-            sec[leaf] = value
-            P.filter_coef[:] = butterworth2_coefficients(value, 1.0 / P.dt)
-        elif r.key in ("outer_loop.k_p", "outer_loop.k_d"):
-            sec[leaf] = value
-            P.k_height[0 if leaf == "k_p" else 1] = value
-        else:                                   # an array gain: inner_loop.k_c, ..., outer_loop.k_att
-            arr = getattr(P, _ARRAY_FIELDS[r.key])
-            arr[r.index] = value
-            sec[leaf] = arr.copy()
+        return self.store.get(r.file, r.key, r.index)
 
     def value_message(self, index: int):
         r = self.rows[index]
@@ -187,5 +129,5 @@ class ParameterTable:
             return i, f"param {name}: {value:g} outside [{r.lo:g}, {r.hi:g}]"
         if r.type == "INT32" and value != int(value):
             return i, f"param {name}: {value:g} is not an integer"
-        self._apply(r, value)
+        self.store.set(r.file, r.key, r.index, value)
         return i, None

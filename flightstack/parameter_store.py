@@ -1,0 +1,108 @@
+"""The values in force of the flight stack's two parameter files, and their setters.
+
+One place holds each value the running code reads, and nothing else keeps a copy:
+
+- controller file values live in the controller's :class:`ControllerParams` (arrays written in
+  place; scalars by replacing the tuple the controller step receives; the wash-out cut-off by
+  recomputing the filter coefficients) and in the loaded controller file dict, so writing the file
+  back (:meth:`ParameterStore.save`) gives the values in force;
+- flight-stack settings live in the settings dict the stack reads every tick.
+
+A value is addressed as its file (``"controller"`` or ``"stack"``), its dotted key in that file
+and, for an array, its index. The MAVLink parameter service (``flightstack.gcs.parameters``) and
+MAV_CMD_PREFLIGHT_STORAGE (``flightstack.gcs.link``) use it.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from flightstack.control.model import LAW_CODES
+from flightstack.estimation.washout import butterworth2_coefficients
+from flightstack.params import dump_yaml
+from flightstack.runtime import write_text_atomic
+
+__all__ = ["ParameterStore"]
+
+_LAWS = {v: k for k, v in LAW_CODES.items()}                # law code -> controller type name
+_RATE_DIFF = {1: "backward_difference", 0: "zero"}          # RATE_CMD_DIFF -> file value
+_ARRAY_FIELDS = {"inner_loop.k_c": "k_c", "inner_loop.k_sigma": "k_sigma", "inner_loop.k_s": "k_s",
+                 "inner_loop.tau_s": "tau_s", "outer_loop.k_att": "k_att"}
+
+
+class ParameterStore:
+    """The values in force of one flight stack.
+
+    Parameters
+    ----------
+    controller : the running ``FlightController`` (its ``params`` are the controller's values)
+    controller_file : the loaded controller file dict (kept current)
+    settings : the loaded flight-stack settings dict (the values in force)
+    save_dir : folder :meth:`save` writes to
+    """
+
+    def __init__(self, controller, controller_file: dict, settings: dict, save_dir: str | Path):
+        self.controller = controller
+        self.controller_file = controller_file
+        self.settings = settings
+        self.save_dir = Path(save_dir)
+
+    def _section(self, file: str, key: str):
+        node = self.controller_file if file == "controller" else self.settings
+        *parents, leaf = key.split(".")
+        for p in parents:
+            node = node[p]
+        return node, leaf
+
+    def get(self, file: str, key: str, index: int | None = None) -> float:
+        """The value in force (as MAVLink carries it: a float)."""
+        sec, leaf = self._section(file, key)
+        if file == "stack" or key == "estimation.washout_cutoff_hz":
+            return float(sec[leaf])
+        P = self.controller.params                 # the controller's values are the truth
+        if key == "controller.type":
+            return float(P.law)
+        if key == "inner_loop.rate_command_derivative":
+            return float(P.rate_cmd_derivative)
+        if key == "outer_loop.min_tilt_cos":
+            return float(P.min_tilt_cos)
+        if key in ("outer_loop.k_p", "outer_loop.k_d"):
+            return float(P.k_height[0 if leaf == "k_p" else 1])
+        return float(getattr(P, _ARRAY_FIELDS[key])[index])
+
+    def set(self, file: str, key: str, index: int | None, value: float) -> None:
+        """Write ``value`` where the running code reads it, and into the loaded file dict (no
+        checks: the caller has validated it)."""
+        sec, leaf = self._section(file, key)
+        if file == "stack":
+            sec[leaf] = value
+            return
+        fc = self.controller
+        P = fc.params
+        if key == "controller.type":
+            sec[leaf] = _LAWS[int(value)]
+            fc.params = P._replace(law=int(value))
+        elif key == "inner_loop.rate_command_derivative":
+            sec[leaf] = _RATE_DIFF[int(value)]
+            fc.params = P._replace(rate_cmd_derivative=int(value))
+        elif key == "outer_loop.min_tilt_cos":
+            sec[leaf] = value
+            fc.params = P._replace(min_tilt_cos=value)
+        elif key == "estimation.washout_cutoff_hz":
+            sec[leaf] = value
+            P.filter_coef[:] = butterworth2_coefficients(value, 1.0 / P.dt)
+        elif key in ("outer_loop.k_p", "outer_loop.k_d"):
+            sec[leaf] = value
+            P.k_height[0 if leaf == "k_p" else 1] = value
+        else:                                   # an array gain: inner_loop.k_c, ..., outer_loop.k_att
+            arr = getattr(P, _ARRAY_FIELDS[key])
+            arr[index] = value
+            sec[leaf] = arr.copy()
+
+    def save(self) -> Path:
+        """Write the parameter files with the values in force: ``controller_saved.yaml`` and
+        ``flightstack_saved.yaml`` in :attr:`save_dir` (each loads again with
+        ``flightstack.config`` to the same values). Returns the controller file's path."""
+        path = self.save_dir / "controller_saved.yaml"
+        write_text_atomic(path, dump_yaml(self.controller_file))
+        write_text_atomic(self.save_dir / "flightstack_saved.yaml", dump_yaml(self.settings))
+        return path

@@ -1,0 +1,298 @@
+"""The plant link: the HIL messages between the flight stack and the plant (``sitl run``).
+
+In: HIL_SENSOR (the tick's IMU sample: gyro, accelerometer, its time), ATT_POS_MOCAP (mocap poses
+over Wi-Fi, queued for the estimator), ESC_TELEMETRY_1_TO_4 (rotor speeds), the plant's
+COMMAND_ACK of a relayed fault and its end-of-flight STATUSTEXT; HIL_STATE_QUATERNION (the truth)
+is logged only. Non-finite values are refused and counted.
+
+Out: each tick's HIL_ACTUATOR_CONTROLS, framed by the compiled :func:`rotor_command` together with
+the first-order actuator model that stands in for missing ESC telemetry; heartbeats, the fault
+relay (MAV_CMD_INJECT_FAILURE), TIMESYNC and, in real time, the idle command of an IMU silence.
+
+Lockstep: one datagram at a time (:meth:`PlantLink.receive_lockstep`); the usual one (a sample
+and the truth) takes the link's fast lane; a repeated sample (the plant's retry after a loss) gets
+the same answer again, and the log does not depend on retries. Real time:
+:meth:`PlantLink.receive_realtime` gives the waiting messages as one group per tick.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from numba import njit
+
+from flightstack.frames import RPM_TO_RAD_S
+from flightstack.jit import bound_kernel
+from flightstack.loop import LockstepClock, WallClock
+from flightstack.mavlink import wire
+from flightstack.mavlink.codec import Signing
+from flightstack.mavlink.messages import (END_OF_FLIGHT, IMU_REFUSED, controls_from_speeds, imu_from_hil_sensor,
+                                        pose_from_att_pos_mocap)
+from flightstack.mavlink.udp import MavUdp, mavlink
+from flightstack.mavlink.wire import encode_into
+from flightstack.runtime import LOG_EPOCH_UNIX_S
+
+__all__ = ["MAX_CATCH_UP", "rotor_command", "PlantLink"]
+
+_ACTUATORS = wire.layout(mavlink.MAVLink_hil_actuator_controls_message)
+_ACTUATORS_TABLE, _ACTUATORS_SIZE, _ACTUATORS_ID, _ACTUATORS_EXTRA = (_ACTUATORS.table, _ACTUATORS.size,
+                                                                      _ACTUATORS.msg_id, _ACTUATORS.crc_extra)
+_ESC_RPM = wire.layout(mavlink.MAVLink_esc_telemetry_1_to_4_message).index["rpm"]
+_SENSOR = wire.layout(mavlink.MAVLink_hil_sensor_message)
+MAV_MODE_FLAG_SAFETY_ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+MAX_CATCH_UP = 8                  # real time: waiting IMU samples flown one tick each, at most this many (16 ms)
+
+
+@njit(cache=True)
+def rotor_command(w_src, idle, w_min, w_max, u_act, actuator_gain, t_us, lockstep, active, w_cmd, values,
+                  buf, seq, system, component):
+    """The tick's rotor-speed command and its HIL_ACTUATOR_CONTROLS (wire order: time, flags,
+    controls, mode; ``flightstack.mavlink.messages``).
+
+    ``w_cmd`` (4,) = ``w_src`` (the controller's command or the held speeds), rad/s, or ``w_min``
+    when ``idle``; the actuator model ``u_act`` (w^2) follows it with ``actuator_gain`` per tick;
+    ``values`` (19,) get the time (us), the lockstep flag, the controls and the armed flag
+    (``active``: commands count). With ``seq`` >= 0 (``Codec.kernel_sequence``) the packet is
+    framed at ``buf`` and its length returned, else 0.
+    """
+    for i in range(4):
+        w_cmd[i] = w_min if idle else w_src[i]
+        u_act[i] += actuator_gain * (w_cmd[i] * w_cmd[i] - u_act[i])
+    values[0] = t_us
+    values[1] = 1.0 if lockstep else 0.0
+    controls_from_speeds(w_cmd, w_min, w_max, values[2:6])
+    values[-1] = MAV_MODE_FLAG_SAFETY_ARMED if active else 0
+    if seq < 0:
+        return 0
+    return encode_into(buf, _ACTUATORS_TABLE, values, _ACTUATORS_SIZE, seq, system, component, _ACTUATORS_ID,
+                       _ACTUATORS_EXTRA)
+
+
+class PlantLink:
+    """The flight stack's end of the plant link.
+
+    Parameters
+    ----------
+    bind : (host, port) of the socket, or None (any free port)
+    plant : (host, port) of the plant process
+    settings : the flight-stack settings (``stack.system_id``, ``stack.plant_system_id``,
+        ``stack.loop_rate_hz``)
+    tlog : the flight log (``TlogWriter``): everything in and out, stamped by the link's clock
+    w_min, w_max : rotor-speed limits, rad/s (the controls' range)
+    gravity : m/s^2 (the IMU's reading at rest before the first sample)
+    realtime : False: lockstep (the clock is the plant's sample time)
+    events : ``flightstack.vehicle.FlightEvents`` (the plant's answers to relayed faults)
+    signing_key : 32-byte MAVLink 2 signing key, or None (unsigned)
+
+    Attributes read by the loop: :attr:`gyro`, :attr:`accel` (the newest sample, FRD, rad/s and
+    m/s^2), :attr:`imu_time_us`, :attr:`pending_mocap` ((capture time s, q, p) poses for the
+    estimator, consumed by the tick), :attr:`esc_speeds` (rad/s, None: none yet), :attr:`esc_time`
+    (flight time of the newest, -inf: none yet), :attr:`u_act` (the actuator model, w^2),
+    :attr:`end_of_flight`.
+    """
+
+    def __init__(self, bind, plant, settings: dict, tlog, w_min: float, w_max: float, gravity: float,
+                 realtime: bool, events, signing_key: bytes | None = None):
+        st = settings["stack"]
+        self.w_min, self.w_max = w_min, w_max
+        self.lockstep = not realtime
+        self.events = events
+        self.clock = WallClock(st["loop_rate_hz"]) if realtime else LockstepClock(LOG_EPOCH_UNIX_S)
+        self.tlog = tlog
+        self.plant_system_id = st["plant_system_id"]
+        self.udp = MavUdp(bind, plant, st["system_id"], mavlink.MAV_COMP_ID_AUTOPILOT1,
+                          accept_system=st["plant_system_id"], tlog=tlog, clock_us=self.clock.stamp_us,
+                          log_only_types=("HIL_STATE_QUATERNION",),     # truth: for the log only
+                          hot_types=("HIL_SENSOR", "ATT_POS_MOCAP", "ESC_TELEMETRY_1_TO_4"),
+                          signing=Signing(signing_key, link_id=1) if signing_key else None)
+        # in
+        self.imu = np.array([0.0, 0.0, 0.0, 0.0, 0.0, -gravity])    # gyro rad/s, accel m/s^2 (FRD)
+        self.gyro, self.accel = self.imu[0:3], self.imu[3:6]
+        self.imu_time_us = 0
+        self.sensor_values = np.zeros(_SENSOR.n_values)             # HIL_SENSOR values of the fast lane
+        self.pending_mocap: list = []
+        self.esc_speeds = None
+        self.esc_time = -np.inf
+        self.u_act = np.full(4, w_min ** 2)
+        self.end_of_flight = False
+        self.faults_pending: list = []       # relayed (rotor, mu, at_s), the plant's COMMAND_ACK not seen yet
+        self.rejected_values = 0
+        self.duplicate_samples = 0
+        self.samples_skipped = 0
+        self.clock_offset_us = None          # real time: the plant's clock less ours (TIMESYNC), us
+        self._imu_from_hil_sensor = bound_kernel(imu_from_hil_sensor, np.zeros(16), 0, self.imu)
+        self._pose_from_att_pos_mocap = bound_kernel(pose_from_att_pos_mocap, np.zeros(29), np.zeros(4), np.zeros(3))
+        # out: the tick's answer (hot lane: flightstack.mavlink.wire)
+        self.w_cmd = np.zeros(4)             # the rotor-speed command last sent, rad/s
+        self.last_tick_us = -1               # the sample last answered, us (-1: none yet)
+        self._answer = b""
+        self._tick_mark = None
+        self._actuator_values = np.zeros(_ACTUATORS.n_values)
+        self._txbuf = np.zeros(300, dtype=np.uint8)
+        self._rotor_command = bound_kernel(rotor_command, np.zeros(4), False, 0.0, 1.0, self.u_act, 0.0, 0, True,
+                                           True, self.w_cmd, self._actuator_values, self._txbuf, 0, 0, 0)
+
+    @property
+    def address(self) -> tuple[str, int]:
+        """(host, port) of the link's socket."""
+        return self.udp.address
+
+    # ---------------------------------------------------------------- out
+    def send(self, *msgs, log: bool = True) -> None:
+        """Messages to the plant in one datagram (logged unless ``log=False``)."""
+        self.udp.send(*msgs, log=log)
+
+    def log_only(self, msg) -> None:
+        """Write ``msg`` to the flight log without sending it."""
+        self.udp.log_only(msg)
+
+    def log_array(self, lay, values) -> None:
+        """Write the message of ``lay`` (``wire.Layout``) with ``values`` (wire order) to the
+        flight log without sending it."""
+        self.udp.log_packet(self.udp.log_codec.encode_array(lay, values))
+
+    def relay_fault(self, rotor: int, effectiveness: float, at_s: float = 0.0) -> None:
+        """Ask the plant to set rotor ``rotor``'s (1..4, 0: all) effectiveness mu from its next
+        tick, or from flight time ``at_s`` if later (MAV_CMD_INJECT_FAILURE, param4 = mu,
+        param5 = time); the plant's COMMAND_ACK becomes an event."""
+        self.udp.send(mavlink.MAVLink_command_long_message(
+            self.plant_system_id, mavlink.MAV_COMP_ID_AUTOPILOT1, mavlink.MAV_CMD_INJECT_FAILURE, 0,
+            mavlink.FAILURE_UNIT_SYSTEM_MOTOR, mavlink.FAILURE_TYPE_WRONG, rotor, effectiveness, at_s, 0, 0))
+        self.faults_pending.append((rotor, effectiveness, at_s))
+
+    def preset_actuator_model(self, u) -> None:
+        """Start the actuator model at ``u`` (w^2 per rotor)."""
+        self.u_act[:] = u
+
+    def answer(self, w_src, idle: bool, active: bool, actuator_gain: float) -> np.ndarray:
+        """The tick's HIL_ACTUATOR_CONTROLS for the sample :attr:`imu_time_us` (see
+        :func:`rotor_command`), sent; then the tick's log records: what came in (before whatever
+        the tick has logged so far), then the answer. Returns :attr:`w_cmd`."""
+        udp = self.udp
+        codec = udp.codec
+        seq = codec.kernel_sequence(1)
+        n = self._rotor_command(w_src, idle, self.w_min, self.w_max, self.u_act, actuator_gain, self.imu_time_us,
+                                self.lockstep, active, self.w_cmd, self._actuator_values, self._txbuf, seq,
+                                codec.system_id, codec.component_id)
+        # a signed link: packed and signed by the codec
+        answer = self._txbuf[:n].tobytes() if seq >= 0 else codec.encode_array(_ACTUATORS, self._actuator_values)
+        sent = udp.send_packets([answer], log=False)
+        udp.log_received(self._tick_mark)
+        if sent:
+            udp.log_packet(answer)
+        self._answer = udp.last_datagram
+        self.last_tick_us = self.imu_time_us
+        return self.w_cmd
+
+    def send_idle(self, armed: bool) -> None:
+        """Controls 0 (every rotor at its idle speed w_min); ``armed``, or the plant keeps its command."""
+        self.udp.send(mavlink.MAVLink_hil_actuator_controls_message(
+            self.imu_time_us, [0.0] * 16, MAV_MODE_FLAG_SAFETY_ARMED if armed else 0, 0))
+
+    def send_timesync(self) -> None:
+        """A TIMESYNC request (the plant's answer sets :attr:`clock_offset_us`)."""
+        self.udp.send(mavlink.MAVLink_timesync_message(0, time.perf_counter_ns()))
+
+    # ---------------------------------------------------------------- in
+    def wait(self, timeout_s: float, spin_s: float = 0.0) -> bool:
+        """True if a datagram is waiting or arrives within ``timeout_s`` (see ``MavUdp.wait``)."""
+        return self.udp.wait(timeout_s, spin_s)
+
+    def receive_lockstep(self, t_s: float) -> bool:
+        """Lockstep: one datagram (``t_s`` the flight time of the last tick); True if it brought a
+        new sample, which the clock then shows; its records go to the log with the tick's answer.
+        A repeated sample is answered again and its datagram not logged again."""
+        msgs = self.udp.receive_single(_SENSOR, self.sensor_values, log=False)
+        repeats = self.duplicate_samples
+        got = self.imu_sample(self.sensor_values) if msgs is None else self.dispatch(msgs, t_s)
+        if got:
+            self.clock.set(self.imu_time_us)
+            self._tick_mark = self.tlog.mark()   # logged by the tick, after its answer is sent
+        elif self.duplicate_samples == repeats:
+            self.udp.log_received()
+        else:                     # only the plant's retry of a sample already logged: not logged
+            self.udp.discard_unlogged()     # again, so the log does not depend on retries
+        return got
+
+    def receive_realtime(self) -> list:
+        """Real time: the waiting messages (logged), TIMESYNC answers taken, as
+        :meth:`sample_groups`."""
+        msgs = self.udp.receive()
+        for m in msgs:
+            if m.get_type() == "TIMESYNC" and m.tc1 != 0:
+                now_ns = time.perf_counter_ns()
+                rtt = now_ns - m.ts1
+                self.clock_offset_us = (m.tc1 - (m.ts1 + rtt / 2)) / 1000.0
+        return self.sample_groups(msgs)
+
+    @staticmethod
+    def sample_groups(msgs) -> list:
+        """``msgs`` cut after each HIL_SENSOR: one group per tick (the plant sends a sample's
+        other messages before it); with more than :data:`MAX_CATCH_UP` samples only the last
+        group keeps its HIL_SENSOR, the older samples count as skipped (:meth:`dispatch`)."""
+        groups, cur = [], []
+        for m in msgs:
+            cur.append(m)
+            if m.get_type() == "HIL_SENSOR":
+                groups.append(cur)
+                cur = []
+        if cur:
+            groups.append(cur)
+        n = sum(1 for g in groups if g[-1].get_type() == "HIL_SENSOR")
+        if n <= MAX_CATCH_UP:
+            return groups
+        return [[m for g in groups for m in g]]    # dispatch keeps the newest, counts the others
+
+    def dispatch(self, msgs, t_s: float) -> bool:
+        """Handle received messages at flight time ``t_s`` (the last tick's); True if a new
+        HIL_SENSOR came in."""
+        got_imu = False
+        for m in msgs:
+            t = m.get_type()
+            if t == "HIL_SENSOR":                  # hot lane: codec.Fields
+                got_imu = self.imu_sample(m.values, got_imu) or got_imu
+            elif t == "ATT_POS_MOCAP":             # hot lane
+                q, p = np.empty(4), np.empty(3)
+                if not self._pose_from_att_pos_mocap(m.values, q, p):
+                    self.rejected_values += 1
+                    continue
+                self.pending_mocap.append((m.values[0] * 1e-6, q, p))
+            elif t == "ESC_TELEMETRY_1_TO_4":      # hot lane
+                self.esc_speeds = m.values[_ESC_RPM][:4] * RPM_TO_RAD_S
+                if self.esc_time == -np.inf:
+                    self.u_act[:] = self.esc_speeds ** 2    # the actuator model starts where the rotors are
+                self.esc_time = t_s
+            elif t == "COMMAND_ACK" and m.command == mavlink.MAV_CMD_INJECT_FAILURE and self.faults_pending:
+                rotor, mu, at_s = self.faults_pending.pop(0)       # the plant answers in order
+                which = "all rotors" if rotor == 0 else f"rotor {rotor}"
+                if m.result == mavlink.MAV_RESULT_ACCEPTED:
+                    when = f" at t = {at_s:g} s" if at_s > t_s else ""
+                    self.events.say(mavlink.MAV_SEVERITY_CRITICAL, f"FAULT: {which} effectiveness {mu * 100:.0f} %{when}",
+                                    t_s)
+                else:
+                    self.events.say(mavlink.MAV_SEVERITY_ERROR, f"fault injection refused by the plant ({m.result})", t_s)
+            elif t == "STATUSTEXT":
+                text = m.text if isinstance(m.text, str) else bytes(m.text).decode(errors="replace")
+                if text.startswith(END_OF_FLIGHT):
+                    self.end_of_flight = True
+        return got_imu
+
+    def imu_sample(self, values, superseding: bool = False) -> bool:
+        """HIL_SENSOR values (wire order): the tick's IMU sample; True if it is a new one.
+        Refused if not finite; a repeat of the sample just answered (the plant's lockstep retry)
+        gets the same answer again; ``superseding``: a newer sample replaces one not flown."""
+        t_us = self._imu_from_hil_sensor(values, self.last_tick_us, self.imu)
+        if t_us < 0:
+            if t_us == IMU_REFUSED:
+                self.rejected_values += 1
+            else:
+                self.duplicate_samples += 1
+                self.udp.resend(self._answer)
+            return False
+        if superseding:
+            self.samples_skipped += 1
+        self.imu_time_us = t_us
+        return True
+
+    def close(self) -> None:
+        self.udp.close()

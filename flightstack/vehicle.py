@@ -1,0 +1,163 @@
+"""The vehicle as the outside sees it: its HEARTBEAT, its events, and a read-only view of its state.
+
+- :func:`heartbeat_message`: HEARTBEAT of a quadrotor in the modes' state (plant and ground-station
+  links);
+- :class:`FlightEvents`: what a pilot must know, sent as STATUSTEXT on every link and kept with its
+  flight time for the run summary;
+- :class:`VehicleView`: what a ground station reports (attitude, position, commands, health, the
+  FCS record), read from a :class:`flightstack.flight_loop.FlightLoop` and never written.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from flightstack.control.controller import MEAS_EULER, MEAS_RATES, MEAS_ROTOR_SPEEDS, OUTPUT_FIELDS
+from flightstack.mavlink.messages import statustext_messages
+from flightstack.mavlink.udp import mavlink
+from flightstack.modes import FAILSAFE
+
+__all__ = ["heartbeat_message", "FlightEvents", "VehicleView"]
+
+_OMEGA_C = OUTPUT_FIELDS["omega_c"][0]
+_THRUST_C = OUTPUT_FIELDS["thrust_c"][0].start
+_W_CMD = OUTPUT_FIELDS["w_cmd"][0]
+
+
+def heartbeat_message(modes):
+    """HEARTBEAT of the vehicle in the state of ``modes`` (``flightstack.modes.Modes``): armed
+    flag, ``custom_mode`` = the flight mode, system status CRITICAL in FAILSAFE, else ACTIVE when
+    armed, STANDBY when not."""
+    armed = modes.armed
+    base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
+    status = mavlink.MAV_STATE_CRITICAL if modes.mode == FAILSAFE else (
+        mavlink.MAV_STATE_ACTIVE if armed else mavlink.MAV_STATE_STANDBY)
+    return mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_GENERIC,
+                                             base, modes.mode, status, 3)
+
+
+class FlightEvents:
+    """The flight's events: ``{"t_s", "text"}`` in :attr:`events`, each sent as STATUSTEXT on every
+    attached link (the plant link first: its tlog is the flight log)."""
+
+    def __init__(self):
+        self.events: list = []
+        self._links: list = []
+        self._flight_log = None
+
+    def attach(self, link, flight_log: bool = False) -> None:
+        """Send every STATUSTEXT on ``link`` too (anything with ``send(msg)``); ``flight_log``:
+        the link whose ``log_only(msg)`` writes the flight log."""
+        self._links.append(link)
+        if flight_log:
+            self._flight_log = link
+
+    def say(self, severity: int, text: str, t_s: float) -> None:
+        """A STATUSTEXT (MAV_SEVERITY_*) on every link, kept as the event at flight time ``t_s``."""
+        self.events.append({"t_s": round(t_s, 6), "text": text})
+        for msg in statustext_messages(severity, text):
+            for link in self._links:
+                link.send(msg)
+
+    def note(self, text: str, t_s: float, logged=None) -> None:
+        """An event for the run summary only (no STATUSTEXT); ``logged``: a message written to the
+        flight log with it."""
+        if logged is not None and self._flight_log is not None:
+            self._flight_log.log_only(logged)
+        self.events.append({"t_s": round(t_s, 6), "text": text})
+
+
+class VehicleView:
+    """The vehicle's state as a ground station reports it, read-only.
+
+    Parameters
+    ----------
+    loop : the ``FlightLoop`` (its ``meas``, ``setpoint``, ``ins``, ``controller``, ``modes``,
+        ``record``, ``plant`` and ``settings`` are read)
+    """
+
+    def __init__(self, loop):
+        self._loop = loop
+        self._meas = loop.meas
+        self._ins = loop.ins
+        self._output = loop.controller.output
+        self.modes = loop.modes
+        #: the tick's FCS record (``flightstack.mavlink.fcs.FcsRecord``)
+        self.record = loop.record
+        #: tick period, s
+        self.period_s = loop.dt
+        self.gravity_m_s2 = loop.gravity
+        #: rotor-speed limits (w_min, w_max), rad/s
+        self.rotor_speed_range = (loop.plant.w_min, loop.plant.w_max)
+
+    def heartbeat(self):
+        return heartbeat_message(self.modes)
+
+    @property
+    def measurement(self) -> np.ndarray:
+        """The tick's measurement vector (``flightstack.control.controller`` MEAS_*), for the
+        modes' commands."""
+        return self._meas
+
+    @property
+    def euler_rad(self) -> np.ndarray:
+        """Estimated phi, theta, psi, rad."""
+        return self._meas[MEAS_EULER]
+
+    @property
+    def body_rates_rad_s(self) -> np.ndarray:
+        """Gyro rates p, q, r less the estimated bias, rad/s (FRD)."""
+        return self._meas[MEAS_RATES]
+
+    @property
+    def quaternion(self) -> np.ndarray:
+        """Estimated attitude, body to NED, scalar first."""
+        return self._ins.q
+
+    @property
+    def position_ned_m(self) -> np.ndarray:
+        return self._ins.p
+
+    @property
+    def velocity_ned_m_s(self) -> np.ndarray:
+        return self._ins.v
+
+    @property
+    def rotor_speeds_rad_s(self) -> np.ndarray:
+        """The tick's rotor speeds (ESC telemetry or the actuator model), rad/s."""
+        return self._meas[MEAS_ROTOR_SPEEDS]
+
+    @property
+    def attitude_command_rad(self) -> np.ndarray:
+        """The tick's attitude setpoint phi_c, theta_c, psi_c, rad."""
+        return self._loop.setpoint[0:3]
+
+    @property
+    def rate_command_rad_s(self) -> np.ndarray:
+        """The controller's body-rate command Omega_c, rad/s."""
+        return self._output[_OMEGA_C]
+
+    @property
+    def thrust_command_m_s2(self) -> float:
+        """The controller's specific thrust command T_c/m, m/s^2."""
+        return float(self._output[_THRUST_C])
+
+    @property
+    def rotor_speed_commands_rad_s(self) -> np.ndarray:
+        """The controller's rotor-speed commands, rad/s."""
+        return self._output[_W_CMD]
+
+    def health(self) -> dict:
+        """Pre-arm health: position fix, mocap fresh, ESC telemetry fresh (booleans)."""
+        return self._loop.health()
+
+    def mocap_age_s(self, t_s: float) -> float:
+        """Age at flight time ``t_s`` of the newest mocap pose used, s (inf: none yet)."""
+        last = self._loop.last_mocap_t
+        return math.inf if last is None else t_s - last
+
+    @property
+    def esc_telemetry_lost(self) -> bool:
+        """True while the rotor speeds come from the actuator model for want of ESC telemetry."""
+        return self._loop.esc_fallback
