@@ -38,6 +38,7 @@ _ACTUATORS = wire.layout(mavlink.MAVLink_hil_actuator_controls_message)
 _ACTUATORS_TABLE, _ACTUATORS_SIZE, _ACTUATORS_ID, _ACTUATORS_EXTRA = (_ACTUATORS.table, _ACTUATORS.size,
                                                                       _ACTUATORS.msg_id, _ACTUATORS.crc_extra)
 _ESC_RPM = wire.layout(mavlink.MAVLink_esc_telemetry_1_to_4_message).index["rpm"]
+_MOCAP_TIME = wire.layout(mavlink.MAVLink_att_pos_mocap_message).index["time_usec"].start
 _SENSOR = wire.layout(mavlink.MAVLink_hil_sensor_message)
 MAV_MODE_FLAG_SAFETY_ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 MAX_CATCH_UP = 8                  # real time: waiting IMU samples flown one tick each, at most this many (16 ms)
@@ -256,7 +257,7 @@ class PlantLink:
                 if not self._pose_from_att_pos_mocap(m.values, q, p):
                     self.rejected_values += 1
                     continue
-                self.pending_mocap.append((m.values[0] * 1e-6, q, p))
+                self.pending_mocap.append((m.values[_MOCAP_TIME] * 1e-6, q, p))
             elif t == "ESC_TELEMETRY_1_TO_4":      # hot lane
                 self.esc_speeds = m.values[_ESC_RPM][:4] * RPM_TO_RAD_S
                 if self.esc_time == -np.inf:
