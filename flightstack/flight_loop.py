@@ -26,7 +26,7 @@ from flightstack.mavlink.udp import mavlink
 from flightstack.modes import LANDED
 from flightstack.vehicle import heartbeat_message
 
-__all__ = ["FlightLoop"]
+__all__ = ["AIRBORNE_M", "FlightLoop"]
 
 _THRUST_C = OUTPUT_FIELDS["thrust_c"][0].start
 AIRBORNE_M = 0.1                  # a first fix above this height: engaged in flight (bumpless)

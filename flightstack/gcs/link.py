@@ -85,7 +85,7 @@ class GroundStationLink:
 
     def __init__(self, peer, *, vehicle, modes, parameters, store, events, relay_fault, bind=None,
                  signing_key: bytes | None = None):
-        self.vehicle, self.modes, self.params, self.store = vehicle, modes, parameters, store
+        self.vehicle, self.modes, self.parameters, self.store = vehicle, modes, parameters, store
         self.events, self.relay_fault = events, relay_fault
         self.link = MavUdp(bind, peer, store.settings["stack"]["system_id"], mavlink.MAV_COMP_ID_AUTOPILOT1,
                            signing=Signing(signing_key, link_id=2) if signing_key else None)
@@ -320,22 +320,22 @@ class GroundStationLink:
             return
         t = m.get_type()
         if t == "PARAM_REQUEST_LIST":
-            self._param_queue = list(range(len(self.params)))
+            self._param_queue = list(range(len(self.parameters)))
             return
         name = m.param_id if isinstance(m.param_id, str) else bytes(m.param_id).decode(errors="replace")
         name = name.rstrip("\x00")
         if t == "PARAM_REQUEST_READ":
-            i = m.param_index if m.param_index >= 0 else self.params.by_name.get(name)
-            if i is not None and 0 <= i < len(self.params):
-                self.link.send(self.params.value_message(i))
+            i = m.param_index if m.param_index >= 0 else self.parameters.by_name.get(name)
+            if i is not None and 0 <= i < len(self.parameters):
+                self.link.send(self.parameters.value_message(i))
             return
         self.param_sets += 1
-        i, why = self.params.set(name, float(m.param_value), m.param_type, self.modes.armed)
+        i, why = self.parameters.set(name, float(m.param_value), m.param_type, self.modes.armed)
         if why is not None:
             self.param_refused += 1
             self.events.say(mavlink.MAV_SEVERITY_WARNING, why, t_s)
         if i is not None:
-            echo = self.params.value_message(i)
+            echo = self.parameters.value_message(i)
             self.link.send(echo)
             if why is None:                                    # the change is in the flight log
                 self.events.note(f"param {name} = {echo.param_value:g}", t_s, logged=echo)
@@ -371,7 +371,7 @@ class GroundStationLink:
         """Parameters still to list, and the telemetry streams that are due."""
         if self._param_queue:                                  # paced: a few per tick
             batch, self._param_queue = self._param_queue[:8], self._param_queue[8:]
-            self.link.send(*(self.params.value_message(i) for i in batch))
+            self.link.send(*(self.parameters.value_message(i) for i in batch))
         due = [mid for mid, t in self.next_due.items() if t_s + 1e-6 >= t]   # stamps are whole us
         msgs = []
         for mid in due:
