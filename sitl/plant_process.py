@@ -149,6 +149,7 @@ class PlantProcess:
         self.late_answers = 0          # real time: ticks integrated without this tick's answer
         self.rejected_values = 0
         self.retries = 0
+        self.repeated_answers = 0      # lockstep: answers to an earlier sample (after a retry), dropped
         self.injected: list = []       # faults injected by MAV_CMD_INJECT_FAILURE
         self.skipped_ticks = 0         # real time: ticks integrated without sensor output (late process)
         try:
@@ -158,12 +159,23 @@ class PlantProcess:
         self.paced = paced
 
     def _receive_answer(self, t_us: int) -> bool:
-        """Read one datagram from the stack and apply it; True if it answered sample ``t_us``.
-        The usual datagram, a lone HIL_ACTUATOR_CONTROLS, takes the link's single-packet lane."""
-        msgs = self.link.receive_single(_CONTROLS_LAYOUT, self._answer_values)
+        """Lockstep: read one datagram from the stack and apply it; True if it answered sample
+        ``t_us``. The usual datagram, a lone HIL_ACTUATOR_CONTROLS, takes the link's
+        single-packet lane. A repeat of an answer to an earlier sample (the stack answering our
+        retry after its first answer had come, only late) is counted and neither applied nor
+        logged, so the log does not depend on retries."""
+        msgs = self.link.receive_single(_CONTROLS_LAYOUT, self._answer_values, log=False)
         if msgs is None:
-            return self._apply(self._answer_values, t_us)
-        return self._handle(msgs, t_us)
+            stale = self._answer_values[_C_TIME] < t_us
+        else:
+            stale = bool(msgs) and all(m.get_type() == "HIL_ACTUATOR_CONTROLS" and m.values[_C_TIME] < t_us
+                                       for m in msgs)
+        if stale:
+            self.link.discard_unlogged()
+            self.repeated_answers += 1
+            return False
+        self.link.log_received()
+        return self._apply(self._answer_values, t_us) if msgs is None else self._handle(msgs, t_us)
 
     def _apply(self, values, t_us: int) -> bool:
         """HIL_ACTUATOR_CONTROLS values: the command in force unless refused (not finite) or
@@ -325,7 +337,7 @@ class PlantProcess:
                 "stop_reason": self.stop_reason, "ticks": n, "link": self.link.stats.as_dict(),
                 "wifi_sent": self.wifi.sent, "wifi_lost": self.wifi.lost, "realtime": self.realtime,
                 "simulated_s": n * self.dt, "max_touchdown_speed_m_s": float(self._stats[0]),
-                "rejected_values": self.rejected_values, "retries": self.retries, "injected_faults": self.injected,
+                "rejected_values": self.rejected_values, "retries": self.retries, "repeated_answers": self.repeated_answers, "injected_faults": self.injected,
                 "landed": bool(self.x[17] > 0.5), "loop_wall_s": getattr(self, "loop_wall_s", None),
                 "real_time_factor": (n * self.dt / self.loop_wall_s) if getattr(self, "loop_wall_s", None) else None}
         if self.realtime:

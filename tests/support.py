@@ -162,19 +162,24 @@ def loopback_barrier(tx: socket.socket, timeout_s: float = 10.0) -> None:
 
 
 class LossyRelay:
-    """A UDP relay between the stack and the plant that drops chosen datagrams each way.
+    """A UDP relay between the stack and the plant that drops or holds back chosen datagrams.
 
     The stack is given the relay's address for the plant (``fly_mavlink(via=relay.start)``);
     datagram ``n`` (counted from 0 per direction) is dropped when ``n`` is in ``drop_to_stack``
-    or ``drop_to_plant``. ``dropped`` counts what was dropped each way, ``dropped_datagrams``
-    holds the message ids of each dropped datagram (:func:`datagram_message_ids`).
+    or ``drop_to_plant``, and a datagram to the plant in ``hold_to_plant`` is held back until the
+    next one to the plant has gone through (an answer that comes late: after the plant's retry
+    and the stack's repeated answer). ``dropped`` counts what was dropped each way,
+    ``dropped_datagrams`` holds the message ids of each dropped datagram
+    (:func:`datagram_message_ids`), ``delayed`` those of each held-back one.
     """
 
-    def __init__(self, drop_to_stack=(), drop_to_plant=()):
+    def __init__(self, drop_to_stack=(), drop_to_plant=(), hold_to_plant=()):
         self.drop = {"stack": set(drop_to_stack), "plant": set(drop_to_plant)}
+        self.hold = set(hold_to_plant)
         self.count = {"stack": 0, "plant": 0}
         self.dropped = {"stack": 0, "plant": 0}
         self.dropped_datagrams = {"stack": [], "plant": []}
+        self.delayed = []
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", 0))
         self._running = True
@@ -188,7 +193,7 @@ class LossyRelay:
         return self.sock.getsockname()
 
     def _run(self) -> None:
-        stack = None
+        stack, held = None, []                 # held: datagrams to the plant, sent after the next one
         while self._running:
             if not select.select([self.sock], [], [], 0.1)[0]:
                 continue
@@ -202,8 +207,15 @@ class LossyRelay:
             if n in self.drop[to] or dest is None:
                 self.dropped[to] += 1
                 self.dropped_datagrams[to].append(datagram_message_ids(data))
-                continue
-            self.sock.sendto(data, dest)
+            elif to == "plant" and n in self.hold:
+                held.append(data)
+                self.delayed.append(datagram_message_ids(data))
+            else:
+                self.sock.sendto(data, dest)
+                if to == "plant":
+                    for late in held:
+                        self.sock.sendto(late, self.plant)
+                    held.clear()
 
     def close(self) -> None:
         self._running = False

@@ -20,7 +20,7 @@ pytestmark = pytest.mark.slow   # two-process SITL flights
 
 
 def test_lockstep_is_deterministic(tmp_path):
-    """Same scenario and seed (noisy IMU, lossy Wi-Fi): byte-identical stack tlogs."""
+    """Same scenario and seed (noisy IMU, lossy Wi-Fi): byte-identical tlogs of both processes."""
     sc = scenario_copy(tmp_path, "flight_fault55", 1.5)
     a = fly_mavlink(str(sc), tmp_path / "a", timeout_s=120)
     b = fly_mavlink(str(sc), tmp_path / "b", timeout_s=120)
@@ -32,9 +32,10 @@ def test_lockstep_is_deterministic(tmp_path):
     ph = load_flight_data(tmp_path / "a" / "plant_history.npz")
     np.testing.assert_allclose(ph["w_cmd"][0], ph["rotor_speed_rad_s"][0])
     assert np.all(np.abs(ph["rotor_speed_rad_s"][:8] / ph["rotor_speed_rad_s"][0] - 1.0) < 0.02)
-    ta = (tmp_path / "a" / "flightstack.tlog").read_bytes()
-    assert len(ta) > 100_000
-    assert ta == (tmp_path / "b" / "flightstack.tlog").read_bytes()
+    for log in ("flightstack.tlog", "sitl.tlog"):
+        ta = (tmp_path / "a" / log).read_bytes()
+        assert len(ta) > 100_000
+        assert ta == (tmp_path / "b" / log).read_bytes(), log
 
 
 def test_the_bridge_adds_nothing(tmp_path):
@@ -175,11 +176,13 @@ def test_a_process_gone_leaves_complete_logs(tmp_path, victim, sig):
 
 
 def test_lockstep_retries_leave_the_flight_and_its_log_unchanged(tmp_path):
-    """Datagrams lost each way on the plant link (a relay drops chosen ones): the plant re-sends
-    the sample after 20 ms, the stack answers a repeated sample again without a second tick; the
-    flight (plant history) and the stack's tlog are byte-identical to the flight without losses."""
+    """Datagrams lost each way on the plant link and an answer that comes late (a relay drops and
+    holds back chosen ones): the plant re-sends the sample after 20 ms, the stack answers a repeated
+    sample again without a second tick, the plant drops the second answer to a sample already
+    answered; the flight (plant history) and both tlogs are byte-identical to the flight without
+    losses."""
     sc = scenario_copy(tmp_path, "flight_nofault", 1.0)
-    relay = LossyRelay(drop_to_stack=(100, 300), drop_to_plant=(200, 400))
+    relay = LossyRelay(drop_to_stack=(100, 300), drop_to_plant=(200, 400), hold_to_plant=(250,))
     try:
         lossy = fly_mavlink(str(sc), tmp_path / "lossy", timeout_s=120, via=relay.start)
     finally:
@@ -194,12 +197,16 @@ def test_lockstep_retries_leave_the_flight_and_its_log_unchanged(tmp_path):
     # retry after an answer that was only slow (a loaded machine) counts like a lost answer
     retries, repeats = lossy["sitl"]["retries"], lossy["flightstack"]["duplicate_samples"]
     assert retries - repeats == lost_samples and repeats >= lost_answers, (retries, repeats)
+    # the stack's second answer to a sample it had answered in time is dropped by the plant
+    assert lossy["sitl"]["repeated_answers"] == repeats - lost_answers >= 1      # the late answer's repeat
+    assert relay.delayed == [[mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS]]
     assert clean["sitl"]["retries"] == 0 and clean["flightstack"]["duplicate_samples"] == 0
     a = load_flight_data(tmp_path / "lossy" / "plant_history.npz")
     b = load_flight_data(tmp_path / "clean" / "plant_history.npz")
     for key in a.signals:
         np.testing.assert_array_equal(a[key], b[key], err_msg=key)
-    assert (tmp_path / "lossy" / "flightstack.tlog").read_bytes() == (tmp_path / "clean" / "flightstack.tlog").read_bytes()
+    for log in ("flightstack.tlog", "sitl.tlog"):                 # both logs independent of the retries
+        assert (tmp_path / "lossy" / log).read_bytes() == (tmp_path / "clean" / log).read_bytes(), log
 
 
 @pytest.mark.realtime
