@@ -16,7 +16,8 @@ import time
 
 import numpy as np
 
-from flightstack.control.controller import MEAS_HEIGHT, MEAS_ROTOR_SPEEDS, MEAS_SIZE, OUTPUT_FIELDS, FlightController
+from flightstack.control.controller import OUTPUT_FIELDS, FlightController
+from flightstack.estimation.measurement import MEAS_HEIGHT, MEAS_ROTOR_SPEEDS, MEAS_SIZE
 from flightstack.control.setpoints import SETPOINT_SIZE
 from flightstack.estimation.ins import Ins, fill_measurement
 from flightstack.jit import bound_kernel
@@ -145,8 +146,7 @@ class FlightLoop:
         self.setpoint = sp
         if modes.arm_count != self._arm_count:       # a fresh controller for every flight from the ground
             self._arm_count = modes.arm_count
-            for a in controller.state:
-                a[:] = 0.0
+            controller.reset()
         if ins.initialised and modes.armed:
             if not self.engaged:
                 self._engage(meas, sp, w)

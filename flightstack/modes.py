@@ -35,9 +35,10 @@ import math
 
 import numpy as np
 
-from flightstack.control.controller import MEAS_EULER, MEAS_HEIGHT
+from flightstack.estimation.measurement import MEAS_HEIGHT, MEAS_YAW
 from flightstack.control.outer import position_tilt_command
-from flightstack.control.setpoints import SETPOINT_SIZE, setpoints_on_grid
+from flightstack.control.setpoints import (SETPOINT_SIZE, SP_EULER, SP_HEIGHT, SP_HEIGHT_RATE, SP_YAW,
+                                             setpoints_on_grid)
 
 __all__ = ["MISSION", "FAILSAFE", "LANDED", "ATTITUDE", "POSITION", "OFFBOARD", "LAND", "MODE_NAMES",
            "SELECTABLE", "Modes", "FORCE_DISARM"]
@@ -47,7 +48,6 @@ MODE_NAMES = {MISSION: "MISSION", FAILSAFE: "FAILSAFE", LANDED: "LANDED", ATTITU
               POSITION: "POSITION", OFFBOARD: "OFFBOARD", LAND: "LAND"}
 SELECTABLE = (MISSION, ATTITUDE, POSITION, OFFBOARD, LAND)     # by a ground station
 FORCE_DISARM = 21196
-_PSI = MEAS_EULER.start + 2              # heading psi in the measurement vector
 
 
 class Modes:
@@ -101,16 +101,16 @@ class Modes:
         self.offboard_lost_t = None        # a pending "hold, then land" ends with any mode change
         if mode in (POSITION, LAND, OFFBOARD):
             self.hold_p = np.array(p, dtype=float)
-            self.hold_psi = float(meas[_PSI])
+            self.hold_psi = float(meas[MEAS_YAW])
         if mode in (ATTITUDE, OFFBOARD):           # an attitude setpoint holds the height of now
             self.hold_h = float(meas[MEAS_HEIGHT])
         if mode == ATTITUDE:
-            self.att_c[:] = (0.0, 0.0, float(meas[_PSI]))
+            self.att_c[:] = (0.0, 0.0, float(meas[MEAS_YAW]))
             self.climb_rate = 0.0
         if mode in (LAND, FAILSAFE):
             self.descent_t0, self.descent_h0 = self.t, float(meas[MEAS_HEIGHT])
             self.landed_timer = 0.0
-            self.hold_psi = float(meas[_PSI])
+            self.hold_psi = float(meas[MEAS_YAW])
         if mode == MISSION:
             self.mission_t0 = self.t
         if mode == LANDED:
@@ -149,7 +149,7 @@ class Modes:
         self._event("armed", 5)
         self._enter(POSITION, meas, p, "armed")
         self.hold_p = np.array(p, dtype=float)
-        self.hold_psi = float(meas[_PSI])
+        self.hold_psi = float(meas[MEAS_YAW])
         return True, ""
 
     def set_mode(self, mode: int, meas, p) -> tuple[bool, str]:
@@ -215,7 +215,7 @@ class Modes:
         fs, pc = self.cfg["failsafe"], self.cfg["position_control"]
         if not self.armed or self.hold_p is None:    # disarmed: the holds follow the vehicle
             self.hold_p = np.array(p, dtype=float)
-            self.hold_psi = float(meas[_PSI])
+            self.hold_psi = float(meas[MEAS_YAW])
             self.hold_h = float(meas[MEAS_HEIGHT])
         flying_modes = (MISSION, ATTITUDE, POSITION, OFFBOARD, LAND)
         if self.armed and self.mode in flying_modes and mocap_age_s > fs["mocap_timeout_s"] \
@@ -262,14 +262,14 @@ class Modes:
             rate = self.cfg["failsafe"]["descent_rate_m_s"] if mode == FAILSAFE else pc["land_descent_m_s"]
             # keep descending past the (estimated) ground until LANDED: a command that stops at
             # h = 0 can hold the vehicle up on a drifting height estimate
-            sp[6] = self.descent_h0 - rate * (t_s - self.descent_t0)
-            sp[7] = -rate
-            sp[2] = self.hold_psi
+            sp[SP_HEIGHT] = self.descent_h0 - rate * (t_s - self.descent_t0)
+            sp[SP_HEIGHT_RATE] = -rate
+            sp[SP_YAW] = self.hold_psi
             if mode == LAND and self.hold_p is not None:
                 self._tilt(sp, p, v, self.hold_p, np.zeros(3), meas)
             return sp
         if mode == LANDED:
-            sp[2] = float(meas[_PSI])
+            sp[SP_YAW] = float(meas[MEAS_YAW])
             return sp
         if mode == OFFBOARD and self.offboard is not None and self.offboard[0] == "attitude":
             _, euler_c, climb = self.offboard
@@ -283,12 +283,12 @@ class Modes:
                 self.hold_psi = psi_c
         else:
             p_c, v_c = self.hold_p, np.zeros(3)
-        sp[2] = self.hold_psi
-        sp[6] = -p_c[2]
-        sp[7] = -v_c[2]
+        sp[SP_YAW] = self.hold_psi
+        sp[SP_HEIGHT] = -p_c[2]
+        sp[SP_HEIGHT_RATE] = -v_c[2]
         if self.climb_to is not None:                  # take-off: climb at max_climb to the target
             h = min(self.climb_to, self.descent_h0 + pc["max_climb_m_s"] * (t_s - self.descent_t0))
-            sp[6], sp[7] = h, (pc["max_climb_m_s"] if h < self.climb_to else 0.0)
+            sp[SP_HEIGHT], sp[SP_HEIGHT_RATE] = h, (pc["max_climb_m_s"] if h < self.climb_to else 0.0)
             if h >= self.climb_to:
                 self.climb_to = None
         self._tilt(sp, p, v, p_c, v_c, meas)
@@ -296,15 +296,15 @@ class Modes:
 
     def _tilt(self, sp, p, v, p_c, v_c, meas) -> None:
         pc = self.cfg["position_control"]
-        sp[0], sp[1] = position_tilt_command(np.asarray(p, dtype=float), np.asarray(v, dtype=float), p_c, v_c,
-                                             np.zeros(3), float(meas[_PSI]), pc["k_p_xy"], pc["k_d_xy"],
+        sp[SP_EULER.start], sp[SP_EULER.start + 1] = position_tilt_command(np.asarray(p, dtype=float), np.asarray(v, dtype=float), p_c, v_c,
+                                             np.zeros(3), float(meas[MEAS_YAW]), pc["k_p_xy"], pc["k_d_xy"],
                                              pc["max_speed_m_s"], math.radians(pc["max_tilt_deg"]), self.g)
 
     def _attitude_sp(self, sp, euler_c, climb, meas) -> np.ndarray:
         if self.hold_h is None:
             self.hold_h = float(meas[MEAS_HEIGHT])
         self.hold_h += climb * self.dt
-        sp[0:3] = euler_c
-        sp[6] = self.hold_h
-        sp[7] = climb
+        sp[SP_EULER] = euler_c
+        sp[SP_HEIGHT] = self.hold_h
+        sp[SP_HEIGHT_RATE] = climb
         return sp

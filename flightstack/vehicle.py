@@ -13,7 +13,9 @@ import math
 
 import numpy as np
 
-from flightstack.control.controller import MEAS_EULER, MEAS_RATES, MEAS_ROTOR_SPEEDS, OUTPUT_FIELDS
+from flightstack.control.setpoints import SP_EULER
+from flightstack.control.controller import OUTPUT_FIELDS
+from flightstack.estimation.measurement import MEAS_EULER, MEAS_RATES, MEAS_ROTOR_SPEEDS
 from flightstack.mavlink.messages import statustext_messages
 from flightstack.mavlink.udp import mavlink
 from flightstack.modes import FAILSAFE
@@ -131,7 +133,7 @@ class VehicleView:
     @property
     def attitude_command_rad(self) -> np.ndarray:
         """The tick's attitude setpoint phi_c, theta_c, psi_c, rad."""
-        return self._loop.setpoint[0:3]
+        return self._loop.setpoint[SP_EULER]
 
     @property
     def rate_command_rad_s(self) -> np.ndarray:

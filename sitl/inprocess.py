@@ -15,7 +15,8 @@ from numba import njit
 from flightstack.control.model import build_controller_params
 from flightstack.control.setpoints import setpoints_on_grid
 from flightstack.config import load_controller
-from flightstack.control.controller import MEAS_SIZE, OUTPUT_FIELDS, OUTPUT_SIZE, FlightController, control_step, new_state
+from flightstack.control.controller import OUTPUT_FIELDS, OUTPUT_SIZE, FlightController, control_step, new_state
+from flightstack.estimation.measurement import MEAS_SIZE
 from tools.flight_settings import scenario_fault_window
 from tools.flightdata import FlightData
 

@@ -19,7 +19,7 @@ import pytest
 import yaml
 from inprocess import InProcessVehicle, acks, of_type, pack, read_until_barrier, texts, udp_socket
 
-from flightstack.control.controller import MEAS_HEIGHT
+from flightstack.estimation.measurement import MEAS_HEIGHT
 from flightstack.mavlink.udp import mavlink as C
 from flightstack.params import params_dir
 

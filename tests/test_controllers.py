@@ -25,9 +25,8 @@ from flightstack.control.setpoints import SETPOINT_SIZE, setpoints_on_grid, sigm
 from flightstack.control.smc import sliding_variable
 from flightstack.control.smdo import smdo_integrate, smdo_switching
 from flightstack.estimation.washout import butterworth2_coefficients, filter_reset, filter_step
-from flightstack.control.controller import (MEAS_EULER, MEAS_HEIGHT, MEAS_HEIGHT_RATE, MEAS_OMEGA_DOT, MEAS_RATES,
-                               MEAS_ROTOR_SPEEDS, MEAS_SIZE, MEAS_THRUST_PER_MASS, OUTPUT_FIELDS,
-                               OUTPUT_SIZE, control_step, new_state)
+from flightstack.control.controller import OUTPUT_FIELDS, OUTPUT_SIZE, control_step, new_state
+from flightstack.estimation.measurement import MEAS_EULER, MEAS_HEIGHT, MEAS_HEIGHT_RATE, MEAS_OMEGA_DOT, MEAS_RATES, MEAS_ROTOR_SPEEDS, MEAS_SIZE, MEAS_THRUST_PER_MASS
 from sitl.inprocess import load_controller
 
 CONTROL_RATE_HZ = 500.0          # paper Sec. 4 (and params/scenarios/*.yaml)

@@ -11,12 +11,9 @@ in-process simulation, the MAVLink flight stack, batch runs).
 
 Layouts (float64 vectors)
 -------------------------
-Measurement (``MEAS_*``): body rates p, q, r (rad/s); Euler angles phi, theta, psi (rad);
-height h (m, up); height rate (m/s); specific thrust T/m = -(specific force z), m/s^2; rotor
-speeds w_1..w_4 (rad/s); ideal angular acceleration (rad/s^2, read only when
-``estimation.angular_acceleration = ideal``).
+Measurement: ``flightstack.estimation.measurement`` (``MEAS_*``).
 
-Setpoint: see ``flightstack.control.setpoints``.
+Setpoint: ``flightstack.control.setpoints`` (``SP_*``).
 
 Output: the named slices of :data:`OUTPUT_FIELDS`.
 """
@@ -31,24 +28,17 @@ from flightstack.control.allocation import allocate
 from flightstack.control.inner import command_derivative, input_command, psi_bar, virtual_input
 from flightstack.control.model import LAW_INDI, LAW_NDI_SMC, ControllerParams
 from flightstack.control.outer import attitude_rate_command, height_thrust_command
-from flightstack.control.setpoints import SETPOINT_SIZE
+from flightstack.control.setpoints import (SETPOINT_SIZE, SP_EULER, SP_EULER_RATE, SP_HEIGHT, SP_HEIGHT_ACCEL,
+                                             SP_HEIGHT_RATE)
 from flightstack.control.smc import sliding_variable, tracking_error
 from flightstack.control.smdo import smdo_integrate, smdo_switching
 from flightstack.estimation.angular_acceleration import indi_references
+from flightstack.estimation.measurement import (MEAS_EULER, MEAS_HEIGHT, MEAS_HEIGHT_RATE, MEAS_OMEGA_DOT, MEAS_RATES,
+                                                MEAS_ROTOR_SPEEDS, MEAS_SIZE, MEAS_THRUST_PER_MASS)
 from flightstack.jit import bound_kernel
 
-__all__ = ["MEAS_RATES", "MEAS_EULER", "MEAS_HEIGHT", "MEAS_HEIGHT_RATE", "MEAS_THRUST_PER_MASS",
-           "MEAS_ROTOR_SPEEDS", "MEAS_OMEGA_DOT", "MEAS_SIZE", "OUTPUT_FIELDS", "OUTPUT_SIZE",
+__all__ = ["OUTPUT_FIELDS", "OUTPUT_SIZE",
            "ControllerState", "new_state", "control_step", "FlightController"]
-
-MEAS_RATES = slice(0, 3)
-MEAS_EULER = slice(3, 6)
-MEAS_HEIGHT = 6
-MEAS_HEIGHT_RATE = 7
-MEAS_THRUST_PER_MASS = 8
-MEAS_ROTOR_SPEEDS = slice(9, 13)
-MEAS_OMEGA_DOT = slice(13, 16)
-MEAS_SIZE = 16
 
 #: name -> (slice of the output vector, unit, description)
 OUTPUT_FIELDS = {
@@ -103,20 +93,21 @@ def control_step(meas, sp, P, S, out):
     """
     dt = P.dt
     first = S.ticks[0] == 0.0
-    rates = meas[0:3]
-    euler = meas[3:6]
-    t_m = meas[8]
+    rates = meas[MEAS_RATES]
+    euler = meas[MEAS_EULER]
+    t_m = meas[MEAS_THRUST_PER_MASS]
     smc = P.law != LAW_INDI
 
     # estimation: the measured state the INDI increment starts from
     omega_dot0 = np.empty(3)
     u0 = np.empty(4)
-    tm0 = indi_references(rates, t_m, meas[9:13], meas[13:16], P.washout, P.filter_coef, S.filt,
+    tm0 = indi_references(rates, t_m, meas[MEAS_ROTOR_SPEEDS], meas[MEAS_OMEGA_DOT], P.washout, P.filter_coef, S.filt,
                           S.filt_rate_prev, first, dt, omega_dot0, u0)
     # outer loops: attitude -> body-rate command, height -> specific-thrust command
     omega_c = np.empty(3)
-    attitude_rate_command(euler, sp[0:3], sp[3:6], P.k_att, omega_c)
-    tc_m = height_thrust_command(meas[6], meas[7], sp[6], sp[7], sp[8], euler, P.k_height[0],
+    attitude_rate_command(euler, sp[SP_EULER], sp[SP_EULER_RATE], P.k_att, omega_c)
+    tc_m = height_thrust_command(meas[MEAS_HEIGHT], meas[MEAS_HEIGHT_RATE], sp[SP_HEIGHT], sp[SP_HEIGHT_RATE],
+                                 sp[SP_HEIGHT_ACCEL], euler, P.k_height[0],
                                  P.k_height[1], P.gravity, P.min_tilt_cos)
     # inner law: SMC on the tracking error, the SMDO's estimate, the NDI or INDI core
     e = np.empty(4)
@@ -182,6 +173,11 @@ class FlightController:
         """
         self._step(measurement, setpoint, self.params, self.state, self.output)
         return self.output[31:35]
+
+    def reset(self) -> None:
+        """Back to the state before the first tick (a new flight from the ground)."""
+        for a in self.state:
+            a[:] = 0.0
 
     def engage(self, measurement: np.ndarray, setpoint: np.ndarray, u_target: np.ndarray) -> None:
         """Bumpless engagement in flight: preset the SMDO's ``nu_eq`` so that the first command

@@ -12,10 +12,17 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["AXES", "SETPOINT_SIZE", "sigmoid_doublet", "setpoints_on_grid"]
+__all__ = ["AXES", "SP_EULER", "SP_EULER_RATE", "SP_YAW", "SP_HEIGHT", "SP_HEIGHT_RATE", "SP_HEIGHT_ACCEL",
+           "SETPOINT_SIZE", "sigmoid_doublet", "setpoints_on_grid"]
 
-AXES = {"roll": 0, "pitch": 1, "yaw": 2}
-# setpoint vector layout: euler_c (3, rad), euler_rate_c (3, rad/s), h_c, h_c_dot, h_c_ddot (m, m/s, m/s^2)
+AXES = {"roll": 0, "pitch": 1, "yaw": 2}       #: a doublet's axis -> its place in SP_EULER
+# the setpoint vector (float64): attitude and height commands and their derivatives
+SP_EULER = slice(0, 3)          #: phi_c, theta_c, psi_c, rad (ZYX)
+SP_EULER_RATE = slice(3, 6)     #: their time derivatives, rad/s
+SP_YAW = 2                      #: psi_c
+SP_HEIGHT = 6                   #: h_c, m (up)
+SP_HEIGHT_RATE = 7              #: h_c dot, m/s
+SP_HEIGHT_ACCEL = 8             #: h_c ddot, m/s^2
 SETPOINT_SIZE = 9
 
 
@@ -45,16 +52,16 @@ def setpoints_on_grid(t_s: np.ndarray, commands: dict) -> np.ndarray:
         ax = AXES[d["axis"]]
         v, dv = sigmoid_doublet(t, np.deg2rad(d["amplitude_deg"]), d["start_s"], d["half_period_s"],
                                 d["transition_s"])
-        out[:, ax] += v
-        out[:, 3 + ax] += dv
+        out[:, SP_EULER.start + ax] += v
+        out[:, SP_EULER_RATE.start + ax] += dv
     h, rise = commands["height_m"], commands.get("height_rise_s", 0.0)
     if rise > 0.0:
         tau = np.clip(t / rise, 0.0, 1.0)
         inside = (t >= 0.0) & (t < rise)
         w = np.pi / rise
-        out[:, 6] = 0.5 * h * (1.0 - np.cos(np.pi * tau))
-        out[:, 7] = np.where(inside, 0.5 * h * w * np.sin(np.pi * tau), 0.0)
-        out[:, 8] = np.where(inside, 0.5 * h * w * w * np.cos(np.pi * tau), 0.0)
+        out[:, SP_HEIGHT] = 0.5 * h * (1.0 - np.cos(np.pi * tau))
+        out[:, SP_HEIGHT_RATE] = np.where(inside, 0.5 * h * w * np.sin(np.pi * tau), 0.0)
+        out[:, SP_HEIGHT_ACCEL] = np.where(inside, 0.5 * h * w * w * np.cos(np.pi * tau), 0.0)
     else:
-        out[:, 6] = h
+        out[:, SP_HEIGHT] = h
     return out

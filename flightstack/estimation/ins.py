@@ -23,6 +23,8 @@ import math
 import numpy as np
 from numba import njit
 
+from flightstack.estimation.measurement import (MEAS_EULER, MEAS_HEIGHT, MEAS_HEIGHT_RATE, MEAS_RATES,
+                                                MEAS_ROTOR_SPEEDS, MEAS_THRUST_PER_MASS)
 from flightstack.frames import quat_multiply, quat_to_euler, rotation_vector_to_quat
 from flightstack.jit import bound_kernel
 
@@ -192,12 +194,11 @@ def fill_measurement(q, p, v, gyro, gyro_bias, accel, rotor_speeds, meas):
     Rates: bias-corrected gyro; Euler angles (ZYX) of ``q``; height and height rate from NED
     position and velocity; T/m from the accelerometer (-f_z); the rotor speeds given.
     """
-    meas[0] = gyro[0] - gyro_bias[0]
-    meas[1] = gyro[1] - gyro_bias[1]
-    meas[2] = gyro[2] - gyro_bias[2]
-    quat_to_euler(q, meas[3:6])
-    meas[6] = -p[2]
-    meas[7] = -v[2]
-    meas[8] = -accel[2]
+    for i in range(3):
+        meas[MEAS_RATES.start + i] = gyro[i] - gyro_bias[i]
+    quat_to_euler(q, meas[MEAS_EULER])
+    meas[MEAS_HEIGHT] = -p[2]
+    meas[MEAS_HEIGHT_RATE] = -v[2]
+    meas[MEAS_THRUST_PER_MASS] = -accel[2]
     for i in range(4):
-        meas[9 + i] = rotor_speeds[i]
+        meas[MEAS_ROTOR_SPEEDS.start + i] = rotor_speeds[i]

@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from flightstack.control.controller import MEAS_EULER, MEAS_HEIGHT, MEAS_HEIGHT_RATE, OUTPUT_FIELDS
+from flightstack.control.setpoints import SP_EULER, SP_HEIGHT
+from flightstack.control.controller import OUTPUT_FIELDS
+from flightstack.estimation.measurement import MEAS_EULER, MEAS_HEIGHT, MEAS_HEIGHT_RATE
 from flightstack.mavlink import wire
 from flightstack.mavlink.udp import mavlink
 
@@ -93,8 +95,8 @@ class FcsRecord:
         (MEAS_*), ``w_cmd`` (4,) rad/s as sent, ``mocap_age_s`` (inf: none yet)."""
         d = self.data
         d[_COPY_TO] = output[_COPY_FROM]
-        d[self._euler_c] = setpoint[0:3]
-        d[self._height_c] = setpoint[6]
+        d[self._euler_c] = setpoint[SP_EULER]
+        d[self._height_c] = setpoint[SP_HEIGHT]
         d[self._mode] = mode
         d[self._euler] = meas[MEAS_EULER]
         d[self._height] = meas[MEAS_HEIGHT]
