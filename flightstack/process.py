@@ -31,12 +31,12 @@ from flightstack.control.setpoints import setpoints_on_grid
 from flightstack.frames import RPM_TO_RAD_S
 from flightstack.estimation.ins import Ins, fill_measurement
 from flightstack.jit import bound_kernel
-from flightstack.mavlink.codec import Signing, load_signing_key
+from flightstack.mavlink.signing import Signing, load_signing_key
 from flightstack.mavlink.tlog import TlogWriter
 from flightstack.mavlink.udp import MavUdp, mavlink
 from flightstack.runtime import LOG_EPOCH_UNIX_S, loop_process, parse_address, start_or_report, write_text_atomic
 from flightstack.gcs.parameters import ParameterTable
-from flightstack.mavlink import wire
+from flightstack.mavlink.protocol import layout
 from flightstack.mavlink.wire import encode_into
 from flightstack.mavlink.fcs import DEBUG_LAYOUT, DEBUG_NAME
 from flightstack.mavlink.messages import (END_OF_FLIGHT, controls_from_speeds,
@@ -49,12 +49,12 @@ from flightstack.control.controller import MEAS_SIZE, OUTPUT_FIELDS, FlightContr
 
 __all__ = ["FlightStack", "main"]
 
-_ACTUATORS = wire.layout(mavlink.MAVLink_hil_actuator_controls_message)
+_ACTUATORS = layout(mavlink.MAVLink_hil_actuator_controls_message)
 _ACTUATORS_TABLE, _ACTUATORS_SIZE, _ACTUATORS_ID, _ACTUATORS_EXTRA = (_ACTUATORS.table, _ACTUATORS.size,
                                                                       _ACTUATORS.msg_id, _ACTUATORS.crc_extra)
-_DEBUG = wire.layout(mavlink.MAVLink_debug_float_array_message)
-_ESC_RPM = wire.layout(mavlink.MAVLink_esc_telemetry_1_to_4_message).index["rpm"]
-_SENSOR = wire.layout(mavlink.MAVLink_hil_sensor_message)
+_DEBUG = layout(mavlink.MAVLink_debug_float_array_message)
+_ESC_RPM = layout(mavlink.MAVLink_esc_telemetry_1_to_4_message).index["rpm"]
+_SENSOR = layout(mavlink.MAVLink_hil_sensor_message)
 MAV_MODE_FLAG_SAFETY_ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 MAX_CATCH_UP = 8                  # real time: waiting IMU samples flown one tick each, at most this many (16 ms)
 

@@ -27,11 +27,11 @@ from numba import njit
 
 from flightstack.config import load_scenario, load_sensors
 from flightstack.jit import bound_kernel
-from flightstack.mavlink.codec import Signing, load_signing_key
+from flightstack.mavlink.signing import Signing, load_signing_key
 from flightstack.mavlink.tlog import TlogWriter
 from flightstack.mavlink.udp import MavUdp, mavlink
 from flightstack.runtime import LOG_EPOCH_UNIX_S, loop_process, parse_address, start_or_report, write_text_atomic
-from flightstack.mavlink import wire
+from flightstack.mavlink.protocol import layout
 from flightstack.mavlink.wire import encode_into
 from flightstack.mavlink.messages import (END_OF_FLIGHT, att_pos_mocap_values, hil_sensor_values, hil_state_values,
                                           speeds_from_controls)
@@ -51,16 +51,16 @@ from sitl.wind import wind_on_grid
 
 __all__ = ["PlantProcess", "main"]
 
-_TRUTH = wire.layout(mavlink.MAVLink_hil_state_quaternion_message)
-_SENSOR = wire.layout(mavlink.MAVLink_hil_sensor_message)
-_CONTROLS_LAYOUT = wire.layout(mavlink.MAVLink_hil_actuator_controls_message)
+_TRUTH = layout(mavlink.MAVLink_hil_state_quaternion_message)
+_SENSOR = layout(mavlink.MAVLink_hil_sensor_message)
+_CONTROLS_LAYOUT = layout(mavlink.MAVLink_hil_actuator_controls_message)
 _CONTROLS = _CONTROLS_LAYOUT.index
 _ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 _TRUTH_TABLE, _TRUTH_SIZE, _TRUTH_ID, _TRUTH_EXTRA = _TRUTH.table, _TRUTH.size, _TRUTH.msg_id, _TRUTH.crc_extra
 _SENSOR_TABLE, _SENSOR_SIZE, _SENSOR_ID, _SENSOR_EXTRA = _SENSOR.table, _SENSOR.size, _SENSOR.msg_id, _SENSOR.crc_extra
 _C0, _C_MODE, _C_TIME = _CONTROLS["controls"].start, _CONTROLS["mode"].start, _CONTROLS["time_usec"].start
-_MOCAP = wire.layout(mavlink.MAVLink_att_pos_mocap_message)
-_ESC = wire.layout(mavlink.MAVLink_esc_telemetry_1_to_4_message)
+_MOCAP = layout(mavlink.MAVLink_att_pos_mocap_message)
+_ESC = layout(mavlink.MAVLink_esc_telemetry_1_to_4_message)
 
 
 @njit(cache=True)

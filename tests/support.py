@@ -14,7 +14,7 @@ import numpy as np
 import yaml
 
 from flightstack.config import load_scenario, load_sensors
-from flightstack.mavlink import wire
+from flightstack.mavlink.protocol import layout
 from flightstack.mavlink.udp import mavlink
 from flightstack.params import dump_yaml
 
@@ -73,7 +73,7 @@ def random_wire_values(cls, rng: random.Random, full_range: bool = False) -> lis
     integral and exact in float64, or over their type's whole range with ``full_range``; floats
     float32; about a third zeros, for the trailing-zero truncation of MAVLink 2)."""
     vals = []
-    for _, code in wire.layout(cls).table:
+    for _, code in layout(cls).table:
         if code == 8:
             vals.append(float(np.float32(rng.uniform(-100, 100))) if rng.random() > 0.3 else 0.0)
         elif code == 9:

@@ -5,7 +5,8 @@ import random
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from flightstack.mavlink.codec import Codec, CodecError, RawPacket, Signing, load_signing_key
+from flightstack.mavlink.codec import Codec, CodecError, RawPacket
+from flightstack.mavlink.signing import Signing, load_signing_key
 from support import random_message
 
 ALL_TYPES = sorted(mavlink.mavlink_map.values(), key=lambda c: c.id)

@@ -10,12 +10,12 @@ import pytest
 from inprocess import TIMEOUT_S, InProcessVehicle, of_type, pack, udp_socket
 from support import loopback_barrier
 
-from flightstack.mavlink import wire
+from flightstack.mavlink.protocol import layout
 from flightstack.mavlink.udp import MavUdp, mavlink as C
 from flightstack.mavlink.messages import statustext_messages
 
-SENSOR = wire.layout(C.MAVLink_hil_sensor_message)
-CONTROLS = wire.layout(C.MAVLink_hil_actuator_controls_message)
+SENSOR = layout(C.MAVLink_hil_sensor_message)
+CONTROLS = layout(C.MAVLink_hil_actuator_controls_message)
 ARMED = C.MAV_MODE_FLAG_SAFETY_ARMED
 TEXT_LEN = 50                             # STATUSTEXT.text: char[50]
 

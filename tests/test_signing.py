@@ -11,7 +11,8 @@ import hashlib
 import pytest
 from inprocess import TIMEOUT_S, pack, udp_socket
 
-from flightstack.mavlink.codec import Codec, CodecError, Signing, load_signing_key
+from flightstack.mavlink.codec import Codec, CodecError
+from flightstack.mavlink.signing import Signing, load_signing_key
 from flightstack.mavlink.udp import MavUdp, mavlink as C
 
 KEY = bytes(range(32))

@@ -13,7 +13,9 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from flightstack.process import rotor_command
 from flightstack.mavlink import wire
-from flightstack.mavlink.codec import Codec, Fields, Signing, _kernels
+from flightstack.mavlink.codec import Codec, Fields
+from flightstack.mavlink.protocol import CRC_EXTRA, HEADER_LEN, layout
+from flightstack.mavlink.signing import Signing
 from flightstack.mavlink.tlog import TlogWriter
 from flightstack.mavlink.udp import MavUdp
 from support import loopback_barrier, random_wire_values, struct_args, tlog_records
@@ -26,7 +28,7 @@ ALL_TYPES = sorted(mavlink.mavlink_map.values(), key=lambda c: c.id)
 @pytest.mark.parametrize("cls", ALL_TYPES, ids=lambda c: c.msgname)
 def test_framed_from_values_like_pymavlink_and_back(cls):
     rng = random.Random(cls.id)
-    lay = wire.layout(cls)
+    lay = layout(cls)
     assert lay.size == cls.unpacker.size and lay.n_values == sum(
         int(c or 1) for c, _ in re.findall(r"(\d*)([a-zA-Z])", cls.unpacker.format))
     ref, hot = Codec(7, 3), Codec(7, 3)
@@ -38,23 +40,38 @@ def test_framed_from_values_like_pymavlink_and_back(cls):
         buf = np.frombuffer(pkt, dtype=np.uint8)
         records = np.zeros((4, len(wire.RECORD_FIELDS)), dtype=np.int64)
         values, counts = np.zeros(300), np.zeros(len(kinds), dtype=np.int64)
-        k, end, used, plain, full = _kernels()["scan"](buf, 0, len(pkt), wire.crc_extra_table(), kinds, tables, 7,
+        k, end, used, plain, full = wire.kernels()["scan"](buf, 0, len(pkt), CRC_EXTRA, kinds, tables, 7,
                                                        True, records, values, counts)
         assert (k, end, used, plain, full) == (1, len(pkt), lay.n_values, True, False)
         assert records[0, 2] == cls.id and records[0, 3] == wire.PACKET_HOT and counts[cls.id] == 1
         assert values[:lay.n_values].tolist() == [float(v) for v in vals]
 
 
+@pytest.mark.parametrize("cls", ALL_TYPES, ids=lambda c: c.msgname)
+def test_the_tlog_dtype_reads_what_the_wire_table_packs(cls):
+    rng = random.Random(cls.id)
+    lay = layout(cls)
+    vals = random_wire_values(cls, rng)
+    pkt = Codec(7, 3).encode_array(lay, np.array(vals, dtype=float))
+    payload = pkt[HEADER_LEN:HEADER_LEN + pkt[1]].ljust(lay.size, b"\0")      # MAVLink 2 truncation undone
+    record = np.frombuffer(payload, dtype=lay.dtype)[0]
+    for name, sl in lay.index.items():
+        if lay.dtype[name].kind == "S":                                     # char[n]: trailing zeros cut
+            assert record[name] == bytes(int(v) for v in vals[sl]).rstrip(b"\0")
+        else:
+            assert np.ravel(record[name]).astype(float).tolist() == [float(v) for v in vals[sl]]
+
+
 def _scan(data: bytes, kinds, tables, accept=-1, plain_ok=True):
     buf = np.frombuffer(data, dtype=np.uint8)
     records = np.zeros((16, len(wire.RECORD_FIELDS)), dtype=np.int64)
     values, counts = np.zeros(512), np.zeros(len(kinds), dtype=np.int64)
-    k, end, used, plain, full = _kernels()["scan"](buf, 0, len(data), wire.crc_extra_table(), kinds, tables,
+    k, end, used, plain, full = wire.kernels()["scan"](buf, 0, len(data), CRC_EXTRA, kinds, tables,
                                                    accept, plain_ok, records, values, counts)
     return k, end, plain, records[:k, 3].tolist(), counts
 
 
-SENSOR = wire.layout(mavlink.MAVLink_hil_sensor_message)
+SENSOR = layout(mavlink.MAVLink_hil_sensor_message)
 TRUTH = mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION
 
 
@@ -187,7 +204,7 @@ def test_message_values_and_their_inverses():
     v[5] = math.nan
     assert imu_from_hil_sensor(v, -1, got) == IMU_REFUSED
     q, p = np.array([0.6, 0.0, 0.8, 0.0]), np.array([1.0, -2.0, -0.5])
-    m = np.zeros(wire.layout(mavlink.MAVLink_att_pos_mocap_message).n_values)
+    m = np.zeros(layout(mavlink.MAVLink_att_pos_mocap_message).n_values)
     att_pos_mocap_values(7, q, p, m)
     q2, p2 = np.zeros(4), np.zeros(3)
     assert pose_from_att_pos_mocap(m, q2, p2) and q2.tolist() == q.tolist() and p2.tolist() == p.tolist()

@@ -33,7 +33,7 @@ import numpy as np
 
 from flightstack.frames import euler_to_quat, quat_to_euler
 from flightstack.modes import FORCE_DISARM
-from flightstack.mavlink.codec import Signing
+from flightstack.mavlink.signing import Signing
 from flightstack.mavlink.udp import MavUdp, mavlink
 from flightstack.mavlink.fcs import DEBUG_NAME
 from flightstack.mavlink.messages import esc_rpm

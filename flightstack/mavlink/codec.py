@@ -3,39 +3,26 @@
 pymavlink defines every message (field order, wire types, ``CRC_EXTRA``); this module only
 re-uses those definitions with a codec that does per packet what pymavlink's ``pack`` and
 ``decode`` do, minus their per-call set-up: a precomputed plan per message type, the header as
-one ``struct`` call and the CRC-16/MCRF4XX by fastcrc (C). Packing and decoding are byte-for-byte
-those of pymavlink (tested), about 3-5 times faster, which is what lets the 512 Hz lockstep loop
-run well above real time.
+one ``struct`` call and the Python-level CRC of :mod:`flightstack.mavlink.protocol`. Packing and
+decoding are byte-for-byte those of pymavlink (tested), about 3-5 times faster, which is what
+lets the 512 Hz lockstep loop run well above real time. The hot lane (:meth:`Codec.encode_array`)
+packs with the compiled kernels of :mod:`flightstack.mavlink.wire`.
 
-MAVLink 2 signing (``../shared/reference/mavlink.md``): with a :class:`Signing` key every sent
-packet carries the 13-byte signature block (link id, 48-bit timestamp in 10 us units since
-2015-01-01, first 6 bytes of SHA-256(key + packet)); received packets must carry a valid one,
-and a timestamp not newer than the last one of the same stream (link id, system, component) is
-a replay and refused. The signature is checked before the stream's timestamp is updated, so a
-forged packet cannot advance it.
+With a :class:`~flightstack.mavlink.signing.Signing` state every sent packet is signed and every
+received one must carry a valid, new signature (:mod:`flightstack.mavlink.signing`).
 """
 from __future__ import annotations
 
-import hashlib
-import os
 import struct
-import time
 
 import numpy as np
-from fastcrc import crc16
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
-
-__all__ = ["CodecError", "Signing", "Codec", "RawPacket", "Fields", "load_signing_key"]
 
 from flightstack.mavlink import wire
+from flightstack.mavlink.protocol import (CRC, CRC_LEN, HEADER, HEADER_LEN, IFLAG_SIGNED, MAGIC_V2, MAX_PACKET_LEN,
+                                          SIGNATURE_LEN, crc_bytes, mavlink)
+from flightstack.mavlink.signing import Signing
 
-_HEADER = struct.Struct("<BBBBBBBHB")
-HEADER_LEN = wire.HEADER_LEN
-_CRC = struct.Struct("<H")
-_MCRF4XX = crc16.mcrf4xx
-_SIGN_EPOCH_UNIX_S = 1420070400          # 2015-01-01 00:00:00 UTC
-SIGNATURE_LEN = mavlink.MAVLINK_SIGNATURE_BLOCK_LEN
-IFLAG_SIGNED = mavlink.MAVLINK_IFLAG_SIGNED
+__all__ = ["CodecError", "Codec", "RawPacket", "Fields"]
 
 
 class CodecError(Exception):
@@ -45,73 +32,6 @@ class CodecError(Exception):
     def __init__(self, reason: str, detail: str = ""):
         super().__init__(f"{reason}: {detail}" if detail else reason)
         self.reason = reason
-
-
-def load_signing_key(path) -> bytes:
-    """The 32-byte secret key in ``path``: 64 hexadecimal characters (the usual key file), or any
-    other text, hashed with SHA-256 as MAVProxy's ``signing setup PASSPHRASE`` does.
-
-    Raises ValueError naming the file if it cannot be read or is empty. The key is never printed.
-    """
-    try:
-        text = open(os.fspath(path), "rb").read().strip()
-    except OSError as exc:
-        raise ValueError(f"signing key file {path}: {exc.strerror}") from None
-    if not text:
-        raise ValueError(f"signing key file {path}: empty (expected 64 hex characters or a passphrase)")
-    try:
-        if len(text) == 64:
-            return bytes.fromhex(text.decode("ascii"))
-    except (ValueError, UnicodeDecodeError):
-        pass
-    return hashlib.sha256(text).digest()
-
-
-class Signing:
-    """MAVLink 2 signing state of one endpoint.
-
-    Parameters
-    ----------
-    key : bytes, 32-byte secret key (see :func:`load_signing_key`)
-    link_id : int, 0..255, this endpoint's link id in the signature block
-    """
-
-    def __init__(self, key: bytes, link_id: int = 0):
-        if len(key) != 32:
-            raise ValueError("signing key: expected 32 bytes")
-        self._key = key
-        self.link_id = link_id
-        self.timestamp = 0                # last timestamp sent, 10 us units since 2015-01-01
-        self.streams: dict = {}           # (link id, system, component) -> last timestamp accepted
-        self.refused_replay = 0
-
-    def __repr__(self) -> str:             # the key never appears in a log or a traceback
-        return f"Signing(link_id={self.link_id}, key=<hidden>)"
-
-    def _now(self) -> int:
-        return int((time.time() - _SIGN_EPOCH_UNIX_S) * 1e5)
-
-    def sign(self, packet: bytes) -> bytes:
-        """``packet`` (header with the signed flag set, payload, CRC) with its signature block."""
-        self.timestamp = max(self.timestamp + 1, self._now())
-        block = packet + bytes((self.link_id,)) + self.timestamp.to_bytes(6, "little")
-        return block + hashlib.sha256(self._key + block).digest()[:6]
-
-    def check(self, packet: bytes, system: int, component: int) -> str:
-        """'' if the signed ``packet`` is genuine and new, else the refusal reason."""
-        if hashlib.sha256(self._key + packet[:-6]).digest()[:6] != packet[-6:]:
-            return "bad_signature"
-        stamp = int.from_bytes(packet[-12:-6], "little")
-        stream = (packet[-13], system, component)
-        last = self.streams.get(stream)
-        if last is None:
-            # a new stream: at most one minute behind our clock (MAVLink signing spec)
-            if stamp + 6_000_000 < max(self.timestamp, self._now()):
-                return "replay"
-        elif stamp <= last:
-            return "replay"
-        self.streams[stream] = stamp
-        return ""
 
 
 class RawPacket:
@@ -216,15 +136,15 @@ class Codec:
         self.system_id, self.component_id = system_id, component_id
         self.signing = signing
         self.seq = 0
-        self._buf = np.zeros(HEADER_LEN + 255 + 2, dtype=np.uint8)      # encode_array's packet
+        self._buf = np.zeros(MAX_PACKET_LEN, dtype=np.uint8)            # encode_array's packet
 
     def _finish(self, plan: _Plan, payload: bytes, seq: int, sign: bool) -> bytes:
         payload = payload.rstrip(b"\0") or b"\0"          # MAVLink 2 trailing-zero truncation
         mid = plan.msg_id
-        header = _HEADER.pack(0xFD, len(payload), IFLAG_SIGNED if sign else 0, 0, seq,
-                              self.system_id, self.component_id, mid & 0xFFFF, mid >> 16)
+        header = HEADER.pack(MAGIC_V2, len(payload), IFLAG_SIGNED if sign else 0, 0, seq,
+                             self.system_id, self.component_id, mid & 0xFFFF, mid >> 16)
         body = header + payload
-        pkt = body + _CRC.pack(_MCRF4XX(plan.extra_byte, _MCRF4XX(body[1:])))
+        pkt = body + CRC.pack(crc_bytes(plan.extra_byte, crc_bytes(body[1:])))
         return self.signing.sign(pkt) if sign else pkt
 
     def _next_seq(self) -> int:
@@ -265,16 +185,16 @@ class Codec:
                             self.signing is not None)
 
     def encode_array(self, lay, values, sequence: bool = True) -> bytes:
-        """The packet of ``lay``'s message (a :class:`flightstack.mavlink.wire.Layout`) from float64
-        ``values`` in wire order, packed by the compiled kernels: the hot lane, byte for byte
-        what :meth:`encode_values` gives for the same values."""
+        """The packet of ``lay``'s message (a :class:`flightstack.mavlink.protocol.Layout`) from
+        float64 ``values`` in wire order, packed by the compiled kernels: the hot lane, byte for
+        byte what :meth:`encode_values` gives for the same values."""
         seq = self._next_seq() if sequence else 0
         buf = self._buf
         if self.signing is None:
-            end = _kernels()["encode_into"](buf, lay.table, values, lay.size, seq, self.system_id,
-                                            self.component_id, lay.msg_id, lay.crc_extra)
+            end = wire.kernels()["encode_into"](buf, lay.table, values, lay.size, seq, self.system_id,
+                                                self.component_id, lay.msg_id, lay.crc_extra)
             return buf[:end].tobytes()
-        _kernels()["pack_payload"](buf, HEADER_LEN, lay.table, values)
+        wire.kernels()["pack_payload"](buf, HEADER_LEN, lay.table, values)
         return self._finish(_PLANS[lay.msg_id], buf[HEADER_LEN:HEADER_LEN + lay.size].tobytes(), seq, True)
 
     def signature_refusal(self, pkt: bytes) -> str:
@@ -294,21 +214,21 @@ class Codec:
         """
         mlen, iflags = pkt[1], pkt[2]
         signed = iflags & IFLAG_SIGNED
-        end = 10 + mlen
-        if len(pkt) != end + 2 + (SIGNATURE_LEN if signed else 0):
+        end = HEADER_LEN + mlen
+        if len(pkt) != end + CRC_LEN + (SIGNATURE_LEN if signed else 0):
             raise CodecError("garbage", "length does not match the header")
         mid = pkt[7] | (pkt[8] << 8) | (pkt[9] << 16)
         plan = _PLANS.get(mid)
         if plan is None:
             raise CodecError("unknown_id", str(mid))
-        if _MCRF4XX(plan.extra_byte, _MCRF4XX(pkt[1:end])) != _CRC.unpack_from(pkt, end)[0]:
+        if crc_bytes(plan.extra_byte, crc_bytes(pkt[1:end])) != CRC.unpack_from(pkt, end)[0]:
             raise CodecError("crc", f"message id {mid}")
         why = self.signature_refusal(pkt)
         if why:
             raise CodecError(why, f"message id {mid}")
         if unpack_ids is not None and mid not in unpack_ids:
             return RawPacket(plan.cls.msgname, pkt)
-        payload = pkt[10:end]
+        payload = pkt[HEADER_LEN:end]
         if mlen < plan.size:
             payload = payload + bytes(plan.size - mlen)
         try:
@@ -336,26 +256,8 @@ class Codec:
             d = m.__dict__
         d["_header"] = h
         d["_msgbuf"] = pkt
-        d["_payload"] = pkt[10:end]
-        d["_crc"] = _CRC.unpack_from(pkt, end)[0]
+        d["_payload"] = pkt[HEADER_LEN:end]
+        d["_crc"] = CRC.unpack_from(pkt, end)[0]
         d["_signed"] = bool(signed)
         d["_link_id"] = pkt[-13] if signed else None
         return m
-
-
-_KERNELS: dict = {}
-
-
-def _kernels() -> dict:
-    """The hot lane's kernels, bound to their one signature on first use (see flightstack.jit)."""
-    if not _KERNELS:
-        from flightstack.jit import bound_kernel
-        b, t, v = np.zeros(HEADER_LEN + 257, dtype=np.uint8), np.zeros((1, 2), dtype=np.int64), np.zeros(1)
-        _KERNELS["encode_into"] = bound_kernel(wire.encode_into, b, t, v, 1, 0, 0, 0, 0, 0)
-        _KERNELS["pack_payload"] = bound_kernel(wire.pack_payload, b, 10, t, v)
-        _KERNELS["unpack_payload"] = bound_kernel(wire.unpack_payload, b, 0, 0, t, v)
-        kinds, tables = wire.hot_lane_tables()
-        _KERNELS["scan"] = bound_kernel(wire.scan, b, 0, 0, wire.crc_extra_table(), kinds, tables, 0, True,
-                                        np.zeros((1, len(wire.RECORD_FIELDS)), dtype=np.int64), np.zeros(1),
-                                        np.zeros(1, dtype=np.int64))
-    return _KERNELS

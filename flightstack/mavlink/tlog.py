@@ -15,7 +15,8 @@ epoch) followed by one raw MAVLink packet (v2: magic 0xFD, 10-byte header, paylo
 optional 13-byte signature; v1: magic 0xFE, 6-byte header, payload, CRC). This reader
 
 - reads the file in fixed-size chunks (bounded memory: a chunk plus the decoded arrays of the
-  message types asked for), frames and checks every record in a compiled loop (numba): a record
+  message types asked for), frames and checks every record in a compiled loop
+  (:mod:`flightstack.mavlink.tlog_scan`): a record
   is accepted when its stamp lies in 2001-2100, its magic and header are well formed and its
   CRC-16/MCRF4XX (with the message's ``CRC_EXTRA`` from pymavlink's ardupilotmega dialect)
   matches; a record of a message id the dialect does not know is accepted when the next record
@@ -24,8 +25,9 @@ optional 13-byte signature; v1: magic 0xFE, 6-byte header, payload, CRC). This r
   on the next valid record, and reports each region (:class:`Damage`: byte offset, length, the
   flight time of the last good record before it); an incomplete last record is reported as a
   truncation;
-- decodes the payloads of the requested message types with numpy structured dtypes built from
-  pymavlink's message definitions (MAVLink 2 trailing-zero truncation undone), one array per
+- decodes the payloads of the requested message types with the numpy structured dtypes of
+  their layouts (:class:`flightstack.mavlink.protocol.Layout`, from pymavlink's message
+  definitions; MAVLink 2 trailing-zero truncation undone), one array per
   type, each with the record stamps, record indices, system and component ids.
 
 ``read_tlog`` raises :class:`TlogError` for a file that is missing, unreadable, empty or holds
@@ -34,14 +36,14 @@ no valid record at all (not a tlog).
 from __future__ import annotations
 
 import os
-import re
 import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from numba import njit
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from flightstack.mavlink.protocol import CRC_EXTRA, layout, mavlink
+from flightstack.mavlink.tlog_scan import MAX_RECORD_LEN, MIN_RECORD_LEN, gather_payloads, scan_records
 
 _STAMP = struct.Struct(">Q")
 
@@ -89,13 +91,9 @@ class TlogWriter:
             self._fd = -1
 
 
-__all__ = ["TlogWriter", "TlogError", "Damage", "MessageArrays", "TlogData", "read_tlog", "message_dtype",
-           "CHUNK_BYTES", "OWN_TIME"]
+__all__ = ["TlogWriter", "TlogError", "Damage", "MessageArrays", "TlogData", "read_tlog", "CHUNK_BYTES", "OWN_TIME"]
 
 CHUNK_BYTES = 8 << 20                        #: bytes read per pass
-_STAMP_MIN_US = 978307200_000000             # 2001-01-01
-_STAMP_MAX_US = 4102444800_000000            # 2100-01-01
-_MAX_RECORD = 8 + 12 + 255 + 13              # stamp + MAVLink 2 frame + signature
 
 
 class TlogError(Exception):
@@ -195,193 +193,6 @@ class TlogData:
         return t
 
 
-# --------------------------------------------------------------------------- dialect tables
-def _crc_extra_table() -> np.ndarray:
-    top = max(mavlink.mavlink_map)
-    tab = np.full(top + 1, -1, dtype=np.int16)
-    for mid, cls in mavlink.mavlink_map.items():
-        tab[mid] = cls.crc_extra
-    return tab
-
-
-_CRC_EXTRA = _crc_extra_table()
-_CODE = {"Q": "<u8", "q": "<i8", "I": "<u4", "i": "<i4", "H": "<u2", "h": "<i2", "B": "u1", "b": "i1",
-         "f": "<f4", "d": "<f8"}
-
-
-def message_dtype(cls) -> np.dtype:
-    """numpy structured dtype of a pymavlink message class's wire payload (field order and
-    types of its ``struct`` format; arrays as sub-arrays, char arrays as ``S<n>``)."""
-    fmt = cls.unpacker.format
-    fmt = fmt.decode() if isinstance(fmt, bytes) else fmt
-    tokens = re.findall(r"(\d*)([a-zA-Z?])", fmt.lstrip("<>=!@"))
-    if len(tokens) != len(cls.ordered_fieldnames):
-        raise ValueError(f"{cls.__name__}: format {fmt} does not match its fields")
-    fields = []
-    for name, (count, code) in zip(cls.ordered_fieldnames, tokens):
-        n = int(count) if count else 1
-        if code in ("s", "c"):
-            fields.append((name, f"S{n}"))
-        elif n > 1:
-            fields.append((name, _CODE[code], (n,)))
-        else:
-            fields.append((name, _CODE[code]))
-    dt = np.dtype(fields)
-    if dt.itemsize != cls.unpacker.size:
-        raise ValueError(f"{cls.__name__}: dtype size {dt.itemsize} != {cls.unpacker.size}")
-    return dt
-
-
-# --------------------------------------------------------------------------- compiled framing
-@njit(cache=True)
-def _crc16(buf, start, end, extra):
-    crc = 0xFFFF
-    for k in range(start, end + 1):
-        b = np.int64(buf[k]) if k < end else np.int64(extra)
-        tmp = (b ^ (crc & 0xFF)) & 0xFF
-        tmp = (tmp ^ (tmp << 4)) & 0xFF
-        crc = ((crc >> 8) ^ (tmp << 8) ^ (tmp << 3) ^ (tmp >> 4)) & 0xFFFF
-    return crc
-
-
-@njit(cache=True)
-def _stamp(buf, i):
-    """The 8-byte big-endian log stamp of the record at ``i``."""
-    stamp = np.int64(0)
-    for k in range(8):
-        stamp = (stamp << 8) | np.int64(buf[i + k])
-    return stamp
-
-
-@njit(cache=True)
-def _close_damage(dmg, nd, start, end, nrec):
-    """Write the damaged region ``start:end`` (``nrec`` good records before it) into row ``nd``
-    of ``dmg``; the next free row."""
-    dmg[nd, 0] = start
-    dmg[nd, 1] = end
-    dmg[nd, 2] = nrec
-    return nd + 1
-
-
-@njit(cache=True)
-def _record_at(buf, i, n, extra_tab, stamp_lo, stamp_hi):
-    """Length of the valid record at ``i``; 0: invalid; -1: needs bytes beyond ``n``;
-    -2 - length: structurally sound record of an unknown message id."""
-    if i + 9 > n:
-        return -1
-    stamp = _stamp(buf, i)
-    if stamp < stamp_lo or stamp > stamp_hi:
-        return 0
-    magic = buf[i + 8]
-    if magic == 0xFD:
-        if i + 18 > n:
-            return -1
-        plen = np.int64(buf[i + 9])
-        inc = buf[i + 10]
-        if inc & 0xFE:
-            return 0
-        total = 20 + plen + (13 if inc & 1 else 0)
-        msgid = np.int64(buf[i + 15]) | (np.int64(buf[i + 16]) << 8) | (np.int64(buf[i + 17]) << 16)
-        crc_end = i + 18 + plen
-    elif magic == 0xFE:
-        if i + 14 > n:
-            return -1
-        plen = np.int64(buf[i + 9])
-        total = 16 + plen
-        msgid = np.int64(buf[i + 13])
-        crc_end = i + 14 + plen
-    else:
-        return 0
-    if i + total > n:
-        return -1
-    if msgid >= extra_tab.size or extra_tab[msgid] < 0:
-        return -2 - total
-    crc = _crc16(buf, i + 9, crc_end, extra_tab[msgid])
-    if crc != (np.int64(buf[crc_end]) | (np.int64(buf[crc_end + 1]) << 8)):
-        return 0
-    return total
-
-
-@njit(cache=True)
-def _scan(buf, n, final, extra_tab, in_damage, rec_off, rec_id, rec_plen, rec_hdr, rec_stamp,
-          rec_sys, rec_comp, dmg):
-    """Frame ``buf[:n]`` (``final``: the file ends at ``n``).
-
-    Writes the accepted records into the ``rec_*`` arrays and each damaged region closed here
-    into ``dmg`` rows (start, end, good records before it; start = -1 for a region that began
-    in an earlier chunk, ``in_damage`` on entry). Returns (records, regions closed, bytes
-    consumed, still in a damaged region, its start (-1 if from an earlier chunk), good records
-    before it, unknown-id records, offset of an incomplete last record or -1).
-    """
-    i = 0
-    nr = 0
-    nd = 0
-    unknown = 0
-    cur_start = -1
-    cur_nrec = 0
-    truncated_at = -1
-    while True:
-        r = _record_at(buf, i, n, extra_tab, _STAMP_MIN_US, _STAMP_MAX_US)
-        if r == -1:
-            if final and i < n:
-                if in_damage:
-                    nd = _close_damage(dmg, nd, cur_start, n, cur_nrec)
-                    in_damage = False
-                else:
-                    truncated_at = i
-                i = n
-            break
-        if r <= -2:                   # unknown id: accept if the next record is valid (or the file ends there)
-            total = -2 - r
-            nxt = _record_at(buf, i + total, n, extra_tab, _STAMP_MIN_US, _STAMP_MAX_US)
-            if nxt == -1 and not final and i + total + _MAX_RECORD > n:
-                break                 # decide with the next chunk
-            if nxt != 0 or i + total == n:
-                r = total
-                unknown += 1
-            else:
-                r = 0
-        if r > 0:
-            if in_damage:
-                nd = _close_damage(dmg, nd, cur_start, i, cur_nrec)
-                in_damage = False
-            magic = buf[i + 8]
-            rec_off[nr] = i
-            rec_plen[nr] = buf[i + 9]
-            rec_stamp[nr] = _stamp(buf, i)
-            if magic == 0xFD:
-                rec_hdr[nr] = 10
-                rec_id[nr] = np.int64(buf[i + 15]) | (np.int64(buf[i + 16]) << 8) | (np.int64(buf[i + 17]) << 16)
-                rec_sys[nr] = buf[i + 13]
-                rec_comp[nr] = buf[i + 14]
-            else:
-                rec_hdr[nr] = 6
-                rec_id[nr] = buf[i + 13]
-                rec_sys[nr] = buf[i + 11]
-                rec_comp[nr] = buf[i + 12]
-            nr += 1
-            i += r
-        else:
-            if not in_damage:
-                in_damage = True
-                cur_start = i
-                cur_nrec = nr
-            i += 1
-    return nr, nd, i, in_damage, cur_start, cur_nrec, unknown, truncated_at
-
-
-@njit(cache=True)
-def _gather(buf, offs, hdrs, plens, size, out):
-    """Copy each selected payload into a zero-padded row of ``out`` (MAVLink 2 trims zeros)."""
-    for r in range(offs.size):
-        start = offs[r] + 8 + hdrs[r]
-        m = min(plens[r], size)
-        for k in range(m):
-            out[r, k] = buf[start + k]
-        for k in range(m, size):
-            out[r, k] = 0
-
-
 # --------------------------------------------------------------------------- reader
 _CLOCKED = {   # message -> (field, seconds per unit): the sender's flight clock
     "DEBUG_FLOAT_ARRAY": ("time_usec", 1e-6), "HIL_SENSOR": ("time_usec", 1e-6),
@@ -437,7 +248,7 @@ def read_tlog(path: str | os.PathLike, types=None, progress=None, chunk_bytes: i
     parts: dict[int, list] = {}
     counts: dict[int, int] = {}
     damage: list[Damage] = []
-    cap = (chunk_bytes + 2 * _MAX_RECORD) // 16 + 2
+    cap = (chunk_bytes + 2 * MAX_RECORD_LEN) // MIN_RECORD_LEN + 2
     rec_off = np.empty(cap, np.int64)
     rec_id = np.empty(cap, np.int32)
     rec_plen = np.empty(cap, np.int32)
@@ -446,7 +257,7 @@ def read_tlog(path: str | os.PathLike, types=None, progress=None, chunk_bytes: i
     rec_sys = np.empty(cap, np.uint8)
     rec_comp = np.empty(cap, np.uint8)
     dmg = np.empty((cap, 3), np.int64)
-    buf = np.empty(chunk_bytes + 2 * _MAX_RECORD, np.uint8)
+    buf = np.empty(chunk_bytes + 2 * MAX_RECORD_LEN, np.uint8)
     carry = 0                     # bytes kept from the previous chunk at the start of buf
     base = 0                      # file offset of buf[0]
     in_damage = False
@@ -460,8 +271,8 @@ def read_tlog(path: str | os.PathLike, types=None, progress=None, chunk_bytes: i
             got = f.readinto(memoryview(buf)[carry:carry + chunk_bytes])
             n = carry + got
             final = got == 0 or base + n >= size
-            nr, nd, used, still, cur_start, cur_nrec, unk, trunc = _scan(
-                buf, n, final, _CRC_EXTRA, in_damage, rec_off, rec_id, rec_plen, rec_hdr, rec_stamp,
+            nr, nd, used, still, cur_start, cur_nrec, unk, trunc = scan_records(
+                buf, n, final, CRC_EXTRA, in_damage, rec_off, rec_id, rec_plen, rec_hdr, rec_stamp,
                 rec_sys, rec_comp, dmg)
             unknown += unk
             for k in range(nd):
@@ -487,9 +298,9 @@ def read_tlog(path: str | os.PathLike, types=None, progress=None, chunk_bytes: i
                     if cls is None:
                         continue
                     sel = np.flatnonzero(ids == mid)
-                    dt = message_dtype(cls)
+                    dt = layout(cls).dtype
                     rows = np.empty((sel.size, dt.itemsize), np.uint8)
-                    _gather(buf, rec_off[sel], rec_hdr[sel], rec_plen[sel], dt.itemsize, rows)
+                    gather_payloads(buf, rec_off[sel], rec_hdr[sel], rec_plen[sel], dt.itemsize, rows)
                     parts.setdefault(mid, []).append((rows.view(dt).ravel(), rec_stamp[sel],
                                                       sel.astype(np.int64) + n_records, rec_sys[sel],
                                                       rec_comp[sel]))

@@ -17,17 +17,16 @@ import socket
 import time
 from dataclasses import dataclass, field
 
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
-
 import numpy as np
 
 from flightstack.mavlink import wire
-from flightstack.mavlink.codec import Codec, CodecError, Fields, RawPacket, Signing, _kernels
+from flightstack.mavlink.codec import Codec, CodecError, Fields, RawPacket
+from flightstack.mavlink.protocol import CRC_EXTRA, N_MSG_IDS, layout, mavlink
+from flightstack.mavlink.signing import Signing
 from flightstack.mavlink.tlog import TlogWriter
 
 __all__ = ["mavlink", "LinkStats", "MavUdp"]
 
-_CRC_EXTRAS = wire.crc_extra_table()
 _NAMES = {mid: cls.msgname for mid, cls in mavlink.mavlink_map.items()}
 
 
@@ -49,7 +48,7 @@ class LinkStats:
     resent: int = 0
     by_type: dict = field(default_factory=dict)
     #: accepted packets per message id counted by the compiled scan (plain datagrams)
-    by_id: np.ndarray = field(default_factory=lambda: np.zeros(max(mavlink.mavlink_map) + 1, dtype=np.int64))
+    by_id: np.ndarray = field(default_factory=lambda: np.zeros(N_MSG_IDS, dtype=np.int64))
 
     def refused(self) -> int:
         return (self.bad_crc + self.garbage + self.truncated + self.unknown_id + self.wrong_system
@@ -84,8 +83,8 @@ class MavUdp:
     accept_system : int or None, only messages from this system id are accepted
     tlog : TlogWriter or None; every accepted received packet and every sent packet is logged
     clock_us : callable returning the log stamp (int microseconds since the epoch)
-    signing : codec.Signing or None; with it every packet sent is signed and every packet
-        received must be signed with the same key and new (see :mod:`flightstack.mavlink.codec`)
+    signing : Signing or None; with it every packet sent is signed and every packet
+        received must be signed with the same key and new (see :mod:`flightstack.mavlink.signing`)
     log_only_types : message names this endpoint receives only to log them: checked, counted and
         logged, not unpacked, not returned by :meth:`receive`
     hot_types : message names this endpoint receives every tick: unpacked by the compiled hot
@@ -104,7 +103,7 @@ class MavUdp:
         ids = {getattr(mavlink, f"MAVLINK_MSG_ID_{name}") for name in log_only_types}
         self._log_only_ids = frozenset(ids)
         self._unlogged = []
-        self._hot = {getattr(mavlink, f"MAVLINK_MSG_ID_{name}"): wire.layout(mavlink.mavlink_map[
+        self._hot = {getattr(mavlink, f"MAVLINK_MSG_ID_{name}"): layout(mavlink.mavlink_map[
             getattr(mavlink, f"MAVLINK_MSG_ID_{name}")]) for name in hot_types}
         self._kinds, self._hot_tables = wire.hot_lane_tables(self._hot.values(), self._log_only_ids)
         self._records = np.zeros((self.MAX_PACKETS, len(wire.RECORD_FIELDS)), dtype=np.int64)
@@ -112,7 +111,7 @@ class MavUdp:
         self._rx = bytearray(65536)                            # the receive buffer and its array view
         self._rx_u8 = np.frombuffer(self._rx, dtype=np.uint8)
         self._held = None                                      # (n, addr) of a datagram wait() read
-        self._scan = _kernels()["scan"]
+        self._scan = wire.kernels()["scan"]
         self.log_codec = Codec(system_id, component_id)        # log-only packets: own sequence, unsigned
         self.mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
         self.mav.robust_parsing = True                         # MAVLink 1 and damaged datagram tails
@@ -256,7 +255,7 @@ class MavUdp:
         n, addr = got
         st = self.stats
         st.datagrams += 1
-        k, end, used, plain, _ = self._scan(self._rx_u8, 0, n, _CRC_EXTRAS, self._kinds, self._hot_tables,
+        k, end, used, plain, _ = self._scan(self._rx_u8, 0, n, CRC_EXTRA, self._kinds, self._hot_tables,
                                             -1 if self.accept_system is None else self.accept_system,
                                             self.codec.signing is None, self._records, values, st.by_id)
         if plain:
@@ -287,7 +286,7 @@ class MavUdp:
         st, codec, buf = self.stats, self.codec, self._rx_u8
         signing = codec.signing is not None
         accept = -1 if self.accept_system is None else self.accept_system
-        k, end, used, plain, full = self._scan(buf, 0, n, _CRC_EXTRAS, self._kinds, self._hot_tables, accept,
+        k, end, used, plain, full = self._scan(buf, 0, n, CRC_EXTRA, self._kinds, self._hot_tables, accept,
                                                not signing, self._records, self._values, st.by_id)
         if plain:             # hot and log-only packets only, all checked and counted by the scan
             return self._accept_plain(n, self._records[:k].tolist(), addr, self._values[:used].copy())
@@ -323,7 +322,7 @@ class MavUdp:
                     setattr(st, reason, getattr(st, reason) + 1)
             if not full:
                 break
-            k, end, used, plain, full = self._scan(buf, end, n, _CRC_EXTRAS, self._kinds, self._hot_tables, accept,
+            k, end, used, plain, full = self._scan(buf, end, n, CRC_EXTRA, self._kinds, self._hot_tables, accept,
                                                    False, self._records, self._values, st.by_id)
         if end < n:
             try:
@@ -377,7 +376,7 @@ class MavUdp:
             return m
         payload = np.frombuffer(bytes(m.get_payload()), dtype=np.uint8)
         values = np.empty(lay.n_values)
-        _kernels()["unpack_payload"](payload, 0, min(len(payload), lay.size), lay.table, values)
+        wire.kernels()["unpack_payload"](payload, 0, min(len(payload), lay.size), lay.table, values)
         return Fields(lay, values, bytes(m.get_msgbuf()))
 
     def _accept_plain(self, n: int, rows: list, addr, values=None) -> list:
