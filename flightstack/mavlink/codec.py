@@ -24,6 +24,10 @@ from flightstack.mavlink.signing import Signing
 
 __all__ = ["CodecError", "Codec", "RawPacket", "Fields"]
 
+# bound once: a method of an imported name is looked up as an attribute (a new bound method)
+# on every call
+_pack_header, _pack_crc, _unpack_crc = HEADER.pack, CRC.pack, CRC.unpack_from
+
 
 class CodecError(Exception):
     """A packet refused by :meth:`Codec.decode`; ``reason`` is one of ``"crc"``, ``"unknown_id"``,
@@ -137,14 +141,16 @@ class Codec:
         self.signing = signing
         self.seq = 0
         self._buf = np.zeros(MAX_PACKET_LEN, dtype=np.uint8)            # encode_array's packet
+        kernels = wire.kernels()
+        self._encode_into, self._pack_payload = kernels["encode_into"], kernels["pack_payload"]
 
     def _finish(self, plan: _Plan, payload: bytes, seq: int, sign: bool) -> bytes:
         payload = payload.rstrip(b"\0") or b"\0"          # MAVLink 2 trailing-zero truncation
         mid = plan.msg_id
-        header = HEADER.pack(MAGIC_V2, len(payload), IFLAG_SIGNED if sign else 0, 0, seq,
-                             self.system_id, self.component_id, mid & 0xFFFF, mid >> 16)
+        header = _pack_header(MAGIC_V2, len(payload), IFLAG_SIGNED if sign else 0, 0, seq,
+                              self.system_id, self.component_id, mid & 0xFFFF, mid >> 16)
         body = header + payload
-        pkt = body + CRC.pack(crc_bytes(plan.extra_byte, crc_bytes(body[1:])))
+        pkt = body + _pack_crc(crc_bytes(plan.extra_byte, crc_bytes(body[1:])))
         return self.signing.sign(pkt) if sign else pkt
 
     def _next_seq(self) -> int:
@@ -191,10 +197,10 @@ class Codec:
         seq = self._next_seq() if sequence else 0
         buf = self._buf
         if self.signing is None:
-            end = wire.kernels()["encode_into"](buf, lay.table, values, lay.size, seq, self.system_id,
-                                                self.component_id, lay.msg_id, lay.crc_extra)
+            end = self._encode_into(buf, lay.table, values, lay.size, seq, self.system_id, self.component_id,
+                                    lay.msg_id, lay.crc_extra)
             return buf[:end].tobytes()
-        wire.kernels()["pack_payload"](buf, HEADER_LEN, lay.table, values)
+        self._pack_payload(buf, HEADER_LEN, lay.table, values)
         return self._finish(_PLANS[lay.msg_id], buf[HEADER_LEN:HEADER_LEN + lay.size].tobytes(), seq, True)
 
     def signature_refusal(self, pkt: bytes) -> str:
@@ -221,7 +227,7 @@ class Codec:
         plan = _PLANS.get(mid)
         if plan is None:
             raise CodecError("unknown_id", str(mid))
-        if crc_bytes(plan.extra_byte, crc_bytes(pkt[1:end])) != CRC.unpack_from(pkt, end)[0]:
+        if crc_bytes(plan.extra_byte, crc_bytes(pkt[1:end])) != _unpack_crc(pkt, end)[0]:
             raise CodecError("crc", f"message id {mid}")
         why = self.signature_refusal(pkt)
         if why:
@@ -257,7 +263,7 @@ class Codec:
         d["_header"] = h
         d["_msgbuf"] = pkt
         d["_payload"] = pkt[HEADER_LEN:end]
-        d["_crc"] = CRC.unpack_from(pkt, end)[0]
+        d["_crc"] = _unpack_crc(pkt, end)[0]
         d["_signed"] = bool(signed)
         d["_link_id"] = pkt[-13] if signed else None
         return m
