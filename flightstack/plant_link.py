@@ -24,8 +24,8 @@ from numba import njit
 from flightstack.frames import RPM_TO_RAD_S
 from flightstack.jit import bound_kernel
 from flightstack.loop import LockstepClock, WallClock
-from flightstack.mavlink import wire
-from flightstack.mavlink.codec import Signing
+from flightstack.mavlink.protocol import layout
+from flightstack.mavlink.signing import Signing
 from flightstack.mavlink.messages import (END_OF_FLIGHT, IMU_REFUSED, controls_from_speeds, imu_from_hil_sensor,
                                         pose_from_att_pos_mocap)
 from flightstack.mavlink.udp import MavUdp, mavlink
@@ -34,12 +34,12 @@ from flightstack.runtime import LOG_EPOCH_UNIX_S
 
 __all__ = ["MAX_CATCH_UP", "rotor_command", "PlantLink"]
 
-_ACTUATORS = wire.layout(mavlink.MAVLink_hil_actuator_controls_message)
+_ACTUATORS = layout(mavlink.MAVLink_hil_actuator_controls_message)
 _ACTUATORS_TABLE, _ACTUATORS_SIZE, _ACTUATORS_ID, _ACTUATORS_EXTRA = (_ACTUATORS.table, _ACTUATORS.size,
                                                                       _ACTUATORS.msg_id, _ACTUATORS.crc_extra)
-_ESC_RPM = wire.layout(mavlink.MAVLink_esc_telemetry_1_to_4_message).index["rpm"]
-_MOCAP_TIME = wire.layout(mavlink.MAVLink_att_pos_mocap_message).index["time_usec"].start
-_SENSOR = wire.layout(mavlink.MAVLink_hil_sensor_message)
+_ESC_RPM = layout(mavlink.MAVLink_esc_telemetry_1_to_4_message).index["rpm"]
+_MOCAP_TIME = layout(mavlink.MAVLink_att_pos_mocap_message).index["time_usec"].start
+_SENSOR = layout(mavlink.MAVLink_hil_sensor_message)
 MAV_MODE_FLAG_SAFETY_ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 MAX_CATCH_UP = 8                  # real time: waiting IMU samples flown one tick each, at most this many (16 ms)
 
@@ -148,7 +148,7 @@ class PlantLink:
         self.udp.log_only(msg)
 
     def log_array(self, lay, values) -> None:
-        """Write the message of ``lay`` (``wire.Layout``) with ``values`` (wire order) to the
+        """Write the message of ``lay`` (``flightstack.mavlink.protocol.Layout``) with ``values`` (wire order) to the
         flight log without sending it."""
         self.udp.log_packet(self.udp.log_codec.encode_array(lay, values))
 

@@ -31,7 +31,7 @@ from flightstack.frames import RPM_TO_RAD_S
 from flightstack.gcs.link import GroundStationLink
 from flightstack.gcs.parameters import ParameterTable
 from flightstack.loop import pin_to_cpu
-from flightstack.mavlink.codec import load_signing_key
+from flightstack.mavlink.signing import load_signing_key
 from flightstack.mavlink.tlog import TlogWriter
 from flightstack.modes import Modes
 from flightstack.parameter_store import ParameterStore

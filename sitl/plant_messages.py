@@ -11,7 +11,7 @@ import numpy as np
 from numba import njit
 
 from flightstack.jit import bound_kernel
-from flightstack.mavlink import wire
+from flightstack.mavlink.protocol import layout
 from flightstack.mavlink.messages import att_pos_mocap_values, esc_rpm_into, hil_sensor_values, hil_state_values
 from flightstack.mavlink.udp import mavlink
 from flightstack.mavlink.wire import encode_into
@@ -21,10 +21,10 @@ from sitl.sensors.suite import Sensors
 
 __all__ = ["TickMessages"]
 
-_TRUTH = wire.layout(mavlink.MAVLink_hil_state_quaternion_message)
-_SENSOR = wire.layout(mavlink.MAVLink_hil_sensor_message)
-_MOCAP = wire.layout(mavlink.MAVLink_att_pos_mocap_message)
-_ESC = wire.layout(mavlink.MAVLink_esc_telemetry_1_to_4_message)
+_TRUTH = layout(mavlink.MAVLink_hil_state_quaternion_message)
+_SENSOR = layout(mavlink.MAVLink_hil_sensor_message)
+_MOCAP = layout(mavlink.MAVLink_att_pos_mocap_message)
+_ESC = layout(mavlink.MAVLink_esc_telemetry_1_to_4_message)
 _TRUTH_TABLE, _TRUTH_SIZE, _TRUTH_ID, _TRUTH_EXTRA = _TRUTH.table, _TRUTH.size, _TRUTH.msg_id, _TRUTH.crc_extra
 _SENSOR_TABLE, _SENSOR_SIZE, _SENSOR_ID, _SENSOR_EXTRA = _SENSOR.table, _SENSOR.size, _SENSOR.msg_id, _SENSOR.crc_extra
 

@@ -28,8 +28,8 @@ from numba import njit
 from flightstack.frames import quat_to_euler
 from flightstack.jit import bound_kernel
 from flightstack.loop import LockstepClock, WallClock, pin_to_cpu
-from flightstack.mavlink import wire
-from flightstack.mavlink.codec import Signing, load_signing_key
+from flightstack.mavlink.protocol import layout
+from flightstack.mavlink.signing import Signing, load_signing_key
 from flightstack.mavlink.messages import END_OF_FLIGHT, speeds_from_controls
 from flightstack.mavlink.tlog import TlogWriter
 from flightstack.mavlink.udp import MavUdp, mavlink
@@ -45,7 +45,7 @@ from sitl.world import World, crash_code
 
 __all__ = ["PlantProcess", "main"]
 
-_CONTROLS_LAYOUT = wire.layout(mavlink.MAVLink_hil_actuator_controls_message)
+_CONTROLS_LAYOUT = layout(mavlink.MAVLink_hil_actuator_controls_message)
 _CONTROLS = _CONTROLS_LAYOUT.index
 _ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 _C0, _C_MODE, _C_TIME = _CONTROLS["controls"].start, _CONTROLS["mode"].start, _CONTROLS["time_usec"].start

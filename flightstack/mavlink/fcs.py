@@ -14,7 +14,7 @@ import numpy as np
 from flightstack.control.setpoints import SP_EULER, SP_HEIGHT
 from flightstack.control.controller import OUTPUT_FIELDS
 from flightstack.estimation.measurement import MEAS_EULER, MEAS_HEIGHT, MEAS_HEIGHT_RATE
-from flightstack.mavlink import wire
+from flightstack.mavlink.protocol import layout
 from flightstack.mavlink.udp import mavlink
 
 __all__ = ["DEBUG_NAME", "STACK_FIELDS", "DEBUG_ORDER", "DEBUG_LAYOUT", "DEBUG_SIZE", "FcsRecord"]
@@ -57,7 +57,7 @@ def _layout() -> dict:
 #: name -> slice in the DEBUG_FLOAT_ARRAY data
 DEBUG_LAYOUT = _layout()
 DEBUG_SIZE = sum(_size(n) for n in DEBUG_ORDER)
-_WIRE = wire.layout(mavlink.MAVLink_debug_float_array_message)
+_WIRE = layout(mavlink.MAVLink_debug_float_array_message)
 _TIME = _WIRE.index["time_usec"].start
 _CONTROLLER_PART = [n for n in DEBUG_ORDER if n not in STACK_FIELDS]
 #: record data indices <- controller output indices, copied with one fancy-index assignment a tick
