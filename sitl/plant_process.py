@@ -164,17 +164,17 @@ class PlantProcess:
         single-packet lane. A repeat of an answer to an earlier sample (the stack answering our
         retry after its first answer had come, only late) is counted and neither applied nor
         logged, so the log does not depend on retries."""
-        msgs = self.link.receive_single(_CONTROLS_LAYOUT, self._answer_values, log=False)
+        mark = self.tlog.mark()
+        msgs = self.link.receive_single(_CONTROLS_LAYOUT, self._answer_values)
         if msgs is None:
             stale = self._answer_values[_C_TIME] < t_us
         else:
             stale = bool(msgs) and all(m.get_type() == "HIL_ACTUATOR_CONTROLS" and m.values[_C_TIME] < t_us
                                        for m in msgs)
         if stale:
-            self.link.discard_unlogged()
+            self.tlog.discard_from(mark)
             self.repeated_answers += 1
             return False
-        self.link.log_received()
         return self._apply(self._answer_values, t_us) if msgs is None else self._handle(msgs, t_us)
 
     def _apply(self, values, t_us: int) -> bool:

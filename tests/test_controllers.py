@@ -392,11 +392,11 @@ def test_f_bar_is_gyroscopic_drift(airframe):
     P = make_params(airframe, "ndi_smc")
     omega = np.array([1.0, -2.0, 0.5])
     out = np.empty(4)
-    f_bar(omega, P, out)
+    f_bar(omega, P.inertia, P.inertia_inv, out)
     np.testing.assert_allclose(out[:3], f_bar_ref(omega, P.inertia), rtol=1e-12)
     assert out[3] == 0.0
     # a rotation about a principal axis produces no drift
-    f_bar(np.array([0.0, 3.0, 0.0]), P, out)
+    f_bar(np.array([0.0, 3.0, 0.0]), P.inertia, P.inertia_inv, out)
     np.testing.assert_allclose(out, 0.0, atol=1e-15)
 
 

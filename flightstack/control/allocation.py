@@ -14,7 +14,7 @@ from numba import njit
 __all__ = ["allocate"]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def allocate(u_cmd, u_min, u_max, u_applied, w_cmd, saturated):
     """Clip ``u_cmd`` (4,) to the rotor limits; fill ``u_applied``, ``w_cmd`` (rad/s) and
     ``saturated`` (+1 at the upper limit, -1 at the lower, 0 inside)."""

@@ -33,8 +33,8 @@ from flightstack.control.setpoints import (SETPOINT_SIZE, SP_EULER, SP_EULER_RAT
 from flightstack.control.smc import sliding_variable, tracking_error
 from flightstack.control.smdo import smdo_integrate, smdo_switching
 from flightstack.estimation.angular_acceleration import indi_references
-from flightstack.estimation.measurement import (MEAS_EULER, MEAS_HEIGHT, MEAS_HEIGHT_RATE, MEAS_OMEGA_DOT, MEAS_RATES,
-                                                MEAS_ROTOR_SPEEDS, MEAS_SIZE, MEAS_THRUST_PER_MASS)
+from flightstack.estimation.measurement import (MEAS_EULER, MEAS_HEIGHT, MEAS_HEIGHT_RATE, MEAS_RATES,
+                                                MEAS_SIZE, MEAS_THRUST_PER_MASS)
 from flightstack.jit import bound_kernel
 
 __all__ = ["OUTPUT_FIELDS", "OUTPUT_SIZE",
@@ -101,8 +101,7 @@ def control_step(meas, sp, P, S, out):
     # estimation: the measured state the INDI increment starts from
     omega_dot0 = np.empty(3)
     u0 = np.empty(4)
-    tm0 = indi_references(rates, t_m, meas[MEAS_ROTOR_SPEEDS], meas[MEAS_OMEGA_DOT], P.washout, P.filter_coef, S.filt,
-                          S.filt_rate_prev, first, dt, omega_dot0, u0)
+    tm0 = indi_references(meas, P.washout, P.filter_coef, S.filt, S.filt_rate_prev, first, dt, omega_dot0, u0)
     # outer loops: attitude -> body-rate command, height -> specific-thrust command
     omega_c = np.empty(3)
     attitude_rate_command(euler, sp[SP_EULER], sp[SP_EULER_RATE], P.k_att, omega_c)
@@ -117,14 +116,14 @@ def control_step(meas, sp, P, S, out):
     ydot_c = np.empty(4)
     command_derivative(omega_c, tc_m, P.rate_cmd_derivative, S.omega_c_prev, first, dt, ydot_c)
     psi = np.empty(4)
-    psi_bar(ydot_c, e, rates, omega_dot0, tm0, P, psi)
+    psi_bar(P.law, P.k_c, P.inertia, P.inertia_inv, ydot_c, e, rates, omega_dot0, tm0, psi)
     s = np.zeros(4)
     nu0 = np.zeros(4)
     v_smc = np.zeros(4)
     if smc:
         smdo_switching(sigma, S.z, P.k_s, P.tau_s, dt, s, nu0, S.nu_eq)
         virtual_input(sigma, S.nu_eq, P.k_sigma, v_smc)
-    u_cmd = input_command(psi, v_smc, u0, P)
+    u_cmd = input_command(P.law, P.g_bar_inv, psi, v_smc, u0)
     # allocation; the SMDO integrates the input actually applied
     u = np.empty(4)
     w_cmd = np.empty(4)

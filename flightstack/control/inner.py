@@ -23,7 +23,7 @@ from flightstack.control.model import LAW_NDI_SMC, f_bar
 __all__ = ["command_derivative", "psi_bar", "virtual_input", "input_command"]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def command_derivative(omega_c, tc_m, rate_cmd_derivative, omega_c_prev, first, dt, ydot_c):
     """``y_dot_c`` (4,) into ``ydot_c``: the backward difference of ``Omega_c`` (3,, rad/s) when
     ``rate_cmd_derivative`` is 1 (0 on the first tick or when it is 0), and ``T_c/m`` (the
@@ -37,34 +37,35 @@ def command_derivative(omega_c, tc_m, rate_cmd_derivative, omega_c_prev, first, 
     ydot_c[3] = tc_m
 
 
-@njit(cache=True)
-def psi_bar(ydot_c, e, rates, omega_dot0, tm0, P, psi):
-    """``Psi_bar`` (4,) into ``psi``: Eq. (4) for NDI (the model's drift ``f_bar`` at the
-    measured ``rates``), Eq. (13) for INDI (the measured ``Omega_dot_0`` (3,) and ``T_0/m``)."""
-    if P.law == LAW_NDI_SMC:
+@njit(cache=True, inline="always")
+def psi_bar(law, k_c, inertia, inertia_inv, ydot_c, e, rates, omega_dot0, tm0, psi):
+    """``Psi_bar`` (4,) into ``psi``: Eq. (4) for NDI (``law`` LAW_NDI_SMC; the model's drift
+    ``f_bar`` at the measured ``rates`` with the inertia ``I_bar`` (3, 3)), Eq. (13) for INDI
+    (the measured ``Omega_dot_0`` (3,) and ``T_0/m``). ``k_c`` (4,): K_c of Eq. (3)."""
+    if law == LAW_NDI_SMC:
         fb = np.empty(4)
-        f_bar(rates, P, fb)
+        f_bar(rates, inertia, inertia_inv, fb)
         for i in range(4):
-            psi[i] = ydot_c[i] + P.k_c[i] * e[i] - fb[i]
+            psi[i] = ydot_c[i] + k_c[i] * e[i] - fb[i]
     else:
         for i in range(3):
-            psi[i] = ydot_c[i] + P.k_c[i] * e[i] - omega_dot0[i]
-        psi[3] = ydot_c[3] + P.k_c[3] * e[3] - tm0
+            psi[i] = ydot_c[i] + k_c[i] * e[i] - omega_dot0[i]
+        psi[3] = ydot_c[3] + k_c[3] * e[3] - tm0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def virtual_input(sigma, nu_eq, k_sigma, v_smc):
     """The SMC/SMDO part of ``v`` (4,) into ``v_smc``: ``K_sigma sigma + nu_eq``."""
     for i in range(4):
         v_smc[i] = k_sigma[i] * sigma[i] + nu_eq[i]
 
 
-@njit(cache=True)
-def input_command(psi, v_smc, u0, P):
+@njit(cache=True, inline="always")
+def input_command(law, g_bar_inv, psi, v_smc, u0):
     """The rotor input ``u`` (4,) before saturation: ``v = Psi_bar + v_smc``, ``G_bar^-1 v`` for
-    NDI (Eq. 10), ``u0 + G_bar^-1 v`` for INDI (Eq. 19)."""
+    NDI (Eq. 10), ``u0 + G_bar^-1 v`` for INDI (Eq. 19); ``g_bar_inv`` (4, 4)."""
     v = psi + v_smc
-    u_cmd = P.g_bar_inv @ v
-    if P.law != LAW_NDI_SMC:
+    u_cmd = g_bar_inv @ v
+    if law != LAW_NDI_SMC:
         u_cmd += u0
     return u_cmd

@@ -125,13 +125,14 @@ def build_controller_params(controller: dict, airframe: dict, control_rate_hz: f
 
 
 @njit(cache=True)
-def f_bar(omega, P, out):
-    """Nominal drift of Eq. (35) without aerodynamics: out (4,) = [-I_bar^-1 (Omega x I_bar Omega); 0]."""
-    Iw = P.inertia @ omega
+def f_bar(omega, inertia, inertia_inv, out):
+    """Nominal drift of Eq. (35) without aerodynamics: out (4,) = [-I_bar^-1 (Omega x I_bar Omega); 0]
+    (``omega`` (3,) rad/s; ``inertia`` I_bar and its inverse, (3, 3))."""
+    Iw = inertia @ omega
     c = np.array([omega[1] * Iw[2] - omega[2] * Iw[1],
                   omega[2] * Iw[0] - omega[0] * Iw[2],
                   omega[0] * Iw[1] - omega[1] * Iw[0]])
-    d = P.inertia_inv @ c
+    d = inertia_inv @ c
     out[0] = -d[0]
     out[1] = -d[1]
     out[2] = -d[2]

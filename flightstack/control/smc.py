@@ -11,7 +11,7 @@ from numba import njit
 __all__ = ["tracking_error", "sliding_variable"]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def tracking_error(omega_c, rates, tc_m, t_m, dt, e_thrust, int_e, e):
     """The tick's tracking error ``e`` (4,) (rad/s, m/s) of the body-rate command ``omega_c``
     (3,) and the specific-thrust command ``tc_m`` (m/s^2) against the measured ``rates`` (3,)
@@ -24,7 +24,7 @@ def tracking_error(omega_c, rates, tc_m, t_m, dt, e_thrust, int_e, e):
         int_e[i] += dt * e[i]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def sliding_variable(e, int_e, k_c, sigma):
     """Eq. (3): ``sigma = e + K_c int(e) dt`` (all (4,), in place into ``sigma``)."""
     for i in range(4):

@@ -13,7 +13,7 @@ from numba import njit
 __all__ = ["smdo_switching", "smdo_integrate"]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def smdo_switching(sigma, z, k_s, tau_s, dt, s, nu0, nu_eq):
     """Auxiliary variable, switching term and equivalent control of the SMDO.
 
@@ -29,7 +29,7 @@ def smdo_switching(sigma, z, k_s, tau_s, dt, s, nu0, nu_eq):
         nu_eq[i] += a * (nu0[i] - nu_eq[i])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def smdo_integrate(z, psi_bar, g_bar_times_input, nu0, dt):
     """``z += dt (-Psi_bar + G_bar u_in - nu0)`` (Eq. 5 / 14), forward Euler over one tick.
 

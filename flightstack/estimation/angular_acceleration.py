@@ -12,35 +12,38 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from flightstack.estimation.measurement import MEAS_OMEGA_DOT, MEAS_RATES, MEAS_ROTOR_SPEEDS, MEAS_THRUST_PER_MASS
 from flightstack.estimation.washout import filter_reset, filter_step
 
 __all__ = ["indi_references"]
 
 
-@njit(cache=True)
-def indi_references(rates, t_m, w_meas, omega_dot_ideal, washout, coef, filt, rate_prev, first, dt,
-                    omega_dot0, u0):
+@njit(cache=True, inline="always")
+def indi_references(meas, washout, coef, filt, rate_prev, first, dt, omega_dot0, u0):
     """``Omega_dot_0`` (3,, rad/s^2) and ``u0`` (4,, (rad/s)^2) into the given arrays; returns
     ``T_0/m`` (m/s^2).
 
     Parameters
     ----------
-    rates : (3,) body rates, rad/s; t_m : specific thrust T/m, m/s^2; w_meas : (4,) rotor speeds, rad/s
-    omega_dot_ideal : (3,) the true angular acceleration (read when ``washout`` is 0)
+    meas : (MEAS_SIZE,) the measurement vector (``flightstack.estimation.measurement``: the
+        rates, T/m and rotor speeds are filtered; the ideal angular acceleration is read when
+        ``washout`` is 0)
     washout : 1 wash-out filter with synchronised input, 0 ideal sources
     coef : (5,) filter coefficients; filt : (8, 4) filter bank state (p, q, r, T/m, u_1..u_4)
     rate_prev : (3,) the previous filtered rate; first : the first tick (the filter starts at rest)
     dt : tick period, s
     """
     raw = np.empty(8)
-    raw[0:3] = rates
-    raw[3] = t_m
+    for i in range(3):
+        raw[i] = meas[MEAS_RATES.start + i]
+    raw[3] = meas[MEAS_THRUST_PER_MASS]
     for i in range(4):
-        raw[4 + i] = w_meas[i] * w_meas[i]
+        w = meas[MEAS_ROTOR_SPEEDS.start + i]
+        raw[4 + i] = w * w
     if washout == 1:
         if first:
             filter_reset(filt, raw)
-            rate_prev[:] = rates
+            rate_prev[:] = raw[0:3]
         y = np.empty(8)
         filter_step(coef, filt, raw, y)
         for i in range(3):
@@ -48,6 +51,7 @@ def indi_references(rates, t_m, w_meas, omega_dot_ideal, washout, coef, filt, ra
             rate_prev[i] = y[i]
         u0[:] = y[4:8]
         return y[3]
-    omega_dot0[:] = omega_dot_ideal
+    for i in range(3):
+        omega_dot0[i] = meas[MEAS_OMEGA_DOT.start + i]
     u0[:] = raw[4:8]
-    return t_m
+    return raw[3]

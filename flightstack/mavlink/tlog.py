@@ -76,6 +76,11 @@ class TlogWriter:
             self._pending[mark:mark] = [b for pkt in packets for b in (stamp, pkt)]
             self.records += len(packets)
 
+    def discard_from(self, mark: int) -> None:
+        """Forget the records written since ``mark`` (:meth:`mark`, before the next flush)."""
+        self.records -= (len(self._pending) - mark) // 2
+        del self._pending[mark:]
+
     def flush(self) -> None:
         """Write the pending records (one system call)."""
         if self._pending and self._fd >= 0:
