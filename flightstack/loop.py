@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Task", "Scheduler", "LockstepClock", "WallClock", "PeriodMeter", "SPIN_BEFORE_S", "pin_to_cpu"]
+__all__ = ["Task", "Scheduler", "LockstepClock", "WallClock", "PeriodMeter", "SPIN_BEFORE_S"]
 
 #: how long before a due time a real-time loop stops sleeping and polls (the operating system's
 #: wake-up from a sleep is late by up to about this much)
@@ -156,16 +156,3 @@ class PeriodMeter:
         return {"p50": float(np.percentile(dev, 50)), "p99": float(np.percentile(dev, 99)),
                 "max": float(dev.max()), "ticks": int(a.size + 1),
                 "missed_deadlines": int(np.count_nonzero(a > 1.5 * self.period))}
-
-
-def pin_to_cpu(cpu: int, what: str) -> None:
-    """Run this process on CPU ``cpu`` only (``--cpu``): a real-time loop that polls should not
-    share a core with the other process of the pair, whose wake-up it would delay. Raises
-    ValueError naming ``what`` if the CPU does not exist or pinning is not supported here."""
-    import os
-    if not hasattr(os, "sched_setaffinity"):
-        raise ValueError(f"{what}: pinning to a CPU is not supported on this system")
-    try:
-        os.sched_setaffinity(0, {cpu})
-    except (OSError, ValueError):
-        raise ValueError(f"{what}: expected one of the CPUs {sorted(os.sched_getaffinity(0))}, got {cpu}") from None

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from flightstack.control.model import LAW_CODES
+from flightstack.control.controller_params import LAW_CODES
 from flightstack.estimation.washout import butterworth2_coefficients
 from flightstack.params import dump_yaml
 from flightstack.runtime import write_text_atomic

@@ -16,7 +16,7 @@ one module, the one every reader of a parameter file (autopilot, ground-station 
 simulator, analysis) imports; the schemas are the declarations the machinery checks against.
 
 Parameters flow one way: YAML -> these dicts -> the typed objects the step functions use
-(``flightstack.control.model.build_controller_params``, ``sitl.vehicle.build_plant_params``).
+(``flightstack.control.controller_params.build_controller_params``, ``sitl.vehicle.build_plant_params``).
 """
 from __future__ import annotations
 

@@ -23,21 +23,20 @@ import numpy as np
 
 from flightstack.config import load_controller, load_scenario, load_stack
 from flightstack.control.controller import FlightController
-from flightstack.control.model import build_controller_params
+from flightstack.control.controller_params import build_controller_params
 from flightstack.control.setpoints import setpoints_on_grid
 from flightstack.estimation.ins import Ins
 from flightstack.flight_loop import FlightLoop
 from flightstack.frames import RPM_TO_RAD_S
 from flightstack.gcs.link import GroundStationLink
 from flightstack.gcs.parameters import ParameterTable
-from flightstack.loop import pin_to_cpu
 from flightstack.mavlink.signing import load_signing_key
 from flightstack.mavlink.tlog import TlogWriter
 from flightstack.modes import Modes
 from flightstack.parameter_store import ParameterStore
 from flightstack.params import ParamError, parse_ks
 from flightstack.plant_link import PlantLink
-from flightstack.runtime import loop_process, parse_address, start_or_report, write_text_atomic
+from flightstack.runtime import loop_process, parse_address, pin_to_cpu, start_or_report, write_text_atomic
 from flightstack.vehicle import FlightEvents, VehicleView, heartbeat_message
 
 __all__ = ["FlightStack", "main"]

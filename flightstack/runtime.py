@@ -8,7 +8,7 @@ import signal
 import sys
 from contextlib import contextmanager
 
-__all__ = ["LOG_EPOCH_UNIX_S", "parse_address", "start_or_report", "write_text_atomic", "loop_process"]
+__all__ = ["LOG_EPOCH_UNIX_S", "parse_address", "start_or_report", "write_text_atomic", "loop_process", "pin_to_cpu"]
 
 LOG_EPOCH_UNIX_S = 1.7e9
 """Lockstep tlog stamps are this epoch (s since 1970) plus simulated time: the same flight gives
@@ -68,3 +68,14 @@ def loop_process(on_signal):
         for s, h in old.items():
             signal.signal(s, h)
 
+
+def pin_to_cpu(cpu: int, what: str) -> None:
+    """Run this process on CPU ``cpu`` only (``--cpu``): a real-time loop that polls should not
+    share a core with the other process of the pair, whose wake-up it would delay. Raises
+    ValueError naming ``what`` if the CPU does not exist or pinning is not supported here."""
+    if not hasattr(os, "sched_setaffinity"):
+        raise ValueError(f"{what}: pinning to a CPU is not supported on this system")
+    try:
+        os.sched_setaffinity(0, {cpu})
+    except (OSError, ValueError):
+        raise ValueError(f"{what}: expected one of the CPUs {sorted(os.sched_getaffinity(0))}, got {cpu}") from None

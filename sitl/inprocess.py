@@ -12,17 +12,19 @@ import time
 import numpy as np
 from numba import njit
 
-from flightstack.control.model import build_controller_params
+from flightstack.control.controller_params import build_controller_params
 from flightstack.control.setpoints import setpoints_on_grid
 from flightstack.config import load_controller
 from flightstack.control.controller import OUTPUT_FIELDS, OUTPUT_SIZE, FlightController, control_step, new_state
-from flightstack.estimation.measurement import MEAS_SIZE
+from flightstack.estimation.measurement import (MEAS_EULER, MEAS_HEIGHT, MEAS_HEIGHT_RATE, MEAS_OMEGA_DOT, MEAS_RATES,
+                                                MEAS_ROTOR_SPEEDS, MEAS_SIZE, MEAS_THRUST_PER_MASS)
 from tools.flight_settings import scenario_fault_window
 from tools.flightdata import FlightData
 
 from flightstack.frames import quat_to_euler
 from sitl.config import SimScenario, load_scenario
-from sitl.vehicle import advance
+from sitl.vehicle import (OUT_OMEGA_DOT, OUT_SPECIFIC_FORCE, X_POSITION, X_QUATERNION, X_RATES, X_ROTOR_SPEEDS,
+                          X_VELOCITY, advance)
 from sitl.world import World, crash_code
 
 __all__ = ["load_scenario", "load_controller", "fly", "LOG_COLUMNS"]
@@ -35,6 +37,9 @@ LOG_COLUMNS = {
     "omega_dot_rad_s2": slice(19, 22),
 }
 _TRUTH = 22
+LOG_POSITION, LOG_VELOCITY, LOG_EULER, LOG_RATES, LOG_ROTORS, LOG_SPECIFIC_FORCE, LOG_OMEGA_DOT = (
+    LOG_COLUMNS[k] for k in ("position_ned_m", "velocity_ned_m_s", "euler_rad", "rates_rad_s", "rotor_speed_rad_s",
+                             "specific_force_m_s2", "omega_dot_rad_s2"))
 for _name, (_sl, _unit, _doc) in OUTPUT_FIELDS.items():
     LOG_COLUMNS[_name] = slice(_TRUTH + _sl.start, _TRUTH + _sl.stop)
 LOG_WIDTH = _TRUTH + OUTPUT_SIZE
@@ -43,26 +48,27 @@ LOG_WIDTH = _TRUTH + OUTPUT_SIZE
 @njit(cache=True)
 def ideal_measurement(x, plant_out, meas):
     """Noise-free sensors (paper Sec. 4) from the plant state and its last ``advance`` output."""
-    meas[0:3] = x[10:13]
+    meas[MEAS_RATES] = x[X_RATES]
     e = np.empty(3)
-    quat_to_euler(x[6:10], e)
-    meas[3:6] = e
-    meas[6] = -x[2]
-    meas[7] = -x[5]
-    meas[8] = -plant_out[5]
-    meas[9:13] = x[13:17]
-    meas[13:16] = plant_out[0:3]
+    quat_to_euler(x[X_QUATERNION], e)
+    meas[MEAS_EULER] = e
+    meas[MEAS_HEIGHT] = -x[X_POSITION.start + 2]
+    meas[MEAS_HEIGHT_RATE] = -x[X_VELOCITY.start + 2]
+    meas[MEAS_THRUST_PER_MASS] = -plant_out[OUT_SPECIFIC_FORCE.start + 2]
+    meas[MEAS_ROTOR_SPEEDS] = x[X_ROTOR_SPEEDS]
+    meas[MEAS_OMEGA_DOT] = plant_out[OUT_OMEGA_DOT]
 
 
 @njit(cache=True)
 def _log_row(row, x, meas, plant_out, ctrl_out):
-    row[0:6] = x[0:6]
-    row[6:9] = meas[3:6]
-    row[9:12] = x[10:13]
-    row[12:16] = x[13:17]
-    row[16:19] = plant_out[3:6]
-    row[19:22] = plant_out[0:3]
-    row[22:] = ctrl_out
+    row[LOG_POSITION] = x[X_POSITION]
+    row[LOG_VELOCITY] = x[X_VELOCITY]
+    row[LOG_EULER] = meas[MEAS_EULER]
+    row[LOG_RATES] = x[X_RATES]
+    row[LOG_ROTORS] = x[X_ROTOR_SPEEDS]
+    row[LOG_SPECIFIC_FORCE] = plant_out[OUT_SPECIFIC_FORCE]
+    row[LOG_OMEGA_DOT] = plant_out[OUT_OMEGA_DOT]
+    row[_TRUTH:] = ctrl_out
 
 
 @njit(cache=True)

@@ -17,8 +17,8 @@ import scipy.signal
 
 from flightstack.control.allocation import allocate
 from flightstack.frames import RPM_TO_RAD_S
-from flightstack.control.model import (LAW_INDI, LAW_INDI_SMC, LAW_NDI_SMC,
-                                       build_controller_params, effectiveness_matrix, f_bar)
+from flightstack.control.controller_params import LAW_INDI, LAW_INDI_SMC, LAW_NDI_SMC, build_controller_params
+from flightstack.control.model import effectiveness_matrix, f_bar
 from flightstack.control.outer import (attitude_rate_command, euler_rates_to_body_rates,
                                        height_thrust_command, wrap_pi)
 from flightstack.control.setpoints import SETPOINT_SIZE, setpoints_on_grid, sigmoid_doublet

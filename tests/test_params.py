@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import yaml
 
-from flightstack.control.model import LAW_CODES, build_controller_params
+from flightstack.control.controller_params import LAW_CODES, build_controller_params
 from flightstack.params import AIRFRAME_SCHEMA, CONTROLLER_SCHEMA, ParamError, load, params_dir, resolve
 from sitl.inprocess import load_controller, load_scenario
 from sitl.schemas import STUDY_SCHEMA

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from flightstack.control.controller_params import LAW_CODES
 from flightstack.frames import RPM_TO_RAD_S
 from flightstack.mavlink.messages import END_OF_FLIGHT
 from flightstack.params import AIRFRAME_SCHEMA, ParamError, load, resolve
@@ -30,7 +31,7 @@ from tools.tlog_messages import param_values
 __all__ = ["scenario_fault_window", "find_scenario", "stats_next_to", "apply_settings", "KS_PARAMS"]
 
 KS_PARAMS = ("KS_P", "KS_Q", "KS_R", "KS_T")            #: the parameters of K_s, channels p, q, r, T
-_CTRL_TYPES = {0: "ndi-smc", 1: "indi-smc", 2: "indi"}      # CTRL_TYPE parameter (flightstack.control.model)
+_CTRL_TYPES = {code: name for name, code in LAW_CODES.items()}      # the CTRL_TYPE parameters values
 
 
 def scenario_fault_window(sc: JudgedScenario) -> dict:

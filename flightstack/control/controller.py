@@ -26,7 +26,7 @@ from numba import njit
 
 from flightstack.control.allocation import allocate
 from flightstack.control.inner import command_derivative, input_command, psi_bar, virtual_input
-from flightstack.control.model import LAW_INDI, LAW_NDI_SMC, ControllerParams
+from flightstack.control.controller_params import LAW_INDI, LAW_NDI_SMC, ControllerParams
 from flightstack.control.outer import attitude_rate_command, height_thrust_command
 from flightstack.control.setpoints import (SETPOINT_SIZE, SP_EULER, SP_EULER_RATE, SP_HEIGHT, SP_HEIGHT_ACCEL,
                                              SP_HEIGHT_RATE)

@@ -18,7 +18,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from flightstack.control.model import LAW_NDI_SMC, f_bar
+from flightstack.control.controller_params import LAW_NDI_SMC
+from flightstack.control.model import f_bar
 
 __all__ = ["command_derivative", "psi_bar", "virtual_input", "input_command"]
 
