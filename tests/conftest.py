@@ -11,6 +11,17 @@ def airframe():
     return params.load(params.resolve("bebop2", "airframes"), params.AIRFRAME_SCHEMA)
 
 
+@pytest.fixture
+def plant_process(tmp_path):
+    """The SITL plant process (``flight_nofault``: 512 Hz ticks, in hover, its initial command the
+    trim) behind its MAVLink port on 127.0.0.1, constructed but not running."""
+    from sitl.plant_process import PlantProcess
+    p = PlantProcess("flight_nofault", None, ("127.0.0.1", 0), tmp_path / "plant")
+    yield p
+    p.tlog.close()
+    p.link.close()
+
+
 @pytest.fixture(scope="session")
 def plant(airframe):
     """:class:`sitl.vehicle.PlantParams` of the Bebop 2."""

@@ -116,16 +116,6 @@ def test_a_refused_fault_is_denied_with_its_reason_and_not_relayed(vehicle, unit
     assert vehicle.fs.plant.faults_pending == [] and vehicle.gcs.refused_commands == 1
 
 
-@pytest.fixture
-def plant_process(tmp_path):
-    """The SITL plant (``flight_nofault``, 512 Hz ticks) behind its MAVLink port, not running."""
-    from sitl.plant_process import PlantProcess
-    p = PlantProcess("flight_nofault", None, ("127.0.0.1", 0), tmp_path / "plant")
-    yield p
-    p.tlog.close()
-    p.link.close()
-
-
 def _to_plant(p, sock, data: bytes) -> list:
     """``data`` to the plant's port; the plant handles it as its loop does; returns its answer."""
     sock.sendto(data, p.link.address)

@@ -29,16 +29,6 @@ def vehicle(tmp_path):
     v.close()
 
 
-@pytest.fixture
-def plant_process(tmp_path):
-    """The SITL plant (``flight_nofault``: in hover, its initial command the trim), not running."""
-    from sitl.plant_process import PlantProcess
-    p = PlantProcess("flight_nofault", None, ("127.0.0.1", 0), tmp_path / "plant")
-    yield p
-    p.tlog.close()
-    p.link.close()
-
-
 # ---------------------------------------------------------------------------- STATUSTEXT
 def _reassemble(msgs) -> list:
     """The texts a receiver makes of STATUSTEXT messages, as the MAVLink 2 definition says: id 0
