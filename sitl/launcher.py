@@ -7,6 +7,7 @@ import select
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -115,24 +116,29 @@ def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, 
     if signing_key_file:
         plant_cmd += ["--signing-key", str(signing_key_file)]
         stack_cmd += ["--signing-key", str(signing_key_file)]
+    # SIGTERM to us: stop both, as Ctrl-C (only the main thread may set a handler; in another
+    # thread, such as a campaign worker's, stopping is the caller's business)
+    main = threading.current_thread() is threading.main_thread()
+    old_term = signal.signal(signal.SIGTERM, _raise_interrupt) if main else None
+    procs, exits, plant_port, flight, plant, stack = [], None, None, None, None, None
+    t0 = time.monotonic()
     with open(out / "sitl.out", "w") as po, open(out / "flightstack.out", "w") as so:
-        plant = subprocess.Popen(plant_cmd, stdout=po, stderr=subprocess.STDOUT, env=env)
-        t_ready = time.monotonic()
-        plant_port = None
-        while plant_port is None:                    # the plant owns time: let it bind first
-            plant_port = _listening_port(out / "sitl.out", "sitl")
-            if plant.poll() is not None or time.monotonic() - t_ready > 120.0:
-                break
-            time.sleep(0.01)
-        host, port = via(plant_port) if via is not None and plant_port else ("127.0.0.1", plant_port or 0)
-        stack_cmd += ["--plant", f"{host}:{port}"]
-        stack = subprocess.Popen(stack_cmd, stdout=so, stderr=subprocess.STDOUT, env=env)
-        flight = Flight(out, plant, stack, progress, plant_port)
-        t0 = time.monotonic()
-        old_term = signal.signal(signal.SIGTERM, _raise_interrupt)   # SIGTERM to us: stop both, as Ctrl-C
-        first_exit = None
-        exits = _ExitWatch(plant, stack)
         try:
+            plant = subprocess.Popen(plant_cmd, stdout=po, stderr=subprocess.STDOUT, env=env)
+            procs.append(plant)
+            while plant_port is None:                    # the plant owns time: let it bind first
+                plant_port = _listening_port(out / "sitl.out", "sitl")
+                if plant.poll() is not None or time.monotonic() - t0 > 120.0:
+                    break
+                time.sleep(0.01)
+            host, port = via(plant_port) if via is not None and plant_port else ("127.0.0.1", plant_port or 0)
+            stack_cmd += ["--plant", f"{host}:{port}"]
+            stack = subprocess.Popen(stack_cmd, stdout=so, stderr=subprocess.STDOUT, env=env)
+            procs.append(stack)
+            flight = Flight(out, plant, stack, progress, plant_port)
+            t0 = time.monotonic()
+            first_exit = None
+            exits = _ExitWatch(plant, stack)
             while plant.poll() is None or stack.poll() is None:
                 now = time.monotonic()
                 if timeout_s is not None and now - t0 > timeout_s:
@@ -149,23 +155,19 @@ def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, 
                 else:                    # sleep until one of them exits (no periodic wake-up that
                     exits(0.5)           # would take a core from a real-time pair), or 0.5 s
         except (KeyboardInterrupt, TimeoutError):
-            for p in (stack, plant):
-                if p.poll() is None:
-                    p.send_signal(signal.SIGTERM)
-            for p in (stack, plant):
-                try:
-                    p.wait(5)
-                except subprocess.TimeoutExpired:
-                    p.kill()
-                    p.wait()
-        finally:
-            signal.signal(signal.SIGTERM, old_term)
-            exits.close()
+            pass                         # stopped below; the logs stay
+        finally:                         # whatever ended the wait (an error in while_flying too):
+            _stop(procs)                 # no process outlives the launcher
+            if main:
+                signal.signal(signal.SIGTERM, old_term)
+            if exits is not None:
+                exits.close()
             progress.close()
             os.unlink(progress.path)
         wall = time.monotonic() - t0
-    res = {"plant_rc": plant.returncode, "stack_rc": stack.returncode, "wall_s": wall, "out": str(out),
-           "plant_port": plant_port, "stack_port": flight.stack_port}
+    res = {"plant_rc": plant.returncode if plant else None, "stack_rc": stack.returncode if stack else None,
+           "wall_s": wall, "out": str(out), "plant_port": plant_port,
+           "stack_port": flight.stack_port if flight else None}
     for name in ("sitl_stats.json", "flightstack_stats.json"):
         f = out / name
         try:
@@ -201,6 +203,19 @@ class _ExitWatch:
         for fd in self.fds.values():
             os.close(fd)
         self.fds = {}
+
+
+def _stop(procs) -> None:
+    """SIGTERM to each process still running, then SIGKILL to any that has not exited 5 s later."""
+    for p in procs:
+        if p.poll() is None:
+            p.send_signal(signal.SIGTERM)
+    for p in procs:
+        try:
+            p.wait(5)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
 
 
 def _raise_interrupt(signum, frame):

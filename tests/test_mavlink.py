@@ -241,3 +241,21 @@ def test_realtime_imu_silence_sends_motors_to_idle(tmp_path):
         elif m.get_type() == "HIL_ACTUATOR_CONTROLS" and phase == "silent":
             idle.append((tuple(m.controls[:4]), m.mode))
     assert idle and set(idle) == {((0.0, 0.0, 0.0, 0.0), mavlink.MAV_MODE_FLAG_SAFETY_ARMED)}
+
+
+def test_an_error_in_the_callback_leaves_no_process_running(tmp_path):
+    """A test's ``while_flying`` that raises (a failed assertion) ends the flight: the error
+    reaches the caller, both processes are stopped, and the logs are closed on whole records."""
+    sc = scenario_copy(tmp_path, "flight_nofault", 30.0)
+    seen = {}
+
+    def fail(flight):
+        seen["procs"] = (flight.plant, flight.stack)
+        if flight.sim_s >= 0.5:
+            raise RuntimeError("an assertion of the test")
+
+    with pytest.raises(RuntimeError, match="an assertion of the test"):
+        fly_mavlink(str(sc), tmp_path / "e", timeout_s=120, while_flying=fail, pace_s=0.05)
+    assert all(p.poll() is not None for p in seen["procs"])
+    for name in ("flightstack.tlog", "sitl.tlog"):
+        assert tlog_records(tmp_path / "e" / name)
