@@ -5,9 +5,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from flightstack.params import (AIRFRAME_SCHEMA, CONTROLLER_SCHEMA, SCENARIO_SCHEMA, SENSORS_SCHEMA, STACK_SCHEMA,
-                     ParamError, load, resolve)
+                     ParamError, load, resolve, validate)
 
-__all__ = ["Scenario", "load_scenario", "load_controller", "load_sensors", "load_stack"]
+__all__ = ["Scenario", "load_scenario", "load_controller", "load_sensors", "load_stack", "scenario_from_data",
+           "controller_from_data"]
 
 
 @dataclass
@@ -40,15 +41,29 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     """Load and validate a scenario (a path, or a name in ``params/scenarios``)."""
     path = resolve(name_or_path, "scenarios")
     data = load(path, SCENARIO_SCHEMA)
-    sc = data["scenario"]
-    ratio = sc["plant_rate_hz"] / sc["control_rate_hz"]
-    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
-        raise ParamError(str(path), "scenario.plant_rate_hz",
-                         f"an integer multiple of control_rate_hz ({sc['control_rate_hz']:g} Hz)",
-                         sc["plant_rate_hz"])
+    _check_rates(data, path)
     af_path = resolve(data["airframe"], "airframes")
     airframe = load(af_path, AIRFRAME_SCHEMA)
     return Scenario(name=path.stem, path=path, data=data, airframe=airframe)
+
+
+def scenario_from_data(data: dict, airframe: dict, name: str, source: str) -> Scenario:
+    """A scenario and its airframe given as dicts (a campaign's resolved run), validated as
+    :func:`load_scenario` validates a file; ``source`` stands for the file in error messages."""
+    data = validate(data, SCENARIO_SCHEMA, source)
+    _check_rates(data, source)
+    airframe = validate(airframe, AIRFRAME_SCHEMA, f"{source} (airframe)")
+    return Scenario(name=name, path=Path(source), data=data, airframe=airframe)
+
+
+def _check_rates(data: dict, file) -> None:
+    """Refuse a plant rate that is not an integer multiple of the control rate."""
+    sc = data["scenario"]
+    ratio = sc["plant_rate_hz"] / sc["control_rate_hz"]
+    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        raise ParamError(str(file), "scenario.plant_rate_hz",
+                         f"an integer multiple of control_rate_hz ({sc['control_rate_hz']:g} Hz)",
+                         sc["plant_rate_hz"])
 
 
 def load_controller(name_or_path: str | Path) -> dict:
@@ -59,14 +74,28 @@ def load_controller(name_or_path: str | Path) -> dict:
         name = name.replace("-", "_")   # bare names only: 'indi-smc' -> 'indi_smc'; never a path
     path = resolve(name, "controllers")
     data = load(path, CONTROLLER_SCHEMA)
-    data["_path"] = str(path)
+    _check_controller(data, path)
+    return data
+
+
+def controller_from_data(data: dict, source: str) -> dict:
+    """A controller given as a dict (a campaign's resolved run), validated as
+    :func:`load_controller` validates a file; ``source`` stands for the file in error messages."""
+    data = validate(data, CONTROLLER_SCHEMA, source)
+    _check_controller(data, source)
+    return data
+
+
+def _check_controller(data: dict, file) -> None:
+    """Record where the controller came from (``_path``); refuse an SMC/SMDO controller without
+    its SMDO gains."""
+    data["_path"] = str(file)
     if data["controller"]["type"] != "indi":
         for key in ("k_sigma", "k_s", "tau_s"):
             if data["inner_loop"][key] is None:
-                raise ParamError(str(path), f"inner_loop.{key}",
+                raise ParamError(str(file), f"inner_loop.{key}",
                                  f"a list of 4 numbers for a {data['controller']['type']} controller",
                                  "missing value")
-    return data
 
 
 

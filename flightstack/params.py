@@ -21,7 +21,7 @@ import yaml
 
 __all__ = [
     "ParamError", "Spec", "Float", "Int", "Str", "Bool", "Array", "ListOf",
-    "load", "validate", "params_dir", "resolve", "parse_ks", "dump_yaml", "AIRFRAME_SCHEMA", "CONTROLLER_SCHEMA",
+    "load", "read_yaml", "validate", "params_dir", "resolve", "parse_ks", "dump_yaml", "AIRFRAME_SCHEMA", "CONTROLLER_SCHEMA",
     "SCENARIO_SCHEMA", "STUDY_SCHEMA", "SENSORS_SCHEMA", "STACK_SCHEMA", "CONTROLLER_TYPES",
 ]
 
@@ -253,18 +253,23 @@ _Yaml12Loader.add_implicit_resolver(
     list("-+0123456789."))
 
 
-def load(path: str | Path, schema: dict) -> dict:
-    """Read and validate one YAML file (see :func:`validate`)."""
+def read_yaml(path: str | Path) -> Any:
+    """The content of one YAML file, numbers read as YAML 1.2 reads them, not yet validated;
+    ParamError naming the file if it cannot be read or parsed."""
     path = Path(path)
     try:
         text = path.read_text()
     except OSError as exc:
         raise ParamError(str(path), "<file>", "a readable YAML file", exc.strerror) from None
     try:
-        data = yaml.load(text, Loader=_Yaml12Loader)
+        return yaml.load(text, Loader=_Yaml12Loader)
     except yaml.YAMLError as exc:
         raise ParamError(str(path), "<file>", "valid YAML", str(exc).splitlines()[0]) from None
-    return validate(data, schema, str(path))
+
+
+def load(path: str | Path, schema: dict) -> dict:
+    """Read and validate one YAML file (see :func:`validate`)."""
+    return validate(read_yaml(path), schema, str(path))
 
 
 # --------------------------------------------------------------------------------------------
