@@ -1,6 +1,6 @@
 """Command line ``sitl``: ``fly`` (one flight: in process, or ``--mavlink`` as the plant and the
 flight stack in two processes), ``study`` (a list of flights and the paper's claims), ``run``
-(the plant process alone).
+(the plant process alone), ``campaign`` and ``tune`` (``sitl.campaign.cli``).
 
 User mistakes (a bad parameter file, an unknown scenario, a malformed ``--ks``) end with one
 line naming the file, key or option and what was expected, and exit status 2.
@@ -14,6 +14,7 @@ from pathlib import Path
 
 from flightstack.config import load_controller, load_scenario
 from flightstack.params import ParamError, parse_ks
+from sitl.campaign import cli as campaign_cli
 from sitl.inprocess import fly
 from sitl.launcher import fly_mavlink, mavlink_history
 from sitl.plant_process import add_run_parser, main_run
@@ -110,6 +111,7 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--out", default="runs/sec4", help="output folder")
     s.add_argument("--no-figures", action="store_true")
     add_run_parser(sub)
+    campaign_cli.add_parsers(sub)
     return p
 
 
@@ -123,6 +125,8 @@ def main(argv=None) -> int:
     try:
         if args.command == "run":
             return main_run(args)
+        if args.command in campaign_cli.COMMANDS:
+            return campaign_cli.COMMANDS[args.command](args, p)
         return {"fly": _cmd_fly, "study": _cmd_study}[args.command](args)
     except ParamError as exc:
         print(f"sitl: error: {exc}", file=sys.stderr)

@@ -1,0 +1,126 @@
+"""The ``sitl campaign`` and ``sitl tune`` commands (registered by ``sitl.cli``).
+
+::
+
+    sitl campaign FILE [--out DIR] [--workers N] [--scheduler ADDRESS] [--no-figures] [--limit N]
+                       [--flush-rows N] [--window N] [--no-progress]
+    sitl campaign report DIR [--no-figures]
+    sitl campaign rerun DIR RUN_ID [--out DIR] [--no-figures]
+    sitl tune SCENARIO [--controller C] [--ks KP,KQ,KR,KT] [--channels p,q,r,T] [--max-lost-s 0.1]
+                       [--tolerance 0.05] [--margin 0.1] [--max-flights 200] [--out DIR]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from flightstack.params import ParamError, parse_ks
+
+__all__ = ["add_parsers", "COMMANDS"]
+
+
+def _ks(text: str):
+    try:
+        return parse_ks(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _positive(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        v = 0
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
+    return v
+
+
+def add_parsers(sub) -> None:
+    """Add ``campaign`` and ``tune`` to the ``sitl`` subcommands."""
+    c = sub.add_parser("campaign", help="fly a campaign (thousands of runs) on a Dask cluster; "
+                                        "'campaign report DIR', 'campaign rerun DIR RUN_ID'",
+                       description="sitl campaign FILE | sitl campaign report DIR | sitl campaign rerun DIR RUN_ID")
+    c.add_argument("target", help="campaign name in params/campaigns or a YAML path; or 'report' / 'rerun'")
+    c.add_argument("more", nargs="*", help="report: DIR; rerun: DIR RUN_ID")
+    c.add_argument("--out", help="output folder (campaign: default runs/campaigns/NAME; rerun: default "
+                                 "DIR/rerun/RUN_ID)")
+    c.add_argument("--workers", type=_positive, help="local worker processes (default: one per core)")
+    c.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, tcp://HOST:PORT")
+    c.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    c.add_argument("--limit", type=_positive, help="fly only the first N runs of the campaign")
+    c.add_argument("--flush-rows", type=_positive, default=64, help="rows per Parquet part file (default 64)")
+    c.add_argument("--window", type=_positive, help="runs in flight at most (default 4 per worker, at least 8)")
+    c.add_argument("--no-progress", action="store_true", help="no progress bar")
+    t = sub.add_parser("tune", help="search the smallest switching gains K_s that keep sliding held")
+    t.add_argument("scenario", help="scenario name in params/scenarios or a YAML path")
+    t.add_argument("--controller", help="indi-smc | ndi-smc, or a controller YAML path (default: the scenario's)")
+    t.add_argument("--ks", type=_ks, help="starting gains KP,KQ,KR,KT (default: the controller file's)")
+    t.add_argument("--channels", default="p,q,r,T", help="channels to search (default p,q,r,T)")
+    t.add_argument("--max-lost-s", type=float, default=None, help="sliding held: each searched channel off its "
+                                                                 "band at most this long, s (default 0.1)")
+    t.add_argument("--tolerance", type=float, default=None, help="stop within this fraction (default 0.05)")
+    t.add_argument("--margin", type=float, default=None, help="eta of the start estimate, fraction of max|eps| "
+                                                              "(default 0.1)")
+    t.add_argument("--max-flights", type=_positive, default=None, help="flights at most (default 200)")
+    t.add_argument("--out", help="output folder (default runs/tune_SCENARIO_CONTROLLER)")
+
+
+def _cmd_campaign(args, parser) -> int:
+    if args.target in ("report", "rerun"):
+        want = 1 if args.target == "report" else 2
+        if len(args.more) != want:
+            parser.error(f"campaign {args.target}: expected {'DIR' if want == 1 else 'DIR RUN_ID'}")
+        if not (Path(args.more[0]) / "results").is_dir():
+            raise ParamError(args.more[0], "<folder>", "a campaign folder (with results/)", "no results folder")
+        if args.target == "report":
+            from sitl.campaign.report import write_report
+            print(f"wrote {write_report(args.more[0], figures=not args.no_figures)}")
+            return 0
+        from sitl.campaign.rerun import rerun
+        rerun(args.more[0], args.more[1], args.out, figures=not args.no_figures)
+        return 0
+    if args.more:
+        parser.error(f"campaign FILE: unexpected {' '.join(args.more)}")
+    if args.workers and args.scheduler:
+        parser.error("--workers: only for the local cluster, not with --scheduler")
+    from sitl.campaign.engine import run_campaign
+    return run_campaign(args.target, args.out, workers=args.workers, scheduler=args.scheduler,
+                        figures=not args.no_figures, limit=args.limit, flush_rows=args.flush_rows,
+                        window=args.window, progress=not args.no_progress)
+
+
+def _cmd_tune(args, parser) -> int:
+    from flightstack.config import load_controller, load_scenario
+    from sitl.campaign.schema import parse_channels
+    from sitl.campaign.tune import tune_gains, tune_markdown
+    sc = load_scenario(args.scenario)
+    ctrl = load_controller(args.controller or sc.data["controller"])
+    channels = parse_channels(args.channels)
+    for name in ("max_lost_s", "tolerance", "margin"):
+        v = getattr(args, name)
+        if v is not None and not (v >= 0 and v < float("inf")) or (name == "tolerance" and v is not None and v <= 0):
+            parser.error(f"--{name.replace('_', '-')}: expected a finite number > 0, got {v}")
+    typ = ctrl["controller"]["type"]
+    if typ == "indi":
+        raise ParamError(ctrl["_path"], "controller.type", "an SMC/SMDO controller (indi-smc or ndi-smc) for the "
+                                                           "gains search", typ)
+    out = Path(args.out or f"runs/tune_{sc.name}_{typ}")
+    print(f"gains search: {sc.name}, {typ}, channels {args.channels}")
+    res = tune_gains(sc, ctrl, args.ks, channels=channels, max_lost_s=args.max_lost_s, tolerance=args.tolerance,
+                     margin=args.margin, max_flights=args.max_flights, echo=print)
+    out.mkdir(parents=True, exist_ok=True)
+    res.update(scenario=sc.name, controller=typ, controller_file=ctrl["_path"])
+    (out / "tune.json").write_text(json.dumps(res, indent=2))
+    (out / "tune.md").write_text(tune_markdown(res, f"{sc.name}, {typ}"))
+    if res["held"]:
+        print("K_s = (" + ", ".join(f"{v:.4g}" for v in res["ks"]) + f") in {res['flights']} flights"
+              + (f"; {res['note']}" if res["note"] else ""))
+    else:
+        print(f"no holding gains found in {res['flights']} flights: {res['note']}")
+    print(f"wrote {out}/tune.json, tune.md")
+    return 0 if res["held"] else 1
+
+
+COMMANDS = {"campaign": _cmd_campaign, "tune": _cmd_tune}

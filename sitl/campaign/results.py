@@ -1,0 +1,219 @@
+"""A campaign's results: one row per run in a Parquet dataset under ``DIR/results/``.
+
+Layout::
+
+    DIR/results/part-<ms>-<hex>.parquet    rows, one file per batch, written aside and renamed
+    DIR/results/pending-<hex>.jsonl        this session's rows not yet in a part: one JSON line
+                                           each, appended as each result arrives
+
+A row is appended to the session's journal the moment its result arrives, and a batch of rows
+becomes a part file (written to ``.tmp`` and renamed: never a half file); the journal is then
+started afresh. A campaign killed at any moment keeps every finished run: at the next start the
+journals left behind become part files (:meth:`ResultStore.recover`). A run is never stored
+twice: the writer skips a run id already stored, and reading keeps the first row of each id.
+
+Each part's schema metadata holds the campaign (``sitl.campaign``: its name, file, validated
+settings and size), so that ``sitl campaign report`` needs only the stored results.
+
+Columns: ``run_id``, ``index`` (position in the campaign's plan), ``label`` (the controller
+label), ``scenario``, ``controller_type``, ``mode``, ``status`` (``ok``, ``crashed``,
+``error``), ``error`` (the message), ``wall_s`` (the run on its worker), ``worker``,
+``config_json`` (the resolved configuration, ``sitl.campaign.factors``), ``factor.<name>`` for
+every factor, ``sliding_held``, and every ``metrics.json`` key flattened (:func:`flatten`):
+``rms_error_post_fault_deg.phi``, ``sliding_lost_s.p``, ``rotor_saturated_s.r1``, ...
+"""
+from __future__ import annotations
+
+import json
+import os
+import time
+import uuid
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+__all__ = ["ResultStore", "ResultWriter", "flatten", "CHANNEL_KEYS", "METADATA_KEY", "column_max"]
+
+METADATA_KEY = b"sitl.campaign"
+CHANNEL_KEYS = ("p", "q", "r", "T")
+_PART_GLOB, _JOURNAL_GLOB = "part-*.parquet", "pending-*.jsonl"
+
+
+def flatten(d: dict, prefix: str = "") -> dict:
+    """A nested metrics dict as flat columns: ``a.b`` for mappings, ``a.p .. a.T`` for the
+    4-channel lists (``a.r1 .. a.r4`` for ``rotor_*`` lists), ``a.0 ..`` for other lists;
+    ``None`` stays one null column."""
+    out = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.update(flatten(v, key + "."))
+        elif isinstance(v, (list, tuple)):
+            names = ([f"r{i + 1}" for i in range(len(v))] if str(k).startswith("rotor_")
+                     else CHANNEL_KEYS if len(v) == 4 else [str(i) for i in range(len(v))])
+            for n, x in zip(names, v):
+                out[f"{key}.{n}"] = x
+        else:
+            out[key] = v
+    return out
+
+
+def column_max(row: dict, name: str):
+    """``row[name]``, or the largest non-null value of the columns ``name.*``; None if none."""
+    if name in row:
+        return row[name]
+    vals = [v for k, v in row.items() if k.startswith(name + ".") and isinstance(v, (int, float))
+            and not isinstance(v, bool) and v == v]
+    return max(vals) if vals else None
+
+
+def _table(rows: list, meta: dict) -> pa.Table:
+    cols = {}
+    for r in rows:                          # every key of every row, in first-seen order
+        for k in r:
+            cols.setdefault(k, None)
+    t = pa.Table.from_pylist([{k: r.get(k) for k in cols} for r in rows])
+    return t.replace_schema_metadata({METADATA_KEY: json.dumps(meta).encode()})
+
+
+class ResultStore:
+    """The results of one campaign folder ``DIR`` (module docstring)."""
+
+    def __init__(self, out_dir: str | Path):
+        self.out = Path(out_dir)
+        self.dir = self.out / "results"
+
+    def parts(self) -> list:
+        return sorted(self.dir.glob(_PART_GLOB)) if self.dir.is_dir() else []
+
+    def journals(self) -> list:
+        return sorted(self.dir.glob(_JOURNAL_GLOB)) if self.dir.is_dir() else []
+
+    def run_ids(self) -> set:
+        """The ids of every stored run (parts and journals)."""
+        ids = set()
+        for p in self.parts():
+            ids.update(pq.read_table(p, columns=["run_id"]).column("run_id").to_pylist())
+        for j in self.journals():
+            ids.update(r["run_id"] for r in _journal_rows(j))
+        return ids
+
+    def write_part(self, rows: list, meta: dict) -> Path | None:
+        """Write ``rows`` as a new part file (aside, then renamed); None for no rows."""
+        if not rows:
+            return None
+        self.dir.mkdir(parents=True, exist_ok=True)
+        name = f"part-{int(time.time() * 1000):013d}-{uuid.uuid4().hex[:8]}.parquet"
+        tmp = self.dir / f".{name}.tmp"
+        pq.write_table(_table(rows, meta), tmp, compression="zstd")
+        os.replace(tmp, self.dir / name)
+        return self.dir / name
+
+    def recover(self, meta: dict) -> int:
+        """Turn the journals a killed campaign left into part files (runs already stored
+        skipped) and remove unfinished ``.tmp`` files; returns the rows recovered."""
+        if not self.dir.is_dir():
+            return 0
+        for tmp in self.dir.glob(".part-*.tmp"):
+            tmp.unlink(missing_ok=True)
+        journals = self.journals()
+        if not journals:
+            return 0
+        stored = set()
+        for p in self.parts():
+            stored.update(pq.read_table(p, columns=["run_id"]).column("run_id").to_pylist())
+        rows = []
+        for j in journals:
+            for r in _journal_rows(j):
+                if r["run_id"] not in stored:
+                    stored.add(r["run_id"])
+                    rows.append(r)
+        self.write_part(rows, meta)
+        for j in journals:
+            j.unlink(missing_ok=True)
+        return len(rows)
+
+    def read(self) -> tuple:
+        """``(rows, meta)``: every stored run once (the first row of each id, parts in the order
+        written, then journals), and the campaign metadata of the newest part (None without)."""
+        tables, meta = [], None
+        for p in self.parts():
+            t = pq.read_table(p)
+            tables.append(t)
+            md = t.schema.metadata or {}
+            if METADATA_KEY in md:
+                meta = json.loads(md[METADATA_KEY])
+        rows = pa.concat_tables(tables, promote_options="permissive").to_pylist() if tables else []
+        for j in self.journals():
+            rows += _journal_rows(j)
+        seen, out = set(), []
+        for r in rows:
+            if r["run_id"] not in seen:
+                seen.add(r["run_id"])
+                out.append(r)
+        return out, meta
+
+    def writer(self, meta: dict, flush_rows: int = 64) -> "ResultWriter":
+        return ResultWriter(self, meta, flush_rows)
+
+
+def _journal_rows(path: Path) -> list:
+    """The complete JSON lines of a journal (a line cut by a kill is left out)."""
+    rows = []
+    try:
+        with open(path, "rb") as f:
+            for line in f:
+                if not line.endswith(b"\n"):
+                    break
+                try:
+                    rows.append(json.loads(line))
+                except ValueError:
+                    break
+    except FileNotFoundError:
+        pass
+    return rows
+
+
+class ResultWriter:
+    """Stores a session's rows as they arrive: journal line at once, part file per
+    ``flush_rows`` rows and at :meth:`close`."""
+
+    def __init__(self, store: ResultStore, meta: dict, flush_rows: int):
+        self.store, self.meta, self.flush_rows = store, meta, max(1, int(flush_rows))
+        self.stored = store.run_ids()
+        self.buffer = []
+        self.written = 0
+        self._journal = None
+
+    def _open_journal(self):
+        self.store.dir.mkdir(parents=True, exist_ok=True)
+        self._journal_path = self.store.dir / f"pending-{uuid.uuid4().hex[:12]}.jsonl"
+        self._journal = os.open(self._journal_path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
+
+    def add(self, row: dict) -> bool:
+        """Store ``row`` unless its run is stored already; returns whether it was stored."""
+        if row["run_id"] in self.stored:
+            return False
+        if self._journal is None:
+            self._open_journal()
+        os.write(self._journal, (json.dumps(row) + "\n").encode())     # one write: a whole line
+        self.stored.add(row["run_id"])
+        self.buffer.append(row)
+        self.written += 1
+        if len(self.buffer) >= self.flush_rows:
+            self.flush()
+        return True
+
+    def flush(self) -> None:
+        """Write the buffered rows as a part file, then start a fresh journal."""
+        if not self.buffer:
+            return
+        self.store.write_part(self.buffer, self.meta)
+        self.buffer = []
+        os.close(self._journal)
+        self._journal_path.unlink(missing_ok=True)     # a kill just before this: recover() dedupes
+        self._journal = None
+
+    def close(self) -> None:
+        self.flush()

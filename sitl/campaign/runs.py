@@ -1,0 +1,131 @@
+"""One campaign run: its configuration flown (in process, or over MAVLink) into a results row.
+
+:func:`run_task` is what a Dask worker executes: it flies the run, computes its metrics and
+returns the row (``sitl.campaign.results``), never the history, so that the client's memory
+does not grow with the campaign. A run that raises is returned as a row with status ``error``
+and the message; it never stops the campaign.
+"""
+from __future__ import annotations
+
+import json
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+from flightstack.config import controller_from_data, scenario_from_data
+from flightstack.params import dump_yaml
+from tools.history import History
+from tools.metrics import flight_metrics
+
+from sitl.campaign.factors import canonical_json
+from sitl.campaign.results import flatten
+from sitl.campaign.schema import parse_channels
+from sitl.inprocess import fly
+
+__all__ = ["run_task", "fly_config", "error_row", "base_row", "sliding_held", "config_objects"]
+
+
+def sliding_held(m: dict, max_lost_s: float):
+    """Sliding held: the run did not crash and no channel was off its band longer than
+    ``max_lost_s`` (the rule of ``sitl study``); None for a controller without SMDO."""
+    lost = m.get("sliding_lost_s")
+    if lost is None:
+        return None
+    return (not m["crashed"]) and max(lost) <= max_lost_s
+
+
+def config_objects(config: dict) -> tuple:
+    """``(Scenario, controller dict, ks)`` of a resolved configuration, validated as the files
+    would be (a bad value raises ParamError naming the run)."""
+    src = f"<campaign run {config.get('scenario_name', 'scenario')}>"
+    sc = scenario_from_data(config["scenario"], config["airframe"], config.get("scenario_name", "campaign"), src)
+    ctrl = controller_from_data(config["controller"], src.replace("run", "run controller"))
+    return sc, ctrl, config["ks"]
+
+
+def fly_config(config: dict, in_process: bool = False) -> History:
+    """Fly a resolved configuration: in process, or (``transport: mavlink``, unless
+    ``in_process``) as the plant and the flight stack in two processes."""
+    sc, ctrl, ks = config_objects(config)
+    if config["transport"] != "mavlink" or in_process:
+        return fly(sc, ctrl, ks)
+    from sitl.launcher import fly_mavlink, mavlink_history
+    d = Path(tempfile.mkdtemp(prefix="sitl-campaign-"))
+    try:
+        files = {}
+        for name in ("airframe", "sensors", "stack", "controller"):
+            files[name] = d / f"{name}.yaml"
+            files[name].write_text(dump_yaml(config[name]))
+        scenario = dict(config["scenario"], airframe=str(files["airframe"]), sensors=str(files["sensors"]),
+                        stack=str(files["stack"]))
+        (d / "scenario.yaml").write_text(dump_yaml(scenario))
+        res = fly_mavlink(str(d / "scenario.yaml"), d / "log", str(files["controller"]), ks, str(files["sensors"]),
+                          str(files["stack"]), timeout_s=max(600.0, 20 * sc.data["scenario"]["duration_s"]))
+        if not (d / "log" / "flightstack.tlog").exists():
+            raise RuntimeError(f"the MAVLink flight left no tlog (plant rc {res['plant_rc']}, stack rc {res['stack_rc']})")
+        h = mavlink_history(res, sc)
+        h.meta["scenario"] = config.get("scenario_name", h.meta["scenario"])
+        return h
+    finally:
+        shutil.rmtree(d, ignore_errors=True)
+
+
+def base_row(task: dict) -> dict:
+    """The columns every row has, before the run is flown."""
+    cfg = task["config"]
+    row = {"run_id": task["run_id"], "index": task["index"], "label": task["label"],
+           "scenario": cfg.get("scenario_name", ""), "controller_type": cfg["controller"]["controller"]["type"],
+           "mode": cfg["mode"], "transport": cfg["transport"], "status": "error", "error": "", "wall_s": None,
+           "worker": "", "config_json": canonical_json(cfg)}
+    for name, v in task["factors"].items():
+        row[f"factor.{name}"] = _column(name, v)
+    return row
+
+
+def _column(name, v):
+    if name == "controller":
+        return v["label"] or v["controller"]
+    return json.dumps(v) if isinstance(v, (list, dict)) else v
+
+
+def error_row(task: dict, exc: BaseException, wall_s=None) -> dict:
+    """The row of a run that raised (or whose worker died too often)."""
+    row = base_row(task)
+    row.update(status="error", error=f"{type(exc).__name__}: {exc}", wall_s=wall_s)
+    return row
+
+
+def _worker_name() -> str:
+    try:
+        from distributed import get_worker
+        return get_worker().address
+    except (ImportError, ValueError):
+        return "local"
+
+
+def run_task(task: dict, max_lost_s: float = 0.1) -> dict:
+    """Fly one run (``Run.task()`` of ``sitl.campaign.factors``) and return its results row."""
+    t0 = time.perf_counter()
+    try:
+        row = base_row(task)
+        row["worker"] = _worker_name()
+        cfg = task["config"]
+        if cfg["mode"] == "tune":
+            from sitl.campaign.tune import tune_gains, tune_row
+            sc, ctrl, ks = config_objects(cfg)
+            t = cfg["tune"]
+            res = tune_gains(sc, ctrl, ks, channels=parse_channels(t["channels"]), max_lost_s=t["max_lost_s"],
+                             tolerance=t["tolerance"], margin=t["margin"], max_flights=t["max_flights"],
+                             floor_fraction=t["floor_fraction"])
+            row.update(tune_row(res))
+            row["status"] = "ok"                      # tune.held says whether gains were found
+        else:
+            m = flight_metrics(fly_config(cfg))
+            row.update(flatten(m))
+            row["sliding_held"] = sliding_held(m, max_lost_s)
+            row["status"] = "crashed" if m["crashed"] else "ok"
+    except Exception as exc:                      # recorded, never stops the campaign
+        return error_row(task, exc, time.perf_counter() - t0) | {"worker": _worker_name()}
+    row["wall_s"] = time.perf_counter() - t0
+    return row
