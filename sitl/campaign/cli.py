@@ -15,7 +15,7 @@ import argparse
 import json
 from pathlib import Path
 
-from flightstack.params import ParamError, parse_ks
+from flightstack.params import ParamError, parse_ks, validate
 
 __all__ = ["add_parsers", "COMMANDS"]
 
@@ -93,15 +93,15 @@ def _cmd_campaign(args, parser) -> int:
 
 def _cmd_tune(args, parser) -> int:
     from flightstack.config import load_controller, load_scenario
-    from sitl.campaign.schema import parse_channels
+    from sitl.campaign.schema import TUNE_SCHEMA, parse_channels
     from sitl.campaign.tune import tune_gains, tune_markdown
     sc = load_scenario(args.scenario)
     ctrl = load_controller(args.controller or sc.data["controller"])
     channels = parse_channels(args.channels)
-    for name in ("max_lost_s", "tolerance", "margin"):
-        v = getattr(args, name)
-        if v is not None and not (v >= 0 and v < float("inf")) or (name == "tolerance" and v is not None and v <= 0):
-            parser.error(f"--{name.replace('_', '-')}: expected a finite number > 0, got {v}")
+    for name in ("max_lost_s", "tolerance", "margin", "max_flights"):      # the campaign file's bounds
+        if getattr(args, name) is not None:
+            opt = "--" + name.replace("_", "-")
+            validate({opt: getattr(args, name)}, {opt: TUNE_SCHEMA[name]}, "sitl tune")
     typ = ctrl["controller"]["type"]
     if typ == "indi":
         raise ParamError(ctrl["_path"], "controller.type", "an SMC/SMDO controller (indi-smc or ndi-smc) for the "

@@ -28,9 +28,8 @@ import logging
 import os
 import signal
 import sys
+import threading
 from pathlib import Path
-
-from flightstack.params import dump_yaml
 
 from sitl.campaign.factors import Plan, jsonable
 from sitl.campaign.report import write_report, worst_rows
@@ -107,7 +106,8 @@ def run_campaign(file, out=None, workers: int | None = None, scheduler: str | No
     out.mkdir(parents=True, exist_ok=True)
     store = ResultStore(out)
     meta = campaign_meta(camp, total)
-    (out / "campaign.yaml").write_text(dump_yaml({"campaign file": camp["_file"]}) + Path(camp["_file"]).read_text())
+    (out / "campaign.yaml").write_text(f"# {camp['_file']}, as flown by the latest session\n"
+                                       + Path(camp["_file"]).read_text())
     recovered = store.recover(meta)
     stored = store.run_ids()
     todo, seen, dup = [], set(), 0
@@ -131,7 +131,7 @@ def run_campaign(file, out=None, workers: int | None = None, scheduler: str | No
         _worst(out, camp, figures, echo)
     if status == 0:
         summary = write_report(out, figures=figures)
-        echo(f"wrote {summary} (and the figures)" if figures else f"wrote {summary}")
+        echo(f"wrote {summary}")
     return status
 
 
@@ -142,16 +142,17 @@ def _warm_up(plan: Plan, i: int) -> None:
     cfg["scenario"]["scenario"]["duration_s"] = 0.02
     cfg["mode"] = "fly"
     with contextlib.suppress(Exception):
-        fly_config(cfg, in_process=True)
+        fly_config(cfg)
 
 
 def _fly(plan, todo, writer, workers, scheduler, window, total, initial, progress, echo) -> int:
     from distributed import as_completed
     from tqdm import tqdm
-    if not scheduler:
+    if not scheduler and plan.camp["campaign"]["transport"] == "inprocess":
         _warm_up(plan, todo[0])
     thr = plan.camp["campaign"]["sliding_held_max_lost_s"]
-    old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
+    main_thread = threading.current_thread() is threading.main_thread()
+    old_term = signal.signal(signal.SIGTERM, _raise_interrupt) if main_thread else None   # as Ctrl-C
     live, counts = {}, {"crashed": 0, "error": 0, "flown": 0}
     bar = None
     try:
@@ -201,7 +202,8 @@ def _fly(plan, todo, writer, workers, scheduler, window, total, initial, progres
               f"{len(writer.stored)} stored in all; run the same command again to fly the rest", file=sys.stderr)
         return 130
     finally:
-        signal.signal(signal.SIGTERM, old_term)
+        if main_thread:
+            signal.signal(signal.SIGTERM, old_term)
     writer.close()
     bar.close()
     echo(f"flown {counts['flown']} runs: {counts['flown'] - counts['crashed'] - counts['error']} ok, "
@@ -227,11 +229,11 @@ def _store(writer, row, counts, bar) -> None:
 
 def _worst(out: Path, camp: dict, figures: bool, echo) -> None:
     """Fly the worst runs again here, keeping their history, metrics and figures."""
-    rows, _ = ResultStore(out).read()
+    rows, _ = ResultStore(out).read(with_config=False)
     c = camp["campaign"]
     for r in worst_rows(rows, c["worst_metric"], c["worst_count"], c["worst_largest"]):
         d = out / "worst" / r["run_id"]
         if (d / "metrics.json").exists():
             continue
-        rerun(out, r["run_id"], d, figures=figures, echo=lambda *a, **k: None, rows=rows)
+        rerun(out, r["run_id"], d, figures=figures, echo=lambda *a, **k: None)
     echo(f"worst {c['worst_count']} runs by {c['worst_metric']}: {out / 'worst'}/")

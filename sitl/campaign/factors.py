@@ -3,12 +3,13 @@ and how the factors of a campaign file expand into runs.
 
 A run's configuration is fully resolved and JSON-able (numbers and lists only)::
 
-    {"scenario": S, "airframe": A, "controller": C, "ks": [4] or None,
+    {"scenario": S, "airframe": A, "controller": C, "ks": [4] or None, "scenario_name": NAME,
      "transport": "inprocess" | "mavlink", "mode": "fly" | "tune", "tune": {...} (tune mode),
      "sensors": ..., "stack": ... (mavlink transport)}
 
 ``S``, ``A``, ``C`` are the validated scenario, airframe and controller files as dicts (the
-``description`` texts left out), ``ks`` replaces ``C.inner_loop.k_s`` as ``sitl fly --ks`` does.
+``description`` texts left out), ``ks`` replaces ``C.inner_loop.k_s`` as ``sitl fly --ks`` does,
+``NAME`` is the scenario file's name (the metrics' ``scenario``).
 The run id is the first 16 hex digits of the SHA-256 of its canonical JSON (sorted keys, no
 spaces): the same configuration always has the same id, whichever file or factor made it.
 
@@ -62,6 +63,7 @@ import hashlib
 import json
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -69,7 +71,7 @@ from flightstack.config import load_controller, load_scenario, load_sensors, loa
 from flightstack.params import (CONTROLLER_SCHEMA, SCENARIO_SCHEMA, Array, Float, Int, ParamError, Str, validate)
 
 __all__ = ["FACTORS", "Factor", "Plan", "Run", "run_id", "jsonable", "canonical_json", "parse_factor",
-           "DISTRIBUTIONS"]
+           "check_value", "check_overrides", "DISTRIBUTIONS"]
 
 DISTRIBUTIONS = ("uniform", "loguniform", "integers", "choice")
 _TEMPLATE_FAULT = {"rotor": 3, "effectiveness": 1.0, "time_s": 5.0}
@@ -78,13 +80,12 @@ _ROUND_DIGITS = 12          # grid values start + i step, rounded: 0.35, not 0.3
 
 @dataclass(frozen=True)
 class Factor:
-    """One factor of the catalogue: the :class:`flightstack.params.Spec` of a value (``None``:
-    checked by ``check``), its column type in the results, what it sets (``doc``)."""
+    """One factor of the catalogue: its name, the :class:`flightstack.params.Spec` of one value
+    (``None``: a check of its own, ``_CUSTOM_CHECKS``) and what it sets (``doc``)."""
 
     name: str
     spec: object
     doc: str
-    column: str = "float"           # float | int | str | json
 
 
 def _check_controller_value(v, file, key):
@@ -107,11 +108,11 @@ def _check_rotors(v, file, key):
 
 
 FACTORS = {f.name: f for f in (
-    Factor("scenario", Str(doc="scenario name or path"), "S, A := the scenario file and its airframe", "str"),
-    Factor("controller", None, "C := the controller file; {controller, ks, label}", "str"),
-    Factor("ks", Array((4,), 0.0, 1e4, "rad/s^2 | m/s^2"), "ks := the 4 switching gains", "json"),
-    Factor("fault_rotor", Int(1, 4), "S.faults := one fault of this rotor", "int"),
-    Factor("fault_rotors", None, "S.faults := one fault per rotor of the list", "json"),
+    Factor("scenario", Str(doc="scenario name or path"), "S, A := the scenario file and its airframe"),
+    Factor("controller", None, "C := the controller file; {controller, ks, label}"),
+    Factor("ks", Array((4,), 0.0, 1e4, "rad/s^2 | m/s^2"), "ks := the 4 switching gains"),
+    Factor("fault_rotor", Int(1, 4), "S.faults := one fault of this rotor"),
+    Factor("fault_rotors", None, "S.faults := one fault per rotor of the list"),
     Factor("fault_mu", Float(0.0, 1.0), "S.faults[*].effectiveness"),
     Factor("fault_time_s", Float(0.0, 1e5, "s"), "S.faults[*].time_s"),
     Factor("inertia_scale", Float(0.01, 10.0), "S.model_uncertainty.inertia_scale"),
@@ -121,13 +122,12 @@ FACTORS = {f.name: f for f in (
     Factor("wind_speed_m_s", Float(0.0, 50.0, "m/s"), "S.wind.constant_ned_m_s horizontal speed"),
     Factor("wind_direction_deg", Float(-360.0, 360.0, "deg"), "S.wind.constant_ned_m_s direction"),
     Factor("dryden_sigma_m_s", Float(0.0, 20.0, "m/s"), "S.wind.dryden.sigma_m_s := v (1, 1, 0.5), enabled"),
-    Factor("seed", Int(0, 2**31 - 1), "S.scenario.seed", "int"),
+    Factor("seed", Int(0, 2**31 - 1), "S.scenario.seed"),
     Factor("duration_s", Float(0.01, 3600.0, "s"), "S.scenario.duration_s"),
     Factor("control_rate_hz", Float(1.0, 10000.0, "Hz"), "S.scenario.control_rate_hz"),
     Factor("washout_cutoff_hz", Float(0.1, 200.0, "Hz"), "C.estimation.washout_cutoff_hz"),
 )}
 _CUSTOM_CHECKS = {"controller": _check_controller_value, "fault_rotors": _check_rotors}
-_FAULT_FACTORS = ("fault_rotor", "fault_rotors", "fault_mu", "fault_time_s")
 
 
 def check_value(name: str, v, file: str, key: str):
@@ -362,7 +362,6 @@ class Plan:
 
 
 def _stem(name: str) -> str:
-    from pathlib import Path
     return Path(name).stem
 
 

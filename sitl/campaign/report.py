@@ -169,7 +169,7 @@ def write_report(out_dir, figures: bool = True) -> Path:
     """Write ``DIR/summary.md``, ``summary.json`` and (``figures``) the figures; returns the
     summary's path."""
     out = Path(out_dir)
-    rows, meta = ResultStore(out).read()
+    rows, meta = ResultStore(out).read(with_config=False)
     if not rows:
         from flightstack.params import ParamError
         raise ParamError(str(out / "results"), "<folder>", "a campaign folder with stored runs", "no results")

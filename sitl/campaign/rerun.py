@@ -26,23 +26,22 @@ __all__ = ["rerun", "find_row", "IGNORED_COLUMNS"]
 IGNORED_COLUMNS = ("real_time_factor",)
 
 
-def find_row(rows: list, run_id: str, where: str) -> dict:
-    """The row of ``run_id`` (or of the one id it starts); ParamError naming ``where`` otherwise."""
-    hits = [r for r in rows if r["run_id"] == run_id] or [r for r in rows if r["run_id"].startswith(run_id)]
+def find_row(store: ResultStore, run_id: str) -> dict:
+    """The stored row of ``run_id`` (or of the one id it starts); ParamError otherwise."""
+    ids = store.run_ids()
+    if not ids:
+        raise ParamError(str(store.dir), "<folder>", "a campaign folder with stored runs", "no results")
+    hits = [run_id] if run_id in ids else [i for i in ids if i.startswith(run_id)]
     if len(hits) != 1:
-        raise ParamError(where, "RUN_ID", "the id (or the start of one id) of a stored run",
+        raise ParamError(str(store.dir), "RUN_ID", "the id (or the start of one id) of a stored run",
                          f"{run_id} ({'no run' if not hits else f'{len(hits)} runs'})")
-    return hits[0]
+    return store.rows_of(hits)[0]
 
 
-def rerun(out_dir, run_id: str, dest=None, figures: bool = True, echo=print, rows=None) -> Path:
+def rerun(out_dir, run_id: str, dest=None, figures: bool = True, echo=print) -> Path:
     """Fly stored run ``run_id`` of campaign folder ``out_dir`` again (module docstring)."""
     out = Path(out_dir)
-    if rows is None:
-        rows, _ = ResultStore(out).read()
-    if not rows:
-        raise ParamError(str(out / "results"), "<folder>", "a campaign folder with stored runs", "no results")
-    row = find_row(rows, run_id, str(out / "results"))
+    row = find_row(ResultStore(out), run_id)
     cfg = json.loads(row["config_json"])
     if cfg["mode"] == "tune":
         if not row.get("tune.held"):
@@ -52,7 +51,7 @@ def rerun(out_dir, run_id: str, dest=None, figures: bool = True, echo=print, row
     cfg["mode"] = "fly"
     dest = Path(dest or out / "rerun" / row["run_id"])
     dest.mkdir(parents=True, exist_ok=True)
-    h = fly_config(cfg, in_process=True)
+    h = fly_config(cfg)
     m = flight_metrics(h)
     m["run_id"] = row["run_id"]
     m["label"] = row["label"]

@@ -24,8 +24,11 @@ every factor, ``sliding_held``, and every ``metrics.json`` key flattened (:func:
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+import signal
+import threading
 import time
 import uuid
 from pathlib import Path
@@ -99,6 +102,21 @@ class ResultStore:
             ids.update(r["run_id"] for r in _journal_rows(j))
         return ids
 
+    def rows_of(self, ids) -> list:
+        """The stored rows (with their configuration) of the run ids ``ids``, once each."""
+        ids = set(ids)
+        rows = []
+        for p in self.parts():
+            rows += pq.read_table(p, filters=[("run_id", "in", sorted(ids))]).to_pylist() if ids else []
+        for j in self.journals():
+            rows += [r for r in _journal_rows(j) if r["run_id"] in ids]
+        seen, out = set(), []
+        for r in rows:
+            if r["run_id"] not in seen:
+                seen.add(r["run_id"])
+                out.append(r)
+        return out
+
     def write_part(self, rows: list, meta: dict) -> Path | None:
         """Write ``rows`` as a new part file (aside, then renamed); None for no rows."""
         if not rows:
@@ -134,19 +152,22 @@ class ResultStore:
             j.unlink(missing_ok=True)
         return len(rows)
 
-    def read(self) -> tuple:
+    def read(self, with_config: bool = True) -> tuple:
         """``(rows, meta)``: every stored run once (the first row of each id, parts in the order
-        written, then journals), and the campaign metadata of the newest part (None without)."""
+        written, then journals), and the campaign metadata of the newest part (None without);
+        ``with_config=False`` leaves out the largest column, ``config_json``."""
         tables, meta = [], None
         for p in self.parts():
-            t = pq.read_table(p)
-            tables.append(t)
-            md = t.schema.metadata or {}
+            f = pq.ParquetFile(p)
+            md = f.schema_arrow.metadata or {}
             if METADATA_KEY in md:
                 meta = json.loads(md[METADATA_KEY])
+            cols = [c for c in f.schema_arrow.names if with_config or c != "config_json"]
+            tables.append(f.read(columns=cols))
         rows = pa.concat_tables(tables, promote_options="permissive").to_pylist() if tables else []
         for j in self.journals():
-            rows += _journal_rows(j)
+            rows += [r if with_config else {k: v for k, v in r.items() if k != "config_json"}
+                     for r in _journal_rows(j)]
         seen, out = set(), []
         for r in rows:
             if r["run_id"] not in seen:
@@ -156,6 +177,19 @@ class ResultStore:
 
     def writer(self, meta: dict, flush_rows: int = 64) -> "ResultWriter":
         return ResultWriter(self, meta, flush_rows)
+
+
+@contextlib.contextmanager
+def _signals_held():
+    """SIGINT and SIGTERM held back (delivered on leaving) in the main thread."""
+    held = {signal.SIGINT, signal.SIGTERM}
+    main = threading.current_thread() is threading.main_thread() and hasattr(signal, "pthread_sigmask")
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, held) if main else None
+    try:
+        yield
+    finally:
+        if main:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 def _journal_rows(path: Path) -> list:
@@ -206,14 +240,16 @@ class ResultWriter:
         return True
 
     def flush(self) -> None:
-        """Write the buffered rows as a part file, then start a fresh journal."""
+        """Write the buffered rows as a part file, then start a fresh journal (Ctrl-C and SIGTERM
+        held meanwhile, so that an interrupted campaign never writes a batch twice)."""
         if not self.buffer:
             return
-        self.store.write_part(self.buffer, self.meta)
-        self.buffer = []
-        os.close(self._journal)
-        self._journal_path.unlink(missing_ok=True)     # a kill just before this: recover() dedupes
-        self._journal = None
+        with _signals_held():
+            rows, self.buffer = self.buffer, []
+            self.store.write_part(rows, self.meta)
+            os.close(self._journal)
+            self._journal_path.unlink(missing_ok=True)     # a kill just before this: recover() dedupes
+            self._journal = None
 
     def close(self) -> None:
         self.flush()

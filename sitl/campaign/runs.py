@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import json
 import shutil
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -23,7 +25,7 @@ from sitl.campaign.results import flatten
 from sitl.campaign.schema import parse_channels
 from sitl.inprocess import fly
 
-__all__ = ["run_task", "fly_config", "error_row", "base_row", "sliding_held", "config_objects"]
+__all__ = ["run_task", "fly_config", "fly_metrics", "error_row", "base_row", "sliding_held", "config_objects"]
 
 
 def sliding_held(m: dict, max_lost_s: float):
@@ -44,13 +46,21 @@ def config_objects(config: dict) -> tuple:
     return sc, ctrl, config["ks"]
 
 
-def fly_config(config: dict, in_process: bool = False) -> History:
-    """Fly a resolved configuration: in process, or (``transport: mavlink``, unless
-    ``in_process``) as the plant and the flight stack in two processes."""
+def fly_config(config: dict) -> History:
+    """Fly a resolved configuration in process (a MAVLink run too: without its emulated
+    sensors and link; :func:`fly_metrics` flies it as configured)."""
     sc, ctrl, ks = config_objects(config)
-    if config["transport"] != "mavlink" or in_process:
-        return fly(sc, ctrl, ks)
-    from sitl.launcher import fly_mavlink, mavlink_history
+    return fly(sc, ctrl, ks)
+
+
+def fly_metrics(config: dict) -> dict:
+    """The ``metrics.json`` of a resolved configuration flown as it says: in process, or
+    (``transport: mavlink``) by ``sitl fly --mavlink`` in a process of its own, which starts
+    the plant and the flight stack and owns their signals (a Dask worker runs its tasks off the
+    main thread, where no signal handler can be set)."""
+    if config["transport"] != "mavlink":
+        return flight_metrics(fly_config(config))
+    config_objects(config)                      # refuse a bad configuration before starting processes
     d = Path(tempfile.mkdtemp(prefix="sitl-campaign-"))
     try:
         files = {}
@@ -60,13 +70,19 @@ def fly_config(config: dict, in_process: bool = False) -> History:
         scenario = dict(config["scenario"], airframe=str(files["airframe"]), sensors=str(files["sensors"]),
                         stack=str(files["stack"]))
         (d / "scenario.yaml").write_text(dump_yaml(scenario))
-        res = fly_mavlink(str(d / "scenario.yaml"), d / "log", str(files["controller"]), ks, str(files["sensors"]),
-                          str(files["stack"]), timeout_s=max(600.0, 20 * sc.data["scenario"]["duration_s"]))
-        if not (d / "log" / "flightstack.tlog").exists():
-            raise RuntimeError(f"the MAVLink flight left no tlog (plant rc {res['plant_rc']}, stack rc {res['stack_rc']})")
-        h = mavlink_history(res, sc)
-        h.meta["scenario"] = config.get("scenario_name", h.meta["scenario"])
-        return h
+        cmd = [sys.executable, "-m", "sitl.cli", "fly", str(d / "scenario.yaml"), "--mavlink", "--out", str(d / "log"),
+               "--controller", str(files["controller"]), "--sensors", str(files["sensors"]),
+               "--params", str(files["stack"]), "--gcs", "none", "--no-figures"]
+        if config["ks"] is not None:
+            cmd += ["--ks", ",".join(repr(float(v)) for v in config["ks"])]
+        r = subprocess.run(cmd, capture_output=True, text=True,
+                           timeout=max(600.0, 20 * config["scenario"]["scenario"]["duration_s"]))
+        if not (d / "log" / "metrics.json").exists():
+            raise RuntimeError(f"the MAVLink flight left no metrics (exit status {r.returncode}): "
+                               + " | ".join((r.stdout + r.stderr).strip().splitlines()[-3:]))
+        m = json.loads((d / "log" / "metrics.json").read_text())
+        m["scenario"] = config.get("scenario_name", m["scenario"])
+        return m
     finally:
         shutil.rmtree(d, ignore_errors=True)
 
@@ -121,7 +137,7 @@ def run_task(task: dict, max_lost_s: float = 0.1) -> dict:
             row.update(tune_row(res))
             row["status"] = "ok"                      # tune.held says whether gains were found
         else:
-            m = flight_metrics(fly_config(cfg))
+            m = fly_metrics(cfg)
             row.update(flatten(m))
             row["sliding_held"] = sliding_held(m, max_lost_s)
             row["status"] = "crashed" if m["crashed"] else "ok"

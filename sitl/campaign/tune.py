@@ -16,9 +16,14 @@ keep sliding held on a scenario (each searched channel off its band at most ``ma
    gain), then bisect geometrically between the largest failing and the smallest holding gain
    until they are within ``tolerance`` (5 %): the answer is that smallest holding gain.
 
+   A failing gain known from step 2 (flown while other channels were lower) is flown again
+   first, the others at their current gains.
+
 Every flight is a probe, recorded with its gains, time off the band per channel, crash and
 verdict. The answer for each channel ``i`` is bracketed: ``ks[i]`` holds and ``fails_below[i]``
-(``>= ks[i] / (1 + tolerance)``) does not, the other channels at their answers.
+(``>= ks[i] / (1 + tolerance)``) does not, in flights with the channels searched before ``i`` at
+their answers and those after it at their gains from step 2; the answer as a whole was flown
+and holds.
 """
 from __future__ import annotations
 
@@ -159,9 +164,14 @@ def tune_gains(scenario, controller: dict, ks=None, channels=(0, 1, 2, 3), max_l
         # 3. each channel down
         for i in channels:
             hi = k[i]
-            if lo[i] is not None and lo[i] >= hi:
-                lo[i] = None
             floor = floor_fraction * hi
+            if lo[i] is not None and lo[i] < hi:       # failed while others were lower: check it now
+                rec, _ = probe(k[:i] + [lo[i]] + k[i + 1:], "check", i)
+                if rec["held"]:
+                    hi = k[i] = lo[i]
+                    lo[i] = None
+            else:
+                lo[i] = None
             if lo[i] is None:
                 cand = hi / 2.0
                 while cand >= floor:
