@@ -31,6 +31,8 @@ import sys
 import threading
 from pathlib import Path
 
+from flightstack.params import ParamError
+
 from sitl.campaign.factors import Plan, jsonable
 from sitl.campaign.report import write_report, worst_rows
 from sitl.campaign.results import ResultStore
@@ -62,7 +64,11 @@ def _client(workers: int | None, scheduler: str | None, echo):
     import dask
     from distributed import Client, LocalCluster
     if scheduler:
-        client = Client(scheduler, timeout="30s")
+        try:
+            client = Client(scheduler, timeout="30s")
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise ParamError("--scheduler", "ADDRESS", "the address of a running Dask scheduler, tcp://HOST:PORT",
+                             f"{scheduler} ({exc})") from None
         try:
             yield client
         finally:
