@@ -11,9 +11,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from flightstack.params import (AIRFRAME_SCHEMA, CONTROLLER_SCHEMA, SCENARIO_AUTOPILOT_SCHEMA, STACK_SCHEMA,
-                                ParamError, load, resolve)
+                                ParamError, load, resolve, validate)
 
-__all__ = ["Scenario", "load_airframe", "load_scenario", "load_controller", "load_stack"]
+__all__ = ["Scenario", "load_airframe", "load_scenario", "load_controller", "controller_from_data", "load_stack"]
 
 
 @dataclass
@@ -48,14 +48,28 @@ def load_controller(name_or_path: str | Path) -> dict:
         name = name.replace("-", "_")   # bare names only: 'indi-smc' -> 'indi_smc'; never a path
     path = resolve(name, "controllers")
     data = load(path, CONTROLLER_SCHEMA)
-    data["_path"] = str(path)
+    _check_controller(data, path)
+    return data
+
+
+def controller_from_data(data: dict, source: str) -> dict:
+    """A controller given as a dict (a campaign's resolved run), validated as
+    :func:`load_controller` validates a file; ``source`` stands for the file in error messages."""
+    data = validate(data, CONTROLLER_SCHEMA, source)
+    _check_controller(data, source)
+    return data
+
+
+def _check_controller(data: dict, file) -> None:
+    """Record where the controller came from (``_path``); refuse an SMC/SMDO controller without
+    its SMDO gains."""
+    data["_path"] = str(file)
     if data["controller"]["type"] != "indi":
         for key in ("k_sigma", "k_s", "tau_s"):
             if data["inner_loop"][key] is None:
-                raise ParamError(str(path), f"inner_loop.{key}",
+                raise ParamError(str(file), f"inner_loop.{key}",
                                  f"a list of 4 numbers for a {data['controller']['type']} controller",
                                  "missing value")
-    return data
 
 
 def load_stack(name_or_path: str | Path) -> dict:

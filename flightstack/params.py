@@ -31,8 +31,8 @@ import yaml
 
 __all__ = [
     "ParamError", "Spec", "Float", "Int", "Str", "Bool", "Array", "ListOf",
-    "load", "validate", "params_dir", "resolve", "parse_ks", "dump_yaml", "AIRFRAME_SCHEMA", "CONTROLLER_SCHEMA",
-    "SCENARIO_AUTOPILOT_SCHEMA", "STACK_SCHEMA", "CONTROLLER_TYPES",
+    "load", "read_yaml", "validate", "params_dir", "resolve", "parse_ks", "dump_yaml", "AIRFRAME_SCHEMA",
+    "CONTROLLER_SCHEMA", "SCENARIO_AUTOPILOT_SCHEMA", "STACK_SCHEMA", "CONTROLLER_TYPES",
 ]
 
 CONTROLLER_TYPES = ("indi-smc", "ndi-smc", "indi")
@@ -263,6 +263,20 @@ _Yaml12Loader.add_implicit_resolver(
     list("-+0123456789."))
 
 
+def read_yaml(path: str | Path) -> Any:
+    """The content of one YAML file, numbers read as YAML 1.2 reads them, not yet validated;
+    ParamError naming the file if it cannot be read or parsed."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ParamError(str(path), "<file>", "a readable YAML file", exc.strerror) from None
+    try:
+        return yaml.load(text, Loader=_Yaml12Loader)
+    except yaml.YAMLError as exc:
+        raise ParamError(str(path), "<file>", "valid YAML", str(exc).splitlines()[0]) from None
+
+
 def load(path: str | Path, schema: dict, shared: tuple | None = None) -> dict:
     """Read and validate one YAML file (see :func:`validate`).
 
@@ -272,15 +286,7 @@ def load(path: str | Path, schema: dict, shared: tuple | None = None) -> dict:
     several readers have keys in), the keys that ``schema`` does not name. What is read is
     validated as the whole file would be, with the same messages.
     """
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ParamError(str(path), "<file>", "a readable YAML file", exc.strerror) from None
-    try:
-        data = yaml.load(text, Loader=_Yaml12Loader)
-    except yaml.YAMLError as exc:
-        raise ParamError(str(path), "<file>", "valid YAML", str(exc).splitlines()[0]) from None
+    data = read_yaml(path)
     if shared is not None and isinstance(data, dict):
         data = {k: v for k, v in data.items() if k in schema}
         for k in shared:

@@ -8,12 +8,12 @@ from __future__ import annotations
 from pathlib import Path
 
 from flightstack.config import load_airframe
-from flightstack.params import ParamError, load, resolve
+from flightstack.params import AIRFRAME_SCHEMA, ParamError, load, resolve, validate
 from tools.schemas import JudgedScenario
 
 from sitl.schemas import SCENARIO_SCHEMA, SENSORS_SCHEMA
 
-__all__ = ["SimScenario", "load_scenario", "load_sensors"]
+__all__ = ["SimScenario", "load_scenario", "scenario_from_data", "load_sensors"]
 
 
 class SimScenario(JudgedScenario):
@@ -32,13 +32,27 @@ def load_scenario(name_or_path: str | Path) -> SimScenario:
     airframe; the plant rate must be an integer multiple of the control rate."""
     path = resolve(name_or_path, "scenarios")
     data = load(path, SCENARIO_SCHEMA)
+    _check_rates(data, path)
+    return SimScenario(name=path.stem, path=path, data=data, airframe=load_airframe(data["airframe"]))
+
+
+def scenario_from_data(data: dict, airframe: dict, name: str, source: str) -> SimScenario:
+    """A whole scenario and its airframe given as dicts (a campaign's resolved run), validated as
+    :func:`load_scenario` validates a file; ``source`` stands for the file in error messages."""
+    data = validate(data, SCENARIO_SCHEMA, source)
+    _check_rates(data, source)
+    airframe = validate(airframe, AIRFRAME_SCHEMA, f"{source} (airframe)")
+    return SimScenario(name=name, path=Path(source), data=data, airframe=airframe)
+
+
+def _check_rates(data: dict, file) -> None:
+    """Refuse a plant rate that is not an integer multiple of the control rate."""
     sc = data["scenario"]
     ratio = sc["plant_rate_hz"] / sc["control_rate_hz"]
     if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
-        raise ParamError(str(path), "scenario.plant_rate_hz",
+        raise ParamError(str(file), "scenario.plant_rate_hz",
                          f"an integer multiple of control_rate_hz ({sc['control_rate_hz']:g} Hz)",
                          sc["plant_rate_hz"])
-    return SimScenario(name=path.stem, path=path, data=data, airframe=load_airframe(data["airframe"]))
 
 
 def load_sensors(name_or_path: str | Path) -> dict:

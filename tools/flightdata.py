@@ -128,6 +128,7 @@ class FlightData:
             self.signals["height_m"] = Signal(p.t_s, -p.values[:, 2], f"{source} -position_ned_m z", p.rate_hz, True)
         if "s" in self.signals and "ks" not in self.signals and self.meta.get("ks") is not None:
             self.set_constant_ks(self.meta["ks"], f"{source} meta ks")
+            self.meta.setdefault("ks_source", "the gains flown")
 
     def set_constant_ks(self, ks, source: str) -> None:
         """Signal ``ks``: the gains ``ks`` (4,) in force on every tick of ``s``."""
