@@ -262,7 +262,8 @@ def test_local_cluster_campaign_stores_every_run_once_with_errors_recorded(local
     assert len(worst) == 1 and (worst[0] / "history.npz").exists()
     # one run flown again alone: the same metrics as its row
     row = next(r for r in rows if r["status"] == "ok")
-    d = rerun(out, row["run_id"][:8], out / "again", figures=False, echo=_quiet)
+    d = rerun(out, row["run_id"][:8], out / "again", figures=True, echo=_quiet)
+    assert (d / "tracking.png").stat().st_size > 0 and (d / "rotors.png").stat().st_size > 0
     again = flatten(json.loads((d / "metrics.json").read_text()))
     diff = [k for k, v in again.items() if k in row and k not in SPEED_COLUMNS and not _same(v, row[k])]
     assert not diff
@@ -413,3 +414,17 @@ def test_store_recovers_a_killed_sessions_journal_and_never_keeps_a_run_twice(tm
     assert [(r["run_id"], r["x"]) for r in store.read()[0]] == [("a", 1.0), ("b", None), ("c", 3.0)]
     assert sorted(_raw_ids(tmp_path)) == ["a", "b", "c"]
     assert [r["run_id"] for r in store.rows_of({"c", "b"})] == ["b", "c"]
+
+
+def test_the_worst_runs_are_found_by_a_flattened_metric():
+    """A dict metric (``rms_error_post_fault_deg``) is stored flattened (``.phi``, ``.theta``,
+    ``.psi``); a run where it was null adds a null column of the bare name to every row. The
+    worst runs are ranked by the largest of the flattened values, nulls last."""
+    from sitl.campaign.report import worst_rows
+    rows = [{"run_id": "a", "status": "ok", "rms_error_post_fault_deg": None, "rms_error_post_fault_deg.phi": 1.0,
+             "rms_error_post_fault_deg.theta": 4.0},
+            {"run_id": "b", "status": "crashed", "rms_error_post_fault_deg": None,
+             "rms_error_post_fault_deg.phi": 9.0},
+            {"run_id": "c", "status": "crashed", "rms_error_post_fault_deg": None},
+            {"run_id": "d", "status": "error", "rms_error_post_fault_deg.phi": 99.0}]
+    assert [r["run_id"] for r in worst_rows(rows, "rms_error_post_fault_deg", 3)] == ["b", "a"]

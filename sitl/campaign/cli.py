@@ -15,7 +15,14 @@ import argparse
 import json
 from pathlib import Path
 
+from flightstack.config import load_controller
 from flightstack.params import ParamError, parse_ks, validate
+from sitl.campaign.engine import run_campaign
+from sitl.campaign.report import write_report
+from sitl.campaign.rerun import rerun
+from sitl.campaign.schema import TUNE_SCHEMA, parse_channels
+from sitl.campaign.tune import tune_gains, tune_markdown
+from sitl.config import load_scenario
 
 __all__ = ["add_parsers", "COMMANDS"]
 
@@ -75,27 +82,20 @@ def _cmd_campaign(args, parser) -> int:
         if not (Path(args.more[0]) / "results").is_dir():
             raise ParamError(args.more[0], "<folder>", "a campaign folder (with results/)", "no results folder")
         if args.target == "report":
-            from sitl.campaign.report import write_report
             print(f"wrote {write_report(args.more[0], figures=not args.no_figures)}")
             return 0
-        from sitl.campaign.rerun import rerun
         rerun(args.more[0], args.more[1], args.out, figures=not args.no_figures)
         return 0
     if args.more:
         parser.error(f"campaign FILE: unexpected {' '.join(args.more)}")
     if args.workers and args.scheduler:
         parser.error("--workers: only for the local cluster, not with --scheduler")
-    from sitl.campaign.engine import run_campaign
     return run_campaign(args.target, args.out, workers=args.workers, scheduler=args.scheduler,
                         figures=not args.no_figures, limit=args.limit, flush_rows=args.flush_rows,
                         window=args.window, progress=not args.no_progress)
 
 
 def _cmd_tune(args, parser) -> int:
-    from flightstack.config import load_controller
-    from sitl.config import load_scenario
-    from sitl.campaign.schema import TUNE_SCHEMA, parse_channels
-    from sitl.campaign.tune import tune_gains, tune_markdown
     sc = load_scenario(args.scenario)
     ctrl = load_controller(args.controller or sc.data["controller"])
     channels = parse_channels(args.channels)

@@ -27,6 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
+from flightstack.params import ParamError
+
 from sitl.campaign.results import ResultStore, column_max
 from sitl.study import INDI_KS, PAPER_NDI_KS
 
@@ -171,7 +173,6 @@ def write_report(out_dir, figures: bool = True) -> Path:
     out = Path(out_dir)
     rows, meta = ResultStore(out).read(with_config=False)
     if not rows:
-        from flightstack.params import ParamError
         raise ParamError(str(out / "results"), "<folder>", "a campaign folder with stored runs", "no results")
     name = meta["name"] if meta else out.name
     total = meta.get("total_runs") if meta else None

@@ -59,7 +59,7 @@ def rerun(out_dir, run_id: str, dest=None, figures: bool = True, echo=print) -> 
     (dest / "metrics.json").write_text(json.dumps(m, indent=2))
     (dest / "config.json").write_text(json.dumps(cfg, indent=2))
     if figures:
-        write_figures([h], [row["label"]], dest, f"run {row['run_id']}: {row['label']} ({m['scenario']})")
+        write_figures([h], dest, f"run {row['run_id']}: {row['label']} ({m['scenario']})", [row["label"]])
     echo(summary_text(m))
     if cfg["transport"] == "inprocess" and row.get("mode") == "fly" and row["status"] != "error":
         diff = _differences(row, flatten({k: v for k, v in m.items() if k not in ("run_id", "label")}))

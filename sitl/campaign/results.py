@@ -63,8 +63,10 @@ def flatten(d: dict, prefix: str = "") -> dict:
 
 
 def column_max(row: dict, name: str):
-    """``row[name]``, or the largest non-null value of the columns ``name.*``; None if none."""
-    if name in row:
+    """``row[name]`` where it has a value, else the largest non-null value of the columns
+    ``name.*`` (a metric that is a dict in metrics.json, flattened; its null form, ``name``
+    alone, is a column too once any run had it null); None if none."""
+    if row.get(name) is not None:
         return row[name]
     vals = [v for k, v in row.items() if k.startswith(name + ".") and isinstance(v, (int, float))
             and not isinstance(v, bool) and v == v]

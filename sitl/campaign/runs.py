@@ -24,6 +24,7 @@ from tools.metrics import flight_metrics
 from sitl.campaign.factors import canonical_json
 from sitl.campaign.results import flatten
 from sitl.campaign.schema import parse_channels
+from sitl.campaign.tune import tune_gains, tune_row
 from sitl.inprocess import fly
 
 __all__ = ["run_task", "fly_config", "fly_metrics", "error_row", "base_row", "sliding_held", "config_objects"]
@@ -129,7 +130,6 @@ def run_task(task: dict, max_lost_s: float = 0.1) -> dict:
         row["worker"] = _worker_name()
         cfg = task["config"]
         if cfg["mode"] == "tune":
-            from sitl.campaign.tune import tune_gains, tune_row
             sc, ctrl, ks = config_objects(cfg)
             t = cfg["tune"]
             res = tune_gains(sc, ctrl, ks, channels=parse_channels(t["channels"]), max_lost_s=t["max_lost_s"],
