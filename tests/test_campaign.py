@@ -354,7 +354,7 @@ def test_ctrl_c_stops_cleanly_and_resume_completes(dask_cluster, tmp_path):
     workers too): exit status 130 with a message, every finished run stored once."""
     f = _write(tmp_path / "long.yaml", _long(12, 6.0))
     out = tmp_path / "out"
-    proc = _campaign_process([f, "--out", out, "--workers", 2, "--flush-rows", 1], start_new_session=True)
+    proc = _campaign_process([f, "--out", out, "--workers", 2, "--flush-rows", 1, "--chunk", 1], start_new_session=True)
     _wait_for_part(out, proc)
     os.killpg(proc.pid, signal.SIGINT)
     text, _ = proc.communicate(timeout=120)
@@ -375,7 +375,7 @@ def test_a_worker_killed_mid_run_loses_no_run(dask_cluster, tmp_path):
     address, workers, names, client = dask_cluster
     f = _write(tmp_path / "long.yaml", _long(8, 20.0))
     out = tmp_path / "out"
-    proc = _campaign_process([f, "--out", out, "--scheduler", address, "--flush-rows", 1])
+    proc = _campaign_process([f, "--out", out, "--scheduler", address, "--flush-rows", 1, "--chunk", 1])
     _wait_for_part(out, proc)
     while True:                                 # until wA is flying a run (the scheduler's record)
         on_a = client.processing(workers=[names["wA"]]).get(names["wA"], [])
@@ -390,7 +390,7 @@ def test_a_worker_killed_mid_run_loses_no_run(dask_cluster, tmp_path):
     assert proc.returncode == 0, text
     rows, _ = ResultStore(out).read()
     assert len(rows) == 8 and len(_raw_ids(out)) == 8 and all(r["status"] == "ok" for r in rows), text
-    by_key = {f"run-{r['run_id']}": r for r in rows}
+    by_key = {f"runs-{r['run_id']}-1": r for r in rows}          # one run per task (--chunk 1)
     assert any(by_key[str(k)]["worker"] == names["wB"] for k in on_a if str(k) in by_key), (on_a, text)
 
 

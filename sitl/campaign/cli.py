@@ -3,7 +3,7 @@
 ::
 
     sitl campaign FILE [--out DIR] [--workers N] [--scheduler ADDRESS] [--no-figures] [--limit N]
-                       [--flush-rows N] [--window N] [--no-progress]
+                       [--flush-rows N] [--window N] [--chunk N] [--no-progress]
     sitl campaign report DIR [--no-figures]
     sitl campaign rerun DIR RUN_ID [--out DIR] [--no-figures]
     sitl tune SCENARIO [--controller C] [--ks KP,KQ,KR,KT] [--channels p,q,r,T] [--max-lost-s 0.1]
@@ -59,6 +59,8 @@ def add_parsers(sub) -> None:
     c.add_argument("--limit", type=_positive, help="fly only the first N runs of the campaign")
     c.add_argument("--flush-rows", type=_positive, default=64, help="rows per Parquet part file (default 64)")
     c.add_argument("--window", type=_positive, help="runs in flight at most (default 4 per worker, at least 8)")
+    c.add_argument("--chunk", type=_positive,
+                   help="runs per Dask task (default 4 in process, 1 over MAVLink): a task's overhead is shared")
     c.add_argument("--no-progress", action="store_true", help="no progress bar")
     t = sub.add_parser("tune", help="search the smallest switching gains K_s that keep sliding held")
     t.add_argument("scenario", help="scenario name in params/scenarios or a YAML path")
@@ -92,7 +94,7 @@ def _cmd_campaign(args, parser) -> int:
         parser.error("--workers: only for the local cluster, not with --scheduler")
     return run_campaign(args.target, args.out, workers=args.workers, scheduler=args.scheduler,
                         figures=not args.no_figures, limit=args.limit, flush_rows=args.flush_rows,
-                        window=args.window, progress=not args.no_progress)
+                        window=args.window, progress=not args.no_progress, chunk=args.chunk)
 
 
 def _cmd_tune(args, parser) -> int:

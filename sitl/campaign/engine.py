@@ -23,6 +23,7 @@
 from __future__ import annotations
 
 import contextlib
+import itertools
 import json
 import logging
 import os
@@ -37,12 +38,14 @@ from sitl.campaign.factors import Plan, jsonable
 from sitl.campaign.report import write_report, worst_rows
 from sitl.campaign.results import ResultStore
 from sitl.campaign.rerun import rerun
-from sitl.campaign.runs import error_row, fly_config, run_task
+from sitl.campaign.runs import error_row, fly_config, run_chunk
 from sitl.campaign.schema import load_campaign
 
-__all__ = ["run_campaign", "campaign_meta", "ALLOWED_FAILURES", "default_workers"]
+__all__ = ["run_campaign", "campaign_meta", "ALLOWED_FAILURES", "IN_PROCESS_CHUNK", "default_workers"]
 
 ALLOWED_FAILURES = 3          #: worker deaths a run may see before it is recorded as an error
+
+IN_PROCESS_CHUNK = 4      #: in-process runs per Dask task by default (``--chunk``); one for MAVLink runs
 
 
 def default_workers() -> int:
@@ -100,7 +103,7 @@ def _raise_interrupt(signum, frame):
 
 def run_campaign(file, out=None, workers: int | None = None, scheduler: str | None = None, figures: bool = True,
                  limit: int | None = None, flush_rows: int = 64, window: int | None = None, progress: bool = True,
-                 echo=print) -> int:
+                 chunk: int | None = None, echo=print) -> int:
     """Fly the runs of campaign ``file`` not yet stored in ``out`` (module docstring).
 
     Returns the exit status: 0, or 130 when interrupted (everything finished is stored).
@@ -131,8 +134,10 @@ def run_campaign(file, out=None, workers: int | None = None, scheduler: str | No
          + f"; {len(todo)} to fly")
     status = 0
     if todo:
+        if chunk is None:                # a Dask task flies a few short in-process runs (its overhead
+            chunk = IN_PROCESS_CHUNK if camp["campaign"]["transport"] == "inprocess" else 1   # shared)
         status = _fly(plan, todo, store.writer(meta, flush_rows), workers or default_workers(), scheduler, window,
-                      total, total - len(todo) - dup, progress, echo)
+                      chunk, total, total - len(todo) - dup, progress, echo)
     if status == 0 and camp["campaign"]["mode"] == "fly" and camp["campaign"]["worst_count"] > 0:
         _worst(out, camp, figures, echo)
     if status == 0:
@@ -151,7 +156,7 @@ def _warm_up(plan: Plan, i: int) -> None:
         fly_config(cfg)
 
 
-def _fly(plan, todo, writer, workers, scheduler, window, total, initial, progress, echo) -> int:
+def _fly(plan, todo, writer, workers, scheduler, window, chunk, total, initial, progress, echo) -> int:
     from distributed import as_completed
     from tqdm import tqdm
     if not scheduler and plan.camp["campaign"]["transport"] == "inprocess":
@@ -174,31 +179,32 @@ def _fly(plan, todo, writer, workers, scheduler, window, total, initial, progres
             ac = as_completed()
 
             def submit_next() -> bool:
-                i = next(pending, None)
-                if i is None:
+                tasks = [plan.run(i).task() for i in itertools.islice(pending, chunk)]
+                if not tasks:
                     return False
-                run = plan.run(i)
-                task = run.task()
-                f = client.submit(run_task, task, thr, key=f"run-{run.run_id}", pure=False)
-                live[f.key] = (f, task)
+                key = f"runs-{tasks[0]['run_id']}-{len(tasks)}"
+                f = client.submit(run_chunk, json.dumps(tasks), thr, key=key, pure=False)
+                live[f.key] = (f, tasks)
                 ac.add(f)
                 return True
 
-            for _ in range(window):
+            for _ in range(max(1, window // chunk)):
                 if not submit_next():
                     break
             try:
                 for f in ac:
-                    _, task = live.pop(f.key)
-                    _store(writer, _result(f, task), counts, bar)
+                    _, tasks = live.pop(f.key)
+                    for row in _results(f, tasks):
+                        _store(writer, row, counts, bar)
                     f.release()
                     submit_next()
             except KeyboardInterrupt:
                 finished = [(f, t) for f, t in live.values() if f.status == "finished"]
                 client.cancel([f for f, _ in live.values() if f.status != "finished"])
-                for f, task in finished:
+                for f, tasks in finished:
                     with contextlib.suppress(Exception):
-                        _store(writer, f.result(timeout=5), counts, bar)
+                        for row in f.result(timeout=5):
+                            _store(writer, row, counts, bar)
                 raise
     except KeyboardInterrupt:
         writer.close()
@@ -217,11 +223,13 @@ def _fly(plan, todo, writer, workers, scheduler, window, total, initial, progres
     return 0
 
 
-def _result(f, task) -> dict:
+def _results(f, tasks) -> list:
+    """The rows of a finished chunk; an error row per run when the chunk could not run (e.g. its
+    workers kept dying)."""
     try:
         return f.result()
-    except Exception as exc:            # the task could not run: e.g. its workers kept dying
-        return error_row(task, exc)
+    except Exception as exc:
+        return [error_row(task, exc) for task in tasks]
 
 
 def _store(writer, row, counts, bar) -> None:

@@ -27,7 +27,7 @@ from sitl.campaign.schema import parse_channels
 from sitl.campaign.tune import tune_gains, tune_row
 from sitl.inprocess import fly
 
-__all__ = ["run_task", "fly_config", "fly_metrics", "error_row", "base_row", "sliding_held", "config_objects"]
+__all__ = ["run_task", "run_chunk", "fly_config", "fly_metrics", "error_row", "base_row", "sliding_held", "config_objects"]
 
 
 def sliding_held(m: dict, max_lost_s: float):
@@ -120,6 +120,12 @@ def _worker_name() -> str:
         return get_worker().address
     except (ImportError, ValueError):
         return "local"
+
+
+def run_chunk(tasks_json: str, max_lost_s: float = 0.1) -> list:
+    """Fly several runs (a JSON list of ``Run.task()``: one string, which Dask passes as it is
+    instead of walking every key of every configuration) and return their rows, in order."""
+    return [run_task(task, max_lost_s) for task in json.loads(tasks_json)]
 
 
 def run_task(task: dict, max_lost_s: float = 0.1) -> dict:
