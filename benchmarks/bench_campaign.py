@@ -71,6 +71,7 @@ def main(argv=None) -> int:
     ap.add_argument("--duration-s", type=float, default=10.0)
     ap.add_argument("--workers", type=int, default=default_workers())
     ap.add_argument("--single", type=int, default=5, help="runs flown alone for the single-run factor")
+    ap.add_argument("--chunk", type=int, help="runs per Dask task (default: the campaign engine's)")
     args = ap.parse_args(argv)
     from distributed import Client, LocalCluster
 
@@ -101,7 +102,7 @@ def main(argv=None) -> int:
             out = Path(tmp) / "out"
             t0 = time.perf_counter()
             rc = run_campaign(f, out, scheduler=cluster.scheduler_address, figures=False, progress=False,
-                              echo=lambda *a, **k: None)
+                              chunk=args.chunk, echo=lambda *a, **k: None)
             t_campaign = time.perf_counter() - t0
             mem = client.run(_peak_rss_mb)
         finally:

@@ -58,9 +58,10 @@ def add_parsers(sub) -> None:
     c.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     c.add_argument("--limit", type=_positive, help="fly only the first N runs of the campaign")
     c.add_argument("--flush-rows", type=_positive, default=64, help="rows per Parquet part file (default 64)")
-    c.add_argument("--window", type=_positive, help="runs in flight at most (default 4 per worker, at least 8)")
+    c.add_argument("--window", type=_positive, help="runs in flight at most (default two tasks per worker, at least 8)")
     c.add_argument("--chunk", type=_positive,
-                   help="runs per Dask task (default 4 in process, 1 over MAVLink): a task's overhead is shared")
+                   help="runs per Dask task (default 8 in-process flights, 1 gains search or MAVLink run): "
+                        "a task's overhead is shared")
     c.add_argument("--no-progress", action="store_true", help="no progress bar")
     t = sub.add_parser("tune", help="search the smallest switching gains K_s that keep sliding held")
     t.add_argument("scenario", help="scenario name in params/scenarios or a YAML path")

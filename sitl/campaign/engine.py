@@ -45,7 +45,7 @@ __all__ = ["run_campaign", "campaign_meta", "ALLOWED_FAILURES", "IN_PROCESS_CHUN
 
 ALLOWED_FAILURES = 3          #: worker deaths a run may see before it is recorded as an error
 
-IN_PROCESS_CHUNK = 4      #: in-process runs per Dask task by default (``--chunk``); one for MAVLink runs
+IN_PROCESS_CHUNK = 8      #: in-process flights per Dask task by default (``--chunk``); one search or MAVLink run
 
 
 def default_workers() -> int:
@@ -134,8 +134,9 @@ def run_campaign(file, out=None, workers: int | None = None, scheduler: str | No
          + f"; {len(todo)} to fly")
     status = 0
     if todo:
-        if chunk is None:                # a Dask task flies a few short in-process runs (its overhead
-            chunk = IN_PROCESS_CHUNK if camp["campaign"]["transport"] == "inprocess" else 1   # shared)
+        if chunk is None:                # a Dask task flies several short in-process flights (they share
+            c = camp["campaign"]         # its overhead); a gains search or a MAVLink run is one task
+            chunk = IN_PROCESS_CHUNK if c["transport"] == "inprocess" and c["mode"] == "fly" else 1
         status = _fly(plan, todo, store.writer(meta, flush_rows), workers or default_workers(), scheduler, window,
                       chunk, total, total - len(todo) - dup, progress, echo)
     if status == 0 and camp["campaign"]["mode"] == "fly" and camp["campaign"]["worst_count"] > 0:
@@ -169,17 +170,22 @@ def _fly(plan, todo, writer, workers, scheduler, window, chunk, total, initial, 
     try:
         with _client(workers, scheduler, echo) as client:
             n_workers = len(client.scheduler_info().get("workers", {})) or workers
-            window = window or max(4 * n_workers, 8)
+            window = window or max(2 * n_workers * chunk, 8)     # runs: two tasks per worker
             link = _dashboard(client)
             where = f" on {scheduler}" if scheduler else " (local cluster)"
             echo(f"Dask: {n_workers} workers{where}" + (f"; dashboard {link}" if link else ""))
             bar = tqdm(total=total, initial=initial, unit="run", disable=not progress, file=sys.stderr,
                        dynamic_ncols=True, smoothing=0.1)
             pending = iter(todo)
+            left = [len(todo)]
             ac = as_completed()
 
             def submit_next() -> bool:
-                tasks = [plan.run(i).task() for i in itertools.islice(pending, chunk)]
+                # chunks shrink towards the end, so that no worker idles long while another
+                # finishes the last one
+                n = max(1, min(chunk, left[0] // (2 * n_workers)))
+                tasks = [plan.run(i).task() for i in itertools.islice(pending, n)]
+                left[0] -= len(tasks)
                 if not tasks:
                     return False
                 key = f"runs-{tasks[0]['run_id']}-{len(tasks)}"
