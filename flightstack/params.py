@@ -316,7 +316,7 @@ AIRFRAME_SCHEMA = {
         "rate_damping_Nms": Array((3,), 0.0, 1.0, "N m s", "rate damping (unused by the paper's controllers)"),
     },
     "actuator": {
-        "time_constant_s": Float(1e-4, 1.0, "s", "first-order rotor lag"),
+        "time_constant_s": Float(0.0, 1.0, "s", "first-order rotor lag (0: the rotors follow their command at once)"),
         "rate_limit_rad_s2": Float(1.0, 1e7, "rad/s^2", "rotor acceleration limit"),
         "min_speed_rpm": Float(0.0, 1e5, "rpm", "minimum rotor speed"),
         "max_speed_rpm": Float(1.0, 1e5, "rpm", "maximum rotor speed"),
@@ -357,8 +357,10 @@ CONTROLLER_SCHEMA = {
         "min_tilt_cos": Float(0.05, 1.0, "", "lower bound on cos(theta)cos(phi) in T_c/m", default=0.5),
     },
     "estimation": {
-        "angular_acceleration": Str(("washout", "ideal"),
-                                    "Omega_dot_0 and u0: wash-out filter with synchronised input, or ideal"),
+        "angular_acceleration": Str(("washout", "ideal", "washout_unsynchronised"),
+                                    "Omega_dot_0 and u0: wash-out filter with synchronised input, ideal (the true "
+                                    "angular acceleration, u0 unfiltered), or the wash-out filter on Omega_dot_0 "
+                                    "with u0 unfiltered"),
         "washout_cutoff_hz": Float(0.1, 200.0, "Hz", "2nd-order Butterworth cut-off"),
     },
 }

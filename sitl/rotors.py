@@ -19,11 +19,15 @@ def rotor_acceleration(w, w_cmd, tau_s, rate_limit, w_min, w_max, out):
     Parameters
     ----------
     w, w_cmd : (4,) rotor speed and speed command, rad/s
-    tau_s : float, lag time constant, s
+    tau_s : float, lag time constant, s (0: no lag, the speeds are set to the command by
+        ``sitl.vehicle.advance``, and their derivative here is 0)
     rate_limit : float, |dw/dt| bound, rad/s^2
     w_min, w_max : float, speed limits, rad/s (the command is clipped to them)
     out : (4,) output
     """
+    if tau_s <= 0.0:
+        out[:] = 0.0
+        return
     for i in range(4):
         c = min(max(w_cmd[i], w_min), w_max)
         a = (c - w[i]) / tau_s

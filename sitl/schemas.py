@@ -5,7 +5,8 @@ A scenario file has three readers. The whole schema, :data:`SCENARIO_SCHEMA`, is
 from the autopilot's sections (``flightstack.params.SCENARIO_AUTOPILOT_SCHEMA``: the run's
 duration and control rate, airframe, controller, stack, model uncertainty, commands), the
 analysis's (``tools.schemas``: faults, metrics) and the world's below (plant rate, seed, initial
-height, sensors, wind); the plant and ``sitl fly`` validate the whole file with it.
+height, sensors, what the plant models, wind); the plant and ``sitl fly`` validate the whole file
+with it.
 """
 from __future__ import annotations
 
@@ -36,6 +37,16 @@ SCENARIO_SCHEMA = {
     "stack": _AUTOPILOT["stack"],
     "model_uncertainty": _AUTOPILOT["model_uncertainty"],
     "commands": _AUTOPILOT["commands"],
+    "plant": {          # what the plant models (sitl.vehicle); the defaults are the identified Bebop 2
+        "aerodynamics": Str(("identified", "hover"),
+                            "identified: the Sun & de Visser model; hover: the controllers' simplified model "
+                            "(Eq. 34: T_i = mu_i k w_i^2, |N_i| = mu_i lambda w_i^2 with the airframe's simple_model, "
+                            "no other aerodynamic force or moment)", default="identified"),
+        "rotor_inplane_moments": Bool("the identified model's rotor in-plane moments L_i, M_i (k6, k7 terms)",
+                                      default=True),
+        "gyroscopic_moment": Bool("the rotors' gyroscopic moment -Omega x h_r", default=True),
+        "spin_up_torque": Bool("the rotors' spin-up torque -Izz_r sum(s_i dw_i/dt)", default=True),
+    },
     "wind": {
         "constant_ned_m_s": Array((3,), -50.0, 50.0, "m/s", default=np.zeros(3)),
         "gusts": ListOf(_GUST, default=[]),
@@ -54,7 +65,8 @@ _STUDY_RUN = {
     "scenario": Str(doc="scenario name or path"),
     "controller": Str(doc="controller name or path"),
     "ks": Array((4,), 0.0, 1e4, doc="K_s override", default=None),
-    "angular_acceleration": Str(("washout", "ideal"), "override of estimation.angular_acceleration", default=None),
+    "angular_acceleration": Str(("washout", "ideal", "washout_unsynchronised"),
+                                "override of estimation.angular_acceleration", default=None),
     "transport": Str(("inprocess", "mavlink"), "in one process, or plant and stack as two MAVLink processes", default="inprocess"),
     "sensors": Str(doc="sensors name or path for MAVLink runs (default: the scenario's)", default=None),
     "mocap_loss": Float(0.0, 1.0, "", "override of wifi.loss (MAVLink runs)", default=None),

@@ -25,6 +25,14 @@ Ground contact is a unilateral constraint, not a spring: while resting, the rigi
 reaches h = 0 from above it is stopped (no bounce), levelled at its heading and held again. So
 it can neither sink into the ground nor be launched by it. The descent speed at contact is
 reported so that a runner can call a hard contact a crash.
+
+What the plant models is switchable per scenario (section ``plant``, ``sitl.schemas``): the
+aerodynamics (the identified model, or the controllers' hover model of Eq. 34), the identified
+model's rotor in-plane moments, the rotors' gyroscopic moment and their spin-up torque. With the
+airframe's ``actuator.time_constant_s`` 0 the rotors follow their command at once: each
+:func:`advance` starts by setting the speeds to the (clipped) command, and the rotors' change of
+angular momentum, ``Izz_r sum(s_i Delta w_i)``, is then an impulse on the body's yaw (with the
+spin-up torque on).
 """
 from __future__ import annotations
 
@@ -36,7 +44,7 @@ from numba import njit
 
 from flightstack.frames import RPM_TO_RAD_S, euler_to_quat, quat_to_dcm, quat_to_euler
 
-from sitl.aero import AeroParams, aero_loads, build_aero_params
+from sitl.aero import AeroParams, aero_loads, build_aero_params, hover_coefficients
 from sitl.rotors import rotor_acceleration
 
 __all__ = ["PlantParams", "build_plant_params", "STATE_SIZE", "X_POSITION", "X_VELOCITY", "X_QUATERNION", "X_RATES",
@@ -69,23 +77,34 @@ class PlantParams(NamedTuple):
     inertia: np.ndarray        # (3, 3) kg m^2
     inertia_inv: np.ndarray    # (3, 3)
     rotor_izz: float           # rotor spin-axis inertia, kg m^2
-    tau_rotor: float           # s
+    tau_rotor: float           # s (0: the rotors follow their command at once)
     rate_limit: float          # rad/s^2
     w_min: float               # rad/s
     w_max: float               # rad/s
     aero: AeroParams
+    gyroscopic: float          # 1.0: the rotors' gyroscopic moment -Omega x h_r, 0.0: none
+    spin_up: float             # 1.0: the rotors' spin-up torque -Izz_r sum(s_i dw_i/dt), 0.0: none
 
 
-def build_plant_params(airframe: dict) -> PlantParams:
-    """:class:`PlantParams` from a validated airframe file."""
+#: the scenario's ``plant`` section as the identified Bebop 2 (``sitl.schemas``)
+IDENTIFIED_PLANT = {"aerodynamics": "identified", "rotor_inplane_moments": True, "gyroscopic_moment": True,
+                    "spin_up_torque": True}
+
+
+def build_plant_params(airframe: dict, plant: dict | None = None) -> PlantParams:
+    """:class:`PlantParams` from a validated airframe file and a scenario's ``plant`` section
+    (what the plant models; default :data:`IDENTIFIED_PLANT`)."""
     af, act = airframe["airframe"], airframe["actuator"]
+    plant = IDENTIFIED_PLANT if plant is None else plant
     inertia = np.ascontiguousarray(af["inertia_kgm2"], dtype=float)
     return PlantParams(
         mass=af["mass_kg"], gravity=airframe["environment"]["gravity_m_s2"],
         inertia=inertia, inertia_inv=np.ascontiguousarray(np.linalg.inv(inertia)),
         rotor_izz=float(af["rotor_inertia_kgm2"][2]), tau_rotor=act["time_constant_s"],
         rate_limit=act["rate_limit_rad_s2"], w_min=act["min_speed_rpm"] * RPM_TO_RAD_S,
-        w_max=act["max_speed_rpm"] * RPM_TO_RAD_S, aero=build_aero_params(airframe))
+        w_max=act["max_speed_rpm"] * RPM_TO_RAD_S,
+        aero=build_aero_params(airframe, plant["aerodynamics"], plant["rotor_inplane_moments"]),
+        gyroscopic=1.0 if plant["gyroscopic_moment"] else 0.0, spin_up=1.0 if plant["spin_up_torque"] else 0.0)
 
 
 def hover_trim_speeds(params: PlantParams, effectiveness=np.ones(4)) -> np.ndarray:
@@ -94,7 +113,7 @@ def hover_trim_speeds(params: PlantParams, effectiveness=np.ones(4)) -> np.ndarr
     Equal thrusts balance roll and pitch (the hubs are symmetric); with ``T_i = mu_i k w_i^2`` and
     ``N_i`` scaled alike, equal thrusts also give equal reactive torques, which cancel in yaw.
     """
-    k = float(params.aero.k_ct[0]) * params.aero.rho * np.pi * params.aero.radius ** 4
+    k = hover_coefficients(params.aero)[0]
     mu = np.asarray(effectiveness, dtype=float)
     return np.sqrt(params.mass * params.gravity / 4.0 / (k * mu))
 
@@ -158,9 +177,9 @@ def derivative(x, w_cmd, wind_ned, effectiveness, P, dx, thrusts, scratch):
         spin += P.aero.sn[i] * wdot[i]
     h_r *= P.rotor_izz
     p, q, r = om[0], om[1], om[2]
-    mx = moment[0] - q * h_r          # gyroscopic moment -Omega x h_r
-    my = moment[1] + p * h_r
-    mz = moment[2] - P.rotor_izz * spin   # spin-up torque -Izz_r sum(s_i dw_i/dt)
+    mx = moment[0] - P.gyroscopic * q * h_r          # gyroscopic moment -Omega x h_r
+    my = moment[1] + P.gyroscopic * p * h_r
+    mz = moment[2] - P.spin_up * P.rotor_izz * spin   # spin-up torque -Izz_r sum(s_i dw_i/dt)
     I = P.inertia
     ix = I[0, 0] * p + I[0, 1] * q + I[0, 2] * r
     iy = I[1, 0] * p + I[1, 1] * q + I[1, 2] * r
@@ -206,6 +225,21 @@ def _hold_on_ground(x):
 
 
 @njit(cache=True, error_model="numpy")
+def _rotors_to_command(x, w_cmd, P):
+    """Rotors without lag (``P.tau_rotor`` 0): the speeds jump to the command held in
+    ``[w_min, w_max]``; with the spin-up torque on, the body takes the rotors' change of angular
+    momentum about body z as an impulse, ``I Delta Omega = -Izz_r sum(s_i Delta w_i) e_z``."""
+    dh = 0.0
+    for i in range(4):
+        w_new = min(max(w_cmd[i], P.w_min), P.w_max)
+        dh += P.aero.sn[i] * (w_new - x[13 + i])
+        x[13 + i] = w_new
+    dh *= P.spin_up * P.rotor_izz
+    for a in range(3):
+        x[10 + a] -= P.inertia_inv[a, 2] * dh
+
+
+@njit(cache=True, error_model="numpy")
 def advance(x, w_cmd, wind_seq, effectiveness, n_sub, dt, P, out):
     """Integrate ``n_sub`` RK4 steps of ``dt`` seconds in place, with ground contact.
 
@@ -232,6 +266,8 @@ def advance(x, w_cmd, wind_seq, effectiveness, n_sub, dt, P, out):
     wm = np.empty(3)
     touchdown = 0.0
     dv_ground = np.zeros(3)         # velocity removed by ground contact in this call (NED)
+    if P.tau_rotor <= 0.0:
+        _rotors_to_command(x, w_cmd, P)
     for j in range(n_sub):
         w0 = wind_seq[j]
         w1 = wind_seq[j + 1]

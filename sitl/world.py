@@ -63,7 +63,7 @@ class World:
     ----------
     rate_hz, dt_s : control rate, Hz, and period, s; n_ticks : ticks of the flight
     n_sub, dt_plant_s : RK4 steps per tick and their step, s
-    plant : sitl.vehicle.PlantParams
+    plant : sitl.vehicle.PlantParams (the airframe, with what the scenario's ``plant`` section models)
     wind : (n_ticks * n_sub + 1, 3) wind on the plant grid, NED, m/s (seeded by ``scenario.seed``)
     faults : the scenario's fault list; mu_grid : (n_ticks, 4) rotor effectiveness per tick
     x : the initial state (``sitl.vehicle`` layout); out : the ``advance`` output of it (no step)
@@ -76,7 +76,7 @@ class World:
         self.dt_s = 1.0 / self.rate_hz
         self.dt_plant_s = self.dt_s / self.n_sub
         self.n_ticks = int(round(sc["duration_s"] * self.rate_hz))
-        self.plant = build_plant_params(scenario.airframe)
+        self.plant = build_plant_params(scenario.airframe, scenario.data["plant"])
         self.wind = wind_on_grid(np.arange(self.n_ticks * self.n_sub + 1) * self.dt_plant_s, scenario.data["wind"],
                                  np.random.default_rng(sc["seed"]))
         self.faults = scenario.data["faults"]

@@ -10,6 +10,7 @@ from typing import NamedTuple
 import numpy as np
 
 from flightstack.control.model import effectiveness_matrix
+from flightstack.estimation.angular_acceleration import SOURCES
 from flightstack.estimation.washout import butterworth2_coefficients
 from flightstack.frames import RPM_TO_RAD_S
 from flightstack.params import ParamError
@@ -45,7 +46,8 @@ class ControllerParams(NamedTuple):
     g_bar_inv: np.ndarray    # (4, 4)
     u_min: float             # w_min^2, (rad/s)^2
     u_max: float             # w_max^2, (rad/s)^2
-    washout: int             # 1: wash-out filter with synchronised input, 0: ideal sources
+    washout: int             # Omega_dot_0 / u0 source (estimation.angular_acceleration.SOURCES): 1 wash-out
+                             # filter with synchronised input, 2 wash-out without (u0 unfiltered), 0 ideal
     filter_coef: np.ndarray  # (5,) Butterworth coefficients (see estimation.washout)
 
 
@@ -92,5 +94,5 @@ def build_controller_params(controller: dict, airframe: dict, control_rate_hz: f
         gravity=airframe["environment"]["gravity_m_s2"], g_m=gm, g_bar=np.ascontiguousarray(g_bar),
         g_bar_inv=np.ascontiguousarray(np.linalg.inv(g_bar)),
         u_min=(act["min_speed_rpm"] * RPM_TO_RAD_S) ** 2, u_max=(act["max_speed_rpm"] * RPM_TO_RAD_S) ** 2,
-        washout=1 if est["angular_acceleration"] == "washout" else 0,
+        washout=SOURCES[est["angular_acceleration"]],
         filter_coef=butterworth2_coefficients(est["washout_cutoff_hz"], control_rate_hz))
