@@ -4,6 +4,10 @@ Per control tick k (period ``1/control_rate_hz``): the ideal (noise-free) sensor
 plant state -> ``FlightController.step`` -> rotor commands held (zero-order hold) while the
 plant integrates ``plant_rate_hz / control_rate_hz`` RK4 steps. Faults in force at the start of
 a tick hold over that tick. The wind of the whole flight is sampled once on the plant grid.
+
+After the flight, the true perturbations ``eps_ndi`` and ``eps_indi`` of every tick are computed
+from the logged truth (``sitl.perturbation.true_perturbation``: no work in the tick loop) and
+added to the history.
 """
 from __future__ import annotations
 
@@ -23,6 +27,7 @@ from tools.flightdata import FlightData
 
 from flightstack.frames import quat_to_euler
 from sitl.config import SimScenario, load_scenario
+from sitl.perturbation import controller_references, true_perturbation
 from sitl.vehicle import (OUT_OMEGA_DOT, OUT_SPECIFIC_FORCE, X_POSITION, X_QUATERNION, X_RATES, X_ROTOR_SPEEDS,
                           X_VELOCITY, advance)
 from sitl.world import World, crash_code
@@ -96,6 +101,17 @@ def _run(x, plant_out, plant, cparams, cstate, ctrl_out, setpoints, wind, mu_gri
     return n_ticks, 0
 
 
+def _true_perturbations(data: dict, x_end, plant_out_end, cparams) -> tuple:
+    """``(eps_ndi, eps_indi)`` (n, 4) of the logged ticks ``data`` (``sitl.perturbation``); the
+    state after the last tick is ``x_end`` with its ``advance`` output ``plant_out_end``."""
+    rates = data["rates_rad_s"]
+    tm = -data["specific_force_m_s2"][:, 2]
+    rates_end = np.vstack([rates[1:], x_end[X_RATES][None, :]])
+    tm_end = np.append(tm[1:], -plant_out_end[OUT_SPECIFIC_FORCE.start + 2])
+    _, _, tm0 = controller_references(rates, tm, data["rotor_speed_rad_s"], data["omega_dot_rad_s2"], cparams)
+    return true_perturbation(rates, rates_end, tm, tm_end, data["u"], data["omega_dot0"], data["u0"], tm0, cparams)
+
+
 def fly(scenario: SimScenario, controller: dict, ks=None) -> FlightData:
     """Fly one scenario with one controller in-process.
 
@@ -145,6 +161,7 @@ def fly(scenario: SimScenario, controller: dict, ks=None) -> FlightData:
     data["height_c_m"] = setpoints[:n_done, 6]
     data["wind_ned_m_s"] = wind[: n_done * n_sub: n_sub] if n_done else np.zeros((0, 3))
     data["effectiveness"] = mu_grid[:n_done]
+    data["eps_ndi"], data["eps_indi"] = _true_perturbations(data, x, plant_out, cparams)
     sim_time = n_done * dt
     meta = {
         "scenario": scenario.name, "controller": controller["controller"]["type"],
@@ -152,6 +169,7 @@ def fly(scenario: SimScenario, controller: dict, ks=None) -> FlightData:
         "control_rate_hz": rate, "plant_rate_hz": sc["plant_rate_hz"], "duration_s": sc["duration_s"],
         **scenario_fault_window(scenario), "faults": faults,
         "sliding_band_factor": crit["sliding_band_factor"],
+        "sliding_band_sensitivity": [float(v) for v in crit["sliding_band_sensitivity"]],
         "rotor_limits_rad_s": [plant.w_min, plant.w_max],
         "crashed": crashed, "crash_reason": reason, "simulated_s": sim_time,
         "real_time_factor": sim_time / wall if wall > 0 else float("inf"),

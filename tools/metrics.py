@@ -26,12 +26,24 @@ t_f the start of the post-fault window, ``meta["post_fault_from_s"]``):
   which ``|s_i| > b_i`` (the whole record if it never gets there); ``sliding_lost_post_fault_s``
   the same on the samples from t_f; ``sliding_lost_intervals_s`` the intervals off the band
   (merged across gaps shorter than ``MERGE_GAP_S``). ``null`` for a controller without SMDO.
+- ``sliding_lost_s_by_band``, ``sliding_lost_post_fault_s_by_band``: ``sliding_lost_s`` and
+  ``sliding_lost_post_fault_s`` with the band factor ``F`` of each of
+  ``meta["sliding_band_sensitivity"]`` (a mapping ``"F" -> [4]``; ``null`` without them), so that
+  a verdict's dependence on the band can be judged without flying again.
+- ``max_abs_eps``, ``max_abs_eps_pre_fault``, ``max_abs_eps_post_fault``: the largest true
+  perturbation ``|eps_i|`` of the law flown (``eps_law``: ``eps_ndi`` for NDI-SMC/SMDO, else
+  ``eps_indi``; ``sitl.perturbation``, in-process flights only) from 1 s, over [1 s, t_f) and
+  from t_f; ``nu_eq_tracking_rms``: the RMS of ``nu_eq,i + eps_i`` from 1 s (how closely the
+  SMDO's estimate follows the perturbation it cancels, Eqs. 10, 19: ``nu_eq -> -eps``).
 - ``rotor_saturated_s``: time from 1 s during which rotor i's speed command is at a limit (the
   ``saturated`` flag per tick, or per SERVO_OUTPUT_RAW sample in a ground-station log).
 - ``chattering``: ``CHATTERING_DEFINITION``; only on a per-tick record.
 
 The control period: ``1 / meta["control_rate_hz"]`` where the source declares its rate (the
 runner's flights), else measured from the tick stamps of the FCS record (:func:`control_timing`).
+
+Why this file is long: it is the one set of metrics ``sitl`` and ``fsa`` share, each definition
+above beside its computation; splitting it would put a metric's definition and its code apart.
 """
 from __future__ import annotations
 
@@ -44,6 +56,7 @@ from flightstack.control.outer import wrap_pi
 from tools.flightdata import FlightData, Signal
 
 __all__ = ["flight_metrics", "summary_text", "tracking_metrics", "sliding_metrics", "rotor_metrics",
+           "perturbation_metrics", "sliding_lost_by_band",
            "control_timing", "tick_rate_hz", "hold", "rms", "euler_rms", "sliding_band", "sliding_lost_time",
            "after_first_entry", "off_band_intervals", "chattering", "recovery_time", "FROM_S", "HEIGHT_FROM_S",
            "TRANSIENT_WINDOW_S", "RECOVERY_HOLD_S", "RECOVERY_FACTOR", "RECOVERY_FLOOR", "MERGE_GAP_S",
@@ -288,6 +301,54 @@ def sliding_metrics(fd: FlightData, tf: float | None, timing: dict) -> dict:
     return res
 
 
+def sliding_lost_by_band(fd: FlightData, tf: float | None, timing: dict) -> dict:
+    """``sliding_lost_s`` and ``sliding_lost_post_fault_s`` for each band factor of
+    ``meta["sliding_band_sensitivity"]`` (module docstring)."""
+    res = {"sliding_lost_s_by_band": None, "sliding_lost_post_fault_s_by_band": None}
+    factors = fd.meta.get("sliding_band_sensitivity")
+    if (not factors or not (fd.has("s") and fd.has("ks")) or fd.meta["controller"] == "indi"
+            or timing["band_dt"] is None or timing["sample_dt"] is None):
+        return res
+    dt = timing["band_dt"] if timing["per_tick"] else timing["sample_dt"]
+    s = fd.signals["s"]
+    post = s.t_s >= tf if tf is not None else None
+    lost, lost_post = {}, {}
+    for f in factors:
+        band = sliding_band(fd["ks"], f, timing["band_dt"])
+        lost[f"{f:g}"] = [sliding_lost_time(s.values[:, i], band[:, i], dt) for i in range(4)]
+        if post is not None and post.any():
+            lost_post[f"{f:g}"] = [sliding_lost_time(s.values[post, i], band[post, i], dt) for i in range(4)]
+    res["sliding_lost_s_by_band"] = lost
+    res["sliding_lost_post_fault_s_by_band"] = lost_post or None
+    return res
+
+
+def perturbation_metrics(fd: FlightData, tf: float | None) -> dict:
+    """The largest true perturbation of the law flown, before and after t_f, and how closely
+    ``nu_eq`` follows it (module docstring); ``null`` where the flight has no ``eps``."""
+    res = {"eps_law": None, "max_abs_eps": None, "max_abs_eps_pre_fault": None, "max_abs_eps_post_fault": None,
+           "nu_eq_tracking_rms": None}
+    name = "eps_ndi" if fd.meta.get("controller") == "ndi-smc" else "eps_indi"
+    if not fd.has(name):
+        return res
+    eps = fd.signals[name]
+    t = eps.t_s
+
+    def peak(mask):
+        v = np.abs(eps.values[mask])
+        return [float(x) for x in np.nanmax(v, axis=0)] if mask.any() and np.isfinite(v).any() else None
+    from1 = t >= FROM_S
+    res["eps_law"] = name
+    res["max_abs_eps"] = peak(from1)
+    if tf is not None:
+        res["max_abs_eps_pre_fault"] = peak(from1 & (t < tf))
+        res["max_abs_eps_post_fault"] = peak(t >= tf)
+    if fd.has("nu_eq") and fd.meta["controller"] != "indi" and from1.any():
+        d = hold(fd.signals["nu_eq"], t)[from1] + eps.values[from1]
+        res["nu_eq_tracking_rms"] = [float(v) for v in np.sqrt(np.nanmean(d ** 2, axis=0))]
+    return res
+
+
 def rotor_metrics(fd: FlightData, timing: dict) -> dict:
     """Rotor saturation time and chattering."""
     res = {"rotor_saturated_s": None, "rotor_saturation_source": None,
@@ -346,6 +407,8 @@ def flight_metrics(fd: FlightData) -> dict:
         "sliding_lost_post_fault_s": sl["sliding_lost_post_fault_s"],
         "rotor_saturated_s": rotor_metrics(fd, timing)["rotor_saturated_s"],
         "real_time_factor": float(meta.get("real_time_factor", float("nan"))),
+        **sliding_lost_by_band(fd, tf, timing),
+        **perturbation_metrics(fd, tf),
     }
 
 

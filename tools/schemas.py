@@ -13,8 +13,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from flightstack.config import Scenario, load_airframe
-from flightstack.params import SCENARIO_AUTOPILOT_SCHEMA, Float, Int, ListOf, load, resolve
+from flightstack.params import SCENARIO_AUTOPILOT_SCHEMA, Array, Float, Int, ListOf, load, resolve
 
 __all__ = ["FAULTS_SCHEMA", "METRICS_SCHEMA", "SLIDING_HELD_MAX_LOST_S", "SCENARIO_ANALYSIS_SCHEMA",
            "JudgedScenario", "load_scenario"]
@@ -28,6 +30,8 @@ FAULTS_SCHEMA = ListOf(_FAULT, default=[])
 METRICS_SCHEMA = {
     "post_fault_from_s": Float(0.0, 1e5, "s", "start of the post-fault window (default: first fault)", default=None),
     "sliding_band_factor": Float(0.1, 1e3, "", "|s_i| band = factor x K_s,i x control period", default=3.0),
+    "sliding_band_sensitivity": Array((3,), 0.1, 1e3, "", "band factors the time off the band is also measured "
+                                      "with (metrics sliding_lost_s_by_band)", default=np.array([3.0, 10.0, 30.0])),
     "crash_tilt_deg": Float(1.0, 180.0, "deg", default=80.0),
     "crash_height_error_m": Float(0.1, 1e4, "m", default=5.0),
     "crash_touchdown_speed_m_s": Float(0.01, 100.0, "m/s", "ground contact faster than this is a crash", default=1.0),
