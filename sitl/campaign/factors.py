@@ -10,11 +10,15 @@ A run's configuration is fully resolved and JSON-able (numbers and lists only)::
 ``S``, ``A``, ``C`` are the validated scenario, airframe and controller files as dicts (the
 ``description`` texts left out), ``ks`` replaces ``C.inner_loop.k_s`` as ``sitl fly --ks`` does,
 ``NAME`` is the scenario file's name (the metrics' ``scenario``).
+
+Why this file is long: the catalogue of factors (each one's check and what it sets, the table
+below and :func:`_apply`) and their expansion into runs are one concept, read together when a
+factor is added.
 The run id is the first 16 hex digits of the SHA-256 of its canonical JSON (sorted keys, no
 spaces): the same configuration always has the same id, whichever file or factor made it.
 
-Factor -> where its value goes (``S`` scenario, ``C`` controller, applied in this order, after
-the campaign's ``overrides``):
+Factor -> where its value goes (``S`` scenario, ``A`` airframe, ``C`` controller, applied in
+this order, after the campaign's ``overrides``):
 
 ==================== =============================================================================
 ``scenario``         ``S, A`` := the named scenario file (a name in ``params/scenarios`` or a path)
@@ -42,7 +46,24 @@ the campaign's ``overrides``):
 ``control_rate_hz``  ``S.scenario.control_rate_hz`` (the plant rate stays: a value that does not
                      divide it makes the run fail, recorded as an error)
 ``washout_cutoff_hz`` ``C.estimation.washout_cutoff_hz``
+``angular_acceleration`` ``C.estimation.angular_acceleration`` (washout | ideal | washout_unsynchronised)
+``doublet_amplitude_deg`` ``S.commands.doublets[*].amplitude_deg`` := the value, each doublet's sign kept
+``actuator_time_constant_s`` ``A.actuator.time_constant_s`` (0: the rotors follow their command at once)
+``plant_model``      ``S.plant``: ``identified`` (identified aerodynamics, gyroscopic moment and spin-up
+                     torque on) or ``simplified`` (the controllers' model: hover aerodynamics, both off)
+``plant_aerodynamics`` ``S.plant.aerodynamics`` (identified | hover)
+``rotor_inplane_moments`` ``S.plant.rotor_inplane_moments`` (true | false)
+``gyroscopic_moment`` ``S.plant.gyroscopic_moment`` (true | false)
+``spin_up_torque``   ``S.plant.spin_up_torque`` (true | false)
+``variant``          several factors at once: ``{label: TEXT, set: {FACTOR: VALUE, ...}}``; its factors
+                     are applied as if given one by one (none of them may also be a factor of the
+                     file), ``factor.variant`` is its label
 ==================== =============================================================================
+
+A ``variant`` list is how a campaign flies changes one at a time (and chosen combinations)
+instead of a grid: ``variant: [{label: paper, set: {}}, {label: no gusts, set: {gust_peak_m_s:
+0.0}}, ...]``. Two variants that resolve to the same configuration are one run (one run id), so a
+variant should not restate the base.
 
 The fault factors edit a template fault: the base scenario's first fault, else ``{rotor: 3,
 effectiveness: 1.0, time_s: 5.0}`` (no loss until ``fault_mu`` says so); without any fault
@@ -69,15 +90,18 @@ import numpy as np
 
 from flightstack.config import load_controller, load_stack
 from sitl.config import load_scenario, load_sensors
-from flightstack.params import CONTROLLER_SCHEMA, Array, Float, Int, ParamError, Str, validate
+from flightstack.params import AIRFRAME_SCHEMA, CONTROLLER_SCHEMA, Array, Bool, Float, Int, ParamError, Str, validate
 from sitl.schemas import SCENARIO_SCHEMA
 
 __all__ = ["FACTORS", "Factor", "Plan", "Run", "run_id", "jsonable", "canonical_json", "parse_factor",
-           "check_value", "check_overrides", "DISTRIBUTIONS"]
+           "check_value", "check_overrides", "DISTRIBUTIONS", "PLANT_MODELS", "expand_variant"]
 
 DISTRIBUTIONS = ("uniform", "loguniform", "integers", "choice")
 _TEMPLATE_FAULT = {"rotor": 3, "effectiveness": 1.0, "time_s": 5.0}
 _ROUND_DIGITS = 12          # grid values start + i step, rounded: 0.35, not 0.35000000000000003
+#: ``plant_model`` -> the scenario's ``plant`` keys it sets
+PLANT_MODELS = {"identified": {"aerodynamics": "identified", "gyroscopic_moment": True, "spin_up_torque": True},
+                "simplified": {"aerodynamics": "hover", "gyroscopic_moment": False, "spin_up_torque": False}}
 
 
 @dataclass(frozen=True)
@@ -99,6 +123,23 @@ def _check_controller_value(v, file, key):
     out = validate(v, spec, file, key + ".")
     out["ks"] = None if out["ks"] is None else [float(x) for x in out["ks"]]
     return out
+
+
+def _check_variant(v, file, key):
+    if not isinstance(v, dict):
+        raise ParamError(file, key, "a mapping {label: TEXT, set: {FACTOR: VALUE, ...}}", v)
+    out = validate({k: x for k, x in v.items() if k != "set"}, {"label": Str(doc="the variant's name")}, file,
+                   key + ".")
+    given = v.get("set") or {}
+    if not isinstance(given, dict):
+        raise ParamError(file, f"{key}.set", "a mapping of factor names to one value each", given)
+    checked = {}
+    for name, val in given.items():
+        if name not in FACTORS or name == "variant":
+            raise ParamError(file, f"{key}.set.{name}", "a known factor other than variant (one of: "
+                             + ", ".join(n for n in FACTORS if n != "variant") + ")", "unknown factor")
+        checked[name] = check_value(name, val, file, f"{key}.set.{name}")
+    return {"label": out["label"], "set": checked}
 
 
 def _check_rotors(v, file, key):
@@ -128,8 +169,18 @@ FACTORS = {f.name: f for f in (
     Factor("duration_s", Float(0.01, 3600.0, "s"), "S.scenario.duration_s"),
     Factor("control_rate_hz", Float(1.0, 10000.0, "Hz"), "S.scenario.control_rate_hz"),
     Factor("washout_cutoff_hz", Float(0.1, 200.0, "Hz"), "C.estimation.washout_cutoff_hz"),
+    Factor("angular_acceleration", CONTROLLER_SCHEMA["estimation"]["angular_acceleration"],
+           "C.estimation.angular_acceleration"),
+    Factor("doublet_amplitude_deg", Float(0.0, 90.0, "deg"), "S.commands.doublets[*].amplitude_deg, sign kept"),
+    Factor("actuator_time_constant_s", AIRFRAME_SCHEMA["actuator"]["time_constant_s"], "A.actuator.time_constant_s"),
+    Factor("plant_model", Str(PLANT_MODELS), "S.plant: the identified model, or the controllers' simplified one"),
+    Factor("plant_aerodynamics", SCENARIO_SCHEMA["plant"]["aerodynamics"], "S.plant.aerodynamics"),
+    Factor("rotor_inplane_moments", Bool(), "S.plant.rotor_inplane_moments"),
+    Factor("gyroscopic_moment", Bool(), "S.plant.gyroscopic_moment"),
+    Factor("spin_up_torque", Bool(), "S.plant.spin_up_torque"),
+    Factor("variant", None, "several factors at once: {label, set: {factor: value}}"),
 )}
-_CUSTOM_CHECKS = {"controller": _check_controller_value, "fault_rotors": _check_rotors}
+_CUSTOM_CHECKS = {"controller": _check_controller_value, "fault_rotors": _check_rotors, "variant": _check_variant}
 
 
 def check_value(name: str, v, file: str, key: str):
@@ -222,8 +273,9 @@ def _merge(base: dict, over: dict) -> dict:
     return out
 
 
-def _apply(name: str, v, S: dict, C: dict, run: dict, factors: dict) -> None:
-    """Set factor ``name`` = ``v`` in the scenario ``S`` / controller ``C`` / ``run`` (module docstring)."""
+def _apply(name: str, v, S: dict, A: dict, C: dict, run: dict, factors: dict) -> None:
+    """Set factor ``name`` = ``v`` in the scenario ``S`` / airframe ``A`` / controller ``C`` /
+    ``run`` (module docstring)."""
     if name == "ks":
         run["ks"] = list(v)
     elif name in ("fault_rotor", "fault_rotors"):
@@ -264,10 +316,30 @@ def _apply(name: str, v, S: dict, C: dict, run: dict, factors: dict) -> None:
         S["wind"]["dryden"]["enabled"] = v > 0
     elif name in ("seed", "duration_s", "control_rate_hz"):
         S["scenario"][name] = v
-    elif name == "washout_cutoff_hz":
-        C["estimation"]["washout_cutoff_hz"] = v
-    else:                                   # scenario, controller: applied before (Plan.config)
+    elif name in ("washout_cutoff_hz", "angular_acceleration"):
+        C["estimation"][name] = v
+    elif name == "doublet_amplitude_deg":
+        for d in S["commands"]["doublets"]:
+            d["amplitude_deg"] = math.copysign(v, d["amplitude_deg"])
+    elif name == "actuator_time_constant_s":
+        A["actuator"]["time_constant_s"] = v
+    elif name == "plant_model":
+        S["plant"].update(PLANT_MODELS[v])
+    elif name == "plant_aerodynamics":
+        S["plant"]["aerodynamics"] = v
+    elif name in ("rotor_inplane_moments", "gyroscopic_moment", "spin_up_torque"):
+        S["plant"][name] = v
+    else:                                   # scenario, controller, variant: applied before (Plan.config)
         raise AssertionError(name)
+
+
+def expand_variant(factors: dict) -> dict:
+    """The factor values of a run with its ``variant`` (if any) replaced by the factors it sets."""
+    if "variant" not in factors:
+        return factors
+    out = {k: v for k, v in factors.items() if k != "variant"}
+    out.update(factors["variant"]["set"])
+    return out
 
 
 @dataclass
@@ -338,14 +410,16 @@ class Plan:
     def config(self, factors: dict) -> tuple:
         """``(config, label, scenario name)`` of a run with these factor values (module docstring)."""
         c = self.camp["campaign"]
+        factors = expand_variant(factors)
         name, S, A = self._scenario(factors.get("scenario", self.base_scenario))
         S = _merge(S, self.camp["overrides"]["scenario"])
+        A = _merge(A, {})
         cv = factors.get("controller") or {"controller": self.base_controller, "ks": None, "label": ""}
         C = _merge(self._controller(cv["controller"]), self.camp["overrides"]["controller"])
         run = {"ks": cv["ks"]}
         for fname in FACTORS:
             if fname in factors and fname not in ("scenario", "controller"):
-                _apply(fname, factors[fname], S, C, run, factors)
+                _apply(fname, factors[fname], S, A, C, run, factors)
         label = cv["label"] or _stem(cv["controller"]) + (f" K_s {_gains(cv['ks'])}" if cv["ks"] else "")
         config = {"scenario": S, "airframe": A, "controller": C, "ks": run["ks"], "transport": c["transport"],
                   "mode": c["mode"], "scenario_name": name}

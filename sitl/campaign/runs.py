@@ -104,6 +104,8 @@ def base_row(task: dict) -> dict:
 def _column(name, v):
     if name == "controller":
         return v["label"] or v["controller"]
+    if name == "variant":
+        return v["label"]
     return json.dumps(v) if isinstance(v, (list, dict)) else v
 
 

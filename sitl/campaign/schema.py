@@ -123,6 +123,11 @@ def load_campaign(name_or_path: str | Path) -> dict:
             vals = vals if kind == "grid" else vals["values"]
             for i, v in enumerate(vals):
                 _load_base(key, v if key == "scenario" else v["controller"], file, f"factors.{key}[{i}]")
+    for i, v in enumerate(_values(factors, "variant")):     # a variant's factors are not factors of the file
+        clash = sorted(set(v["set"]) & set(factors))
+        if clash:
+            raise ParamError(file, f"factors.variant[{i}].set.{clash[0]}", "a factor that is not also a factor of "
+                                                                         "the file", "set twice")
     randoms = [n for n, (kind, _) in factors.items() if kind == "random"]
     if randoms and c["samples"] is None:
         raise ParamError(file, "campaign.samples", f"the number of random draws (factor {randoms[0]} is a "
