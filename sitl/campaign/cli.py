@@ -5,6 +5,7 @@
     sitl campaign FILE [--out DIR] [--workers N] [--scheduler ADDRESS] [--no-figures] [--limit N]
                        [--flush-rows N] [--window N] [--chunk N] [--no-progress]
     sitl campaign report DIR [--no-figures]
+    sitl campaign claims DIR          # the paper's Sec. 4 claims per variant, judged with several bands
     sitl campaign rerun DIR RUN_ID [--out DIR] [--no-figures]
     sitl tune SCENARIO [--controller C] [--ks KP,KQ,KR,KT] [--channels p,q,r,T] [--max-lost-s 0.1]
                        [--tolerance 0.05] [--margin 0.1] [--max-flights 200] [--out DIR]
@@ -17,6 +18,7 @@ from pathlib import Path
 
 from flightstack.config import load_controller
 from flightstack.params import ParamError, parse_ks, validate
+from sitl.campaign.claims import write_claims
 from sitl.campaign.engine import run_campaign
 from sitl.campaign.report import write_report
 from sitl.campaign.rerun import rerun
@@ -47,10 +49,12 @@ def _positive(text: str) -> int:
 def add_parsers(sub) -> None:
     """Add ``campaign`` and ``tune`` to the ``sitl`` subcommands."""
     c = sub.add_parser("campaign", help="fly a campaign (thousands of runs) on a Dask cluster; "
-                                        "'campaign report DIR', 'campaign rerun DIR RUN_ID'",
-                       description="sitl campaign FILE | sitl campaign report DIR | sitl campaign rerun DIR RUN_ID")
-    c.add_argument("target", help="campaign name in params/campaigns or a YAML path; or 'report' / 'rerun'")
-    c.add_argument("more", nargs="*", help="report: DIR; rerun: DIR RUN_ID")
+                                        "'campaign report DIR', 'campaign claims DIR', 'campaign rerun DIR RUN_ID'",
+                       description="sitl campaign FILE | sitl campaign report DIR | sitl campaign claims DIR | "
+                                   "sitl campaign rerun DIR RUN_ID")
+    c.add_argument("target", help="campaign name in params/campaigns or a YAML path; or 'report' / 'claims' / "
+                                  "'rerun'")
+    c.add_argument("more", nargs="*", help="report, claims: DIR; rerun: DIR RUN_ID")
     c.add_argument("--out", help="output folder (campaign: default runs/campaigns/NAME; rerun: default "
                                  "DIR/rerun/RUN_ID)")
     c.add_argument("--workers", type=_positive, help="local worker processes (default: one per core)")
@@ -78,14 +82,17 @@ def add_parsers(sub) -> None:
 
 
 def _cmd_campaign(args, parser) -> int:
-    if args.target in ("report", "rerun"):
-        want = 1 if args.target == "report" else 2
+    if args.target in ("report", "claims", "rerun"):
+        want = 2 if args.target == "rerun" else 1
         if len(args.more) != want:
             parser.error(f"campaign {args.target}: expected {'DIR' if want == 1 else 'DIR RUN_ID'}")
         if not (Path(args.more[0]) / "results").is_dir():
             raise ParamError(args.more[0], "<folder>", "a campaign folder (with results/)", "no results folder")
         if args.target == "report":
             print(f"wrote {write_report(args.more[0], figures=not args.no_figures)}")
+            return 0
+        if args.target == "claims":
+            print(f"wrote {write_claims(args.more[0])}")
             return 0
         rerun(args.more[0], args.more[1], args.out, figures=not args.no_figures)
         return 0

@@ -134,36 +134,41 @@ def _fly_markdown(rows, meta, out) -> tuple:
 
 
 def _tune_markdown(rows) -> tuple:
-    lines = ["| scenario | controller | K_s found (p, q, r, T) | largest failing | flights | paper's K_s |",
-             "|---|---|---|---|---|---|"]
+    variants = any(r.get("factor.variant") is not None for r in rows)
+    vcol = "| variant " if variants else ""
+    lines = [vcol + "| scenario | controller | K_s found (p, q, r, T) | largest failing | flights | paper's K_s |",
+             "|---|---|---|---|---|---|" + ("---|" if variants else "")]
     found = {}
     for r in sorted(rows, key=lambda r: r["index"]):
+        v = r.get("factor.variant")
+        vcell = f"| {v} " if variants else ""
         if r["status"] == "error":
-            lines.append(f"| {r['scenario']} | {r['label']} | error: {r['error']} | | | |")
+            lines.append(vcell + f"| {r['scenario']} | {r['label']} | error: {r['error']} | | | |")
             continue
         ks = [r.get(f"tune.ks.{c}") for c in _CH]
         lo = [r.get(f"tune.fails_below.{c}") for c in _CH]
         typ = r["controller_type"]
         paper = INDI_KS if typ == "indi-smc" else PAPER_NDI_KS.get(r["scenario"]) if typ == "ndi-smc" else None
-        lines.append(f"| {r['scenario']} | {r['label']} | " + ("(" + ", ".join(_f(v) for v in ks) + ")" if r.get("tune.held")
-                                                              else "not found") + " | ("
-                     + ", ".join(_f(v) for v in lo) + f") | {r.get('tune.flights')} | "
-                     + ("-" if paper is None else "diag(" + ", ".join(f"{v:g}" for v in paper) + ")") + " |")
+        lines.append(vcell + f"| {r['scenario']} | {r['label']} | " + ("(" + ", ".join(_f(x) for x in ks) + ")"
+                                                                      if r.get("tune.held") else "not found") + " | ("
+                     + ", ".join(_f(x) for x in lo) + f") | {r.get('tune.flights')} | "
+                     + ("-" if paper is None else "diag(" + ", ".join(f"{x:g}" for x in paper) + ")") + " |")
         if r.get("tune.held"):
-            found.setdefault((r["scenario"], typ), ks)
+            found.setdefault((v, r["scenario"], typ), ks)
     ratios = []
     lines += ["", "Ratio NDI-SMC/SMDO / INDI-SMC/SMDO of the smallest holding gains (the paper's central claim: "
                   "INDI needs far smaller gains):", "",
-              "| scenario | found (p, q, r, T) | paper (p, q, r, T) |", "|---|---|---|"]
-    for s in dict.fromkeys(r["scenario"] for r in rows):
-        a, b = found.get((s, "ndi-smc")), found.get((s, "indi-smc"))
+              vcol + "| scenario | found (p, q, r, T) | paper (p, q, r, T) |", "|---|---|---|" + ("---|" if variants else "")]
+    for v, s in dict.fromkeys((r.get("factor.variant"), r["scenario"]) for r in sorted(rows, key=lambda r: r["index"])):
+        a, b = found.get((v, s, "ndi-smc")), found.get((v, s, "indi-smc"))
         if a is None or b is None:
             continue
         rat = [x / y if y else None for x, y in zip(a, b)]
         pap = (np.array(PAPER_NDI_KS[s]) / np.array(INDI_KS)).tolist() if s in PAPER_NDI_KS else None
-        ratios.append({"scenario": s, "found": rat, "paper": pap})
-        lines.append(f"| {s} | (" + ", ".join(_f(v) for v in rat) + ") | "
-                     + ("-" if pap is None else "(" + ", ".join(f"{v:.3g}" for v in pap) + ")") + " |")
+        ratios.append({"variant": v, "scenario": s, "found": rat, "paper": pap} if variants
+                      else {"scenario": s, "found": rat, "paper": pap})
+        lines.append((f"| {v} " if variants else "") + f"| {s} | (" + ", ".join(_f(x) for x in rat) + ") | "
+                     + ("-" if pap is None else "(" + ", ".join(f"{x:.3g}" for x in pap) + ")") + " |")
     return lines, ratios
 
 

@@ -10,6 +10,7 @@ A campaign file has four sections::
       seed: 0                       # random draws of the distribution factors
       samples: 1000                 # number of random draws (only with distribution factors)
       sliding_held_max_lost_s: 0.1  # sliding held: no channel off its band longer, no crash
+      held_allowances_s: [0.1, 0.5, 1.0]   # sitl campaign claims: the allowances also judged with
       worst_metric: rms_error_post_fault_deg   # a results column, or a prefix (max over its columns)
       worst_count: 5                # the worst runs flown again at the end, history and figures kept
     overrides:                      # fixed changes of every run, merged into the files' dicts
@@ -29,9 +30,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from flightstack.config import load_controller
 from sitl.config import load_scenario
-from flightstack.params import Bool, Float, Int, ParamError, Str, read_yaml, resolve, validate
+from flightstack.params import Array, Bool, Float, Int, ParamError, Str, read_yaml, resolve, validate
 from sitl.schemas import STUDY_SCHEMA
 
 from sitl.campaign.factors import check_overrides, parse_factor
@@ -65,6 +68,8 @@ CAMPAIGN_SCHEMA = {
         "samples": Int(1, 10**7, doc="random draws of the distribution factors", default=None),
         "sliding_held_max_lost_s": Float(0.0, 1e4, "s", "sliding held: no channel off its band longer",
                                          default=HELD_MAX_LOST_S),
+        "held_allowances_s": Array((3,), 0.0, 1e4, "s", "the allowances `sitl campaign claims` also judges "
+                                   "sliding with", default=np.array([0.1, 0.5, 1.0])),
         "worst_metric": Str(doc="results column (or column prefix: the largest of its columns) that ranks "
                                 "the worst runs", default="rms_error_post_fault_deg"),
         "worst_largest": Bool("the worst runs have the largest values (false: the smallest)", default=True),

@@ -1,0 +1,169 @@
+"""``sitl campaign claims DIR``: the paper's eight Sec. 4 claims judged on every variant of a
+campaign (``factors.variant``), from its stored rows alone, and how each sliding verdict depends on
+the band and the allowance.
+
+For each variant, the rows of the Sec. 4 cases are handed to ``sitl.study.evaluate_claims``, the
+function ``sitl study`` judges the claims with: a claim needs INDI-SMC/SMDO with ``diag(2, 2,
+0.5, 1)`` in the three cases, NDI-SMC/SMDO with the paper's gains per case and NDI-SMC/SMDO with
+INDI's gains at 50 %. Judged first as ``sitl study`` does (the band ``F K_s dt`` with the
+scenario's ``metrics.sliding_band_factor``, the campaign's ``sliding_held_max_lost_s``), then with
+every band factor of the rows' ``sliding_lost_s_by_band`` (``metrics.sliding_band_sensitivity``,
+3, 10 and 30 by default) and every allowance of ``campaign.held_allowances_s`` (0.1, 0.5 and
+1 s): nothing is flown again.
+
+Writes ``DIR/claims.md`` and ``DIR/claims.json``: the verdicts per variant, the numbers behind them
+(crash, time off the band, the largest true perturbation before and after the fault, the largest
+``nu_eq``, the post-fault RMS error), the verdicts under every band and allowance, and, for every
+run, whether sliding held under each.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from flightstack.params import ParamError
+
+from sitl.campaign.results import CHANNEL_KEYS, ResultStore
+from sitl.campaign.schema import HELD_MAX_LOST_S
+from sitl.study import INDI_KS, PAPER_NDI_KS, evaluate_claims
+
+__all__ = ["write_claims", "row_metrics", "judged", "variant_claims", "DEFAULT_ALLOWANCES_S"]
+
+DEFAULT_ALLOWANCES_S = (0.1, 0.5, 1.0)
+_VECTORS = ("ks", "sliding_lost_s", "sliding_lost_post_fault_s", "max_abs_nu_eq", "max_abs_sigma", "max_abs_eps",
+            "max_abs_eps_pre_fault", "max_abs_eps_post_fault", "nu_eq_tracking_rms")
+
+
+def _vector(row: dict, key: str):
+    vals = [row.get(f"{key}.{c}") for c in CHANNEL_KEYS]
+    return None if all(v is None for v in vals) else vals
+
+
+def row_metrics(row: dict) -> dict:
+    """The metrics of one flown row as ``metrics.json`` has them (the keys the claims and this
+    report read), from its flattened columns (``sitl.campaign.results.flatten``)."""
+    m = {k: row.get(k) for k in ("scenario", "controller", "crashed", "crash_reason")}
+    for k in _VECTORS:
+        m[k] = _vector(row, k)
+    m["rms_error_post_fault_deg"] = {a: row.get(f"rms_error_post_fault_deg.{a}") for a in ("phi", "theta", "psi")}
+    for key in ("sliding_lost_s_by_band", "sliding_lost_post_fault_s_by_band"):
+        bands = sorted({k[len(key) + 1:].rsplit(".", 1)[0] for k in row if k.startswith(key + ".")}, key=float)
+        m[key] = {b: _vector(row, f"{key}.{b}") for b in bands} or None
+    return m
+
+
+def judged(m: dict, band: str) -> dict:
+    """``m`` with its times off the band replaced by those of the band factor ``band`` (a key of
+    ``sliding_lost_s_by_band``); ``m`` itself for a row without them (plain INDI)."""
+    by = m.get("sliding_lost_s_by_band")
+    if not by:
+        return m
+    post = m.get("sliding_lost_post_fault_s_by_band") or {}
+    return dict(m, sliding_lost_s=by.get(band), sliding_lost_post_fault_s=post.get(band))
+
+
+def _held(m: dict, allowance_s: float):
+    lost = m.get("sliding_lost_s")
+    return None if lost is None else (not m["crashed"]) and max(lost) <= allowance_s
+
+
+def variant_claims(metrics: list, allowance_s: float, bands: list, allowances: list) -> dict:
+    """The claims of one variant's runs (``metrics``: their :func:`row_metrics`): ``claims`` as
+    ``sitl study`` judges them (``allowance_s``, the rows' own band) and ``sensitivity``:
+    ``"F/a"`` -> the eight verdicts with band factor ``F`` and allowance ``a``."""
+    res = [{"metrics": m} for m in metrics]
+    out = {"claims": evaluate_claims(res, allowance_s), "sensitivity": {}}
+    for b in bands:
+        jm = [{"metrics": judged(m, b)} for m in metrics]
+        for a in allowances:
+            out["sensitivity"][f"{b}/{a:g}"] = [c["reproduced"] for c in evaluate_claims(jm, a)]
+    return out
+
+
+def _f(v, digits=3):
+    if v is None:
+        return "-"
+    if isinstance(v, (list, tuple)):
+        return "(" + ", ".join(_f(x, digits) for x in v) + ")"
+    return f"{v:.{digits}g}"
+
+
+def _mark(v) -> str:
+    return {"yes": "y", "no": "n", "n/a": "-", True: "y", False: "n", None: "-"}[v]
+
+
+def _sec4_rows(rows: list) -> list:
+    """The rows that speak to the claims: INDI-SMC/SMDO with INDI_KS, NDI-SMC/SMDO with the
+    paper's gains of the case or with INDI_KS, in a Sec. 4 case."""
+    out = []
+    for r in rows:
+        if r.get("status") not in ("ok", "crashed") or r.get("scenario") not in PAPER_NDI_KS:
+            continue
+        m = row_metrics(r)
+        if m["ks"] is None:
+            continue
+        ks = np.array(m["ks"])
+        if (m["controller"] == "indi-smc" and np.allclose(ks, INDI_KS)) or (
+                m["controller"] == "ndi-smc" and (np.allclose(ks, PAPER_NDI_KS[m["scenario"]])
+                                                  or np.allclose(ks, INDI_KS))):
+            out.append((r, m))
+    return out
+
+
+def write_claims(out_dir, allowances=None) -> Path:
+    """Write ``DIR/claims.md`` and ``claims.json`` (module docstring); returns the Markdown's path."""
+    out = Path(out_dir)
+    rows, meta = ResultStore(out).read(with_config=False)
+    if not rows:
+        raise ParamError(str(out / "results"), "<folder>", "a campaign folder with stored runs", "no results")
+    camp = (meta or {}).get("campaign", {})
+    thr = camp.get("sliding_held_max_lost_s", HELD_MAX_LOST_S)
+    allowances = list(allowances or camp.get("held_allowances_s") or DEFAULT_ALLOWANCES_S)
+    flown = _sec4_rows(sorted(rows, key=lambda r: r["index"]))
+    variants = list(dict.fromkeys(r.get("factor.variant") or "(base)" for r, _ in flown))
+    bands = sorted({b for _, m in flown for b in (m.get("sliding_lost_s_by_band") or {})}, key=float)
+    result = {"name": meta["name"] if meta else out.name, "allowance_s": thr, "bands": bands,
+              "allowances_s": allowances, "variants": {}}
+    claim_text = None
+    md_v = ["| variant | " + " | ".join(f"C{i}" for i in range(1, 9)) + " |", "|---|" + "---|" * 8]
+    md_s = ["| variant | " + " | ".join(f"C{i}" for i in range(1, 9)) + " |", "|---|" + "---|" * 8]
+    md_n = ["| variant | scenario | controller | K_s | crashed | lost [s] (p, q, r, T) | max abs eps before t_f | "
+            "max abs eps after t_f | max abs nu_eq | RMS err after t_f [deg] | held: F " + ", ".join(bands)
+            + " x " + ", ".join(f"{a:g}" for a in allowances) + " s |", "|---|" + "---|" * 10]
+    for v in variants:
+        vm = [(r, m) for r, m in flown if (r.get("factor.variant") or "(base)") == v]
+        res = variant_claims([m for _, m in vm], thr, bands, allowances)
+        claim_text = claim_text or [c["paper"] for c in res["claims"]]
+        runs = []
+        for r, m in vm:
+            held = {f"{b}/{a:g}": _held(judged(m, b), a) for b in bands for a in allowances}
+            runs.append({"run_id": r["run_id"], "scenario": m["scenario"], "label": r["label"], "metrics": m,
+                         "held": held})
+            pf = m["rms_error_post_fault_deg"]
+            md_n.append(f"| {v} | {m['scenario']} | {r['label']} | {_f(m['ks'])} | {'yes' if m['crashed'] else 'no'} | "
+                        f"{_f(m['sliding_lost_s'], 2)} | {_f(m['max_abs_eps_pre_fault'])} | "
+                        f"{_f(m['max_abs_eps_post_fault'])} | {_f(m['max_abs_nu_eq'])} | "
+                        f"{_f([pf['phi'], pf['theta'], pf['psi']], 2)} | "
+                        + " ".join("".join(_mark(held[f"{b}/{a:g}"]) for a in allowances) for b in bands) + " |")
+        result["variants"][v] = {"claims": res["claims"], "sensitivity": res["sensitivity"], "runs": runs}
+        md_v.append(f"| {v} | " + " | ".join(c["reproduced"] for c in res["claims"]) + " |")
+        md_s.append(f"| {v} | " + " | ".join(
+            " ".join("".join(_mark(res["sensitivity"][f"{b}/{a:g}"][i]) for a in allowances) for b in bands)
+            for i in range(len(res["claims"]))) + " |")
+    lines = [f"# Sec. 4 claims per variant: {result['name']}", "",
+             f"Judged as `sitl study` judges them (each scenario's sliding band, allowance {thr:g} s); the "
+             "runs: INDI-SMC/SMDO with diag(2, 2, 0.5, 1), NDI-SMC/SMDO with the paper's gains of each case and "
+             "with INDI's gains.", ""]
+    lines += [f"- C{i + 1}: {t}" for i, t in enumerate(claim_text or [])]
+    lines += ["", *md_v, "", "## The verdicts with other bands and allowances", "",
+              f"Per claim, one group per band factor F ({', '.join(bands)}; band F K_s dt), one letter per "
+              f"allowance ({', '.join(f'{a:g}' for a in allowances)} s): y reproduced, n not, - n/a.", "",
+              *md_s, "", "## The runs", "",
+              "`held`: sliding held (no crash, no channel off its band longer than the allowance) with each band "
+              "factor (groups) and allowance (letters).", "", *md_n]
+    path = out / "claims.md"
+    path.write_text("\n".join(lines) + "\n")
+    (out / "claims.json").write_text(json.dumps(result, indent=2))
+    return path
