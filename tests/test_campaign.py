@@ -172,7 +172,7 @@ def test_wind_factors_land_where_documented(tmp_path):
 
 
 def test_the_shipped_campaigns_load_with_their_sizes():
-    sizes = {"fault_envelope": 756, "monte_carlo": 3000, "sec4_gains": 6}
+    sizes = {"fault_envelope": 756, "monte_carlo": 3000, "sec4_gains": 6, "sec4_ablation": 630, "sec4_ablation_gains": 30}
     for name, n in sizes.items():
         plan = Plan(load_campaign(name))
         assert len(plan) == n, name
