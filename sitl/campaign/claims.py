@@ -29,7 +29,7 @@ from sitl.campaign.results import CHANNEL_KEYS, ResultStore
 from sitl.campaign.schema import HELD_MAX_LOST_S
 from sitl.study import INDI_KS, PAPER_NDI_KS, evaluate_claims
 
-__all__ = ["write_claims", "row_metrics", "judged", "variant_claims", "DEFAULT_ALLOWANCES_S"]
+__all__ = ["write_claims", "sec4_rows", "row_metrics", "judged", "variant_claims", "DEFAULT_ALLOWANCES_S"]
 
 DEFAULT_ALLOWANCES_S = (0.1, 0.5, 1.0)
 _VECTORS = ("ks", "sliding_lost_s", "sliding_lost_post_fault_s", "max_abs_nu_eq", "max_abs_sigma", "max_abs_eps",
@@ -94,7 +94,7 @@ def _mark(v) -> str:
     return {"yes": "y", "no": "n", "n/a": "-", True: "y", False: "n", None: "-"}[v]
 
 
-def _sec4_rows(rows: list) -> list:
+def sec4_rows(rows: list) -> list:
     """The rows that speak to the claims: INDI-SMC/SMDO with INDI_KS, NDI-SMC/SMDO with the
     paper's gains of the case or with INDI_KS, in a Sec. 4 case."""
     out = []
@@ -121,7 +121,7 @@ def write_claims(out_dir, allowances=None) -> Path:
     camp = (meta or {}).get("campaign", {})
     thr = camp.get("sliding_held_max_lost_s", HELD_MAX_LOST_S)
     allowances = list(allowances or camp.get("held_allowances_s") or DEFAULT_ALLOWANCES_S)
-    flown = _sec4_rows(sorted(rows, key=lambda r: r["index"]))
+    flown = sec4_rows(sorted(rows, key=lambda r: r["index"]))
     variants = list(dict.fromkeys(r.get("factor.variant") or "(base)" for r, _ in flown))
     bands = sorted({b for _, m in flown for b in (m.get("sliding_lost_s_by_band") or {})}, key=float)
     result = {"name": meta["name"] if meta else out.name, "allowance_s": thr, "bands": bands,

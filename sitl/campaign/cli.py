@@ -6,6 +6,7 @@
                        [--flush-rows N] [--window N] [--chunk N] [--no-progress]
     sitl campaign report DIR [--no-figures]
     sitl campaign claims DIR          # the paper's Sec. 4 claims per variant, judged with several bands
+    sitl campaign bound DIR [--variant LABEL ...]   # the structural bound of its Sec. 4 runs
     sitl campaign rerun DIR RUN_ID [--out DIR] [--no-figures]
     sitl tune SCENARIO [--controller C] [--ks KP,KQ,KR,KT] [--channels p,q,r,T] [--max-lost-s 0.1]
                        [--tolerance 0.05] [--margin 0.1] [--max-flights 200] [--out DIR]
@@ -18,6 +19,7 @@ from pathlib import Path
 
 from flightstack.config import load_controller
 from flightstack.params import ParamError, parse_ks, validate
+from sitl.campaign.bound import write_bound
 from sitl.campaign.claims import write_claims
 from sitl.campaign.engine import run_campaign
 from sitl.campaign.report import write_report
@@ -49,12 +51,13 @@ def _positive(text: str) -> int:
 def add_parsers(sub) -> None:
     """Add ``campaign`` and ``tune`` to the ``sitl`` subcommands."""
     c = sub.add_parser("campaign", help="fly a campaign (thousands of runs) on a Dask cluster; "
-                                        "'campaign report DIR', 'campaign claims DIR', 'campaign rerun DIR RUN_ID'",
+                                        "'campaign report DIR', 'campaign claims DIR', 'campaign bound DIR', "
+                                        "'campaign rerun DIR RUN_ID'",
                        description="sitl campaign FILE | sitl campaign report DIR | sitl campaign claims DIR | "
-                                   "sitl campaign rerun DIR RUN_ID")
+                                   "sitl campaign bound DIR | sitl campaign rerun DIR RUN_ID")
     c.add_argument("target", help="campaign name in params/campaigns or a YAML path; or 'report' / 'claims' / "
-                                  "'rerun'")
-    c.add_argument("more", nargs="*", help="report, claims: DIR; rerun: DIR RUN_ID")
+                                  "'bound' / 'rerun'")
+    c.add_argument("more", nargs="*", help="report, claims, bound: DIR; rerun: DIR RUN_ID")
     c.add_argument("--out", help="output folder (campaign: default runs/campaigns/NAME; rerun: default "
                                  "DIR/rerun/RUN_ID)")
     c.add_argument("--workers", type=_positive, help="local worker processes (default: one per core)")
@@ -67,6 +70,8 @@ def add_parsers(sub) -> None:
                    help="runs per Dask task (default 8 in-process flights, 1 gains search or MAVLink run): "
                         "a task's overhead is shared")
     c.add_argument("--no-progress", action="store_true", help="no progress bar")
+    c.add_argument("--variant", action="append", metavar="LABEL",
+                   help="bound: only this variant's runs (repeatable; default every variant)")
     t = sub.add_parser("tune", help="search the smallest switching gains K_s that keep sliding held")
     t.add_argument("scenario", help="scenario name in params/scenarios or a YAML path")
     t.add_argument("--controller", help="indi-smc | ndi-smc, or a controller YAML path (default: the scenario's)")
@@ -82,7 +87,9 @@ def add_parsers(sub) -> None:
 
 
 def _cmd_campaign(args, parser) -> int:
-    if args.target in ("report", "claims", "rerun"):
+    if args.variant and args.target != "bound":
+        parser.error("--variant: only with 'campaign bound DIR'")
+    if args.target in ("report", "claims", "bound", "rerun"):
         want = 2 if args.target == "rerun" else 1
         if len(args.more) != want:
             parser.error(f"campaign {args.target}: expected {'DIR' if want == 1 else 'DIR RUN_ID'}")
@@ -93,6 +100,9 @@ def _cmd_campaign(args, parser) -> int:
             return 0
         if args.target == "claims":
             print(f"wrote {write_claims(args.more[0])}")
+            return 0
+        if args.target == "bound":
+            print(f"wrote {write_bound(args.more[0], args.variant)}")
             return 0
         rerun(args.more[0], args.more[1], args.out, figures=not args.no_figures)
         return 0
