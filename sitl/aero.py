@@ -12,7 +12,7 @@ import numpy as np
 from numba import njit
 
 __all__ = ["AeroParams", "build_aero_params", "thrust_coefficient_regressor", "rotor_coefficients",
-           "aero_loads", "hover_coefficients", "AERODYNAMICS"]
+           "aero_loads", "hover_coefficients", "without_rotor_inplane_moments", "as_hover_model", "AERODYNAMICS"]
 
 #: the plant's aerodynamic models (scenario ``plant.aerodynamics``) and their codes in :class:`AeroParams`
 AERODYNAMICS = {"identified": 0, "hover": 1}
@@ -40,26 +40,25 @@ class AeroParams(NamedTuple):
     k_l0: np.ndarray           # (6,)
     k_m0: np.ndarray           # (6,)
     k_n0: np.ndarray           # (6,)
-    hover_model: int           # 1: the controllers' hover model (``AERODYNAMICS["hover"]``), 0: identified
-    k_hover: float             # hover model: thrust coefficient k, N/(rad/s)^2
-    lambda_hover: float        # hover model: torque coefficient lambda, N m/(rad/s)^2
-    inplane_moments: float     # 1.0: the rotor in-plane moments L_i, M_i of the identified model, 0.0: none
+    hover_model: int           # 1: the coefficients are the hover model's (:func:`as_hover_model`), 0: identified
+    k_hover: float             # the controllers' thrust coefficient k (``simple_model``), N/(rad/s)^2
+    lambda_hover: float        # the controllers' torque coefficient lambda (``simple_model``), N m/(rad/s)^2
 
 
 def build_aero_params(airframe: dict, aerodynamics: str = "identified", rotor_inplane_moments: bool = True) -> AeroParams:
     """:class:`AeroParams` from a validated airframe file (see ``flightstack.params``).
 
     ``aerodynamics``: ``"identified"`` (the Sun & de Visser model) or ``"hover"`` (the
-    controllers' simplified model, Eq. 34: ``T_i = mu_i k w_i^2``, ``|N_i| = mu_i lambda w_i^2``
-    with the airframe's ``simple_model`` k and lambda, and no other aerodynamic force or moment);
-    ``rotor_inplane_moments``: the identified model's rotor moments ``L_i``, ``M_i`` (k6, k7
-    terms) on or off.
+    controllers' simplified model, :func:`as_hover_model`); ``rotor_inplane_moments``: the
+    identified model's rotor moments ``L_i``, ``M_i`` (k6, k7 terms) on or off
+    (:func:`without_rotor_inplane_moments`). Both switches are coefficients, so
+    :func:`aero_loads` evaluates one set of equations whichever model flies.
     """
     af, am, sm = airframe["airframe"], airframe["aero_model"], airframe["simple_model"]
     b, l = af["arm_b_m"], af["arm_l_m"]
     pos = np.ascontiguousarray(af["rotor_positions_m"], dtype=float)
     # SL_i, SM_i follow from the hub positions: roll arm -y_i, pitch arm +x_i (r x F with F = -T e_z).
-    return AeroParams(
+    p = AeroParams(
         rho=am["air_density_kg_m3"], radius=af["rotor_radius_m"], mu_clip=am["advance_ratio_clip"],
         area_s=4.0 * b * l, arm_b=b, arm_l=l, rotor_pos=pos,
         sn=np.ascontiguousarray(af["spin_sign"], dtype=float),
@@ -70,9 +69,30 @@ def build_aero_params(airframe: dict, aerodynamics: str = "identified", rotor_in
         k_inplane=np.array([am["k4"], am["k5"], am["k6"], am["k7"]]),
         k_l0=np.ascontiguousarray(am["k_L0"]), k_m0=np.ascontiguousarray(am["k_M0"]),
         k_n0=np.ascontiguousarray(am["k_N0"]),
-        hover_model=AERODYNAMICS[aerodynamics], k_hover=float(sm["thrust_coeff_k"]),
-        lambda_hover=float(sm["torque_coeff_lambda"]), inplane_moments=1.0 if rotor_inplane_moments else 0.0,
+        hover_model=0, k_hover=float(sm["thrust_coeff_k"]), lambda_hover=float(sm["torque_coeff_lambda"]),
     )
+    if not rotor_inplane_moments:
+        p = without_rotor_inplane_moments(p)
+    return as_hover_model(p) if AERODYNAMICS[aerodynamics] == AERODYNAMICS["hover"] else p
+
+
+def without_rotor_inplane_moments(p: AeroParams) -> AeroParams:
+    """``p`` without the rotor in-plane moments ``L_i``, ``M_i`` (k6 = k7 = 0); the in-plane
+    forces (k4, k5) stay."""
+    return p._replace(k_inplane=np.array([p.k_inplane[0], p.k_inplane[1], 0.0, 0.0]))
+
+
+def as_hover_model(p: AeroParams) -> AeroParams:
+    """The controllers' hover model (Eq. 34) as coefficients of the identified model's
+    equations: ``Ct`` and ``Cq`` constant (``T_i = mu_i k w_i^2``, ``N_i = -SN_i mu_i lambda
+    w_i^2``, the sign of the identified reactive torque at hover, with ``p.k_hover``,
+    ``p.lambda_hover``), no rotor in-plane force or moment, no airframe force or moment."""
+    disk = p.rho * math.pi * p.radius ** 4          # T_i = Ct rho (pi R^2) R^2 w_i^2
+    k_ct, k_cq = np.zeros(16), np.zeros(16)
+    k_ct[0] = p.k_hover / disk
+    k_cq[0] = -p.lambda_hover / (disk * p.radius)
+    return p._replace(k_ct=k_ct, k_cq=k_cq, k_t0=np.zeros(2), k_x0=np.zeros(2), k_y0=np.zeros(2),
+                      k_inplane=np.zeros(4), k_l0=np.zeros(6), k_m0=np.zeros(6), k_n0=np.zeros(6), hover_model=1)
 
 
 def hover_coefficients(p: AeroParams) -> tuple:
@@ -160,14 +180,10 @@ def aero_loads(v_air, omega, w_rot, effectiveness, p, force, moment, thrusts):
     w_rot : (4,) rotor speeds, rad/s (a rotor at <= 1 rad/s counts as stopped)
     effectiveness : (4,) fault scale mu_i applied to T_i and N_i only (the in-plane terms
         X_i..M_i, the airframe terms and the rotor inertia are not scaled)
-    p : AeroParams (``p.hover_model``: the hover model instead, see :func:`build_aero_params`;
-        ``p.inplane_moments`` scales ``L_i``, ``M_i``)
+    p : AeroParams (the identified model's, or the hover model's: :func:`build_aero_params`)
     force, moment : (3,) outputs, N and N m, body FRD
     thrusts : (4,) output, T_i in N (after the fault scale)
     """
-    if p.hover_model:
-        _hover_loads(w_rot, effectiveness, p, force, moment, thrusts)
-        return
     rho, R = p.rho, p.radius
     disk = rho * R * R * math.pi * R * R
     k4, k5, k6, k7 = p.k_inplane[0], p.k_inplane[1], p.k_inplane[2], p.k_inplane[3]
@@ -198,8 +214,8 @@ def aero_loads(v_air, omega, w_rot, effectiveness, p, force, moment, thrusts):
         ni = effectiveness[i] * sn * cq * disk * R * w * w
         xi = k4 * ui * w + sn * k5 * vi * w
         yi = -sn * k5 * ui * w + k4 * vi * w
-        li = p.inplane_moments * (sn * k7 * ui * w - k6 * vi * w)
-        mi = p.inplane_moments * (k6 * ui * w + sn * k7 * vi * w)
+        li = sn * k7 * ui * w - k6 * vi * w
+        mi = k6 * ui * w + sn * k7 * vi * w
         thrusts[i] = ti
         fx += xi
         fy += yi
@@ -226,31 +242,6 @@ def aero_loads(v_air, omega, w_rot, effectiveness, p, force, moment, thrusts):
         mz += n0
     force[0] = fx
     force[1] = fy
-    force[2] = -tsum
-    moment[0] = mx
-    moment[1] = my
-    moment[2] = mz
-
-
-@njit(cache=True, error_model="numpy")
-def _hover_loads(w_rot, effectiveness, p, force, moment, thrusts):
-    """The hover model's loads (Eq. 34): ``T_i = mu_i k w_i^2`` along -z body, the reactive
-    torque ``-SN_i mu_i lambda w_i^2`` (the sign of the identified model's at hover), nothing
-    else. Arguments as :func:`aero_loads`."""
-    tsum = 0.0
-    mx = 0.0
-    my = 0.0
-    mz = 0.0
-    for i in range(4):
-        w2 = w_rot[i] * w_rot[i]
-        ti = effectiveness[i] * p.k_hover * w2
-        thrusts[i] = ti
-        tsum += ti
-        mx += p.sl[i] * p.arm_b * ti
-        my += p.sm[i] * p.arm_l * ti
-        mz -= p.sn[i] * effectiveness[i] * p.lambda_hover * w2
-    force[0] = 0.0
-    force[1] = 0.0
     force[2] = -tsum
     moment[0] = mx
     moment[1] = my

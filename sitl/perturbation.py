@@ -48,7 +48,7 @@ from flightstack.estimation.measurement import (MEAS_OMEGA_DOT, MEAS_RATES, MEAS
                                                 MEAS_THRUST_PER_MASS)
 from flightstack.frames import euler_to_quat
 
-from sitl.aero import hover_coefficients
+from sitl.aero import as_hover_model, hover_coefficients, without_rotor_inplane_moments
 from sitl.vehicle import PlantParams, STATE_SIZE, derivative
 
 __all__ = ["controller_references", "model_prediction", "true_perturbation", "trim_perturbation",
@@ -182,11 +182,10 @@ def perturbation_terms(fd, plant: PlantParams, params: ControllerParams) -> dict
     tick start (the plant's right-hand side there), the INDI terms to ``eps_indi``."""
     X = _states(fd)
     w_cmd, wind, mu = fd["w_cmd"], fd["wind_ned_m_s"], fd["effectiveness"]
-    steps = [plant,
-             plant._replace(aero=plant.aero._replace(inplane_moments=0.0)),
-             plant._replace(aero=plant.aero._replace(inplane_moments=0.0, hover_model=1))]
-    steps.append(steps[-1]._replace(gyroscopic=0.0))
-    steps.append(steps[-1]._replace(spin_up=0.0))
+    no_inplane = without_rotor_inplane_moments(plant.aero)
+    steps = [plant, plant._replace(aero=no_inplane), plant._replace(aero=as_hover_model(no_inplane))]
+    steps.append(steps[-1]._replace(izz_gyroscopic=0.0))
+    steps.append(steps[-1]._replace(izz_spin_up=0.0))
     n = len(fd.t)
     ydots = [_right_hand_sides(X, w_cmd, wind, mu, P, np.empty((n, 4))) for P in steps]
     X_cmd = X.copy()

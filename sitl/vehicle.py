@@ -82,8 +82,8 @@ class PlantParams(NamedTuple):
     w_min: float               # rad/s
     w_max: float               # rad/s
     aero: AeroParams
-    gyroscopic: float          # 1.0: the rotors' gyroscopic moment -Omega x h_r, 0.0: none
-    spin_up: float             # 1.0: the rotors' spin-up torque -Izz_r sum(s_i dw_i/dt), 0.0: none
+    izz_gyroscopic: float      # the rotor inertia of the gyroscopic moment -Omega x h_r: rotor_izz, or 0 (off)
+    izz_spin_up: float         # the rotor inertia of the spin-up torque -Izz_r sum(s_i dw_i/dt): rotor_izz, or 0 (off)
 
 
 #: the scenario's ``plant`` section as the identified Bebop 2 (``sitl.schemas``)
@@ -97,14 +97,15 @@ def build_plant_params(airframe: dict, plant: dict | None = None) -> PlantParams
     af, act = airframe["airframe"], airframe["actuator"]
     plant = IDENTIFIED_PLANT if plant is None else plant
     inertia = np.ascontiguousarray(af["inertia_kgm2"], dtype=float)
+    izz = float(af["rotor_inertia_kgm2"][2])
     return PlantParams(
         mass=af["mass_kg"], gravity=airframe["environment"]["gravity_m_s2"],
         inertia=inertia, inertia_inv=np.ascontiguousarray(np.linalg.inv(inertia)),
-        rotor_izz=float(af["rotor_inertia_kgm2"][2]), tau_rotor=act["time_constant_s"],
+        rotor_izz=izz, tau_rotor=act["time_constant_s"],
         rate_limit=act["rate_limit_rad_s2"], w_min=act["min_speed_rpm"] * RPM_TO_RAD_S,
         w_max=act["max_speed_rpm"] * RPM_TO_RAD_S,
         aero=build_aero_params(airframe, plant["aerodynamics"], plant["rotor_inplane_moments"]),
-        gyroscopic=1.0 if plant["gyroscopic_moment"] else 0.0, spin_up=1.0 if plant["spin_up_torque"] else 0.0)
+        izz_gyroscopic=izz if plant["gyroscopic_moment"] else 0.0, izz_spin_up=izz if plant["spin_up_torque"] else 0.0)
 
 
 def hover_trim_speeds(params: PlantParams, effectiveness=np.ones(4)) -> np.ndarray:
@@ -175,11 +176,11 @@ def derivative(x, w_cmd, wind_ned, effectiveness, P, dx, thrusts, scratch):
     for i in range(4):
         h_r += P.aero.sn[i] * w[i]
         spin += P.aero.sn[i] * wdot[i]
-    h_r *= P.rotor_izz
+    h_r *= P.izz_gyroscopic
     p, q, r = om[0], om[1], om[2]
-    mx = moment[0] - P.gyroscopic * q * h_r          # gyroscopic moment -Omega x h_r
-    my = moment[1] + P.gyroscopic * p * h_r
-    mz = moment[2] - P.spin_up * P.rotor_izz * spin   # spin-up torque -Izz_r sum(s_i dw_i/dt)
+    mx = moment[0] - q * h_r          # gyroscopic moment -Omega x h_r
+    my = moment[1] + p * h_r
+    mz = moment[2] - P.izz_spin_up * spin   # spin-up torque -Izz_r sum(s_i dw_i/dt)
     I = P.inertia
     ix = I[0, 0] * p + I[0, 1] * q + I[0, 2] * r
     iy = I[1, 0] * p + I[1, 1] * q + I[1, 2] * r
@@ -234,7 +235,7 @@ def _rotors_to_command(x, w_cmd, P):
         w_new = min(max(w_cmd[i], P.w_min), P.w_max)
         dh += P.aero.sn[i] * (w_new - x[13 + i])
         x[13 + i] = w_new
-    dh *= P.spin_up * P.rotor_izz
+    dh *= P.izz_spin_up
     for a in range(3):
         x[10 + a] -= P.inertia_inv[a, 2] * dh
 

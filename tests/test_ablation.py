@@ -252,7 +252,8 @@ def test_ablation_factors_reach_the_world_and_the_controller(tmp_path):
     assert ctrl["estimation"] == {"angular_acceleration": "washout", "washout_cutoff_hz": 20.0}
     sc, ctrl, _ = switched
     w = World(sc)
-    assert (w.plant.aero.hover_model, w.plant.aero.inplane_moments, w.plant.gyroscopic, w.plant.spin_up) == (1, 0.0, 0.0, 0.0)
+    assert w.plant.aero.hover_model == 1 and (w.plant.izz_gyroscopic, w.plant.izz_spin_up) == (0.0, 0.0)
+    assert not w.plant.aero.k_inplane.any() and not w.plant.aero.k_ct[1:].any()
     assert w.plant.tau_rotor == 0.0 and w.rate_hz == 1000.0 and w.n_sub == 2
     assert not np.any(w.wind)                                                     # no gusts
     grid = np.arange(0.0, 12.0, 1e-3)
