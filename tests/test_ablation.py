@@ -18,6 +18,9 @@ the SMDO's ``nu_eq`` converges to ``-eps`` where ``K_s`` exceeds it (Eq. 8) and 
 where it does not. With one rotor damaged, the steady hover's perturbation equals the trim
 perturbation ``[0, 0, 0, g] - G_bar u_trim`` (``trim_perturbation``), computed from the
 effectiveness matrices alone.
+
+The claims under other thresholds (``sitl campaign claims``): judged from each band factor's
+stored times and each allowance, on constructed rows with a known outcome.
 """
 from __future__ import annotations
 
@@ -36,12 +39,15 @@ from flightstack.estimation.measurement import (MEAS_OMEGA_DOT, MEAS_RATES, MEAS
 from flightstack.estimation.washout import butterworth2_coefficients
 from flightstack.frames import quat_to_dcm
 from sitl.aero import aero_loads
+from sitl.campaign.claims import row_metrics, variant_claims
 from sitl.campaign.factors import Plan
+from sitl.campaign.results import flatten
 from sitl.campaign.runs import config_objects
 from sitl.campaign.schema import load_campaign
 from sitl.config import load_scenario
 from sitl.inprocess import fly
 from sitl.perturbation import trim_perturbation
+from sitl.study import INDI_KS
 from sitl.vehicle import IDENTIFIED_PLANT, OUT_SIZE, advance, build_plant_params, derivative, initial_state
 from sitl.world import World
 from tools.metrics import flight_metrics
@@ -335,3 +341,33 @@ def test_steady_perturbation_after_one_rotor_fault_is_the_trim_perturbation(tmp_
     trim = trim_perturbation(world.plant, cp, np.array([1.0, 1.0, 0.75, 1.0]))
     assert np.abs(trim["eps_ndi"]).min() > 0.1                          # every channel perturbed
     np.testing.assert_allclose(fd["eps_ndi"][fd.t > 4.0].mean(axis=0), trim["eps_ndi"], rtol=0.01)
+
+
+# ------------------------------------------------------------------- the claims under other thresholds
+def _row(scenario, controller, ks, lost_by_band, variant="v", crashed=False):
+    """A results row (``sitl.campaign.results.flatten`` of a run's metrics) with the time off the
+    band per band factor ``lost_by_band`` {"3": [4], "10": [4]} (band 3 is the study's)."""
+    m = {"scenario": scenario, "controller": controller, "ks": list(ks), "crashed": crashed, "crash_reason": "",
+         "sliding_lost_s": lost_by_band["3"], "sliding_lost_post_fault_s": lost_by_band["3"],
+         "sliding_lost_s_by_band": lost_by_band, "sliding_lost_post_fault_s_by_band": lost_by_band,
+         "max_abs_nu_eq": [0.1] * 4, "max_abs_sigma": [0.1] * 4}
+    return dict(flatten(m), **{"factor.variant": variant, "status": "crashed" if crashed else "ok"})
+
+
+def test_claims_are_judged_with_each_band_and_allowance():
+    """``sitl campaign claims``: a variant's verdicts as ``sitl study`` gives them (band 3,
+    0.1 s), and again with each band factor's stored times and each allowance: INDI off its band
+    0.3 s with the band at 3 ``K_s dt`` and 0 s at 10 fails claim 1 at (3, 0.1 s), holds at
+    (3, 0.5 s) and at (10, 0.1 s); a row read back from its flattened columns judges as the
+    metrics do."""
+    zero = {"3": [0.0] * 4, "10": [0.0] * 4}
+    rows = [_row("sim_nofault", "indi-smc", INDI_KS, {"3": [0.0, 0.3, 0.0, 0.0], "10": [0.0] * 4}),
+            _row("sim_fault25", "indi-smc", INDI_KS, zero), _row("sim_fault50", "indi-smc", INDI_KS, zero)]
+    metrics = [row_metrics(r) for r in rows]
+    assert metrics[0]["sliding_lost_s_by_band"] == {"3": [0.0, 0.3, 0.0, 0.0], "10": [0.0] * 4}
+    res = variant_claims(metrics, 0.1, ["3", "10"], [0.1, 0.5])
+    assert res["claims"][0]["reproduced"] == "no"
+    assert res["sensitivity"]["3/0.1"][0] == "no"
+    assert res["sensitivity"]["3/0.5"][0] == "yes"
+    assert res["sensitivity"]["10/0.1"][0] == "yes"
+    assert res["claims"][1]["reproduced"] == "n/a"                 # no NDI run with INDI's gains
