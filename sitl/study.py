@@ -21,7 +21,7 @@ from sitl.inprocess import fly, load_controller, load_scenario
 from sitl.launcher import fly_mavlink, mavlink_history
 from sitl.schemas import STUDY_SCHEMA
 
-__all__ = ["run_study", "evaluate_claims", "format_table"]
+__all__ = ["run_study", "evaluate_claims", "format_table", "format_values"]
 
 INDI_KS = (2.0, 2.0, 0.5, 1.0)
 PAPER_NDI_KS = {"sim_nofault": (4.0, 5.0, 3.0, 8.0), "sim_fault25": (50.0, 40.0, 4.0, 10.0),
@@ -44,11 +44,12 @@ def _held(m, key, thr):
     return lost is not None and not m["crashed"] and max(lost) <= thr
 
 
-def _fmt(v, digits=3):
+def format_values(v, digits=3) -> str:
+    """A number or a list of numbers as text, ``digits`` significant digits, ``-`` for None."""
     if v is None:
         return "-"
     if isinstance(v, (list, tuple)):
-        return "(" + ", ".join(_fmt(x, digits) for x in v) + ")"
+        return "(" + ", ".join(format_values(x, digits) for x in v) + ")"
     return f"{v:.{digits}g}"
 
 
@@ -65,7 +66,7 @@ def evaluate_claims(results: list[dict], thr: float) -> list[dict]:
     """
     claims = []
     indi = [_find(results, s, "indi-smc", INDI_KS) for s in PAPER_NDI_KS]
-    measured = "; ".join(f"{s}: lost {_fmt(m['sliding_lost_s'], 2)} s" + (" CRASHED" if m["crashed"] else "")
+    measured = "; ".join(f"{s}: lost {format_values(m['sliding_lost_s'], 2)} s" + (" CRASHED" if m["crashed"] else "")
                          for s, m in zip(PAPER_NDI_KS, indi) if m)
     claims.append({
         "paper": "INDI-SMC/SMDO with fixed K_s = diag(2, 2, 0.5, 1) keeps all sliding variables on their "
@@ -75,14 +76,14 @@ def evaluate_claims(results: list[dict], thr: float) -> list[dict]:
     m = _find(results, "sim_fault50", "ndi-smc", INDI_KS)
     claims.append({
         "paper": "NDI-SMC/SMDO with the same K_s does not keep sliding after the 50 % fault",
-        "measured": (f"post-fault lost {_fmt(m['sliding_lost_post_fault_s'], 2)} s"
+        "measured": (f"post-fault lost {format_values(m['sliding_lost_post_fault_s'], 2)} s"
                      + (f", crashed ({m['crash_reason']})" if m["crashed"] else "")) if m else "not run",
         "reproduced": "n/a" if m is None else _yes(not _held(m, "sliding_lost_post_fault_s", thr))})
     for s, ks in PAPER_NDI_KS.items():
         m = _find(results, s, "ndi-smc", ks)
         claims.append({
             "paper": f"NDI-SMC/SMDO keeps sliding in {s} with K_s = diag{ks}",
-            "measured": (f"lost {_fmt(m['sliding_lost_s'], 2)} s, max|nu_eq| {_fmt(m['max_abs_nu_eq'])}"
+            "measured": (f"lost {format_values(m['sliding_lost_s'], 2)} s, max|nu_eq| {format_values(m['max_abs_nu_eq'])}"
                          + (f", crashed ({m['crash_reason']})" if m["crashed"] else "")) if m else "not run",
             "reproduced": "n/a" if m is None else _yes(_held(m, "sliding_lost_s", thr))})
     ndi = _find(results, "sim_fault50", "ndi-smc", PAPER_NDI_KS["sim_fault50"])
@@ -137,7 +138,7 @@ def evaluate_flight_claims(results: list[dict], thr: float) -> list[dict]:
     def meas(m):
         if m is None:
             return "not run"
-        return (f"lost {_fmt(m['sliding_lost_s'], 2)} s, rotor sat. {_fmt(m['rotor_saturated_s'], 2)} s"
+        return (f"lost {format_values(m['sliding_lost_s'], 2)} s, rotor sat. {format_values(m['rotor_saturated_s'], 2)} s"
                 + (f", crashed ({m['crash_reason']})" if m["crashed"] else ""))
 
     claims = []
@@ -167,7 +168,7 @@ def evaluate_flight_claims(results: list[dict], thr: float) -> list[dict]:
     if v is not None and i is not None:
         claims.append({"paper": "damaged rotor: rotor 1 saturates at 3000 rpm for 0.3 s under NDI very high gain; "
                                 "INDI-SMC/SMDO stays within the limits",
-                       "measured": f"NDI-VHG rotor sat. {_fmt(v['rotor_saturated_s'], 2)} s; INDI {_fmt(i['rotor_saturated_s'], 2)} s",
+                       "measured": f"NDI-VHG rotor sat. {format_values(v['rotor_saturated_s'], 2)} s; INDI {format_values(i['rotor_saturated_s'], 2)} s",
                        "reproduced": _yes(sum(i["rotor_saturated_s"]) == 0.0 and v["rotor_saturated_s"][0] > 0.0)})
     return claims
 
@@ -182,12 +183,12 @@ def format_table(results: list[dict]) -> str:
         m = r["metrics"]
         pf = m["rms_error_post_fault_deg"] or {}
         lines.append("| " + " | ".join([
-            m["scenario"], r["label"] or m["controller"], _fmt(m["ks"]), "yes" if m["crashed"] else "no",
-            _fmt([pf.get("phi"), pf.get("theta"), pf.get("psi")], 2), _fmt(m["sliding_lost_s"], 2),
-            _fmt(m["max_abs_nu_eq"]), _fmt(m["max_abs_sigma"]), _fmt(sum(m["rotor_saturated_s"]), 2),
-            _fmt(m["height_rms_error_m"], 2),
+            m["scenario"], r["label"] or m["controller"], format_values(m["ks"]), "yes" if m["crashed"] else "no",
+            format_values([pf.get("phi"), pf.get("theta"), pf.get("psi")], 2), format_values(m["sliding_lost_s"], 2),
+            format_values(m["max_abs_nu_eq"]), format_values(m["max_abs_sigma"]), format_values(sum(m["rotor_saturated_s"]), 2),
+            format_values(m["height_rms_error_m"], 2),
             "-" if m.get("mocap_lost_fraction") is None else f"{100 * m['mocap_lost_fraction']:.0f} %",
-            _fmt(m.get("failsafe_s"), 3), f"{m['real_time_factor']:.0f}"]) + " |")
+            format_values(m.get("failsafe_s"), 3), f"{m['real_time_factor']:.0f}"]) + " |")
     return "\n".join(lines)
 
 
@@ -248,7 +249,7 @@ def run_study(study: str, out_dir: str | Path, figures: bool = True, echo=print)
         results.append({"label": label, "dir": str(d), "metrics": m})
         by_scenario.setdefault(sc.name, []).append((h, label))
         echo(f"[{i + 1}/{len(spec['runs'])}] {sc.name:12s} {label:40s} crashed={m['crashed']!s:5s} "
-             f"lost={_fmt(m['sliding_lost_s'], 2)} RTF={m['real_time_factor']:.0f}")
+             f"lost={format_values(m['sliding_lost_s'], 2)} RTF={m['real_time_factor']:.0f}")
     if figures:
         for name, runs in by_scenario.items():
             write_figures([h for h, _ in runs], out / name / "comparison", f"{name}: comparison",

@@ -28,7 +28,7 @@ from sitl.campaign.results import ResultStore
 from sitl.campaign.runs import config_objects
 from sitl.inprocess import fly
 from sitl.perturbation import structural_bound
-from sitl.study import INDI_KS
+from sitl.study import INDI_KS, format_values
 from sitl.world import World
 
 __all__ = ["run_bound", "write_bound"]
@@ -46,14 +46,6 @@ def run_bound(config: dict) -> dict:
     res = structural_bound(fd, world.plant, cparams, FROM_S, tf)
     res["crashed"] = bool(fd.meta["crashed"])
     return res
-
-
-def _f(v, digits=3):
-    if v is None:
-        return "-"
-    if isinstance(v, (list, tuple, np.ndarray)):
-        return "(" + ", ".join(_f(x, digits) for x in v) + ")"
-    return f"{v:.{digits}g}"
 
 
 def write_bound(out_dir, variants=None, echo=print) -> Path:
@@ -86,9 +78,9 @@ def write_bound(out_dir, variants=None, echo=print) -> Path:
         result.append({"variant": v, "run_id": r["run_id"], "scenario": m["scenario"], "label": r["label"], **b})
         for name, w in b["windows"].items():
             top = max(w["terms"], key=lambda k: max(w["terms"][k] or [0.0]))
-            lines.append(f"| {v} | {m['scenario']} | {b['law']} | {_f(b['ks'])} | {'yes' if b['crashed'] else 'no'} | "
-                         f"{name} | {_f(w['trim_eps'])} | {_f(w['E_spectral_radius'])} | {_f(max(w['E_row_norm']))} | "
-                         f"{_f(w['bound'])} | {top} | {_f(w['max_abs_eps'])} | {_f(w['max_abs_nu_eq'])} |")
+            lines.append(f"| {v} | {m['scenario']} | {b['law']} | {format_values(b['ks'])} | {'yes' if b['crashed'] else 'no'} | "
+                         f"{name} | {format_values(w['trim_eps'])} | {format_values(w['E_spectral_radius'])} | {format_values(max(w['E_row_norm']))} | "
+                         f"{format_values(w['bound'])} | {top} | {format_values(w['max_abs_eps'])} | {format_values(w['max_abs_nu_eq'])} |")
         echo(f"bound: {v} / {m['scenario']} / {b['law']}")
     path = out / "bound.md"
     path.write_text("\n".join(lines) + "\n")

@@ -27,7 +27,7 @@ from flightstack.params import ParamError
 
 from sitl.campaign.results import CHANNEL_KEYS, ResultStore
 from sitl.campaign.schema import HELD_MAX_LOST_S
-from sitl.study import INDI_KS, PAPER_NDI_KS, evaluate_claims
+from sitl.study import INDI_KS, PAPER_NDI_KS, evaluate_claims, format_values
 
 __all__ = ["write_claims", "sec4_rows", "row_metrics", "judged", "variant_claims", "DEFAULT_ALLOWANCES_S"]
 
@@ -82,14 +82,6 @@ def variant_claims(metrics: list, allowance_s: float, bands: list, allowances: l
     return out
 
 
-def _f(v, digits=3):
-    if v is None:
-        return "-"
-    if isinstance(v, (list, tuple)):
-        return "(" + ", ".join(_f(x, digits) for x in v) + ")"
-    return f"{v:.{digits}g}"
-
-
 def _mark(v) -> str:
     return {"yes": "y", "no": "n", "n/a": "-", True: "y", False: "n", None: "-"}[v]
 
@@ -142,10 +134,10 @@ def write_claims(out_dir, allowances=None) -> Path:
             runs.append({"run_id": r["run_id"], "scenario": m["scenario"], "label": r["label"], "metrics": m,
                          "held": held})
             pf = m["rms_error_post_fault_deg"]
-            md_n.append(f"| {v} | {m['scenario']} | {r['label']} | {_f(m['ks'])} | {'yes' if m['crashed'] else 'no'} | "
-                        f"{_f(m['sliding_lost_s'], 2)} | {_f(m['max_abs_eps_pre_fault'])} | "
-                        f"{_f(m['max_abs_eps_post_fault'])} | {_f(m['max_abs_nu_eq'])} | "
-                        f"{_f([pf['phi'], pf['theta'], pf['psi']], 2)} | "
+            md_n.append(f"| {v} | {m['scenario']} | {r['label']} | {format_values(m['ks'])} | {'yes' if m['crashed'] else 'no'} | "
+                        f"{format_values(m['sliding_lost_s'], 2)} | {format_values(m['max_abs_eps_pre_fault'])} | "
+                        f"{format_values(m['max_abs_eps_post_fault'])} | {format_values(m['max_abs_nu_eq'])} | "
+                        f"{format_values([pf['phi'], pf['theta'], pf['psi']], 2)} | "
                         + " ".join("".join(_mark(held[f"{b}/{a:g}"]) for a in allowances) for b in bands) + " |")
         result["variants"][v] = {"claims": res["claims"], "sensitivity": res["sensitivity"], "runs": runs}
         md_v.append(f"| {v} | " + " | ".join(c["reproduced"] for c in res["claims"]) + " |")
