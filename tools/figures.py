@@ -169,10 +169,16 @@ def _nu_eq(flights, have, labels, colors, suffix, skipped):
             k = fd.signals["ks"]
             for i in range(4):
                 _plot_pm(axes[i], k.t_s, k.values[:, i], color=c, ls=":", lw=0.7)
+        eps = "eps_ndi" if fd.meta.get("controller") == "ndi-smc" else "eps_indi"
+        if fd.has(eps):                 # the true perturbation of the law flown (nu_eq -> -eps, Eqs. 10, 19)
+            e = fd.signals[eps]
+            for i in range(4):
+                _plot(axes[i], e.t_s, -e.values[:, i], color=c, ls="--", lw=0.6, alpha=0.7)
     units = (r"[rad/s$^2$]",) * 3 + (r"[m/s$^2$]",)
     for i in range(4):
         axes[i].set_ylabel(r"$\hat\nu_{eq}$ " + _CH[i] + " " + units[i])
-    return fig, axes, {"titles": (r"observed perturbation $\hat\nu_{eq}$ ($\pm K_s$ dotted)" + suffix,)}, None
+    return fig, axes, {"titles": (r"observed perturbation $\hat\nu_{eq}$ ($\pm K_s$ dotted; true $-\varepsilon$ "
+                                  r"dashed where logged)" + suffix,)}, None
 
 
 def _rotors(flights, have, labels, colors, suffix, skipped):
