@@ -25,9 +25,15 @@ LAND      6   hold x, y, descend at ``position_control.land_descent_m_s`` until 
 Landed (FAILSAFE, LAND -> LANDED): the thrust command below ``failsafe.landed_thrust_ratio`` g and the
 vertical speed below half the descent rate for ``failsafe.landed_time_s``, or the descent overdue.
 
-Pre-arm checks (MAV_CMD_COMPONENT_ARM_DISARM): position fix (INS initialised), mocap fresh, ESC
-telemetry fresh, on the ground (height and speed below ``arming.*``), not in FAILSAFE. Disarming
-in flight is refused unless forced (param2 = 21196, as PX4 and ArduPilot).
+Pre-arm checks (MAV_CMD_COMPONENT_ARM_DISARM, :meth:`Modes.prearm_failure`): position fix (INS
+initialised), mocap fresh, ESC telemetry fresh, on the ground (height and speed below
+``arming.*``), not in FAILSAFE. Disarming in flight is refused unless forced (param2 = 21196, as
+PX4 and ArduPilot).
+
+Home (:attr:`Modes.home_ned_m`): the estimated position of the first position fix, then of every
+arming (as PX4 sets it). The landed state (:attr:`Modes.landed_state`, MAV_LANDED_STATE as
+EXTENDED_SYS_STATE carries it): TAKEOFF while a take-off climbs, LANDING in LAND and FAILSAFE,
+ON_GROUND in LANDED or on the ground by the pre-arm test, IN_AIR otherwise.
 """
 from __future__ import annotations
 
@@ -39,6 +45,7 @@ from flightstack.estimation.measurement import MEAS_HEIGHT, MEAS_YAW
 from flightstack.control.outer import position_tilt_command
 from flightstack.control.setpoints import (SETPOINT_SIZE, SP_EULER, SP_HEIGHT, SP_HEIGHT_RATE, SP_YAW,
                                              setpoints_on_grid)
+from flightstack.mavlink.protocol import mavlink
 
 __all__ = ["MISSION", "FAILSAFE", "LANDED", "ATTITUDE", "POSITION", "OFFBOARD", "LAND", "MODE_NAMES",
            "SELECTABLE", "Modes", "FORCE_DISARM"]
@@ -83,6 +90,10 @@ class Modes:
         self.landed_timer = 0.0
         self.landed_t = None
         self.arm_count = 0                 # armings so far (the loop starts a fresh controller on each)
+        self.home_ned_m = None             # home, NED m: the first fix's position, then every arming's
+        self.home_count = 0                # times home was set (a ground station is told each time)
+        self._meas = None                  # the last tick's measurement and NED velocity (landed state)
+        self._v = None
 
     def pop_events(self) -> list:
         """The queued events, (MAV_SEVERITY_*, text) oldest first; the queue is empty after."""
@@ -119,12 +130,45 @@ class Modes:
             self.climb_to = None
         self._event(f"mode {MODE_NAMES[mode]}" + (f": {why}" if why else ""), 5 if mode != FAILSAFE else 2)
 
+    def _on_ground(self, meas, v) -> bool:
+        """Height and speed (NED velocity ``v``, m/s) below the ``arming`` limits."""
+        a = self.cfg["arming"]
+        return float(meas[MEAS_HEIGHT]) <= a["max_ground_height_m"] and \
+            math.sqrt(float(v[0]) ** 2 + float(v[1]) ** 2 + float(v[2]) ** 2) <= a["max_ground_speed_m_s"]
+
+    def _set_home(self, p) -> None:
+        self.home_ned_m = np.array(p, dtype=float)
+        self.home_count += 1
+
+    # ------------------------------------------------------------------ state
+    @property
+    def landed_state(self) -> int:
+        """MAV_LANDED_STATE now: TAKEOFF while a take-off climbs, LANDING in LAND and FAILSAFE
+        (armed), ON_GROUND in LANDED or on the ground (height and speed below ``arming.*``),
+        IN_AIR otherwise (a vehicle disarmed in the air too)."""
+        if self.armed and self.mode in (LAND, FAILSAFE):
+            return mavlink.MAV_LANDED_STATE_LANDING
+        if self.armed and self.climb_to is not None:
+            return mavlink.MAV_LANDED_STATE_TAKEOFF
+        if self.mode == LANDED or self._meas is None or self._on_ground(self._meas, self._v):
+            return mavlink.MAV_LANDED_STATE_ON_GROUND
+        return mavlink.MAV_LANDED_STATE_IN_AIR
+
+    def prearm_failure(self, health: dict, meas, v) -> str:
+        """Why arming would be refused now, '' if every pre-arm check passes. ``health``:
+        {'fix', 'mocap', 'esc'} booleans; ``meas``: the measurement vector; ``v``: NED velocity, m/s."""
+        for ok, why in ((health["fix"], "no position fix"), (health["mocap"], "mocap not fresh"),
+                        (health["esc"], "no ESC telemetry"), (self.mode != FAILSAFE, "in FAILSAFE"),
+                        (self._on_ground(meas, v), f"not on the ground (h {float(meas[MEAS_HEIGHT]):.2f} m)")):
+            if not ok:
+                return why
+        return ""
+
     # ------------------------------------------------------------------ commands
     def arm(self, arm: bool, force: bool, health: dict, meas, p, v) -> tuple[bool, str]:
         """MAV_CMD_COMPONENT_ARM_DISARM. ``health``: {'fix', 'mocap', 'esc'} booleans.
-        Returns (accepted, reason)."""
-        a = self.cfg["arming"]
-        on_ground = float(meas[MEAS_HEIGHT]) <= a["max_ground_height_m"] and float(np.linalg.norm(v)) <= a["max_ground_speed_m_s"]
+        Returns (accepted, reason). Arming sets home here (``p``, NED m)."""
+        on_ground = self._on_ground(meas, v)
         if not arm:
             if not self.armed:
                 return True, "already disarmed"
@@ -137,12 +181,11 @@ class Modes:
             return True, ""
         if self.armed:
             return True, "already armed"
-        for ok, why in ((health["fix"], "no position fix"), (health["mocap"], "mocap not fresh"),
-                        (health["esc"], "no ESC telemetry"), (self.mode != FAILSAFE, "in FAILSAFE"),
-                        (on_ground, f"not on the ground (h {float(meas[MEAS_HEIGHT]):.2f} m)")):
-            if not ok:
-                return False, f"arming refused: {why}"       # the caller says so (STATUSTEXT)
+        why = self.prearm_failure(health, meas, v)
+        if why:
+            return False, f"arming refused: {why}"           # the caller says so (STATUSTEXT)
         self.armed = True
+        self._set_home(p)
         self.arm_count += 1
         self.climb_to = None
         self.offboard_lost_t = None
@@ -168,8 +211,9 @@ class Modes:
         self.offboard_lost_t = None
         return True, ""
 
-    def takeoff(self, height_m: float, meas, p) -> tuple[bool, str]:
-        """MAV_CMD_NAV_TAKEOFF: POSITION at this x, y, climbing to ``height_m`` (NaN/0: default)."""
+    def takeoff(self, height_m: float, meas, p, yaw_rad: float = math.nan) -> tuple[bool, str]:
+        """MAV_CMD_NAV_TAKEOFF: POSITION at this x, y, climbing to ``height_m`` (NaN/0: default),
+        heading ``yaw_rad`` (NaN: the heading held)."""
         if not self.armed:
             return False, "takeoff refused: disarmed"
         if self.mode == FAILSAFE:
@@ -178,16 +222,20 @@ class Modes:
         self._enter(POSITION, meas, p, "take-off")
         self.offboard_lost_t = None
         self.hold_p = np.array([p[0], p[1], -h], dtype=float)
+        if math.isfinite(yaw_rad):
+            self.hold_psi = float(yaw_rad)
         self.climb_to = h
         self.descent_h0, self.descent_t0 = float(meas[MEAS_HEIGHT]), self.t     # ramp start
         self._event(f"take-off to {h:.2f} m", 5)
         return True, ""
 
-    def land(self, meas, p) -> tuple[bool, str]:
-        """MAV_CMD_NAV_LAND: LAND here."""
+    def land(self, meas, p, yaw_rad: float = math.nan) -> tuple[bool, str]:
+        """MAV_CMD_NAV_LAND: LAND here, heading ``yaw_rad`` (NaN: the heading of now)."""
         if not self.armed or self.mode in (LANDED, FAILSAFE):
             return False, f"land refused: {'disarmed' if not self.armed else MODE_NAMES[self.mode]}"
         self._enter(LAND, meas, p, "ground station")
+        if math.isfinite(yaw_rad):
+            self.hold_psi = float(yaw_rad)
         return True, ""
 
     def position_target(self, p_c, v_c, psi_c) -> None:
@@ -212,6 +260,9 @@ class Modes:
         """This tick's setpoint (SETPOINT_SIZE,). ``meas``: the controller's measurement vector;
         ``p``, ``v``: NED position and velocity estimate; ``thrust_c``: last T_c/m, m/s^2."""
         self.t = t_s
+        self._meas, self._v = meas, v
+        if self.home_ned_m is None and mocap_age_s < math.inf:      # the first position fix
+            self._set_home(p)
         fs, pc = self.cfg["failsafe"], self.cfg["position_control"]
         if not self.armed or self.hold_p is None:    # disarmed: the holds follow the vehicle
             self.hold_p = np.array(p, dtype=float)

@@ -4,8 +4,9 @@
   links);
 - :class:`FlightEvents`: what a pilot must know, sent as STATUSTEXT on every link and kept with its
   flight time for the run summary;
-- :class:`VehicleView`: what a ground station reports (attitude, position, commands, health, the
-  FCS record), read from a :class:`flightstack.flight_loop.FlightLoop` and never written.
+- :class:`VehicleView`: what a ground station reports (attitude, position, commands, health and
+  the pre-arm checks, home, the landed state, the FCS record), read from a
+  :class:`flightstack.flight_loop.FlightLoop` and never written.
 """
 from __future__ import annotations
 
@@ -153,6 +154,25 @@ class VehicleView:
     def health(self) -> dict:
         """Pre-arm health: position fix, mocap fresh, ESC telemetry fresh (booleans)."""
         return self._loop.health()
+
+    def prearm_failure(self) -> str:
+        """Why arming would be refused now ('' if the pre-arm checks pass: ``Modes.prearm_failure``)."""
+        return self.modes.prearm_failure(self._loop.health(), self._meas, self._ins.v)
+
+    @property
+    def home_ned_m(self):
+        """Home, NED m (the first fix's position, then every arming's), or None before the first fix."""
+        return self.modes.home_ned_m
+
+    @property
+    def home_count(self) -> int:
+        """How many times home was set."""
+        return self.modes.home_count
+
+    @property
+    def landed_state(self) -> int:
+        """MAV_LANDED_STATE (``Modes.landed_state``)."""
+        return self.modes.landed_state
 
     def mocap_age_s(self, t_s: float) -> float:
         """Age at flight time ``t_s`` of the newest mocap pose used, s (inf: none yet)."""
