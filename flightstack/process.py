@@ -8,8 +8,8 @@ at the end:
 - ``flightstack.plant_link``: the HIL messages in and out (the plant link);
 - ``flightstack.flight_loop``: the work of every tick and the lockstep and real-time loops;
 - ``flightstack.modes``: modes, arming, take-off and landing, offboard setpoints, failsafes;
-- ``flightstack.gcs``: the ground-station link and the parameter service, over the values in
-  force (``flightstack.parameter_store``) and a read-only view of the vehicle
+- ``flightstack.gcs``: the ground-station links (one per ``--gcs``) and the parameter service,
+  over the values in force (``flightstack.parameter_store``) and a read-only view of the vehicle
   (``flightstack.vehicle``).
 """
 from __future__ import annotations
@@ -28,7 +28,7 @@ from flightstack.control.setpoints import setpoints_on_grid
 from flightstack.estimation.ins import Ins
 from flightstack.flight_loop import FlightLoop
 from flightstack.frames import RPM_TO_RAD_S
-from flightstack.gcs.link import GroundStationLink
+from flightstack.gcs.link import GroundStations
 from flightstack.gcs.parameters import ParameterTable
 from flightstack.mavlink.signing import load_signing_key
 from flightstack.mavlink.tlog import TlogWriter
@@ -39,7 +39,7 @@ from flightstack.plant_link import PlantLink
 from flightstack.runtime import loop_process, parse_address, pin_to_cpu, start_or_report, write_text_atomic
 from flightstack.vehicle import FlightEvents, VehicleView, heartbeat_message
 
-__all__ = ["FlightStack", "main"]
+__all__ = ["FlightStack", "gcs_peers", "main"]
 
 
 class FlightStack:
@@ -53,14 +53,14 @@ class FlightStack:
     realtime : bool
     ks : optional K_s override
     bind : (host, port) of the plant-link socket, or None (any free port)
-    gcs : (host, port) of the ground station, or None (no ground-station link)
+    gcs : list of (host, port), the ground stations (one link each), or None (no ground-station link)
     signing_key : 32-byte MAVLink 2 signing key for both links, or None (unsigned)
 
     Attributes
     ----------
     plant : PlantLink; loop : FlightLoop; modes : Modes; controller : FlightController
     store : ParameterStore; parameters : ParameterTable; events : FlightEvents
-    gcs : GroundStationLink or None; tlog : the flight log
+    gcs : GroundStations or None; tlog : the flight log
     """
 
     def __init__(self, scenario, controller, stack, plant, log_dir, realtime=False, ks=None, bind=None, gcs=None,
@@ -101,11 +101,12 @@ class FlightStack:
         self.store = ParameterStore(self.controller, ctrl_cfg, cfg, log_dir)
         self.parameters = ParameterTable(self.store)     # every tunable value as a MAVLink parameter
         self.gcs = None
-        if gcs is not None:
-            self.gcs = GroundStationLink(gcs, vehicle=VehicleView(self.loop), modes=self.modes,
-                                         parameters=self.parameters, store=self.store, events=self.events,
-                                         relay_fault=self.plant.relay_fault, signing_key=signing_key)
-            self.events.attach(self.gcs.link)
+        if gcs:
+            self.gcs = GroundStations(gcs, vehicle=VehicleView(self.loop), modes=self.modes,
+                                      parameters=self.parameters, store=self.store, events=self.events,
+                                      relay_fault=self.plant.relay_fault, signing_key=signing_key)
+            for station in self.gcs.stations:
+                self.events.attach(station.link)
             self.loop.add_ground_station(self.gcs)
         self.stats = None
 
@@ -151,6 +152,20 @@ class FlightStack:
         self.plant.close()
 
 
+def gcs_peers(given) -> list:
+    """The ground stations of the ``--gcs`` options given (a list of texts, or None: the default
+    127.0.0.1:14550) as (host, port), [] for 'none'; ValueError for a malformed or repeated one."""
+    given = given or ["127.0.0.1:14550"]
+    if "none" in given:
+        if len(given) > 1:
+            raise ValueError("--gcs: 'none' with other ground stations")
+        return []
+    peers = [parse_address(g, "--gcs") for g in given]
+    if len(set(peers)) < len(peers):
+        raise ValueError(f"--gcs: a ground station given twice: {', '.join(given)}")
+    return peers
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="flightstack", description="The INDI-/NDI-SMC/SMDO flight stack (MAVLink).")
     sub = p.add_subparsers(dest="command", required=True)
@@ -161,8 +176,9 @@ def main(argv=None) -> int:
     r.add_argument("--ks", help="K_s override KP,KQ,KR,KT")
     r.add_argument("--plant", default="127.0.0.1:14560", help="plant address HOST:PORT")
     r.add_argument("--bind", help="HOST:PORT of the stack's plant-link socket (default: any free port)")
-    r.add_argument("--gcs", default="127.0.0.1:14550",
-                   help="ground station HOST:PORT (default 127.0.0.1:14550, the usual; 'none': no ground-station link)")
+    r.add_argument("--gcs", action="append", metavar="HOST:PORT|none",
+                   help="a ground station's HOST:PORT, one link each (give it again for more; default "
+                        "127.0.0.1:14550, the usual; 'none': no ground-station link)")
     r.add_argument("--log", default="runs/flight", help="log folder")
     r.add_argument("--realtime", action="store_true")
     r.add_argument("--cpu", type=int, help="run on this CPU only (real time: not on the plant's)")
@@ -180,7 +196,7 @@ def main(argv=None) -> int:
             raise ValueError(f"--ks: {exc}") from None
         return FlightStack(a.scenario, a.controller, a.params, parse_address(a.plant, "--plant"), a.log,
                            a.realtime, ks, parse_address(a.bind, "--bind", allow_any_port=True) if a.bind else None,
-                           parse_address(a.gcs, "--gcs") if a.gcs and a.gcs != "none" else None,
+                           gcs_peers(a.gcs),
                            load_signing_key(a.signing_key) if a.signing_key else None)
     fs = start_or_report("flightstack", a.bind, make)
     if fs is None:

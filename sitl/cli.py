@@ -14,6 +14,7 @@ from pathlib import Path
 
 from flightstack.config import load_controller
 from flightstack.params import ParamError, parse_ks
+from flightstack.process import gcs_peers
 from sitl.campaign import cli as campaign_cli
 from sitl.config import load_scenario
 from sitl.inprocess import fly
@@ -55,7 +56,7 @@ def _cmd_fly(args) -> int:
 def _fly_mavlink(args, sc) -> int:
     out = Path(args.out or f"runs/flight_{sc.name}")
     res = fly_mavlink(str(sc.path), out, args.controller, args.ks, args.sensors, args.params, args.realtime,
-                      gcs=None if args.gcs == "none" else args.gcs, signing_key_file=args.signing_key)
+                      gcs=args.gcs, signing_key_file=args.signing_key)
     fs, pl = res.get("flightstack"), res.get("sitl")
     rate = sc.data["scenario"]["control_rate_hz"]
     print(f"plant: {pl['stop_reason'] if pl else 'no stats'}; stack: {fs['stop_reason'] if fs else 'no stats'}")
@@ -104,8 +105,9 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("--sensors", help="sensors name or path (default: the scenario's)")
     m.add_argument("--params", help="flight-stack settings name or path (default: the scenario's)")
     m.add_argument("--realtime", action="store_true", help="on the wall clock instead of lockstep")
-    m.add_argument("--gcs", default="127.0.0.1:14550",
-                   help="ground station HOST:PORT (default 127.0.0.1:14550; 'none': no ground-station link)")
+    m.add_argument("--gcs", action="append", metavar="HOST:PORT|none",
+                   help="a ground station's HOST:PORT, one link each (give it again for more; default "
+                        "127.0.0.1:14550; 'none': no ground-station link)")
     m.add_argument("--signing-key", metavar="FILE", help="MAVLink 2 signing key file for all links")
     s = sub.add_parser("study", help="fly the Sec. 4 study and print the comparison table")
     s.add_argument("--study", default="sec4", help="study name in params/studies or a YAML path")
@@ -123,6 +125,11 @@ def main(argv=None) -> int:
         given = [o for o in ("sensors", "params", "realtime", "signing_key") if getattr(args, o)]
         if given:
             p.error(f"--{given[0].replace('_', '-')}: only with --mavlink")
+    if args.command == "fly":
+        try:
+            args.gcs = [f"{h}:{port}" for h, port in gcs_peers(args.gcs)]
+        except ValueError as exc:
+            p.error(str(exc))
     try:
         if args.command == "run":
             return main_run(args)

@@ -84,6 +84,8 @@ def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, 
         of the flight whatever the machine's speed
     via : callable(plant_port) -> (host, port) or None: the address the stack is given for the
         plant (a relay in between)
+    gcs : "HOST:PORT" of a ground station, a list of them (a ground-station link each), or None
+        (no ground-station link)
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -105,7 +107,8 @@ def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, 
         stack_cmd += ["--ks", ",".join(f"{v:g}" for v in ks)]
     if stack:
         stack_cmd += ["--params", str(stack)]
-    stack_cmd += ["--gcs", str(gcs) if gcs else "none"]      # batch runs: no ground-station traffic
+    for peer in ([gcs] if isinstance(gcs, str) else gcs) or ["none"]:     # batch runs: no ground-station
+        stack_cmd += ["--gcs", str(peer)]                                 # traffic
     if realtime:
         plant_cmd.append("--realtime")
         stack_cmd.append("--realtime")

@@ -71,34 +71,41 @@ class InProcessVehicle:
     log_dir : folder for the stack's logs (``tmp_path``)
     scenario, stack : as ``FlightStack`` takes them; ``flight_gcs`` starts disarmed on the ground
         (``params/flightstack/gcs.yaml``), ``stack="default"`` armed (the scripted flights)
+    ground_stations : how many ground stations (a socket and a link each; station 0 unless told)
     """
 
-    def __init__(self, log_dir, scenario: str = "flight_gcs", stack: str | None = None):
+    def __init__(self, log_dir, scenario: str = "flight_gcs", stack: str | None = None, ground_stations: int = 1):
         self.plant = udp_socket()
-        self.gcs_sock = udp_socket()
+        self.gcs_socks = [udp_socket() for _ in range(ground_stations)]
+        self.gcs_sock = self.gcs_socks[0]
         self.fs = FlightStack(scenario, None, stack, self.plant.getsockname(), log_dir,
-                              gcs=self.gcs_sock.getsockname())
-        self.gcs = self.fs.gcs
+                              gcs=[s.getsockname() for s in self.gcs_socks])
+        self.stations = self.fs.gcs.stations
+        self.gcs = self.stations[0]
         self.me = mavlink.MAVLink(None, srcSystem=GCS_SYSTEM, srcComponent=GCS_COMPONENT)
         self.sim = mavlink.MAVLink(None, srcSystem=PLANT_SYSTEM, srcComponent=mavlink.MAV_COMP_ID_AUTOPILOT1)
         self.t_s = 0.0
 
     # ground station -> stack
-    def send(self, *msgs) -> None:
-        """``msgs`` from the ground station in one datagram, handled by one ground-station tick."""
-        self.gcs_sock.sendto(pack(self.me, *msgs), self.gcs.link.address)
-        assert self.gcs.link.wait(TIMEOUT_S), "the datagram did not arrive"
-        self.gcs.tick(self.t_s)
+    def send(self, *msgs, station: int = 0) -> None:
+        """``msgs`` from ground station ``station`` in one datagram, handled by one tick of the
+        ground-station links."""
+        link = self.stations[station].link
+        self.gcs_socks[station].sendto(pack(self.me, *msgs), link.address)
+        assert link.wait(TIMEOUT_S), "the datagram did not arrive"
+        self.fs.gcs.tick(self.t_s)
 
-    def command(self, command: int, *params) -> list:
-        """A COMMAND_LONG to the vehicle; returns what the stack sent the ground station."""
+    def command(self, command: int, *params, station: int = 0) -> list:
+        """A COMMAND_LONG to the vehicle (unused params 0 unless given); returns what the stack
+        sent that ground station."""
         p = [float(x) for x in params] + [0.0] * (7 - len(params))
-        self.send(mavlink.MAVLink_command_long_message(1, mavlink.MAV_COMP_ID_AUTOPILOT1, command, 0, *p))
-        return self.from_gcs_link()
+        self.send(mavlink.MAVLink_command_long_message(1, mavlink.MAV_COMP_ID_AUTOPILOT1, command, 0, *p),
+                  station=station)
+        return self.from_gcs_link(station)
 
-    def from_gcs_link(self) -> list:
-        """What the stack sent the ground station since the last call."""
-        return read_until_barrier(self.gcs_sock, self.gcs.link)
+    def from_gcs_link(self, station: int = 0) -> list:
+        """What the stack sent ground station ``station`` since the last call."""
+        return read_until_barrier(self.gcs_socks[station], self.stations[station].link)
 
     # plant <-> stack
     def send_from_plant(self, data: bytes) -> None:
@@ -114,7 +121,8 @@ class InProcessVehicle:
     def close(self) -> None:
         self.fs.close()
         self.plant.close()
-        self.gcs_sock.close()
+        for s in self.gcs_socks:
+            s.close()
 
 
 def of_type(msgs, name: str) -> list:

@@ -1,19 +1,28 @@
 """The ground-station link: a vehicle as ground stations expect it.
 
-A separate MAVLink UDP endpoint of the flight stack. It sends, from component 1
-(MAV_COMP_ID_AUTOPILOT1): HEARTBEAT at 1 Hz (MAV_TYPE_QUADROTOR, MAV_AUTOPILOT_GENERIC, armed and
-custom-mode flags, ``custom_mode`` = the stack's mode, system status), SYS_STATUS with sensor
-health (gyro, accelerometer, mocap as VISION_POSITION, the ESC telemetry as MOTOR_OUTPUTS), and
-ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED, ATTITUDE_TARGET, SERVO_OUTPUT_RAW and
-ESC_TELEMETRY_1_TO_4 at default rates that MAV_CMD_SET_MESSAGE_INTERVAL changes, and on request
-(SET_MESSAGE_INTERVAL of DEBUG_FLOAT_ARRAY, up to the loop rate) the controller internals as the
-stack logs them (the FCS record, ``flightstack.mavlink.fcs``); STATUSTEXT for
-every event. It answers every COMMAND_LONG with a COMMAND_ACK (ACCEPTED, DENIED with a STATUSTEXT
-saying why, or UNSUPPORTED): SET_MESSAGE_INTERVAL (511), REQUEST_MESSAGE (512, AUTOPILOT_VERSION or
-a stream), PREFLIGHT_STORAGE (245, write the parameters to a file), COMPONENT_ARM_DISARM (400, with
-the pre-arm checks of ``flightstack.modes``), DO_SET_MODE (176, custom modes), NAV_TAKEOFF (22,
-param7 height), NAV_LAND (21) and INJECT_FAILURE (420, relayed to the plant). SET_MODE (11) is
-obeyed too. Streams are timed on the stack's clock (simulated time in lockstep).
+A MAVLink UDP endpoint of the flight stack per ground station (``--gcs``, given once or more:
+:class:`GroundStations`). Each sends, from component 1 (MAV_COMP_ID_AUTOPILOT1), the telemetry of
+``flightstack.gcs.telemetry`` (HEARTBEAT, SYS_STATUS with the sensors and the pre-arm checks,
+EXTENDED_SYS_STATE, HOME_POSITION, attitude, position, commands, rotors) at default rates that
+MAV_CMD_SET_MESSAGE_INTERVAL changes, and on request (SET_MESSAGE_INTERVAL of DEBUG_FLOAT_ARRAY,
+up to the loop rate) the controller internals as the stack logs them (the FCS record,
+``flightstack.mavlink.fcs``); STATUSTEXT for every event, on every link. Streams are timed on the
+stack's clock (simulated time in lockstep).
+
+Commands (COMMAND_LONG, and COMMAND_INT read as COMMAND_LONG: ``flightstack.gcs.commands``, where
+the parameters each command uses and what NaN means in them are declared) are answered with
+exactly one COMMAND_ACK each, to the ground station that sent it: ACCEPTED, DENIED with a
+STATUSTEXT saying why (a used parameter NaN or infinite too), TEMPORARILY_REJECTED (HOME_POSITION
+asked before the first fix), FAILED, or UNSUPPORTED. SET_MESSAGE_INTERVAL (511), REQUEST_MESSAGE
+(512: AUTOPILOT_VERSION or any message streamed), PREFLIGHT_STORAGE (245, write the parameters to
+a file), COMPONENT_ARM_DISARM (400, with the pre-arm checks of ``flightstack.modes``),
+DO_SET_MODE (176, custom modes), NAV_TAKEOFF (22, param7 height, NaN the default), NAV_LAND (21)
+and INJECT_FAILURE (420, relayed to the plant). SET_MODE (11) is obeyed too.
+
+Also answered: the parameter microservice (``flightstack.gcs.parameters``; an accepted set is
+echoed to every ground station), the mission protocol of a vehicle without missions
+(``flightstack.gcs.missions``), TIMESYNC (``tc1`` the flight time in ns, ``ts1`` mirrored) and
+PING.
 
 Offboard setpoints: SET_POSITION_TARGET_LOCAL_NED in MAV_FRAME_LOCAL_NED with a position (type_mask
 bits 0-2 clear; velocity bits 3-5 clear: velocity feed-forward; bit 10 clear: yaw) and
@@ -29,6 +38,9 @@ vehicle (``flightstack.vehicle.VehicleView``), to the parameter service and stor
 (``flightstack.gcs.parameters``, ``flightstack.parameter_store``) and to the flight's events
 (``flightstack.vehicle.FlightEvents``); a fault goes to the plant through the ``relay_fault`` it
 is given.
+
+Why this file is long: it is one endpoint's whole receive side (commands, parameters, offboard
+setpoints, the small services) and its streams, which share the link's state.
 """
 from __future__ import annotations
 
@@ -37,34 +49,27 @@ import struct
 
 import numpy as np
 
-from flightstack.frames import euler_to_quat, quat_to_euler
+from flightstack.frames import quat_to_euler
+from flightstack.gcs.commands import COMMANDS, command_int_params, command_name, read_params
+from flightstack.gcs.missions import MISSION_IDS, mission_answer
+from flightstack.gcs.telemetry import DEFAULT_RATES_HZ, autopilot_version_message, telemetry_message
 from flightstack.modes import FORCE_DISARM
 from flightstack.mavlink.signing import Signing
 from flightstack.mavlink.udp import MavUdp, mavlink
-from flightstack.mavlink.messages import esc_rpm
 
-__all__ = ["DEFAULT_RATES_HZ", "GroundStationLink"]
+__all__ = ["COUNTERS", "GroundStationLink", "GroundStations"]
 
-#: message id -> default rate (Hz)
-DEFAULT_RATES_HZ = {
-    mavlink.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
-    mavlink.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
-    mavlink.MAVLINK_MSG_ID_ATTITUDE: 50.0,
-    mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 50.0,
-    mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 30.0,
-    mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET: 50.0,
-    mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: 10.0,
-    mavlink.MAVLINK_MSG_ID_ESC_TELEMETRY_1_TO_4: 10.0,
-    mavlink.MAVLINK_MSG_ID_DEBUG_FLOAT_ARRAY: 0.0,     # the controller internals: off until asked
-}
-#: command -> the params read as integers (they must be finite)
-_INT_PARAMS = {mavlink.MAV_CMD_SET_MESSAGE_INTERVAL: (1,), mavlink.MAV_CMD_PREFLIGHT_STORAGE: (1,),
-               mavlink.MAV_CMD_REQUEST_MESSAGE: (1,), mavlink.MAV_CMD_COMPONENT_ARM_DISARM: (1, 2),
-               mavlink.MAV_CMD_DO_SET_MODE: (1, 2), mavlink.MAV_CMD_INJECT_FAILURE: (1, 2, 3)}
+#: what each link counts (its stats)
+COUNTERS = ("commands", "refused_commands", "sensor_messages_ignored", "param_sets", "param_refused", "setpoints",
+            "setpoints_refused", "missions_refused", "timesyncs")
+
 _SENSOR_IDS = {mavlink.MAVLINK_MSG_ID_HIL_SENSOR, mavlink.MAVLINK_MSG_ID_ATT_POS_MOCAP,
                mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, mavlink.MAVLINK_MSG_ID_ESC_TELEMETRY_1_TO_4}
-_HEALTH_BITS = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
-                | mavlink.MAV_SYS_STATUS_SENSOR_VISION_POSITION | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS)
+_PARAM_IDS = {mavlink.MAVLINK_MSG_ID_PARAM_REQUEST_LIST, mavlink.MAVLINK_MSG_ID_PARAM_REQUEST_READ,
+              mavlink.MAVLINK_MSG_ID_PARAM_SET}
+_OFFBOARD_IDS = {mavlink.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED, mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET}
+_MOTOR_FAILURES = {mavlink.FAILURE_TYPE_OK: "OK", mavlink.FAILURE_TYPE_OFF: "OFF", mavlink.FAILURE_TYPE_WRONG: "WRONG"}
+_ON_CHANGE = (mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, mavlink.MAVLINK_MSG_ID_HOME_POSITION)
 
 
 class GroundStationLink:
@@ -81,6 +86,11 @@ class GroundStationLink:
     events : ``flightstack.vehicle.FlightEvents``; relay_fault : ``(rotor, mu, at_s)`` to the plant
     bind : (host, port) of this endpoint, or None for any free port
     signing_key : 32-byte MAVLink 2 signing key, or None (unsigned)
+
+    Attributes
+    ----------
+    fellows : the other ground-station links of the vehicle (an accepted parameter set is echoed
+        on them too)
     """
 
     def __init__(self, peer, *, vehicle, modes, parameters, store, events, relay_fault, bind=None,
@@ -89,16 +99,20 @@ class GroundStationLink:
         self.events, self.relay_fault = events, relay_fault
         self.link = MavUdp(bind, peer, store.settings["stack"]["system_id"], mavlink.MAV_COMP_ID_AUTOPILOT1,
                            signing=Signing(signing_key, link_id=2) if signing_key else None)
+        self.fellows: list = []
         self.interval_s = {mid: 1.0 / hz if hz > 0 else math.inf for mid, hz in DEFAULT_RATES_HZ.items()}
         self.next_due = {mid: 0.0 for mid in self.interval_s}
-        self.sensor_spoofs = 0
-        self.commands = 0
+        self._sent_state = {mid: None for mid in _ON_CHANGE}     # the state last reported: resent on change
         self._param_queue: list = []          # indices still to stream after PARAM_REQUEST_LIST
+        self.commands = 0                     # COMMAND_LONG and COMMAND_INT received
+        self.refused_commands = 0             # commands (and SET_MODE) refused
+        self.sensor_messages_ignored = 0
         self.param_sets = 0
         self.param_refused = 0
-        self.refused_commands = 0
         self.setpoints = 0
         self.setpoints_refused = 0
+        self.missions_refused = 0
+        self.timesyncs = 0                    # TIMESYNC requests answered
 
     @property
     def _settings(self) -> dict:
@@ -109,159 +123,138 @@ class GroundStationLink:
 
     def stats(self) -> dict:
         """The link's counters for the run summary."""
-        return {"link": self.link.stats.as_dict(), "commands": self.commands,
-                "sensor_messages_ignored": self.sensor_spoofs, "param_sets": self.param_sets,
-                "param_refused": self.param_refused, "refused_commands": self.refused_commands,
-                "setpoints": self.setpoints, "setpoints_refused": self.setpoints_refused}
-
-    # ------------------------------------------------------------------ telemetry
-    def _message(self, mid: int, t_s: float):
-        v = self.vehicle
-        ms = int(t_s * 1000) & 0xFFFFFFFF
-        if mid == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
-            return v.heartbeat()
-        if mid == mavlink.MAVLINK_MSG_ID_SYS_STATUS:
-            healthy = _HEALTH_BITS
-            if v.mocap_age_s(t_s) > self._settings["failsafe"]["mocap_timeout_s"]:
-                healthy &= ~mavlink.MAV_SYS_STATUS_SENSOR_VISION_POSITION
-            if v.esc_telemetry_lost:
-                healthy &= ~mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
-            return mavlink.MAVLink_sys_status_message(_HEALTH_BITS, _HEALTH_BITS, healthy, 0, 0xFFFF, -1, -1, 0,
-                                                      self.link.stats.refused() % 65536, 0, 0, 0, 0)
-        if mid == mavlink.MAVLINK_MSG_ID_ATTITUDE:
-            e, w = v.euler_rad, v.body_rates_rad_s
-            return mavlink.MAVLink_attitude_message(ms, float(e[0]), float(e[1]), float(e[2]),
-                                                    float(w[0]), float(w[1]), float(w[2]))
-        if mid == mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION:
-            q, w = v.quaternion, v.body_rates_rad_s
-            return mavlink.MAVLink_attitude_quaternion_message(ms, float(q[0]), float(q[1]), float(q[2]), float(q[3]),
-                                                               float(w[0]), float(w[1]), float(w[2]))
-        if mid == mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
-            p, vel = v.position_ned_m, v.velocity_ned_m_s
-            return mavlink.MAVLink_local_position_ned_message(ms, *(float(x) for x in p), *(float(x) for x in vel))
-        if mid == mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET:
-            oc = v.rate_command_rad_s
-            thrust = float(min(max(v.thrust_command_m_s2 / (4.0 * v.gravity_m_s2), 0.0), 1.0))   # T_c/m over 4 g
-            return mavlink.MAVLink_attitude_target_message(ms, 0, euler_to_quat(*v.attitude_command_rad).tolist(),
-                                                           float(oc[0]), float(oc[1]), float(oc[2]), thrust)
-        if mid == mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW:
-            w_min, w_max = v.rotor_speed_range
-            pwm = [int(1000 + 1000 * min(max((wi - w_min) / (w_max - w_min), 0.0), 1.0))
-                   for wi in v.rotor_speed_commands_rad_s]
-            return mavlink.MAVLink_servo_output_raw_message(int(t_s * 1e6) & 0xFFFFFFFF, 0, *pwm, 0, 0, 0, 0)
-        if mid == mavlink.MAVLINK_MSG_ID_ESC_TELEMETRY_1_TO_4:
-            return mavlink.MAVLink_esc_telemetry_1_to_4_message([0] * 4, [0] * 4, [0] * 4, [0] * 4,
-                                                                esc_rpm(v.rotor_speeds_rad_s), [0] * 4)
-        if mid == mavlink.MAVLINK_MSG_ID_DEBUG_FLOAT_ARRAY:        # the tick's FCS record
-            return v.record.message()
-        return None
+        host, port = self.link.peer or ("", 0)
+        return {"peer": f"{host}:{port}", "link": self.link.stats.as_dict(),
+                **{name: getattr(self, name) for name in COUNTERS}}
 
     # ------------------------------------------------------------------ commands
     def _ack(self, command: int, result: int, m) -> None:
         self.link.send(mavlink.MAVLink_command_ack_message(command, result, 0, 0, m.get_srcSystem(),
                                                           m.get_srcComponent()))
 
-    def _deny(self, m, why: str, t_s: float) -> None:
-        """A vehicle command refused: COMMAND_ACK DENIED, counted, and a STATUSTEXT saying why."""
-        self._ack(m.command, mavlink.MAV_RESULT_DENIED, m)
-        self.refused_commands += 1
+    def _say(self, why: str, t_s: float) -> None:
+        """A refusal's STATUSTEXT."""
         self.events.say(mavlink.MAV_SEVERITY_WARNING, why, t_s)
 
     def _command(self, m, t_s: float) -> None:
+        """COMMAND_LONG or COMMAND_INT: executed, answered with one COMMAND_ACK, then what it asked
+        for is sent."""
         self.commands += 1
         if not self._for_us(m):
             return                                            # not for us: no answer (MAVLink rule)
         c = m.command
-        own = self._settings["stack"]["system_id"]
-        if any(not math.isfinite(getattr(m, f"param{i}")) for i in _INT_PARAMS.get(c, ())):
-            self._deny(m, f"command {c} refused: param not finite", t_s)   # NaN or inf where a number is needed
-            return
-        if c == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
-            mid, us = int(m.param1), m.param2
-            if mid not in self.interval_s or not math.isfinite(us):
-                self._ack(c, mavlink.MAV_RESULT_DENIED, m)
-                return
-            if us == -1:
-                self.interval_s[mid] = math.inf               # stop the stream
-            elif us == 0:
-                hz = DEFAULT_RATES_HZ[mid]
-                self.interval_s[mid] = 1.0 / hz if hz > 0 else math.inf
-            elif us > 0:
-                self.interval_s[mid] = max(us * 1e-6, self.vehicle.period_s)   # at most the loop rate
-            else:
-                self._ack(c, mavlink.MAV_RESULT_DENIED, m)
-                return
-            self.next_due[mid] = t_s
-            self._ack(c, mavlink.MAV_RESULT_ACCEPTED, m)
-        elif c == mavlink.MAV_CMD_PREFLIGHT_STORAGE:
-            if int(m.param1) == 1:                            # write the parameters to a file
-                try:
-                    path = self.store.save()
-                except OSError as exc:
-                    self._ack(c, mavlink.MAV_RESULT_FAILED, m)
-                    self.events.say(mavlink.MAV_SEVERITY_ERROR, f"param save failed: {exc.strerror}", t_s)
-                    return
-                self._ack(c, mavlink.MAV_RESULT_ACCEPTED, m)
-                self.events.say(mavlink.MAV_SEVERITY_INFO, f"params saved: {path.name}", t_s)
-            else:
-                self._ack(c, mavlink.MAV_RESULT_UNSUPPORTED, m)
-        elif c == mavlink.MAV_CMD_REQUEST_MESSAGE and int(m.param1) == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
-            self._ack(c, mavlink.MAV_RESULT_ACCEPTED, m)
-            cap = (mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
-                   | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
-                   | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST)
-            self.link.send(mavlink.MAVLink_autopilot_version_message(cap, 0x00010000, 0, 0, 0, [0] * 8, [0] * 8,
-                                                                     [0] * 8, 0, 0, own))
-        elif c == mavlink.MAV_CMD_REQUEST_MESSAGE and int(m.param1) in self.interval_s:
-            self._ack(c, mavlink.MAV_RESULT_ACCEPTED, m)
-            self.link.send(self._message(int(m.param1), t_s))
-        elif c in self._VEHICLE_COMMANDS:
-            ok, why = self._VEHICLE_COMMANDS[c](self, m)
-            if ok:
-                self._ack(c, mavlink.MAV_RESULT_ACCEPTED, m)
-            else:
-                self._deny(m, why, t_s)
+        then = []
+        if c not in COMMANDS:
+            result, why = mavlink.MAV_RESULT_UNSUPPORTED, ""
         else:
-            self._ack(c, mavlink.MAV_RESULT_UNSUPPORTED, m)
+            p, why = command_int_params(m) if m.get_type() == "COMMAND_INT" else \
+                ([m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7], "")
+            if not why:
+                p, why = read_params(c, p)
+            if why:
+                result = mavlink.MAV_RESULT_DENIED
+            else:
+                try:
+                    result, why, then = self._EXECUTE[c](self, p, t_s)
+                except (ValueError, OverflowError, TypeError) as exc:
+                    result, why = mavlink.MAV_RESULT_FAILED, f"{command_name(c)} failed: {str(exc)[:60]}"
+        self._ack(c, result, m)
+        if why:
+            self.refused_commands += 1
+            self._say(why, t_s)
+        if then:
+            self.link.send(*then)
 
-    # vehicle commands: each returns (accepted, reason); the Modes decide
-    def _arm(self, m):
+    # each returns (MAV_RESULT, the reason of a refusal or '', messages to send after the ACK);
+    # p[i - 1] is param i as read_params gives it
+    def _message_interval(self, p, t_s):
+        mid, us = int(p[0]), p[1]
+        if mid not in self.interval_s:
+            return mavlink.MAV_RESULT_DENIED, f"SET_MESSAGE_INTERVAL refused: message {mid} not streamed", []
+        if us == -1:
+            self.interval_s[mid] = math.inf                   # stop the stream
+        elif us == 0:
+            hz = DEFAULT_RATES_HZ[mid]
+            self.interval_s[mid] = 1.0 / hz if hz > 0 else math.inf
+        elif us > 0:
+            self.interval_s[mid] = max(us * 1e-6, self.vehicle.period_s)   # at most the loop rate
+        else:
+            return mavlink.MAV_RESULT_DENIED, f"SET_MESSAGE_INTERVAL refused: {us:g} us (-1 stop, 0 default)", []
+        self.next_due[mid] = t_s
+        return mavlink.MAV_RESULT_ACCEPTED, "", []
+
+    def _request_message(self, p, t_s):
+        mid = int(p[0])
+        if mid == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            msg = autopilot_version_message(self._settings["stack"]["system_id"])
+        elif mid in self.interval_s:
+            msg = self._telemetry(mid, t_s)
+            if msg is None:                                   # HOME_POSITION before the first fix
+                return mavlink.MAV_RESULT_TEMPORARILY_REJECTED, "", []
+        else:
+            return mavlink.MAV_RESULT_UNSUPPORTED, "", []
+        return mavlink.MAV_RESULT_ACCEPTED, "", [msg]
+
+    def _storage(self, p, t_s):
+        if int(p[0]) != 1:                                    # only: write the parameters to a file
+            return mavlink.MAV_RESULT_UNSUPPORTED, "", []
+        try:
+            path = self.store.save()
+        except OSError as exc:
+            return mavlink.MAV_RESULT_FAILED, f"param save failed: {exc.strerror}", []
+        self.events.say(mavlink.MAV_SEVERITY_INFO, f"params saved: {path.name}", t_s)
+        return mavlink.MAV_RESULT_ACCEPTED, "", []
+
+    @staticmethod
+    def _vehicle(answer) -> tuple:
+        """A Modes answer (accepted, reason) as a command result."""
+        ok, why = answer
+        return (mavlink.MAV_RESULT_ACCEPTED, "", []) if ok else (mavlink.MAV_RESULT_DENIED, why, [])
+
+    def _arm(self, p, t_s):
         v = self.vehicle
-        return self.modes.arm(m.param1 >= 0.5, int(m.param2) == FORCE_DISARM, v.health(), v.measurement,
-                              v.position_ned_m, v.velocity_ned_m_s)
+        return self._vehicle(self.modes.arm(p[0] >= 0.5, int(p[1]) == FORCE_DISARM, v.health(), v.measurement,
+                                            v.position_ned_m, v.velocity_ned_m_s))
 
-    def _set_mode(self, m):
-        if not int(m.param1) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-            return False, "mode refused: only custom modes (base flag 1)"
-        return self.modes.set_mode(int(m.param2), self.vehicle.measurement, self.vehicle.position_ned_m)
+    def _set_mode(self, p, t_s):
+        if not int(p[0]) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            return mavlink.MAV_RESULT_DENIED, "mode refused: only custom modes (base flag 1)", []
+        return self._vehicle(self.modes.set_mode(int(p[1]), self.vehicle.measurement, self.vehicle.position_ned_m))
 
-    def _takeoff(self, m):
-        return self.modes.takeoff(m.param7, self.vehicle.measurement, self.vehicle.position_ned_m)
+    def _takeoff(self, p, t_s):
+        return self._vehicle(self.modes.takeoff(p[6], self.vehicle.measurement, self.vehicle.position_ned_m,
+                                                math.radians(p[3])))
 
-    def _land(self, m):
-        return self.modes.land(self.vehicle.measurement, self.vehicle.position_ned_m)
+    def _land(self, p, t_s):
+        return self._vehicle(self.modes.land(self.vehicle.measurement, self.vehicle.position_ned_m,
+                                             math.radians(p[3])))
 
-    def _inject_failure(self, m):
+    def _inject_failure(self, p, t_s):
         """MAV_CMD_INJECT_FAILURE on a motor: param1 FAILURE_UNIT_SYSTEM_MOTOR, param2 the failure
-        type (OK: mu = 1; OFF: mu = 0; any other with param4: mu = param4), param3 the rotor 1..4
-        (0: all), param4 the remaining effectiveness mu in [0, 1], param5 the flight time (s) at
-        which it starts, 0 or past: now (params 4 and 5: this project's convention)."""
-        if int(m.param1) != mavlink.FAILURE_UNIT_SYSTEM_MOTOR:
-            return False, "fault refused: only motors (param1 101)"
-        rotor, kind, mu = int(m.param3), int(m.param2), m.param4
+        type (OK: mu = 1; OFF: mu = 0, or param4; WRONG: mu = param4), param3 the rotor 1..4 (0:
+        all), param4 the remaining effectiveness mu in [0, 1], param5 the flight time (s) at which
+        it starts, 0, NaN or past: now (params 4 and 5: this project's convention)."""
+        refused = mavlink.MAV_RESULT_DENIED
+        if int(p[0]) != mavlink.FAILURE_UNIT_SYSTEM_MOTOR:
+            return refused, "fault refused: only motors (param1 101)", []
+        kind, rotor, mu = int(p[1]), int(p[2]), p[3]
+        if kind not in _MOTOR_FAILURES:
+            return refused, f"fault refused: failure type {kind} on a motor (OK 0, OFF 1, WRONG 3 with param4)", []
         if not 0 <= rotor <= 4:
-            return False, f"fault refused: rotor {rotor} (0 all, 1..4)"
+            return refused, f"fault refused: rotor {rotor} (0 all, 1..4)", []
         if kind == mavlink.FAILURE_TYPE_OK:
             mu = 1.0
-        elif kind == mavlink.FAILURE_TYPE_OFF and not math.isfinite(mu):
+        elif kind == mavlink.FAILURE_TYPE_OFF and math.isnan(mu):
             mu = 0.0
-        if not (math.isfinite(mu) and 0.0 <= mu <= 1.0):
-            return False, "fault refused: param4 (mu) not in [0, 1]"
-        at_s = m.param5 if math.isfinite(m.param5) and m.param5 > 0.0 else 0.0
-        self.relay_fault(rotor, float(mu), float(at_s))
-        return True, ""
+        if not 0.0 <= mu <= 1.0:
+            return refused, "fault refused: param4 (mu) not in [0, 1]", []
+        self.relay_fault(rotor, float(mu), max(float(p[4]), 0.0))
+        return mavlink.MAV_RESULT_ACCEPTED, "", []
 
-    _VEHICLE_COMMANDS = {
+    _EXECUTE = {
+        mavlink.MAV_CMD_SET_MESSAGE_INTERVAL: _message_interval,
+        mavlink.MAV_CMD_REQUEST_MESSAGE: _request_message,
+        mavlink.MAV_CMD_PREFLIGHT_STORAGE: _storage,
         mavlink.MAV_CMD_COMPONENT_ARM_DISARM: _arm,
         mavlink.MAV_CMD_DO_SET_MODE: _set_mode,
         mavlink.MAV_CMD_NAV_TAKEOFF: _takeoff,
@@ -278,7 +271,7 @@ class GroundStationLink:
                    (False, "mode refused: only custom modes (base flag 1)"))
         if not ok:
             self.refused_commands += 1
-            self.events.say(mavlink.MAV_SEVERITY_WARNING, why, t_s)
+            self._say(why, t_s)
 
     def _offboard(self, m) -> None:
         """SET_POSITION_TARGET_LOCAL_NED and SET_ATTITUDE_TARGET (see module docstring)."""
@@ -288,7 +281,7 @@ class GroundStationLink:
         if m.get_type() == "SET_POSITION_TARGET_LOCAL_NED":
             mask = m.type_mask
             if m.coordinate_frame != mavlink.MAV_FRAME_LOCAL_NED or mask & 0b111:
-                self.setpoints_refused += 1                   # needs a position in LOCAL_NED
+                self.setpoints_refused += 1              # needs a position in LOCAL_NED
                 return
             p = (m.x, m.y, m.z)
             v = (0.0, 0.0, 0.0) if mask & 0b111000 else (m.vx, m.vy, m.vz)
@@ -301,7 +294,7 @@ class GroundStationLink:
             use_thrust = not m.type_mask & 64
             if m.type_mask & 128 or not all(map(math.isfinite, m.q)) or (use_thrust and not math.isfinite(m.thrust)) \
                     or abs(math.sqrt(sum(c * c for c in m.q)) - 1.0) > 0.01:
-                self.setpoints_refused += 1                   # needs a finite unit quaternion
+                self.setpoints_refused += 1              # needs a finite unit quaternion
                 return
             euler = np.empty(3)
             quat_to_euler(np.array(m.q, dtype=float), euler)
@@ -315,7 +308,8 @@ class GroundStationLink:
         return m.target_system in (0, own) and m.target_component in (0, mavlink.MAV_COMP_ID_AUTOPILOT1)
 
     def _parameter(self, m, t_s: float) -> None:
-        """The parameter microservice: list, read by index or name, set with echo."""
+        """The parameter microservice: list, read by index or name, set with echo (an accepted
+        set on every ground station)."""
         if not self._for_us(m):
             return
         t = m.get_type()
@@ -333,12 +327,31 @@ class GroundStationLink:
         i, why = self.parameters.set(name, float(m.param_value), m.param_type, self.modes.armed)
         if why is not None:
             self.param_refused += 1
-            self.events.say(mavlink.MAV_SEVERITY_WARNING, why, t_s)
+            self._say(why, t_s)
         if i is not None:
             echo = self.parameters.value_message(i)
-            self.link.send(echo)
+            for station in [self] if why is not None else [self, *self.fellows]:
+                station.link.send(echo)
             if why is None:                                    # the change is in the flight log
                 self.events.note(f"param {name} = {echo.param_value:g}", t_s, logged=echo)
+
+    def _service(self, m, t_s: float) -> None:
+        """The mission protocol, TIMESYNC and PING."""
+        t = m.get_type()
+        if t == "TIMESYNC":
+            if m.tc1 == 0:                                     # a request (a reply has our time in tc1)
+                self.timesyncs += 1
+                self.link.send(mavlink.MAVLink_timesync_message(int(round(t_s * 1e9)), m.ts1))
+        elif t == "PING":
+            if m.target_system == 0:                           # a request to all
+                self.link.send(mavlink.MAVLink_ping_message(m.time_usec, m.seq, m.get_srcSystem(),
+                                                            m.get_srcComponent()))
+        elif self._for_us(m):
+            answer, why = mission_answer(m)
+            self.link.send(answer)
+            if why:
+                self.missions_refused += 1
+                self._say(why, t_s)
 
     # ------------------------------------------------------------------ the task
     def tick(self, t_s: float) -> None:
@@ -356,29 +369,47 @@ class GroundStationLink:
         """One message from the ground station."""
         mid = m.get_msgId()
         if mid in _SENSOR_IDS:
-            self.sensor_spoofs += 1                            # sensors come from the plant link only
-        elif mid == mavlink.MAVLINK_MSG_ID_COMMAND_LONG:
+            self.sensor_messages_ignored += 1                  # sensors come from the plant link only
+        elif mid in (mavlink.MAVLINK_MSG_ID_COMMAND_LONG, mavlink.MAVLINK_MSG_ID_COMMAND_INT):
             self._command(m, t_s)
-        elif mid in (mavlink.MAVLINK_MSG_ID_PARAM_REQUEST_LIST, mavlink.MAVLINK_MSG_ID_PARAM_REQUEST_READ,
-                     mavlink.MAVLINK_MSG_ID_PARAM_SET):
+        elif mid in _PARAM_IDS:
             self._parameter(m, t_s)
-        elif mid in (mavlink.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED, mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET):
+        elif mid in _OFFBOARD_IDS:
             self._offboard(m)
         elif mid == mavlink.MAVLINK_MSG_ID_SET_MODE:
             self._set_mode_message(m, t_s)
+        elif mid in MISSION_IDS or mid in (mavlink.MAVLINK_MSG_ID_TIMESYNC, mavlink.MAVLINK_MSG_ID_PING):
+            self._service(m, t_s)
+
+    def _telemetry(self, mid: int, t_s: float):
+        msg = telemetry_message(self.vehicle, mid, t_s, self._settings["failsafe"]["mocap_timeout_s"],
+                                self.link.stats.refused())
+        if mid in self._sent_state and msg is not None:
+            self._sent_state[mid] = self._state(mid)
+        return msg
+
+    def _state(self, mid: int):
+        """What EXTENDED_SYS_STATE and HOME_POSITION report, to see a change."""
+        v = self.vehicle
+        return v.landed_state if mid == mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE else v.home_count
 
     def _streams(self, t_s: float) -> None:
-        """Parameters still to list, and the telemetry streams that are due."""
+        """Parameters still to list, and the telemetry streams that are due (the landed state and
+        home also at once when they change)."""
         if self._param_queue:                                  # paced: a few per tick
             batch, self._param_queue = self._param_queue[:8], self._param_queue[8:]
             self.link.send(*(self.parameters.value_message(i) for i in batch))
-        due = [mid for mid, t in self.next_due.items() if t_s + 1e-6 >= t]   # stamps are whole us
+        next_due, interval = self.next_due, self.interval_s
+        for mid, sent in self._sent_state.items():
+            if sent != self._state(mid) and interval[mid] < math.inf:
+                next_due[mid] = t_s
         msgs = []
-        for mid in due:
-            self.next_due[mid] = (self.next_due[mid] + self.interval_s[mid]
-                                  if t_s - self.next_due[mid] < self.interval_s[mid] else t_s + self.interval_s[mid])
-            if np.isfinite(self.interval_s[mid]):
-                msg = self._message(mid, t_s)
+        for mid, t in next_due.items():
+            if t_s + 1e-6 < t:                                 # stamps are whole us
+                continue
+            next_due[mid] = t + interval[mid] if t_s - t < interval[mid] else t_s + interval[mid]
+            if interval[mid] < math.inf:
+                msg = self._telemetry(mid, t_s)
                 if msg is not None:
                     msgs.append(msg)
         if msgs:
@@ -386,3 +417,48 @@ class GroundStationLink:
 
     def close(self) -> None:
         self.link.close()
+
+
+class GroundStations:
+    """The ground-station links of one vehicle (``--gcs`` once or more): each has its own port,
+    streams, answers and counters; all share the vehicle, its modes and its parameters, so a
+    command from any is obeyed and an accepted parameter set is echoed to all.
+
+    Parameters
+    ----------
+    peers : (host, port) of each ground station
+    **kw : as :class:`GroundStationLink` takes them (``bind`` excepted: any free port each)
+    """
+
+    def __init__(self, peers, **kw):
+        self.stations = [GroundStationLink(peer, **kw) for peer in peers]
+        for s in self.stations:
+            s.fellows = [o for o in self.stations if o is not s]
+
+    def tick(self, t_s: float) -> None:
+        for s in self.stations:
+            s.tick(t_s)
+
+    def send_heartbeat(self) -> None:
+        for s in self.stations:
+            s.send_heartbeat()
+
+    def stats(self) -> dict:
+        """Every counter summed over the stations (``link`` per key, ``by_type`` per type), and
+        ``stations``: each station's own."""
+        each = [s.stats() for s in self.stations]
+        total = {k: sum(e[k] for e in each) for k in COUNTERS}
+        link = {}
+        for e in each:
+            for k, v in e["link"].items():
+                if k == "by_type":
+                    by = link.setdefault("by_type", {})
+                    for t, n in v.items():
+                        by[t] = by.get(t, 0) + n
+                else:
+                    link[k] = link.get(k, 0) + v
+        return {**total, "link": link, "stations": each}
+
+    def close(self) -> None:
+        for s in self.stations:
+            s.close()
