@@ -2,10 +2,11 @@
 #
 # Each entry binds a MAVLink name (upper case, at most 16 characters) to a key of the controller
 # file (file: controller) or of the flight-stack settings file (file: stack), an element of an
-# array key (index), with its MAVLink type (REAL32, or INT32 for choices: the index in the
-# schema's list), unit, range [min, max] and a one-line description. A PARAM_SET outside the
-# range, non-finite, of the wrong type, of a read_only entry, or of a locked_in_flight entry while
-# armed is refused. The order here is the parameter index; it is fixed while running.
+# array key (index), with its type (REAL32, or INT32 for choices: a whole number, the index in
+# the schema's list; on the wire every parameter is a MAVLink REAL32, see flightstack/gcs/parameters.py),
+# unit, range [min, max] and a one-line description. A PARAM_SET outside the range, non-finite, not
+# a whole number for an INT32 entry, not REAL32, of a read_only entry, or of a locked_in_flight
+# entry while armed is refused. The order here is the parameter index; it is fixed while running.
 # The airframe, sensors and scenario files describe the simulated world, not the vehicle's
 # autopilot, and have no MAVLink parameters.
 parameters:

@@ -224,7 +224,7 @@ def _gain(coef, f_hz, fs_hz=RATE_HZ) -> float:
     return abs((b0 + b1 * z + b2 * z * z) / (1.0 + a1 * z + a2 * z * z))
 
 
-LOCKED = [("WASHOUT_HZ", 20.0, REAL32), ("RATE_CMD_DIFF", 0.0, INT32), ("CTRL_TYPE", 0.0, INT32)]
+LOCKED = [("WASHOUT_HZ", 20.0, REAL32), ("RATE_CMD_DIFF", 0.0, REAL32), ("CTRL_TYPE", 0.0, REAL32)]
 
 
 @pytest.mark.parametrize("name, value, ptype", LOCKED)

@@ -6,9 +6,15 @@ Which values, their names, types, units, ranges and descriptions are declared in
 parameter is a value of the :class:`~flightstack.parameter_store.ParameterStore`, so a PARAM_SET
 changes what the next control tick uses and nothing else holds a copy.
 
-Refused, with the value in force echoed and a STATUSTEXT saying why: an unknown name, a wrong
-type, NaN, infinity, an out-of-range value, a read-only parameter, a locked one while armed
-(``locked_in_flight``: the controller type, the wash-out cut-off, the rate-command derivative).
+On the wire every parameter is MAV_PARAM_TYPE_REAL32, the choices (``INT32`` in the registry)
+as whole-number floats: for a vehicle of MAV_AUTOPILOT_GENERIC, MAVSDK and QGroundControl read an
+INT32 PARAM_VALUE bytewise (PX4's encoding) and MAVProxy C-cast (ArduPilot's), so no INT32
+encoding reads right in both; a float does in every client.
+
+Refused, with the value in force echoed and a STATUSTEXT saying why: an unknown name, a type
+other than REAL32, NaN, infinity, an out-of-range value, a choice that is not a whole number, a
+read-only parameter, a locked one while armed (``locked_in_flight``: the controller type, the
+wash-out cut-off, the rate-command derivative).
 """
 from __future__ import annotations
 
@@ -22,10 +28,11 @@ from flightstack.parameter_store import ParameterStore
 from flightstack.params import CONTROLLER_SCHEMA, STACK_SCHEMA, ParamError, params_dir
 from flightstack.mavlink.udp import mavlink
 
-__all__ = ["REGISTRY_FILE", "Parameter", "load_registry", "ParameterTable"]
+__all__ = ["REGISTRY_FILE", "WIRE_TYPE", "Parameter", "load_registry", "ParameterTable"]
 
 REGISTRY_FILE = "mavlink_parameters.yaml"
 _TYPES = {"REAL32": mavlink.MAV_PARAM_TYPE_REAL32, "INT32": mavlink.MAV_PARAM_TYPE_INT32}
+WIRE_TYPE = mavlink.MAV_PARAM_TYPE_REAL32      # every PARAM_VALUE and PARAM_SET (module docstring)
 _SCHEMAS = {"controller": CONTROLLER_SCHEMA, "stack": STACK_SCHEMA}
 _ENTRY_KEYS = {"name", "file", "key", "index", "type", "unit", "min", "max", "description",
                "locked_in_flight", "read_only"}
@@ -109,7 +116,7 @@ class ParameterTable:
 
     def value_message(self, index: int):
         r = self.rows[index]
-        return mavlink.MAVLink_param_value_message(r.name.encode(), self.get(index), _TYPES[r.type], len(self.rows), index)
+        return mavlink.MAVLink_param_value_message(r.name.encode(), self.get(index), WIRE_TYPE, len(self.rows), index)
 
     def set(self, name: str, value: float, param_type: int, armed: bool):
         """Apply a PARAM_SET; returns (index or None, refusal reason or None)."""
@@ -117,8 +124,8 @@ class ParameterTable:
         if i is None:
             return None, f"param {name}: unknown name"
         r = self.rows[i]
-        if param_type != _TYPES[r.type]:
-            return i, f"param {name}: wrong type {param_type}, expected {_TYPES[r.type]}"
+        if param_type != WIRE_TYPE:
+            return i, f"param {name}: wrong type {param_type}, expected {WIRE_TYPE} (REAL32)"
         if not math.isfinite(value):
             return i, f"param {name}: not a finite number"
         if r.read_only:
@@ -128,6 +135,6 @@ class ParameterTable:
         if value < r.lo or value > r.hi:
             return i, f"param {name}: {value:g} outside [{r.lo:g}, {r.hi:g}]"
         if r.type == "INT32" and value != int(value):
-            return i, f"param {name}: {value:g} is not an integer"
+            return i, f"param {name}: {value:g} is not a whole number"
         self.store.set(r.file, r.key, r.index, value)
         return i, None
