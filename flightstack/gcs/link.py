@@ -69,6 +69,7 @@ _PARAM_IDS = {mavlink.MAVLINK_MSG_ID_PARAM_REQUEST_LIST, mavlink.MAVLINK_MSG_ID_
               mavlink.MAVLINK_MSG_ID_PARAM_SET}
 _OFFBOARD_IDS = {mavlink.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED, mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET}
 _MOTOR_FAILURES = {mavlink.FAILURE_TYPE_OK: "OK", mavlink.FAILURE_TYPE_OFF: "OFF", mavlink.FAILURE_TYPE_WRONG: "WRONG"}
+_MOTOR_FAILURE_LIST = ", ".join(f"{name} {kind}" for kind, name in _MOTOR_FAILURES.items()) + " with param4"
 _ON_CHANGE = (mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, mavlink.MAVLINK_MSG_ID_HOME_POSITION)
 
 
@@ -239,7 +240,7 @@ class GroundStationLink:
             return refused, "fault refused: only motors (param1 101)", []
         kind, rotor, mu = int(p[1]), int(p[2]), p[3]
         if kind not in _MOTOR_FAILURES:
-            return refused, f"fault refused: failure type {kind} on a motor (OK 0, OFF 1, WRONG 3 with param4)", []
+            return refused, f"fault refused: failure type {kind} on a motor ({_MOTOR_FAILURE_LIST})", []
         if not 0 <= rotor <= 4:
             return refused, f"fault refused: rotor {rotor} (0 all, 1..4)", []
         if kind == mavlink.FAILURE_TYPE_OK:
