@@ -81,7 +81,7 @@ def test_parameters_list_read_set_and_refuse(tmp_path):
             st["phase"] = 2
             for name, value, ptype in (("KS_R", 0.2, real), ("KS_P", float("nan"), real), ("KS_Q", math.inf, real),
                                        ("KSIG_P", 1e9, real), ("NO_SUCH_GAIN", 1.0, real), ("KS_T", 1.0, i32),
-                                       ("CTRL_TYPE", 0.0, i32), ("EST_HISTORY_S", 1.0, real),
+                                       ("CTRL_TYPE", 0.0, real), ("EST_HISTORY_S", 1.0, real),
                                        ("POS_KP_XY", 1.5, real), ("MIN_TILT_COS", 0.6, real)):
                 send(mavlink.MAVLink_param_set_message(1, 1, name.encode(), value, ptype))
             send(mavlink.MAVLink_param_request_read_message(1, 1, b"", 5))          # by index
@@ -95,7 +95,7 @@ def test_parameters_list_read_set_and_refuse(tmp_path):
     assert gcs.param_count == len(st["values"]) == len(registry)     # every declared parameter, in order
     assert [st["values"][r.name][2] for r in registry] == list(range(len(registry)))
     assert all(len(n) <= 16 and n.isupper() for n in st["values"])
-    assert st["values"]["KS_P"][0] == 20.0 and st["values"]["CTRL_TYPE"][1] == i32
+    assert st["values"]["KS_P"][0] == 20.0 and st["values"]["CTRL_TYPE"][:2] == (1.0, real)   # a choice: a whole float
     echoes = {name: value for name, value, _ in st["echo"]}
     assert echoes["KS_R"] == pytest.approx(0.2)              # accepted, echoed
     assert echoes["KS_P"] == 20.0 and echoes["KS_Q"] == 20.0  # NaN, inf refused: old value echoed

@@ -162,7 +162,8 @@ def test_refused_commands_change_nothing(tmp_path):
     texts = " | ".join(gcs.texts)
     for why in ("arming refused: no position fix", "takeoff refused: disarmed", "mode OFFBOARD refused: disarmed",
                 "mode 99: unknown", "mode FAILSAFE is not selectable", "only custom modes", "rotor 7",
-                "param4 (mu) not in [0, 1]", "only motors", "no setpoints streaming", "param not finite"):
+                "param4 (mu) not in [0, 1]", "only motors", "no setpoints streaming",
+                "DO_SET_MODE refused: param1 (base mode) NaN"):
         assert why in texts, why
     g = res["flightstack"]["gcs"]
     assert g["setpoints_refused"] == 2 and g["setpoints"] == 1 and g["refused_commands"] == 11

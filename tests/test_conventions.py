@@ -1,0 +1,254 @@
+"""The conventions ground stations rely on, in process (``tests/inprocess.py``, no flight):
+
+- command parameters as the MAVLink definitions give them: NaN in a parameter a command does not
+  use is accepted (and means "default" or "no change" where the command defines it), a used one
+  NaN or infinite is refused naming it; every command of the vehicle, by COMMAND_LONG and
+  COMMAND_INT; exactly one COMMAND_ACK per command;
+- health: SYS_STATUS's sensor bits and the pre-arm check, HOME_POSITION, EXTENDED_SYS_STATE,
+  AUTOPILOT_VERSION's capabilities;
+- the connect sequence: the mission protocol of a vehicle without missions, TIMESYNC, PING;
+- two ground stations: answers to the sender, parameter echoes and texts to both;
+- ``--gcs`` given more than once.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from inprocess import InProcessVehicle, acks, of_type
+
+from flightstack.mavlink.udp import mavlink as C
+from flightstack.mavlink.messages import ned_to_latlon
+from flightstack.process import gcs_peers
+
+NAN, INF = math.nan, math.inf
+ARM, MODE, TAKEOFF, LAND = (C.MAV_CMD_COMPONENT_ARM_DISARM, C.MAV_CMD_DO_SET_MODE, C.MAV_CMD_NAV_TAKEOFF,
+                            C.MAV_CMD_NAV_LAND)
+INTERVAL, REQUEST, STORAGE, INJECT = (C.MAV_CMD_SET_MESSAGE_INTERVAL, C.MAV_CMD_REQUEST_MESSAGE,
+                                      C.MAV_CMD_PREFLIGHT_STORAGE, C.MAV_CMD_INJECT_FAILURE)
+ACCEPTED, DENIED = C.MAV_RESULT_ACCEPTED, C.MAV_RESULT_DENIED
+READY = {"fix": True, "mocap": True, "esc": True}
+TAKEOFF_DEFAULT_M = 1.0          # params/flightstack/gcs.yaml: position_control.takeoff_height_m
+POSITION, LAND_MODE = 4, 6
+
+
+def _ready(v: InProcessVehicle, armed: bool = False) -> InProcessVehicle:
+    """The vehicle with every pre-arm check passing (a fix, fresh mocap and ESC telemetry), on
+    the ground at the origin; armed if asked."""
+    v.fs.loop.health = lambda: dict(READY)
+    v.fs.loop.last_mocap_t = 0.0
+    if armed:
+        assert acks(v.command(ARM, 1)) == [(ARM, ACCEPTED)]
+    return v
+
+
+@pytest.fixture
+def vehicle(tmp_path):
+    v = _ready(InProcessVehicle(tmp_path / "stack"))
+    yield v
+    v.close()
+
+
+def said(replies) -> list:
+    """The STATUSTEXTs in ``replies``, a text sent in chunks (same nonzero ``id``) joined."""
+    out, ids = [], []
+    for m in of_type(replies, "STATUSTEXT"):
+        if m.id and ids and ids[-1] == m.id:
+            out[-1] += m.text
+        else:
+            out.append(m.text)
+            ids.append(m.id)
+    return out
+
+
+def _p(*given) -> list:
+    """Command parameters 1..7: ``given``, then NaN (what MAVSDK sends in the unused ones)."""
+    return list(given) + [NAN] * (7 - len(given))
+
+
+def _state(v) -> tuple:
+    """What a command can change: arming, mode, climb target, heading held, the stream intervals,
+    faults for the plant, saved parameter files."""
+    m, g = v.fs.modes, v.gcs
+    return (m.armed, m.mode, m.climb_to, m.hold_psi, dict(g.interval_s), list(v.fs.plant.faults_pending),
+            sorted(p.name for p in v.fs.store.save_dir.glob("*_saved.yaml")))
+
+
+# (armed first, command, params, what an accepted command did: a check on the vehicle and its replies)
+ACCEPTED_WITH_NAN = [
+    pytest.param(False, ARM, _p(1), lambda v, r: v.fs.modes.armed, id="ARM_DISARM arm"),
+    pytest.param(True, ARM, _p(0), lambda v, r: not v.fs.modes.armed, id="ARM_DISARM disarm, param2 NaN: no force"),
+    pytest.param(True, MODE, _p(C.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, LAND_MODE),
+                 lambda v, r: v.fs.modes.mode == LAND_MODE, id="DO_SET_MODE"),
+    pytest.param(True, TAKEOFF, _p(), lambda v, r: v.fs.modes.climb_to == TAKEOFF_DEFAULT_M,
+                 id="NAV_TAKEOFF all NaN: the default height, the heading held"),
+    pytest.param(True, TAKEOFF, _p(NAN, NAN, NAN, 90.0, 0.0, 0.0, 1.5),
+                 lambda v, r: v.fs.modes.climb_to == 1.5 and v.fs.modes.hold_psi == pytest.approx(math.pi / 2),
+                 id="NAV_TAKEOFF height and yaw, latitude and longitude 0"),
+    pytest.param(True, LAND, _p(), lambda v, r: v.fs.modes.mode == LAND_MODE, id="NAV_LAND all NaN"),
+    pytest.param(False, INTERVAL, _p(C.MAVLINK_MSG_ID_ATTITUDE, 100000),
+                 lambda v, r: v.gcs.interval_s[C.MAVLINK_MSG_ID_ATTITUDE] == pytest.approx(0.1), id="SET_MESSAGE_INTERVAL"),
+    pytest.param(False, REQUEST, _p(C.MAVLINK_MSG_ID_AUTOPILOT_VERSION),
+                 lambda v, r: len(of_type(r, "AUTOPILOT_VERSION")) == 1, id="REQUEST_MESSAGE"),
+    pytest.param(False, STORAGE, _p(1), lambda v, r: (v.fs.store.save_dir / "controller_saved.yaml").exists(),
+                 id="PREFLIGHT_STORAGE"),
+    pytest.param(False, INJECT, _p(C.FAILURE_UNIT_SYSTEM_MOTOR, C.FAILURE_TYPE_OFF, 3),
+                 lambda v, r: v.fs.plant.faults_pending != [], id="INJECT_FAILURE OFF, param4 and param5 NaN"),
+]
+
+
+@pytest.mark.parametrize("armed, command, params, did", ACCEPTED_WITH_NAN)
+@pytest.mark.parametrize("kind", ["COMMAND_LONG", "COMMAND_INT"])
+def test_nan_in_an_unused_or_defined_parameter_is_accepted(vehicle, armed, command, params, did, kind):
+    """Every supported command with NaN wherever it does not use a parameter or defines what NaN
+    means: one COMMAND_ACK ACCEPTED, no refusal text, and the command did what it says."""
+    _ready(vehicle, armed)
+    replies = _send(vehicle, kind, command, params)
+    assert acks(replies) == [(command, ACCEPTED)]
+    assert not [t for t in said(replies) if "refused" in t]
+    assert did(vehicle, replies)
+
+
+# (armed first, command, params, the refusal's text)
+REFUSED = [
+    pytest.param(False, ARM, _p(NAN), "COMPONENT_ARM_DISARM refused: param1 (arm) NaN", id="ARM_DISARM param1 NaN"),
+    pytest.param(False, ARM, _p(INF), "COMPONENT_ARM_DISARM refused: param1 (arm) infinite", id="ARM_DISARM param1 inf"),
+    pytest.param(True, ARM, _p(0, INF), "COMPONENT_ARM_DISARM refused: param2 (force) infinite", id="ARM_DISARM param2 inf"),
+    pytest.param(True, MODE, _p(NAN, LAND_MODE), "DO_SET_MODE refused: param1 (base mode) NaN", id="DO_SET_MODE param1 NaN"),
+    pytest.param(True, MODE, _p(1, NAN), "DO_SET_MODE refused: param2 (custom mode) NaN", id="DO_SET_MODE param2 NaN"),
+    pytest.param(True, TAKEOFF, _p(NAN, NAN, NAN, NAN, NAN, NAN, INF), "NAV_TAKEOFF refused: param7 (height m) infinite",
+                 id="NAV_TAKEOFF param7 inf"),
+    pytest.param(True, TAKEOFF, _p(NAN, NAN, NAN, INF), "NAV_TAKEOFF refused: param4 (yaw deg) infinite",
+                 id="NAV_TAKEOFF param4 inf"),
+    pytest.param(True, TAKEOFF, _p(NAN, NAN, NAN, NAN, 52.0, 4.4, 1.0),
+                 "NAV_TAKEOFF refused: param5 (latitude) 52: no global position, NaN or 0 only", id="NAV_TAKEOFF a latitude"),
+    pytest.param(True, LAND, _p(NAN, NAN, NAN, INF), "NAV_LAND refused: param4 (yaw deg) infinite", id="NAV_LAND param4 inf"),
+    pytest.param(True, LAND, _p(NAN, NAN, NAN, NAN, INF), "NAV_LAND refused: param5 (latitude) infinite",
+                 id="NAV_LAND param5 inf"),
+    pytest.param(False, INTERVAL, _p(C.MAVLINK_MSG_ID_ATTITUDE, NAN),
+                 "SET_MESSAGE_INTERVAL refused: param2 (interval us) NaN", id="SET_MESSAGE_INTERVAL param2 NaN"),
+    pytest.param(False, INTERVAL, _p(NAN, 1000), "SET_MESSAGE_INTERVAL refused: param1 (message id) NaN",
+                 id="SET_MESSAGE_INTERVAL param1 NaN"),
+    pytest.param(False, REQUEST, _p(NAN), "REQUEST_MESSAGE refused: param1 (message id) NaN", id="REQUEST_MESSAGE param1 NaN"),
+    pytest.param(False, STORAGE, _p(NAN), "PREFLIGHT_STORAGE refused: param1 (parameter storage) NaN",
+                 id="PREFLIGHT_STORAGE param1 NaN"),
+    pytest.param(False, INJECT, _p(NAN, C.FAILURE_TYPE_OFF, 3), "INJECT_FAILURE refused: param1 (failure unit) NaN",
+                 id="INJECT_FAILURE param1 NaN"),
+    pytest.param(False, INJECT, _p(C.FAILURE_UNIT_SYSTEM_MOTOR, NAN, 3), "INJECT_FAILURE refused: param2 (failure type) NaN",
+                 id="INJECT_FAILURE param2 NaN"),
+    pytest.param(False, INJECT, _p(C.FAILURE_UNIT_SYSTEM_MOTOR, C.FAILURE_TYPE_OFF, NAN),
+                 "INJECT_FAILURE refused: param3 (instance) NaN", id="INJECT_FAILURE param3 NaN"),
+    pytest.param(False, INJECT, _p(C.FAILURE_UNIT_SYSTEM_MOTOR, C.FAILURE_TYPE_WRONG, 3, INF),
+                 "INJECT_FAILURE refused: param4 (effectiveness) infinite", id="INJECT_FAILURE param4 inf"),
+    pytest.param(False, INJECT, _p(C.FAILURE_UNIT_SYSTEM_MOTOR, C.FAILURE_TYPE_WRONG, 3, 0.5, INF),
+                 "INJECT_FAILURE refused: param5 (start s) infinite", id="INJECT_FAILURE param5 inf"),
+]
+
+
+@pytest.mark.parametrize("armed, command, params, why", REFUSED)
+def test_a_used_parameter_nan_or_infinite_is_refused_naming_it(vehicle, armed, command, params, why):
+    """One COMMAND_ACK DENIED, the STATUSTEXT naming the command and the parameter, counted, and
+    nothing changed."""
+    _ready(vehicle, armed)
+    before, refused = _state(vehicle), vehicle.gcs.refused_commands
+    replies = vehicle.command(command, *params)
+    assert acks(replies) == [(command, DENIED)]
+    assert said(replies) == [why]
+    assert _state(vehicle) == before and vehicle.gcs.refused_commands == refused + 1
+
+
+def _send(v, kind, command, params, frame=C.MAV_FRAME_GLOBAL_RELATIVE_ALT, x=None, y=None) -> list:
+    """``command`` as COMMAND_LONG, or as COMMAND_INT (params 5, 6 as x, y: 0 for NaN, degE7 of a
+    position command's latitude and longitude), to station 0; returns what it answered."""
+    if kind == "COMMAND_LONG":
+        v.send(C.MAVLink_command_long_message(1, 1, command, 0, *params))
+    else:
+        ints = [0 if math.isnan(c) else int(c * 1e7 if command in (TAKEOFF, LAND) else c) for c in params[4:6]]
+        v.send(C.MAVLink_command_int_message(1, 1, frame, command, 0, 0, *params[:4],
+                                             ints[0] if x is None else x, ints[1] if y is None else y, params[6]))
+    return v.from_gcs_link()
+
+
+@pytest.mark.parametrize("frame, x, accepted, why", [
+    pytest.param(C.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, 0, True, "", id="global relative, x y 0"),
+    pytest.param(C.MAV_FRAME_GLOBAL, 2 ** 31 - 1, True, "", id="global, x INT32_MAX: not set"),
+    pytest.param(C.MAV_FRAME_LOCAL_NED, 0, False, "NAV_TAKEOFF refused: frame 1 (global frames 0, 3, 5, 6 only)",
+                 id="local frame"),
+    pytest.param(C.MAV_FRAME_GLOBAL_RELATIVE_ALT, 520000000, False,
+                 "NAV_TAKEOFF refused: param5 (latitude) 52: no global position, NaN or 0 only", id="a latitude"),
+])
+def test_a_takeoff_by_command_int_takes_the_global_frames_without_a_position(tmp_path, frame, x, accepted, why):
+    """NAV_TAKEOFF as COMMAND_INT: z is the height (home on the floor); x, y 0 or INT32_MAX are
+    "not set"; another frame or a real latitude is refused, naming it."""
+    v = _ready(InProcessVehicle(tmp_path / "stack"), armed=True)
+    try:
+        replies = _send(v, "COMMAND_INT", TAKEOFF, _p(NAN, NAN, NAN, NAN, NAN, NAN, 1.5), frame=frame, x=x, y=0)
+        assert acks(replies) == [(TAKEOFF, ACCEPTED if accepted else DENIED)]
+        assert said(replies) == ([] if accepted else [why])
+        assert v.fs.modes.climb_to == (1.5 if accepted else None)
+    finally:
+        v.close()
+
+
+def test_an_unsupported_command_gets_one_ack_and_one_for_another_component_none(vehicle):
+    """An unknown command: one COMMAND_ACK UNSUPPORTED, no text; a command to another component
+    of the vehicle: no answer at all (the MAVLink rule), nothing done."""
+    replies = vehicle.command(C.MAV_CMD_DO_PARACHUTE, 1)
+    assert acks(replies) == [(C.MAV_CMD_DO_PARACHUTE, C.MAV_RESULT_UNSUPPORTED)] and said(replies) == []
+    vehicle.send(C.MAVLink_command_long_message(1, C.MAV_COMP_ID_CAMERA, ARM, 0, *_p(1)))
+    assert vehicle.from_gcs_link() == [] and not vehicle.fs.modes.armed
+
+
+# ---------------------------------------------------------------------------- health
+def _request(v, mid) -> list:
+    """REQUEST_MESSAGE of ``mid``: what the vehicle answered."""
+    return v.command(REQUEST, mid)
+
+
+S = C.MAV_SYS_STATUS_SENSOR_3D_GYRO | C.MAV_SYS_STATUS_SENSOR_3D_ACCEL | C.MAV_SYS_STATUS_SENSOR_VISION_POSITION \
+    | C.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | C.MAV_SYS_STATUS_PREARM_CHECK
+
+
+@pytest.mark.parametrize("health, mocap_t, unhealthy", [
+    pytest.param(READY, 0.0, 0, id="ready"),
+    pytest.param({"fix": False, "mocap": True, "esc": True}, 0.0, C.MAV_SYS_STATUS_PREARM_CHECK, id="no fix"),
+    pytest.param({"fix": True, "mocap": False, "esc": True}, None,
+                 C.MAV_SYS_STATUS_PREARM_CHECK | C.MAV_SYS_STATUS_SENSOR_VISION_POSITION, id="no mocap"),
+])
+def test_sys_status_reports_the_sensors_and_the_pre_arm_check(vehicle, health, mocap_t, unhealthy):
+    """SYS_STATUS: gyro, accelerometer, mocap (VISION_POSITION), ESC (MOTOR_OUTPUTS) and the pre-arm
+    check present and enabled; healthy unless failing (the pre-arm check: while arming would be
+    refused); no magnetometer, no GPS."""
+    vehicle.fs.loop.health = lambda: dict(health)
+    vehicle.fs.loop.last_mocap_t = mocap_t
+    s = of_type(_request(vehicle, C.MAVLINK_MSG_ID_SYS_STATUS), "SYS_STATUS")[-1]     # the answer: after the streams
+    assert s.onboard_control_sensors_present == s.onboard_control_sensors_enabled == S
+    assert s.onboard_control_sensors_health == S & ~unhealthy
+    assert not s.onboard_control_sensors_present & (C.MAV_SYS_STATUS_SENSOR_3D_MAG | C.MAV_SYS_STATUS_SENSOR_GPS)
+
+
+def test_home_is_the_first_fix_then_every_arming(tmp_path):
+    """HOME_POSITION: refused (TEMPORARILY_REJECTED) before the first position fix; then the
+    position of the first fix, local and as latitude, longitude, altitude; moved by an arming;
+    sent at once when it changes."""
+    v = InProcessVehicle(tmp_path / "stack")
+    try:
+        assert acks(_request(v, C.MAVLINK_MSG_ID_HOME_POSITION)) == [(REQUEST, C.MAV_RESULT_TEMPORARILY_REJECTED)]
+        modes, meas, zero = v.fs.modes, v.fs.loop.meas, np.zeros(3)
+        modes.step(0.0, meas, np.array([0.3, -0.2, 0.0]), zero, math.inf, 9.81)     # no fix yet: no home
+        assert acks(_request(v, C.MAVLINK_MSG_ID_HOME_POSITION)) == [(REQUEST, C.MAV_RESULT_TEMPORARILY_REJECTED)]
+        modes.step(0.002, meas, np.array([0.3, -0.2, 0.0]), zero, 0.0, 9.81)          # the first fix
+        r = _request(v, C.MAVLINK_MSG_ID_HOME_POSITION)
+        h = of_type(r, "HOME_POSITION")[-1]
+        assert acks(r) == [(REQUEST, ACCEPTED)]
+        assert (h.x, h.y, h.z) == pytest.approx((0.3, -0.2, 0.0)) and h.altitude == 0
+        assert (h.latitude, h.longitude) == ned_to_latlon(0.3, -0.2)
+        _ready(v)
+        v.fs.loop.ins.p[:] = (1.0, 2.0, 0.0)
+        replies = v.command(ARM, 1)
+        assert acks(replies) == [(ARM, ACCEPTED)]
+        h = of_type(replies, "HOME_POSITION")                        # home changed: sent at once
+        assert [(m.x, m.y, m.z) for m in h] == [pytest.approx((1.0, 2.0, 0.0))]
+    finally:
+        v.close()
