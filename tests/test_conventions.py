@@ -252,3 +252,126 @@ def test_home_is_the_first_fix_then_every_arming(tmp_path):
         assert [(m.x, m.y, m.z) for m in h] == [pytest.approx((1.0, 2.0, 0.0))]
     finally:
         v.close()
+
+
+def test_the_landed_state_follows_take_off_and_landing(tmp_path):
+    """EXTENDED_SYS_STATE: ON_GROUND disarmed and armed on the ground, TAKEOFF while the take-off
+    climbs, IN_AIR once there, LANDING in LAND; sent at once when it changes."""
+    v = _ready(InProcessVehicle(tmp_path / "stack"))
+    try:
+        def state(replies=None):
+            s = of_type(replies if replies is not None else _request(v, C.MAVLINK_MSG_ID_EXTENDED_SYS_STATE),
+                        "EXTENDED_SYS_STATE")
+            return s[-1].landed_state
+        assert state() == C.MAV_LANDED_STATE_ON_GROUND
+        assert acks(v.command(ARM, 1)) == [(ARM, ACCEPTED)] and state() == C.MAV_LANDED_STATE_ON_GROUND
+        assert state(v.command(TAKEOFF, *_p())) == C.MAV_LANDED_STATE_TAKEOFF      # at once: a change
+        modes, meas = v.fs.modes, v.fs.loop.meas
+        meas[6] = TAKEOFF_DEFAULT_M                                                 # MEAS_HEIGHT: at the target
+        modes.step(5.0, meas, np.array([0.0, 0.0, -TAKEOFF_DEFAULT_M]), np.zeros(3), 0.0, 9.81)
+        assert modes.climb_to is None and state() == C.MAV_LANDED_STATE_IN_AIR
+        assert state(v.command(LAND, *_p())) == C.MAV_LANDED_STATE_LANDING
+    finally:
+        v.close()
+
+
+def test_autopilot_version_says_what_the_vehicle_supports(vehicle):
+    """AUTOPILOT_VERSION (REQUEST_MESSAGE 148): MAVLink 2, COMMAND_INT, parameters as floats,
+    SET_ATTITUDE_TARGET and SET_POSITION_TARGET_LOCAL_NED; no missions, no MAVLink FTP, no
+    parameter bytewise encoding; ``uid`` the system id."""
+    r = _request(vehicle, C.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+    assert acks(r) == [(REQUEST, ACCEPTED)]
+    (av,) = of_type(r, "AUTOPILOT_VERSION")
+    has = {e.name.removeprefix("MAV_PROTOCOL_CAPABILITY_") for bit, e in C.enums["MAV_PROTOCOL_CAPABILITY"].items()
+           if bit & av.capabilities and e.name != "MAV_PROTOCOL_CAPABILITY_ENUM_END"}
+    assert has == {"MAVLINK2", "COMMAND_INT", "PARAM_FLOAT", "PARAM_ENCODE_C_CAST", "SET_ATTITUDE_TARGET",
+                   "SET_POSITION_TARGET_LOCAL_NED"}
+    assert av.uid == 1
+
+
+# ---------------------------------------------------------------------------- the connect sequence
+@pytest.mark.parametrize("msg, answer, result, why", [
+    pytest.param(C.MAVLink_mission_request_list_message(1, 1, C.MAV_MISSION_TYPE_MISSION), "MISSION_COUNT", 0, "",
+                 id="request list: count 0"),
+    pytest.param(C.MAVLink_mission_request_list_message(1, 1, C.MAV_MISSION_TYPE_FENCE), "MISSION_COUNT", 0, "",
+                 id="fence list: count 0"),
+    pytest.param(C.MAVLink_mission_count_message(1, 1, 3, C.MAV_MISSION_TYPE_MISSION), "MISSION_ACK",
+                 C.MAV_MISSION_UNSUPPORTED, "mission refused: this vehicle stores no missions", id="upload refused"),
+    pytest.param(C.MAVLink_mission_item_int_message(1, 1, 0, 0, 16, 0, 1, 0, 0, 0, 0, 0, 0, 0),
+                 "MISSION_ACK", C.MAV_MISSION_UNSUPPORTED, "mission refused: this vehicle stores no missions",
+                 id="an item sent unasked"),
+    pytest.param(C.MAVLink_mission_count_message(1, 1, 0, C.MAV_MISSION_TYPE_MISSION), "MISSION_ACK",
+                 C.MAV_MISSION_ACCEPTED, "", id="empty upload accepted"),
+    pytest.param(C.MAVLink_mission_clear_all_message(1, 1, C.MAV_MISSION_TYPE_ALL), "MISSION_ACK",
+                 C.MAV_MISSION_ACCEPTED, "", id="clear all accepted"),
+    pytest.param(C.MAVLink_mission_request_int_message(1, 1, 0, C.MAV_MISSION_TYPE_MISSION), "MISSION_ACK",
+                 C.MAV_MISSION_INVALID_SEQUENCE, "mission item 0 refused: the vehicle has none", id="item 0: none"),
+])
+def test_the_mission_protocol_of_a_vehicle_without_missions(vehicle, msg, answer, result, why):
+    """One answer each, to the sender, of the mission type asked: MISSION_COUNT 0 for a list, a
+    MISSION_ACK naming the result otherwise; a refusal says why (STATUSTEXT) and is counted."""
+    vehicle.send(msg)
+    replies = vehicle.from_gcs_link()
+    got = [m for m in replies if m.get_type().startswith("MISSION")]
+    assert [m.get_type() for m in got] == [answer]
+    a = got[0]
+    assert (a.target_system, a.target_component, a.mission_type) == (255, 190, msg.mission_type)
+    assert (a.count if answer == "MISSION_COUNT" else a.type) == result
+    assert said(replies) == ([why] if why else []) and vehicle.gcs.missions_refused == (1 if why else 0)
+
+
+def test_timesync_and_ping_are_answered(vehicle):
+    """TIMESYNC with tc1 = 0 (a request): answered with tc1 the flight time (ns) and ts1 mirrored;
+    one with tc1 set (an answer) is not answered; PING to all: answered to its sender."""
+    vehicle.t_s = 2.5
+    vehicle.send(C.MAVLink_timesync_message(0, 123456789))
+    (ts,) = of_type(vehicle.from_gcs_link(), "TIMESYNC")
+    assert (ts.tc1, ts.ts1) == (2_500_000_000, 123456789)
+    vehicle.send(C.MAVLink_timesync_message(5, 123456789))
+    assert of_type(vehicle.from_gcs_link(), "TIMESYNC") == [] and vehicle.gcs.timesyncs == 1
+    vehicle.send(C.MAVLink_ping_message(777, 9, 0, 0))
+    (p,) = of_type(vehicle.from_gcs_link(), "PING")
+    assert (p.time_usec, p.seq, p.target_system, p.target_component) == (777, 9, 255, 190)
+
+
+# ---------------------------------------------------------------------------- two ground stations
+def test_two_ground_stations_share_the_vehicle(tmp_path):
+    """Two links: a command's ACK goes to its sender only, the vehicle obeys either; an accepted
+    parameter set is echoed to both, a refused one to its sender; STATUSTEXT reaches both."""
+    v = _ready(InProcessVehicle(tmp_path / "stack", ground_stations=2))
+    try:
+        replies = v.command(ARM, 1, station=1)
+        other = v.from_gcs_link(0)
+        assert acks(replies) == [(ARM, ACCEPTED)] and acks(other) == [] and v.fs.modes.armed
+        replies = v.command(ARM, NAN, station=1)                   # refused: the reason on both links
+        other = v.from_gcs_link(0)
+        assert acks(replies) == [(ARM, DENIED)] and acks(other) == []
+        assert said(replies) == said(other) == ["COMPONENT_ARM_DISARM refused: param1 (arm) NaN"]
+        v.send(C.MAVLink_param_set_message(1, 1, b"KS_R", 0.25, C.MAV_PARAM_TYPE_REAL32), station=0)
+        for station in (0, 1):
+            echo = of_type(v.from_gcs_link(station), "PARAM_VALUE")
+            assert [(e.param_id, e.param_value) for e in echo] == [("KS_R", 0.25)], station
+        v.send(C.MAVLink_param_set_message(1, 1, b"KS_R", 1e9, C.MAV_PARAM_TYPE_REAL32), station=0)
+        assert [(e.param_id, e.param_value) for e in of_type(v.from_gcs_link(0), "PARAM_VALUE")] == [("KS_R", 0.25)]
+        assert of_type(v.from_gcs_link(1), "PARAM_VALUE") == []
+        assert v.stations[1].commands == 2 and v.stations[0].commands == 0
+    finally:
+        v.close()
+
+
+@pytest.mark.parametrize("given, peers", [
+    (None, [("127.0.0.1", 14550)]),
+    (["none"], []),
+    (["127.0.0.1:14550", "127.0.0.1:14551"], [("127.0.0.1", 14550), ("127.0.0.1", 14551)]),
+])
+def test_gcs_given_once_or_more(given, peers):
+    assert gcs_peers(given) == peers
+
+
+@pytest.mark.parametrize("given, why", [
+    (["127.0.0.1:14550", "127.0.0.1:14550"], "a ground station given twice"),
+    (["none", "127.0.0.1:14550"], "'none' with other ground stations"),
+])
+def test_gcs_given_wrongly_is_refused(given, why):
+    with pytest.raises(ValueError, match=why):
+        gcs_peers(given)
