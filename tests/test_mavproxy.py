@@ -14,13 +14,7 @@ MAVProxy is installed by the project's install step; without it this test is ski
 """
 from __future__ import annotations
 
-import os
-import re
 import signal
-import subprocess
-import sys
-import threading
-import time
 
 import pytest
 import yaml
@@ -33,94 +27,13 @@ from flightstack.config import load_scenario  # noqa: E402
 from flightstack.gcs.parameters import load_registry  # noqa: E402
 from flightstack.modes import LAND, LANDED, POSITION  # noqa: E402
 from sitl.launcher import fly_mavlink  # noqa: E402
-from support import tlog_records, udp_port_of  # noqa: E402
+from mavproxy_session import MAVProxySession, heartbeats  # noqa: E402
+from support import udp_port_of  # noqa: E402
 from tools.flightdata import load_flight_data  # noqa: E402
 
 pytestmark = [pytest.mark.slow, pytest.mark.realtime]
 
 ARMED = mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-
-
-class MAVProxySession:
-    """MAVProxy listening on ``udpin:127.0.0.1:port`` (the stack's ``--gcs`` peer), run in
-    ``cwd`` (its mav.tlog and mav.parm land there), its console on a pipe."""
-
-    def __init__(self, cwd, port):
-        cwd.mkdir(parents=True, exist_ok=True)
-        env = dict(os.environ, HOME=str(cwd), PYTHONUNBUFFERED="1")     # no ~/.mavproxy/mavinit.scr
-        self.t0 = time.monotonic()
-        self.proc = subprocess.Popen(
-            # param_ftp 0: the stack has no MAVLink FTP, fetch with PARAM_REQUEST_LIST; flushlogs: a
-            # complete mav.tlog
-            [sys.executable, "-m", "MAVProxy.mavproxy", f"--master=udpin:127.0.0.1:{port}",
-             "--cmd=set param_ftp 0; set flushlogs 1"],
-            cwd=cwd, env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-            text=True, bufsize=1)
-        self.lines: list[str] = []
-        self.transcript: list[str] = []             # what we typed and what MAVProxy printed, timed
-        threading.Thread(target=self._read, daemon=True).start()
-
-    def _read(self):
-        for line in self.proc.stdout:
-            line = line.rstrip("\n")
-            self.lines.append(line)
-            self.transcript.append(f"{time.monotonic() - self.t0:7.2f}    {line}")
-
-    def send(self, command: str) -> int:
-        """Type ``command``; returns the output index from which its answer is to be looked for."""
-        mark = len(self.lines)
-        self.transcript.append(f"{time.monotonic() - self.t0:7.2f} >> {command}")
-        self.proc.stdin.write(command + "\n")
-        self.proc.stdin.flush()
-        return mark
-
-    def find(self, pattern: str, since: int = 0):
-        """The last match of regex ``pattern`` in the output from line ``since`` on, or None."""
-        for line in reversed(self.lines[since:]):
-            m = re.search(pattern, line)
-            if m:
-                return m
-        return None
-
-    def wait_for(self, pattern: str, timeout_s: float):
-        t_end = time.monotonic() + timeout_s
-        while time.monotonic() < t_end:
-            if self.find(pattern):
-                return True
-            if self.proc.poll() is not None:
-                break
-            time.sleep(0.02)
-        return False
-
-    def close(self) -> int:
-        """End of input: MAVProxy stops (its exit status is 1 by design)."""
-        try:
-            self.proc.stdin.close()
-        except OSError:
-            pass
-        try:
-            return self.proc.wait(10)
-        except subprocess.TimeoutExpired:
-            self.proc.terminate()
-            try:
-                return self.proc.wait(5)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                return self.proc.wait()
-
-    def __str__(self):
-        return "\n".join(self.transcript[-80:])
-
-
-def heartbeats(tlog) -> list[tuple[bool, int]]:
-    """(armed, custom_mode) of every HEARTBEAT of the vehicle (system 1, component 1) in a tlog,
-    read from the records' bytes (cheap enough to ask while MAVProxy writes it)."""
-    out = []
-    for _, pkt in tlog_records(tlog):
-        if pkt[0] == 0xFD and pkt[5:10] == bytes([1, 1, 0, 0, 0]):         # system 1, component 1, id 0
-            payload = pkt[10:10 + pkt[1]].ljust(9, b"\x00")
-            out.append((bool(payload[6] & ARMED), int.from_bytes(payload[0:4], "little")))
-    return out
 
 
 HEARTBEAT = r"HEARTBEAT \{type : 2, autopilot : 0, base_mode : (\d+), custom_mode : (\d+)"
@@ -262,3 +175,91 @@ def test_a_scripted_mavproxy_session_flies_the_vehicle(tmp_path):
     ph = load_flight_data(tmp_path / "f" / "plant_history.npz")
     z = ph["position_ned_m"][:, 2]
     assert z.min() < -0.9 and z[-1] > -0.05
+
+
+def test_mavsdk_and_mavproxy_fly_the_vehicle_together(tmp_path):
+    """Two ground stations on two ports (``--gcs`` twice), in real time: MAVSDK-Python and a
+    scripted MAVProxy. Each gets the streams and the answers to its own commands; MAVProxy arms
+    and MAVSDK disarms; a parameter set by either is echoed to both, and at the end both hold the
+    same values of every parameter."""
+    pytest.importorskip("mavsdk", minversion="4", reason="MAVSDK-Python 4 is not installed (test extra)")
+    from mavsdk.plugins.action import ActionResult
+    from mavsdk_station import MavsdkStation
+    from support import scenario_copy
+
+    ms = MavsdkStation()
+    mp = MAVProxySession(tmp_path / "mavproxy", 0)
+    saved = tmp_path / "mavproxy" / "after.parm"
+    st = {"step": "connect", "since": 0, "asked": None}
+
+    def go(step, command=None):
+        st["step"], st["asked"] = step, None
+        st["since"] = mp.send(command) if command else len(mp.lines)
+
+    def shows(name, value) -> bool:
+        """MAVProxy's cache holds ``value`` for ``name`` (``param show``, typed again once answered:
+        its cache changes only on the vehicle's echo)."""
+        m = mp.find(rf"{name}\s+([-0-9.e+]+)$", st["asked"]) if st["asked"] is not None else None
+        if st["asked"] is None or m is not None:
+            st["asked"] = mp.send(f"param show {name}")
+        return m is not None and abs(float(m.group(1)) - value) < 1e-6
+
+    def script(flight):
+        s, since = st["step"], st["since"]
+        if s == "connect" and mp.find(r"online system 1") and ms.ready() and ms.healthy():
+            go("fetch", "param fetch")
+        elif s == "fetch" and mp.find(r"Received (\d+) parameters", since):
+            ms.start("set", ms.param.set_param_float, "KS_R", 0.25)          # MAVSDK sets ...
+            go("set")
+        elif s == "set" and ms.finished("set") and shows("KS_R", 0.25):       # ... MAVProxy sees it
+            go("set by mavproxy", "param set KS_P 15")
+        elif s == "set by mavproxy" and shows("KS_P", 15.0):
+            ms.start("read", ms.param.get_all_params)
+            go("read")
+        elif s == "read" and ms.finished("read"):
+            go("arm", "arm throttle")                                         # MAVProxy arms ...
+        elif s == "arm" and ms.latest.get("armed"):
+            ms.start("disarm", ms.action.disarm)                              # ... MAVSDK disarms
+            go("disarm")
+        elif s == "disarm" and ms.finished("disarm") and mp.find(r"DISARMED", since):
+            go("save", f"param save {saved}")
+        elif s == "save" and mp.find(r"Saved (\d+) parameters to", since):
+            go("done")
+            flight.plant.send_signal(signal.SIGTERM)
+
+    try:
+        assert mp.wait_for(r"Waiting for heartbeat", 60.0), f"MAVProxy did not start:\n{mp}"
+        port = udp_port_of(mp.proc.pid)
+        res = fly_mavlink(str(scenario_copy(tmp_path, "flight_gcs", 60.0)), tmp_path / "f", timeout_s=120,
+                          gcs=[f"127.0.0.1:{ms.port}", f"127.0.0.1:{port}"], realtime=True, while_flying=script)
+    finally:
+        mp.close()
+        ms.close()
+    assert st["step"] == "done", f"stuck at {st['step']!r}: {ms.results}\n{mp}"
+    # both hold the same value of every parameter, the two sets included
+    read = ms.results["read"]
+    mavsdk_values = {p.name: p.value for p in read.float_params}
+    mavproxy_values = {ln.split()[0]: float(ln.split()[1]) for ln in saved.read_text().splitlines() if ln.strip()}
+    assert read.int_params == [] and set(mavsdk_values) == set(mavproxy_values) == {p.name for p in load_registry()}
+    assert mavsdk_values == {k: pytest.approx(v, abs=1e-6) for k, v in mavproxy_values.items()}   # MAVProxy: %f
+    assert mavsdk_values["KS_R"] == pytest.approx(0.25) and mavsdk_values["KS_P"] == 15.0
+    # the commands of each obeyed, each answered to its sender only
+    assert ms.results["disarm"] == ActionResult.SUCCESS
+    it = iter(ms.history["armed"])
+    assert all(a in it for a in (False, True, False)), ms.history["armed"]
+    tlog = mavutil.mavlink_connection(str(tmp_path / "mavproxy" / "mav.tlog"))
+    arm_acks, attitudes = [], 0
+    while (m := tlog.recv_match(type=["COMMAND_ACK", "ATTITUDE"])) is not None:
+        if m.get_srcSystem() == 1 and m.get_type() == "ATTITUDE":
+            attitudes += 1
+        elif m.get_srcSystem() == 1 and m.command == mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+            arm_acks.append(m.result)
+    assert arm_acks == [mavutil.mavlink.MAV_RESULT_ACCEPTED]         # its arm; MAVSDK's disarm not
+    assert attitudes > 50 and "attitude_euler" in ms.latest            # the streams on both
+    fs = res["flightstack"]
+    texts = [e["text"] for e in fs["events"]]
+    at = [next((i for i, t in enumerate(texts) if t.startswith(w)), None)
+          for w in ("param KS_R = 0.25", "param KS_P = 15", "armed", "disarmed")]
+    assert None not in at and at == sorted(at), texts
+    mavsdk_link, mavproxy_link = fs["gcs"]["stations"]
+    assert mavsdk_link["param_sets"] == 1 and mavproxy_link["param_sets"] == 1

@@ -132,6 +132,7 @@ def test_mavsdk_flies_the_vehicle(tmp_path):
         ms.close()
     assert st["step"] == "done", (st, ms.results, ms.texts)
     r = ms.results
+    assert not [name for name, x in r.items() if isinstance(x, Exception)], r     # no MAVSDK call failed
 
     # parameters: read, set and read back, a refused set (MAVSDK gives up) leaves the value
     p = r["params"]
@@ -231,6 +232,7 @@ def test_two_ground_stations_at_once(tmp_path):
     finally:
         ms.close()
     assert st["step"] == "done", (st, ms.results, gs.texts)
+    assert not [name for name, x in ms.results.items() if isinstance(x, Exception)], ms.results
     # both read the same values after the two sets (MAVSDK reads every parameter as a float)
     every = {p.name: p.value for p in ms.results["read"].float_params}
     assert ms.results["read"].int_params == [] and set(every) == set(gs.params)
