@@ -72,8 +72,9 @@ def test_signed_packets_verify_with_pymavlink_and_back():
     mav.signing.secret_key = KEY
     assert mav.decode(bytearray(pkt)).get_signed()          # pymavlink accepts our signature
     mav.signing.sign_outgoing, mav.signing.link_id, mav.srcSystem = True, 9, 255
-    theirs = mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3).pack(mav)
     rx = Codec(1, 1, Signing(KEY))
+    mav.signing.timestamp = rx.signing.started + 1           # a stream that starts after the receiver
+    theirs = mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3).pack(mav)
     assert rx.decode(theirs).get_type() == "HEARTBEAT"       # and we accept pymavlink's
 
 

@@ -28,10 +28,15 @@ def _signer(key: bytes, timestamp: int, link_id: int = 3):
     return mav
 
 
+def _clock(started: int = NOW - 10 * MINUTE):
+    """A receiver's clock (signing-timestamp units) that reads ``started`` once (the
+    endpoint's start), then :data:`NOW`."""
+    reads = iter([started])
+    return lambda: next(reads, NOW)
+
+
 def _receiver(monkeypatch, key: bytes = KEY) -> Codec:
-    rx = Codec(1, 1, Signing(key, link_id=1))
-    monkeypatch.setattr(rx.signing, "_now", lambda: NOW)
-    return rx
+    return Codec(1, 1, Signing(key, link_id=1, clock=_clock()))
 
 
 HEARTBEAT = C.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3)
@@ -62,8 +67,7 @@ def test_an_old_stream_start_is_counted_and_does_not_open_the_stream(monkeypatch
     """On an endpoint: the stale first packet is counted as ``replay`` and returns nothing; it
     does not open the stream, so the sender's packets stay refused until they are fresh, and a
     fresh one is accepted."""
-    rx = MavUdp(None, None, 1, 1, signing=Signing(KEY, link_id=1))
-    monkeypatch.setattr(rx.codec.signing, "_now", lambda: NOW)
+    rx = MavUdp(None, None, 1, 1, signing=Signing(KEY, link_id=1, clock=_clock()))
     tx = udp_socket()
     stale, fresh = _signer(KEY, NOW - 2 * MINUTE), _signer(KEY, NOW)
     try:

@@ -31,7 +31,8 @@ _pack_header, _pack_crc, _unpack_crc = HEADER.pack, CRC.pack, CRC.unpack_from
 
 class CodecError(Exception):
     """A packet refused by :meth:`Codec.decode`; ``reason`` is one of ``"crc"``, ``"unknown_id"``,
-    ``"garbage"``, ``"unsigned"``, ``"bad_signature"``, ``"replay"``."""
+    ``"garbage"``, ``"incompat_flags"`` (a flag other than signed: a framing this codec does not
+    know, dropped as pymavlink drops it), ``"unsigned"``, ``"bad_signature"``, ``"replay"``."""
 
     def __init__(self, reason: str, detail: str = ""):
         super().__init__(f"{reason}: {detail}" if detail else reason)
@@ -203,6 +204,19 @@ class Codec:
         self._pack_payload(buf, HEADER_LEN, lay.table, values)
         return self._finish(_PLANS[lay.msg_id], buf[HEADER_LEN:HEADER_LEN + lay.size].tobytes(), seq, True)
 
+    def resign(self, datagram: bytes) -> bytes:
+        """``datagram`` (packets of this codec) with every signed packet signed again with a fresh
+        timestamp (:meth:`~flightstack.mavlink.signing.Signing.resign`): a retry the receiver
+        takes as new, not as a replay. Unsigned packets are kept as they are."""
+        out, i, n = [], 0, len(datagram)
+        while i + HEADER_LEN <= n and datagram[i] == MAGIC_V2:
+            signed = datagram[i + 2] & IFLAG_SIGNED
+            end = i + HEADER_LEN + datagram[i + 1] + CRC_LEN + (SIGNATURE_LEN if signed else 0)
+            pkt = datagram[i:end]
+            out.append(self.signing.resign(pkt) if signed and self.signing is not None else pkt)
+            i = end
+        return b"".join(out) + datagram[i:]
+
     def signature_refusal(self, pkt: bytes) -> str:
         """With signing on: '' if ``pkt`` (CRC already checked) is signed, genuine and new, else
         the refusal reason ("unsigned", "bad_signature", "replay"). Without signing: ''."""
@@ -219,6 +233,8 @@ class Codec:
         :class:`RawPacket` (a receiver that only logs a message need not unpack it). None: all.
         """
         mlen, iflags = pkt[1], pkt[2]
+        if iflags & ~IFLAG_SIGNED:
+            raise CodecError("incompat_flags", f"0x{iflags:02x}")
         signed = iflags & IFLAG_SIGNED
         end = HEADER_LEN + mlen
         if len(pkt) != end + CRC_LEN + (SIGNATURE_LEN if signed else 0):
