@@ -41,7 +41,7 @@ def test_framed_from_values_like_pymavlink_and_back(cls):
         records = np.zeros((4, len(wire.RECORD_FIELDS)), dtype=np.int64)
         values, counts = np.zeros(300), np.zeros(len(kinds), dtype=np.int64)
         k, end, used, plain, full = wire.kernels()["scan"](buf, 0, len(pkt), CRC_EXTRA, kinds, tables, 7,
-                                                       True, records, values, counts)
+                                                       True, records, values, counts, np.zeros(0), -1)
         assert (k, end, used, plain, full) == (1, len(pkt), lay.n_values, True, False)
         assert records[0, 2] == cls.id and records[0, 3] == wire.PACKET_HOT and counts[cls.id] == 1
         assert values[:lay.n_values].tolist() == [float(v) for v in vals]
@@ -67,7 +67,7 @@ def _scan(data: bytes, kinds, tables, accept=-1, plain_ok=True):
     records = np.zeros((16, len(wire.RECORD_FIELDS)), dtype=np.int64)
     values, counts = np.zeros(512), np.zeros(len(kinds), dtype=np.int64)
     k, end, used, plain, full = wire.kernels()["scan"](buf, 0, len(data), CRC_EXTRA, kinds, tables,
-                                                   accept, plain_ok, records, values, counts)
+                                                   accept, plain_ok, records, values, counts, np.zeros(0), -1)
     return k, end, plain, records[:k, 3].tolist(), counts
 
 
@@ -171,7 +171,8 @@ def test_a_signed_link_takes_no_fast_lane_for_unsigned_packets(tmp_path):
         tx.sendto(truth + sensor, a.address)
         assert a.wait(1.0)
         assert a.receive_single(SENSOR, np.zeros(SENSOR.n_values)) == []
-        assert a.stats.unsigned == 2 and a.stats.packets == 0
+        # the first unsigned packet is refused and the rest of its datagram dropped
+        assert a.stats.unsigned == 1 and a.stats.cut_after_refusal == 1 and a.stats.packets == 0
         tx.sendto(b"".join(_datagram(Codec(100, 1, Signing(key, 2)))), a.address)
         assert a.wait(1.0)
         got = a.receive_single(SENSOR, np.zeros(SENSOR.n_values))
@@ -245,8 +246,9 @@ def test_a_cpu_that_does_not_exist_is_a_one_line_error(module):
 def test_real_time_ticks_every_waiting_sample_up_to_the_catch_up_limit(tmp_path):
     from flightstack.plant_link import MAX_CATCH_UP
     from flightstack.process import FlightStack
-    fs = FlightStack("flight_nofault", None, None, ("127.0.0.1", 9), tmp_path, realtime=True)
     tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    tx.bind(("127.0.0.1", 0))                            # the plant: the link's peer
+    fs = FlightStack("flight_nofault", None, None, tx.getsockname(), tmp_path, realtime=True)
     try:
         c = Codec(100, 1)
         pkts = []
@@ -271,7 +273,7 @@ def test_real_time_ticks_every_waiting_sample_up_to_the_catch_up_limit(tmp_path)
         fs.close()
 
 
-def test_hot_messages_after_garbage_or_in_mavlink_1_come_back_as_fields(link):
+def test_garbage_ends_a_datagram_and_hot_messages_in_mavlink_1_come_back_as_fields(link):
     a, tx, tlog = link
     truth, sensor = _datagram()
     v1 = mavlink.MAVLink(None, srcSystem=100, srcComponent=1)
@@ -279,14 +281,14 @@ def test_hot_messages_after_garbage_or_in_mavlink_1_come_back_as_fields(link):
     mav1 = mavlink.MAVLink_hil_sensor_message(7, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 0, 0, 0, 1013.25, 0, 0, 20.0, 63, 0)
     mav1 = mav1.pack(v1, force_mavlink1=True)
     assert mav1[0] == 0xFE
-    for data in (b"\x00" + truth + sensor, mav1):    # after a junk byte: all byte-wise; MAVLink 1
+    for data in (truth + b"\x00" + sensor, mav1):    # a junk byte ends the datagram; MAVLink 1
         tx.sendto(data, a.address)
         assert a.wait(1.0)
         msgs = a.receive()
-        assert [type(m) for m in msgs] == [Fields] and msgs[0].get_type() == "HIL_SENSOR"
+    assert [type(m) for m in msgs] == [Fields] and msgs[0].get_type() == "HIL_SENSOR"
     assert msgs[0].values[0] == 7 and msgs[0].xgyro == 4.0 and msgs[0].xacc == 1.0
-    assert a.stats.garbage == 1 and a.stats.as_dict()["by_type"] == {"HIL_STATE_QUATERNION": 1, "HIL_SENSOR": 2}
-    assert [p for _, p in _read(tlog)] == [truth, sensor, mav1]      # the truth still only logged
+    assert a.stats.garbage == 1 and a.stats.as_dict()["by_type"] == {"HIL_STATE_QUATERNION": 1, "HIL_SENSOR": 1}
+    assert [p for _, p in _read(tlog)] == [truth, mav1]      # the truth still only logged
 
 
 @pytest.mark.parametrize("signed", [False, True])

@@ -5,17 +5,27 @@
   MAVLink 2 signing), several packets per datagram, a fresh parse state per datagram, and
   counters for whatever is refused: garbage bytes, bad CRCs, unknown message ids, truncated
   packets, messages from an unexpected system id and, with signing, unsigned, wrongly signed and
-  replayed packets. Refused input never raises. Each datagram is first cut and CRC-checked by
-  the compiled scan of :mod:`flightstack.mavlink.wire`, which also unpacks the endpoint's
-  ``hot_types`` (returned as :class:`~flightstack.mavlink.codec.Fields`); a lockstep loop takes its
-  usual datagram through :meth:`MavUdp.receive_single`, straight into a value array.
+  replayed packets, packets that carry this endpoint's own system and component id (a
+  reflection), unknown incompatibility flags, datagrams from an address other than the peer.
+  Refused input never raises. Each datagram is first cut and CRC-checked by the compiled scan of
+  :mod:`flightstack.mavlink.wire`, which also unpacks the endpoint's ``hot_types`` (returned as
+  :class:`~flightstack.mavlink.codec.Fields`); a lockstep loop takes its usual datagram through
+  :meth:`MavUdp.receive_single`, straight into a value array.
+- Input is bounded: a call reads at most :attr:`MavUdp.MAX_DATAGRAMS` datagrams and handles at
+  most its :class:`InputBudget` (packets, and seconds of the calling loop: no datagram is
+  started after them); the rest of a datagram beyond the packets, or after a refused packet or
+  garbage, is dropped and counted, and datagrams not read wait in the socket for the next call
+  (the kernel drops what overflows its buffer: :func:`kernel_drops`). :class:`InputMeter`
+  measures the time every call takes.
 
 Why this file is long: it is one endpoint's whole receive path (the compiled scan, the fast
-lane, the general parse with every refusal counted) and its logging, which share state and read
-best in one class.
+lane, the general parse with every refusal counted, the input budget and its meter) and its
+logging, which share state and read best in one class.
 """
 from __future__ import annotations
 
+import math
+import os
 import select
 import socket
 import time
@@ -25,13 +35,82 @@ import numpy as np
 
 from flightstack.mavlink import wire
 from flightstack.mavlink.codec import Codec, CodecError, Fields, RawPacket
-from flightstack.mavlink.protocol import CRC_EXTRA, N_MSG_IDS, layout, mavlink
+from flightstack.mavlink.protocol import CRC_EXTRA, MAGIC_V1, MAGIC_V2, N_MSG_IDS, layout, mavlink
 from flightstack.mavlink.signing import Signing
 from flightstack.mavlink.tlog import TlogWriter
 
-__all__ = ["mavlink", "LinkStats", "MavUdp"]
+__all__ = ["mavlink", "InputBudget", "InputMeter", "LinkStats", "MavUdp", "kernel_drops"]
 
 _NAMES = {mid: cls.msgname for mid, cls in mavlink.mavlink_map.items()}
+_now = time.perf_counter
+#: a refused packet's status in the scan's records -> its counter
+_SCAN_REFUSALS = {wire.PACKET_BAD_CRC: "bad_crc", wire.PACKET_UNKNOWN_ID: "unknown_id",
+                  wire.PACKET_INCOMPAT: "incompat_flags"}
+
+
+@dataclass(frozen=True)
+class InputBudget:
+    """What one call of an endpoint's receive may handle: ``max_packets`` packets (accepted or
+    refused, each one counts; the rest of a datagram beyond them is dropped) and ``max_s``
+    seconds of the caller's loop (no datagram is started after them, and those not read wait for
+    the next call). A call therefore takes at most ``max_s`` plus one datagram of at most
+    ``max_packets`` packets. The default: no limit but :attr:`MavUdp.MAX_DATAGRAMS`."""
+
+    max_packets: int = 1 << 30
+    max_s: float = math.inf
+
+
+class InputMeter:
+    """The time an endpoint's receive calls take (s, ``time.perf_counter``): calls, total,
+    largest, and a histogram of 10 us bins up to 20 ms for the percentiles."""
+
+    BIN_S = 1e-5
+    N_BINS = 2000
+
+    __slots__ = ("calls", "total_s", "max_s", "hist")
+
+    def __init__(self):
+        self.calls, self.total_s, self.max_s = 0, 0.0, 0.0
+        self.hist = [0] * (self.N_BINS + 1)
+
+    def add(self, dt_s: float) -> None:
+        self.calls += 1
+        self.total_s += dt_s
+        if dt_s > self.max_s:
+            self.max_s = dt_s
+        i = int(dt_s * 1e5)                      # 1 / BIN_S
+        self.hist[i if i < self.N_BINS else self.N_BINS] += 1
+
+    def percentile_us(self, q: float):
+        """The upper edge of the bin holding the ``q``-th percentile (0..100) of the calls, us
+        (None: no call)."""
+        if not self.calls:
+            return None
+        need, seen = q / 100.0 * self.calls, 0
+        for i, c in enumerate(self.hist):
+            seen += c
+            if seen >= need and c:
+                return min((i + 1) * self.BIN_S, self.max_s) * 1e6
+        return self.max_s * 1e6
+
+    def as_dict(self) -> dict:
+        return {"calls": self.calls, "total_s": self.total_s, "max_us": self.max_s * 1e6,
+                "p50_us": self.percentile_us(50), "p99_us": self.percentile_us(99)}
+
+
+def kernel_drops(sock: socket.socket):
+    """Datagrams the kernel dropped because ``sock``'s receive buffer was full (Linux: the
+    ``drops`` column of /proc/net/udp), or None where that is not known."""
+    try:
+        inode = str(os.fstat(sock.fileno()).st_ino)
+        with open("/proc/net/udp") as f:
+            for line in f.read().splitlines()[1:]:
+                cols = line.split()
+                if cols[9] == inode:
+                    return int(cols[-1])
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
 
 
 @dataclass
@@ -48,15 +127,23 @@ class LinkStats:
     unsigned: int = 0           # signing on: a packet without a signature (or MAVLink 1)
     bad_signature: int = 0      # signing on: a signature that does not match the key
     replay: int = 0             # signing on: a timestamp not newer than the stream's last
+    reflected: int = 0          # this endpoint's own system and component id
+    incompat_flags: int = 0     # an incompatibility flag other than signed (pymavlink drops them)
+    wrong_address: int = 0      # datagrams from an address other than the peer
+    cut_after_refusal: int = 0  # datagrams whose rest was dropped after a refused packet
+    over_budget: int = 0        # datagrams whose rest was dropped when the call's budget ran out
+    budget_spent: int = 0       # calls that stopped on their budget (more may have been waiting)
     sent: int = 0
     resent: int = 0
     by_type: dict = field(default_factory=dict)
     #: accepted packets per message id counted by the compiled scan (plain datagrams)
     by_id: np.ndarray = field(default_factory=lambda: np.zeros(N_MSG_IDS, dtype=np.int64))
+    input: InputMeter = field(default_factory=InputMeter)
 
     def refused(self) -> int:
         return (self.bad_crc + self.garbage + self.truncated + self.unknown_id + self.wrong_system
-                + self.unsigned + self.bad_signature + self.replay)
+                + self.unsigned + self.bad_signature + self.replay + self.reflected + self.incompat_flags
+                + self.wrong_address)
 
     def as_dict(self) -> dict:
         d = dict(vars(self))
@@ -65,6 +152,7 @@ class LinkStats:
             by_type[_NAMES[mid]] = by_type.get(_NAMES[mid], 0) + int(self.by_id[mid])
         d["by_type"] = by_type
         del d["by_id"]
+        d["input"] = self.input.as_dict()
         d["refused"] = self.refused()
         return d
 
@@ -82,8 +170,10 @@ class MavUdp:
     Parameters
     ----------
     bind : (host, port) to bind, or None for an ephemeral port
-    peer : (host, port) to send to; None: answer the sender of the first accepted packet
-    system_id, component_id : int, this endpoint's ids
+    peer : (host, port) to send to; None: answer the sender of the first accepted packet. Once
+        there is a peer, datagrams from any other address are refused (``wrong_address``)
+    system_id, component_id : int, this endpoint's ids; a packet carrying both is a reflection
+        of our own and refused
     accept_system : int or None, only messages from this system id are accepted
     tlog : TlogWriter or None; every accepted received packet and every sent packet is logged
     clock_us : callable returning the log stamp (int microseconds since the epoch)
@@ -93,17 +183,19 @@ class MavUdp:
         logged, not unpacked, not returned by :meth:`receive`
     hot_types : message names this endpoint receives every tick: unpacked by the compiled hot
         lane and returned as :class:`~flightstack.mavlink.codec.Fields` (float64 values in wire order)
+    budget : InputBudget of every receive call (default: none but :attr:`MAX_DATAGRAMS`)
     """
 
     def __init__(self, bind, peer, system_id: int, component_id: int, accept_system=None,
                  tlog: TlogWriter | None = None, clock_us=None, signing: Signing | None = None,
-                 log_only_types=(), hot_types=()):
+                 log_only_types=(), hot_types=(), budget: InputBudget | None = None):
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
         self.sock.bind(bind if bind is not None else ("127.0.0.1", 0))
         self.sock.setblocking(False)
-        self.peer = peer
+        self.peer = None if peer is None else (socket.gethostbyname(peer[0]), int(peer[1]))
         self.codec = Codec(system_id, component_id, signing)
+        self.budget = budget or InputBudget()
         ids = {getattr(mavlink, f"MAVLINK_MSG_ID_{name}") for name in log_only_types}
         self._log_only_ids = frozenset(ids)
         self._unlogged = []
@@ -112,6 +204,7 @@ class MavUdp:
         self._kinds, self._hot_tables = wire.hot_lane_tables(self._hot.values(), self._log_only_ids)
         self._records = np.zeros((self.MAX_PACKETS, len(wire.RECORD_FIELDS)), dtype=np.int64)
         self._values = np.zeros(self.MAX_PACKETS * 64)
+        self._no_single = np.zeros(0)
         self._rx = bytearray(65536)                            # the receive buffer and its array view
         self._rx_u8 = np.frombuffer(self._rx, dtype=np.uint8)
         self._held = None                                      # (n, addr) of a datagram wait() read
@@ -120,10 +213,14 @@ class MavUdp:
         self.mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
         self.mav.robust_parsing = True                         # MAVLink 1 and damaged datagram tails
         self.accept_system = accept_system
+        # the compiled lane takes a datagram whole only from one system that is not this one (no
+        # reflection can pass it) on an unsigned link
+        self._plain_ok = signing is None and accept_system is not None and accept_system != system_id
         self.tlog = tlog
         self.clock_us = clock_us or (lambda: 0)
         self.stats = LinkStats()
         self._log_now = True
+        self._packets_left = 0                                 # packets the call under way may still take
         self.last_datagram = b""
 
     @property
@@ -154,10 +251,13 @@ class MavUdp:
         return True
 
     def resend(self, datagram: bytes | None = None) -> None:
-        """Send ``datagram`` (default: the last one) again, unchanged and unlogged: a lockstep
-        retry after a datagram was lost."""
+        """Send ``datagram`` (default: the last one) again, unlogged: a lockstep retry after a
+        datagram was lost. Its packets are the same; on a signed link each is signed again with
+        a fresh timestamp (:meth:`Codec.resign`), or the receiver would refuse it as a replay."""
         datagram = datagram or self.last_datagram
         if self.peer is not None and datagram:
+            if self.codec.signing is not None:
+                datagram = self.codec.resign(datagram)
             try:
                 self.sock.sendto(datagram, self.peer)
                 self.stats.resent += 1
@@ -200,9 +300,9 @@ class MavUdp:
         if self._held is not None:
             return True
         if spin_s > 0.0:
-            end = time.perf_counter() + min(spin_s, timeout_s)
+            end = _now() + min(spin_s, timeout_s)
             recv, rx = self.sock.recvfrom_into, self._rx
-            while time.perf_counter() < end:
+            while _now() < end:
                 try:
                     self._held = recv(rx)
                     return True
@@ -214,21 +314,33 @@ class MavUdp:
         return bool(r)
 
     MAX_DATAGRAMS = 64
-    MAX_PACKETS = 256              # per datagram; packets past it go to the robust parser
+    MAX_PACKETS = 256              # per scan of a datagram; a longer one is scanned on
 
     def receive(self, log: bool = True, max_datagrams: int | None = None) -> list:
         """Accepted messages of the waiting datagrams, at most ``max_datagrams`` (default
-        :attr:`MAX_DATAGRAMS`) per call so a flood cannot hold the loop (never raises on bad
-        input). A lockstep loop that waits for one answer reads one datagram at a time. With
-        ``log=False`` the caller logs them with :meth:`log_received` (after setting its clock)."""
+        :attr:`MAX_DATAGRAMS`) and at most the budget (:class:`InputBudget`) per call, so a flood
+        cannot hold the loop (never raises on bad input); at least one datagram is read. A
+        lockstep loop that waits for one answer reads one datagram at a time. With ``log=False``
+        the caller logs them with :meth:`log_received` (after setting its clock)."""
+        t0 = _now()
         out = []
         self._log_now = log
+        st, budget, peer = self.stats, self.budget, self.peer
+        self._packets_left, deadline = budget.max_packets, t0 + budget.max_s
         for _ in range(max_datagrams or self.MAX_DATAGRAMS):
             got = self._read()
             if got is None:
-                return out
-            self.stats.datagrams += 1
-            out.extend(self._parse(*got))
+                break
+            st.datagrams += 1
+            if peer is not None and got[1] != peer:
+                st.wrong_address += 1
+            else:
+                out.extend(self._parse(*got))
+                peer = self.peer
+            if self._packets_left <= 0 or _now() >= deadline:
+                st.budget_spent += 1
+                break
+        st.input.add(_now() - t0)
         return out
 
     def _read(self):
@@ -245,31 +357,48 @@ class MavUdp:
             except OSError:           # nothing waiting (or interrupted, or closed)
                 return None
 
+    def _scan_records(self):
+        """The scan's rows for the packets the call may still take (at least one)."""
+        left = self._packets_left
+        return self._records if left >= self.MAX_PACKETS else self._records[:max(left, 1)]
+
     def receive_single(self, lay, values, log: bool = True):
         """The lockstep fast lane: read one datagram; if it is plain (see
         :func:`flightstack.mavlink.wire.scan`) with one hot-lane packet, of ``lay``'s message (and
-        any log-only ones), unpack that packet into ``values`` ((lay.n_values,) float64), count
-        and log (or, ``log=False``, keep for :meth:`log_received`) the datagram and return None;
-        otherwise return its accepted messages as :meth:`receive` does (``[]``: nothing was
-        waiting)."""
+        any log-only ones), copy that packet's values into ``values`` ((lay.n_values,) float64;
+        nothing else is ever written there), count and log (or, ``log=False``, keep for
+        :meth:`log_received`) the datagram and return None; otherwise return its accepted
+        messages as :meth:`receive` does (``[]``: nothing was waiting). The budget's packets
+        apply (one datagram is read)."""
+        t0 = _now()
         self._log_now = log
         got = self._read()
+        st = self.stats
         if got is None:
+            st.input.add(_now() - t0)
             return []
         n, addr = got
-        st = self.stats
         st.datagrams += 1
+        if self.peer is not None and addr != self.peer:
+            st.wrong_address += 1
+            st.input.add(_now() - t0)
+            return []
+        self._packets_left = self.budget.max_packets
         k, end, used, plain, _ = self._scan(self._rx_u8, 0, n, CRC_EXTRA, self._kinds, self._hot_tables,
                                             -1 if self.accept_system is None else self.accept_system,
-                                            self.codec.signing is None, self._records, values, st.by_id)
+                                            self._plain_ok, self._scan_records(), self._values, st.by_id,
+                                            values, lay.msg_id)
         if plain:
             rows = self._records[:k].tolist()
             if [r[2] for r in rows if r[3] == wire.PACKET_HOT] == [lay.msg_id]:
                 self._accept_plain(n, rows, addr)
+                st.input.add(_now() - t0)
                 return None
             for r in rows:                 # plain, but not the one expected: counted the usual way
                 st.by_id[r[2]] -= 1
-        return self._parse(n, addr)
+        out = self._parse(n, addr)
+        st.input.add(_now() - t0)
+        return out
 
     def _log(self, pkts: list) -> None:
         """Received packets to the tlog: now (``receive(log=True)``) or for :meth:`log_received`."""
@@ -278,96 +407,146 @@ class MavUdp:
         else:
             self._unlogged.extend(pkts)
 
+    def _spent(self) -> bool:
+        """The call's packets are spent. (Its time is checked between datagrams: a datagram is
+        cut by what it holds, never by how fast the machine is.)"""
+        return self._packets_left <= 0
+
     def _parse(self, n: int, addr) -> list:
         """The accepted messages of the datagram of ``n`` bytes in the receive buffer, in order.
 
         Its whole MAVLink 2 packets are cut and CRC-checked by the compiled
         :func:`flightstack.mavlink.wire.scan`; hot-lane messages come back as
         :class:`~flightstack.mavlink.codec.Fields`, log-only ones are only logged, the others are
-        pymavlink objects. An unscanned tail (garbage, MAVLink 1, a truncated packet) goes to
-        pymavlink's robust byte-wise parser.
+        pymavlink objects. The first refused packet ends the datagram (the rest is dropped and
+        counted, ``cut_after_refusal``), so does the call's budget (``over_budget``); an unscanned
+        tail goes to :meth:`_parse_tail`.
         """
         st, codec, buf = self.stats, self.codec, self._rx_u8
         signing = codec.signing is not None
         accept = -1 if self.accept_system is None else self.accept_system
+        records = self._scan_records()
         k, end, used, plain, full = self._scan(buf, 0, n, CRC_EXTRA, self._kinds, self._hot_tables, accept,
-                                               not signing, self._records, self._values, st.by_id)
+                                               self._plain_ok, records, self._values, st.by_id, self._no_single, -1)
         if plain:             # hot and log-only packets only, all checked and counted by the scan
+            self._packets_left -= k
             return self._accept_plain(n, self._records[:k].tolist(), addr, self._values[:used].copy())
         data = bytes(self._rx[:n])
-        checked = []                      # (message, its system id), in datagram order
+        checked = []                      # accepted messages, in datagram order
         log_only = self._log_only_ids
+        own = (codec.system_id, codec.component_id)
+        stop = False
         while True:
             values = self._values[:used].copy()
-            for start, length, mid, status, system, _, at in self._records[:k].tolist():
-                if status == wire.PACKET_BAD_CRC:
-                    st.bad_crc += 1
-                    continue
-                if status == wire.PACKET_UNKNOWN_ID:
-                    st.unknown_id += 1
-                    continue
+            for start, length, mid, status, system, component, at in self._records[:k].tolist():
+                if self._spent():
+                    st.over_budget += 1
+                    stop = True
+                    break
+                self._packets_left -= 1
+                why = _SCAN_REFUSALS.get(status)
+                if why is None:
+                    if (system, component) == own:
+                        why = "reflected"
+                    elif accept >= 0 and system != accept:
+                        why = "wrong_system"
                 pkt = data[start:start + length]
-                if status == wire.PACKET_HOT or mid in log_only:
-                    if signing:
-                        why = codec.signature_refusal(pkt)
-                        if why:
-                            setattr(st, why, getattr(st, why) + 1)
-                            continue
-                    if status == wire.PACKET_HOT:
-                        lay = self._hot[mid]
-                        checked.append((Fields(lay, values[at:at + lay.n_values], pkt), system))
+                if why is None:
+                    if status == wire.PACKET_HOT or mid in log_only:
+                        why = codec.signature_refusal(pkt) if signing else ""
+                        if not why:
+                            if status == wire.PACKET_HOT:
+                                lay = self._hot[mid]
+                                checked.append(Fields(lay, values[at:at + lay.n_values], pkt))
+                            else:
+                                checked.append(RawPacket(_NAMES[mid], pkt))
                     else:
-                        checked.append((RawPacket(_NAMES[mid], pkt), system))
-                    continue
-                try:
-                    checked.append((codec.decode(pkt), system))
-                except CodecError as exc:
-                    reason = "bad_crc" if exc.reason == "crc" else exc.reason
-                    setattr(st, reason, getattr(st, reason) + 1)
-            if not full:
+                        try:
+                            checked.append(codec.decode(pkt))
+                        except CodecError as exc:
+                            why = "bad_crc" if exc.reason == "crc" else exc.reason
+                if why:
+                    setattr(st, why, getattr(st, why) + 1)
+                    if start + length < n:
+                        st.cut_after_refusal += 1
+                    stop = True
+                    break
+            if stop or not full:
+                break
+            if self._spent():
+                st.over_budget += 1
+                stop = True
                 break
             k, end, used, plain, full = self._scan(buf, end, n, CRC_EXTRA, self._kinds, self._hot_tables, accept,
-                                                   False, self._records, self._values, st.by_id)
-        if end < n:
-            try:
-                tail = self.mav.parse_buffer(data[end:n]) or []
-            except Exception:             # pymavlink raises on some malformed input despite robust mode
-                tail = []
-                st.garbage += 1
-            if self.mav.buf_len() > 0:
-                st.truncated += 1
-            _reset_parser(self.mav)
-            for m in tail:
-                t = m.get_type()
-                if t == "BAD_DATA":
-                    if "CRC" in getattr(m, "reason", ""):
-                        st.bad_crc += 1
-                    else:
-                        st.garbage += 1
-                elif t.startswith("UNKNOWN"):
-                    st.unknown_id += 1
-                elif signing:                 # MAVLink 1 or after garbage: not verifiable
-                    st.unsigned += 1
-                else:
-                    checked.append((self._light(m), m.get_srcSystem()))
-        # accepted: from the expected system; counted, logged, returned (log-only: logged only)
+                                                   False, self._scan_records(), self._values, st.by_id,
+                                                   self._no_single, -1)
+        if not stop and end < n:
+            self._parse_tail(data, end, n, checked)
+        # accepted: counted, logged, returned (log-only: logged only)
         good, pkts = [], []
-        accept, by_type = self.accept_system, st.by_type
-        for m, system in checked:
-            if accept is not None and system != accept:
-                st.wrong_system += 1
-                continue
+        by_type = st.by_type
+        for m in checked:
             t = m.get_type()
             st.packets += 1
             by_type[t] = by_type.get(t, 0) + 1
-            if self.peer is None:          # learn the peer once, from its first accepted packet
-                self.peer = addr
             pkts.append(m._msgbuf if type(m) in (RawPacket, Fields) else bytes(m.get_msgbuf()))
             if type(m) is not RawPacket:
                 good.append(m)
+        if pkts and self.peer is None:     # learn the peer once, from its first accepted packet
+            self.peer = addr
         if self.tlog is not None and pkts:
             self._log(pkts)
         return good
+
+    def _parse_tail(self, data: bytes, end: int, n: int, checked: list) -> None:
+        """The rest of a datagram the compiled scan could not cut, ``data[end:n]``: a MAVLink 2
+        packet cut short (``truncated``), MAVLink 1 packets (parsed by pymavlink, one at a time,
+        up to the first refused one or the budget; never on a signed link: ``unsigned``), or
+        garbage (counted once; the rest of the datagram is dropped)."""
+        st = self.stats
+        first = data[end]
+        if first == MAGIC_V2:
+            st.truncated += 1
+            return
+        if first != MAGIC_V1:
+            st.garbage += 1
+            return
+        if self.codec.signing is not None:            # MAVLink 1: not verifiable
+            st.unsigned += 1
+            return
+        mav, own, accept = self.mav, (self.codec.system_id, self.codec.component_id), self.accept_system
+        refused = False
+        try:
+            m = mav.parse_char(data[end:n])
+            while m is not None:
+                if self._spent():
+                    st.over_budget += 1
+                    refused = True
+                    break
+                self._packets_left -= 1
+                t = m.get_type()
+                system = m.get_srcSystem()
+                why = ""
+                if t == "BAD_DATA":
+                    why = "bad_crc" if "CRC" in getattr(m, "reason", "") else "garbage"
+                elif t.startswith("UNKNOWN"):
+                    why = "unknown_id"
+                elif (system, m.get_srcComponent()) == own:
+                    why = "reflected"
+                elif accept is not None and system != accept:
+                    why = "wrong_system"
+                if why:
+                    setattr(st, why, getattr(st, why) + 1)
+                    refused = True
+                    break
+                checked.append(self._light(m))
+                m = mav.parse_char(b"")
+        except Exception:                 # pymavlink raises on some malformed input despite robust mode
+            st.garbage += 1
+            refused = True
+        if not refused and mav.buf_len() > 0:
+            st.truncated += 1
+        _reset_parser(mav)
 
     def _light(self, m):
         """A pymavlink message of a hot-lane or log-only type (from the byte-wise parser) as the
@@ -405,6 +584,10 @@ class MavUdp:
         if self.tlog is not None:
             self._log(pkts)
         return good
+
+    def kernel_drops(self):
+        """Datagrams the kernel dropped at this endpoint (:func:`kernel_drops`)."""
+        return kernel_drops(self.sock)
 
     def close(self) -> None:
         self.sock.close()

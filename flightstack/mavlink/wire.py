@@ -29,10 +29,10 @@ from flightstack.mavlink.protocol import (CRC_EXTRA, CRC_LEN, HEADER_LEN, IFLAG_
                                           crc_accumulate, crc_byte, crc_matches, msg_id_v2)
 
 __all__ = ["pack_payload", "frame", "encode_into", "scan", "unpack_payload", "hot_lane_tables", "kernels",
-           "PACKET_OK", "PACKET_BAD_CRC", "PACKET_UNKNOWN_ID", "PACKET_HOT", "RECORD_FIELDS",
+           "PACKET_OK", "PACKET_BAD_CRC", "PACKET_UNKNOWN_ID", "PACKET_HOT", "PACKET_INCOMPAT", "RECORD_FIELDS",
            "KIND_OTHER", "KIND_HOT", "KIND_LOG_ONLY"]
 
-PACKET_OK, PACKET_BAD_CRC, PACKET_UNKNOWN_ID, PACKET_HOT = 0, 1, 2, 3
+PACKET_OK, PACKET_BAD_CRC, PACKET_UNKNOWN_ID, PACKET_HOT, PACKET_INCOMPAT = 0, 1, 2, 3, 4
 KIND_OTHER, KIND_HOT, KIND_LOG_ONLY = 0, 1, 2
 #: columns of :func:`scan`'s records
 RECORD_FIELDS = ("start", "length", "msg_id", "status", "system", "component", "values_at")
@@ -106,7 +106,8 @@ def encode_into(buf, table, values, size, seq, system, component, msg_id, crc_ex
 
 
 @njit(cache=True)
-def scan(buf, start, n, crc_extras, kinds, hot_tables, accept_system, plain_ok, records, values, counts):
+def scan(buf, start, n, crc_extras, kinds, hot_tables, accept_system, plain_ok, records, values, counts, single,
+         single_id):
     """Cut ``buf[start:n]`` (a datagram, or the rest of one) into MAVLink 2 packets, check their
     CRCs and unpack the hot-lane ones.
 
@@ -115,14 +116,19 @@ def scan(buf, start, n, crc_extras, kinds, hot_tables, accept_system, plain_ok, 
     kind (KIND_OTHER, KIND_HOT, KIND_LOG_ONLY). ``crc_extras``: :data:`~flightstack.mavlink.protocol.CRC_EXTRA`. Writes one row of ``records`` ((max, 7) int64, columns
     :data:`RECORD_FIELDS`) per whole packet: status PACKET_OK, PACKET_HOT (CRC good and its
     values unpacked into ``values`` (float64) from the row's ``values_at``), PACKET_BAD_CRC or
-    PACKET_UNKNOWN_ID. Stops at a byte that does not start a MAVLink 2 packet, at a packet cut
-    short, or when ``records`` or ``values`` is full (then ``full``: scan on from the offset).
+    PACKET_UNKNOWN_ID; a header with an incompatibility flag other than signed (a framing this
+    scan does not know, so no length to trust) gets a last row PACKET_INCOMPAT covering the rest.
+    Stops at a byte that does not start a MAVLink 2 packet, at a packet cut short, after a
+    PACKET_INCOMPAT row, or when ``records`` or ``values`` is full (then ``full``: scan on from
+    the offset; a receiver passes as many rows as it may take packets).
 
     Returns (packets, offset of the unscanned rest, values used, plain, full). ``plain`` (never
     unless ``plain_ok``; a signed link passes False): the whole datagram is unsigned packets
     with good CRCs, each of a hot or log-only kind, from ``accept_system`` (< 0: any); then,
     and only then, ``counts[id]`` is incremented per packet (the receiver needs no further check
-    of such a datagram).
+    of such a datagram), and if its one hot packet is of message id ``single_id``, its values are
+    copied into ``single`` (float64, that message's values): the caller's array gets checked
+    values only (pass ``single_id`` -1 for none).
     """
     i = start
     k = 0
@@ -134,6 +140,18 @@ def scan(buf, start, n, crc_extras, kinds, hot_tables, accept_system, plain_ok, 
             full = True
             break
         if buf[i] != MAGIC_V2 or i + _MIN_PACKET_LEN > n:
+            break
+        if buf[i + 2] & ~IFLAG_SIGNED:
+            records[k, 0] = i
+            records[k, 1] = n - i
+            records[k, 2] = msg_id_v2(buf, i)
+            records[k, 3] = PACKET_INCOMPAT
+            records[k, 4] = buf[i + 5]
+            records[k, 5] = buf[i + 6]
+            records[k, 6] = -1
+            k += 1
+            i = n
+            plain = False
             break
         mlen = np.int64(buf[i + 1])
         signed = buf[i + 2] & IFLAG_SIGNED
@@ -170,8 +188,17 @@ def scan(buf, start, n, crc_extras, kinds, hot_tables, accept_system, plain_ok, 
         i += length
     plain = plain and i == n and k > 0
     if plain:
+        hot = 0
+        first = -1
         for j in range(k):
             counts[records[j, 2]] += 1
+            if records[j, 3] == PACKET_HOT:
+                hot += 1
+                first = j if first < 0 else first
+        if hot == 1 and records[first, 2] == single_id:
+            at = records[first, 6]
+            for j in range(single.shape[0]):
+                single[j] = values[at + j]
     return k, i, v, plain, full
 
 
@@ -244,5 +271,5 @@ def kernels() -> dict:
         kinds, tables = hot_lane_tables()
         _KERNELS["scan"] = bound_kernel(scan, b, 0, 0, CRC_EXTRA, kinds, tables, 0, True,
                                         np.zeros((1, len(RECORD_FIELDS)), dtype=np.int64), np.zeros(1),
-                                        np.zeros(1, dtype=np.int64))
+                                        np.zeros(1, dtype=np.int64), np.zeros(1), 0)
     return _KERNELS
