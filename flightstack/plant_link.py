@@ -28,7 +28,7 @@ from flightstack.mavlink.protocol import layout
 from flightstack.mavlink.signing import Signing
 from flightstack.mavlink.messages import (END_OF_FLIGHT, IMU_REFUSED, controls_from_speeds, imu_from_hil_sensor,
                                         pose_from_att_pos_mocap)
-from flightstack.mavlink.udp import MavUdp, mavlink
+from flightstack.mavlink.udp import InputBudget, MavUdp, mavlink
 from flightstack.mavlink.wire import encode_into
 from flightstack.runtime import LOG_EPOCH_UNIX_S
 
@@ -77,7 +77,7 @@ class PlantLink:
     bind : (host, port) of the socket, or None (any free port)
     plant : (host, port) of the plant process
     settings : the flight-stack settings (``stack.system_id``, ``stack.plant_system_id``,
-        ``stack.loop_rate_hz``)
+        ``stack.loop_rate_hz``; ``input``, the input budget, read live)
     tlog : the flight log (``TlogWriter``): everything in and out, stamped by the link's clock
     w_min, w_max : rotor-speed limits, rad/s (the controls' range)
     gravity : m/s^2 (the IMU's reading at rest before the first sample)
@@ -105,7 +105,8 @@ class PlantLink:
                           accept_system=st["plant_system_id"], tlog=tlog, clock_us=self.clock.stamp_us,
                           log_only_types=("HIL_STATE_QUATERNION",),     # truth: for the log only
                           hot_types=("HIL_SENSOR", "ATT_POS_MOCAP", "ESC_TELEMETRY_1_TO_4"),
-                          signing=Signing(signing_key, link_id=1) if signing_key else None)
+                          signing=Signing(signing_key, link_id=1) if signing_key else None, budget=InputBudget())
+        self._input = settings["input"]      # the input budget in force (read at every receive)
         # in
         self.imu = np.array([0.0, 0.0, 0.0, 0.0, 0.0, -gravity])    # gyro rad/s, accel m/s^2 (FRD)
         self.gyro, self.accel = self.imu[0:3], self.imu[3:6]
@@ -203,9 +204,17 @@ class PlantLink:
         """Lockstep: one datagram (``t_s`` the flight time of the last tick); True if it brought a
         new sample, which the clock then shows; its records go to the log with the tick's answer.
         A repeated sample is answered again and its datagram not logged again."""
+        # packets only: lockstep reads exactly the datagram the tick needs, whatever the time
+        self.udp.budget.max_packets = int(self._input["plant_max_packets"])
         msgs = self.udp.receive_single(_SENSOR, self.sensor_values, log=False)
         repeats = self.duplicate_samples
-        got = self.imu_sample(self.sensor_values) if msgs is None else self.dispatch(msgs, t_s)
+        if msgs is None:
+            got = self.imu_sample(self.sensor_values)
+        else:
+            retry = self._repeated_sample(msgs)
+            # the plant's retry of the sample answered is a copy of its whole datagram: its mocap
+            # poses and ESC sample were taken with the first copy, only the answer goes again
+            got = self.imu_sample(retry.values) if retry is not None else self.dispatch(msgs, t_s)
         if got:
             self.clock.set(self.imu_time_us)
             self._tick_mark = self.tlog.mark()   # logged by the tick, after its answer is sent
@@ -215,9 +224,19 @@ class PlantLink:
             self.udp.discard_unlogged()     # again, so the log does not depend on retries
         return got
 
+    def _repeated_sample(self, msgs):
+        """The HIL_SENSOR of ``msgs`` (one datagram) if it is the sample last answered, else None."""
+        for m in msgs:
+            if m.get_type() == "HIL_SENSOR" and m.values[0] == self.last_tick_us:
+                return m
+        return None
+
     def receive_realtime(self) -> list:
         """Real time: the waiting messages (logged), TIMESYNC answers taken, as
-        :meth:`sample_groups`."""
+        :meth:`sample_groups`; at most the input budget (``input.plant_*``) per call, the rest
+        waits for the next."""
+        budget, cfg = self.udp.budget, self._input
+        budget.max_packets, budget.max_s = int(cfg["plant_max_packets"]), cfg["plant_max_s"]
         msgs = self.udp.receive()
         for m in msgs:
             if m.get_type() == "TIMESYNC" and m.tc1 != 0:

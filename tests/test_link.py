@@ -13,6 +13,8 @@ from support import loopback_barrier
 from flightstack.mavlink.protocol import layout
 from flightstack.mavlink.udp import MavUdp, mavlink as C
 from flightstack.mavlink.messages import statustext_messages
+from flightstack.mavlink.signing import Signing
+from flightstack.process import FlightStack
 
 SENSOR = layout(C.MAVLink_hil_sensor_message)
 CONTROLS = layout(C.MAVLink_hil_actuator_controls_message)
@@ -237,3 +239,38 @@ def test_a_non_finite_mocap_pose_is_refused_and_not_used(vehicle, q, p):
     fs.loop.control_task(2 * dt_us * 1e-6)
     assert fs.loop.last_mocap_t == pytest.approx(dt_us * 1e-6) and fs.loop.ins.initialised
     np.testing.assert_allclose(fs.loop.ins.p, [0.2, -0.1, -0.05], atol=1e-4)     # carried forward one tick
+
+
+@pytest.mark.parametrize("signed", [False, True])
+def test_the_plants_retry_of_an_answered_sample_is_answered_again_and_nothing_else(tmp_path, signed):
+    """Lockstep: the plant's retry is a copy of the whole datagram (a mocap pose, ESC speeds and
+    the sample), re-signed on a signed link. The stack answers it again with the same controls;
+    the pose and the ESC sample are not taken a second time (a pose corrected twice would move
+    the estimate, so the flight would depend on whether an answer was lost)."""
+    key = bytes(range(32))
+    plant = MavUdp(None, None, 100, C.MAV_COMP_ID_AUTOPILOT1, signing=Signing(key, 3) if signed else None)
+    fs = FlightStack("flight_gcs", None, None, plant.address, tmp_path, signing_key=key if signed else None)
+    try:
+        plant.peer = fs.plant.address
+        esc = C.MAVLink_esc_telemetry_1_to_4_message([0] * 4, [0] * 4, [0] * 4, [0] * 4, [5000] * 4, [0] * 4)
+        plant.send(_sensor(1953))
+        assert fs.plant.wait(TIMEOUT_S) and fs.plant.receive_lockstep(0.0)
+        fs.loop.control_task(1953e-6)
+        plant.send(_mocap(1953), esc, _sensor(3906))
+        datagram = plant.last_datagram
+        assert fs.plant.wait(TIMEOUT_S) and fs.plant.receive_lockstep(fs.loop.t_s)
+        assert len(fs.plant.pending_mocap) == 1 and fs.plant.esc_time == 1953e-6
+        fs.loop.control_task(3906e-6)                 # the tick: the pose taken, the answer sent
+        assert fs.plant.pending_mocap == [] and fs.loop.last_mocap_t == pytest.approx(1953e-6)
+        assert plant.wait(TIMEOUT_S)
+        first = [m for m in plant.receive() if m.get_type() == "HIL_ACTUATOR_CONTROLS"]
+        plant.resend(datagram)                        # the plant's retry: the answer was lost
+        assert fs.plant.wait(TIMEOUT_S) and not fs.plant.receive_lockstep(fs.loop.t_s)
+        assert fs.plant.duplicate_samples == 1 and fs.plant.udp.stats.replay == 0
+        assert fs.plant.pending_mocap == [] and fs.plant.esc_time == 1953e-6     # nothing taken again
+        assert plant.wait(TIMEOUT_S)
+        again = [m for m in plant.receive() if m.get_type() == "HIL_ACTUATOR_CONTROLS"]
+        assert len(again) == 1 and again[0].get_payload() == first[-1].get_payload()
+    finally:
+        fs.close()
+        plant.close()
