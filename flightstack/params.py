@@ -401,6 +401,17 @@ STACK_SCHEMA = {
                                  "IMU sample is due and polls for it (longer: steadier tick starts, more CPU)",
                                  default=5e-4),
     },
+    "input": {
+        "plant_max_packets": Int(16, 4096, doc="plant link: packets handled per read at most (a lockstep datagram is "
+                                 "read whole up to this many); the rest of a datagram is dropped and counted",
+                                 default=64),
+        "plant_max_s": Float(1e-5, 0.01, "s", "real time, plant link: no further datagram is started in a pass after "
+                             "this long (the rest waits for the next pass)", default=5e-4),
+        "gcs_max_packets": Int(1, 4096, doc="ground-station link: packets handled per tick at most; the rest of a "
+                               "datagram is dropped and counted, further datagrams wait", default=32),
+        "gcs_max_s": Float(1e-5, 0.01, "s", "ground-station link: no further datagram is started in a tick after "
+                           "this long (the rest waits for the next tick)", default=2e-4),
+    },
     "estimator": {
         "mocap_attitude_gain": Float(0.0, 1.0, "", "share of the mocap attitude error corrected per frame"),
         "mocap_position_gain": Float(0.0, 1.0, "", "share of the mocap position error corrected per frame"),

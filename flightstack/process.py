@@ -126,7 +126,7 @@ class FlightStack:
         loop, plant = self.loop, self.plant
         stats = {"ticks": loop.ticks, "stop_reason": loop.stop_reason, "mode": self.modes.mode,
                  "rejected_values": plant.rejected_values, "duplicate_samples": plant.duplicate_samples,
-                 "events": self.events.events, "link": plant.udp.stats.as_dict(),
+                 "events": self.events.events, "link": plant.udp.stats.as_dict(), "kernel_drops": plant.udp.kernel_drops(),
                  "mocap_rejected_old": loop.ins.rejected_old,
                  "controller": self.store.controller_file["controller"]["type"],
                  "ks": [float(v) for v in self.controller.params.k_s], "scenario": self.scenario.name}
@@ -189,8 +189,11 @@ def main(argv=None) -> int:
     print(f"flightstack: listening on {host}:{port}", flush=True)     # the plant link (--bind port 0: any)
     rc = fs.run()
     s = fs.stats
+    gcs_in = s["gcs"]["link"]["input"] if "gcs" in s else None
     print(f"flightstack: {s['ticks']} ticks, stopped: {s['stop_reason']}; refused input: {s['link']['refused']}"
-          + (f"; jitter p99 {s['jitter_us']['p99']:.0f} us" if "jitter_us" in s and s["jitter_us"]["p99"] else ""))
+          + (f"; jitter p99 {s['jitter_us']['p99']:.0f} us" if "jitter_us" in s and s["jitter_us"]["p99"] else "")
+          + (f"; ground-station input p99 {gcs_in['p99_us']:.0f} us, max {gcs_in['max_us']:.0f} us per tick"
+             if gcs_in and gcs_in["calls"] else ""))
     return rc
 
 

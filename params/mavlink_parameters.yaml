@@ -2,8 +2,8 @@
 #
 # Each entry binds a MAVLink name (upper case, at most 16 characters) to a key of the controller
 # file (file: controller) or of the flight-stack settings file (file: stack), an element of an
-# array key (index), with its MAVLink type (REAL32, or INT32 for choices: the index in the
-# schema's list), unit, range [min, max] and a one-line description. A PARAM_SET outside the
+# array key (index), with its MAVLink type (REAL32, or INT32 for counts and for choices: the index in
+# the schema's list), unit, range [min, max] and a one-line description. A PARAM_SET outside the
 # range, non-finite, of the wrong type, of a read_only entry, or of a locked_in_flight entry while
 # armed is refused. The order here is the parameter index; it is fixed while running.
 # The airframe, sensors and scenario files describe the simulated world, not the vehicle's
@@ -61,4 +61,8 @@ parameters:
   - {name: "OFB_TIMEOUT", file: "stack", key: "offboard.timeout_s", type: "REAL32", unit: "s", min: 0.02, max: 60.0, description: "no offboard setpoint for this long: hold position"}
   - {name: "OFB_HOLD", file: "stack", key: "offboard.hold_s", type: "REAL32", unit: "s", min: 0.0, max: 600.0, description: "then, after holding this long: land"}
   - {name: "RT_POLL_S", file: "stack", key: "stack.realtime_poll_s", type: "REAL32", unit: "s", min: 0.0, max: 0.1, description: "real time: poll for the next IMU sample from this long before it is due"}
+  - {name: "IN_PLANT_PKTS", file: "stack", key: "input.plant_max_packets", type: "INT32", unit: "", min: 16, max: 4096, description: "plant link: packets handled per read at most, the rest dropped"}
+  - {name: "IN_PLANT_S", file: "stack", key: "input.plant_max_s", type: "REAL32", unit: "s", min: 0.00001, max: 0.01, description: "real time, plant link: no datagram started after this long in a pass"}
+  - {name: "IN_GCS_PKTS", file: "stack", key: "input.gcs_max_packets", type: "INT32", unit: "", min: 1, max: 4096, description: "ground-station link: packets handled per tick at most, the rest dropped"}
+  - {name: "IN_GCS_S", file: "stack", key: "input.gcs_max_s", type: "REAL32", unit: "s", min: 0.00001, max: 0.01, description: "ground-station link: no datagram started after this long in a tick"}
   - {name: "LOOP_RATE_HZ", file: "stack", key: "stack.loop_rate_hz", type: "REAL32", unit: "Hz", min: 10.0, max: 10000.0, description: "control loop rate (Paparazzi PERIODIC_FREQUENCY)", read_only: true}

@@ -109,7 +109,7 @@ class GroundStationLink:
 
     def stats(self) -> dict:
         """The link's counters for the run summary."""
-        return {"link": self.link.stats.as_dict(), "commands": self.commands,
+        return {"link": self.link.stats.as_dict(), "kernel_drops": self.link.kernel_drops(), "commands": self.commands,
                 "sensor_messages_ignored": self.sensor_spoofs, "param_sets": self.param_sets,
                 "param_refused": self.param_refused, "refused_commands": self.refused_commands,
                 "setpoints": self.setpoints, "setpoints_refused": self.setpoints_refused}
@@ -342,7 +342,10 @@ class GroundStationLink:
 
     # ------------------------------------------------------------------ the task
     def tick(self, t_s: float) -> None:
-        """Handle ground-station input and send the streams that are due (a loop-rate task)."""
+        """Handle ground-station input within its budget (``input.gcs_*``) and send the streams
+        that are due (a loop-rate task)."""
+        budget, cfg = self.link.budget, self._settings["input"]
+        budget.max_packets, budget.max_s = int(cfg["gcs_max_packets"]), cfg["gcs_max_s"]
         if self.link.wait(0.0):
             for m in self.link.receive():
                 try:

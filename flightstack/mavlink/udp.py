@@ -48,13 +48,14 @@ _SCAN_REFUSALS = {wire.PACKET_BAD_CRC: "bad_crc", wire.PACKET_UNKNOWN_ID: "unkno
                   wire.PACKET_INCOMPAT: "incompat_flags"}
 
 
-@dataclass(frozen=True)
+@dataclass
 class InputBudget:
     """What one call of an endpoint's receive may handle: ``max_packets`` packets (accepted or
     refused, each one counts; the rest of a datagram beyond them is dropped) and ``max_s``
     seconds of the caller's loop (no datagram is started after them, and those not read wait for
     the next call). A call therefore takes at most ``max_s`` plus one datagram of at most
-    ``max_packets`` packets. The default: no limit but :attr:`MavUdp.MAX_DATAGRAMS`."""
+    ``max_packets`` packets. The default: no limit but :attr:`MavUdp.MAX_DATAGRAMS`. The owner
+    of an endpoint may change both between calls (parameters set in flight)."""
 
     max_packets: int = 1 << 30
     max_s: float = math.inf
@@ -133,6 +134,7 @@ class LinkStats:
     cut_after_refusal: int = 0  # datagrams whose rest was dropped after a refused packet
     over_budget: int = 0        # datagrams whose rest was dropped when the call's budget ran out
     budget_spent: int = 0       # calls that stopped on their budget (more may have been waiting)
+    most_packets: int = 0       # the most packets one call handled (accepted or refused)
     sent: int = 0
     resent: int = 0
     by_type: dict = field(default_factory=dict)
@@ -221,6 +223,7 @@ class MavUdp:
         self.stats = LinkStats()
         self._log_now = True
         self._packets_left = 0                                 # packets the call under way may still take
+        self._deadline = math.inf                              # and until when (perf_counter s)
         self.last_datagram = b""
 
     @property
@@ -326,7 +329,7 @@ class MavUdp:
         out = []
         self._log_now = log
         st, budget, peer = self.stats, self.budget, self.peer
-        self._packets_left, deadline = budget.max_packets, t0 + budget.max_s
+        self._packets_left, self._deadline = budget.max_packets, t0 + budget.max_s
         for _ in range(max_datagrams or self.MAX_DATAGRAMS):
             got = self._read()
             if got is None:
@@ -337,9 +340,10 @@ class MavUdp:
             else:
                 out.extend(self._parse(*got))
                 peer = self.peer
-            if self._packets_left <= 0 or _now() >= deadline:
+            if self._spent():
                 st.budget_spent += 1
                 break
+        st.most_packets = max(st.most_packets, budget.max_packets - self._packets_left)
         st.input.add(_now() - t0)
         return out
 
@@ -383,7 +387,7 @@ class MavUdp:
             st.wrong_address += 1
             st.input.add(_now() - t0)
             return []
-        self._packets_left = self.budget.max_packets
+        self._packets_left, self._deadline = self.budget.max_packets, math.inf
         k, end, used, plain, _ = self._scan(self._rx_u8, 0, n, CRC_EXTRA, self._kinds, self._hot_tables,
                                             -1 if self.accept_system is None else self.accept_system,
                                             self._plain_ok, self._scan_records(), self._values, st.by_id,
@@ -392,11 +396,14 @@ class MavUdp:
             rows = self._records[:k].tolist()
             if [r[2] for r in rows if r[3] == wire.PACKET_HOT] == [lay.msg_id]:
                 self._accept_plain(n, rows, addr)
+                if k > st.most_packets:
+                    st.most_packets = k
                 st.input.add(_now() - t0)
                 return None
             for r in rows:                 # plain, but not the one expected: counted the usual way
                 st.by_id[r[2]] -= 1
         out = self._parse(n, addr)
+        st.most_packets = max(st.most_packets, self.budget.max_packets - self._packets_left)
         st.input.add(_now() - t0)
         return out
 
@@ -408,9 +415,13 @@ class MavUdp:
             self._unlogged.extend(pkts)
 
     def _spent(self) -> bool:
-        """The call's packets are spent. (Its time is checked between datagrams: a datagram is
-        cut by what it holds, never by how fast the machine is.)"""
-        return self._packets_left <= 0
+        """The call's packets or its time are spent. Time is checked between datagrams and
+        between the packets of the general path; a plain datagram (the plant's usual one) is
+        taken whole, and :meth:`receive_single` (lockstep) never looks at the time: what it
+        reads does not depend on how fast the machine is. The first packet of a call is always
+        handled."""
+        left = self._packets_left
+        return left <= 0 or (left < self.budget.max_packets and _now() >= self._deadline)
 
     def _parse(self, n: int, addr) -> list:
         """The accepted messages of the datagram of ``n`` bytes in the receive buffer, in order.
