@@ -189,10 +189,10 @@ def main(argv=None) -> int:
     print(f"flightstack: listening on {host}:{port}", flush=True)     # the plant link (--bind port 0: any)
     rc = fs.run()
     s = fs.stats
-    gcs_in = s["gcs"]["link"]["input"] if "gcs" in s else None
+    gcs_in = s["gcs"]["link"]["input_cpu"] if "gcs" in s else None
     print(f"flightstack: {s['ticks']} ticks, stopped: {s['stop_reason']}; refused input: {s['link']['refused']}"
           + (f"; jitter p99 {s['jitter_us']['p99']:.0f} us" if "jitter_us" in s and s["jitter_us"]["p99"] else "")
-          + (f"; ground-station input p99 {gcs_in['p99_us']:.0f} us, max {gcs_in['max_us']:.0f} us per tick"
+          + (f"; ground-station input (CPU) p99 {gcs_in['p99_us']:.0f} us, max {gcs_in['max_us']:.0f} us per tick"
              if gcs_in and gcs_in["calls"] else ""))
     return rc
 

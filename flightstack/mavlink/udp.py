@@ -42,7 +42,7 @@ from flightstack.mavlink.tlog import TlogWriter
 __all__ = ["mavlink", "InputBudget", "InputMeter", "LinkStats", "MavUdp", "kernel_drops"]
 
 _NAMES = {mid: cls.msgname for mid, cls in mavlink.mavlink_map.items()}
-_now = time.perf_counter
+_now, _cpu = time.perf_counter, time.thread_time
 #: a refused packet's status in the scan's records -> its counter
 _SCAN_REFUSALS = {wire.PACKET_BAD_CRC: "bad_crc", wire.PACKET_UNKNOWN_ID: "unknown_id",
                   wire.PACKET_INCOMPAT: "incompat_flags"}
@@ -62,8 +62,11 @@ class InputBudget:
 
 
 class InputMeter:
-    """The time an endpoint's receive calls take (s, ``time.perf_counter``): calls, total,
-    largest, and a histogram of 10 us bins up to 20 ms for the percentiles."""
+    """The time an endpoint's receive calls take (s): calls, total, largest, and a histogram of
+    10 us bins up to 20 ms for the percentiles. :class:`LinkStats` keeps two: ``input``, the wall
+    time (``time.perf_counter``) of every call, and ``input_cpu``, the CPU time of this thread
+    (``time.thread_time``) in the calls of :meth:`MavUdp.receive`: the work the budget bounds,
+    without the time the process was not running (preempted by another on a shared core)."""
 
     BIN_S = 1e-5
     N_BINS = 2000
@@ -141,6 +144,7 @@ class LinkStats:
     #: accepted packets per message id counted by the compiled scan (plain datagrams)
     by_id: np.ndarray = field(default_factory=lambda: np.zeros(N_MSG_IDS, dtype=np.int64))
     input: InputMeter = field(default_factory=InputMeter)
+    input_cpu: InputMeter = field(default_factory=InputMeter)
 
     def refused(self) -> int:
         return (self.bad_crc + self.garbage + self.truncated + self.unknown_id + self.wrong_system
@@ -155,6 +159,7 @@ class LinkStats:
         d["by_type"] = by_type
         del d["by_id"]
         d["input"] = self.input.as_dict()
+        d["input_cpu"] = self.input_cpu.as_dict()
         d["refused"] = self.refused()
         return d
 
@@ -325,7 +330,7 @@ class MavUdp:
         cannot hold the loop (never raises on bad input); at least one datagram is read. A
         lockstep loop that waits for one answer reads one datagram at a time. With ``log=False``
         the caller logs them with :meth:`log_received` (after setting its clock)."""
-        t0 = _now()
+        t0, cpu0 = _now(), _cpu()
         out = []
         self._log_now = log
         st, budget, peer = self.stats, self.budget, self.peer
@@ -345,6 +350,7 @@ class MavUdp:
                 break
         st.most_packets = max(st.most_packets, budget.max_packets - self._packets_left)
         st.input.add(_now() - t0)
+        st.input_cpu.add(_cpu() - cpu0)
         return out
 
     def _read(self):
