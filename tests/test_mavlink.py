@@ -209,6 +209,39 @@ def test_lockstep_retries_leave_the_flight_and_its_log_unchanged(tmp_path):
         assert (tmp_path / "lossy" / log).read_bytes() == (tmp_path / "clean" / log).read_bytes(), log
 
 
+def test_a_signed_lockstep_flight_with_lost_samples_and_answers_completes(tmp_path):
+    """Both links signed, datagrams lost both ways: every retry (the plant's sample, the stack's
+    answer) is signed afresh, so none is refused as a replay; the flight completes, and its plant
+    history is byte-identical to the same signed flight without losses."""
+    key = tmp_path / "link.key"
+    key.write_text(bytes(range(32)).hex())
+    key.chmod(0o600)
+    sc = scenario_copy(tmp_path, "flight_nofault", 1.0)
+    relay = LossyRelay(drop_to_stack=(100, 300), drop_to_plant=(200, 400), hold_to_plant=(250,))
+    try:
+        lossy = fly_mavlink(str(sc), tmp_path / "lossy", timeout_s=120, via=relay.start, signing_key_file=key)
+    finally:
+        relay.close()
+    clean = fly_mavlink(str(sc), tmp_path / "clean", timeout_s=120, signing_key_file=key)
+    assert relay.dropped == {"stack": 2, "plant": 2}
+    lost_answers = sum(1 for d in relay.dropped_datagrams["plant"]
+                       if mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS in d)
+    assert lost_answers >= 1 and lossy["flightstack"]["duplicate_samples"] >= lost_answers
+    for res in (lossy, clean):
+        assert res["sitl"]["stop_reason"] == "end of flight" and res["sitl"]["ticks"] == 512
+        assert res["flightstack"]["link"]["refused"] == 0               # no retry taken for a replay
+    assert clean["sitl"]["link"]["refused"] == 0
+    # the one answer held back reaches the plant after the stack's re-signed copy of it: older
+    # than the stream's newest, it is a replay (unsigned, it would count as a repeated answer)
+    assert relay.delayed == [[mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS]]
+    assert lossy["sitl"]["link"]["refused"] == lossy["sitl"]["link"]["replay"] <= 1
+    assert lossy["sitl"]["retries"] >= 2
+    a = load_flight_data(tmp_path / "lossy" / "plant_history.npz")
+    b = load_flight_data(tmp_path / "clean" / "plant_history.npz")
+    for k in a.signals:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+
+
 @pytest.mark.realtime
 def test_realtime_imu_silence_sends_motors_to_idle(tmp_path):
     """Real time: the plant frozen (SIGSTOP) 1 s into the flight until the stack has said "IMU
