@@ -128,3 +128,127 @@ def test_a_packet_signed_by_a_mavproxy_key_is_accepted(tmp_path, monkeypatch):
     with pytest.raises(CodecError) as e:
         _receiver(monkeypatch, load_signing_key(path)).decode(pkt)
     assert e.value.reason == "bad_signature"
+
+
+@pytest.mark.parametrize("content, complaint", [
+    pytest.param(b"", "empty", id="empty"),
+    pytest.param(b"\n", "empty", id="a newline only"),
+    pytest.param(b"0x" + KEY.hex().encode(), "another notation", id="0x prefix"),
+    pytest.param(":".join(f"{b:02x}" for b in KEY).encode(), "another notation", id="colons"),
+    pytest.param(KEY.hex().encode() + b"  # the vehicle", "'#'", id="a comment"),
+    pytest.param(KEY.hex()[:62].encode(), "62 hex digits", id="62 digits"),
+    pytest.param(b"deadbeef", "8 hex digits", id="a short hex text"),
+    pytest.param(KEY.hex().encode() + b"\n" + KEY.hex().encode(), "more than one line", id="two lines"),
+    pytest.param(b" swordfish", "spaces at the start or end", id="a leading space"),
+    pytest.param("sw\u00f6rdfish".encode(), "not ASCII", id="not ASCII"),
+    pytest.param(b"sword\tfish", "control character", id="a tab"),
+])
+def test_a_key_file_in_another_format_is_refused_naming_the_file_and_the_format(tmp_path, content, complaint):
+    """Anything but one line of 64 hex digits or a passphrase that is not only hex digits is
+    refused with the file, what is wrong and the format expected: ambiguous content never
+    silently becomes a passphrase."""
+    path = tmp_path / "link.key"
+    path.write_bytes(content)
+    path.chmod(0o600)
+    with pytest.raises(ValueError) as e:
+        load_signing_key(path, warn=pytest.fail)
+    text = str(e.value)
+    assert str(path) in text and complaint in text and "64 hexadecimal digits" in text
+    assert KEY.hex() not in text                                   # the key is never printed
+
+
+def test_a_key_file_others_may_read_is_taken_with_a_warning(tmp_path):
+    path = tmp_path / "link.key"
+    path.write_text(KEY.hex() + "\n")
+    warnings = []
+    path.chmod(0o600)
+    assert load_signing_key(path, warn=warnings.append) == KEY and warnings == []
+    path.chmod(0o644)
+    assert load_signing_key(path, warn=warnings.append) == KEY
+    assert len(warnings) == 1 and str(path) in warnings[0] and "0644" in warnings[0] and "chmod 600" in warnings[0]
+
+
+def test_a_sequence_recorded_before_a_restart_is_refused_after_it():
+    """A receiver restarted (a new :class:`Signing`, its streams forgotten) refuses every packet
+    stamped before it started, even less than a minute old; the restarted sender's stamps, from
+    the wall clock, are newer than any its predecessor sent."""
+    clock = [NOW]
+    sender = Codec(255, 190, Signing(KEY, 3, clock=lambda: clock[0]))
+    receiver = Codec(1, 1, Signing(KEY, 1, clock=lambda: clock[0] - MINUTE))
+    recorded = [sender.encode(HEARTBEAT) for _ in range(40)]
+    assert all(receiver.decode(p).get_type() == "HEARTBEAT" for p in recorded)
+    clock[0] += 100_000                                            # 1 s later: both restart
+    restarted = Codec(1, 1, Signing(KEY, 1, clock=lambda: clock[0]))
+    refused = 0
+    for p in recorded:
+        with pytest.raises(CodecError) as e:
+            restarted.decode(p)
+        refused += e.value.reason == "replay"
+    assert refused == 40
+    new_sender = Codec(255, 190, Signing(KEY, 3, clock=lambda: clock[0]))
+    fresh = new_sender.encode(HEARTBEAT)
+    stamp = int.from_bytes(fresh[-12:-6], "little")
+    assert stamp > max(int.from_bytes(p[-12:-6], "little") for p in recorded)
+    assert restarted.decode(fresh).get_type() == "HEARTBEAT"
+
+
+def test_the_send_timestamp_never_goes_back_and_a_clock_before_2015_is_refused():
+    clock = [NOW]
+    s = Signing(KEY, 1, clock=lambda: clock[0])
+    stamps = []
+    for step in (0, 0, -5 * MINUTE, 10, 0):                      # the wall clock set back
+        clock[0] += step
+        stamps.append(int.from_bytes(s.sign(bytes(12))[-12:-6], "little"))
+    assert all(b > a for a, b in zip(stamps, stamps[1:]))
+    with pytest.raises(ValueError, match="before 2015"):
+        Signing(KEY, 1, clock=lambda: 0)
+
+
+@pytest.mark.parametrize("signed", [False, True])
+def test_a_packet_with_an_unknown_incompatibility_flag_is_refused(signed):
+    """A MAVLink 2 header with an incompat flag other than signed (0x01) is a framing nobody
+    here knows: refused (``incompat_flags``) by the codec and by an endpoint, as pymavlink
+    drops it, and the rest of the datagram with it."""
+    tx = Codec(255, 190, Signing(KEY, 3, clock=lambda: NOW) if signed else None)
+    good = tx.encode(HEARTBEAT)
+    bad = bytearray(tx.encode(HEARTBEAT))
+    bad[2] |= 0x02
+    bad = bytes(bad)
+    rx = Codec(1, 1, Signing(KEY, 1, clock=_clock()) if signed else None)
+    with pytest.raises(CodecError) as e:
+        rx.decode(bad)
+    assert e.value.reason == "incompat_flags"
+    theirs = C.MAVLink(None)
+    theirs.robust_parsing = True
+    assert [m.get_type() for m in theirs.parse_buffer(bad) or []] in ([], ["BAD_DATA"])
+    ep = MavUdp(None, None, 1, 1, signing=Signing(KEY, 1, clock=_clock()) if signed else None)
+    sock = udp_socket()
+    try:
+        sock.sendto(bad + good, ep.address)
+        assert ep.wait(TIMEOUT_S)
+        assert ep.receive() == []
+        assert ep.stats.incompat_flags == 1 and ep.stats.packets == 0
+        sock.sendto(good, ep.address)
+        assert ep.wait(TIMEOUT_S) and [m.get_type() for m in ep.receive()] == ["HEARTBEAT"]
+    finally:
+        sock.close()
+        ep.close()
+
+
+@pytest.mark.parametrize("signed", [False, True])
+def test_a_packet_with_the_endpoints_own_ids_is_refused_as_a_reflection(signed):
+    """A packet carrying this endpoint's own system and component id (its own packets sent back,
+    or the vehicle's other link looped onto this one) is refused (``reflected``), signed with the
+    right key or not; the same from another component is accepted."""
+    key_of = (lambda: Signing(KEY, 2, clock=lambda: NOW)) if signed else (lambda: None)
+    ep = MavUdp(None, None, 1, 1, signing=Signing(KEY, 1, clock=_clock()) if signed else None)
+    sock = udp_socket()
+    try:
+        for component, n in ((1, 0), (2, 1)):
+            sock.sendto(Codec(1, component, key_of()).encode(HEARTBEAT), ep.address)
+            assert ep.wait(TIMEOUT_S)
+            assert len(ep.receive()) == n
+        assert ep.stats.reflected == 1 and ep.stats.packets == 1
+    finally:
+        sock.close()
+        ep.close()
