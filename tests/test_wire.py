@@ -326,3 +326,35 @@ def test_the_launcher_watches_only_running_processes():
         running.kill()
         running.wait()
         w.close()
+
+
+@pytest.mark.parametrize("case", ["forged signature", "another system", "a bad packet after it"])
+def test_the_fast_lane_writes_nothing_into_the_callers_array_unless_the_datagram_is_accepted(case):
+    """``receive_single`` copies a sample into the caller's value array only when its datagram
+    is accepted whole on the fast lane: a HIL_SENSOR the scan unpacked but that is then refused
+    (a signature that does not verify, a foreign system), or that comes in a datagram with a
+    refused packet (then as a message of the general path), leaves the array as it was."""
+    key = bytes(range(32))
+    signed = case == "forged signature"
+    a = MavUdp(None, None, 1, 1, accept_system=100, signing=Signing(key, 1) if signed else None,
+               hot_types=("HIL_SENSOR",), log_only_types=("HIL_STATE_QUATERNION",))
+    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    values = np.full(SENSOR.n_values, -7.0)
+    try:
+        if signed:
+            truth, sensor = _datagram(Codec(100, 1, Signing(bytes(32), 2)))
+        elif case == "another system":
+            truth, sensor = _datagram(Codec(101, 1))
+        else:
+            truth, sensor = _datagram()
+            sensor = sensor + b"\xfd\x01\x00\x00\x00\x64\x01\x00\x00\x00\x00\x00\x00"   # CRC wrong
+        tx.sendto(truth + sensor, a.address)
+        assert a.wait(1.0)
+        got = a.receive_single(SENSOR, values)
+        # refused, or (before the bad packet) returned as a message of the general path
+        assert [m.get_type() for m in got] == (["HIL_SENSOR"] if case == "a bad packet after it" else [])
+        assert (values == -7.0).all()
+        assert a.stats.refused() == 1
+    finally:
+        tx.close()
+        a.close()
