@@ -54,7 +54,8 @@ class FlightStack:
     ks : optional K_s override
     bind : (host, port) of the plant-link socket, or None (any free port)
     gcs : (host, port) of the ground station, or None (no ground-station link)
-    signing_key : 32-byte MAVLink 2 signing key for both links, or None (unsigned)
+    signing_key : 32-byte MAVLink 2 signing key of the plant link, or None (unsigned)
+    gcs_signing_key : 32-byte key of the ground-station link, or None (unsigned)
 
     Attributes
     ----------
@@ -64,7 +65,7 @@ class FlightStack:
     """
 
     def __init__(self, scenario, controller, stack, plant, log_dir, realtime=False, ks=None, bind=None, gcs=None,
-                 signing_key=None):
+                 signing_key=None, gcs_signing_key=None):
         self.scenario = load_scenario(scenario)
         ctrl_cfg = load_controller(controller or self.scenario.data["controller"])
         cfg = load_stack(stack or self.scenario.data["stack"])
@@ -104,7 +105,7 @@ class FlightStack:
         if gcs is not None:
             self.gcs = GroundStationLink(gcs, vehicle=VehicleView(self.loop), modes=self.modes,
                                          parameters=self.parameters, store=self.store, events=self.events,
-                                         relay_fault=self.plant.relay_fault, signing_key=signing_key)
+                                         relay_fault=self.plant.relay_fault, signing_key=gcs_signing_key)
             self.events.attach(self.gcs.link)
             self.loop.add_ground_station(self.gcs)
         self.stats = None
@@ -167,8 +168,11 @@ def main(argv=None) -> int:
     r.add_argument("--realtime", action="store_true")
     r.add_argument("--cpu", type=int, help="run on this CPU only (real time: not on the plant's)")
     r.add_argument("--signing-key", metavar="FILE",
-                   help="MAVLink 2 signing key file (64 hex characters or a passphrase) for both links: "
-                        "sign everything sent, refuse unsigned, wrongly signed and replayed input")
+                   help="MAVLink 2 signing key file (64 hex characters or a passphrase) of the plant link, and "
+                        "of the ground-station link unless --gcs-signing-key: sign everything sent, refuse "
+                        "unsigned, wrongly signed and replayed input")
+    r.add_argument("--gcs-signing-key", metavar="FILE|none",
+                   help="the ground-station link's own signing key file ('none': unsigned)")
     a = p.parse_args(argv)
 
     def make():
@@ -178,10 +182,12 @@ def main(argv=None) -> int:
             ks = parse_ks(a.ks) if a.ks else None
         except ValueError as exc:
             raise ValueError(f"--ks: {exc}") from None
+        key = load_signing_key(a.signing_key) if a.signing_key else None
         return FlightStack(a.scenario, a.controller, a.params, parse_address(a.plant, "--plant"), a.log,
                            a.realtime, ks, parse_address(a.bind, "--bind", allow_any_port=True) if a.bind else None,
                            parse_address(a.gcs, "--gcs") if a.gcs and a.gcs != "none" else None,
-                           load_signing_key(a.signing_key) if a.signing_key else None)
+                           key, key if a.gcs_signing_key is None else
+                           None if a.gcs_signing_key == "none" else load_signing_key(a.gcs_signing_key))
     fs = start_or_report("flightstack", a.bind, make)
     if fs is None:
         return 2

@@ -55,7 +55,8 @@ def _cmd_fly(args) -> int:
 def _fly_mavlink(args, sc) -> int:
     out = Path(args.out or f"runs/flight_{sc.name}")
     res = fly_mavlink(str(sc.path), out, args.controller, args.ks, args.sensors, args.params, args.realtime,
-                      gcs=None if args.gcs == "none" else args.gcs, signing_key_file=args.signing_key)
+                      gcs=None if args.gcs == "none" else args.gcs, signing_key_file=args.signing_key,
+                      gcs_signing_key_file=args.gcs_signing_key)
     fs, pl = res.get("flightstack"), res.get("sitl")
     rate = sc.data["scenario"]["control_rate_hz"]
     print(f"plant: {pl['stop_reason'] if pl else 'no stats'}; stack: {fs['stop_reason'] if fs else 'no stats'}")
@@ -106,7 +107,11 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("--realtime", action="store_true", help="on the wall clock instead of lockstep")
     m.add_argument("--gcs", default="127.0.0.1:14550",
                    help="ground station HOST:PORT (default 127.0.0.1:14550; 'none': no ground-station link)")
-    m.add_argument("--signing-key", metavar="FILE", help="MAVLink 2 signing key file for all links")
+    m.add_argument("--signing-key", metavar="FILE",
+                   help="MAVLink 2 signing key file of the plant link, and of the ground-station link unless "
+                        "--gcs-signing-key")
+    m.add_argument("--gcs-signing-key", metavar="FILE|none",
+                   help="the ground-station link's own signing key file ('none': unsigned)")
     s = sub.add_parser("study", help="fly the Sec. 4 study and print the comparison table")
     s.add_argument("--study", default="sec4", help="study name in params/studies or a YAML path")
     s.add_argument("--out", default="runs/sec4", help="output folder")
@@ -120,7 +125,7 @@ def main(argv=None) -> int:
     p = _parser()
     args = p.parse_args(argv)
     if args.command == "fly" and not args.mavlink:
-        given = [o for o in ("sensors", "params", "realtime", "signing_key") if getattr(args, o)]
+        given = [o for o in ("sensors", "params", "realtime", "signing_key", "gcs_signing_key") if getattr(args, o)]
         if given:
             p.error(f"--{given[0].replace('_', '-')}: only with --mavlink")
     try:

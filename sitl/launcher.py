@@ -68,7 +68,7 @@ def _listening_port(path: Path, prog: str) -> int | None:
 
 def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, stack=None,
                 realtime=False, timeout_s=None, extra_env=None, while_flying=None, pace_s=None, via=None,
-                gcs=None, signing_key_file=None) -> dict:
+                gcs=None, signing_key_file=None, gcs_signing_key_file=None) -> dict:
     """Run plant and stack as two processes; return both stats dicts and the exit codes.
 
     Both processes are stopped (SIGTERM, then SIGKILL) on a timeout or on Ctrl-C; their logs
@@ -84,6 +84,9 @@ def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, 
         of the flight whatever the machine's speed
     via : callable(plant_port) -> (host, port) or None: the address the stack is given for the
         plant (a relay in between)
+    signing_key_file : the plant link's signing key file (and the ground-station link's, unless
+        ``gcs_signing_key_file``), or None: unsigned
+    gcs_signing_key_file : the ground-station link's key file, or "none": unsigned
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -116,6 +119,8 @@ def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, 
     if signing_key_file:
         plant_cmd += ["--signing-key", str(signing_key_file)]
         stack_cmd += ["--signing-key", str(signing_key_file)]
+    if gcs_signing_key_file:
+        stack_cmd += ["--gcs-signing-key", str(gcs_signing_key_file)]
     # SIGTERM to us: stop both, as Ctrl-C (only the main thread may set a handler; in another
     # thread, such as a campaign worker's, stopping is the caller's business)
     main = threading.current_thread() is threading.main_thread()

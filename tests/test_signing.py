@@ -252,3 +252,38 @@ def test_a_packet_with_the_endpoints_own_ids_is_refused_as_a_reflection(signed):
     finally:
         sock.close()
         ep.close()
+
+
+def test_each_link_may_have_its_own_key(tmp_path):
+    """``signing_key`` keys the plant link, ``gcs_signing_key`` the ground-station link: a packet
+    signed with the other link's key is refused as a bad signature on each (so the stack's own
+    ground-station traffic can never pass for the plant's), its own link's key is accepted."""
+    from flightstack.process import FlightStack
+    plant_key, gcs_key = KEY, bytes(range(50, 82))
+    plant, gcs = udp_socket(), udp_socket()
+    fs = FlightStack("flight_gcs", None, None, plant.getsockname(), tmp_path, gcs=gcs.getsockname(),
+                     signing_key=plant_key, gcs_signing_key=gcs_key)
+    try:
+        for link, sock, own, other in ((fs.gcs.link, gcs, gcs_key, plant_key),
+                                       (fs.plant.udp, plant, plant_key, gcs_key)):
+            for key, n in ((other, 0), (own, 1)):
+                sock.sendto(Codec(100, 1, Signing(key, 4)).encode(HEARTBEAT), link.address)
+                assert link.wait(TIMEOUT_S)
+                assert len(link.receive()) == n
+            assert link.stats.bad_signature == 1 and link.stats.packets == 1
+    finally:
+        fs.close()
+        plant.close()
+        gcs.close()
+
+
+@pytest.mark.parametrize("flag", ["--signing-key", "--gcs-signing-key"])
+def test_a_bad_key_file_stops_the_stack_with_one_line_naming_it(tmp_path, flag):
+    import subprocess
+    import sys
+    key = tmp_path / "link.key"
+    key.write_text("0x" + KEY.hex() + "\n")
+    r = subprocess.run([sys.executable, "-m", "flightstack.process", "run", "flight_gcs", "--gcs", "127.0.0.1:9",
+                        "--log", str(tmp_path / "log"), flag, str(key)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert str(key) in r.stderr and "another notation" in r.stderr and KEY.hex() not in r.stderr + r.stdout
