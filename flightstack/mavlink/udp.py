@@ -212,6 +212,7 @@ class MavUdp:
         self._records = np.zeros((self.MAX_PACKETS, len(wire.RECORD_FIELDS)), dtype=np.int64)
         self._values = np.zeros(self.MAX_PACKETS * 64)
         self._no_single = np.zeros(0)
+        self._record_views: dict = {}
         self._rx = bytearray(65536)                            # the receive buffer and its array view
         self._rx_u8 = np.frombuffer(self._rx, dtype=np.uint8)
         self._held = None                                      # (n, addr) of a datagram wait() read
@@ -370,7 +371,12 @@ class MavUdp:
     def _scan_records(self):
         """The scan's rows for the packets the call may still take (at least one)."""
         left = self._packets_left
-        return self._records if left >= self.MAX_PACKETS else self._records[:max(left, 1)]
+        if left >= self.MAX_PACKETS:
+            return self._records
+        view = self._record_views.get(left)
+        if view is None:                   # a view per count (at most MAX_PACKETS): slicing costs
+            view = self._record_views[left] = self._records[:max(left, 1)]
+        return view
 
     def receive_single(self, lay, values, log: bool = True):
         """The lockstep fast lane: read one datagram; if it is plain (see
