@@ -7,6 +7,8 @@ clock fixed, so no test depends on the wall clock."""
 from __future__ import annotations
 
 import hashlib
+import subprocess
+import sys
 
 import pytest
 from inprocess import TIMEOUT_S, pack, udp_socket
@@ -14,6 +16,7 @@ from inprocess import TIMEOUT_S, pack, udp_socket
 from flightstack.mavlink.codec import Codec, CodecError
 from flightstack.mavlink.signing import Signing, load_signing_key
 from flightstack.mavlink.udp import MavUdp, mavlink as C
+from flightstack.process import FlightStack
 
 KEY = bytes(range(32))
 NOW = 3_200_000_000_000        # the receiver's clock: 10 us units since 2015-01-01 (early 2025)
@@ -235,6 +238,17 @@ def test_a_packet_with_an_unknown_incompatibility_flag_is_refused(signed):
         ep.close()
 
 
+def _accepted_each(link, sock, packets) -> list:
+    """How many messages ``link`` (a MavUdp) accepts of each of ``packets``, sent from ``sock``
+    one datagram each."""
+    counts = []
+    for pkt in packets:
+        sock.sendto(pkt, link.address)
+        assert link.wait(TIMEOUT_S)
+        counts.append(len(link.receive()))
+    return counts
+
+
 @pytest.mark.parametrize("signed", [False, True])
 def test_a_packet_with_the_endpoints_own_ids_is_refused_as_a_reflection(signed):
     """A packet carrying this endpoint's own system and component id (its own packets sent back,
@@ -244,10 +258,7 @@ def test_a_packet_with_the_endpoints_own_ids_is_refused_as_a_reflection(signed):
     ep = MavUdp(None, None, 1, 1, signing=Signing(KEY, 1, clock=_clock()) if signed else None)
     sock = udp_socket()
     try:
-        for component, n in ((1, 0), (2, 1)):
-            sock.sendto(Codec(1, component, key_of()).encode(HEARTBEAT), ep.address)
-            assert ep.wait(TIMEOUT_S)
-            assert len(ep.receive()) == n
+        assert _accepted_each(ep, sock, [Codec(1, c, key_of()).encode(HEARTBEAT) for c in (1, 2)]) == [0, 1]
         assert ep.stats.reflected == 1 and ep.stats.packets == 1
     finally:
         sock.close()
@@ -258,7 +269,6 @@ def test_each_link_may_have_its_own_key(tmp_path):
     """``signing_key`` keys the plant link, ``gcs_signing_key`` the ground-station link: a packet
     signed with the other link's key is refused as a bad signature on each (so the stack's own
     ground-station traffic can never pass for the plant's), its own link's key is accepted."""
-    from flightstack.process import FlightStack
     plant_key, gcs_key = KEY, bytes(range(50, 82))
     plant, gcs = udp_socket(), udp_socket()
     fs = FlightStack("flight_gcs", None, None, plant.getsockname(), tmp_path, gcs=gcs.getsockname(),
@@ -266,10 +276,8 @@ def test_each_link_may_have_its_own_key(tmp_path):
     try:
         for link, sock, own, other in ((fs.gcs.link, gcs, gcs_key, plant_key),
                                        (fs.plant.udp, plant, plant_key, gcs_key)):
-            for key, n in ((other, 0), (own, 1)):
-                sock.sendto(Codec(100, 1, Signing(key, 4)).encode(HEARTBEAT), link.address)
-                assert link.wait(TIMEOUT_S)
-                assert len(link.receive()) == n
+            packets = [Codec(100, 1, Signing(key, 4)).encode(HEARTBEAT) for key in (other, own)]
+            assert _accepted_each(link, sock, packets) == [0, 1]
             assert link.stats.bad_signature == 1 and link.stats.packets == 1
     finally:
         fs.close()
@@ -279,8 +287,6 @@ def test_each_link_may_have_its_own_key(tmp_path):
 
 @pytest.mark.parametrize("flag", ["--signing-key", "--gcs-signing-key"])
 def test_a_bad_key_file_stops_the_stack_with_one_line_naming_it(tmp_path, flag):
-    import subprocess
-    import sys
     key = tmp_path / "link.key"
     key.write_text("0x" + KEY.hex() + "\n")
     r = subprocess.run([sys.executable, "-m", "flightstack.process", "run", "flight_gcs", "--gcs", "127.0.0.1:9",

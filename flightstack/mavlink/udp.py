@@ -43,6 +43,7 @@ __all__ = ["mavlink", "InputBudget", "InputMeter", "LinkStats", "MavUdp", "kerne
 
 _NAMES = {mid: cls.msgname for mid, cls in mavlink.mavlink_map.items()}
 _now, _cpu = time.perf_counter, time.thread_time
+_INF = math.inf
 #: a refused packet's status in the scan's records -> its counter
 _SCAN_REFUSALS = {wire.PACKET_BAD_CRC: "bad_crc", wire.PACKET_UNKNOWN_ID: "unknown_id",
                   wire.PACKET_INCOMPAT: "incompat_flags"}
@@ -221,6 +222,7 @@ class MavUdp:
         self.mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
         self.mav.robust_parsing = True                         # MAVLink 1 and damaged datagram tails
         self.accept_system = accept_system
+        self._accept = -1 if accept_system is None else accept_system       # as the scan takes it
         # the compiled lane takes a datagram whole only from one system that is not this one (no
         # reflection can pass it) on an unsigned link
         self._plain_ok = signing is None and accept_system is not None and accept_system != system_id
@@ -395,15 +397,17 @@ class MavUdp:
             return []
         n, addr = got
         st.datagrams += 1
-        if self.peer is not None and addr != self.peer:
+        peer = self.peer
+        if peer is not None and addr != peer:
             st.wrong_address += 1
             st.input.add(_now() - t0)
             return []
-        self._packets_left, self._deadline = self.budget.max_packets, math.inf
+        left = self._packets_left = self.budget.max_packets
+        self._deadline = _INF
         k, end, used, plain, _ = self._scan(self._rx_u8, 0, n, CRC_EXTRA, self._kinds, self._hot_tables,
-                                            -1 if self.accept_system is None else self.accept_system,
-                                            self._plain_ok, self._scan_records(), self._values, st.by_id,
-                                            values, lay.msg_id)
+                                            self._accept, self._plain_ok,
+                                            self._records if left >= self.MAX_PACKETS else self._scan_records(),
+                                            self._values, st.by_id, values, lay.msg_id)
         if plain:
             rows = self._records[:k].tolist()
             if [r[2] for r in rows if r[3] == wire.PACKET_HOT] == [lay.msg_id]:
@@ -415,7 +419,7 @@ class MavUdp:
             for r in rows:                 # plain, but not the one expected: counted the usual way
                 st.by_id[r[2]] -= 1
         out = self._parse(n, addr)
-        st.most_packets = max(st.most_packets, self.budget.max_packets - self._packets_left)
+        st.most_packets = max(st.most_packets, left - self._packets_left)
         st.input.add(_now() - t0)
         return out
 
