@@ -85,8 +85,15 @@ class GroundStation:
         hb = self.last.get("HEARTBEAT")
         return None if hb is None else hb.custom_mode
 
+    def pack(self, msg) -> bytes:
+        """``msg`` as this ground station sends it; signed, with a timestamp at least the newest
+        it has heard from the vehicle, as one pymavlink connection signs."""
+        if self.me.signing.sign_outgoing:
+            self.me.signing.timestamp = max(self.me.signing.timestamp, self.rx.signing.timestamp)
+        return msg.pack(self.me)
+
     def send(self, msg) -> None:
-        self.sock.sendto(msg.pack(self.me), self.addr)
+        self.sock.sendto(self.pack(msg), self.addr)
         self.me.seq = (self.me.seq + 1) % 256
 
     def command(self, command: int, *params) -> None:

@@ -98,10 +98,12 @@ def _garbage_packets():
 
 def test_bad_input_is_counted_never_acted_on(tmp_path):
     """Garbage, bad CRCs, unknown ids, a foreign system's sensor data and truncated packets on both
-    ports, 40 rounds spread over the flight (paced: one round per 0.02 s of flight at most): the
-    flight completes unchanged and every kind is counted."""
+    ports, 40 rounds spread over the flight (paced: one round per 0.02 s of flight at most), from
+    the peer's address (a relay between the two) and from another: the flight completes unchanged,
+    every kind is counted, and whatever came from another address is refused unread."""
     sc = scenario_copy(tmp_path, "mav_check", 1.0)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    relay = LossyRelay()
     sent = {"n": 0, "at_s": []}
     garbage = _garbage_packets()
 
@@ -109,11 +111,15 @@ def test_bad_input_is_counted_never_acted_on(tmp_path):
         if flight.sim_s > 0.0 and flight.stack_port and sent["n"] < 40:      # the flight is on
             for pkt in garbage:
                 for port in (flight.plant_port, flight.stack_port):
-                    sock.sendto(pkt, ("127.0.0.1", port))
+                    relay.sock.sendto(pkt, ("127.0.0.1", port))         # from each one's peer
+                    sock.sendto(pkt, ("127.0.0.1", port))               # from a stranger
             sent["n"] += 1
             sent["at_s"].append(flight.sim_s)
 
-    res = fly_mavlink(str(sc), tmp_path / "g", timeout_s=120, while_flying=inject, pace_s=0.02)
+    try:
+        res = fly_mavlink(str(sc), tmp_path / "g", timeout_s=120, while_flying=inject, pace_s=0.02, via=relay.start)
+    finally:
+        relay.close()
     clean = fly_mavlink(str(sc), tmp_path / "c", timeout_s=120)
     sock.close()
     assert sent["n"] == 40 and sent["at_s"][-1] < 1.0          # every round landed during the flight
@@ -121,6 +127,7 @@ def test_bad_input_is_counted_never_acted_on(tmp_path):
         st = res[who]["link"]
         assert st["garbage"] > 0 and st["bad_crc"] > 0 and st["unknown_id"] > 0 and st["wrong_system"] > 0
         assert st["truncated"] > 0
+        assert st["wrong_address"] == 40 * len(garbage)
     assert res["sitl"]["ticks"] == clean["sitl"]["ticks"] == 512
     a = load_flight_data(tmp_path / "g" / "plant_history.npz")
     b = load_flight_data(tmp_path / "c" / "plant_history.npz")

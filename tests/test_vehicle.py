@@ -207,7 +207,7 @@ def test_signed_links_refuse_unsigned_forged_and_replayed_commands(tmp_path):
             gcs.sock.sendto(arm.pack(forger), gcs.addr)
             st["phase"], st["t0"] = 1, gcs.t_ms
         elif st["phase"] == 1 and gcs.t_ms > st["t0"] + 1500:      # still disarmed: now the real one
-            st["genuine"] = arm.pack(gcs.me)
+            st["genuine"] = gcs.pack(arm)
             gcs.sock.sendto(st["genuine"], gcs.addr)
             st["phase"], st["t0"] = 2, gcs.t_ms
         elif st["phase"] == 2 and gcs.t_ms > st["t0"] + 1500:

@@ -434,8 +434,8 @@ class MavUdp:
         """The call's packets or its time are spent. Time is checked between datagrams and
         between the packets of the general path; a plain datagram (the plant's usual one) is
         taken whole, and :meth:`receive_single` (lockstep) never looks at the time: what it
-        reads does not depend on how fast the machine is. The first packet of a call is always
-        handled."""
+        reads does not depend on how fast the machine is. The first packet of a datagram read is
+        always handled (a datagram is read only while the budget lasts)."""
         left = self._packets_left
         return left <= 0 or (left < self.budget.max_packets and _now() >= self._deadline)
 
@@ -466,7 +466,7 @@ class MavUdp:
         while True:
             values = self._values[:used].copy()
             for start, length, mid, status, system, component, at in self._records[:k].tolist():
-                if self._spent():
+                if start and self._spent():           # a datagram read is begun, whatever the time
                     st.over_budget += 1
                     stop = True
                     break
@@ -545,8 +545,9 @@ class MavUdp:
         refused = False
         try:
             m = mav.parse_char(data[end:n])
+            begun = end > 0                           # packets of this datagram handled already
             while m is not None:
-                if self._spent():
+                if begun and self._spent():
                     st.over_budget += 1
                     refused = True
                     break
@@ -567,6 +568,7 @@ class MavUdp:
                     refused = True
                     break
                 checked.append(self._light(m))
+                begun = True
                 m = mav.parse_char(b"")
         except Exception:                 # pymavlink raises on some malformed input despite robust mode
             st.garbage += 1
