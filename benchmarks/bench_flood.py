@@ -52,13 +52,15 @@ def hover(out: Path, seconds: float, flood: Flood | None) -> dict:
 
 
 def report(label: str, r: dict, budget: dict) -> None:
-    st = r["res"]["flightstack"]
+    st, pl = r["res"]["flightstack"], r["res"]["sitl"]
+    silences = sum(1 for e in st["events"] if e["text"].startswith("IMU silent"))
     sj, g = st["jitter_us"], st["gcs"]["link"]
     rms = r["rms_deg"]
     print(f"{label}: attitude RMS phi {rms['phi']:.4f}, theta {rms['theta']:.4f}, psi {rms['psi']:.4f} deg "
           f"(norm {r['rms_norm_deg']:.4f}); stack jitter p50 {sj['p50']:.1f} us, p99 {sj['p99']:.1f} us, "
           f"max {sj['max']:.0f} us, overruns {st['overruns']}, late ticks {st['late_ticks']}, "
-          f"skipped samples {st['missed_deadlines']}")
+          f"skipped samples {st['missed_deadlines']}, IMU silences {silences}; plant: late answers "
+          f"{pl.get('late_answers')}, ticks integrated without sensor output {pl.get('skipped_ticks')}")
     gi, gc = g["input"], g["input_cpu"]
     if gi["calls"]:
         print(f"  ground-station input per tick (budget {budget['gcs_max_packets']} packets, "
