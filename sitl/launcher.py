@@ -68,7 +68,7 @@ def _listening_port(path: Path, prog: str) -> int | None:
 
 def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, stack=None,
                 realtime=False, timeout_s=None, extra_env=None, while_flying=None, pace_s=None, via=None,
-                gcs=None, signing_key_file=None) -> dict:
+                gcs=None, signing_key_file=None, gcs_signing_key_file=None) -> dict:
     """Run plant and stack as two processes; return both stats dicts and the exit codes.
 
     Both processes are stopped (SIGTERM, then SIGKILL) on a timeout or on Ctrl-C; their logs
@@ -86,6 +86,9 @@ def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, 
         plant (a relay in between)
     gcs : "HOST:PORT" of a ground station, a list of them (a ground-station link each), or None
         (no ground-station link)
+    signing_key_file : the plant link's signing key file (and the ground-station links', unless
+        ``gcs_signing_key_file``), or None: unsigned
+    gcs_signing_key_file : the ground-station links' key file, or "none": unsigned
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -119,6 +122,8 @@ def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, 
     if signing_key_file:
         plant_cmd += ["--signing-key", str(signing_key_file)]
         stack_cmd += ["--signing-key", str(signing_key_file)]
+    if gcs_signing_key_file:
+        stack_cmd += ["--gcs-signing-key", str(gcs_signing_key_file)]
     # SIGTERM to us: stop both, as Ctrl-C (only the main thread may set a handler; in another
     # thread, such as a campaign worker's, stopping is the caller's business)
     main = threading.current_thread() is threading.main_thread()

@@ -355,6 +355,10 @@ def test_two_ground_stations_share_the_vehicle(tmp_path):
         assert [(e.param_id, e.param_value) for e in of_type(v.from_gcs_link(0), "PARAM_VALUE")] == [("KS_R", 0.25)]
         assert of_type(v.from_gcs_link(1), "PARAM_VALUE") == []
         assert v.stations[1].commands == 2 and v.stations[0].commands == 0
+        total = v.fs.gcs.stats()                                    # the run summary: summed over the links
+        assert total["commands"] == 2 and total["param_sets"] == 2 and total["param_refused"] == 1 and len(total["stations"]) == 2
+        assert total["link"]["packets"] == sum(s.link.stats.packets for s in v.stations)
+        assert total["link"]["input_cpu"]["calls"] == sum(s.link.stats.input_cpu.calls for s in v.stations)
     finally:
         v.close()
 

@@ -98,10 +98,12 @@ def _garbage_packets():
 
 def test_bad_input_is_counted_never_acted_on(tmp_path):
     """Garbage, bad CRCs, unknown ids, a foreign system's sensor data and truncated packets on both
-    ports, 40 rounds spread over the flight (paced: one round per 0.02 s of flight at most): the
-    flight completes unchanged and every kind is counted."""
+    ports, 40 rounds spread over the flight (paced: one round per 0.02 s of flight at most), from
+    the peer's address (a relay between the two) and from another: the flight completes unchanged,
+    every kind is counted, and whatever came from another address is refused unread."""
     sc = scenario_copy(tmp_path, "mav_check", 1.0)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    relay = LossyRelay()
     sent = {"n": 0, "at_s": []}
     garbage = _garbage_packets()
 
@@ -109,11 +111,15 @@ def test_bad_input_is_counted_never_acted_on(tmp_path):
         if flight.sim_s > 0.0 and flight.stack_port and sent["n"] < 40:      # the flight is on
             for pkt in garbage:
                 for port in (flight.plant_port, flight.stack_port):
-                    sock.sendto(pkt, ("127.0.0.1", port))
+                    relay.sock.sendto(pkt, ("127.0.0.1", port))         # from each one's peer
+                    sock.sendto(pkt, ("127.0.0.1", port))               # from a stranger
             sent["n"] += 1
             sent["at_s"].append(flight.sim_s)
 
-    res = fly_mavlink(str(sc), tmp_path / "g", timeout_s=120, while_flying=inject, pace_s=0.02)
+    try:
+        res = fly_mavlink(str(sc), tmp_path / "g", timeout_s=120, while_flying=inject, pace_s=0.02, via=relay.start)
+    finally:
+        relay.close()
     clean = fly_mavlink(str(sc), tmp_path / "c", timeout_s=120)
     sock.close()
     assert sent["n"] == 40 and sent["at_s"][-1] < 1.0          # every round landed during the flight
@@ -121,6 +127,7 @@ def test_bad_input_is_counted_never_acted_on(tmp_path):
         st = res[who]["link"]
         assert st["garbage"] > 0 and st["bad_crc"] > 0 and st["unknown_id"] > 0 and st["wrong_system"] > 0
         assert st["truncated"] > 0
+        assert st["wrong_address"] == 40 * len(garbage)
     assert res["sitl"]["ticks"] == clean["sitl"]["ticks"] == 512
     a = load_flight_data(tmp_path / "g" / "plant_history.npz")
     b = load_flight_data(tmp_path / "c" / "plant_history.npz")
@@ -207,6 +214,39 @@ def test_lockstep_retries_leave_the_flight_and_its_log_unchanged(tmp_path):
         np.testing.assert_array_equal(a[key], b[key], err_msg=key)
     for log in ("flightstack.tlog", "sitl.tlog"):                 # both logs independent of the retries
         assert (tmp_path / "lossy" / log).read_bytes() == (tmp_path / "clean" / log).read_bytes(), log
+
+
+def test_a_signed_lockstep_flight_with_lost_samples_and_answers_completes(tmp_path):
+    """Both links signed, datagrams lost both ways: every retry (the plant's sample, the stack's
+    answer) is signed afresh, so none is refused as a replay; the flight completes, and its plant
+    history is byte-identical to the same signed flight without losses."""
+    key = tmp_path / "link.key"
+    key.write_text(bytes(range(32)).hex())
+    key.chmod(0o600)
+    sc = scenario_copy(tmp_path, "flight_nofault", 1.0)
+    relay = LossyRelay(drop_to_stack=(100, 300), drop_to_plant=(200, 400), hold_to_plant=(250,))
+    try:
+        lossy = fly_mavlink(str(sc), tmp_path / "lossy", timeout_s=120, via=relay.start, signing_key_file=key)
+    finally:
+        relay.close()
+    clean = fly_mavlink(str(sc), tmp_path / "clean", timeout_s=120, signing_key_file=key)
+    assert relay.dropped == {"stack": 2, "plant": 2}
+    lost_answers = sum(1 for d in relay.dropped_datagrams["plant"]
+                       if mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS in d)
+    assert lost_answers >= 1 and lossy["flightstack"]["duplicate_samples"] >= lost_answers
+    for res in (lossy, clean):
+        assert res["sitl"]["stop_reason"] == "end of flight" and res["sitl"]["ticks"] == 512
+        assert res["flightstack"]["link"]["refused"] == 0               # no retry taken for a replay
+    assert clean["sitl"]["link"]["refused"] == 0
+    # the one answer held back reaches the plant after the stack's re-signed copy of it: older
+    # than the stream's newest, it is a replay (unsigned, it would count as a repeated answer)
+    assert relay.delayed == [[mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS]]
+    assert lossy["sitl"]["link"]["refused"] == lossy["sitl"]["link"]["replay"] <= 1
+    assert lossy["sitl"]["retries"] >= 2
+    a = load_flight_data(tmp_path / "lossy" / "plant_history.npz")
+    b = load_flight_data(tmp_path / "clean" / "plant_history.npz")
+    for k in a.signals:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
 
 
 @pytest.mark.realtime

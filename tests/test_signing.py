@@ -7,6 +7,8 @@ clock fixed, so no test depends on the wall clock."""
 from __future__ import annotations
 
 import hashlib
+import subprocess
+import sys
 
 import pytest
 from inprocess import TIMEOUT_S, pack, udp_socket
@@ -14,6 +16,7 @@ from inprocess import TIMEOUT_S, pack, udp_socket
 from flightstack.mavlink.codec import Codec, CodecError
 from flightstack.mavlink.signing import Signing, load_signing_key
 from flightstack.mavlink.udp import MavUdp, mavlink as C
+from flightstack.process import FlightStack
 
 KEY = bytes(range(32))
 NOW = 3_200_000_000_000        # the receiver's clock: 10 us units since 2015-01-01 (early 2025)
@@ -28,10 +31,15 @@ def _signer(key: bytes, timestamp: int, link_id: int = 3):
     return mav
 
 
+def _clock(started: int = NOW - 10 * MINUTE):
+    """A receiver's clock (signing-timestamp units) that reads ``started`` once (the
+    endpoint's start), then :data:`NOW`."""
+    reads = iter([started])
+    return lambda: next(reads, NOW)
+
+
 def _receiver(monkeypatch, key: bytes = KEY) -> Codec:
-    rx = Codec(1, 1, Signing(key, link_id=1))
-    monkeypatch.setattr(rx.signing, "_now", lambda: NOW)
-    return rx
+    return Codec(1, 1, Signing(key, link_id=1, clock=_clock()))
 
 
 HEARTBEAT = C.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3)
@@ -62,8 +70,7 @@ def test_an_old_stream_start_is_counted_and_does_not_open_the_stream(monkeypatch
     """On an endpoint: the stale first packet is counted as ``replay`` and returns nothing; it
     does not open the stream, so the sender's packets stay refused until they are fresh, and a
     fresh one is accepted."""
-    rx = MavUdp(None, None, 1, 1, signing=Signing(KEY, link_id=1))
-    monkeypatch.setattr(rx.codec.signing, "_now", lambda: NOW)
+    rx = MavUdp(None, None, 1, 1, signing=Signing(KEY, link_id=1, clock=_clock()))
     tx = udp_socket()
     stale, fresh = _signer(KEY, NOW - 2 * MINUTE), _signer(KEY, NOW)
     try:
@@ -124,3 +131,165 @@ def test_a_packet_signed_by_a_mavproxy_key_is_accepted(tmp_path, monkeypatch):
     with pytest.raises(CodecError) as e:
         _receiver(monkeypatch, load_signing_key(path)).decode(pkt)
     assert e.value.reason == "bad_signature"
+
+
+@pytest.mark.parametrize("content, complaint", [
+    pytest.param(b"", "empty", id="empty"),
+    pytest.param(b"\n", "empty", id="a newline only"),
+    pytest.param(b"0x" + KEY.hex().encode(), "another notation", id="0x prefix"),
+    pytest.param(":".join(f"{b:02x}" for b in KEY).encode(), "another notation", id="colons"),
+    pytest.param(KEY.hex().encode() + b"  # the vehicle", "'#'", id="a comment"),
+    pytest.param(KEY.hex()[:62].encode(), "62 hex digits", id="62 digits"),
+    pytest.param(b"deadbeef", "8 hex digits", id="a short hex text"),
+    pytest.param(KEY.hex().encode() + b"\n" + KEY.hex().encode(), "more than one line", id="two lines"),
+    pytest.param(b" swordfish", "spaces at the start or end", id="a leading space"),
+    pytest.param("sw\u00f6rdfish".encode(), "not ASCII", id="not ASCII"),
+    pytest.param(b"sword\tfish", "control character", id="a tab"),
+])
+def test_a_key_file_in_another_format_is_refused_naming_the_file_and_the_format(tmp_path, content, complaint):
+    """Anything but one line of 64 hex digits or a passphrase that is not only hex digits is
+    refused with the file, what is wrong and the format expected: ambiguous content never
+    silently becomes a passphrase."""
+    path = tmp_path / "link.key"
+    path.write_bytes(content)
+    path.chmod(0o600)
+    with pytest.raises(ValueError) as e:
+        load_signing_key(path, warn=pytest.fail)
+    text = str(e.value)
+    assert str(path) in text and complaint in text and "64 hexadecimal digits" in text
+    assert KEY.hex() not in text                                   # the key is never printed
+
+
+def test_a_key_file_others_may_read_is_taken_with_a_warning(tmp_path):
+    path = tmp_path / "link.key"
+    path.write_text(KEY.hex() + "\n")
+    warnings = []
+    path.chmod(0o600)
+    assert load_signing_key(path, warn=warnings.append) == KEY and warnings == []
+    path.chmod(0o644)
+    assert load_signing_key(path, warn=warnings.append) == KEY
+    assert len(warnings) == 1 and str(path) in warnings[0] and "0644" in warnings[0] and "chmod 600" in warnings[0]
+
+
+def test_a_sequence_recorded_before_a_restart_is_refused_after_it():
+    """A receiver restarted (a new :class:`Signing`, its streams forgotten) refuses every packet
+    stamped before it started, even less than a minute old; the restarted sender's stamps, from
+    the wall clock, are newer than any its predecessor sent."""
+    clock = [NOW]
+    sender = Codec(255, 190, Signing(KEY, 3, clock=lambda: clock[0]))
+    receiver = Codec(1, 1, Signing(KEY, 1, clock=lambda: clock[0] - MINUTE))
+    recorded = [sender.encode(HEARTBEAT) for _ in range(40)]
+    assert all(receiver.decode(p).get_type() == "HEARTBEAT" for p in recorded)
+    clock[0] += 100_000                                            # 1 s later: both restart
+    restarted = Codec(1, 1, Signing(KEY, 1, clock=lambda: clock[0]))
+    refused = 0
+    for p in recorded:
+        with pytest.raises(CodecError) as e:
+            restarted.decode(p)
+        refused += e.value.reason == "replay"
+    assert refused == 40
+    new_sender = Codec(255, 190, Signing(KEY, 3, clock=lambda: clock[0]))
+    fresh = new_sender.encode(HEARTBEAT)
+    stamp = int.from_bytes(fresh[-12:-6], "little")
+    assert stamp > max(int.from_bytes(p[-12:-6], "little") for p in recorded)
+    assert restarted.decode(fresh).get_type() == "HEARTBEAT"
+
+
+def test_the_send_timestamp_never_goes_back_and_a_clock_before_2015_is_refused():
+    clock = [NOW]
+    s = Signing(KEY, 1, clock=lambda: clock[0])
+    stamps = []
+    for step in (0, 0, -5 * MINUTE, 10, 0):                      # the wall clock set back
+        clock[0] += step
+        stamps.append(int.from_bytes(s.sign(bytes(12))[-12:-6], "little"))
+    assert all(b > a for a, b in zip(stamps, stamps[1:]))
+    with pytest.raises(ValueError, match="before 2015"):
+        Signing(KEY, 1, clock=lambda: 0)
+
+
+@pytest.mark.parametrize("signed", [False, True])
+def test_a_packet_with_an_unknown_incompatibility_flag_is_refused(signed):
+    """A MAVLink 2 header with an incompat flag other than signed (0x01) is a framing nobody
+    here knows: refused (``incompat_flags``) by the codec and by an endpoint, as pymavlink
+    drops it, and the rest of the datagram with it."""
+    tx = Codec(255, 190, Signing(KEY, 3, clock=lambda: NOW) if signed else None)
+    good = tx.encode(HEARTBEAT)
+    bad = bytearray(tx.encode(HEARTBEAT))
+    bad[2] |= 0x02
+    bad = bytes(bad)
+    rx = Codec(1, 1, Signing(KEY, 1, clock=_clock()) if signed else None)
+    with pytest.raises(CodecError) as e:
+        rx.decode(bad)
+    assert e.value.reason == "incompat_flags"
+    theirs = C.MAVLink(None)
+    theirs.robust_parsing = True
+    assert [m.get_type() for m in theirs.parse_buffer(bad) or []] in ([], ["BAD_DATA"])
+    ep = MavUdp(None, None, 1, 1, signing=Signing(KEY, 1, clock=_clock()) if signed else None)
+    sock = udp_socket()
+    try:
+        sock.sendto(bad + good, ep.address)
+        assert ep.wait(TIMEOUT_S)
+        assert ep.receive() == []
+        assert ep.stats.incompat_flags == 1 and ep.stats.packets == 0
+        sock.sendto(good, ep.address)
+        assert ep.wait(TIMEOUT_S) and [m.get_type() for m in ep.receive()] == ["HEARTBEAT"]
+    finally:
+        sock.close()
+        ep.close()
+
+
+def _accepted_each(link, sock, packets) -> list:
+    """How many messages ``link`` (a MavUdp) accepts of each of ``packets``, sent from ``sock``
+    one datagram each."""
+    counts = []
+    for pkt in packets:
+        sock.sendto(pkt, link.address)
+        assert link.wait(TIMEOUT_S)
+        counts.append(len(link.receive()))
+    return counts
+
+
+@pytest.mark.parametrize("signed", [False, True])
+def test_a_packet_with_the_endpoints_own_ids_is_refused_as_a_reflection(signed):
+    """A packet carrying this endpoint's own system and component id (its own packets sent back,
+    or the vehicle's other link looped onto this one) is refused (``reflected``), signed with the
+    right key or not; the same from another component is accepted."""
+    key_of = (lambda: Signing(KEY, 2, clock=lambda: NOW)) if signed else (lambda: None)
+    ep = MavUdp(None, None, 1, 1, signing=Signing(KEY, 1, clock=_clock()) if signed else None)
+    sock = udp_socket()
+    try:
+        assert _accepted_each(ep, sock, [Codec(1, c, key_of()).encode(HEARTBEAT) for c in (1, 2)]) == [0, 1]
+        assert ep.stats.reflected == 1 and ep.stats.packets == 1
+    finally:
+        sock.close()
+        ep.close()
+
+
+def test_each_link_may_have_its_own_key(tmp_path):
+    """``signing_key`` keys the plant link, ``gcs_signing_key`` the ground-station link: a packet
+    signed with the other link's key is refused as a bad signature on each (so the stack's own
+    ground-station traffic can never pass for the plant's), its own link's key is accepted."""
+    plant_key, gcs_key = KEY, bytes(range(50, 82))
+    plant, gcs = udp_socket(), udp_socket()
+    fs = FlightStack("flight_gcs", None, None, plant.getsockname(), tmp_path, gcs=[gcs.getsockname()],
+                     signing_key=plant_key, gcs_signing_key=gcs_key)
+    try:
+        for link, sock, own, other in ((fs.gcs.stations[0].link, gcs, gcs_key, plant_key),
+                                       (fs.plant.udp, plant, plant_key, gcs_key)):
+            packets = [Codec(100, 1, Signing(key, 4)).encode(HEARTBEAT) for key in (other, own)]
+            assert _accepted_each(link, sock, packets) == [0, 1]
+            assert link.stats.bad_signature == 1 and link.stats.packets == 1
+    finally:
+        fs.close()
+        plant.close()
+        gcs.close()
+
+
+@pytest.mark.parametrize("flag", ["--signing-key", "--gcs-signing-key"])
+def test_a_bad_key_file_stops_the_stack_with_one_line_naming_it(tmp_path, flag):
+    key = tmp_path / "link.key"
+    key.write_text("0x" + KEY.hex() + "\n")
+    r = subprocess.run([sys.executable, "-m", "flightstack.process", "run", "flight_gcs", "--gcs", "127.0.0.1:9",
+                        "--log", str(tmp_path / "log"), flag, str(key)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert str(key) in r.stderr and "another notation" in r.stderr and KEY.hex() not in r.stderr + r.stdout

@@ -125,7 +125,7 @@ class GroundStationLink:
     def stats(self) -> dict:
         """The link's counters for the run summary."""
         host, port = self.link.peer or ("", 0)
-        return {"peer": f"{host}:{port}", "link": self.link.stats.as_dict(),
+        return {"peer": f"{host}:{port}", "link": self.link.stats.as_dict(), "kernel_drops": self.link.kernel_drops(),
                 **{name: getattr(self, name) for name in COUNTERS}}
 
     # ------------------------------------------------------------------ commands
@@ -356,7 +356,10 @@ class GroundStationLink:
 
     # ------------------------------------------------------------------ the task
     def tick(self, t_s: float) -> None:
-        """Handle ground-station input and send the streams that are due (a loop-rate task)."""
+        """Handle ground-station input within its budget (``input.gcs_*``) and send the streams
+        that are due (a loop-rate task)."""
+        budget, cfg = self.link.budget, self._settings["input"]
+        budget.max_packets, budget.max_s = int(cfg["gcs_max_packets"]), cfg["gcs_max_s"]
         if self.link.wait(0.0):
             for m in self.link.receive():
                 try:
@@ -449,6 +452,7 @@ class GroundStations:
         ``stations``: each station's own."""
         each = [s.stats() for s in self.stations]
         total = {k: sum(e[k] for e in each) for k in COUNTERS}
+        drops = [e["kernel_drops"] for e in each if e["kernel_drops"] is not None]
         link = {}
         for e in each:
             for k, v in e["link"].items():
@@ -456,9 +460,16 @@ class GroundStations:
                     by = link.setdefault("by_type", {})
                     for t, n in v.items():
                         by[t] = by.get(t, 0) + n
+                elif isinstance(v, dict):                      # an input-time meter: calls and time
+                    met = link.setdefault(k, {})               # summed, the worst station's figures
+                    for name, x in v.items():
+                        if name in ("calls", "total_s"):
+                            met[name] = met.get(name, 0) + x
+                        elif met.get(name) is None or (x is not None and x > met[name]):
+                            met[name] = x                      # None: a meter without calls
                 else:
                     link[k] = link.get(k, 0) + v
-        return {**total, "link": link, "stations": each}
+        return {**total, "link": link, "kernel_drops": sum(drops) if drops else None, "stations": each}
 
     def close(self) -> None:
         for s in self.stations:
