@@ -30,6 +30,16 @@ initialised), mocap fresh, ESC telemetry fresh, on the ground (height and speed 
 ``arming.*``), not in FAILSAFE. Disarming in flight is refused unless forced (param2 = 21196, as
 PX4 and ArduPilot).
 
+Limits (the ``fence`` and ``offboard`` settings, PX4's GF_MAX_HOR_DIST, GF_MAX_VER_DIST and
+MPC_MAN_TILT_MAX as the model): a take-off higher than ``fence.max_height_m`` above home is
+refused; an offboard position target farther from home than ``fence.max_horizontal_m``
+horizontally or higher than ``fence.max_height_m``, and an attitude target tilted more than
+``offboard.max_tilt_deg``, are refused (:meth:`Modes.position_target` and
+:meth:`Modes.attitude_target` answer why) and not followed: they do not keep OFFBOARD alive
+either, so a stream of them ends, like no stream, in the POSITION hold after
+``offboard.timeout_s`` (PX4's geofence action "hold"). The MISSION's scripted commands are the
+scenario's and not limited.
+
 Home (:attr:`Modes.home_ned_m`): the estimated position of the first position fix, then of every
 arming (as PX4 sets it). The landed state (:attr:`Modes.landed_state`, MAV_LANDED_STATE as
 EXTENDED_SYS_STATE carries it): TAKEOFF while a take-off climbs, LANDING in LAND and FAILSAFE,
@@ -219,6 +229,9 @@ class Modes:
         if self.mode == FAILSAFE:
             return False, "takeoff refused: in FAILSAFE"
         h = height_m if math.isfinite(height_m) and height_m > 0.0 else self.cfg["position_control"]["takeoff_height_m"]
+        ceiling = self.cfg["fence"]["max_height_m"]
+        if h - self._home_height() > ceiling:
+            return False, f"takeoff refused: {h:.2f} m above the fence (GF_MAX_VER_DIST {ceiling:g} m)"
         self._enter(POSITION, meas, p, "take-off")
         self.offboard_lost_t = None
         self.hold_p = np.array([p[0], p[1], -h], dtype=float)
@@ -238,15 +251,34 @@ class Modes:
             self.hold_psi = float(yaw_rad)
         return True, ""
 
-    def position_target(self, p_c, v_c, psi_c) -> None:
+    def _home_height(self) -> float:
+        """Height of home above the local frame's floor, m (0 before the first fix)."""
+        return 0.0 if self.home_ned_m is None else -float(self.home_ned_m[2])
+
+    def position_target(self, p_c, v_c, psi_c) -> tuple[bool, str]:
         """SET_POSITION_TARGET_LOCAL_NED: position (NED m), velocity feed-forward (m/s), heading
-        (rad, NaN: keep); followed in OFFBOARD."""
+        (rad, NaN: keep); followed in OFFBOARD. Refused outside the fence (module docstring)."""
+        fence = self.cfg["fence"]
+        home = np.zeros(3) if self.home_ned_m is None else self.home_ned_m
+        away_m = math.hypot(float(p_c[0]) - float(home[0]), float(p_c[1]) - float(home[1]))
+        if away_m > fence["max_horizontal_m"]:
+            return False, f"position target refused: {away_m:.1f} m from home (GF_MAX_HOR_DIST " \
+                          f"{fence['max_horizontal_m']:g} m)"
+        if float(home[2]) - float(p_c[2]) > fence["max_height_m"]:
+            return False, f"position target refused: {float(home[2]) - float(p_c[2]):.1f} m above home " \
+                          f"(GF_MAX_VER_DIST {fence['max_height_m']:g} m)"
         self.offboard = ("position", np.array(p_c, dtype=float), np.array(v_c, dtype=float), psi_c)
         self.offboard_t = self.t
+        return True, ""
 
-    def attitude_target(self, euler_c, climb_m_s) -> None:
-        """SET_ATTITUDE_TARGET: attitude (rad) and a climb rate (m/s, from the thrust field);
-        followed in OFFBOARD and in ATTITUDE."""
+    def attitude_target(self, euler_c, climb_m_s) -> tuple[bool, str]:
+        """SET_ATTITUDE_TARGET: attitude (ZYX Euler, rad) and a climb rate (m/s, from the thrust
+        field); followed in OFFBOARD and in ATTITUDE. Refused tilted more than
+        ``offboard.max_tilt_deg`` (the angle between the body z axis and the vertical)."""
+        tilt_deg = math.degrees(math.acos(max(-1.0, min(1.0, math.cos(float(euler_c[0])) * math.cos(float(euler_c[1]))))))
+        limit = self.cfg["offboard"]["max_tilt_deg"]
+        if tilt_deg > limit:
+            return False, f"attitude target refused: tilt {tilt_deg:.1f} deg (OFB_MAX_TILT {limit:g} deg)"
         if self.offboard is None or self.offboard[0] != "attitude":
             self.hold_h = None             # from a position target: hold the height of the next tick
         self.offboard = ("attitude", np.array(euler_c, dtype=float), float(climb_m_s))
@@ -254,6 +286,7 @@ class Modes:
         if self.mode == ATTITUDE:
             self.att_c[:] = euler_c
             self.climb_rate = float(climb_m_s)
+        return True, ""
 
     # ------------------------------------------------------------------ the tick
     def step(self, t_s: float, meas, p, v, mocap_age_s: float, thrust_c: float) -> np.ndarray:

@@ -8,12 +8,18 @@ One place holds each value the running code reads, and nothing else keeps a copy
   back (:meth:`ParameterStore.save`) gives the values in force;
 - flight-stack settings live in the settings dict the stack reads every tick.
 
+MAV_CMD_PREFLIGHT_STORAGE writes the files off the control path (:meth:`ParameterStore.save`):
+the values are copied at once and a writer thread formats and writes them (formatting the YAML
+alone takes longer than a tick).
+
 A value is addressed as its file (``"controller"`` or ``"stack"``), its dotted key in that file
 and, for an array, its index. The MAVLink parameter service (``flightstack.gcs.parameters``) and
 MAV_CMD_PREFLIGHT_STORAGE (``flightstack.gcs.link``) use it.
 """
 from __future__ import annotations
 
+import copy
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 
 from flightstack.control.controller_params import LAW_CODES
@@ -45,6 +51,13 @@ class ParameterStore:
         self.controller_file = controller_file
         self.settings = settings
         self.save_dir = Path(save_dir)
+        self._writer = None                     # the writer thread, started by the first save
+
+    def _write(self, controller_file: dict, settings: dict) -> Path:
+        path = self.save_dir / "controller_saved.yaml"
+        write_text_atomic(path, dump_yaml(controller_file))
+        write_text_atomic(self.save_dir / "flightstack_saved.yaml", dump_yaml(settings))
+        return path
 
     def _section(self, file: str, key: str):
         node = self.controller_file if file == "controller" else self.settings
@@ -73,8 +86,8 @@ class ParameterStore:
         """Write ``value`` where the running code reads it, and into the loaded file dict (no
         checks: the caller has validated it)."""
         sec, leaf = self._section(file, key)
-        if file == "stack":
-            sec[leaf] = value
+        if file == "stack":                     # an integer setting stays an integer (its file reloads)
+            sec[leaf] = int(value) if isinstance(sec[leaf], int) and not isinstance(sec[leaf], bool) else value
             return
         fc = self.controller
         P = fc.params
@@ -98,11 +111,19 @@ class ParameterStore:
             arr[index] = value
             sec[leaf] = arr.copy()
 
-    def save(self) -> Path:
-        """Write the parameter files with the values in force: ``controller_saved.yaml`` and
+    def save(self) -> Future:
+        """Write the parameter files with the values in force now: ``controller_saved.yaml`` and
         ``flightstack_saved.yaml`` in :attr:`save_dir` (each loads again with
-        ``flightstack.config`` to the same values). Returns the controller file's path."""
-        path = self.save_dir / "controller_saved.yaml"
-        write_text_atomic(path, dump_yaml(self.controller_file))
-        write_text_atomic(self.save_dir / "flightstack_saved.yaml", dump_yaml(self.settings))
-        return path
+        ``flightstack.config`` to the same values; each written whole, atomically). The values are
+        copied here; the files are formatted and written by a writer thread, one save after the
+        other. Returns the write's future: its result the controller file's path, or the
+        OSError that stopped it."""
+        if self._writer is None:
+            self._writer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="param-writer")
+        return self._writer.submit(self._write, copy.deepcopy(self.controller_file), copy.deepcopy(self.settings))
+
+    def close(self) -> None:
+        """Finish the saves asked for, then stop the writer thread."""
+        if self._writer is not None:
+            self._writer.shutdown(wait=True)
+            self._writer = None

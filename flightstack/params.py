@@ -444,5 +444,17 @@ STACK_SCHEMA = {
     "offboard": {
         "timeout_s": Float(0.02, 60.0, "s", "no offboard setpoint for this long: hold position", default=0.5),
         "hold_s": Float(0.0, 600.0, "s", "then, after holding this long: land", default=5.0),
+        "max_tilt_deg": Float(1.0, 80.0, "deg", "attitude targets (SET_ATTITUDE_TARGET) tilted more than this "
+                              "are refused (PX4 MPC_MAN_TILT_MAX 35 deg)", default=35.0),
+    },
+    "fence": {
+        "max_horizontal_m": Float(0.5, 1000.0, "m", "offboard position targets at most this far from home "
+                                  "horizontally (PX4 GF_MAX_HOR_DIST)", default=10.0),
+        "max_height_m": Float(0.5, 1000.0, "m", "take-off heights and offboard position targets at most this high "
+                              "above home (PX4 GF_MAX_VER_DIST)", default=5.0),
+    },
+    "safety": {
+        "fault_injection": Int(0, 1, doc="MAV_CMD_INJECT_FAILURE obeyed (1) or refused (0) (PX4 SYS_FAILURE_EN); "
+                               "the scenario's scheduled faults are the plant's and always happen", default=0),
     },
 }

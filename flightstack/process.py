@@ -55,6 +55,8 @@ class FlightStack:
     bind : (host, port) of the plant-link socket, or None (any free port)
     gcs : list of (host, port), the ground stations (one link each), or None (no ground-station link)
     signing_key : 32-byte MAVLink 2 signing key for both links, or None (unsigned)
+    gcs_bind : the address the ground-station endpoints bind (``--gcs-bind``), or None: the
+        interface that reaches each ground station
 
     Attributes
     ----------
@@ -64,7 +66,7 @@ class FlightStack:
     """
 
     def __init__(self, scenario, controller, stack, plant, log_dir, realtime=False, ks=None, bind=None, gcs=None,
-                 signing_key=None):
+                 signing_key=None, gcs_bind=None):
         self.scenario = load_scenario(scenario)
         ctrl_cfg = load_controller(controller or self.scenario.data["controller"])
         cfg = load_stack(stack or self.scenario.data["stack"])
@@ -102,7 +104,7 @@ class FlightStack:
         self.parameters = ParameterTable(self.store)     # every tunable value as a MAVLink parameter
         self.gcs = None
         if gcs:
-            self.gcs = GroundStations(gcs, vehicle=VehicleView(self.loop), modes=self.modes,
+            self.gcs = GroundStations(gcs, gcs_bind, vehicle=VehicleView(self.loop), modes=self.modes,
                                       parameters=self.parameters, store=self.store, events=self.events,
                                       relay_fault=self.plant.relay_fault, signing_key=signing_key)
             for station in self.gcs.stations:
@@ -127,7 +129,8 @@ class FlightStack:
         loop, plant = self.loop, self.plant
         stats = {"ticks": loop.ticks, "stop_reason": loop.stop_reason, "mode": self.modes.mode,
                  "rejected_values": plant.rejected_values, "duplicate_samples": plant.duplicate_samples,
-                 "events": self.events.events, "link": plant.udp.stats.as_dict(),
+                 "events": list(self.events.events), "events_dropped": self.events.dropped,
+                 "refusals_unsaid": self.events.refusals_unsaid, "link": plant.udp.stats.as_dict(),
                  "mocap_rejected_old": loop.ins.rejected_old,
                  "controller": self.store.controller_file["controller"]["type"],
                  "ks": [float(v) for v in self.controller.params.k_s], "scenario": self.scenario.name}
@@ -148,6 +151,7 @@ class FlightStack:
         """Close both links and the flight log."""
         if self.gcs is not None:
             self.gcs.close()
+        self.store.close()
         self.tlog.close()
         self.plant.close()
 
@@ -179,6 +183,9 @@ def main(argv=None) -> int:
     r.add_argument("--gcs", action="append", metavar="HOST:PORT|none",
                    help="a ground station's HOST:PORT, one link each (give it again for more; default "
                         "127.0.0.1:14550, the usual; 'none': no ground-station link)")
+    r.add_argument("--gcs-bind", metavar="HOST",
+                   help="the address the ground-station endpoints listen on (default: the interface that "
+                        "reaches each ground station, 127.0.0.1 for one on this host; 0.0.0.0: every interface)")
     r.add_argument("--log", default="runs/flight", help="log folder")
     r.add_argument("--realtime", action="store_true")
     r.add_argument("--cpu", type=int, help="run on this CPU only (real time: not on the plant's)")
@@ -197,7 +204,7 @@ def main(argv=None) -> int:
         return FlightStack(a.scenario, a.controller, a.params, parse_address(a.plant, "--plant"), a.log,
                            a.realtime, ks, parse_address(a.bind, "--bind", allow_any_port=True) if a.bind else None,
                            gcs_peers(a.gcs),
-                           load_signing_key(a.signing_key) if a.signing_key else None)
+                           load_signing_key(a.signing_key) if a.signing_key else None, a.gcs_bind)
     fs = start_or_report("flightstack", a.bind, make)
     if fs is None:
         return 2

@@ -5,14 +5,20 @@ from __future__ import annotations
 import gc
 import os
 import signal
+import socket
 import sys
 from contextlib import contextmanager
 
-__all__ = ["LOG_EPOCH_UNIX_S", "parse_address", "start_or_report", "write_text_atomic", "loop_process", "pin_to_cpu"]
+__all__ = ["LOG_EPOCH_UNIX_S", "LOOP_SWITCH_INTERVAL_S", "parse_address", "local_address_to", "start_or_report",
+           "write_text_atomic", "loop_process", "pin_to_cpu"]
 
 LOG_EPOCH_UNIX_S = 1.7e9
 """Lockstep tlog stamps are this epoch (s since 1970) plus simulated time: the same flight gives
 the same log."""
+
+LOOP_SWITCH_INTERVAL_S = 2e-4
+"""A loop process's interpreter switch interval, s (Python's default is 5 ms): a helper thread
+(the parameter writer) that holds the interpreter gives it back to the loop within this long."""
 
 
 def parse_address(text: str, what: str, allow_any_port: bool = False) -> tuple[str, int]:
@@ -23,6 +29,18 @@ def parse_address(text: str, what: str, allow_any_port: bool = False) -> tuple[s
     if not sep or not port.isdigit() or not lo <= int(port) < 65536:
         raise ValueError(f"{what}: expected HOST:PORT with a port in {lo}..65535, got {text!r}")
     return host or "127.0.0.1", int(port)
+
+
+def local_address_to(peer: tuple[str, int], what: str) -> str:
+    """The address of this host's interface that reaches ``peer`` (host, port): the source
+    address the routing table gives a datagram to it (127.0.0.1 for a peer on the loopback; no
+    datagram is sent). Raises ValueError naming ``what`` when no route leads there."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        try:
+            s.connect(peer)
+        except OSError as exc:
+            raise ValueError(f"{what} {peer[0]}:{peer[1]}: no route to it ({exc.strerror})") from None
+        return s.getsockname()[0]
 
 
 def start_or_report(prog: str, bind_text, make):
@@ -53,17 +71,21 @@ def loop_process(on_signal):
     """While inside: SIGINT and SIGTERM call ``on_signal(name)`` (the loop then stops at its next
     check, so whatever it recorded is written) and the garbage collector is off, its objects
     frozen (no collector pause in a tick: the loops make no reference cycles, reference counting
-    frees). Whatever the block does on its way out (writing logs) runs before the default
+    frees), and a helper thread yields the interpreter to the loop within
+    :data:`LOOP_SWITCH_INTERVAL_S`. Whatever the block does on its way out (writing logs) runs before the default
     handlers are back."""
     def handler(signum, frame):
         on_signal(signal.Signals(signum).name)
     old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    old_interval = sys.getswitchinterval()
+    sys.setswitchinterval(LOOP_SWITCH_INTERVAL_S)
     gc.collect()
     gc.freeze()
     gc.disable()
     try:
         yield
     finally:
+        sys.setswitchinterval(old_interval)
         gc.enable()
         for s, h in old.items():
             signal.signal(s, h)

@@ -3,7 +3,8 @@
 - :func:`heartbeat_message`: HEARTBEAT of a quadrotor in the modes' state (plant and ground-station
   links);
 - :class:`FlightEvents`: what a pilot must know, sent as STATUSTEXT on every link and kept with its
-  flight time for the run summary;
+  flight time for the run summary (the newest :data:`MAX_EVENTS`; the flight log has them all);
+  refusals of ground-station input said at most :data:`REFUSAL_TEXTS_PER_S` a second;
 - :class:`VehicleView`: what a ground station reports (attitude, position, commands, health and
   the pre-arm checks, home, the landed state, the FCS record), read from a
   :class:`flightstack.flight_loop.FlightLoop` and never written.
@@ -11,6 +12,7 @@
 from __future__ import annotations
 
 import math
+from collections import deque
 
 import numpy as np
 
@@ -21,7 +23,16 @@ from flightstack.mavlink.messages import statustext_messages
 from flightstack.mavlink.udp import mavlink
 from flightstack.modes import FAILSAFE
 
-__all__ = ["heartbeat_message", "FlightEvents", "VehicleView"]
+__all__ = ["MAX_EVENTS", "REFUSAL_TEXTS_BURST", "REFUSAL_TEXTS_PER_S", "heartbeat_message", "FlightEvents",
+           "VehicleView"]
+
+#: events kept for the run summary (the newest; the older ones are counted, their STATUSTEXT is in
+#: the flight log)
+MAX_EVENTS = 1000
+#: refusals said as STATUSTEXT: a burst of this many, then this many per second of flight time
+#: (the rest counted: a flood of bad input does not become a flood of STATUSTEXT on every link)
+REFUSAL_TEXTS_BURST = 20
+REFUSAL_TEXTS_PER_S = 10.0
 
 _OMEGA_C = OUTPUT_FIELDS["omega_c"][0]
 _THRUST_C = OUTPUT_FIELDS["thrust_c"][0].start
@@ -41,13 +52,28 @@ def heartbeat_message(modes):
 
 
 class FlightEvents:
-    """The flight's events: ``{"t_s", "text"}`` in :attr:`events`, each sent as STATUSTEXT on every
-    attached link (the plant link first: its tlog is the flight log)."""
+    """The flight's events: ``{"t_s", "text"}`` in :attr:`events` (the newest :data:`MAX_EVENTS`;
+    :attr:`dropped` counts the older ones), each sent as STATUSTEXT on every attached link (the
+    plant link first: its tlog is the flight log). Refusals (:meth:`refuse`) are rate-limited on
+    flight time; :attr:`refusals_unsaid` counts those not said."""
 
     def __init__(self):
-        self.events: list = []
+        self.events: deque = deque(maxlen=MAX_EVENTS)
+        self.recorded = 0                   # events ever recorded
+        self.refusals_unsaid = 0
+        self._tokens = float(REFUSAL_TEXTS_BURST)
+        self._tokens_t = 0.0
         self._links: list = []
         self._flight_log = None
+
+    @property
+    def dropped(self) -> int:
+        """Events no longer in :attr:`events` (the oldest)."""
+        return self.recorded - len(self.events)
+
+    def _record(self, text: str, t_s: float) -> None:
+        self.events.append({"t_s": round(t_s, 6), "text": text})
+        self.recorded += 1
 
     def attach(self, link, flight_log: bool = False) -> None:
         """Send every STATUSTEXT on ``link`` too (anything with ``send(msg)``); ``flight_log``:
@@ -58,7 +84,7 @@ class FlightEvents:
 
     def say(self, severity: int, text: str, t_s: float) -> None:
         """A STATUSTEXT (MAV_SEVERITY_*) on every link, kept as the event at flight time ``t_s``."""
-        self.events.append({"t_s": round(t_s, 6), "text": text})
+        self._record(text, t_s)
         for msg in statustext_messages(severity, text):
             for link in self._links:
                 link.send(msg)
@@ -68,7 +94,21 @@ class FlightEvents:
         flight log with it."""
         if logged is not None and self._flight_log is not None:
             self._flight_log.log_only(logged)
-        self.events.append({"t_s": round(t_s, 6), "text": text})
+        self._record(text, t_s)
+
+    def refuse(self, text: str, t_s: float) -> bool:
+        """A refusal of ground-station input: said as a WARNING (:meth:`say`) while the budget
+        lasts (:data:`REFUSAL_TEXTS_BURST`, refilled at :data:`REFUSAL_TEXTS_PER_S` per second of
+        flight time ``t_s``), else only counted. Returns whether it was said."""
+        self._tokens = min(float(REFUSAL_TEXTS_BURST),
+                           self._tokens + max(t_s - self._tokens_t, 0.0) * REFUSAL_TEXTS_PER_S)
+        self._tokens_t = t_s
+        if self._tokens < 1.0:
+            self.refusals_unsaid += 1
+            return False
+        self._tokens -= 1.0
+        self.say(mavlink.MAV_SEVERITY_WARNING, text, t_s)
+        return True
 
 
 class VehicleView:
@@ -96,6 +136,11 @@ class VehicleView:
 
     def heartbeat(self):
         return heartbeat_message(self.modes)
+
+    @property
+    def lockstep(self) -> bool:
+        """True when the flight's clock is the plant's (every sample answered before it steps)."""
+        return self._loop.plant.lockstep
 
     @property
     def measurement(self) -> np.ndarray:

@@ -103,6 +103,18 @@ class InProcessVehicle:
                   station=station)
         return self.from_gcs_link(station)
 
+    def set_param(self, name: str, value: float, station: int = 0) -> list:
+        """A PARAM_SET (REAL32, as every parameter is on the wire); returns what the stack sent
+        that ground station (the echo, a refusal's STATUSTEXT)."""
+        self.send(mavlink.MAVLink_param_set_message(1, mavlink.MAV_COMP_ID_AUTOPILOT1, name.encode(), float(value),
+                                                    mavlink.MAV_PARAM_TYPE_REAL32), station=station)
+        return self.from_gcs_link(station)
+
+    def enable_fault_injection(self) -> None:
+        """SYS_FAILURE_EN = 1, as a user enables MAV_CMD_INJECT_FAILURE (off by default)."""
+        echo = of_type(self.set_param("SYS_FAILURE_EN", 1), "PARAM_VALUE")
+        assert [(e.param_id, e.param_value) for e in echo] == [("SYS_FAILURE_EN", 1.0)]
+
     def from_gcs_link(self, station: int = 0) -> list:
         """What the stack sent ground station ``station`` since the last call."""
         return read_until_barrier(self.gcs_socks[station], self.stations[station].link)

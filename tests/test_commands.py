@@ -38,6 +38,13 @@ def vehicle(tmp_path):
 
 
 @pytest.fixture
+def fault_vehicle(vehicle):
+    """The ground-station vehicle with fault injection enabled by its parameter (SYS_FAILURE_EN 1)."""
+    vehicle.enable_fault_injection()
+    return vehicle
+
+
+@pytest.fixture
 def armed_vehicle(tmp_path):
     """The same vehicle with the scripted flights' settings (``default.yaml``): armed from the start."""
     v = InProcessVehicle(tmp_path / "stack", stack="default")
@@ -68,13 +75,13 @@ def _registry_names() -> list:
     pytest.param(C.FAILURE_TYPE_WRONG, 3, 0.25, 3.5, (3, 0.25, 3.5), id="start time from param5"),
     pytest.param(C.FAILURE_TYPE_WRONG, 4, 0.0, -2.0, (4, 0.0, 0.0), id="a start in the past is now"),
 ])
-def test_an_accepted_fault_is_relayed_to_the_plant(vehicle, kind, rotor, mu, at_s, relayed):
+def test_an_accepted_fault_is_relayed_to_the_plant(fault_vehicle, kind, rotor, mu, at_s, relayed):
     """The ground station's INJECT_FAILURE is ACCEPTED and relayed on the plant link as one
     COMMAND_LONG to the plant's system (100): param3 the rotor (0: all), param4 the remaining
     effectiveness mu, param5 the flight time it starts at (0: now)."""
-    replies = vehicle.command(INJECT, MOTOR, kind, rotor, mu, at_s)
+    replies = fault_vehicle.command(INJECT, MOTOR, kind, rotor, mu, at_s)
     assert acks(replies) == [(INJECT, C.MAV_RESULT_ACCEPTED)]
-    sent = of_type(vehicle.from_plant_link(), "COMMAND_LONG")
+    sent = of_type(fault_vehicle.from_plant_link(), "COMMAND_LONG")
     assert len(sent) == 1
     c = sent[0]
     assert (c.target_system, c.target_component, c.command, int(c.param1)) == (100, 1, INJECT, MOTOR)
@@ -85,15 +92,15 @@ def test_an_accepted_fault_is_relayed_to_the_plant(vehicle, kind, rotor, mu, at_
     (C.MAV_RESULT_ACCEPTED, "FAULT: rotor 3 effectiveness 50 %"),
     (C.MAV_RESULT_DENIED, f"fault injection refused by the plant ({C.MAV_RESULT_DENIED})"),
 ])
-def test_the_plants_answer_to_a_fault_is_a_statustext(vehicle, result, text):
+def test_the_plants_answer_to_a_fault_is_a_statustext(fault_vehicle, result, text):
     """Once the plant answers the relayed fault, a STATUSTEXT marks it for the ground station
     (and the logs): "FAULT: rotor 3 effectiveness 50 %", or that the plant refused it."""
-    vehicle.command(INJECT, MOTOR, C.FAILURE_TYPE_WRONG, 3, 0.5)
-    vehicle.from_plant_link()
-    vehicle.send_from_plant(pack(vehicle.sim, C.MAVLink_command_ack_message(INJECT, result, 0, 0, 1, 1)))
-    fs = vehicle.fs
+    fault_vehicle.command(INJECT, MOTOR, C.FAILURE_TYPE_WRONG, 3, 0.5)
+    fault_vehicle.from_plant_link()
+    fault_vehicle.send_from_plant(pack(fault_vehicle.sim, C.MAVLink_command_ack_message(INJECT, result, 0, 0, 1, 1)))
+    fs = fault_vehicle.fs
     fs.plant.dispatch(fs.plant.udp.receive(), fs.loop.t_s)
-    assert texts(vehicle.from_gcs_link()) == [text]
+    assert texts(fault_vehicle.from_gcs_link()) == [text]
     assert fs.plant.faults_pending == []
 
 
@@ -107,13 +114,13 @@ def test_the_plants_answer_to_a_fault_is_a_statustext(vehicle, result, text):
     pytest.param(C.FAILURE_UNIT_SENSOR_GYRO, C.FAILURE_TYPE_OFF, 1, 0.0, "fault refused: only motors (param1 101)",
                  id="a gyro"),
 ])
-def test_a_refused_fault_is_denied_with_its_reason_and_not_relayed(vehicle, unit, kind, rotor, mu, why):
+def test_a_refused_fault_is_denied_with_its_reason_and_not_relayed(fault_vehicle, unit, kind, rotor, mu, why):
     """COMMAND_ACK DENIED, a STATUSTEXT naming why, counted; nothing goes to the plant."""
-    replies = vehicle.command(INJECT, unit, kind, rotor, mu)
+    replies = fault_vehicle.command(INJECT, unit, kind, rotor, mu)
     assert acks(replies) == [(INJECT, C.MAV_RESULT_DENIED)]
     assert texts(replies) == [why]
-    assert of_type(vehicle.from_plant_link(), "COMMAND_LONG") == []
-    assert vehicle.fs.plant.faults_pending == [] and vehicle.gcs.refused_commands == 1
+    assert of_type(fault_vehicle.from_plant_link(), "COMMAND_LONG") == []
+    assert fault_vehicle.fs.plant.faults_pending == [] and fault_vehicle.gcs.refused_commands == 1
 
 
 def _to_plant(p, sock, data: bytes) -> list:
@@ -130,15 +137,15 @@ def _to_plant(p, sock, data: bytes) -> list:
     pytest.param(C.FAILURE_TYPE_WRONG, 3, 0.25, 3.5, [2], 0.25, 1792, id="rotor 3 from t = 3.5 s"),
     pytest.param(C.FAILURE_TYPE_OK, 2, math.nan, 0.0, [1], 1.0, 1, id="rotor 2 restored"),
 ])
-def test_the_plant_applies_the_relayed_fault(vehicle, plant_process, kind, rotor, mu, at_s, columns, mu_after, k0):
+def test_the_plant_applies_the_relayed_fault(fault_vehicle, plant_process, kind, rotor, mu, at_s, columns, mu_after, k0):
     """The COMMAND_LONG the stack relays, delivered to the plant process: the plant ACCEPTS it
     and rotor param3 (0: all four) keeps the effectiveness param4 from its next tick, or from
     the tick of flight time param5, to the end of the flight; the other rotors are untouched."""
     p = plant_process
     p.mu_grid[:, 1] = 0.6                        # rotor 2 damaged before (a restore shows)
     before = p.mu_grid.copy()
-    vehicle.command(INJECT, MOTOR, kind, rotor, mu, at_s)
-    relayed = of_type(vehicle.from_plant_link(), "COMMAND_LONG")
+    fault_vehicle.command(INJECT, MOTOR, kind, rotor, mu, at_s)
+    relayed = of_type(fault_vehicle.from_plant_link(), "COMMAND_LONG")
     assert len(relayed) == 1
     sock = udp_socket()
     try:

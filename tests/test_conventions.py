@@ -46,6 +46,7 @@ def _ready(v: InProcessVehicle, armed: bool = False) -> InProcessVehicle:
 @pytest.fixture
 def vehicle(tmp_path):
     v = _ready(InProcessVehicle(tmp_path / "stack"))
+    v.enable_fault_injection()                      # INJECT_FAILURE obeyed (SYS_FAILURE_EN 1)
     yield v
     v.close()
 

@@ -56,6 +56,7 @@ from flightstack.gcs.telemetry import DEFAULT_RATES_HZ, autopilot_version_messag
 from flightstack.modes import FORCE_DISARM
 from flightstack.mavlink.signing import Signing
 from flightstack.mavlink.udp import MavUdp, mavlink
+from flightstack.runtime import local_address_to
 
 __all__ = ["COUNTERS", "GroundStationLink", "GroundStations"]
 
@@ -71,6 +72,9 @@ _OFFBOARD_IDS = {mavlink.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED, mavlink.M
 _MOTOR_FAILURES = {mavlink.FAILURE_TYPE_OK: "OK", mavlink.FAILURE_TYPE_OFF: "OFF", mavlink.FAILURE_TYPE_WRONG: "WRONG"}
 _MOTOR_FAILURE_LIST = ", ".join(f"{name} {kind}" for kind, name in _MOTOR_FAILURES.items()) + " with param4"
 _ON_CHANGE = (mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, mavlink.MAVLINK_MSG_ID_HOME_POSITION)
+#: the HEARTBEAT may be made faster, never slower than the MAVLink rate of 1 Hz, nor stopped: a
+#: ground station takes a vehicle without one for lost
+_HEARTBEAT_MAX_INTERVAL_US = 1e6
 
 
 class GroundStationLink:
@@ -85,7 +89,9 @@ class GroundStationLink:
     store : ``flightstack.parameter_store.ParameterStore``, the values in force (its settings are
         read live; PREFLIGHT_STORAGE saves it)
     events : ``flightstack.vehicle.FlightEvents``; relay_fault : ``(rotor, mu, at_s)`` to the plant
-    bind : (host, port) of this endpoint, or None for any free port
+    bind : (host, port) of this endpoint; None: any free port on the interface that reaches the
+        peer (``flightstack.runtime.local_address_to``: 127.0.0.1 for a peer on this host), so the
+        endpoint listens where the ground station is and nowhere else
     signing_key : 32-byte MAVLink 2 signing key, or None (unsigned)
 
     Attributes
@@ -98,13 +104,19 @@ class GroundStationLink:
                  signing_key: bytes | None = None):
         self.vehicle, self.modes, self.parameters, self.store = vehicle, modes, parameters, store
         self.events, self.relay_fault = events, relay_fault
-        self.link = MavUdp(bind, peer, store.settings["stack"]["system_id"], mavlink.MAV_COMP_ID_AUTOPILOT1,
-                           signing=Signing(signing_key, link_id=2) if signing_key else None)
+        if bind is None:
+            bind = (local_address_to(peer, "--gcs"), 0)
+        try:
+            self.link = MavUdp(bind, peer, store.settings["stack"]["system_id"], mavlink.MAV_COMP_ID_AUTOPILOT1,
+                               signing=Signing(signing_key, link_id=2) if signing_key else None)
+        except OSError as exc:                             # a --gcs-bind address not of this host
+            raise ValueError(f"--gcs-bind {bind[0]}: {exc.strerror}") from None
         self.fellows: list = []
         self.interval_s = {mid: 1.0 / hz if hz > 0 else math.inf for mid, hz in DEFAULT_RATES_HZ.items()}
         self.next_due = {mid: 0.0 for mid in self.interval_s}
         self._sent_state = {mid: None for mid in _ON_CHANGE}     # the state last reported: resent on change
         self._param_queue: list = []          # indices still to stream after PARAM_REQUEST_LIST
+        self._saving: list = []               # PREFLIGHT_STORAGE writes not yet said done (futures)
         self.commands = 0                     # COMMAND_LONG and COMMAND_INT received
         self.refused_commands = 0             # commands (and SET_MODE) refused
         self.sensor_messages_ignored = 0
@@ -134,8 +146,8 @@ class GroundStationLink:
                                                           m.get_srcComponent()))
 
     def _say(self, why: str, t_s: float) -> None:
-        """A refusal's STATUSTEXT."""
-        self.events.say(mavlink.MAV_SEVERITY_WARNING, why, t_s)
+        """A refusal's STATUSTEXT (rate-limited: ``FlightEvents.refuse``)."""
+        self.events.refuse(why, t_s)
 
     def _command(self, m, t_s: float) -> None:
         """COMMAND_LONG or COMMAND_INT: executed, answered with one COMMAND_ACK, then what it asked
@@ -172,6 +184,8 @@ class GroundStationLink:
         mid, us = int(p[0]), p[1]
         if mid not in self.interval_s:
             return mavlink.MAV_RESULT_DENIED, f"SET_MESSAGE_INTERVAL refused: message {mid} not streamed", []
+        if mid == mavlink.MAVLINK_MSG_ID_HEARTBEAT and (us == -1 or us > _HEARTBEAT_MAX_INTERVAL_US):
+            return mavlink.MAV_RESULT_DENIED, "SET_MESSAGE_INTERVAL refused: HEARTBEAT stays at 1 Hz or faster", []
         if us == -1:
             self.interval_s[mid] = math.inf                   # stop the stream
         elif us == 0:
@@ -197,14 +211,28 @@ class GroundStationLink:
         return mavlink.MAV_RESULT_ACCEPTED, "", [msg]
 
     def _storage(self, p, t_s):
+        """Write the parameters to files, off the control path (``ParameterStore.save``): ACCEPTED
+        when asked; "params saved" or "param save failed" said once written (:meth:`_saves_done`)."""
         if int(p[0]) != 1:                                    # only: write the parameters to a file
             return mavlink.MAV_RESULT_UNSUPPORTED, "", []
-        try:
-            path = self.store.save()
-        except OSError as exc:
-            return mavlink.MAV_RESULT_FAILED, f"param save failed: {exc.strerror}", []
-        self.events.say(mavlink.MAV_SEVERITY_INFO, f"params saved: {path.name}", t_s)
+        self._saving.append(self.store.save())
         return mavlink.MAV_RESULT_ACCEPTED, "", []
+
+    def _saves_done(self, t_s: float) -> None:
+        """Say how the saves asked for have ended: those done (real time), or all of them, waited
+        for (lockstep: the tick's answer is sent, the plant waits for nothing; the log is the same
+        every run)."""
+        wait = self.vehicle.lockstep
+        pending = []
+        for future in self._saving:
+            if not (wait or future.done()):
+                pending.append(future)
+                continue
+            try:
+                self.events.say(mavlink.MAV_SEVERITY_INFO, f"params saved: {future.result().name}", t_s)
+            except OSError as exc:
+                self.events.say(mavlink.MAV_SEVERITY_WARNING, f"param save failed: {exc.strerror}", t_s)
+        self._saving = pending
 
     @staticmethod
     def _vehicle(answer) -> tuple:
@@ -234,8 +262,11 @@ class GroundStationLink:
         """MAV_CMD_INJECT_FAILURE on a motor: param1 FAILURE_UNIT_SYSTEM_MOTOR, param2 the failure
         type (OK: mu = 1; OFF: mu = 0, or param4; WRONG: mu = param4), param3 the rotor 1..4 (0:
         all), param4 the remaining effectiveness mu in [0, 1], param5 the flight time (s) at which
-        it starts, 0, NaN or past: now (params 4 and 5: this project's convention)."""
+        it starts, 0, NaN or past: now (params 4 and 5: this project's convention). Refused unless
+        ``safety.fault_injection`` (SYS_FAILURE_EN) is 1, as PX4 does."""
         refused = mavlink.MAV_RESULT_DENIED
+        if not self._settings["safety"]["fault_injection"]:
+            return refused, "fault refused: fault injection disabled (SYS_FAILURE_EN 0)", []
         if int(p[0]) != mavlink.FAILURE_UNIT_SYSTEM_MOTOR:
             return refused, "fault refused: only motors (param1 101)", []
         kind, rotor, mu = int(p[1]), int(p[2]), p[3]
@@ -274,7 +305,7 @@ class GroundStationLink:
             self.refused_commands += 1
             self._say(why, t_s)
 
-    def _offboard(self, m) -> None:
+    def _offboard(self, m, t_s: float) -> None:
         """SET_POSITION_TARGET_LOCAL_NED and SET_ATTITUDE_TARGET (see module docstring)."""
         if not self._for_us(m):
             return
@@ -290,7 +321,7 @@ class GroundStationLink:
             if not all(math.isfinite(x) for x in p + v):
                 self.setpoints_refused += 1
                 return
-            modes.position_target(p, v, yaw)
+            ok, why = modes.position_target(p, v, yaw)
         else:
             use_thrust = not m.type_mask & 64
             if m.type_mask & 128 or not all(map(math.isfinite, m.q)) or (use_thrust and not math.isfinite(m.thrust)) \
@@ -301,7 +332,11 @@ class GroundStationLink:
             quat_to_euler(np.array(m.q, dtype=float), euler)
             climb = 0.0 if not use_thrust else \
                 (min(max(m.thrust, 0.0), 1.0) - 0.5) * 2.0 * self._settings["position_control"]["max_climb_m_s"]
-            modes.attitude_target(euler, climb)
+            ok, why = modes.attitude_target(euler, climb)
+        if not ok:
+            self.setpoints_refused += 1                  # beyond a limit: not followed, said (rate-limited)
+            self._say(why, t_s)
+            return
         self.setpoints += 1
 
     def _for_us(self, m) -> bool:
@@ -364,6 +399,8 @@ class GroundStationLink:
                 except (ValueError, OverflowError, TypeError, struct.error) as exc:   # refused: one
                     self.events.say(mavlink.MAV_SEVERITY_WARNING,                     # message never
                                     f"{m.get_type()} refused: {str(exc)[:60]}", t_s)  # stops the loop
+        if self._saving:
+            self._saves_done(t_s)
         self._streams(t_s)
 
     def _handle(self, m, t_s: float) -> None:
@@ -376,7 +413,7 @@ class GroundStationLink:
         elif mid in _PARAM_IDS:
             self._parameter(m, t_s)
         elif mid in _OFFBOARD_IDS:
-            self._offboard(m)
+            self._offboard(m, t_s)
         elif mid == mavlink.MAVLINK_MSG_ID_SET_MODE:
             self._set_mode_message(m, t_s)
         elif mid in MISSION_IDS or mid in (mavlink.MAVLINK_MSG_ID_TIMESYNC, mavlink.MAVLINK_MSG_ID_PING):
@@ -428,11 +465,14 @@ class GroundStations:
     Parameters
     ----------
     peers : (host, port) of each ground station
-    **kw : as :class:`GroundStationLink` takes them (``bind`` excepted: any free port each)
+    bind_host : the address every station's endpoint binds (any free port each), or None: the
+        interface that reaches that station (``--gcs-bind``)
+    **kw : as :class:`GroundStationLink` takes them (``bind`` excepted)
     """
 
-    def __init__(self, peers, **kw):
-        self.stations = [GroundStationLink(peer, **kw) for peer in peers]
+    def __init__(self, peers, bind_host: str | None = None, **kw):
+        self.stations = [GroundStationLink(peer, bind=None if bind_host is None else (bind_host, 0), **kw)
+                         for peer in peers]
         for s in self.stations:
             s.fellows = [o for o in self.stations if o is not s]
 
