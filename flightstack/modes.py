@@ -44,6 +44,9 @@ Home (:attr:`Modes.home_ned_m`): the estimated position of the first position fi
 arming (as PX4 sets it). The landed state (:attr:`Modes.landed_state`, MAV_LANDED_STATE as
 EXTENDED_SYS_STATE carries it): TAKEOFF while a take-off climbs, LANDING in LAND and FAILSAFE,
 ON_GROUND in LANDED or on the ground by the pre-arm test, IN_AIR otherwise.
+
+Why this file is long: it is one state machine (the modes, arming, the commands and their limits
+share its state), whose transitions are easiest checked side by side.
 """
 from __future__ import annotations
 
@@ -163,6 +166,15 @@ class Modes:
         if self.mode == LANDED or self._meas is None or self._on_ground(self._meas, self._v):
             return mavlink.MAV_LANDED_STATE_ON_GROUND
         return mavlink.MAV_LANDED_STATE_IN_AIR
+
+    @property
+    def flight_lock(self) -> str:
+        """Why the parameters locked in flight are locked now: 'while armed', 'in the air' (disarmed
+        but not on the ground: after a forced disarm in flight, until the vehicle is down by the
+        limits in force), or '' (they may be set)."""
+        if self.armed:
+            return "while armed"
+        return "" if self.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND else "in the air"
 
     def prearm_failure(self, health: dict, meas, v) -> str:
         """Why arming would be refused now, '' if every pre-arm check passes. ``health``:

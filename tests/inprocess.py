@@ -16,7 +16,8 @@ import socket
 from flightstack.process import FlightStack
 from flightstack.mavlink.udp import mavlink
 
-__all__ = ["TIMEOUT_S", "InProcessVehicle", "udp_socket", "read_until_barrier", "pack", "of_type", "acks", "texts"]
+__all__ = ["TIMEOUT_S", "InProcessVehicle", "udp_socket", "read_until_barrier", "pack", "of_type", "acks", "texts",
+           "said"]
 
 TIMEOUT_S = 10.0            # a failure timeout only: every wait ends as soon as the datagram is there
 GCS_SYSTEM, GCS_COMPONENT = 255, 190
@@ -148,3 +149,15 @@ def acks(msgs) -> list:
 
 def texts(msgs) -> list:
     return [m.text for m in of_type(msgs, "STATUSTEXT")]
+
+
+def said(replies) -> list:
+    """The STATUSTEXTs in ``replies``, a text sent in chunks (same nonzero ``id``) joined."""
+    out, ids = [], []
+    for m in of_type(replies, "STATUSTEXT"):
+        if m.id and ids and ids[-1] == m.id:
+            out[-1] += m.text
+        else:
+            out.append(m.text)
+            ids.append(m.id)
+    return out

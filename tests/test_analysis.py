@@ -109,6 +109,7 @@ def gcs_flight(tmp_path_factory):
         if gcs.addr and not st["asked"]:
             st["asked"] = True
             gcs.send(mavlink.MAVLink_param_request_list_message(1, 1))
+            gcs.send(mavlink.MAVLink_param_set_message(1, 1, b"SYS_FAILURE_EN", 1, mavlink.MAV_PARAM_TYPE_REAL32))
             gcs.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAVLINK_MSG_ID_DEBUG_FLOAT_ARRAY, 1e6 / 64)
         if gcs.addr and not st["fault"] and gcs.t_ms > 3000:
             st["fault"] = True

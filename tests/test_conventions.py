@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 import pytest
-from inprocess import InProcessVehicle, acks, of_type
+from inprocess import InProcessVehicle, acks, of_type, said
 
 from flightstack.mavlink.udp import mavlink as C
 from flightstack.mavlink.messages import ned_to_latlon
@@ -49,18 +49,6 @@ def vehicle(tmp_path):
     v.enable_fault_injection()                      # INJECT_FAILURE obeyed (SYS_FAILURE_EN 1)
     yield v
     v.close()
-
-
-def said(replies) -> list:
-    """The STATUSTEXTs in ``replies``, a text sent in chunks (same nonzero ``id``) joined."""
-    out, ids = [], []
-    for m in of_type(replies, "STATUSTEXT"):
-        if m.id and ids and ids[-1] == m.id:
-            out[-1] += m.text
-        else:
-            out.append(m.text)
-            ids.append(m.id)
-    return out
 
 
 def _p(*given) -> list:

@@ -73,6 +73,7 @@ def test_mavsdk_flies_the_vehicle(tmp_path):
         return out
 
     def failures():
+        ms.param.set_param_float("SYS_FAILURE_EN", 1)           # INJECT_FAILURE enabled, as PX4 wants it
         out = []
         for unit, kind in ((FailureUnit.SYSTEM_MOTOR, FailureType.OFF), (FailureUnit.SYSTEM_MOTOR, FailureType.OK),
                            (FailureUnit.SYSTEM_MOTOR, FailureType.STUCK), (FailureUnit.SENSOR_GYRO, FailureType.OFF)):

@@ -40,6 +40,7 @@ def test_fly_from_a_ground_station_end_to_end(tmp_path):
             gcs.send(C.MAVLink_param_request_list_message(1, 1))
             st["phase"] = "params"
         elif ph == "params" and gcs.param_count and len(gcs.params) == gcs.param_count:
+            gcs.send(C.MAVLink_param_set_message(1, 1, b"SYS_FAILURE_EN", 1, C.MAV_PARAM_TYPE_REAL32))
             gcs.command(C.MAV_CMD_COMPONENT_ARM_DISARM, 1)
             st["phase"] = "arming"
         elif ph == "arming" and gcs.armed:
@@ -132,6 +133,7 @@ def test_refused_commands_change_nothing(tmp_path):
         if gcs.addr is None or "HEARTBEAT" not in gcs.last:
             return
         if st["phase"] == 0:                      # mocap still out: no fix yet
+            gcs.send(C.MAVLink_param_set_message(1, 1, b"SYS_FAILURE_EN", 1, C.MAV_PARAM_TYPE_REAL32))
             gcs.command(C.MAV_CMD_COMPONENT_ARM_DISARM, 1)
             gcs.command(C.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 1.0)
             gcs.command(C.MAV_CMD_DO_SET_MODE, C.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, OFFBOARD)

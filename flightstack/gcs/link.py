@@ -360,7 +360,7 @@ class GroundStationLink:
                 self.link.send(self.parameters.value_message(i))
             return
         self.param_sets += 1
-        i, why = self.parameters.set(name, float(m.param_value), m.param_type, self.modes.armed)
+        i, why = self.parameters.set(name, float(m.param_value), m.param_type, self.modes.flight_lock)
         if why is not None:
             self.param_refused += 1
             self._say(why, t_s)

@@ -13,8 +13,9 @@ encoding reads right in both; a float does in every client.
 
 Refused, with the value in force echoed and a STATUSTEXT saying why: an unknown name, a type
 other than REAL32, NaN, infinity, an out-of-range value, a choice that is not a whole number, a
-read-only parameter, a locked one while armed (``locked_in_flight``: the controller type, the
-wash-out cut-off, the rate-command derivative).
+read-only parameter, a locked one while armed or in the air (``locked_in_flight``: the controller
+type, the wash-out cut-off, the rate-command derivative, and the safety limits: the failsafe and
+arming settings, the offboard timeouts, the fence and the attitude-target tilt).
 """
 from __future__ import annotations
 
@@ -118,8 +119,9 @@ class ParameterTable:
         r = self.rows[index]
         return mavlink.MAVLink_param_value_message(r.name.encode(), self.get(index), WIRE_TYPE, len(self.rows), index)
 
-    def set(self, name: str, value: float, param_type: int, armed: bool):
-        """Apply a PARAM_SET; returns (index or None, refusal reason or None)."""
+    def set(self, name: str, value: float, param_type: int, lock: str):
+        """Apply a PARAM_SET; returns (index or None, refusal reason or None). ``lock``: why the
+        parameters locked in flight are locked now ('while armed', ``Modes.flight_lock``), '' if not."""
         i = self.by_name.get(name)
         if i is None:
             return None, f"param {name}: unknown name"
@@ -130,8 +132,8 @@ class ParameterTable:
             return i, f"param {name}: not a finite number"
         if r.read_only:
             return i, f"param {name}: read-only"
-        if r.locked_in_flight and armed:
-            return i, f"param {name}: locked while armed"
+        if r.locked_in_flight and lock:
+            return i, f"param {name}: locked {lock}"
         if value < r.lo or value > r.hi:
             return i, f"param {name}: {value:g} outside [{r.lo:g}, {r.hi:g}]"
         if r.type == "INT32" and value != int(value):
