@@ -17,6 +17,7 @@ class GroundStation:
     tmp_path : folder for the scenario copy
     scenario, duration_s : the shipped scenario to fly, and how long
     key : 32-byte MAVLink 2 signing key; then every message sent is signed
+    host : the address it listens on (127.0.0.2: a host of its own on the loopback)
 
     After each :meth:`update`: ``new`` (the messages that came with it), ``last`` (type -> the
     newest message), ``counts`` (type -> number), ``acks`` ((command, result), in order),
@@ -24,11 +25,12 @@ class GroundStation:
     ``time_boot_ms`` of LOCAL_POSITION_NED or ATTITUDE: the vehicle's flight time).
     """
 
-    def __init__(self, tmp_path, scenario="flight_nofault", duration_s=6.0, key=None):
+    def __init__(self, tmp_path, scenario="flight_nofault", duration_s=6.0, key=None, host="127.0.0.1"):
         self.scenario = scenario_copy(tmp_path, scenario, duration_s)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)   # full-rate streams
-        self.sock.bind(("127.0.0.1", 0))
+        self.sock.bind((host, 0))
+        self.host = host
         self.sock.setblocking(False)
         self.port = self.sock.getsockname()[1]
         self.me = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
@@ -103,4 +105,4 @@ class GroundStation:
         if kw.get("realtime"):
             pace_s = None
         return fly_mavlink(str(self.scenario), out_dir, timeout_s=kw.pop("timeout_s", 180),
-                           gcs=f"127.0.0.1:{self.port}", while_flying=poll, pace_s=pace_s, **kw)
+                           gcs=f"{self.host}:{self.port}", while_flying=poll, pace_s=pace_s, **kw)
