@@ -1,10 +1,11 @@
 """The ground-station link: a vehicle as ground stations expect it.
 
 A MAVLink UDP endpoint of the flight stack per ground station (``--gcs``, given once or more:
-:class:`GroundStations`). Each sends, from component 1 (MAV_COMP_ID_AUTOPILOT1), the telemetry of
+:class:`GroundStations`), bound to the address of the interface that reaches that ground station
+(127.0.0.1 for one on this host) or to ``--gcs-bind``. Each sends, from component 1 (MAV_COMP_ID_AUTOPILOT1), the telemetry of
 ``flightstack.gcs.telemetry`` (HEARTBEAT, SYS_STATUS with the sensors and the pre-arm checks,
 EXTENDED_SYS_STATE, HOME_POSITION, attitude, position, commands, rotors) at default rates that
-MAV_CMD_SET_MESSAGE_INTERVAL changes, and on request (SET_MESSAGE_INTERVAL of DEBUG_FLOAT_ARRAY,
+MAV_CMD_SET_MESSAGE_INTERVAL changes (the HEARTBEAT never slower than 1 Hz nor stopped), and on request (SET_MESSAGE_INTERVAL of DEBUG_FLOAT_ARRAY,
 up to the loop rate) the controller internals as the stack logs them (the FCS record,
 ``flightstack.mavlink.fcs``); STATUSTEXT for every event, on every link. Streams are timed on the
 stack's clock (simulated time in lockstep).
@@ -12,12 +13,13 @@ stack's clock (simulated time in lockstep).
 Commands (COMMAND_LONG, and COMMAND_INT read as COMMAND_LONG: ``flightstack.gcs.commands``, where
 the parameters each command uses and what NaN means in them are declared) are answered with
 exactly one COMMAND_ACK each, to the ground station that sent it: ACCEPTED, DENIED with a
-STATUSTEXT saying why (a used parameter NaN or infinite too), TEMPORARILY_REJECTED (HOME_POSITION
+STATUSTEXT saying why (a used parameter NaN or infinite too; refusal texts are rate-limited:
+``flightstack.vehicle.FlightEvents.refuse``), TEMPORARILY_REJECTED (HOME_POSITION
 asked before the first fix), FAILED, or UNSUPPORTED. SET_MESSAGE_INTERVAL (511), REQUEST_MESSAGE
 (512: AUTOPILOT_VERSION or any message streamed), PREFLIGHT_STORAGE (245, write the parameters to
-a file), COMPONENT_ARM_DISARM (400, with the pre-arm checks of ``flightstack.modes``),
+a file, by a writer thread), COMPONENT_ARM_DISARM (400, with the pre-arm checks of ``flightstack.modes``),
 DO_SET_MODE (176, custom modes), NAV_TAKEOFF (22, param7 height, NaN the default), NAV_LAND (21)
-and INJECT_FAILURE (420, relayed to the plant). SET_MODE (11) is obeyed too.
+and INJECT_FAILURE (420, relayed to the plant; refused unless SYS_FAILURE_EN is 1). SET_MODE (11) is obeyed too.
 
 Also answered: the parameter microservice (``flightstack.gcs.parameters``; an accepted set is
 echoed to every ground station), the mission protocol of a vehicle without missions
@@ -28,7 +30,9 @@ Offboard setpoints: SET_POSITION_TARGET_LOCAL_NED in MAV_FRAME_LOCAL_NED with a 
 bits 0-2 clear; velocity bits 3-5 clear: velocity feed-forward; bit 10 clear: yaw) and
 SET_ATTITUDE_TARGET with an attitude (bit 7 clear) and, unless bit 6 is set, ``thrust`` in [0, 1]
 read as a climb-rate stick: 0.5 holds the height, 0 and 1 descend and climb at
-``position_control.max_climb_m_s``. Anything else is refused and counted.
+``position_control.max_climb_m_s``. Anything else is refused and counted; so are a position
+target outside the fence and an attitude target tilted beyond ``offboard.max_tilt_deg``
+(``flightstack.modes``), which are said too.
 
 Sensor messages arriving here are never used: only the plant link feeds the estimator; they are
 counted.
