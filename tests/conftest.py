@@ -22,6 +22,16 @@ def plant_process(tmp_path):
     p.link.close()
 
 
+@pytest.fixture
+def vehicle(tmp_path):
+    """The ground-station vehicle in process (``tests/inprocess.py``, ``flight_gcs``): on the
+    ground, disarmed, POSITION."""
+    from inprocess import InProcessVehicle
+    v = InProcessVehicle(tmp_path / "stack")
+    yield v
+    v.close()
+
+
 @pytest.fixture(scope="session")
 def plant(airframe):
     """:class:`sitl.vehicle.PlantParams` of the Bebop 2."""

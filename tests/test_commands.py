@@ -30,14 +30,6 @@ RATE_HZ = 512.0
 
 
 @pytest.fixture
-def vehicle(tmp_path):
-    """The ground-station vehicle (``flight_gcs``): on the ground, disarmed, POSITION."""
-    v = InProcessVehicle(tmp_path / "stack")
-    yield v
-    v.close()
-
-
-@pytest.fixture
 def fault_vehicle(vehicle):
     """The ground-station vehicle with fault injection enabled by its parameter (SYS_FAILURE_EN 1)."""
     vehicle.enable_fault_injection()

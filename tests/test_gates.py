@@ -21,7 +21,7 @@ import threading
 
 import numpy as np
 import pytest
-from inprocess import TIMEOUT_S, InProcessVehicle, acks, of_type, pack, said
+from inprocess import TIMEOUT_S, acks, of_type, pack, said
 
 import flightstack.parameter_store as parameter_store
 from flightstack.config import load_controller, load_stack
@@ -36,14 +36,6 @@ DENIED, ACCEPTED = C.MAV_RESULT_DENIED, C.MAV_RESULT_ACCEPTED
 INJECT, MOTOR = C.MAV_CMD_INJECT_FAILURE, C.FAILURE_UNIT_SYSTEM_MOTOR
 ARM, TAKEOFF, INTERVAL = C.MAV_CMD_COMPONENT_ARM_DISARM, C.MAV_CMD_NAV_TAKEOFF, C.MAV_CMD_SET_MESSAGE_INTERVAL
 HEARTBEAT = C.MAVLINK_MSG_ID_HEARTBEAT
-
-
-@pytest.fixture
-def vehicle(tmp_path):
-    """The ground-station vehicle (``flight_gcs``): on the ground, disarmed, POSITION."""
-    v = InProcessVehicle(tmp_path / "stack")
-    yield v
-    v.close()
 
 
 @pytest.fixture
