@@ -56,7 +56,7 @@ def _cmd_fly(args) -> int:
 def _fly_mavlink(args, sc) -> int:
     out = Path(args.out or f"runs/flight_{sc.name}")
     res = fly_mavlink(str(sc.path), out, args.controller, args.ks, args.sensors, args.params, args.realtime,
-                      gcs=args.gcs, signing_key_file=args.signing_key)
+                      gcs=args.gcs, signing_key_file=args.signing_key, gcs_bind=args.gcs_bind)
     fs, pl = res.get("flightstack"), res.get("sitl")
     rate = sc.data["scenario"]["control_rate_hz"]
     print(f"plant: {pl['stop_reason'] if pl else 'no stats'}; stack: {fs['stop_reason'] if fs else 'no stats'}")
@@ -108,6 +108,9 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("--gcs", action="append", metavar="HOST:PORT|none",
                    help="a ground station's HOST:PORT, one link each (give it again for more; default "
                         "127.0.0.1:14550; 'none': no ground-station link)")
+    m.add_argument("--gcs-bind", metavar="HOST",
+                   help="the address the ground-station endpoints listen on (default: the interface that reaches "
+                        "each ground station; 0.0.0.0: every interface)")
     m.add_argument("--signing-key", metavar="FILE", help="MAVLink 2 signing key file for all links")
     s = sub.add_parser("study", help="fly the Sec. 4 study and print the comparison table")
     s.add_argument("--study", default="sec4", help="study name in params/studies or a YAML path")

@@ -68,7 +68,7 @@ def _listening_port(path: Path, prog: str) -> int | None:
 
 def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, stack=None,
                 realtime=False, timeout_s=None, extra_env=None, while_flying=None, pace_s=None, via=None,
-                gcs=None, signing_key_file=None) -> dict:
+                gcs=None, signing_key_file=None, gcs_bind=None) -> dict:
     """Run plant and stack as two processes; return both stats dicts and the exit codes.
 
     Both processes are stopped (SIGTERM, then SIGKILL) on a timeout or on Ctrl-C; their logs
@@ -86,6 +86,8 @@ def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, 
         plant (a relay in between)
     gcs : "HOST:PORT" of a ground station, a list of them (a ground-station link each), or None
         (no ground-station link)
+    gcs_bind : the address the stack's ground-station endpoints listen on (``--gcs-bind``), or
+        None (the interface that reaches each ground station)
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -109,6 +111,8 @@ def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, 
         stack_cmd += ["--params", str(stack)]
     for peer in ([gcs] if isinstance(gcs, str) else gcs) or ["none"]:     # batch runs: no ground-station
         stack_cmd += ["--gcs", str(peer)]                                 # traffic
+    if gcs_bind:
+        stack_cmd += ["--gcs-bind", str(gcs_bind)]
     if realtime:
         plant_cmd.append("--realtime")
         stack_cmd.append("--realtime")

@@ -127,10 +127,13 @@ def test_parameters_list_read_set_and_refuse(tmp_path):
     assert after.any() and abs(h["nu_eq"][after, 2]).max() <= 0.2 + 1e-6
 
 
-def test_a_ground_station_on_another_address(tmp_path):
+@pytest.mark.parametrize("gcs_bind, vehicle_host", [(None, "127.0.0.1"), ("127.0.0.3", "127.0.0.3")])
+def test_a_ground_station_on_another_address(tmp_path, gcs_bind, vehicle_host):
     """A ground station on 127.0.0.2 (another host, as the routing table sees it: all of 127/8
     is the loopback): it hears the vehicle's HEARTBEAT, fetches a parameter, sets one and gets
-    its command answered, and the stack reports it as its peer. Paced by simulated time."""
+    its command answered, and the stack reports it as its peer. The vehicle's endpoint is on the
+    route's source address (127.0.0.1), or on ``--gcs-bind 127.0.0.3``: two hosts. Paced by
+    simulated time."""
     gcs = GroundStation(tmp_path, duration_s=2.0, host="127.0.0.2")
     st = {"asked": False}
 
@@ -141,8 +144,8 @@ def test_a_ground_station_on_another_address(tmp_path):
             gcs.send(mavlink.MAVLink_param_set_message(1, 1, b"KS_R", 0.3, mavlink.MAV_PARAM_TYPE_REAL32))
             gcs.command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
 
-    res = gcs.fly(tmp_path / "f", poll)
-    assert st["asked"] and gcs.addr[0] == "127.0.0.1"        # the stack's endpoint: the route's source
+    res = gcs.fly(tmp_path / "f", poll, gcs_bind=gcs_bind)
+    assert st["asked"] and gcs.addr[0] == vehicle_host
     assert gcs.last["HEARTBEAT"].type == mavlink.MAV_TYPE_QUADROTOR
     assert gcs.params["KS_P"] == 20.0 and gcs.params["KS_R"] == pytest.approx(0.3)
     assert (mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAV_RESULT_ACCEPTED) in gcs.acks

@@ -247,6 +247,7 @@ def test_a_fault_scheduled_from_the_ground_station_starts_at_its_time(tmp_path):
 
     def poll(flight):
         if gcs.addr and not st["sent"]:
+            gcs.send(C.MAVLink_param_set_message(1, 1, b"SYS_FAILURE_EN", 1, C.MAV_PARAM_TYPE_REAL32))
             gcs.command(C.MAV_CMD_INJECT_FAILURE, C.FAILURE_UNIT_SYSTEM_MOTOR, C.FAILURE_TYPE_WRONG, 3, 0.5, 3.5)
             st["sent"] = True
 
