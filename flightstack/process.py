@@ -56,6 +56,8 @@ class FlightStack:
     gcs : list of (host, port), the ground stations (one link each), or None (no ground-station link)
     signing_key : 32-byte MAVLink 2 signing key of the plant link, or None (unsigned)
     gcs_signing_key : 32-byte key of the ground-station links, or None (unsigned)
+    gcs_bind : the address the ground-station endpoints bind (``--gcs-bind``), or None: the
+        interface that reaches each ground station
 
     Attributes
     ----------
@@ -65,7 +67,7 @@ class FlightStack:
     """
 
     def __init__(self, scenario, controller, stack, plant, log_dir, realtime=False, ks=None, bind=None, gcs=None,
-                 signing_key=None, gcs_signing_key=None):
+                 signing_key=None, gcs_signing_key=None, gcs_bind=None):
         self.scenario = load_scenario(scenario)
         ctrl_cfg = load_controller(controller or self.scenario.data["controller"])
         cfg = load_stack(stack or self.scenario.data["stack"])
@@ -103,7 +105,7 @@ class FlightStack:
         self.parameters = ParameterTable(self.store)     # every tunable value as a MAVLink parameter
         self.gcs = None
         if gcs:
-            self.gcs = GroundStations(gcs, vehicle=VehicleView(self.loop), modes=self.modes,
+            self.gcs = GroundStations(gcs, gcs_bind, vehicle=VehicleView(self.loop), modes=self.modes,
                                       parameters=self.parameters, store=self.store, events=self.events,
                                       relay_fault=self.plant.relay_fault, signing_key=gcs_signing_key)
             for station in self.gcs.stations:
@@ -128,7 +130,9 @@ class FlightStack:
         loop, plant = self.loop, self.plant
         stats = {"ticks": loop.ticks, "stop_reason": loop.stop_reason, "mode": self.modes.mode,
                  "rejected_values": plant.rejected_values, "duplicate_samples": plant.duplicate_samples,
-                 "events": self.events.events, "link": plant.udp.stats.as_dict(), "kernel_drops": plant.udp.kernel_drops(),
+                 "events": list(self.events.events), "events_dropped": self.events.dropped,
+                 "refusals_unsaid": self.events.refusals_unsaid, "link": plant.udp.stats.as_dict(),
+                 "kernel_drops": plant.udp.kernel_drops(),
                  "mocap_rejected_old": loop.ins.rejected_old,
                  "controller": self.store.controller_file["controller"]["type"],
                  "ks": [float(v) for v in self.controller.params.k_s], "scenario": self.scenario.name}
@@ -149,6 +153,7 @@ class FlightStack:
         """Close both links and the flight log."""
         if self.gcs is not None:
             self.gcs.close()
+        self.store.close()
         self.tlog.close()
         self.plant.close()
 
@@ -180,6 +185,9 @@ def main(argv=None) -> int:
     r.add_argument("--gcs", action="append", metavar="HOST:PORT|none",
                    help="a ground station's HOST:PORT, one link each (give it again for more; default "
                         "127.0.0.1:14550, the usual; 'none': no ground-station link)")
+    r.add_argument("--gcs-bind", metavar="HOST",
+                   help="the address the ground-station endpoints listen on (default: the interface that "
+                        "reaches each ground station, 127.0.0.1 for one on this host; 0.0.0.0: every interface)")
     r.add_argument("--log", default="runs/flight", help="log folder")
     r.add_argument("--realtime", action="store_true")
     r.add_argument("--cpu", type=int, help="run on this CPU only (real time: not on the plant's)")
@@ -203,7 +211,8 @@ def main(argv=None) -> int:
                            a.realtime, ks, parse_address(a.bind, "--bind", allow_any_port=True) if a.bind else None,
                            gcs_peers(a.gcs), key,
                            key if a.gcs_signing_key is None else
-                           None if a.gcs_signing_key == "none" else load_signing_key(a.gcs_signing_key))
+                           None if a.gcs_signing_key == "none" else load_signing_key(a.gcs_signing_key),
+                           a.gcs_bind)
     fs = start_or_report("flightstack", a.bind, make)
     if fs is None:
         return 2

@@ -57,7 +57,7 @@ def _fly_mavlink(args, sc) -> int:
     out = Path(args.out or f"runs/flight_{sc.name}")
     res = fly_mavlink(str(sc.path), out, args.controller, args.ks, args.sensors, args.params, args.realtime,
                       gcs=args.gcs, signing_key_file=args.signing_key,
-                      gcs_signing_key_file=args.gcs_signing_key)
+                      gcs_signing_key_file=args.gcs_signing_key, gcs_bind=args.gcs_bind)
     fs, pl = res.get("flightstack"), res.get("sitl")
     rate = sc.data["scenario"]["control_rate_hz"]
     print(f"plant: {pl['stop_reason'] if pl else 'no stats'}; stack: {fs['stop_reason'] if fs else 'no stats'}")
@@ -109,6 +109,9 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("--gcs", action="append", metavar="HOST:PORT|none",
                    help="a ground station's HOST:PORT, one link each (give it again for more; default "
                         "127.0.0.1:14550; 'none': no ground-station link)")
+    m.add_argument("--gcs-bind", metavar="HOST",
+                   help="the address the ground-station endpoints listen on (default: the interface that reaches "
+                        "each ground station; 0.0.0.0: every interface)")
     m.add_argument("--signing-key", metavar="FILE",
                    help="MAVLink 2 signing key file of the plant link, and of the ground-station links unless "
                         "--gcs-signing-key")
@@ -127,7 +130,7 @@ def main(argv=None) -> int:
     p = _parser()
     args = p.parse_args(argv)
     if args.command == "fly" and not args.mavlink:
-        given = [o for o in ("sensors", "params", "realtime", "signing_key", "gcs_signing_key") if getattr(args, o)]
+        given = [o for o in ("sensors", "params", "realtime", "signing_key", "gcs_signing_key", "gcs_bind") if getattr(args, o)]
         if given:
             p.error(f"--{given[0].replace('_', '-')}: only with --mavlink")
     if args.command == "fly":

@@ -16,7 +16,8 @@ import socket
 from flightstack.process import FlightStack
 from flightstack.mavlink.udp import mavlink
 
-__all__ = ["TIMEOUT_S", "InProcessVehicle", "udp_socket", "read_until_barrier", "pack", "of_type", "acks", "texts"]
+__all__ = ["TIMEOUT_S", "InProcessVehicle", "udp_socket", "read_until_barrier", "pack", "of_type", "acks", "texts",
+           "said"]
 
 TIMEOUT_S = 10.0            # a failure timeout only: every wait ends as soon as the datagram is there
 GCS_SYSTEM, GCS_COMPONENT = 255, 190
@@ -103,6 +104,18 @@ class InProcessVehicle:
                   station=station)
         return self.from_gcs_link(station)
 
+    def set_param(self, name: str, value: float, station: int = 0) -> list:
+        """A PARAM_SET (REAL32, as every parameter is on the wire); returns what the stack sent
+        that ground station (the echo, a refusal's STATUSTEXT)."""
+        self.send(mavlink.MAVLink_param_set_message(1, mavlink.MAV_COMP_ID_AUTOPILOT1, name.encode(), float(value),
+                                                    mavlink.MAV_PARAM_TYPE_REAL32), station=station)
+        return self.from_gcs_link(station)
+
+    def enable_fault_injection(self) -> None:
+        """SYS_FAILURE_EN = 1, as a user enables MAV_CMD_INJECT_FAILURE (off by default)."""
+        echo = of_type(self.set_param("SYS_FAILURE_EN", 1), "PARAM_VALUE")
+        assert [(e.param_id, e.param_value) for e in echo] == [("SYS_FAILURE_EN", 1.0)]
+
     def from_gcs_link(self, station: int = 0) -> list:
         """What the stack sent ground station ``station`` since the last call."""
         return read_until_barrier(self.gcs_socks[station], self.stations[station].link)
@@ -136,3 +149,15 @@ def acks(msgs) -> list:
 
 def texts(msgs) -> list:
     return [m.text for m in of_type(msgs, "STATUSTEXT")]
+
+
+def said(replies) -> list:
+    """The STATUSTEXTs in ``replies``, a text sent in chunks (same nonzero ``id``) joined."""
+    out, ids = [], []
+    for m in of_type(replies, "STATUSTEXT"):
+        if m.id and ids and ids[-1] == m.id:
+            out[-1] += m.text
+        else:
+            out.append(m.text)
+            ids.append(m.id)
+    return out
