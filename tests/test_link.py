@@ -11,7 +11,7 @@ from inprocess import TIMEOUT_S, InProcessVehicle, of_type, pack, udp_socket
 from support import loopback_barrier
 
 from flightstack.mavlink.protocol import layout
-from flightstack.mavlink.udp import MavUdp, mavlink as C
+from flightstack.mavlink.udp import InputBudget, MavUdp, mavlink as C
 from flightstack.mavlink.messages import statustext_messages
 from flightstack.mavlink.signing import Signing
 from flightstack.process import FlightStack
@@ -121,6 +121,32 @@ def test_a_receive_reads_at_most_its_cap_of_datagrams():
     finally:
         tx.close()
         rx.close()
+
+
+@pytest.mark.parametrize("kind", ["garbage", "truncated", "wrong_address"])
+def test_a_datagram_without_a_whole_packet_ends_a_call_whose_time_is_spent(kind):
+    """The time budget is looked at after every datagram read, also one that held no whole packet
+    (garbage, a truncated packet, a datagram from an address other than the peer): with a budget
+    of 0 s a call reads one such datagram, stops on its budget (``budget_spent``), and the others
+    wait for the next call."""
+    tx, other = udp_socket(), udp_socket()
+    sender = C.MAVLink(None, srcSystem=2, srcComponent=1)
+    whole = pack(sender, C.MAVLink_named_value_int_message(0, b"K", 0))
+    datagram = {"garbage": b"\x00" * 16384, "truncated": whole[:-3], "wrong_address": whole}[kind]
+    rx = MavUdp(None, tx.getsockname() if kind != "wrong_address" else other.getsockname(), 1, 1,
+                budget=InputBudget(max_packets=32, max_s=0.0))
+    n = 5
+    try:
+        for _ in range(n):
+            tx.sendto(datagram, rx.address)
+        loopback_barrier(tx)
+        assert rx.wait(TIMEOUT_S)
+        for call in range(1, n + 1):
+            assert rx.receive() == []
+            assert (rx.stats.datagrams, rx.stats.budget_spent, getattr(rx.stats, kind)) == (call, call, call)
+    finally:
+        for s in (tx, other, rx):
+            s.close()
 
 
 # ---------------------------------------------------------------------------- non-finite values

@@ -434,10 +434,11 @@ class MavUdp:
         """The call's packets or its time are spent. Time is checked between datagrams and
         between the packets of the general path; a plain datagram (the plant's usual one) is
         taken whole, and :meth:`receive_single` (lockstep) never looks at the time: what it
-        reads does not depend on how fast the machine is. The first packet of a datagram read is
-        always handled (a datagram is read only while the budget lasts)."""
-        left = self._packets_left
-        return left <= 0 or (left < self.budget.max_packets and _now() >= self._deadline)
+        reads does not depend on how fast the machine is. Called only once a datagram is begun
+        (after each datagram read, whatever it held: garbage, a truncated packet, a wrong address;
+        and between the packets of one), so a datagram read is always begun and the time is
+        looked at after every datagram (a datagram is read only while the budget lasts)."""
+        return self._packets_left <= 0 or _now() >= self._deadline
 
     def _parse(self, n: int, addr) -> list:
         """The accepted messages of the datagram of ``n`` bytes in the receive buffer, in order.
