@@ -285,6 +285,29 @@ def test_each_link_may_have_its_own_key(tmp_path):
         gcs.close()
 
 
+def test_a_signed_packet_taken_on_one_ground_station_link_is_a_replay_on_the_other(tmp_path):
+    """The ground-station links of a vehicle share one replay history (as ArduPilot shares its
+    signing across channels): a signed command captured on station A's link and sent to station
+    B's link, from B's own peer address, is refused there as a replay and not obeyed; a fresh
+    packet of the same stream is accepted on B."""
+    plant, a, b = udp_socket(), udp_socket(), udp_socket()
+    fs = FlightStack("flight_gcs", None, None, plant.getsockname(), tmp_path,
+                     gcs=[a.getsockname(), b.getsockname()], gcs_signing_key=KEY)
+    try:
+        station_a, station_b = fs.gcs.stations
+        gcs = Codec(255, 190, Signing(KEY, link_id=0))
+        command = C.MAVLink_command_long_message(1, 1, C.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
+                                                 C.MAVLINK_MSG_ID_ATTITUDE, 1e6, 0, 0, 0, 0, 0)
+        captured = gcs.encode(command)
+        assert _accepted_each(station_a.link, a, [captured]) == [1]
+        assert _accepted_each(station_b.link, b, [captured, gcs.encode(command)]) == [0, 1]
+        assert station_b.link.stats.replay == 1 and station_b.link.stats.packets == 1
+    finally:
+        fs.close()
+        for sock in (plant, a, b):
+            sock.close()
+
+
 @pytest.mark.parametrize("flag", ["--signing-key", "--gcs-signing-key"])
 def test_a_bad_key_file_stops_the_stack_with_one_line_naming_it(tmp_path, flag):
     key = tmp_path / "link.key"

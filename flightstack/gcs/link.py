@@ -96,7 +96,8 @@ class GroundStationLink:
     bind : (host, port) of this endpoint; None: any free port on the interface that reaches the
         peer (``flightstack.runtime.local_address_to``: 127.0.0.1 for a peer on this host), so the
         endpoint listens where the ground station is and nowhere else
-    signing_key : 32-byte MAVLink 2 signing key, or None (unsigned)
+    signing : ``flightstack.mavlink.signing.Signing`` or None (unsigned); the ground-station links
+        of a vehicle share one (:class:`GroundStations`)
 
     Attributes
     ----------
@@ -105,14 +106,14 @@ class GroundStationLink:
     """
 
     def __init__(self, peer, *, vehicle, modes, parameters, store, events, relay_fault, bind=None,
-                 signing_key: bytes | None = None):
+                 signing: Signing | None = None):
         self.vehicle, self.modes, self.parameters, self.store = vehicle, modes, parameters, store
         self.events, self.relay_fault = events, relay_fault
         if bind is None:
             bind = (local_address_to(peer, "--gcs"), 0)
         try:
             self.link = MavUdp(bind, peer, store.settings["stack"]["system_id"], mavlink.MAV_COMP_ID_AUTOPILOT1,
-                               signing=Signing(signing_key, link_id=2) if signing_key else None)
+                               signing=signing)
         except OSError as exc:                             # a --gcs-bind address not of this host
             raise ValueError(f"--gcs-bind {bind[0]}: {exc.strerror}") from None
         self.fellows: list = []
@@ -467,19 +468,23 @@ class GroundStationLink:
 class GroundStations:
     """The ground-station links of one vehicle (``--gcs`` once or more): each has its own port,
     streams, answers and counters; all share the vehicle, its modes and its parameters, so a
-    command from any is obeyed and an accepted parameter set is echoed to all.
+    command from any is obeyed and an accepted parameter set is echoed to all. Signed, they share
+    one signing state (as ArduPilot shares its signing across channels): one replay history, so a
+    signed packet accepted on one link is a replay on every other, and one outgoing timestamp.
 
     Parameters
     ----------
     peers : (host, port) of each ground station
     bind_host : the address every station's endpoint binds (any free port each), or None: the
         interface that reaches that station (``--gcs-bind``)
-    **kw : as :class:`GroundStationLink` takes them (``bind`` excepted)
+    signing_key : 32-byte MAVLink 2 signing key of all the links, or None (unsigned)
+    **kw : as :class:`GroundStationLink` takes them (``bind`` and ``signing`` excepted)
     """
 
-    def __init__(self, peers, bind_host: str | None = None, **kw):
-        self.stations = [GroundStationLink(peer, bind=None if bind_host is None else (bind_host, 0), **kw)
-                         for peer in peers]
+    def __init__(self, peers, bind_host: str | None = None, signing_key: bytes | None = None, **kw):
+        signing = Signing(signing_key, link_id=2) if signing_key else None
+        self.stations = [GroundStationLink(peer, bind=None if bind_host is None else (bind_host, 0), signing=signing,
+                                           **kw) for peer in peers]
         for s in self.stations:
             s.fellows = [o for o in self.stations if o is not s]
 
