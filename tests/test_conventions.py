@@ -348,6 +348,9 @@ def test_two_ground_stations_share_the_vehicle(tmp_path):
         assert total["commands"] == 2 and total["param_sets"] == 2 and total["param_refused"] == 1 and len(total["stations"]) == 2
         assert total["link"]["packets"] == sum(s.link.stats.packets for s in v.stations)
         assert total["link"]["input_cpu"]["calls"] == sum(s.link.stats.input_cpu.calls for s in v.stations)
+        most = [s.link.stats.most_packets for s in v.stations]     # a largest per call: the largest
+        assert min(most) > 0 and total["link"]["most_packets"] == max(most) < sum(most)
+        assert total["link"]["input"]["max_us"] == max(s.link.stats.input.max_s for s in v.stations) * 1e6
     finally:
         v.close()
 

@@ -79,6 +79,8 @@ _ON_CHANGE = (mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, mavlink.MAVLINK_MSG_ID_
 #: the HEARTBEAT may be made faster, never slower than the MAVLink rate of 1 Hz, nor stopped: a
 #: ground station takes a vehicle without one for lost
 _HEARTBEAT_MAX_INTERVAL_US = 1e6
+#: the ``LinkStats`` figures that are a largest value, not a count: over several links, their largest
+_LINK_MAXIMA = ("most_packets",)
 
 
 class GroundStationLink:
@@ -497,8 +499,9 @@ class GroundStations:
             s.send_heartbeat()
 
     def stats(self) -> dict:
-        """Every counter summed over the stations (``link`` per key, ``by_type`` per type), and
-        ``stations``: each station's own."""
+        """Every counter summed over the stations (``link`` per key, ``by_type`` per type; a
+        largest-per-call figure, ``most_packets``, and a meter's largest figures are the largest
+        over the stations), and ``stations``: each station's own."""
         each = [s.stats() for s in self.stations]
         total = {k: sum(e[k] for e in each) for k in COUNTERS}
         drops = [e["kernel_drops"] for e in each if e["kernel_drops"] is not None]
@@ -516,6 +519,8 @@ class GroundStations:
                             met[name] = met.get(name, 0) + x
                         elif met.get(name) is None or (x is not None and x > met[name]):
                             met[name] = x                      # None: a meter without calls
+                elif k in _LINK_MAXIMA:
+                    link[k] = max(link.get(k, v), v)
                 else:
                     link[k] = link.get(k, 0) + v
         return {**total, "link": link, "kernel_drops": sum(drops) if drops else None, "stations": each}
