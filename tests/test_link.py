@@ -149,6 +149,58 @@ def test_a_datagram_without_a_whole_packet_ends_a_call_whose_time_is_spent(kind)
             s.close()
 
 
+class _HandlingClock:
+    """A clock for the input budget that moves 1 ms for every ground-station message handled and
+    never otherwise (reading takes no time on it)."""
+
+    def __init__(self):
+        self.ms = 0
+
+    def __call__(self) -> float:
+        return self.ms * 1e-3
+
+
+@pytest.mark.parametrize("lockstep, per_tick", [(False, [10, 10, 10, 2, 1]), (True, [32, 1])])
+def test_ground_station_handling_stops_on_the_ticks_time_budget_in_real_time_only(
+        tmp_path, monkeypatch, lockstep, per_tick):
+    """32 PINGs in one datagram, each taking 1 ms to handle (a clock of the test), with a budget
+    of 10 ms (IN_GCS_S 0.01): in real time a tick handles messages until its budget is spent (10
+    a tick), the rest wait, in order, for the next ticks, which read nothing new until they are
+    handled (a PING sent meanwhile is answered after them); the time metered (``input``) is the
+    reading and the handling. In lockstep the budget counts packets only: all 32 in one tick."""
+    v = InProcessVehicle(tmp_path / "stack")
+    try:
+        v.fs.plant.lockstep = lockstep
+        assert of_type(v.set_param("IN_GCS_S", 0.01), "PARAM_VALUE")
+        station = v.gcs
+        clock, handle = _HandlingClock(), station._handle
+
+        def handle_taking_1_ms(m, t_s):
+            handle(m, t_s)
+            clock.ms += 1
+
+        monkeypatch.setattr("flightstack.gcs.link._now", clock)
+        monkeypatch.setattr("flightstack.mavlink.udp._now", clock)
+        monkeypatch.setattr(station, "_handle", handle_taking_1_ms)
+        meter0 = (station.link.stats.input.calls, station.link.stats.input.total_s)
+        v.send(*[C.MAVLink_ping_message(0, seq, 0, 0) for seq in range(32)])
+        v.gcs_sock.sendto(pack(v.me, C.MAVLink_ping_message(0, 100, 0, 0)), station.link.address)
+        loopback_barrier(v.gcs_sock)
+        answered = [[m.seq for m in of_type(v.from_gcs_link(), "PING")]]
+        while len(answered) < len(per_tick):
+            v.fs.gcs.tick(v.t_s)
+            answered.append([m.seq for m in of_type(v.from_gcs_link(), "PING")])
+        assert [len(a) for a in answered] == per_tick
+        assert sum(answered, []) == list(range(32)) + [100]
+        assert station.handling_deferred == (0 if lockstep else 3) and not station._unhandled
+        meter = station.link.stats.input
+        assert meter.calls - meter0[0] == len(per_tick)
+        assert meter.total_s - meter0[1] == pytest.approx(0.033)
+        assert meter.max_s == pytest.approx(max(per_tick) * 1e-3)
+    finally:
+        v.close()
+
+
 # ---------------------------------------------------------------------------- non-finite values
 def _controls(c1, armed=True, t_us=0):
     return C.MAVLink_hil_actuator_controls_message(t_us, [0.5, c1, 0.5, 0.5] + [0.0] * 12, ARMED if armed else 0, 1)

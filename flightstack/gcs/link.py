@@ -50,6 +50,8 @@ from __future__ import annotations
 
 import math
 import struct
+import time
+from collections import deque
 
 import numpy as np
 
@@ -66,7 +68,7 @@ __all__ = ["COUNTERS", "GroundStationLink", "GroundStations"]
 
 #: what each link counts (its stats)
 COUNTERS = ("commands", "refused_commands", "sensor_messages_ignored", "param_sets", "param_refused", "setpoints",
-            "setpoints_refused", "missions_refused", "timesyncs")
+            "setpoints_refused", "missions_refused", "timesyncs", "handling_deferred")
 
 _SENSOR_IDS = {mavlink.MAVLINK_MSG_ID_HIL_SENSOR, mavlink.MAVLINK_MSG_ID_ATT_POS_MOCAP,
                mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, mavlink.MAVLINK_MSG_ID_ESC_TELEMETRY_1_TO_4}
@@ -81,6 +83,7 @@ _ON_CHANGE = (mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, mavlink.MAVLINK_MSG_ID_
 _HEARTBEAT_MAX_INTERVAL_US = 1e6
 #: the ``LinkStats`` figures that are a largest value, not a count: over several links, their largest
 _LINK_MAXIMA = ("most_packets",)
+_now, _cpu = time.perf_counter, time.thread_time          # the input budget's clock and the CPU meter's
 
 
 class GroundStationLink:
@@ -133,6 +136,8 @@ class GroundStationLink:
         self.setpoints_refused = 0
         self.missions_refused = 0
         self.timesyncs = 0                    # TIMESYNC requests answered
+        self.handling_deferred = 0            # ticks that stopped handling on the time budget
+        self._unhandled: deque = deque()      # messages read and not handled yet (at most the packet budget)
 
     @property
     def _settings(self) -> dict:
@@ -398,20 +403,48 @@ class GroundStationLink:
 
     # ------------------------------------------------------------------ the task
     def tick(self, t_s: float) -> None:
-        """Handle ground-station input within its budget (``input.gcs_*``) and send the streams
+        """Handle ground-station input within its budget (:meth:`_input`) and send the streams
         that are due (a loop-rate task)."""
-        budget, cfg = self.link.budget, self._settings["input"]
-        budget.max_packets, budget.max_s = int(cfg["gcs_max_packets"]), cfg["gcs_max_s"]
-        if self.link.wait(0.0):
-            for m in self.link.receive():
-                try:
-                    self._handle(m, t_s)
-                except (ValueError, OverflowError, TypeError, struct.error) as exc:   # refused: one
-                    self.events.say(mavlink.MAV_SEVERITY_WARNING,                     # message never
-                                    f"{m.get_type()} refused: {str(exc)[:60]}", t_s)  # stops the loop
+        self._input(t_s)
         if self._saving:
             self._saves_done(t_s)
         self._streams(t_s)
+
+    def _input(self, t_s: float) -> None:
+        """The tick's input work within the budget ``input.gcs_*``: at most ``gcs_max_packets``
+        packets read and, in real time, at most ``gcs_max_s`` seconds of reading and handling
+        together: no datagram is started and no message handled after them (the tick's first
+        message always is). Messages read and not handled are handled first by the next ticks,
+        which read nothing new until they are done (so at most the packet budget waits, in order;
+        ``handling_deferred`` counts the ticks that left some). In lockstep the budget counts
+        packets only, as the plant link's: every message read is handled in its tick and the
+        clock is not looked at, so what a tick does never depends on the machine's speed. The
+        whole input work, reading and handling, is metered in the link's ``input`` (wall time)
+        and ``input_cpu`` (CPU time) meters."""
+        link, queue = self.link, self._unhandled
+        if not queue and not link.wait(0.0):
+            return
+        t0, cpu0 = _now(), _cpu()
+        budget, cfg = link.budget, self._settings["input"]
+        budget.max_packets = int(cfg["gcs_max_packets"])
+        budget.max_s = math.inf if self.vehicle.lockstep else cfg["gcs_max_s"]
+        deadline = t0 + budget.max_s
+        if not queue:
+            queue.extend(link.receive(metered=False))
+        handled = False
+        while queue:
+            if handled and deadline < math.inf and _now() >= deadline:
+                self.handling_deferred += 1
+                break
+            m = queue.popleft()
+            try:
+                self._handle(m, t_s)
+            except (ValueError, OverflowError, TypeError, struct.error) as exc:   # refused: one
+                self.events.say(mavlink.MAV_SEVERITY_WARNING,                     # message never
+                                f"{m.get_type()} refused: {str(exc)[:60]}", t_s)  # stops the loop
+            handled = True
+        link.stats.input.add(_now() - t0)
+        link.stats.input_cpu.add(_cpu() - cpu0)
 
     def _handle(self, m, t_s: float) -> None:
         """One message from the ground station."""

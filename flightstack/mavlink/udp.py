@@ -327,12 +327,14 @@ class MavUdp:
     MAX_DATAGRAMS = 64
     MAX_PACKETS = 256              # per scan of a datagram; a longer one is scanned on
 
-    def receive(self, log: bool = True, max_datagrams: int | None = None) -> list:
+    def receive(self, log: bool = True, max_datagrams: int | None = None, metered: bool = True) -> list:
         """Accepted messages of the waiting datagrams, at most ``max_datagrams`` (default
         :attr:`MAX_DATAGRAMS`) and at most the budget (:class:`InputBudget`) per call, so a flood
         cannot hold the loop (never raises on bad input); at least one datagram is read. A
         lockstep loop that waits for one answer reads one datagram at a time. With ``log=False``
-        the caller logs them with :meth:`log_received` (after setting its clock)."""
+        the caller logs them with :meth:`log_received` (after setting its clock). With
+        ``metered=False`` the call is not added to the input meters: the caller meters its input
+        work, this call with it."""
         t0, cpu0 = _now(), _cpu()
         out = []
         self._log_now = log
@@ -352,8 +354,9 @@ class MavUdp:
                 st.budget_spent += 1
                 break
         st.most_packets = max(st.most_packets, budget.max_packets - self._packets_left)
-        st.input.add(_now() - t0)
-        st.input_cpu.add(_cpu() - cpu0)
+        if metered:
+            st.input.add(_now() - t0)
+            st.input_cpu.add(_cpu() - cpu0)
         return out
 
     def _read(self):
