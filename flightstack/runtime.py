@@ -31,11 +31,15 @@ def parse_address(text: str, what: str, allow_any_port: bool = False) -> tuple[s
     return host or "127.0.0.1", int(port)
 
 
-def local_address_to(peer: tuple[str, int], what: str) -> str:
+def local_address_to(peer: tuple[str, int], what: str, source: str | None = None) -> str:
     """The address of this host's interface that reaches ``peer`` (host, port): the source
     address the routing table gives a datagram to it (127.0.0.1 for a peer on the loopback; no
-    datagram is sent). Raises ValueError naming ``what`` when no route leads there."""
+    datagram is sent), or ``source`` (an address of this host) if a datagram from it reaches
+    ``peer`` (a loopback address does not reach another host). Raises ValueError naming ``what``
+    when no route leads there (OSError if ``source`` is not an address of this host)."""
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        if source is not None:
+            s.bind((source, 0))
         try:
             s.connect(peer)
         except OSError as exc:

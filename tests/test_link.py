@@ -201,6 +201,34 @@ def test_ground_station_handling_stops_on_the_ticks_time_budget_in_real_time_onl
         v.close()
 
 
+ANOTHER_HOST = ("192.0.2.9", 14550)        # TEST-NET-1 (RFC 5737): no datagram from 127.0.0.1 reaches it
+
+
+def test_a_datagram_the_socket_refuses_to_send_is_counted():
+    """An endpoint on the loopback with a peer on another host: the kernel refuses every send
+    (no route from 127.0.0.1); each is counted (``send_errors``), none as sent, none raises."""
+    link = MavUdp(("127.0.0.1", 0), ANOTHER_HOST, 1, 1)
+    try:
+        link.send(C.MAVLink_heartbeat_message(0, 0, 0, 0, 0, 3))
+        assert not link.send_packets([link.codec.encode(C.MAVLink_heartbeat_message(0, 0, 0, 0, 0, 3))])
+        link.resend()
+        assert (link.stats.send_errors, link.stats.sent) == (3, 0)
+    finally:
+        link.close()
+
+
+def test_gcs_bind_that_cannot_reach_the_ground_station_is_a_clear_error(tmp_path):
+    """``--gcs-bind 127.0.0.1`` with a ground station on another host would send it nothing: the
+    stack refuses to start, with one line naming the option and the ground station."""
+    plant = udp_socket()
+    try:
+        with pytest.raises(ValueError, match=r"^--gcs-bind 127\.0\.0\.1: ground station 192\.0\.2\.9:14550: no route"):
+            FlightStack("flight_gcs", None, None, plant.getsockname(), tmp_path, gcs=[ANOTHER_HOST],
+                        gcs_bind="127.0.0.1")
+    finally:
+        plant.close()
+
+
 # ---------------------------------------------------------------------------- non-finite values
 def _controls(c1, armed=True, t_us=0):
     return C.MAVLink_hil_actuator_controls_message(t_us, [0.5, c1, 0.5, 0.5] + [0.0] * 12, ARMED if armed else 0, 1)

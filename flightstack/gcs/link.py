@@ -121,6 +121,11 @@ class GroundStationLink:
                                signing=signing)
         except OSError as exc:                             # a --gcs-bind address not of this host
             raise ValueError(f"--gcs-bind {bind[0]}: {exc.strerror}") from None
+        try:                                               # and one that reaches the ground station
+            local_address_to(peer, f"--gcs-bind {bind[0]}: ground station", source=bind[0])
+        except ValueError:
+            self.link.close()
+            raise
         self.fellows: list = []
         self.interval_s = {mid: 1.0 / hz if hz > 0 else math.inf for mid, hz in DEFAULT_RATES_HZ.items()}
         self.next_due = {mid: 0.0 for mid in self.interval_s}

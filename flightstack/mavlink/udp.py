@@ -141,6 +141,7 @@ class LinkStats:
     most_packets: int = 0       # the most packets one call handled (accepted or refused)
     sent: int = 0
     resent: int = 0
+    send_errors: int = 0        # datagrams the socket refused to send (peer gone, no route from our address)
     by_type: dict = field(default_factory=dict)
     #: accepted packets per message id counted by the compiled scan (plain datagrams)
     by_id: np.ndarray = field(default_factory=lambda: np.zeros(N_MSG_IDS, dtype=np.int64))
@@ -252,8 +253,9 @@ class MavUdp:
         self.last_datagram = b"".join(bufs)
         try:
             self.sock.sendto(self.last_datagram, self.peer)
-        except OSError:
-            return False            # peer gone (ICMP unreachable): the caller's timeout decides
+        except OSError:             # peer gone (ICMP unreachable), no route: the caller's timeout decides
+            self.stats.send_errors += 1
+            return False
         self.stats.sent += len(bufs)
         if self.tlog is not None and log:
             stamp = self.clock_us()
@@ -273,7 +275,7 @@ class MavUdp:
                 self.sock.sendto(datagram, self.peer)
                 self.stats.resent += 1
             except OSError:
-                pass
+                self.stats.send_errors += 1
 
     def log_only(self, msg) -> None:
         """Write ``msg`` to the tlog without sending it (stack internals for the analysis)."""
