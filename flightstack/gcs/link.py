@@ -114,7 +114,8 @@ class GroundStationLink:
                  signing: Signing | None = None):
         self.vehicle, self.modes, self.parameters, self.store = vehicle, modes, parameters, store
         self.events, self.relay_fault = events, relay_fault
-        if bind is None:
+        given = bind is not None
+        if not given:
             bind = (local_address_to(peer, "--gcs"), 0)
         try:
             self.link = MavUdp(bind, peer, store.settings["stack"]["system_id"], mavlink.MAV_COMP_ID_AUTOPILOT1,
@@ -122,7 +123,8 @@ class GroundStationLink:
         except OSError as exc:                             # a --gcs-bind address not of this host
             raise ValueError(f"--gcs-bind {bind[0]}: {exc.strerror}") from None
         try:                                               # and one that reaches the ground station
-            local_address_to(peer, f"--gcs-bind {bind[0]}: ground station", source=bind[0])
+            if given:
+                local_address_to(peer, f"--gcs-bind {bind[0]}: ground station", source=bind[0])
         except ValueError:
             self.link.close()
             raise
