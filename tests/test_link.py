@@ -11,7 +11,7 @@ from inprocess import TIMEOUT_S, InProcessVehicle, of_type, pack, udp_socket
 from support import loopback_barrier
 
 from flightstack.mavlink.protocol import layout
-from flightstack.mavlink.udp import MavUdp, mavlink as C
+from flightstack.mavlink.udp import InputBudget, MavUdp, mavlink as C
 from flightstack.mavlink.messages import statustext_messages
 from flightstack.mavlink.signing import Signing
 from flightstack.process import FlightStack
@@ -121,6 +121,112 @@ def test_a_receive_reads_at_most_its_cap_of_datagrams():
     finally:
         tx.close()
         rx.close()
+
+
+@pytest.mark.parametrize("kind", ["garbage", "truncated", "wrong_address"])
+def test_a_datagram_without_a_whole_packet_ends_a_call_whose_time_is_spent(kind):
+    """The time budget is looked at after every datagram read, also one that held no whole packet
+    (garbage, a truncated packet, a datagram from an address other than the peer): with a budget
+    of 0 s a call reads one such datagram, stops on its budget (``budget_spent``), and the others
+    wait for the next call."""
+    tx, other = udp_socket(), udp_socket()
+    sender = C.MAVLink(None, srcSystem=2, srcComponent=1)
+    whole = pack(sender, C.MAVLink_named_value_int_message(0, b"K", 0))
+    datagram = {"garbage": b"\x00" * 16384, "truncated": whole[:-3], "wrong_address": whole}[kind]
+    rx = MavUdp(None, tx.getsockname() if kind != "wrong_address" else other.getsockname(), 1, 1,
+                budget=InputBudget(max_packets=32, max_s=0.0))
+    n = 5
+    try:
+        for _ in range(n):
+            tx.sendto(datagram, rx.address)
+        loopback_barrier(tx)
+        assert rx.wait(TIMEOUT_S)
+        for call in range(1, n + 1):
+            assert rx.receive() == []
+            assert (rx.stats.datagrams, rx.stats.budget_spent, getattr(rx.stats, kind)) == (call, call, call)
+    finally:
+        for s in (tx, other, rx):
+            s.close()
+
+
+class _HandlingClock:
+    """A clock for the input budget that moves 1 ms for every ground-station message handled and
+    never otherwise (reading takes no time on it)."""
+
+    def __init__(self):
+        self.ms = 0
+
+    def __call__(self) -> float:
+        return self.ms * 1e-3
+
+
+@pytest.mark.parametrize("lockstep, per_tick", [(False, [10, 10, 10, 2, 1]), (True, [32, 1])])
+def test_ground_station_handling_stops_on_the_ticks_time_budget_in_real_time_only(
+        tmp_path, monkeypatch, lockstep, per_tick):
+    """32 PINGs in one datagram, each taking 1 ms to handle (a clock of the test), with a budget
+    of 10 ms (IN_GCS_S 0.01): in real time a tick handles messages until its budget is spent (10
+    a tick), the rest wait, in order, for the next ticks, which read nothing new until they are
+    handled (a PING sent meanwhile is answered after them); the time metered (``input``) is the
+    reading and the handling. In lockstep the budget counts packets only: all 32 in one tick."""
+    v = InProcessVehicle(tmp_path / "stack")
+    try:
+        v.fs.plant.lockstep = lockstep
+        assert of_type(v.set_param("IN_GCS_S", 0.01), "PARAM_VALUE")
+        station = v.gcs
+        clock, handle = _HandlingClock(), station._handle
+
+        def handle_taking_1_ms(m, t_s):
+            handle(m, t_s)
+            clock.ms += 1
+
+        monkeypatch.setattr("flightstack.gcs.link._now", clock)
+        monkeypatch.setattr("flightstack.mavlink.udp._now", clock)
+        monkeypatch.setattr(station, "_handle", handle_taking_1_ms)
+        meter0 = (station.link.stats.input.calls, station.link.stats.input.total_s)
+        v.send(*[C.MAVLink_ping_message(0, seq, 0, 0) for seq in range(32)])
+        v.gcs_sock.sendto(pack(v.me, C.MAVLink_ping_message(0, 100, 0, 0)), station.link.address)
+        loopback_barrier(v.gcs_sock)
+        answered = [[m.seq for m in of_type(v.from_gcs_link(), "PING")]]
+        while len(answered) < len(per_tick):
+            v.fs.gcs.tick(v.t_s)
+            answered.append([m.seq for m in of_type(v.from_gcs_link(), "PING")])
+        assert [len(a) for a in answered] == per_tick
+        assert sum(answered, []) == list(range(32)) + [100]
+        assert station.handling_deferred == (0 if lockstep else 3) and not station._unhandled
+        meter = station.link.stats.input
+        assert meter.calls - meter0[0] == len(per_tick)
+        assert meter.total_s - meter0[1] == pytest.approx(0.033)
+        assert meter.max_s == pytest.approx(max(per_tick) * 1e-3)
+    finally:
+        v.close()
+
+
+ANOTHER_HOST = ("192.0.2.9", 14550)        # TEST-NET-1 (RFC 5737): no datagram from 127.0.0.1 reaches it
+
+
+def test_a_datagram_the_socket_refuses_to_send_is_counted():
+    """An endpoint on the loopback with a peer on another host: the kernel refuses every send
+    (no route from 127.0.0.1); each is counted (``send_errors``), none as sent, none raises."""
+    link = MavUdp(("127.0.0.1", 0), ANOTHER_HOST, 1, 1)
+    try:
+        link.send(C.MAVLink_heartbeat_message(0, 0, 0, 0, 0, 3))
+        assert not link.send_packets([link.codec.encode(C.MAVLink_heartbeat_message(0, 0, 0, 0, 0, 3))])
+        link.resend()
+        assert (link.stats.send_errors, link.stats.sent) == (3, 0)
+    finally:
+        link.close()
+
+
+def test_gcs_bind_that_cannot_reach_the_ground_station_is_a_clear_error(tmp_path):
+    """``--gcs-bind 127.0.0.1`` with a ground station on another host would send it nothing: the
+    stack refuses to start, with one line naming the option and the ground station."""
+    plant = udp_socket()
+    try:
+        with pytest.raises(ValueError, match=r"^--gcs-bind 127\.0\.0\.1: ground station 192\.0\.2\.9:14550: no route"):
+            FlightStack("flight_gcs", None, None, plant.getsockname(), tmp_path, gcs=[ANOTHER_HOST],
+                        gcs_bind="127.0.0.1")
+    finally:
+        plant.close()
 
 
 # ---------------------------------------------------------------------------- non-finite values

@@ -50,6 +50,8 @@ from __future__ import annotations
 
 import math
 import struct
+import time
+from collections import deque
 
 import numpy as np
 
@@ -66,7 +68,7 @@ __all__ = ["COUNTERS", "GroundStationLink", "GroundStations"]
 
 #: what each link counts (its stats)
 COUNTERS = ("commands", "refused_commands", "sensor_messages_ignored", "param_sets", "param_refused", "setpoints",
-            "setpoints_refused", "missions_refused", "timesyncs")
+            "setpoints_refused", "missions_refused", "timesyncs", "handling_deferred")
 
 _SENSOR_IDS = {mavlink.MAVLINK_MSG_ID_HIL_SENSOR, mavlink.MAVLINK_MSG_ID_ATT_POS_MOCAP,
                mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, mavlink.MAVLINK_MSG_ID_ESC_TELEMETRY_1_TO_4}
@@ -79,6 +81,9 @@ _ON_CHANGE = (mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, mavlink.MAVLINK_MSG_ID_
 #: the HEARTBEAT may be made faster, never slower than the MAVLink rate of 1 Hz, nor stopped: a
 #: ground station takes a vehicle without one for lost
 _HEARTBEAT_MAX_INTERVAL_US = 1e6
+#: the ``LinkStats`` figures that are a largest value, not a count: over several links, their largest
+_LINK_MAXIMA = ("most_packets",)
+_now, _cpu = time.perf_counter, time.thread_time          # the input budget's clock and the CPU meter's
 
 
 class GroundStationLink:
@@ -96,7 +101,8 @@ class GroundStationLink:
     bind : (host, port) of this endpoint; None: any free port on the interface that reaches the
         peer (``flightstack.runtime.local_address_to``: 127.0.0.1 for a peer on this host), so the
         endpoint listens where the ground station is and nowhere else
-    signing_key : 32-byte MAVLink 2 signing key, or None (unsigned)
+    signing : ``flightstack.mavlink.signing.Signing`` or None (unsigned); the ground-station links
+        of a vehicle share one (:class:`GroundStations`)
 
     Attributes
     ----------
@@ -105,16 +111,23 @@ class GroundStationLink:
     """
 
     def __init__(self, peer, *, vehicle, modes, parameters, store, events, relay_fault, bind=None,
-                 signing_key: bytes | None = None):
+                 signing: Signing | None = None):
         self.vehicle, self.modes, self.parameters, self.store = vehicle, modes, parameters, store
         self.events, self.relay_fault = events, relay_fault
-        if bind is None:
+        given = bind is not None
+        if not given:
             bind = (local_address_to(peer, "--gcs"), 0)
         try:
             self.link = MavUdp(bind, peer, store.settings["stack"]["system_id"], mavlink.MAV_COMP_ID_AUTOPILOT1,
-                               signing=Signing(signing_key, link_id=2) if signing_key else None)
+                               signing=signing)
         except OSError as exc:                             # a --gcs-bind address not of this host
             raise ValueError(f"--gcs-bind {bind[0]}: {exc.strerror}") from None
+        try:                                               # and one that reaches the ground station
+            if given:
+                local_address_to(peer, f"--gcs-bind {bind[0]}: ground station", source=bind[0])
+        except ValueError:
+            self.link.close()
+            raise
         self.fellows: list = []
         self.interval_s = {mid: 1.0 / hz if hz > 0 else math.inf for mid, hz in DEFAULT_RATES_HZ.items()}
         self.next_due = {mid: 0.0 for mid in self.interval_s}
@@ -130,6 +143,8 @@ class GroundStationLink:
         self.setpoints_refused = 0
         self.missions_refused = 0
         self.timesyncs = 0                    # TIMESYNC requests answered
+        self.handling_deferred = 0            # ticks that stopped handling on the time budget
+        self._unhandled: deque = deque()      # messages read and not handled yet (at most the packet budget)
 
     @property
     def _settings(self) -> dict:
@@ -395,20 +410,48 @@ class GroundStationLink:
 
     # ------------------------------------------------------------------ the task
     def tick(self, t_s: float) -> None:
-        """Handle ground-station input within its budget (``input.gcs_*``) and send the streams
+        """Handle ground-station input within its budget (:meth:`_input`) and send the streams
         that are due (a loop-rate task)."""
-        budget, cfg = self.link.budget, self._settings["input"]
-        budget.max_packets, budget.max_s = int(cfg["gcs_max_packets"]), cfg["gcs_max_s"]
-        if self.link.wait(0.0):
-            for m in self.link.receive():
-                try:
-                    self._handle(m, t_s)
-                except (ValueError, OverflowError, TypeError, struct.error) as exc:   # refused: one
-                    self.events.say(mavlink.MAV_SEVERITY_WARNING,                     # message never
-                                    f"{m.get_type()} refused: {str(exc)[:60]}", t_s)  # stops the loop
+        self._input(t_s)
         if self._saving:
             self._saves_done(t_s)
         self._streams(t_s)
+
+    def _input(self, t_s: float) -> None:
+        """The tick's input work within the budget ``input.gcs_*``: at most ``gcs_max_packets``
+        packets read and, in real time, at most ``gcs_max_s`` seconds of reading and handling
+        together: no datagram is started and no message handled after them (the tick's first
+        message always is). Messages read and not handled are handled first by the next ticks,
+        which read nothing new until they are done (so at most the packet budget waits, in order;
+        ``handling_deferred`` counts the ticks that left some). In lockstep the budget counts
+        packets only, as the plant link's: every message read is handled in its tick and the
+        clock is not looked at, so what a tick does never depends on the machine's speed. The
+        whole input work, reading and handling, is metered in the link's ``input`` (wall time)
+        and ``input_cpu`` (CPU time) meters."""
+        link, queue = self.link, self._unhandled
+        if not queue and not link.wait(0.0):
+            return
+        t0, cpu0 = _now(), _cpu()
+        budget, cfg = link.budget, self._settings["input"]
+        budget.max_packets = int(cfg["gcs_max_packets"])
+        budget.max_s = math.inf if self.vehicle.lockstep else cfg["gcs_max_s"]
+        deadline = t0 + budget.max_s
+        if not queue:
+            queue.extend(link.receive(metered=False))
+        handled = False
+        while queue:
+            if handled and deadline < math.inf and _now() >= deadline:
+                self.handling_deferred += 1
+                break
+            m = queue.popleft()
+            try:
+                self._handle(m, t_s)
+            except (ValueError, OverflowError, TypeError, struct.error) as exc:   # refused: one
+                self.events.say(mavlink.MAV_SEVERITY_WARNING,                     # message never
+                                f"{m.get_type()} refused: {str(exc)[:60]}", t_s)  # stops the loop
+            handled = True
+        link.stats.input.add(_now() - t0)
+        link.stats.input_cpu.add(_cpu() - cpu0)
 
     def _handle(self, m, t_s: float) -> None:
         """One message from the ground station."""
@@ -467,19 +510,23 @@ class GroundStationLink:
 class GroundStations:
     """The ground-station links of one vehicle (``--gcs`` once or more): each has its own port,
     streams, answers and counters; all share the vehicle, its modes and its parameters, so a
-    command from any is obeyed and an accepted parameter set is echoed to all.
+    command from any is obeyed and an accepted parameter set is echoed to all. Signed, they share
+    one signing state (as ArduPilot shares its signing across channels): one replay history, so a
+    signed packet accepted on one link is a replay on every other, and one outgoing timestamp.
 
     Parameters
     ----------
     peers : (host, port) of each ground station
     bind_host : the address every station's endpoint binds (any free port each), or None: the
         interface that reaches that station (``--gcs-bind``)
-    **kw : as :class:`GroundStationLink` takes them (``bind`` excepted)
+    signing_key : 32-byte MAVLink 2 signing key of all the links, or None (unsigned)
+    **kw : as :class:`GroundStationLink` takes them (``bind`` and ``signing`` excepted)
     """
 
-    def __init__(self, peers, bind_host: str | None = None, **kw):
-        self.stations = [GroundStationLink(peer, bind=None if bind_host is None else (bind_host, 0), **kw)
-                         for peer in peers]
+    def __init__(self, peers, bind_host: str | None = None, signing_key: bytes | None = None, **kw):
+        signing = Signing(signing_key, link_id=2) if signing_key else None
+        self.stations = [GroundStationLink(peer, bind=None if bind_host is None else (bind_host, 0), signing=signing,
+                                           **kw) for peer in peers]
         for s in self.stations:
             s.fellows = [o for o in self.stations if o is not s]
 
@@ -492,8 +539,9 @@ class GroundStations:
             s.send_heartbeat()
 
     def stats(self) -> dict:
-        """Every counter summed over the stations (``link`` per key, ``by_type`` per type), and
-        ``stations``: each station's own."""
+        """Every counter summed over the stations (``link`` per key, ``by_type`` per type; a
+        largest-per-call figure, ``most_packets``, and a meter's largest figures are the largest
+        over the stations), and ``stations``: each station's own."""
         each = [s.stats() for s in self.stations]
         total = {k: sum(e[k] for e in each) for k in COUNTERS}
         drops = [e["kernel_drops"] for e in each if e["kernel_drops"] is not None]
@@ -511,6 +559,8 @@ class GroundStations:
                             met[name] = met.get(name, 0) + x
                         elif met.get(name) is None or (x is not None and x > met[name]):
                             met[name] = x                      # None: a meter without calls
+                elif k in _LINK_MAXIMA:
+                    link[k] = max(link.get(k, v), v)
                 else:
                     link[k] = link.get(k, 0) + v
         return {**total, "link": link, "kernel_drops": sum(drops) if drops else None, "stations": each}

@@ -141,6 +141,7 @@ class LinkStats:
     most_packets: int = 0       # the most packets one call handled (accepted or refused)
     sent: int = 0
     resent: int = 0
+    send_errors: int = 0        # datagrams the socket refused to send (peer gone, no route from our address)
     by_type: dict = field(default_factory=dict)
     #: accepted packets per message id counted by the compiled scan (plain datagrams)
     by_id: np.ndarray = field(default_factory=lambda: np.zeros(N_MSG_IDS, dtype=np.int64))
@@ -252,8 +253,9 @@ class MavUdp:
         self.last_datagram = b"".join(bufs)
         try:
             self.sock.sendto(self.last_datagram, self.peer)
-        except OSError:
-            return False            # peer gone (ICMP unreachable): the caller's timeout decides
+        except OSError:             # peer gone (ICMP unreachable), no route: the caller's timeout decides
+            self.stats.send_errors += 1
+            return False
         self.stats.sent += len(bufs)
         if self.tlog is not None and log:
             stamp = self.clock_us()
@@ -273,7 +275,7 @@ class MavUdp:
                 self.sock.sendto(datagram, self.peer)
                 self.stats.resent += 1
             except OSError:
-                pass
+                self.stats.send_errors += 1
 
     def log_only(self, msg) -> None:
         """Write ``msg`` to the tlog without sending it (stack internals for the analysis)."""
@@ -327,12 +329,14 @@ class MavUdp:
     MAX_DATAGRAMS = 64
     MAX_PACKETS = 256              # per scan of a datagram; a longer one is scanned on
 
-    def receive(self, log: bool = True, max_datagrams: int | None = None) -> list:
+    def receive(self, log: bool = True, max_datagrams: int | None = None, metered: bool = True) -> list:
         """Accepted messages of the waiting datagrams, at most ``max_datagrams`` (default
         :attr:`MAX_DATAGRAMS`) and at most the budget (:class:`InputBudget`) per call, so a flood
         cannot hold the loop (never raises on bad input); at least one datagram is read. A
         lockstep loop that waits for one answer reads one datagram at a time. With ``log=False``
-        the caller logs them with :meth:`log_received` (after setting its clock)."""
+        the caller logs them with :meth:`log_received` (after setting its clock). With
+        ``metered=False`` the call is not added to the input meters: the caller meters its input
+        work, this call with it."""
         t0, cpu0 = _now(), _cpu()
         out = []
         self._log_now = log
@@ -352,8 +356,9 @@ class MavUdp:
                 st.budget_spent += 1
                 break
         st.most_packets = max(st.most_packets, budget.max_packets - self._packets_left)
-        st.input.add(_now() - t0)
-        st.input_cpu.add(_cpu() - cpu0)
+        if metered:
+            st.input.add(_now() - t0)
+            st.input_cpu.add(_cpu() - cpu0)
         return out
 
     def _read(self):
@@ -434,10 +439,11 @@ class MavUdp:
         """The call's packets or its time are spent. Time is checked between datagrams and
         between the packets of the general path; a plain datagram (the plant's usual one) is
         taken whole, and :meth:`receive_single` (lockstep) never looks at the time: what it
-        reads does not depend on how fast the machine is. The first packet of a datagram read is
-        always handled (a datagram is read only while the budget lasts)."""
-        left = self._packets_left
-        return left <= 0 or (left < self.budget.max_packets and _now() >= self._deadline)
+        reads does not depend on how fast the machine is. Called only once a datagram is begun
+        (after each datagram read, whatever it held: garbage, a truncated packet, a wrong address;
+        and between the packets of one), so a datagram read is always begun and the time is
+        looked at after every datagram (a datagram is read only while the budget lasts)."""
+        return self._packets_left <= 0 or _now() >= self._deadline
 
     def _parse(self, n: int, addr) -> list:
         """The accepted messages of the datagram of ``n`` bytes in the receive buffer, in order.
