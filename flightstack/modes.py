@@ -26,9 +26,11 @@ Landed (FAILSAFE, LAND -> LANDED): the thrust command below ``failsafe.landed_th
 vertical speed below half the descent rate for ``failsafe.landed_time_s``, or the descent overdue.
 
 Pre-arm checks (MAV_CMD_COMPONENT_ARM_DISARM, :meth:`Modes.prearm_failure`): position fix (INS
-initialised), mocap fresh, ESC telemetry fresh, on the ground (height and speed below
-``arming.*``), not in FAILSAFE. Disarming in flight is refused unless forced (param2 = 21196, as
-PX4 and ArduPilot).
+initialised), mocap fresh, ESC telemetry fresh, on the ground, not in FAILSAFE. Disarming in
+flight is refused unless forced (param2 = 21196, as PX4 and ArduPilot). "In the air" is latched
+(:attr:`Modes.airborne`): set once height or speed exceed the ``arming.*`` limits (at most 0.5 m
+and 1 m/s) or a take-off climbs, it holds until the landing is detected (LANDED), or, after a
+forced disarm, until the vehicle is back within the limits.
 
 Limits (the ``fence`` and ``offboard`` settings, PX4's GF_MAX_HOR_DIST, GF_MAX_VER_DIST and
 MPC_MAN_TILT_MAX as the model): a take-off higher than ``fence.max_height_m`` above home is
@@ -107,6 +109,7 @@ class Modes:
         self.home_count = 0                # times home was set (a ground station is told each time)
         self._meas = None                  # the last tick's measurement and NED velocity (landed state)
         self._v = None
+        self.airborne = False              # latched: left the ground, not yet landed (:meth:`_track_airborne`)
 
     def pop_events(self) -> list:
         """The queued events, (MAV_SEVERITY_*, text) oldest first; the queue is empty after."""
@@ -143,11 +146,26 @@ class Modes:
             self.climb_to = None
         self._event(f"mode {MODE_NAMES[mode]}" + (f": {why}" if why else ""), 5 if mode != FAILSAFE else 2)
 
-    def _on_ground(self, meas, v) -> bool:
+    def _within_ground_limits(self, meas, v) -> bool:
         """Height and speed (NED velocity ``v``, m/s) below the ``arming`` limits."""
         a = self.cfg["arming"]
         return float(meas[MEAS_HEIGHT]) <= a["max_ground_height_m"] and \
             math.sqrt(float(v[0]) ** 2 + float(v[1]) ** 2 + float(v[2]) ** 2) <= a["max_ground_speed_m_s"]
+
+    def _track_airborne(self, meas, v) -> None:
+        """Latch :attr:`airborne`: set when height or speed exceed the ``arming`` limits or a
+        take-off climbs (armed); cleared only when the landing is detected (LANDED) or, disarmed
+        (after a forced disarm in flight), when the vehicle is back within the limits."""
+        if self.mode == LANDED:
+            self.airborne = False
+        elif not self._within_ground_limits(meas, v) or (self.armed and self.climb_to is not None):
+            self.airborne = True
+        elif not self.armed:
+            self.airborne = False
+
+    def _on_ground(self, meas, v) -> bool:
+        """On the ground: not latched in the air (:attr:`airborne`) and within the ``arming`` limits."""
+        return not self.airborne and self._within_ground_limits(meas, v)
 
     def _set_home(self, p) -> None:
         self.home_ned_m = np.array(p, dtype=float)
@@ -190,6 +208,7 @@ class Modes:
     def arm(self, arm: bool, force: bool, health: dict, meas, p, v) -> tuple[bool, str]:
         """MAV_CMD_COMPONENT_ARM_DISARM. ``health``: {'fix', 'mocap', 'esc'} booleans.
         Returns (accepted, reason). Arming sets home here (``p``, NED m)."""
+        self._track_airborne(meas, v)
         on_ground = self._on_ground(meas, v)
         if not arm:
             if not self.armed:
@@ -306,6 +325,7 @@ class Modes:
         ``p``, ``v``: NED position and velocity estimate; ``thrust_c``: last T_c/m, m/s^2."""
         self.t = t_s
         self._meas, self._v = meas, v
+        self._track_airborne(meas, v)
         if self.home_ned_m is None and mocap_age_s < math.inf:      # the first position fix
             self._set_home(p)
         fs, pc = self.cfg["failsafe"], self.cfg["position_control"]

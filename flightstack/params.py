@@ -438,8 +438,8 @@ STACK_SCHEMA = {
         "armed": Bool("armed at start (scripted flights); false: a ground station arms", default=True),
     },
     "arming": {
-        "max_ground_height_m": Float(0.0, 5.0, "m", "pre-arm: estimated height at most this (on the ground)", default=0.15),
-        "max_ground_speed_m_s": Float(0.0, 5.0, "m/s", "pre-arm: estimated speed at most this", default=0.3),
+        "max_ground_height_m": Float(0.0, 0.5, "m", "pre-arm: estimated height at most this (on the ground)", default=0.15),
+        "max_ground_speed_m_s": Float(0.0, 1.0, "m/s", "pre-arm: estimated speed at most this", default=0.3),
         "auto_disarm_s": Float(0.0, 600.0, "s", "LANDED for this long: disarm (0: never)", default=2.0),
     },
     "position_control": {

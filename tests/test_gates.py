@@ -27,7 +27,7 @@ import flightstack.parameter_store as parameter_store
 from flightstack.config import load_controller, load_stack
 from flightstack.estimation.measurement import MEAS_HEIGHT
 from flightstack.mavlink.udp import mavlink as C
-from flightstack.modes import POSITION
+from flightstack.modes import LAND, POSITION
 from flightstack.process import FlightStack
 from flightstack.runtime import local_address_to
 from flightstack.vehicle import MAX_EVENTS, REFUSAL_TEXTS_BURST, REFUSAL_TEXTS_PER_S, FlightEvents
@@ -78,8 +78,8 @@ def test_fault_injection_is_refused_until_its_parameter_enables_it(vehicle):
 # ---------------------------------------------------------------------------- locked in flight
 # (name, a value inside its range, the section and key of the settings file)
 LOCKED_LIMITS = [
-    ("ARM_MAX_HEIGHT", 5.0, "arming", "max_ground_height_m"),
-    ("ARM_MAX_SPEED", 5.0, "arming", "max_ground_speed_m_s"),
+    ("ARM_MAX_HEIGHT", 0.5, "arming", "max_ground_height_m"),
+    ("ARM_MAX_SPEED", 1.0, "arming", "max_ground_speed_m_s"),
     ("ARM_AUTO_DISARM", 0.0, "arming", "auto_disarm_s"),
     ("FS_MOCAP_TIMEOUT", 60.0, "failsafe", "mocap_timeout_s"),
     ("FS_DESCENT_RATE", 10.0, "failsafe", "descent_rate_m_s"),
@@ -127,13 +127,50 @@ def test_after_a_forced_disarm_in_the_air_the_limits_stay_locked_and_it_is_logge
     assert [e["text"] for e in fs.events.events][-1] == "disarmed (forced)"
     assert "disarmed (forced)" in said(flying.from_gcs_link())
     old = fs.store.settings["arming"]["max_ground_height_m"]
-    replies = flying.set_param("ARM_MAX_HEIGHT", 5.0)
+    replies = flying.set_param("ARM_MAX_HEIGHT", 0.5)
     assert [(e.param_id, e.param_value) for e in of_type(replies, "PARAM_VALUE")] == [
         ("ARM_MAX_HEIGHT", pytest.approx(old))]
     assert said(replies) == ["param ARM_MAX_HEIGHT: locked in the air"]
     assert fs.store.settings["arming"]["max_ground_height_m"] == old
     replies = flying.command(ARM, 1)
     assert acks(replies) == [(ARM, DENIED)] and "not on the ground" in said(replies)[0] and not fs.modes.armed
+
+
+def _tick(v, height_m, speed_m_s):
+    """One mode tick with the estimate ``height_m`` above the floor, moving north at ``speed_m_s``;
+    thrust command zero (a vehicle that has touched down)."""
+    fs = v.fs
+    fs.loop.meas[MEAS_HEIGHT] = height_m
+    fs.loop.ins.p[:] = (0.0, 0.0, -height_m)
+    fs.loop.ins.v[:] = (speed_m_s, 0.0, 0.0)
+    fs.modes.step(fs.modes.t + fs.modes.dt, fs.loop.meas, fs.loop.ins.p, fs.loop.ins.v, 0.0, 0.0)
+
+
+def test_the_ground_limits_cannot_be_raised_to_disarm_or_re_arm_in_the_air(ready):
+    """ARM_MAX_HEIGHT 5 m and ARM_MAX_SPEED 5 m/s are out of range (at most 0.5 m, 1 m/s: a
+    vehicle on its skids), refused; with both at their maximum, armed at 3 m and 2 m/s, then
+    back down to 0.1 m at rest but not landed: the vehicle is still in the air (latched), so a
+    plain disarm is refused, the limits stay locked and the landed state is IN_AIR; once LAND has
+    detected the landing (LANDED) the plain disarm is accepted."""
+    fs = ready.fs
+    for name, too_high, highest in (("ARM_MAX_HEIGHT", 5.0, 0.5), ("ARM_MAX_SPEED", 5.0, 1.0)):
+        assert said(ready.set_param(name, too_high)) != [] and _param(ready, name) != too_high
+        assert said(ready.set_param(name, highest)) == [] and _param(ready, name) == pytest.approx(highest)
+    assert acks(ready.command(ARM, 1)) == [(ARM, ACCEPTED)]
+    _tick(ready, 3.0, 2.0)
+    assert fs.modes.landed_state == C.MAV_LANDED_STATE_IN_AIR
+    _tick(ready, 0.1, 0.0)                               # down, within the limits, not landed
+    assert fs.modes.landed_state == C.MAV_LANDED_STATE_IN_AIR
+    replies = ready.command(ARM, 0)
+    assert acks(replies) == [(ARM, DENIED)] and fs.modes.armed and fs.modes.flight_lock == "while armed"
+    assert said(ready.set_param("ARM_MAX_HEIGHT", 0.2)) == ["param ARM_MAX_HEIGHT: locked while armed"]
+    assert acks(ready.command(C.MAV_CMD_NAV_LAND)) == [(C.MAV_CMD_NAV_LAND, ACCEPTED)]
+    for _ in range(int(10.0 / fs.modes.dt)):            # LAND: at rest, thrust low -> LANDED
+        _tick(ready, 0.1, 0.0)
+        if fs.modes.mode != LAND:
+            break
+    assert fs.modes.landed_state == C.MAV_LANDED_STATE_ON_GROUND
+    assert acks(ready.command(ARM, 0)) == [(ARM, ACCEPTED)] and not fs.modes.armed
 
 
 # ---------------------------------------------------------------------------- take-off, fence, tilt

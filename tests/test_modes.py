@@ -168,7 +168,8 @@ def test_no_stale_hold_or_take_off_survives_landing_and_rearming():
     m.arm(True, False, OK, _meas(), p, v)
     m.takeoff(2.0, _meas(), p)
     m.step(0.1, _meas(), p, v, 0.0, G)
-    assert m.arm(False, False, OK, _meas(), p, v)[0]           # still on the ground: disarm allowed
+    assert not m.arm(False, False, OK, _meas(), p, v)[0]       # a take-off climbs: in the air (latched)
+    assert m.arm(False, True, OK, _meas(), p, v)[0]            # the kill switch cuts it short
     m.offboard_t, m.offboard_lost_t = 0.0, 0.05                  # as if an offboard hold were pending
     m.arm(False, False, OK, _meas(), p, v)
     for k in range(1, 200):
