@@ -39,8 +39,12 @@ horizontally or higher than ``fence.max_height_m``, and an attitude target tilte
 ``offboard.max_tilt_deg``, are refused (:meth:`Modes.position_target` and
 :meth:`Modes.attitude_target` answer why) and not followed: they do not keep OFFBOARD alive
 either, so a stream of them ends, like no stream, in the POSITION hold after
-``offboard.timeout_s`` (PX4's geofence action "hold"). The MISSION's scripted commands are the
-scenario's and not limited.
+``offboard.timeout_s`` (PX4's geofence action "hold"). A position target's velocity feed-forward
+is clamped to ``position_control.max_speed_m_s`` horizontally and ``max_climb_m_s`` vertically
+(as PX4 clamps velocity setpoints: the target stays followed, at speeds the position loop
+allows). The climb-rate stick of an attitude target (ATTITUDE, OFFBOARD) moves the height
+target no higher than home + ``fence.max_height_m`` and no lower than the ground. The MISSION's
+scripted commands are the scenario's and not limited.
 
 Home (:attr:`Modes.home_ned_m`): the estimated position of the first position fix, then of every
 arming (as PX4 sets it). The landed state (:attr:`Modes.landed_state`, MAV_LANDED_STATE as
@@ -288,7 +292,8 @@ class Modes:
 
     def position_target(self, p_c, v_c, psi_c) -> tuple[bool, str]:
         """SET_POSITION_TARGET_LOCAL_NED: position (NED m), velocity feed-forward (m/s), heading
-        (rad, NaN: keep); followed in OFFBOARD. Refused outside the fence (module docstring)."""
+        (rad, NaN: keep); followed in OFFBOARD. Refused outside the fence (module docstring); the
+        velocity feed-forward is clamped to the position controller's speeds (:meth:`_speed_limited`)."""
         fence = self.cfg["fence"]
         home = np.zeros(3) if self.home_ned_m is None else self.home_ned_m
         away_m = math.hypot(float(p_c[0]) - float(home[0]), float(p_c[1]) - float(home[1]))
@@ -298,9 +303,21 @@ class Modes:
         if float(home[2]) - float(p_c[2]) > fence["max_height_m"]:
             return False, f"position target refused: {float(home[2]) - float(p_c[2]):.1f} m above home " \
                           f"(GF_MAX_VER_DIST {fence['max_height_m']:g} m)"
-        self.offboard = ("position", np.array(p_c, dtype=float), np.array(v_c, dtype=float), psi_c)
+        self.offboard = ("position", np.array(p_c, dtype=float), self._speed_limited(v_c), psi_c)
         self.offboard_t = self.t
         return True, ""
+
+    def _speed_limited(self, v_c) -> np.ndarray:
+        """``v_c`` (NED, m/s) clamped as PX4 clamps velocity setpoints: the horizontal part to
+        ``position_control.max_speed_m_s`` in magnitude (direction kept), the vertical part to
+        ``position_control.max_climb_m_s`` either way."""
+        pc = self.cfg["position_control"]
+        v = np.array(v_c, dtype=float)
+        horizontal = math.hypot(float(v[0]), float(v[1]))
+        if horizontal > pc["max_speed_m_s"]:
+            v[:2] *= pc["max_speed_m_s"] / horizontal
+        v[2] = min(max(float(v[2]), -pc["max_climb_m_s"]), pc["max_climb_m_s"])
+        return v
 
     def attitude_target(self, euler_c, climb_m_s) -> tuple[bool, str]:
         """SET_ATTITUDE_TARGET: attitude (ZYX Euler, rad) and a climb rate (m/s, from the thrust
@@ -419,7 +436,13 @@ class Modes:
     def _attitude_sp(self, sp, euler_c, climb, meas) -> np.ndarray:
         if self.hold_h is None:
             self.hold_h = float(meas[MEAS_HEIGHT])
-        self.hold_h += climb * self.dt
+        # the climb-rate stick moves the height target up to the fence (home + fence.max_height_m)
+        # and down to the ground (h = 0), never past them (a target already outside is not moved)
+        if climb > 0.0:
+            self.hold_h = min(self.hold_h + climb * self.dt, max(self._home_height() + self.cfg["fence"]["max_height_m"],
+                                                                 self.hold_h))
+        elif climb < 0.0:
+            self.hold_h = max(self.hold_h + climb * self.dt, min(0.0, self.hold_h))
         sp[SP_EULER] = euler_c
         sp[SP_HEIGHT] = self.hold_h
         sp[SP_HEIGHT_RATE] = climb

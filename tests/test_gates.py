@@ -25,9 +25,10 @@ from inprocess import TIMEOUT_S, acks, of_type, pack, said
 
 import flightstack.parameter_store as parameter_store
 from flightstack.config import load_controller, load_stack
+from flightstack.control.setpoints import SP_HEIGHT
 from flightstack.estimation.measurement import MEAS_HEIGHT
 from flightstack.mavlink.udp import mavlink as C
-from flightstack.modes import LAND, POSITION
+from flightstack.modes import ATTITUDE, LAND, POSITION
 from flightstack.process import FlightStack
 from flightstack.runtime import local_address_to
 from flightstack.vehicle import MAX_EVENTS, REFUSAL_TEXTS_BURST, REFUSAL_TEXTS_PER_S, FlightEvents
@@ -209,6 +210,37 @@ def test_a_position_target_outside_the_fence_is_refused(flying, target, why):
     assert modes.offboard is None and modes.offboard_t == -math.inf
     flying.send(_position_target(7.0, 7.0, -4.5))
     assert (gcs.setpoints_refused, gcs.setpoints) == (1, 1) and modes.offboard[1].tolist() == [7.0, 7.0, -4.5]
+
+
+@pytest.mark.parametrize("v_ned, limited", [
+    pytest.param((1000.0, 0.0, -1000.0), (1.0, 0.0, -0.5), id="1000 m/s north and up"),
+    pytest.param((3.0, 4.0, 2.0), (0.6, 0.8, 0.5), id="5 m/s north-east and down"),
+    pytest.param((0.3, -0.4, 0.2), (0.3, -0.4, 0.2), id="within the limits"),
+])
+def test_a_velocity_feed_forward_is_clamped_to_the_position_loop_speeds(flying, v_ned, limited):
+    """A position target at home with a velocity feed-forward beyond POS_MAX_SPEED (1 m/s
+    horizontally) and POS_MAX_CLIMB (0.5 m/s vertically): taken with the horizontal part scaled
+    to 1 m/s (its direction kept) and the vertical part clamped to 0.5 m/s; within them, as sent."""
+    target = C.MAVLink_set_position_target_local_ned_message(0, 1, 1, C.MAV_FRAME_LOCAL_NED, 0b110111000000,
+                                                             0.0, 0.0, -1.0, *v_ned, 0, 0, 0, 0, 0)
+    flying.send(target)
+    assert flying.gcs.setpoints == 1
+    np.testing.assert_allclose(flying.fs.modes.offboard[2], limited, rtol=1e-6)
+
+
+@pytest.mark.parametrize("thrust, bound_m", [(1.0, 5.0), (0.0, 0.0)])
+def test_the_climb_stick_stops_at_the_fence_and_at_the_ground(flying, thrust, bound_m):
+    """ATTITUDE at 1 m, SET_ATTITUDE_TARGET level with thrust 1 (climb at POS_MAX_CLIMB) or 0
+    (descend) for 20 s of ticks: the height target stops at home + GF_MAX_VER_DIST (5 m, home on
+    the floor) or at the ground (0 m) instead of climbing (11 m) or sinking (-9 m) on."""
+    fs = flying.fs
+    m, loop = fs.modes, fs.loop
+    assert acks(flying.command(C.MAV_CMD_DO_SET_MODE, 1, ATTITUDE)) == [(C.MAV_CMD_DO_SET_MODE, ACCEPTED)]
+    flying.send(C.MAVLink_set_attitude_target_message(0, 1, 1, 0b00000111, [1, 0, 0, 0], 0, 0, 0, thrust))
+    assert flying.gcs.setpoints == 1
+    for _ in range(int(20.0 / m.dt)):
+        sp = m.step(m.t + m.dt, loop.meas, loop.ins.p, np.zeros(3), 0.0, 9.81)
+    assert sp[SP_HEIGHT] == pytest.approx(bound_m)
 
 
 def _attitude_target(roll_deg, pitch_deg):
