@@ -331,6 +331,23 @@ def test_parameters_are_written_by_a_writer_thread(vehicle, monkeypatch):
     assert load_stack(str(saved / "flightstack_saved.yaml"))["safety"]["fault_injection"] == 0
 
 
+def test_one_save_at_a_time_and_the_rest_temporarily_rejected(vehicle, monkeypatch):
+    """Three PREFLIGHT_STORAGE in one datagram (one tick): the first ACCEPTED, the two asked
+    while it is being written TEMPORARILY_REJECTED and said; the files written once (two files);
+    lockstep waits for the save within the tick, so the next tick's request is ACCEPTED."""
+    writes = []
+    write = parameter_store.write_text_atomic
+    monkeypatch.setattr(parameter_store, "write_text_atomic", lambda path, text: (writes.append(path), write(path, text)))
+    save = C.MAVLink_command_long_message(1, 1, C.MAV_CMD_PREFLIGHT_STORAGE, 0, 1, 0, 0, 0, 0, 0, 0)
+    vehicle.send(save, save, save)
+    replies = vehicle.from_gcs_link()
+    STORAGE, LATER = C.MAV_CMD_PREFLIGHT_STORAGE, C.MAV_RESULT_TEMPORARILY_REJECTED
+    assert acks(replies) == [(STORAGE, ACCEPTED), (STORAGE, LATER), (STORAGE, LATER)]
+    assert said(replies).count("param save refused: the last save is being written") == 2
+    assert len(writes) == 2 and vehicle.gcs.refused_commands == 2
+    assert acks(vehicle.command(STORAGE, 1)) == [(STORAGE, ACCEPTED)] and len(writes) == 4
+
+
 # ---------------------------------------------------------------------------- the endpoint's address
 def test_the_ground_station_endpoint_listens_on_the_interface_that_reaches_it():
     """A ground station on 127.0.0.2: the route to it leaves from 127.0.0.1, the endpoint binds

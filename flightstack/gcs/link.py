@@ -15,7 +15,7 @@ the parameters each command uses and what NaN means in them are declared) are an
 exactly one COMMAND_ACK each, to the ground station that sent it: ACCEPTED, DENIED with a
 STATUSTEXT saying why (a used parameter NaN or infinite too; refusal texts are rate-limited:
 ``flightstack.vehicle.FlightEvents.refuse``), TEMPORARILY_REJECTED (HOME_POSITION
-asked before the first fix), FAILED, or UNSUPPORTED. SET_MESSAGE_INTERVAL (511), REQUEST_MESSAGE
+asked before the first fix, PREFLIGHT_STORAGE while the last save is being written), FAILED, or UNSUPPORTED. SET_MESSAGE_INTERVAL (511), REQUEST_MESSAGE
 (512: AUTOPILOT_VERSION or any message streamed), PREFLIGHT_STORAGE (245, write the parameters to
 a file, by a writer thread), COMPONENT_ARM_DISARM (400, with the pre-arm checks of ``flightstack.modes``),
 DO_SET_MODE (176, custom modes), NAV_TAKEOFF (22, param7 height, NaN the default), NAV_LAND (21)
@@ -216,9 +216,15 @@ class GroundStationLink:
 
     def _storage(self, p, t_s):
         """Write the parameters to files, off the control path (``ParameterStore.save``): ACCEPTED
-        when asked; "params saved" or "param save failed" said once written (:meth:`_saves_done`)."""
+        when asked; "params saved" or "param save failed" said once written (:meth:`_saves_done`).
+        One save in flight per ground station: asked again before the last one was said done (in
+        the same tick; real time, until it is written), TEMPORARILY_REJECTED and said, so requests
+        never pile up in the writer's queue (lockstep waits for each save within its tick: the
+        answers are the same every run)."""
         if int(p[0]) != 1:                                    # only: write the parameters to a file
             return mavlink.MAV_RESULT_UNSUPPORTED, "", []
+        if self._saving:
+            return mavlink.MAV_RESULT_TEMPORARILY_REJECTED, "param save refused: the last save is being written", []
         self._saving.append(self.store.save())
         return mavlink.MAV_RESULT_ACCEPTED, "", []
 
