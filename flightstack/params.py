@@ -407,11 +407,11 @@ STACK_SCHEMA = {
         "plant_max_packets": Int(16, 4096, doc="plant link: packets handled per read at most (a lockstep datagram is "
                                  "read whole up to this many); the rest of a datagram is dropped and counted",
                                  default=64),
-        "plant_max_s": Float(1e-5, 0.01, "s", "real time, plant link: no further datagram is started in a pass after "
+        "plant_max_s": Float(1e-5, 1e-3, "s", "real time, plant link: no further datagram is started in a pass after "
                              "this long (the rest waits for the next pass)", default=5e-4),
         "gcs_max_packets": Int(1, 4096, doc="ground-station link: packets handled per tick at most; the rest of a "
                                "datagram is dropped and counted, further datagrams wait", default=32),
-        "gcs_max_s": Float(1e-5, 0.01, "s", "ground-station link: no further datagram is started in a tick after "
+        "gcs_max_s": Float(1e-5, 1e-3, "s", "ground-station link: no further datagram is started in a tick after "
                            "this long (the rest waits for the next tick)", default=2e-4),
     },
     "estimator": {

@@ -3,7 +3,7 @@ anyone on an unsigned ground-station port) cannot do, each refused with the old 
 STATUSTEXT saying why.
 
 - MAV_CMD_INJECT_FAILURE only while SYS_FAILURE_EN is 1 (off by default, as PX4);
-- the failsafe, arming, offboard-timeout and limit parameters locked while armed, and after a
+- the failsafe, arming, offboard-timeout, limit and input-budget parameters locked while armed, and after a
   forced disarm in the air until the vehicle is down;
 - a forced disarm (the kill switch) obeyed in flight and logged;
 - the take-off height and offboard position targets inside the fence (GF_MAX_VER_DIST,
@@ -94,6 +94,10 @@ LOCKED_LIMITS = [
     ("OFB_MAX_TILT", 80.0, "offboard", "max_tilt_deg"),
     ("GF_MAX_HOR_DIST", 1000.0, "fence", "max_horizontal_m"),
     ("GF_MAX_VER_DIST", 1000.0, "fence", "max_height_m"),
+    ("IN_GCS_S", 0.001, "input", "gcs_max_s"),
+    ("IN_PLANT_S", 0.001, "input", "plant_max_s"),
+    ("IN_GCS_PKTS", 4096, "input", "gcs_max_packets"),
+    ("IN_PLANT_PKTS", 4096, "input", "plant_max_packets"),
 ]
 
 
@@ -115,6 +119,19 @@ def test_a_safety_limit_is_set_on_the_ground_disarmed(vehicle, name, value, sect
     replies = vehicle.set_param(name, value)
     assert [(e.param_id, e.param_value) for e in of_type(replies, "PARAM_VALUE")] == [(name, value)]
     assert said(replies) == [] and vehicle.fs.store.settings[section][key] == value
+
+
+@pytest.mark.parametrize("name, key", [("IN_GCS_S", "gcs_max_s"), ("IN_PLANT_S", "plant_max_s")])
+def test_an_input_time_budget_above_half_a_tick_is_refused(vehicle, name, key):
+    """IN_GCS_S / IN_PLANT_S at 1.5 ms (three quarters of a 512 Hz tick) are refused, the value
+    in force echoed and kept; 0.9 ms is accepted (1 ms, half a tick, is the maximum; the REAL32
+    nearest 0.001 lies just above it)."""
+    old = vehicle.fs.store.settings["input"][key]
+    replies = vehicle.set_param(name, 0.0015)
+    assert [(e.param_id, e.param_value) for e in of_type(replies, "PARAM_VALUE")] == [(name, pytest.approx(old))]
+    assert said(replies) != [] and vehicle.fs.store.settings["input"][key] == old
+    assert said(vehicle.set_param(name, 0.0009)) == []
+    assert vehicle.fs.store.settings["input"][key] == pytest.approx(0.0009)
 
 
 def test_after_a_forced_disarm_in_the_air_the_limits_stay_locked_and_it_is_logged(flying):
