@@ -70,7 +70,8 @@ def _registry_names() -> list:
 def test_an_accepted_fault_is_relayed_to_the_plant(fault_vehicle, kind, rotor, mu, at_s, relayed):
     """The ground station's INJECT_FAILURE is ACCEPTED and relayed on the plant link as one
     COMMAND_LONG to the plant's system (100): param3 the rotor (0: all), param4 the remaining
-    effectiveness mu, param5 the flight time it starts at (0: now)."""
+    effectiveness mu, param5 the flight time it starts at (0 or past: now; sent when it is now)."""
+    fault_vehicle.t_s = max(at_s, 0.0)                 # a start later than now is refused (test_gates)
     replies = fault_vehicle.command(INJECT, MOTOR, kind, rotor, mu, at_s)
     assert acks(replies) == [(INJECT, C.MAV_RESULT_ACCEPTED)]
     sent = of_type(fault_vehicle.from_plant_link(), "COMMAND_LONG")
@@ -136,6 +137,7 @@ def test_the_plant_applies_the_relayed_fault(fault_vehicle, plant_process, kind,
     p = plant_process
     p.mu_grid[:, 1] = 0.6                        # rotor 2 damaged before (a restore shows)
     before = p.mu_grid.copy()
+    fault_vehicle.t_s = at_s                           # the stack relays a fault when it starts
     fault_vehicle.command(INJECT, MOTOR, kind, rotor, mu, at_s)
     relayed = of_type(fault_vehicle.from_plant_link(), "COMMAND_LONG")
     assert len(relayed) == 1

@@ -76,6 +76,21 @@ def test_fault_injection_is_refused_until_its_parameter_enables_it(vehicle):
     assert [(c.command, int(c.param3), c.param4) for c in relayed] == [(INJECT, 0, 0.0)]
 
 
+def test_a_fault_for_later_is_refused_so_disabling_injection_leaves_none_pending(vehicle):
+    """SYS_FAILURE_EN 1, INJECT_FAILURE on rotor 3 with param5 = 5 s at t = 1 s: DENIED, said, nothing
+    relayed to the plant (it could not be cancelled there once SYS_FAILURE_EN is 0 again); the
+    same fault at t = 5 s (now) is relayed."""
+    vehicle.enable_fault_injection()
+    vehicle.t_s = 1.0
+    replies = vehicle.command(INJECT, MOTOR, C.FAILURE_TYPE_WRONG, 3, 0.5, 5.0)
+    assert acks(replies) == [(INJECT, DENIED)]
+    assert said(replies) == ["fault refused: start t = 5 s is later than now (1 s)"]
+    assert of_type(vehicle.from_plant_link(), "COMMAND_LONG") == [] and vehicle.fs.plant.faults_pending == []
+    vehicle.t_s = 5.0
+    assert acks(vehicle.command(INJECT, MOTOR, C.FAILURE_TYPE_WRONG, 3, 0.5, 5.0)) == [(INJECT, ACCEPTED)]
+    assert [c.param5 for c in of_type(vehicle.from_plant_link(), "COMMAND_LONG")] == [5.0]
+
+
 # ---------------------------------------------------------------------------- locked in flight
 # (name, a value inside its range, the section and key of the settings file)
 LOCKED_LIMITS = [

@@ -19,7 +19,8 @@ asked before the first fix, PREFLIGHT_STORAGE while the last save is being writt
 (512: AUTOPILOT_VERSION or any message streamed), PREFLIGHT_STORAGE (245, write the parameters to
 a file, by a writer thread), COMPONENT_ARM_DISARM (400, with the pre-arm checks of ``flightstack.modes``),
 DO_SET_MODE (176, custom modes), NAV_TAKEOFF (22, param7 height, NaN the default), NAV_LAND (21)
-and INJECT_FAILURE (420, relayed to the plant; refused unless SYS_FAILURE_EN is 1). SET_MODE (11) is obeyed too.
+and INJECT_FAILURE (420, relayed to the plant; refused unless SYS_FAILURE_EN is 1, and with a start
+time later than now). SET_MODE (11) is obeyed too.
 
 Also answered: the parameter microservice (``flightstack.gcs.parameters``; an accepted set is
 echoed to every ground station), the mission protocol of a vehicle without missions
@@ -273,7 +274,9 @@ class GroundStationLink:
         type (OK: mu = 1; OFF: mu = 0, or param4; WRONG: mu = param4), param3 the rotor 1..4 (0:
         all), param4 the remaining effectiveness mu in [0, 1], param5 the flight time (s) at which
         it starts, 0, NaN or past: now (params 4 and 5: this project's convention). Refused unless
-        ``safety.fault_injection`` (SYS_FAILURE_EN) is 1, as PX4 does."""
+        ``safety.fault_injection`` (SYS_FAILURE_EN) is 1, as PX4 does; refused too with a start
+        later than now: the plant schedules a relayed fault and cannot cancel it, so a fault for
+        later would still fire after SYS_FAILURE_EN is set back to 0."""
         refused = mavlink.MAV_RESULT_DENIED
         if not self._settings["safety"]["fault_injection"]:
             return refused, "fault refused: fault injection disabled (SYS_FAILURE_EN 0)", []
@@ -290,6 +293,8 @@ class GroundStationLink:
             mu = 0.0
         if not 0.0 <= mu <= 1.0:
             return refused, "fault refused: param4 (mu) not in [0, 1]", []
+        if float(p[4]) > t_s:
+            return refused, f"fault refused: start t = {float(p[4]):g} s is later than now ({t_s:g} s)", []
         self.relay_fault(rotor, float(mu), max(float(p[4]), 0.0))
         return mavlink.MAV_RESULT_ACCEPTED, "", []
 
