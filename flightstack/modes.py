@@ -26,9 +26,11 @@ Landed (FAILSAFE, LAND -> LANDED): the thrust command below ``failsafe.landed_th
 vertical speed below half the descent rate for ``failsafe.landed_time_s``, or the descent overdue.
 
 Pre-arm checks (MAV_CMD_COMPONENT_ARM_DISARM, :meth:`Modes.prearm_failure`): position fix (INS
-initialised), mocap fresh, ESC telemetry fresh, on the ground (height and speed below
-``arming.*``), not in FAILSAFE. Disarming in flight is refused unless forced (param2 = 21196, as
-PX4 and ArduPilot).
+initialised), mocap fresh, ESC telemetry fresh, on the ground, not in FAILSAFE. Disarming in
+flight is refused unless forced (param2 = 21196, as PX4 and ArduPilot). "In the air" is latched
+(:attr:`Modes.airborne`): set once height or speed exceed the ``arming.*`` limits (at most 0.5 m
+and 1 m/s) or a take-off climbs, it holds until the landing is detected (LANDED), or, after a
+forced disarm, until the vehicle is back within the limits.
 
 Limits (the ``fence`` and ``offboard`` settings, PX4's GF_MAX_HOR_DIST, GF_MAX_VER_DIST and
 MPC_MAN_TILT_MAX as the model): a take-off higher than ``fence.max_height_m`` above home is
@@ -37,8 +39,12 @@ horizontally or higher than ``fence.max_height_m``, and an attitude target tilte
 ``offboard.max_tilt_deg``, are refused (:meth:`Modes.position_target` and
 :meth:`Modes.attitude_target` answer why) and not followed: they do not keep OFFBOARD alive
 either, so a stream of them ends, like no stream, in the POSITION hold after
-``offboard.timeout_s`` (PX4's geofence action "hold"). The MISSION's scripted commands are the
-scenario's and not limited.
+``offboard.timeout_s`` (PX4's geofence action "hold"). A position target's velocity feed-forward
+is clamped to ``position_control.max_speed_m_s`` horizontally and ``max_climb_m_s`` vertically
+(as PX4 clamps velocity setpoints: the target stays followed, at speeds the position loop
+allows). The climb-rate stick of an attitude target (ATTITUDE, OFFBOARD) moves the height
+target no higher than home + ``fence.max_height_m`` and no lower than the ground. The MISSION's
+scripted commands are the scenario's and not limited.
 
 Home (:attr:`Modes.home_ned_m`): the estimated position of the first position fix, then of every
 arming (as PX4 sets it). The landed state (:attr:`Modes.landed_state`, MAV_LANDED_STATE as
@@ -107,6 +113,7 @@ class Modes:
         self.home_count = 0                # times home was set (a ground station is told each time)
         self._meas = None                  # the last tick's measurement and NED velocity (landed state)
         self._v = None
+        self.airborne = False              # latched: left the ground, not yet landed (:meth:`_track_airborne`)
 
     def pop_events(self) -> list:
         """The queued events, (MAV_SEVERITY_*, text) oldest first; the queue is empty after."""
@@ -143,11 +150,26 @@ class Modes:
             self.climb_to = None
         self._event(f"mode {MODE_NAMES[mode]}" + (f": {why}" if why else ""), 5 if mode != FAILSAFE else 2)
 
-    def _on_ground(self, meas, v) -> bool:
+    def _within_ground_limits(self, meas, v) -> bool:
         """Height and speed (NED velocity ``v``, m/s) below the ``arming`` limits."""
         a = self.cfg["arming"]
         return float(meas[MEAS_HEIGHT]) <= a["max_ground_height_m"] and \
             math.sqrt(float(v[0]) ** 2 + float(v[1]) ** 2 + float(v[2]) ** 2) <= a["max_ground_speed_m_s"]
+
+    def _track_airborne(self, meas, v) -> None:
+        """Latch :attr:`airborne`: set when height or speed exceed the ``arming`` limits or a
+        take-off climbs (armed); cleared only when the landing is detected (LANDED) or, disarmed
+        (after a forced disarm in flight), when the vehicle is back within the limits."""
+        if self.mode == LANDED:
+            self.airborne = False
+        elif not self._within_ground_limits(meas, v) or (self.armed and self.climb_to is not None):
+            self.airborne = True
+        elif not self.armed:
+            self.airborne = False
+
+    def _on_ground(self, meas, v) -> bool:
+        """On the ground: not latched in the air (:attr:`airborne`) and within the ``arming`` limits."""
+        return not self.airborne and self._within_ground_limits(meas, v)
 
     def _set_home(self, p) -> None:
         self.home_ned_m = np.array(p, dtype=float)
@@ -190,6 +212,7 @@ class Modes:
     def arm(self, arm: bool, force: bool, health: dict, meas, p, v) -> tuple[bool, str]:
         """MAV_CMD_COMPONENT_ARM_DISARM. ``health``: {'fix', 'mocap', 'esc'} booleans.
         Returns (accepted, reason). Arming sets home here (``p``, NED m)."""
+        self._track_airborne(meas, v)
         on_ground = self._on_ground(meas, v)
         if not arm:
             if not self.armed:
@@ -269,7 +292,8 @@ class Modes:
 
     def position_target(self, p_c, v_c, psi_c) -> tuple[bool, str]:
         """SET_POSITION_TARGET_LOCAL_NED: position (NED m), velocity feed-forward (m/s), heading
-        (rad, NaN: keep); followed in OFFBOARD. Refused outside the fence (module docstring)."""
+        (rad, NaN: keep); followed in OFFBOARD. Refused outside the fence (module docstring); the
+        velocity feed-forward is clamped to the position controller's speeds (:meth:`_speed_limited`)."""
         fence = self.cfg["fence"]
         home = np.zeros(3) if self.home_ned_m is None else self.home_ned_m
         away_m = math.hypot(float(p_c[0]) - float(home[0]), float(p_c[1]) - float(home[1]))
@@ -279,9 +303,21 @@ class Modes:
         if float(home[2]) - float(p_c[2]) > fence["max_height_m"]:
             return False, f"position target refused: {float(home[2]) - float(p_c[2]):.1f} m above home " \
                           f"(GF_MAX_VER_DIST {fence['max_height_m']:g} m)"
-        self.offboard = ("position", np.array(p_c, dtype=float), np.array(v_c, dtype=float), psi_c)
+        self.offboard = ("position", np.array(p_c, dtype=float), self._speed_limited(v_c), psi_c)
         self.offboard_t = self.t
         return True, ""
+
+    def _speed_limited(self, v_c) -> np.ndarray:
+        """``v_c`` (NED, m/s) clamped as PX4 clamps velocity setpoints: the horizontal part to
+        ``position_control.max_speed_m_s`` in magnitude (direction kept), the vertical part to
+        ``position_control.max_climb_m_s`` either way."""
+        pc = self.cfg["position_control"]
+        v = np.array(v_c, dtype=float)
+        horizontal = math.hypot(float(v[0]), float(v[1]))
+        if horizontal > pc["max_speed_m_s"]:
+            v[:2] *= pc["max_speed_m_s"] / horizontal
+        v[2] = min(max(float(v[2]), -pc["max_climb_m_s"]), pc["max_climb_m_s"])
+        return v
 
     def attitude_target(self, euler_c, climb_m_s) -> tuple[bool, str]:
         """SET_ATTITUDE_TARGET: attitude (ZYX Euler, rad) and a climb rate (m/s, from the thrust
@@ -306,6 +342,7 @@ class Modes:
         ``p``, ``v``: NED position and velocity estimate; ``thrust_c``: last T_c/m, m/s^2."""
         self.t = t_s
         self._meas, self._v = meas, v
+        self._track_airborne(meas, v)
         if self.home_ned_m is None and mocap_age_s < math.inf:      # the first position fix
             self._set_home(p)
         fs, pc = self.cfg["failsafe"], self.cfg["position_control"]
@@ -399,7 +436,13 @@ class Modes:
     def _attitude_sp(self, sp, euler_c, climb, meas) -> np.ndarray:
         if self.hold_h is None:
             self.hold_h = float(meas[MEAS_HEIGHT])
-        self.hold_h += climb * self.dt
+        # the climb-rate stick moves the height target up to the fence (home + fence.max_height_m)
+        # and down to the ground (h = 0), never past them (a target already outside is not moved)
+        if climb > 0.0:
+            self.hold_h = min(self.hold_h + climb * self.dt, max(self._home_height() + self.cfg["fence"]["max_height_m"],
+                                                                 self.hold_h))
+        elif climb < 0.0:
+            self.hold_h = max(self.hold_h + climb * self.dt, min(0.0, self.hold_h))
         sp[SP_EULER] = euler_c
         sp[SP_HEIGHT] = self.hold_h
         sp[SP_HEIGHT_RATE] = climb

@@ -407,11 +407,11 @@ STACK_SCHEMA = {
         "plant_max_packets": Int(16, 4096, doc="plant link: packets handled per read at most (a lockstep datagram is "
                                  "read whole up to this many); the rest of a datagram is dropped and counted",
                                  default=64),
-        "plant_max_s": Float(1e-5, 0.01, "s", "real time, plant link: no further datagram is started in a pass after "
+        "plant_max_s": Float(1e-5, 1e-3, "s", "real time, plant link: no further datagram is started in a pass after "
                              "this long (the rest waits for the next pass)", default=5e-4),
         "gcs_max_packets": Int(1, 4096, doc="ground-station link: packets handled per tick at most; the rest of a "
                                "datagram is dropped and counted, further datagrams wait", default=32),
-        "gcs_max_s": Float(1e-5, 0.01, "s", "ground-station link: no further datagram is started in a tick after "
+        "gcs_max_s": Float(1e-5, 1e-3, "s", "ground-station link: no further datagram is started in a tick after "
                            "this long (the rest waits for the next tick)", default=2e-4),
     },
     "estimator": {
@@ -438,8 +438,8 @@ STACK_SCHEMA = {
         "armed": Bool("armed at start (scripted flights); false: a ground station arms", default=True),
     },
     "arming": {
-        "max_ground_height_m": Float(0.0, 5.0, "m", "pre-arm: estimated height at most this (on the ground)", default=0.15),
-        "max_ground_speed_m_s": Float(0.0, 5.0, "m/s", "pre-arm: estimated speed at most this", default=0.3),
+        "max_ground_height_m": Float(0.0, 0.5, "m", "pre-arm: estimated height at most this (on the ground)", default=0.15),
+        "max_ground_speed_m_s": Float(0.0, 1.0, "m/s", "pre-arm: estimated speed at most this", default=0.3),
         "auto_disarm_s": Float(0.0, 600.0, "s", "LANDED for this long: disarm (0: never)", default=2.0),
     },
     "position_control": {

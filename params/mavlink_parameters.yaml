@@ -50,8 +50,8 @@ parameters:
   - {name: "FS_LAND_MARGIN", file: "stack", key: "failsafe.landing_margin_s", type: "REAL32", unit: "s", min: 0.0, max: 60.0, description: "FAILSAFE: motors idle this long after the descent from the failsafe height should have ended", locked_in_flight: true}
   - {name: "FS_IMU_TIMEOUT", file: "stack", key: "failsafe.imu_timeout_s", type: "REAL32", unit: "s", min: 0.001, max: 10.0, description: "real time: no HIL_SENSOR for this long: motors safe", locked_in_flight: true}
   - {name: "FS_PLANT_TIMEOUT", file: "stack", key: "failsafe.plant_timeout_s", type: "REAL32", unit: "s", min: 0.1, max: 600.0, description: "no message from the plant for this long: stop", locked_in_flight: true}
-  - {name: "ARM_MAX_HEIGHT", file: "stack", key: "arming.max_ground_height_m", type: "REAL32", unit: "m", min: 0.0, max: 5.0, description: "pre-arm: estimated height at most this (on the ground)", locked_in_flight: true}
-  - {name: "ARM_MAX_SPEED", file: "stack", key: "arming.max_ground_speed_m_s", type: "REAL32", unit: "m/s", min: 0.0, max: 5.0, description: "pre-arm: estimated speed at most this", locked_in_flight: true}
+  - {name: "ARM_MAX_HEIGHT", file: "stack", key: "arming.max_ground_height_m", type: "REAL32", unit: "m", min: 0.0, max: 0.5, description: "pre-arm: estimated height at most this (on the ground)", locked_in_flight: true}
+  - {name: "ARM_MAX_SPEED", file: "stack", key: "arming.max_ground_speed_m_s", type: "REAL32", unit: "m/s", min: 0.0, max: 1.0, description: "pre-arm: estimated speed at most this", locked_in_flight: true}
   - {name: "ARM_AUTO_DISARM", file: "stack", key: "arming.auto_disarm_s", type: "REAL32", unit: "s", min: 0.0, max: 600.0, description: "LANDED for this long: disarm (0: never)", locked_in_flight: true}
   - {name: "POS_KP_XY", file: "stack", key: "position_control.k_p_xy", type: "REAL32", unit: "1/s^2", min: 0.0, max: 50.0, description: "horizontal position gain"}
   - {name: "POS_KD_XY", file: "stack", key: "position_control.k_d_xy", type: "REAL32", unit: "1/s", min: 0.01, max: 50.0, description: "horizontal velocity gain"}
@@ -63,10 +63,10 @@ parameters:
   - {name: "OFB_TIMEOUT", file: "stack", key: "offboard.timeout_s", type: "REAL32", unit: "s", min: 0.02, max: 60.0, description: "no offboard setpoint for this long: hold position", locked_in_flight: true}
   - {name: "OFB_HOLD", file: "stack", key: "offboard.hold_s", type: "REAL32", unit: "s", min: 0.0, max: 600.0, description: "then, after holding this long: land", locked_in_flight: true}
   - {name: "RT_POLL_S", file: "stack", key: "stack.realtime_poll_s", type: "REAL32", unit: "s", min: 0.0, max: 0.1, description: "real time: poll for the next IMU sample from this long before it is due"}
-  - {name: "IN_PLANT_PKTS", file: "stack", key: "input.plant_max_packets", type: "INT32", unit: "", min: 16, max: 4096, description: "plant link: packets handled per read at most, the rest dropped"}
-  - {name: "IN_PLANT_S", file: "stack", key: "input.plant_max_s", type: "REAL32", unit: "s", min: 0.00001, max: 0.01, description: "real time, plant link: no datagram started after this long in a pass"}
-  - {name: "IN_GCS_PKTS", file: "stack", key: "input.gcs_max_packets", type: "INT32", unit: "", min: 1, max: 4096, description: "ground-station link: packets handled per tick at most, the rest dropped"}
-  - {name: "IN_GCS_S", file: "stack", key: "input.gcs_max_s", type: "REAL32", unit: "s", min: 0.00001, max: 0.01, description: "ground-station link: no datagram started after this long in a tick"}
+  - {name: "IN_PLANT_PKTS", file: "stack", key: "input.plant_max_packets", type: "INT32", unit: "", min: 16, max: 4096, description: "plant link: packets handled per read at most, the rest dropped", locked_in_flight: true}
+  - {name: "IN_PLANT_S", file: "stack", key: "input.plant_max_s", type: "REAL32", unit: "s", min: 0.00001, max: 0.001, description: "real time, plant link: no datagram started after this long in a pass", locked_in_flight: true}
+  - {name: "IN_GCS_PKTS", file: "stack", key: "input.gcs_max_packets", type: "INT32", unit: "", min: 1, max: 4096, description: "ground-station link: packets handled per tick at most, the rest dropped", locked_in_flight: true}
+  - {name: "IN_GCS_S", file: "stack", key: "input.gcs_max_s", type: "REAL32", unit: "s", min: 0.00001, max: 0.001, description: "ground-station link: no datagram started after this long in a tick", locked_in_flight: true}
   - {name: "LOOP_RATE_HZ", file: "stack", key: "stack.loop_rate_hz", type: "REAL32", unit: "Hz", min: 10.0, max: 10000.0, description: "control loop rate (Paparazzi PERIODIC_FREQUENCY)", read_only: true}
   - {name: "OFB_MAX_TILT", file: "stack", key: "offboard.max_tilt_deg", type: "REAL32", unit: "deg", min: 1.0, max: 80.0, description: "attitude targets tilted more than this are refused (PX4 MPC_MAN_TILT_MAX)", locked_in_flight: true}
   - {name: "GF_MAX_HOR_DIST", file: "stack", key: "fence.max_horizontal_m", type: "REAL32", unit: "m", min: 0.5, max: 1000.0, description: "offboard position targets at most this far from home horizontally", locked_in_flight: true}

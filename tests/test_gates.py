@@ -3,7 +3,7 @@ anyone on an unsigned ground-station port) cannot do, each refused with the old 
 STATUSTEXT saying why.
 
 - MAV_CMD_INJECT_FAILURE only while SYS_FAILURE_EN is 1 (off by default, as PX4);
-- the failsafe, arming, offboard-timeout and limit parameters locked while armed, and after a
+- the failsafe, arming, offboard-timeout, limit and input-budget parameters locked while armed, and after a
   forced disarm in the air until the vehicle is down;
 - a forced disarm (the kill switch) obeyed in flight and logged;
 - the take-off height and offboard position targets inside the fence (GF_MAX_VER_DIST,
@@ -25,9 +25,10 @@ from inprocess import TIMEOUT_S, acks, of_type, pack, said
 
 import flightstack.parameter_store as parameter_store
 from flightstack.config import load_controller, load_stack
+from flightstack.control.setpoints import SP_HEIGHT
 from flightstack.estimation.measurement import MEAS_HEIGHT
 from flightstack.mavlink.udp import mavlink as C
-from flightstack.modes import POSITION
+from flightstack.modes import ATTITUDE, LAND, POSITION
 from flightstack.process import FlightStack
 from flightstack.runtime import local_address_to
 from flightstack.vehicle import MAX_EVENTS, REFUSAL_TEXTS_BURST, REFUSAL_TEXTS_PER_S, FlightEvents
@@ -75,11 +76,26 @@ def test_fault_injection_is_refused_until_its_parameter_enables_it(vehicle):
     assert [(c.command, int(c.param3), c.param4) for c in relayed] == [(INJECT, 0, 0.0)]
 
 
+def test_a_fault_for_later_is_refused_so_disabling_injection_leaves_none_pending(vehicle):
+    """SYS_FAILURE_EN 1, INJECT_FAILURE on rotor 3 with param5 = 5 s at t = 1 s: DENIED, said, nothing
+    relayed to the plant (it could not be cancelled there once SYS_FAILURE_EN is 0 again); the
+    same fault at t = 5 s (now) is relayed."""
+    vehicle.enable_fault_injection()
+    vehicle.t_s = 1.0
+    replies = vehicle.command(INJECT, MOTOR, C.FAILURE_TYPE_WRONG, 3, 0.5, 5.0)
+    assert acks(replies) == [(INJECT, DENIED)]
+    assert said(replies) == ["fault refused: start t = 5 s is later than now (1 s)"]
+    assert of_type(vehicle.from_plant_link(), "COMMAND_LONG") == [] and vehicle.fs.plant.faults_pending == []
+    vehicle.t_s = 5.0
+    assert acks(vehicle.command(INJECT, MOTOR, C.FAILURE_TYPE_WRONG, 3, 0.5, 5.0)) == [(INJECT, ACCEPTED)]
+    assert [c.param5 for c in of_type(vehicle.from_plant_link(), "COMMAND_LONG")] == [5.0]
+
+
 # ---------------------------------------------------------------------------- locked in flight
 # (name, a value inside its range, the section and key of the settings file)
 LOCKED_LIMITS = [
-    ("ARM_MAX_HEIGHT", 5.0, "arming", "max_ground_height_m"),
-    ("ARM_MAX_SPEED", 5.0, "arming", "max_ground_speed_m_s"),
+    ("ARM_MAX_HEIGHT", 0.5, "arming", "max_ground_height_m"),
+    ("ARM_MAX_SPEED", 1.0, "arming", "max_ground_speed_m_s"),
     ("ARM_AUTO_DISARM", 0.0, "arming", "auto_disarm_s"),
     ("FS_MOCAP_TIMEOUT", 60.0, "failsafe", "mocap_timeout_s"),
     ("FS_DESCENT_RATE", 10.0, "failsafe", "descent_rate_m_s"),
@@ -93,6 +109,10 @@ LOCKED_LIMITS = [
     ("OFB_MAX_TILT", 80.0, "offboard", "max_tilt_deg"),
     ("GF_MAX_HOR_DIST", 1000.0, "fence", "max_horizontal_m"),
     ("GF_MAX_VER_DIST", 1000.0, "fence", "max_height_m"),
+    ("IN_GCS_S", 0.001, "input", "gcs_max_s"),
+    ("IN_PLANT_S", 0.001, "input", "plant_max_s"),
+    ("IN_GCS_PKTS", 4096, "input", "gcs_max_packets"),
+    ("IN_PLANT_PKTS", 4096, "input", "plant_max_packets"),
 ]
 
 
@@ -116,6 +136,19 @@ def test_a_safety_limit_is_set_on_the_ground_disarmed(vehicle, name, value, sect
     assert said(replies) == [] and vehicle.fs.store.settings[section][key] == value
 
 
+@pytest.mark.parametrize("name, key", [("IN_GCS_S", "gcs_max_s"), ("IN_PLANT_S", "plant_max_s")])
+def test_an_input_time_budget_above_half_a_tick_is_refused(vehicle, name, key):
+    """IN_GCS_S / IN_PLANT_S at 1.5 ms (three quarters of a 512 Hz tick) are refused, the value
+    in force echoed and kept; 0.9 ms is accepted (1 ms, half a tick, is the maximum; the REAL32
+    nearest 0.001 lies just above it)."""
+    old = vehicle.fs.store.settings["input"][key]
+    replies = vehicle.set_param(name, 0.0015)
+    assert [(e.param_id, e.param_value) for e in of_type(replies, "PARAM_VALUE")] == [(name, pytest.approx(old))]
+    assert said(replies) != [] and vehicle.fs.store.settings["input"][key] == old
+    assert said(vehicle.set_param(name, 0.0009)) == []
+    assert vehicle.fs.store.settings["input"][key] == pytest.approx(0.0009)
+
+
 def test_after_a_forced_disarm_in_the_air_the_limits_stay_locked_and_it_is_logged(flying):
     """The kill switch: COMPONENT_ARM_DISARM(0, 21196) at 1 m is obeyed (disarmed) and, at the
     next tick, said and kept as an event ("disarmed (forced)"). Disarmed in the air, raising
@@ -127,13 +160,50 @@ def test_after_a_forced_disarm_in_the_air_the_limits_stay_locked_and_it_is_logge
     assert [e["text"] for e in fs.events.events][-1] == "disarmed (forced)"
     assert "disarmed (forced)" in said(flying.from_gcs_link())
     old = fs.store.settings["arming"]["max_ground_height_m"]
-    replies = flying.set_param("ARM_MAX_HEIGHT", 5.0)
+    replies = flying.set_param("ARM_MAX_HEIGHT", 0.5)
     assert [(e.param_id, e.param_value) for e in of_type(replies, "PARAM_VALUE")] == [
         ("ARM_MAX_HEIGHT", pytest.approx(old))]
     assert said(replies) == ["param ARM_MAX_HEIGHT: locked in the air"]
     assert fs.store.settings["arming"]["max_ground_height_m"] == old
     replies = flying.command(ARM, 1)
     assert acks(replies) == [(ARM, DENIED)] and "not on the ground" in said(replies)[0] and not fs.modes.armed
+
+
+def _tick(v, height_m, speed_m_s):
+    """One mode tick with the estimate ``height_m`` above the floor, moving north at ``speed_m_s``;
+    thrust command zero (a vehicle that has touched down)."""
+    fs = v.fs
+    fs.loop.meas[MEAS_HEIGHT] = height_m
+    fs.loop.ins.p[:] = (0.0, 0.0, -height_m)
+    fs.loop.ins.v[:] = (speed_m_s, 0.0, 0.0)
+    fs.modes.step(fs.modes.t + fs.modes.dt, fs.loop.meas, fs.loop.ins.p, fs.loop.ins.v, 0.0, 0.0)
+
+
+def test_the_ground_limits_cannot_be_raised_to_disarm_or_re_arm_in_the_air(ready):
+    """ARM_MAX_HEIGHT 5 m and ARM_MAX_SPEED 5 m/s are out of range (at most 0.5 m, 1 m/s: a
+    vehicle on its skids), refused; with both at their maximum, armed at 3 m and 2 m/s, then
+    back down to 0.1 m at rest but not landed: the vehicle is still in the air (latched), so a
+    plain disarm is refused, the limits stay locked and the landed state is IN_AIR; once LAND has
+    detected the landing (LANDED) the plain disarm is accepted."""
+    fs = ready.fs
+    for name, too_high, highest in (("ARM_MAX_HEIGHT", 5.0, 0.5), ("ARM_MAX_SPEED", 5.0, 1.0)):
+        assert said(ready.set_param(name, too_high)) != [] and _param(ready, name) != too_high
+        assert said(ready.set_param(name, highest)) == [] and _param(ready, name) == pytest.approx(highest)
+    assert acks(ready.command(ARM, 1)) == [(ARM, ACCEPTED)]
+    _tick(ready, 3.0, 2.0)
+    assert fs.modes.landed_state == C.MAV_LANDED_STATE_IN_AIR
+    _tick(ready, 0.1, 0.0)                               # down, within the limits, not landed
+    assert fs.modes.landed_state == C.MAV_LANDED_STATE_IN_AIR
+    replies = ready.command(ARM, 0)
+    assert acks(replies) == [(ARM, DENIED)] and fs.modes.armed and fs.modes.flight_lock == "while armed"
+    assert said(ready.set_param("ARM_MAX_HEIGHT", 0.2)) == ["param ARM_MAX_HEIGHT: locked while armed"]
+    assert acks(ready.command(C.MAV_CMD_NAV_LAND)) == [(C.MAV_CMD_NAV_LAND, ACCEPTED)]
+    for _ in range(int(10.0 / fs.modes.dt)):            # LAND: at rest, thrust low -> LANDED
+        _tick(ready, 0.1, 0.0)
+        if fs.modes.mode != LAND:
+            break
+    assert fs.modes.landed_state == C.MAV_LANDED_STATE_ON_GROUND
+    assert acks(ready.command(ARM, 0)) == [(ARM, ACCEPTED)] and not fs.modes.armed
 
 
 # ---------------------------------------------------------------------------- take-off, fence, tilt
@@ -172,6 +242,37 @@ def test_a_position_target_outside_the_fence_is_refused(flying, target, why):
     assert modes.offboard is None and modes.offboard_t == -math.inf
     flying.send(_position_target(7.0, 7.0, -4.5))
     assert (gcs.setpoints_refused, gcs.setpoints) == (1, 1) and modes.offboard[1].tolist() == [7.0, 7.0, -4.5]
+
+
+@pytest.mark.parametrize("v_ned, limited", [
+    pytest.param((1000.0, 0.0, -1000.0), (1.0, 0.0, -0.5), id="1000 m/s north and up"),
+    pytest.param((3.0, 4.0, 2.0), (0.6, 0.8, 0.5), id="5 m/s north-east and down"),
+    pytest.param((0.3, -0.4, 0.2), (0.3, -0.4, 0.2), id="within the limits"),
+])
+def test_a_velocity_feed_forward_is_clamped_to_the_position_loop_speeds(flying, v_ned, limited):
+    """A position target at home with a velocity feed-forward beyond POS_MAX_SPEED (1 m/s
+    horizontally) and POS_MAX_CLIMB (0.5 m/s vertically): taken with the horizontal part scaled
+    to 1 m/s (its direction kept) and the vertical part clamped to 0.5 m/s; within them, as sent."""
+    target = C.MAVLink_set_position_target_local_ned_message(0, 1, 1, C.MAV_FRAME_LOCAL_NED, 0b110111000000,
+                                                             0.0, 0.0, -1.0, *v_ned, 0, 0, 0, 0, 0)
+    flying.send(target)
+    assert flying.gcs.setpoints == 1
+    np.testing.assert_allclose(flying.fs.modes.offboard[2], limited, rtol=1e-6)
+
+
+@pytest.mark.parametrize("thrust, bound_m", [(1.0, 5.0), (0.0, 0.0)])
+def test_the_climb_stick_stops_at_the_fence_and_at_the_ground(flying, thrust, bound_m):
+    """ATTITUDE at 1 m, SET_ATTITUDE_TARGET level with thrust 1 (climb at POS_MAX_CLIMB) or 0
+    (descend) for 20 s of ticks: the height target stops at home + GF_MAX_VER_DIST (5 m, home on
+    the floor) or at the ground (0 m) instead of climbing (11 m) or sinking (-9 m) on."""
+    fs = flying.fs
+    m, loop = fs.modes, fs.loop
+    assert acks(flying.command(C.MAV_CMD_DO_SET_MODE, 1, ATTITUDE)) == [(C.MAV_CMD_DO_SET_MODE, ACCEPTED)]
+    flying.send(C.MAVLink_set_attitude_target_message(0, 1, 1, 0b00000111, [1, 0, 0, 0], 0, 0, 0, thrust))
+    assert flying.gcs.setpoints == 1
+    for _ in range(int(20.0 / m.dt)):
+        sp = m.step(m.t + m.dt, loop.meas, loop.ins.p, np.zeros(3), 0.0, 9.81)
+    assert sp[SP_HEIGHT] == pytest.approx(bound_m)
 
 
 def _attitude_target(roll_deg, pitch_deg):
@@ -260,6 +361,23 @@ def test_parameters_are_written_by_a_writer_thread(vehicle, monkeypatch):
     saved = vehicle.fs.store.save_dir
     assert load_controller(str(saved / "controller_saved.yaml"))["inner_loop"]["k_s"][2] == pytest.approx(0.3)
     assert load_stack(str(saved / "flightstack_saved.yaml"))["safety"]["fault_injection"] == 0
+
+
+def test_one_save_at_a_time_and_the_rest_temporarily_rejected(vehicle, monkeypatch):
+    """Three PREFLIGHT_STORAGE in one datagram (one tick): the first ACCEPTED, the two asked
+    while it is being written TEMPORARILY_REJECTED and said; the files written once (two files);
+    lockstep waits for the save within the tick, so the next tick's request is ACCEPTED."""
+    writes = []
+    write = parameter_store.write_text_atomic
+    monkeypatch.setattr(parameter_store, "write_text_atomic", lambda path, text: (writes.append(path), write(path, text)))
+    save = C.MAVLink_command_long_message(1, 1, C.MAV_CMD_PREFLIGHT_STORAGE, 0, 1, 0, 0, 0, 0, 0, 0)
+    vehicle.send(save, save, save)
+    replies = vehicle.from_gcs_link()
+    STORAGE, LATER = C.MAV_CMD_PREFLIGHT_STORAGE, C.MAV_RESULT_TEMPORARILY_REJECTED
+    assert acks(replies) == [(STORAGE, ACCEPTED), (STORAGE, LATER), (STORAGE, LATER)]
+    assert said(replies).count("param save refused: the last save is being written") == 2
+    assert len(writes) == 2 and vehicle.gcs.refused_commands == 2
+    assert acks(vehicle.command(STORAGE, 1)) == [(STORAGE, ACCEPTED)] and len(writes) == 4
 
 
 # ---------------------------------------------------------------------------- the endpoint's address
