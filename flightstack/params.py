@@ -411,8 +411,9 @@ STACK_SCHEMA = {
                              "this long (the rest waits for the next pass)", default=5e-4),
         "gcs_max_packets": Int(1, 4096, doc="ground-station link: packets handled per tick at most; the rest of a "
                                "datagram is dropped and counted, further datagrams wait", default=32),
-        "gcs_max_s": Float(1e-5, 1e-3, "s", "ground-station link: no further datagram is started in a tick after "
-                           "this long (the rest waits for the next tick)", default=2e-4),
+        "gcs_max_s": Float(1e-5, 1e-3, "s", "ground-station link, real time: no further datagram read and no "
+                           "further message handled in a tick after this long (the rest waits for the next "
+                           "tick; lockstep counts packets only)", default=2e-4),
     },
     "estimator": {
         "mocap_attitude_gain": Float(0.0, 1.0, "", "share of the mocap attitude error corrected per frame"),

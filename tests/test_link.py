@@ -150,34 +150,35 @@ def test_a_datagram_without_a_whole_packet_ends_a_call_whose_time_is_spent(kind)
 
 
 class _HandlingClock:
-    """A clock for the input budget that moves 1 ms for every ground-station message handled and
+    """A clock for the input budget that moves 0.1 ms for every ground-station message handled and
     never otherwise (reading takes no time on it)."""
 
     def __init__(self):
-        self.ms = 0
+        self.tenths_ms = 0
 
     def __call__(self) -> float:
-        return self.ms * 1e-3
+        return self.tenths_ms * 1e-4
 
 
 @pytest.mark.parametrize("lockstep, per_tick", [(False, [10, 10, 10, 2, 1]), (True, [32, 1])])
 def test_ground_station_handling_stops_on_the_ticks_time_budget_in_real_time_only(
         tmp_path, monkeypatch, lockstep, per_tick):
-    """32 PINGs in one datagram, each taking 1 ms to handle (a clock of the test), with a budget
-    of 10 ms (IN_GCS_S 0.01): in real time a tick handles messages until its budget is spent (10
+    """32 PINGs in one datagram, each taking 0.1 ms to handle (a clock of the test), with a budget
+    of 0.95 ms (IN_GCS_S 0.00095): in real time a tick handles messages until its budget is spent (10
     a tick), the rest wait, in order, for the next ticks, which read nothing new until they are
     handled (a PING sent meanwhile is answered after them); the time metered (``input``) is the
     reading and the handling. In lockstep the budget counts packets only: all 32 in one tick."""
     v = InProcessVehicle(tmp_path / "stack")
     try:
         v.fs.plant.lockstep = lockstep
-        assert of_type(v.set_param("IN_GCS_S", 0.01), "PARAM_VALUE")
+        (echo,) = of_type(v.set_param("IN_GCS_S", 0.00095), "PARAM_VALUE")
+        assert echo.param_value == pytest.approx(0.00095)                 # accepted, not the old value
         station = v.gcs
         clock, handle = _HandlingClock(), station._handle
 
         def handle_taking_1_ms(m, t_s):
             handle(m, t_s)
-            clock.ms += 1
+            clock.tenths_ms += 1
 
         monkeypatch.setattr("flightstack.gcs.link._now", clock)
         monkeypatch.setattr("flightstack.mavlink.udp._now", clock)
@@ -195,8 +196,8 @@ def test_ground_station_handling_stops_on_the_ticks_time_budget_in_real_time_onl
         assert station.handling_deferred == (0 if lockstep else 3) and not station._unhandled
         meter = station.link.stats.input
         assert meter.calls - meter0[0] == len(per_tick)
-        assert meter.total_s - meter0[1] == pytest.approx(0.033)
-        assert meter.max_s == pytest.approx(max(per_tick) * 1e-3)
+        assert meter.total_s - meter0[1] == pytest.approx(0.0033)
+        assert meter.max_s == pytest.approx(max(per_tick) * 1e-4)
     finally:
         v.close()
 
