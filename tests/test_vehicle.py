@@ -238,9 +238,10 @@ def test_signed_links_refuse_unsigned_forged_and_replayed_commands(tmp_path):
         assert KEY not in data and KEY.hex().encode() not in data, f.name
 
 
-def test_a_fault_scheduled_from_the_ground_station_starts_at_its_time(tmp_path):
-    """INJECT_FAILURE with param5 = 3.5 s: the plant applies the 50 % fault from that tick on,
-    the stack says so, and INDI-SMC/SMDO flies on (rotor 3 speeds up to make up for it)."""
+def test_a_fault_scheduled_from_the_ground_station_for_later_is_refused(tmp_path):
+    """INJECT_FAILURE with param5 = 3.5 s sent before then, fault injection enabled: refused
+    (DENIED, said), since the plant could not cancel it if SYS_FAILURE_EN went back to 0; the
+    plant never applies it and the flight ends as scheduled."""
     gcs = GroundStation(tmp_path, "flight_nofault", duration_s=5.0)
     C = mavlink
     st = {"sent": False}
@@ -252,11 +253,9 @@ def test_a_fault_scheduled_from_the_ground_station_starts_at_its_time(tmp_path):
             st["sent"] = True
 
     res = gcs.fly(tmp_path / "t", poll)
-    assert res["sitl"]["injected_faults"] == [{"t_s": 3.5, "rotor": 3, "effectiveness": 0.5}]
+    assert (C.MAV_CMD_INJECT_FAILURE, C.MAV_RESULT_DENIED) in gcs.acks
+    assert any("fault refused: start t = 3.5 s is later than now" in t for t in gcs.texts)
+    assert res["sitl"]["injected_faults"] == []
     ph = load_flight_data(tmp_path / "t" / "plant_history.npz")
-    mu3 = ph["effectiveness_rotor3"]
-    assert (mu3[ph.t < 3.5 - 1e-9] == 1.0).all() and (mu3[ph.t >= 3.5 - 1e-9] == 0.5).all()
-    assert any("FAULT: rotor 3 effectiveness 50 % at t = 3.5 s" in t for t in gcs.texts)
+    assert (ph["effectiveness_rotor3"] == 1.0).all()
     assert res["sitl"]["stop_reason"] == "end of flight" and ph.t[-1] > 4.99
-    w3 = ph["rotor_speed_rad_s"][:, 2]
-    assert w3[(ph.t > 4.5)].mean() > 1.2 * w3[(ph.t > 3.0) & (ph.t < 3.5)].mean()
