@@ -39,7 +39,7 @@ from flightstack.plant_link import PlantLink
 from flightstack.runtime import loop_process, parse_address, pin_to_cpu, start_or_report, write_text_atomic
 from flightstack.vehicle import FlightEvents, VehicleView, heartbeat_message
 
-__all__ = ["FlightStack", "gcs_peers", "main"]
+__all__ = ["FlightStack", "add_link_options", "gcs_peers", "main"]
 
 
 class FlightStack:
@@ -172,6 +172,25 @@ def gcs_peers(given) -> list:
     return peers
 
 
+def add_link_options(parser) -> None:
+    """The ground-station and signing options of ``flightstack run`` (also taken by ``sitl fly
+    --mavlink``, which passes them on): ``--gcs``, ``--gcs-bind``, ``--signing-key``,
+    ``--gcs-signing-key``."""
+    parser.add_argument("--gcs", action="append", metavar="HOST:PORT|none",
+                        help="a ground station's HOST:PORT, one link each (give it again for more; default "
+                             "127.0.0.1:14550, the usual; 'none': no ground-station link)")
+    parser.add_argument("--gcs-bind", metavar="HOST",
+                        help="the address the ground-station endpoints listen on (default: the interface that "
+                             "reaches each ground station, 127.0.0.1 for one on this host; 0.0.0.0: every "
+                             "interface)")
+    parser.add_argument("--signing-key", metavar="FILE",
+                        help="MAVLink 2 signing key file (64 hex characters or a passphrase) of the plant link, "
+                             "and of the ground-station links unless --gcs-signing-key: sign everything sent, "
+                             "refuse unsigned, wrongly signed and replayed input")
+    parser.add_argument("--gcs-signing-key", metavar="FILE|none",
+                        help="the ground-station links' own signing key file ('none': unsigned)")
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="flightstack", description="The INDI-/NDI-SMC/SMDO flight stack (MAVLink).")
     sub = p.add_subparsers(dest="command", required=True)
@@ -182,21 +201,10 @@ def main(argv=None) -> int:
     r.add_argument("--ks", help="K_s override KP,KQ,KR,KT")
     r.add_argument("--plant", default="127.0.0.1:14560", help="plant address HOST:PORT")
     r.add_argument("--bind", help="HOST:PORT of the stack's plant-link socket (default: any free port)")
-    r.add_argument("--gcs", action="append", metavar="HOST:PORT|none",
-                   help="a ground station's HOST:PORT, one link each (give it again for more; default "
-                        "127.0.0.1:14550, the usual; 'none': no ground-station link)")
-    r.add_argument("--gcs-bind", metavar="HOST",
-                   help="the address the ground-station endpoints listen on (default: the interface that "
-                        "reaches each ground station, 127.0.0.1 for one on this host; 0.0.0.0: every interface)")
     r.add_argument("--log", default="runs/flight", help="log folder")
     r.add_argument("--realtime", action="store_true")
     r.add_argument("--cpu", type=int, help="run on this CPU only (real time: not on the plant's)")
-    r.add_argument("--signing-key", metavar="FILE",
-                   help="MAVLink 2 signing key file (64 hex characters or a passphrase) of the plant link, and "
-                        "of the ground-station link unless --gcs-signing-key: sign everything sent, refuse "
-                        "unsigned, wrongly signed and replayed input")
-    r.add_argument("--gcs-signing-key", metavar="FILE|none",
-                   help="the ground-station link's own signing key file ('none': unsigned)")
+    add_link_options(r)
     a = p.parse_args(argv)
 
     def make():

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from flightstack.config import load_controller
 from flightstack.params import ParamError, parse_ks
-from flightstack.process import gcs_peers
+from flightstack.process import add_link_options, gcs_peers
 from sitl.campaign import cli as campaign_cli
 from sitl.config import load_scenario
 from sitl.inprocess import fly
@@ -106,17 +106,7 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("--sensors", help="sensors name or path (default: the scenario's)")
     m.add_argument("--params", help="flight-stack settings name or path (default: the scenario's)")
     m.add_argument("--realtime", action="store_true", help="on the wall clock instead of lockstep")
-    m.add_argument("--gcs", action="append", metavar="HOST:PORT|none",
-                   help="a ground station's HOST:PORT, one link each (give it again for more; default "
-                        "127.0.0.1:14550; 'none': no ground-station link)")
-    m.add_argument("--gcs-bind", metavar="HOST",
-                   help="the address the ground-station endpoints listen on (default: the interface that reaches "
-                        "each ground station; 0.0.0.0: every interface)")
-    m.add_argument("--signing-key", metavar="FILE",
-                   help="MAVLink 2 signing key file of the plant link, and of the ground-station links unless "
-                        "--gcs-signing-key")
-    m.add_argument("--gcs-signing-key", metavar="FILE|none",
-                   help="the ground-station links' own signing key file ('none': unsigned)")
+    add_link_options(m)
     s = sub.add_parser("study", help="fly the Sec. 4 study and print the comparison table")
     s.add_argument("--study", default="sec4", help="study name in params/studies or a YAML path")
     s.add_argument("--out", default="runs/sec4", help="output folder")
