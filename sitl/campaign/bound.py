@@ -29,7 +29,7 @@ from sitl.campaign.runs import config_objects
 from sitl.inprocess import fly
 from sitl.perturbation import structural_bound
 from sitl.study import INDI_KS, format_values
-from sitl.world import World
+from sitl.vehicle import build_plant_params
 
 __all__ = ["run_bound", "write_bound"]
 
@@ -39,11 +39,10 @@ def run_bound(config: dict) -> dict:
     (with ``crashed``)."""
     sc, ctrl, ks = config_objects(config)
     fd = fly(sc, ctrl, ks)
-    world = World(sc)
-    cparams = build_controller_params(ctrl, sc.airframe, world.rate_hz, sc.data["model_uncertainty"]["inertia_scale"],
-                                      ks)
+    cparams = build_controller_params(ctrl, sc.airframe, sc.data["scenario"]["control_rate_hz"],
+                                      sc.data["model_uncertainty"]["inertia_scale"], ks)
     tf = fd.meta.get("post_fault_from_s")
-    res = structural_bound(fd, world.plant, cparams, FROM_S, tf)
+    res = structural_bound(fd, build_plant_params(sc.airframe, sc.data["plant"]), cparams, FROM_S, tf)
     res["crashed"] = bool(fd.meta["crashed"])
     return res
 
