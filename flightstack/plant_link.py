@@ -37,9 +37,12 @@ __all__ = ["MAX_CATCH_UP", "rotor_command", "PlantLink"]
 _ACTUATORS = layout(mavlink.MAVLink_hil_actuator_controls_message)
 _ACTUATORS_TABLE, _ACTUATORS_SIZE, _ACTUATORS_ID, _ACTUATORS_EXTRA = (_ACTUATORS.table, _ACTUATORS.size,
                                                                       _ACTUATORS.msg_id, _ACTUATORS.crc_extra)
+_A_TIME, _A_FLAGS, _A_MODE = (_ACTUATORS.index[n].start for n in ("time_usec", "flags", "mode"))
+_A_CONTROLS = slice(_ACTUATORS.index["controls"].start, _ACTUATORS.index["controls"].start + 4)
 _ESC_RPM = layout(mavlink.MAVLink_esc_telemetry_1_to_4_message).index["rpm"]
 _MOCAP_TIME = layout(mavlink.MAVLink_att_pos_mocap_message).index["time_usec"].start
 _SENSOR = layout(mavlink.MAVLink_hil_sensor_message)
+_SENSOR_TIME = _SENSOR.index["time_usec"].start
 MAV_MODE_FLAG_SAFETY_ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 MAX_CATCH_UP = 8                  # real time: waiting IMU samples flown one tick each, at most this many (16 ms)
 
@@ -59,10 +62,10 @@ def rotor_command(w_src, idle, w_min, w_max, u_act, actuator_gain, t_us, lockste
     for i in range(4):
         w_cmd[i] = w_min if idle else w_src[i]
         u_act[i] += actuator_gain * (w_cmd[i] * w_cmd[i] - u_act[i])
-    values[0] = t_us
-    values[1] = 1.0 if lockstep else 0.0
-    controls_from_speeds(w_cmd, w_min, w_max, values[2:6])
-    values[-1] = MAV_MODE_FLAG_SAFETY_ARMED if active else 0
+    values[_A_TIME] = t_us
+    values[_A_FLAGS] = 1.0 if lockstep else 0.0
+    controls_from_speeds(w_cmd, w_min, w_max, values[_A_CONTROLS])
+    values[_A_MODE] = MAV_MODE_FLAG_SAFETY_ARMED if active else 0
     if seq < 0:
         return 0
     return encode_into(buf, _ACTUATORS_TABLE, values, _ACTUATORS_SIZE, seq, system, component, _ACTUATORS_ID,
@@ -227,7 +230,7 @@ class PlantLink:
     def _repeated_sample(self, msgs):
         """The HIL_SENSOR of ``msgs`` (one datagram) if it is the sample last answered, else None."""
         for m in msgs:
-            if m.get_type() == "HIL_SENSOR" and m.values[0] == self.last_tick_us:
+            if m.get_type() == "HIL_SENSOR" and m.values[_SENSOR_TIME] == self.last_tick_us:
                 return m
         return None
 

@@ -17,9 +17,10 @@ import numpy as np
 from numba import njit
 
 from flightstack.control.controller_params import build_controller_params
-from flightstack.control.setpoints import setpoints_on_grid
+from flightstack.control.setpoints import SP_EULER, SP_HEIGHT, setpoints_on_grid
 from flightstack.config import load_controller
-from flightstack.control.controller import OUTPUT_FIELDS, OUTPUT_SIZE, FlightController, control_step, new_state
+from flightstack.control.controller import (OUT_W_CMD, OUTPUT_FIELDS, OUTPUT_SIZE, FlightController, control_step,
+                                           new_state)
 from flightstack.estimation.measurement import (MEAS_EULER, MEAS_HEIGHT, MEAS_HEIGHT_RATE, MEAS_OMEGA_DOT, MEAS_RATES,
                                                 MEAS_ROTOR_SPEEDS, MEAS_SIZE, MEAS_THRUST_PER_MASS)
 from tools.flight_settings import scenario_fault_window
@@ -28,8 +29,8 @@ from tools.flightdata import FlightData
 from flightstack.frames import quat_to_euler
 from sitl.config import SimScenario, load_scenario
 from sitl.perturbation import controller_references, true_perturbation
-from sitl.vehicle import (OUT_OMEGA_DOT, OUT_SPECIFIC_FORCE, X_POSITION, X_QUATERNION, X_RATES, X_ROTOR_SPEEDS,
-                          X_VELOCITY, advance)
+from sitl.vehicle import (OUT_OMEGA_DOT, OUT_SPECIFIC_FORCE, X_ON_GROUND, X_POSITION, X_QUATERNION, X_RATES,
+                          X_ROTOR_SPEEDS, X_VELOCITY, advance)
 from sitl.world import World, crash_code
 
 __all__ = ["load_scenario", "load_controller", "fly", "LOG_COLUMNS"]
@@ -92,10 +93,10 @@ def _run(x, plant_out, plant, cparams, cstate, ctrl_out, setpoints, wind, mu_gri
         ideal_measurement(x, plant_out, meas)
         control_step(meas, setpoints[k], cparams, cstate, ctrl_out)
         _log_row(log[k], x, meas, plant_out, ctrl_out)
-        advance(x, ctrl_out[31:35], wind[k * n_sub:(k + 1) * n_sub + 1], mu_grid[k], n_sub, dt_plant,
+        advance(x, ctrl_out[OUT_W_CMD], wind[k * n_sub:(k + 1) * n_sub + 1], mu_grid[k], n_sub, dt_plant,
                 plant, plant_out)
-        code = crash_code(x, plant_out, setpoints[k, 6], limits[0], limits[1], limits[2], airborne)
-        airborne = airborne or x[17] < 0.5
+        code = crash_code(x, plant_out, setpoints[k, SP_HEIGHT], limits[0], limits[1], limits[2], airborne)
+        airborne = airborne or x[X_ON_GROUND] < 0.5
         if code != 0:
             return k + 1, code
     return n_ticks, 0
@@ -145,7 +146,7 @@ def fly(scenario: SimScenario, controller: dict, ks=None) -> FlightData:
          wind[:1], mu_grid[:0], n_sub, dt_plant, log[:0], limits)
     if scenario.data["scenario"]["initial_height_m"] > 0.1 and n_ticks:   # airborne start: bumpless
         ideal_measurement(x, plant_out, meas := np.zeros(MEAS_SIZE))
-        ctrl.engage(meas, setpoints[0], x[13:17] ** 2)
+        ctrl.engage(meas, setpoints[0], x[X_ROTOR_SPEEDS] ** 2)
     t0 = time.perf_counter()
     n_done, code = _run(x, plant_out, plant, cparams, ctrl.state, ctrl.output, setpoints, wind, mu_grid,
                         n_sub, dt_plant, log, limits)
@@ -157,8 +158,8 @@ def fly(scenario: SimScenario, controller: dict, ks=None) -> FlightData:
     log = log[:n_done]
     data = {name: log[:, sl] for name, sl in LOG_COLUMNS.items()}
     data["t_s"] = t_ctrl[:n_done]
-    data["euler_c_rad"] = setpoints[:n_done, 0:3]
-    data["height_c_m"] = setpoints[:n_done, 6]
+    data["euler_c_rad"] = setpoints[:n_done, SP_EULER]
+    data["height_c_m"] = setpoints[:n_done, SP_HEIGHT]
     data["wind_ned_m_s"] = wind[: n_done * n_sub: n_sub] if n_done else np.zeros((0, 3))
     data["effectiveness"] = mu_grid[:n_done]
     data["eps_ndi"], data["eps_indi"] = _true_perturbations(data, x, plant_out, cparams)

@@ -25,7 +25,6 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
-from flightstack.frames import quat_to_euler
 from flightstack.jit import bound_kernel
 from flightstack.loop import LockstepClock, WallClock
 from flightstack.mavlink.protocol import layout
@@ -37,11 +36,12 @@ from flightstack.runtime import LOG_EPOCH_UNIX_S, loop_process, parse_address, p
 from tools.flightdata import FlightData, save_flight_data
 
 from sitl.config import load_scenario, load_sensors
+from sitl.plant_history import HISTORY_LAYOUT, HISTORY_WIDTH, H_T, plant_tick
 from sitl.plant_messages import TickMessages
 from sitl.progress import ProgressFile
 from sitl.sensors.suite import Sensors
-from sitl.vehicle import advance
-from sitl.world import World, crash_code
+from sitl.vehicle import X_ON_GROUND, X_ROTOR_SPEEDS
+from sitl.world import World
 
 __all__ = ["PlantProcess", "main"]
 
@@ -68,29 +68,6 @@ def _apply_controls(values, t_us, w_min, w_max, w_cmd, engaged):
     elif engaged[0] != 0.0:
         w_cmd[:] = w_min
     return 2 if values[_C_TIME] == t_us else 1
-
-
-@njit(cache=True)
-def _tick(hist, k, dt, x, w_cmd, wind, mu_grid, n_sub, dt_plant, plant, out, h_c, limits, airborne, stats):
-    """Tick ``k`` of the plant, compiled: its row of ``plant_history.npz`` (layout in
-    ``PlantProcess._save``), the plant over one control period with the command in force
-    (``sitl.vehicle.advance``), the crash check (``sitl.world.crash_code``; ``limits``: cos of
-    the tilt limit, touchdown speed limit). ``stats[0]``: the largest touchdown speed so far.
-    Returns the crash code (0: flying on)."""
-    row = hist[k]
-    row[0] = k * dt
-    row[1:7] = x[0:6]
-    e = np.empty(3)
-    quat_to_euler(x[6:10], e)
-    row[7:10] = e
-    row[10:17] = x[10:17]
-    row[17:21] = w_cmd
-    mu = mu_grid[k]
-    row[21] = mu[2]
-    row[22] = wind[k * n_sub, 0]
-    advance(x, w_cmd, wind[k * n_sub:(k + 1) * n_sub + 1], mu, n_sub, dt_plant, plant, out)
-    stats[0] = max(stats[0], out[6])
-    return crash_code(x, out, h_c, limits[0], 1e9, limits[1], airborne)
 
 
 class PlantProcess:
@@ -120,7 +97,7 @@ class PlantProcess:
         self.n_sub, self.dt_plant = world.n_sub, world.dt_plant_s
         self.plant, self.wind, self.faults, self.mu_grid = world.plant, world.wind, world.faults, world.mu_grid
         self.x, self.out = world.x, world.out
-        self.w_cmd = self.x[13:17].copy()      # the initial command: idle on the ground, trim in the air
+        self.w_cmd = self.x[X_ROTOR_SPEEDS].copy()      # the initial command: idle on the ground, trim in the air
         self.realtime = realtime
         self.clock = WallClock(self.rate) if realtime else LockstepClock(LOG_EPOCH_UNIX_S)
         self.log_dir = Path(log_dir)
@@ -137,7 +114,7 @@ class PlantProcess:
         # the tick's kernels, compiled (or loaded) now and called without per-call type resolution
         self._stats = np.zeros(1)              # the largest touchdown speed, m/s
         self._h_c = float(self.sc.data["commands"]["height_m"])
-        self._tick = bound_kernel(_tick, np.zeros((1, 23)), 0, self.dt, self.x, self.w_cmd, self.wind, self.mu_grid,
+        self._tick = bound_kernel(plant_tick, np.zeros((1, HISTORY_WIDTH)), 0, self.dt, self.x, self.w_cmd, self.wind, self.mu_grid,
                                   self.n_sub, self.dt_plant, self.plant, self.out, 0.0, np.zeros(2), False, self._stats)
         self._answer_values = np.zeros(_CONTROLS_LAYOUT.n_values)
         self._engaged = np.zeros(1)            # 1 once the stack has sent an armed answer
@@ -217,7 +194,7 @@ class PlantProcess:
     def run(self, startup_timeout_s: float = 60.0, stack_timeout_s: float = 5.0) -> int:
         """Serve the flight until its end, a crash, a signal or a silent stack; the logs are
         written whatever ends it. Returns 0, or 1 when no flight stack came."""
-        hist = np.full((self.n_ticks, 23), np.nan)
+        hist = np.full((self.n_ticks, HISTORY_WIDTH), np.nan)
         crit = self.sc.data["metrics"]
         limits = np.array([math.cos(math.radians(crit["crash_tilt_deg"])), crit["crash_touchdown_speed_m_s"]])
         with loop_process(self._stop):
@@ -325,20 +302,18 @@ class PlantProcess:
         if code:
             self.stop_reason = {1: "non-finite state", 2: "crashed: tilt", 4: "crashed: hard ground contact"}.get(
                 code, "crashed")
-        return airborne or self.x[17] < 0.5
+        return airborne or self.x[X_ON_GROUND] < 0.5
 
     def _save(self, hist):
-        n = int(np.count_nonzero(np.isfinite(hist[:, 0])))
+        n = int(np.count_nonzero(np.isfinite(hist[:, H_T])))
         h = hist[:n]
-        data = {"t_s": h[:, 0], "position_ned_m": h[:, 1:4], "velocity_ned_m_s": h[:, 4:7], "euler_rad": h[:, 7:10],
-                "rates_rad_s": h[:, 10:13], "rotor_speed_rad_s": h[:, 13:17], "w_cmd": h[:, 17:21],
-                "effectiveness_rotor3": h[:, 21], "wind_x_m_s": h[:, 22]}
+        data = {name: h[:, cols] for name, cols in HISTORY_LAYOUT.items()}
         meta = {"scenario": self.sc.name, "sensors": self.sensors_cfg["sensors"]["description"],
                 "stop_reason": self.stop_reason, "ticks": n, "link": self.link.stats.as_dict(),
                 "wifi_sent": self.wifi.sent, "wifi_lost": self.wifi.lost, "realtime": self.realtime,
                 "simulated_s": n * self.dt, "max_touchdown_speed_m_s": float(self._stats[0]),
                 "rejected_values": self.rejected_values, "retries": self.retries, "repeated_answers": self.repeated_answers, "injected_faults": self.injected,
-                "landed": bool(self.x[17] > 0.5), "loop_wall_s": getattr(self, "loop_wall_s", None),
+                "landed": bool(self.x[X_ON_GROUND] > 0.5), "loop_wall_s": getattr(self, "loop_wall_s", None),
                 "real_time_factor": (n * self.dt / self.loop_wall_s) if getattr(self, "loop_wall_s", None) else None}
         if self.realtime:
             meta["jitter_us"] = self.clock.jitter_us()

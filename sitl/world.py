@@ -16,13 +16,16 @@ import numpy as np
 from numba import njit
 
 from sitl.rotors import effectiveness_at
-from sitl.vehicle import OUT_SIZE, advance, build_plant_params, hover_trim_speeds, initial_state
+from sitl.vehicle import (OUT_SIZE, OUT_TOUCHDOWN_SPEED, X_POSITION, X_QUATERNION, X_ROTOR_SPEEDS, advance,
+                          build_plant_params, hover_trim_speeds, initial_state)
 from sitl.wind import wind_on_grid
 
 __all__ = ["World", "scenario_initial_state", "crash_code", "CRASH_NONE", "CRASH_NOT_FINITE", "CRASH_TILT",
            "CRASH_HEIGHT_ERROR", "CRASH_HARD_CONTACT"]
 
 CRASH_NONE, CRASH_NOT_FINITE, CRASH_TILT, CRASH_HEIGHT_ERROR, CRASH_HARD_CONTACT = 0, 1, 2, 3, 4
+_QX, _QY = X_QUATERNION.start + 1, X_QUATERNION.start + 2     # the quaternion's x, y (w, x, y, z)
+_DOWN = X_POSITION.start + 2                                  # NED down, m
 
 
 def scenario_initial_state(scenario, plant, effectiveness) -> np.ndarray:
@@ -46,11 +49,11 @@ def crash_code(x, plant_out, h_c, cos_tilt_max, max_height_error, max_touchdown_
     for v in x:
         if not math.isfinite(v):
             return CRASH_NOT_FINITE
-    if 1.0 - 2.0 * (x[7] ** 2 + x[8] ** 2) < cos_tilt_max:   # cos(tilt) = R_33
+    if 1.0 - 2.0 * (x[_QX] ** 2 + x[_QY] ** 2) < cos_tilt_max:   # cos(tilt) = R_33
         return CRASH_TILT
-    if airborne and abs(-x[2] - h_c) > max_height_error:
+    if airborne and abs(-x[_DOWN] - h_c) > max_height_error:
         return CRASH_HEIGHT_ERROR
-    if plant_out[6] > max_touchdown_speed:
+    if plant_out[OUT_TOUCHDOWN_SPEED] > max_touchdown_speed:
         return CRASH_HARD_CONTACT
     return CRASH_NONE
 
@@ -84,4 +87,4 @@ class World:
             if self.faults else np.ones((self.n_ticks, 4))
         self.x = scenario_initial_state(scenario, self.plant, self.mu_grid[0] if self.n_ticks else np.ones(4))
         self.out = np.zeros(OUT_SIZE)
-        advance(self.x, self.x[13:17].copy(), self.wind[0:1], np.ones(4), 0, self.dt_plant_s, self.plant, self.out)
+        advance(self.x, self.x[X_ROTOR_SPEEDS].copy(), self.wind[0:1], np.ones(4), 0, self.dt_plant_s, self.plant, self.out)

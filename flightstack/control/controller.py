@@ -37,27 +37,48 @@ from flightstack.estimation.measurement import (MEAS_EULER, MEAS_HEIGHT, MEAS_HE
                                                 MEAS_SIZE, MEAS_THRUST_PER_MASS)
 from flightstack.jit import bound_kernel
 
-__all__ = ["OUTPUT_FIELDS", "OUTPUT_SIZE",
+__all__ = ["OUTPUT_FIELDS", "OUTPUT_SIZE", "OUT_W_CMD", "OUT_U_CMD",
            "ControllerState", "new_state", "control_step", "FlightController"]
 
+#: the output vector's fields in their order: (name, size, unit, description); every offset follows
+_OUTPUT_ORDER = (
+    ("sigma", 4, "rad/s | m/s", "sliding variable, Eq. (3), channels p, q, r, T/m"),
+    ("s", 4, "rad/s | m/s", "SMDO auxiliary sliding variable, Eq. (5)/(14)"),
+    ("nu_eq", 4, "rad/s^2 | m/s^2", "SMDO equivalent control (low-passed K_s sign(s))"),
+    ("u", 4, "(rad/s)^2", "applied control u = w^2 after saturation"),
+    ("du", 4, "(rad/s)^2", "increment u - u0 (INDI) or u (NDI)"),
+    ("u0", 4, "(rad/s)^2", "u0: last rotor input (filtered when wash-out)"),
+    ("omega_dot0", 3, "rad/s^2", "Omega_dot_0 used by INDI"),
+    ("omega_c", 3, "rad/s", "body-rate command of the attitude loop"),
+    ("thrust_c", 1, "m/s^2", "specific thrust command T_c/m"),
+    ("w_cmd", 4, "rad/s", "rotor-speed commands sqrt(u)"),
+    ("saturated", 4, "", "+1 upper, -1 lower rotor limit, 0 inside"),
+    ("u_smc", 4, "(rad/s)^2", "SMC/SMDO part G_bar^-1 (K_sigma sigma + nu_eq) (Fig. 20)"),
+    ("e", 4, "rad/s | m/s", "tracking error e = y_c - y"),
+    ("u_cmd", 4, "(rad/s)^2", "control before saturation"),
+)
+
+
+def _output_fields() -> dict:
+    fields, at = {}, 0
+    for name, size, unit, doc in _OUTPUT_ORDER:
+        fields[name] = (slice(at, at + size), unit, doc)
+        at += size
+    return fields
+
+
 #: name -> (slice of the output vector, unit, description)
-OUTPUT_FIELDS = {
-    "sigma": (slice(0, 4), "rad/s | m/s", "sliding variable, Eq. (3), channels p, q, r, T/m"),
-    "s": (slice(4, 8), "rad/s | m/s", "SMDO auxiliary sliding variable, Eq. (5)/(14)"),
-    "nu_eq": (slice(8, 12), "rad/s^2 | m/s^2", "SMDO equivalent control (low-passed K_s sign(s))"),
-    "u": (slice(12, 16), "(rad/s)^2", "applied control u = w^2 after saturation"),
-    "du": (slice(16, 20), "(rad/s)^2", "increment u - u0 (INDI) or u (NDI)"),
-    "u0": (slice(20, 24), "(rad/s)^2", "u0: last rotor input (filtered when wash-out)"),
-    "omega_dot0": (slice(24, 27), "rad/s^2", "Omega_dot_0 used by INDI"),
-    "omega_c": (slice(27, 30), "rad/s", "body-rate command of the attitude loop"),
-    "thrust_c": (slice(30, 31), "m/s^2", "specific thrust command T_c/m"),
-    "w_cmd": (slice(31, 35), "rad/s", "rotor-speed commands sqrt(u)"),
-    "saturated": (slice(35, 39), "", "+1 upper, -1 lower rotor limit, 0 inside"),
-    "u_smc": (slice(39, 43), "(rad/s)^2", "SMC/SMDO part G_bar^-1 (K_sigma sigma + nu_eq) (Fig. 20)"),
-    "e": (slice(43, 47), "rad/s | m/s", "tracking error e = y_c - y"),
-    "u_cmd": (slice(47, 51), "(rad/s)^2", "control before saturation"),
-}
-OUTPUT_SIZE = 51
+OUTPUT_FIELDS = _output_fields()
+OUTPUT_SIZE = max(sl.stop for sl, _, _ in OUTPUT_FIELDS.values())
+#: the rotor-speed commands (4,), rad/s: the slice every runner sends to the rotors
+OUT_W_CMD = OUTPUT_FIELDS["w_cmd"][0]
+#: the command before saturation (4,), (rad/s)^2
+OUT_U_CMD = OUTPUT_FIELDS["u_cmd"][0]
+# the kernel's slices (module constants: numba compiles them in)
+_O_SIGMA, _O_S, _O_NU_EQ, _O_U, _O_DU, _O_U0, _O_OMEGA_DOT0, _O_OMEGA_C, _O_SAT, _O_U_SMC, _O_E = (
+    OUTPUT_FIELDS[n][0] for n in ("sigma", "s", "nu_eq", "u", "du", "u0", "omega_dot0", "omega_c", "saturated",
+                                  "u_smc", "e"))
+_O_THRUST_C = OUTPUT_FIELDS["thrust_c"][0].start
 
 
 class ControllerState(NamedTuple):
@@ -134,20 +155,20 @@ def control_step(meas, sp, P, S, out):
         smdo_integrate(S.z, psi, P.g_bar @ applied, nu0, dt)
     S.ticks[0] += 1.0
 
-    out[0:4] = sigma
-    out[4:8] = s
-    out[8:12] = S.nu_eq if smc else np.zeros(4)
-    out[12:16] = u
-    out[16:20] = applied
-    out[20:24] = u0
-    out[24:27] = omega_dot0
-    out[27:30] = omega_c
-    out[30] = tc_m
-    out[31:35] = w_cmd
-    out[35:39] = sat
-    out[39:43] = P.g_bar_inv @ v_smc
-    out[43:47] = e
-    out[47:51] = u_cmd
+    out[_O_SIGMA] = sigma
+    out[_O_S] = s
+    out[_O_NU_EQ] = S.nu_eq if smc else np.zeros(4)
+    out[_O_U] = u
+    out[_O_DU] = applied
+    out[_O_U0] = u0
+    out[_O_OMEGA_DOT0] = omega_dot0
+    out[_O_OMEGA_C] = omega_c
+    out[_O_THRUST_C] = tc_m
+    out[OUT_W_CMD] = w_cmd
+    out[_O_SAT] = sat
+    out[_O_U_SMC] = P.g_bar_inv @ v_smc
+    out[_O_E] = e
+    out[OUT_U_CMD] = u_cmd
 
 
 class FlightController:
@@ -171,7 +192,7 @@ class FlightController:
         ``measurement`` (MEAS_SIZE,) and ``setpoint`` (SETPOINT_SIZE,): C-contiguous float64.
         """
         self._step(measurement, setpoint, self.params, self.state, self.output)
-        return self.output[31:35]
+        return self.output[OUT_W_CMD]
 
     def reset(self) -> None:
         """Back to the state before the first tick (a new flight from the ground)."""
@@ -193,7 +214,7 @@ class FlightController:
         dry.nu_eq[:] = 0.0
         out = np.zeros(OUTPUT_SIZE)
         control_step(measurement, setpoint, P, dry, out)
-        nu = P.g_bar @ (np.asarray(u_target, dtype=float) - out[OUTPUT_FIELDS["u_cmd"][0]])
+        nu = P.g_bar @ (np.asarray(u_target, dtype=float) - out[OUT_U_CMD])
         self.state.nu_eq[:] = np.clip(nu, -P.k_s, P.k_s)
 
     def field(self, name: str) -> np.ndarray:

@@ -26,7 +26,7 @@ import math
 import numpy as np
 from numba import njit
 
-from flightstack.mavlink.udp import mavlink
+from flightstack.mavlink.protocol import layout, mavlink
 
 __all__ = ["controls_from_speeds",
            "speeds_from_controls", "ned_to_latlon", "latlon_to_ned", "REF_LAT_DEG", "REF_LON_DEG",
@@ -41,6 +41,18 @@ _R_EARTH = 6378137.0
 _RAD_TO_DEG = 180.0 / math.pi                                      # as math.degrees
 _LON_SCALE_M = _R_EARTH * math.cos(math.radians(REF_LAT_DEG))
 _MG_PER_M_S2 = 1000.0 / 9.80665
+
+# wire positions of the fields the kernels below fill or read, from the messages' layouts
+_MOCAP = layout(mavlink.MAVLink_att_pos_mocap_message).index
+_M_TIME, _M_Q, _M_X, _M_COV = (_MOCAP[n].start for n in ("time_usec", "q", "x", "covariance"))
+_SENSOR = layout(mavlink.MAVLink_hil_sensor_message).index
+_S_TIME, _S_ACC, _S_GYRO, _S_MAG, _S_PRESSURE, _S_DIFF_PRESSURE, _S_PRESSURE_ALT, _S_TEMPERATURE, _S_FIELDS, _S_ID = (
+    _SENSOR[n].start for n in ("time_usec", "xacc", "xgyro", "xmag", "abs_pressure", "diff_pressure", "pressure_alt",
+                               "temperature", "fields_updated", "id"))
+_STATE = layout(mavlink.MAVLink_hil_state_quaternion_message).index
+_H_TIME, _H_Q, _H_RATES, _H_LAT, _H_LON, _H_ALT, _H_VEL, _H_IAS, _H_TAS, _H_ACC = (
+    _STATE[n].start for n in ("time_usec", "attitude_quaternion", "rollspeed", "lat", "lon", "alt", "vx",
+                              "ind_airspeed", "true_airspeed", "xacc"))
 
 
 @njit(cache=True)
@@ -88,11 +100,11 @@ def _latlon_deg(x_m, y_m):
 def att_pos_mocap_values(t_capture_us, q, p, values):
     """ATT_POS_MOCAP values in wire order into ``values`` (29,): capture time, q (w, x, y, z;
     body FRD -> NED), NED position, m; covariance unknown (NaN first, then zeros)."""
-    values[0] = t_capture_us
-    values[1:5] = q
-    values[5:8] = p
-    values[8] = np.nan
-    values[9:] = 0.0
+    values[_M_TIME] = t_capture_us
+    values[_M_Q:_M_Q + 4] = q
+    values[_M_X:_M_X + 3] = p
+    values[_M_COV] = np.nan
+    values[_M_COV + 1:] = 0.0
 
 
 @njit(cache=True)
@@ -102,12 +114,13 @@ def pose_from_att_pos_mocap(values, q, p):
     ``|q|`` is within 0.01 of 1."""
     n2 = 0.0
     for i in range(4):
-        q[i] = values[1 + i]
+        q[i] = values[_M_Q + i]
         n2 += q[i] * q[i]
+        if not math.isfinite(q[i]):
+            return False
     for i in range(3):
-        p[i] = values[5 + i]
-    for i in range(7):
-        if not math.isfinite(values[1 + i]):
+        p[i] = values[_M_X + i]
+        if not math.isfinite(p[i]):
             return False
     return abs(math.sqrt(n2) - 1.0) < 0.01
 
@@ -120,15 +133,15 @@ def imu_from_hil_sensor(values, repeat_us, imu):
     """The inverse of :func:`hil_sensor_values`: [gyro (rad/s), accel (m/s^2)], body FRD, into
     ``imu`` (6,) from HIL_SENSOR values. Returns the sample time, us, or, with ``imu``
     untouched, IMU_REFUSED (a value not finite) or IMU_REPEAT (the time is ``repeat_us``)."""
-    for i in range(6):
-        if not math.isfinite(values[1 + i]):
+    for i in range(3):
+        if not (math.isfinite(values[_S_ACC + i]) and math.isfinite(values[_S_GYRO + i])):
             return IMU_REFUSED
-    t_us = np.int64(values[0])
+    t_us = np.int64(values[_S_TIME])
     if t_us == repeat_us:
         return IMU_REPEAT
     for i in range(3):
-        imu[i] = values[4 + i]
-        imu[3 + i] = values[1 + i]
+        imu[i] = values[_S_GYRO + i]
+        imu[3 + i] = values[_S_ACC + i]
     return t_us
 
 
@@ -144,40 +157,38 @@ def hil_state_values(t_us, position_ned_m, velocity_ned_m_s, q, rates_rad_s, spe
     (18,): the true position (3,), NED, m (lat/lon about the reference point, alt = -z), the
     velocity (3,), NED, m/s (cm/s), the attitude q (4,; w, x, y, z, body FRD -> NED), the body
     rates (3,), rad/s, and the specific force (3,), m/s^2, body FRD (mG); airspeeds 0."""
-    values[0] = t_us
+    values[_H_TIME] = t_us
     for i in range(4):
-        values[1 + i] = q[i]                      # attitude_quaternion
+        values[_H_Q + i] = q[i]                   # attitude_quaternion
     for i in range(3):
-        values[5 + i] = rates_rad_s[i]            # rollspeed, pitchspeed, yawspeed
+        values[_H_RATES + i] = rates_rad_s[i]     # rollspeed, pitchspeed, yawspeed
     lat, lon = _latlon_deg(position_ned_m[0], position_ned_m[1])
-    values[8] = np.rint(lat * 1e7)
-    values[9] = np.rint(lon * 1e7)
-    values[10] = np.rint(-position_ned_m[2] * 1000.0)     # alt, mm
+    values[_H_LAT] = np.rint(lat * 1e7)
+    values[_H_LON] = np.rint(lon * 1e7)
+    values[_H_ALT] = np.rint(-position_ned_m[2] * 1000.0)     # alt, mm
     for i in range(3):
-        values[11 + i] = np.rint(velocity_ned_m_s[i] * 100.0)  # vx, vy, vz, cm/s
-    values[14] = 0.0                              # ind_airspeed, true_airspeed
-    values[15] = 0.0
+        values[_H_VEL + i] = np.rint(velocity_ned_m_s[i] * 100.0)  # vx, vy, vz, cm/s
+    values[_H_IAS] = 0.0
+    values[_H_TAS] = 0.0
     for i in range(3):                            # xacc, yacc, zacc, mG
-        values[16 + i] = max(-32768.0, min(32767.0, np.rint(specific_force_m_s2[i] * _MG_PER_M_S2)))
+        values[_H_ACC + i] = max(-32768.0, min(32767.0, np.rint(specific_force_m_s2[i] * _MG_PER_M_S2)))
 
 
 @njit(cache=True)
 def hil_sensor_values(t_us, imu, values):
     """HIL_SENSOR values in wire order into ``values`` (16,): ``imu`` = [gyro (rad/s), accel
     (m/s^2)], body FRD; no magnetometer, 1013.25 hPa, 20 degC; fields_updated 0x3F."""
-    values[0] = t_us
+    values[_S_TIME] = t_us
     for i in range(3):
-        values[1 + i] = imu[3 + i]                # xacc, yacc, zacc
-        values[4 + i] = imu[i]                    # xgyro, ygyro, zgyro
-    values[7] = 0.0
-    values[8] = 0.0
-    values[9] = 0.0
-    values[10] = 1013.25
-    values[11] = 0.0
-    values[12] = 0.0
-    values[13] = 20.0
-    values[14] = 0x3F
-    values[15] = 0.0
+        values[_S_ACC + i] = imu[3 + i]           # xacc, yacc, zacc
+        values[_S_GYRO + i] = imu[i]              # xgyro, ygyro, zgyro
+        values[_S_MAG + i] = 0.0
+    values[_S_PRESSURE] = 1013.25
+    values[_S_DIFF_PRESSURE] = 0.0
+    values[_S_PRESSURE_ALT] = 0.0
+    values[_S_TEMPERATURE] = 20.0
+    values[_S_FIELDS] = 0x3F
+    values[_S_ID] = 0.0
 
 
 def latlon_to_ned(lat_e7: int, lon_e7: int):
