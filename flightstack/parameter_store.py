@@ -22,17 +22,13 @@ import copy
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 
-from flightstack.control.controller_params import LAW_CODES
+from flightstack.control.tunables import BY_KEY
 from flightstack.estimation.washout import butterworth2_coefficients
 from flightstack.params import dump_yaml
 from flightstack.runtime import write_text_atomic
 
 __all__ = ["ParameterStore"]
 
-_LAWS = {v: k for k, v in LAW_CODES.items()}                # law code -> controller type name
-_RATE_DIFF = {1: "backward_difference", 0: "zero"}          # RATE_CMD_DIFF -> file value
-_ARRAY_FIELDS = {"inner_loop.k_c": "k_c", "inner_loop.k_sigma": "k_sigma", "inner_loop.k_s": "k_s",
-                 "inner_loop.tau_s": "tau_s", "outer_loop.k_att": "k_att"}
 
 
 class ParameterStore:
@@ -67,20 +63,20 @@ class ParameterStore:
         return node, leaf
 
     def get(self, file: str, key: str, index: int | None = None) -> float:
-        """The value in force (as MAVLink carries it: a float)."""
+        """The value in force (as MAVLink carries it: a float); a controller value where its
+        step reads it (``flightstack.control.tunables``: the store of ``key``)."""
         sec, leaf = self._section(file, key)
-        if file == "stack" or key == "estimation.washout_cutoff_hz":
+        if file == "stack":
             return float(sec[leaf])
-        P = self.controller.params                 # the controller's values are the truth
-        if key == "controller.type":
-            return float(P.law)
-        if key == "inner_loop.rate_command_derivative":
-            return float(P.rate_cmd_derivative)
-        if key == "outer_loop.min_tilt_cos":
-            return float(P.min_tilt_cos)
-        if key in ("outer_loop.k_p", "outer_loop.k_d"):
-            return float(P.k_height[0 if leaf == "k_p" else 1])
-        return float(getattr(P, _ARRAY_FIELDS[key])[index])
+        t = BY_KEY[key]
+        if t.store == "filter":
+            return float(sec[leaf])
+        value = getattr(self.controller.params, t.field)      # the controller's values are the truth
+        if t.store == "array":
+            return float(value[index])
+        if t.store == "element":
+            return float(value[t.element])
+        return float(value)
 
     def set(self, file: str, key: str, index: int | None, value: float) -> None:
         """Write ``value`` where the running code reads it, and into the loaded file dict (no
@@ -91,23 +87,21 @@ class ParameterStore:
             return
         fc = self.controller
         P = fc.params
-        if key == "controller.type":
-            sec[leaf] = _LAWS[int(value)]
-            fc.params = P._replace(law=int(value))
-        elif key == "inner_loop.rate_command_derivative":
-            sec[leaf] = _RATE_DIFF[int(value)]
-            fc.params = P._replace(rate_cmd_derivative=int(value))
-        elif key == "outer_loop.min_tilt_cos":
+        t = BY_KEY[key]
+        if t.store == "code":
+            sec[leaf] = {code: name for name, code in t.codes.items()}[int(value)]
+            fc.params = P._replace(**{t.field: int(value)})
+        elif t.store == "scalar":
             sec[leaf] = value
-            fc.params = P._replace(min_tilt_cos=value)
-        elif key == "estimation.washout_cutoff_hz":
+            fc.params = P._replace(**{t.field: value})
+        elif t.store == "filter":
             sec[leaf] = value
             P.filter_coef[:] = butterworth2_coefficients(value, 1.0 / P.dt)
-        elif key in ("outer_loop.k_p", "outer_loop.k_d"):
+        elif t.store == "element":
             sec[leaf] = value
-            P.k_height[0 if leaf == "k_p" else 1] = value
-        else:                                   # an array gain: inner_loop.k_c, ..., outer_loop.k_att
-            arr = getattr(P, _ARRAY_FIELDS[key])
+            getattr(P, t.field)[t.element] = value
+        else:                                   # an array gain: written in place
+            arr = getattr(P, t.field)
             arr[index] = value
             sec[leaf] = arr.copy()
 

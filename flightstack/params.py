@@ -29,13 +29,16 @@ from typing import Any
 import numpy as np
 import yaml
 
+from flightstack.control.laws import LAW_NAMES
+from flightstack.control.tunables import BY_KEY as CONTROLLER_BY_KEY, SCHEMA_ORDER
+
 __all__ = [
     "ParamError", "Spec", "Float", "Int", "Str", "Bool", "Array", "ListOf",
     "load", "read_yaml", "validate", "params_dir", "resolve", "parse_ks", "dump_yaml", "AIRFRAME_SCHEMA",
     "CONTROLLER_SCHEMA", "SCENARIO_AUTOPILOT_SCHEMA", "STACK_SCHEMA", "CONTROLLER_TYPES",
 ]
 
-CONTROLLER_TYPES = ("indi-smc", "ndi-smc", "indi")
+CONTROLLER_TYPES = tuple(LAW_NAMES.values())      # the controller-file names of the laws
 
 
 class ParamError(ValueError):
@@ -335,35 +338,28 @@ AIRFRAME_SCHEMA = {
     },
 }
 
-_G4 = dict(lo=0.0, hi=1e4)
-CONTROLLER_SCHEMA = {
-    "controller": {
-        "type": Str(CONTROLLER_TYPES, "inner-loop law: Eq. (19), Eq. (10) or plain INDI"),
-        "description": Str(default=""),
-    },
-    "inner_loop": {
-        "k_c": Array((4,), unit="1/s", doc="K_c of Eq. (3) for p, q, r, T/m", **_G4),
-        "k_sigma": Array((4,), unit="1/s", doc="K_sigma of Eqs. (10), (19)", default=None, **_G4),
-        "k_s": Array((4,), unit="rad/s^2 | m/s^2", doc="SMDO switching gain K_s, Eqs. (8), (18)", default=None, **_G4),
-        "tau_s": Array((4,), lo=1e-4, hi=10.0, unit="s", doc="SMDO low-pass time constants", default=None),
-        "rate_command_derivative": Str(("backward_difference", "zero"),
-                                       "how y_c_dot of the rate channels is obtained",
-                                       default="backward_difference"),
-    },
-    "outer_loop": {
-        "k_att": Array((3,), 0.0, 1e3, "1/s", "attitude NDI gains K_att (Sec. 3.2)"),
-        "k_p": Float(0.0, 1e3, "1/s^2", "height loop K_p"),
-        "k_d": Float(0.0, 1e3, "1/s", "height loop K_d"),
-        "min_tilt_cos": Float(0.05, 1.0, "", "lower bound on cos(theta)cos(phi) in T_c/m", default=0.5),
-    },
-    "estimation": {
-        "angular_acceleration": Str(("washout", "ideal", "washout_unsynchronised"),
-                                    "Omega_dot_0 and u0: wash-out filter with synchronised input, ideal (the true "
-                                    "angular acceleration, u0 unfiltered), or the wash-out filter on Omega_dot_0 "
-                                    "with u0 unfiltered"),
-        "washout_cutoff_hz": Float(0.1, 200.0, "Hz", "2nd-order Butterworth cut-off"),
-    },
-}
+def _spec(t) -> Spec:
+    """The schema entry of a controller value (``flightstack.control.tunables.Tunable``)."""
+    if t.kind == "array":
+        return Array(t.shape, t.lo, t.hi, t.unit, t.doc, default=t.default)
+    if t.kind == "float":
+        return Float(t.lo, t.hi, t.unit, t.doc, default=t.default)
+    return Str(t.choices, t.doc, default=t.default)
+
+
+def _controller_schema() -> dict:
+    """The controller file's schema: its values from ``flightstack.control.tunables``, one
+    declaration each, and the free-text description."""
+    schema = {"controller": {}}
+    for key in SCHEMA_ORDER:
+        section, leaf = key.split(".")
+        schema.setdefault(section, {})[leaf] = _spec(CONTROLLER_BY_KEY[key])
+        if key == "controller.type":
+            schema["controller"]["description"] = Str(default="")
+    return schema
+
+
+CONTROLLER_SCHEMA = _controller_schema()
 
 # The autopilot's sections of a scenario file (``flightstack run`` reads these and ignores the
 # world's: ``sitl.schemas`` composes the whole scenario schema from these and its own).

@@ -1,4 +1,6 @@
-# The flight stack's tunable values as MAVLink parameters (parameter microservice, issue 4).
+# The flight-stack settings as MAVLink parameters (parameter microservice, issue 4). The
+# controller file's values are declared, with their MAVLink names, once each in
+# flightstack/control/tunables.py; they come first in the parameter table, these after them.
 #
 # Each entry binds a MAVLink name (upper case, at most 16 characters) to a key of the controller
 # file (file: controller) or of the flight-stack settings file (file: stack), an element of an
@@ -11,31 +13,6 @@
 # The airframe, sensors and scenario files describe the simulated world, not the vehicle's
 # autopilot, and have no MAVLink parameters.
 parameters:
-  - {name: "KC_P", file: "controller", key: "inner_loop.k_c", index: 0, type: "REAL32", unit: "1/s", min: 0.0, max: 10000.0, description: "K_c of Eq. (3), channel p"}
-  - {name: "KC_Q", file: "controller", key: "inner_loop.k_c", index: 1, type: "REAL32", unit: "1/s", min: 0.0, max: 10000.0, description: "K_c of Eq. (3), channel q"}
-  - {name: "KC_R", file: "controller", key: "inner_loop.k_c", index: 2, type: "REAL32", unit: "1/s", min: 0.0, max: 10000.0, description: "K_c of Eq. (3), channel r"}
-  - {name: "KC_T", file: "controller", key: "inner_loop.k_c", index: 3, type: "REAL32", unit: "1/s", min: 0.0, max: 10000.0, description: "K_c of Eq. (3), channel t"}
-  - {name: "KSIG_P", file: "controller", key: "inner_loop.k_sigma", index: 0, type: "REAL32", unit: "1/s", min: 0.0, max: 10000.0, description: "K_sigma of Eqs. (10), (19), channel p"}
-  - {name: "KSIG_Q", file: "controller", key: "inner_loop.k_sigma", index: 1, type: "REAL32", unit: "1/s", min: 0.0, max: 10000.0, description: "K_sigma of Eqs. (10), (19), channel q"}
-  - {name: "KSIG_R", file: "controller", key: "inner_loop.k_sigma", index: 2, type: "REAL32", unit: "1/s", min: 0.0, max: 10000.0, description: "K_sigma of Eqs. (10), (19), channel r"}
-  - {name: "KSIG_T", file: "controller", key: "inner_loop.k_sigma", index: 3, type: "REAL32", unit: "1/s", min: 0.0, max: 10000.0, description: "K_sigma of Eqs. (10), (19), channel t"}
-  - {name: "KS_P", file: "controller", key: "inner_loop.k_s", index: 0, type: "REAL32", unit: "rad/s^2", min: 0.0, max: 10000.0, description: "SMDO switching gain K_s, Eqs. (8), (18), channel p"}
-  - {name: "KS_Q", file: "controller", key: "inner_loop.k_s", index: 1, type: "REAL32", unit: "rad/s^2", min: 0.0, max: 10000.0, description: "SMDO switching gain K_s, Eqs. (8), (18), channel q"}
-  - {name: "KS_R", file: "controller", key: "inner_loop.k_s", index: 2, type: "REAL32", unit: "rad/s^2", min: 0.0, max: 10000.0, description: "SMDO switching gain K_s, Eqs. (8), (18), channel r"}
-  - {name: "KS_T", file: "controller", key: "inner_loop.k_s", index: 3, type: "REAL32", unit: "m/s^2", min: 0.0, max: 10000.0, description: "SMDO switching gain K_s, Eqs. (8), (18), channel t"}
-  - {name: "TAU_P", file: "controller", key: "inner_loop.tau_s", index: 0, type: "REAL32", unit: "s", min: 0.002, max: 10.0, description: "SMDO low-pass time constant, channel p"}
-  - {name: "TAU_Q", file: "controller", key: "inner_loop.tau_s", index: 1, type: "REAL32", unit: "s", min: 0.002, max: 10.0, description: "SMDO low-pass time constant, channel q"}
-  - {name: "TAU_R", file: "controller", key: "inner_loop.tau_s", index: 2, type: "REAL32", unit: "s", min: 0.002, max: 10.0, description: "SMDO low-pass time constant, channel r"}
-  - {name: "TAU_T", file: "controller", key: "inner_loop.tau_s", index: 3, type: "REAL32", unit: "s", min: 0.002, max: 10.0, description: "SMDO low-pass time constant, channel t"}
-  - {name: "KATT_ROLL", file: "controller", key: "outer_loop.k_att", index: 0, type: "REAL32", unit: "1/s", min: 0.0, max: 1000.0, description: "attitude NDI gain K_att, roll (Sec. 3.2)"}
-  - {name: "KATT_PITCH", file: "controller", key: "outer_loop.k_att", index: 1, type: "REAL32", unit: "1/s", min: 0.0, max: 1000.0, description: "attitude NDI gain K_att, pitch (Sec. 3.2)"}
-  - {name: "KATT_YAW", file: "controller", key: "outer_loop.k_att", index: 2, type: "REAL32", unit: "1/s", min: 0.0, max: 1000.0, description: "attitude NDI gain K_att, yaw (Sec. 3.2)"}
-  - {name: "KP_H", file: "controller", key: "outer_loop.k_p", type: "REAL32", unit: "1/s^2", min: 0.0, max: 1000.0, description: "height loop K_p"}
-  - {name: "KD_H", file: "controller", key: "outer_loop.k_d", type: "REAL32", unit: "1/s", min: 0.0, max: 1000.0, description: "height loop K_d"}
-  - {name: "MIN_TILT_COS", file: "controller", key: "outer_loop.min_tilt_cos", type: "REAL32", unit: "", min: 0.05, max: 1.0, description: "lower bound on cos(theta)cos(phi) in T_c/m"}
-  - {name: "WASHOUT_HZ", file: "controller", key: "estimation.washout_cutoff_hz", type: "REAL32", unit: "Hz", min: 0.1, max: 200.0, description: "wash-out (2nd-order Butterworth) cut-off for Omega_dot_0 and u0", locked_in_flight: true}
-  - {name: "RATE_CMD_DIFF", file: "controller", key: "inner_loop.rate_command_derivative", type: "INT32", unit: "", min: 0, max: 1, description: "y_c_dot of the rate channels: 1 backward difference of Omega_c, 0 zero", locked_in_flight: true}
-  - {name: "CTRL_TYPE", file: "controller", key: "controller.type", type: "INT32", unit: "", min: 0, max: 2, description: "inner-loop law: 0 NDI-SMC/SMDO, 1 INDI-SMC/SMDO, 2 INDI", locked_in_flight: true}
   - {name: "EST_ATT_GAIN", file: "stack", key: "estimator.mocap_attitude_gain", type: "REAL32", unit: "", min: 0.0, max: 1.0, description: "share of the mocap attitude error corrected per frame"}
   - {name: "EST_POS_GAIN", file: "stack", key: "estimator.mocap_position_gain", type: "REAL32", unit: "", min: 0.0, max: 1.0, description: "share of the mocap position error corrected per frame"}
   - {name: "EST_VEL_GAIN", file: "stack", key: "estimator.mocap_velocity_gain", type: "REAL32", unit: "1/s", min: 0.0, max: 1000.0, description: "velocity correction per metre of position error and frame"}

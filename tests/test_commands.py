@@ -54,7 +54,10 @@ def _file_value(file: str, *path):
 
 
 def _registry_names() -> list:
-    return [e["name"] for e in yaml.safe_load((params_dir() / "mavlink_parameters.yaml").read_text())["parameters"]]
+    """The declared order: the controller's values (their table), then the registry file's."""
+    from flightstack.control.tunables import mavlink_params
+    return [e["name"] for e in mavlink_params()] + \
+        [e["name"] for e in yaml.safe_load((params_dir() / "mavlink_parameters.yaml").read_text())["parameters"]]
 
 
 # ---------------------------------------------------------------------------- fault injection

@@ -1,7 +1,8 @@
 """The typed parameters of one controller (:class:`ControllerParams`, what a step reads) and how
-they are built from a validated controller file and the airframe: gains, the controllers' model
-(``I_bar`` with its uncertainty, ``G_m`` and ``G_bar`` of ``flightstack.control.model``), the
-rotor limits and the wash-out filter.
+they are built from a validated controller file and the airframe: the file's values as
+``flightstack.control.tunables`` declares them (gains, the law, the wash-out filter), the
+controllers' model (``I_bar`` with its uncertainty, ``G_m`` and ``G_bar`` of
+``flightstack.control.model``) and the rotor limits.
 """
 from __future__ import annotations
 
@@ -10,15 +11,13 @@ from typing import NamedTuple
 import numpy as np
 
 from flightstack.control.model import effectiveness_matrix
-from flightstack.estimation.angular_acceleration import SOURCES
+from flightstack.control.laws import LAW_CODES, LAW_INDI, LAW_INDI_SMC, LAW_NDI_SMC, Law
+from flightstack.control.tunables import CONTROLLER_VALUES
 from flightstack.estimation.washout import butterworth2_coefficients
 from flightstack.frames import RPM_TO_RAD_S
-from flightstack.params import ParamError
 
-__all__ = ["LAW_NDI_SMC", "LAW_INDI_SMC", "LAW_INDI", "LAW_CODES", "ControllerParams", "build_controller_params"]
-
-LAW_NDI_SMC, LAW_INDI_SMC, LAW_INDI = 0, 1, 2
-LAW_CODES = {"ndi-smc": LAW_NDI_SMC, "indi-smc": LAW_INDI_SMC, "indi": LAW_INDI}
+__all__ = ["LAW_NDI_SMC", "LAW_INDI_SMC", "LAW_INDI", "LAW_CODES", "ControllerParams", "build_controller_params",
+           "file_values"]
 
 
 class ControllerParams(NamedTuple):
@@ -62,16 +61,14 @@ def build_controller_params(controller: dict, airframe: dict, control_rate_hz: f
     inertia_scale : float, I_bar = inertia_scale * plant inertia (model uncertainty)
     ks_override : (4,) array, optional, replaces the file's K_s
     """
-    law = LAW_CODES[controller["controller"]["type"]]
-    il, ol, est = controller["inner_loop"], controller["outer_loop"], controller["estimation"]
-    if law != LAW_INDI:
-        for key in ("k_sigma", "k_s", "tau_s"):
-            if il[key] is None:
-                raise ParamError("<controller>", f"inner_loop.{key}",
-                                 f"a list of 4 numbers for a {controller['controller']['type']} controller",
-                                 "missing value")
-    zeros = np.zeros(4)
-    k_s = np.array(ks_override, dtype=float) if ks_override is not None else il["k_s"]
+    values = file_values(controller)
+    if Law(values["law"]).smc:
+        for t in CONTROLLER_VALUES:
+            if t.if_missing is not None and controller[t.section][t.leaf] is None:
+                raise ValueError(f"controller: {t.key} missing for a {controller['controller']['type']} controller "
+                                 "(a file checked by flightstack.config has it)")
+    if ks_override is not None:
+        values["k_s"] = np.array(ks_override, dtype=float)
     af, sm, act = airframe["airframe"], airframe["simple_model"], airframe["actuator"]
     inertia = inertia_scale * np.asarray(af["inertia_kgm2"], dtype=float)
     mass = af["mass_kg"]
@@ -83,16 +80,29 @@ def build_controller_params(controller: dict, airframe: dict, control_rate_hz: f
     g_bar = scale @ gm
     dt = 1.0 / control_rate_hz
     return ControllerParams(
-        law=law, dt=dt, k_c=np.array(il["k_c"], dtype=float),
-        k_sigma=np.array(il["k_sigma"] if il["k_sigma"] is not None else zeros, dtype=float),
-        k_s=np.array(k_s if k_s is not None else zeros, dtype=float),
-        tau_s=np.array(il["tau_s"] if il["tau_s"] is not None else np.ones(4), dtype=float),
-        rate_cmd_derivative=1 if il["rate_command_derivative"] == "backward_difference" else 0,
-        k_att=np.array(ol["k_att"], dtype=float), k_height=np.array([ol["k_p"], ol["k_d"]]),
-        min_tilt_cos=ol["min_tilt_cos"], inertia=np.ascontiguousarray(inertia),
+        **values, dt=dt, inertia=np.ascontiguousarray(inertia),
         inertia_inv=np.ascontiguousarray(np.linalg.inv(inertia)), mass=mass,
         gravity=airframe["environment"]["gravity_m_s2"], g_m=gm, g_bar=np.ascontiguousarray(g_bar),
         g_bar_inv=np.ascontiguousarray(np.linalg.inv(g_bar)),
         u_min=(act["min_speed_rpm"] * RPM_TO_RAD_S) ** 2, u_max=(act["max_speed_rpm"] * RPM_TO_RAD_S) ** 2,
-        washout=SOURCES[est["angular_acceleration"]],
-        filter_coef=butterworth2_coefficients(est["washout_cutoff_hz"], control_rate_hz))
+        filter_coef=butterworth2_coefficients(controller["estimation"]["washout_cutoff_hz"], control_rate_hz))
+
+
+def file_values(controller: dict) -> dict:
+    """The ControllerParams fields that a controller file's values fill (the wash-out filter
+    aside, it needs the control rate), by the stores of ``flightstack.control.tunables``."""
+    out = {}
+    for t in CONTROLLER_VALUES:
+        v = controller[t.section][t.leaf]
+        if t.store == "array":
+            out[t.field] = np.array(v if v is not None else t.if_missing, dtype=float)
+        elif t.store == "element":
+            out.setdefault(t.field, {})[t.element] = v
+        elif t.store == "scalar":
+            out[t.field] = v
+        elif t.store == "code":
+            out[t.field] = t.codes[v]
+    for name, parts in list(out.items()):
+        if isinstance(parts, dict):
+            out[name] = np.array([parts[i] for i in range(len(parts))])
+    return out

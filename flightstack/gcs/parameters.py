@@ -1,8 +1,9 @@
 """The MAVLink parameter microservice: every tunable value of the flight stack's parameter files.
 
-Which values, their names, types, units, ranges and descriptions are declared in
-``params/mavlink_parameters.yaml`` (validated here against the file schemas of
-``flightstack.params``: the key must exist, the range must lie inside the schema's). Each
+Which values, their names, types, units, ranges and descriptions are declared with each value:
+the controller's in ``flightstack.control.tunables`` (first, in its order), the flight-stack
+settings' in ``params/mavlink_parameters.yaml`` (after them); both validated here against the file
+schemas of ``flightstack.params`` (the key must exist, the range must lie inside the schema's). Each
 parameter is a value of the :class:`~flightstack.parameter_store.ParameterStore`, so a PARAM_SET
 changes what the next control tick uses and nothing else holds a copy.
 
@@ -25,6 +26,7 @@ from pathlib import Path
 
 import yaml
 
+from flightstack.control.tunables import mavlink_params
 from flightstack.parameter_store import ParameterStore
 from flightstack.params import CONTROLLER_SCHEMA, STACK_SCHEMA, ParamError, params_dir
 from flightstack.mavlink.udp import mavlink
@@ -57,7 +59,9 @@ class Parameter:
 
 
 def load_registry(path: str | Path | None = None) -> list[Parameter]:
-    """The declared parameters, validated; raises ParamError naming the file and the entry."""
+    """The declared parameters, validated: the controller's (``flightstack.control.tunables``),
+    then those of the registry file ``path`` (default ``params/mavlink_parameters.yaml``); raises
+    ParamError naming the file and the entry."""
     path = Path(path) if path is not None else params_dir() / REGISTRY_FILE
     try:
         data = yaml.safe_load(path.read_text())
@@ -67,25 +71,25 @@ def load_registry(path: str | Path | None = None) -> list[Parameter]:
     if not isinstance(entries, list):
         raise ParamError(str(path), "parameters", "a list of parameter entries")
     out, seen = [], set()
-    for i, e in enumerate(entries):
-        where = f"parameters[{i}]"
+    declared = [("flightstack/control/tunables.py", e["name"], e) for e in mavlink_params()]
+    for source, where, e in declared + [(path, f"parameters[{i}]", e) for i, e in enumerate(entries)]:
         if not isinstance(e, dict) or not {"name", "file", "key", "type", "min", "max", "description"} <= set(e) \
                 or not set(e) <= _ENTRY_KEYS:
-            raise ParamError(str(path), where, f"a mapping with keys from {sorted(_ENTRY_KEYS)}", e)
+            raise ParamError(str(source), where, f"a mapping with keys from {sorted(_ENTRY_KEYS)}", e)
         name = e["name"]
         if not (isinstance(name, str) and 0 < len(name) <= 16 and name == name.upper()) or name in seen:
-            raise ParamError(str(path), f"{where}.name", "a new upper-case name of at most 16 characters", name)
+            raise ParamError(str(source), f"{where}.name", "a new upper-case name of at most 16 characters", name)
         seen.add(name)
         if e["file"] not in _SCHEMAS or e["type"] not in _TYPES:
-            raise ParamError(str(path), where, "file controller|stack and type REAL32|INT32", e)
+            raise ParamError(str(source), where, "file controller|stack and type REAL32|INT32", e)
         spec = _SCHEMAS[e["file"]]
         for part in e["key"].split("."):
             spec = spec.get(part) if isinstance(spec, dict) else None
             if spec is None:
-                raise ParamError(str(path), f"{where}.key", f"a key of the {e['file']} file schema", e["key"])
+                raise ParamError(str(source), f"{where}.key", f"a key of the {e['file']} file schema", e["key"])
         lo, hi = float(e["min"]), float(e["max"])
         if not lo <= hi or (spec.lo is not None and lo < spec.lo) or (spec.hi is not None and hi > spec.hi):
-            raise ParamError(str(path), f"{where}.min/max", f"a range inside the schema's [{spec.lo}, {spec.hi}]",
+            raise ParamError(str(source), f"{where}.min/max", f"a range inside the schema's [{spec.lo}, {spec.hi}]",
                              [lo, hi])
         out.append(Parameter(name, e["file"], e["key"], e.get("index"), e["type"], e.get("unit", ""), lo, hi,
                              e["description"], bool(e.get("locked_in_flight", False)), bool(e.get("read_only", False))))
