@@ -1,8 +1,14 @@
 """The Sec. 4 study: fly every run of a study file, tabulate, and check the paper's claims.
 
-A claim's verdict is computed from the metrics, never tuned: "sliding held" means that after
+A claim's verdict is computed from the metrics, never tuned: "sliding held" (:func:`sliding_held`,
+the one definition ``sitl campaign`` uses too) means that the run did not crash and that after
 ``s_i`` first reached its band, ``|s_i|`` stayed in it except for at most
-``study.sliding_held_max_lost_s`` seconds in every channel (see ``tools.metrics``).
+``study.sliding_held_max_lost_s`` seconds in every channel (see ``tools.metrics``); a run without
+the time off its band (no SMDO) has no verdict (None), which no claim counts as held.
+
+The runs a claim reads are found by :func:`matches` (scenario, law, K_s); :data:`SEC4_RUNS` are
+those of the Sec. 4 claims, which :func:`evaluate_claims` always returns all of
+(:data:`N_SEC4_CLAIMS`), "n/a" where a run is missing.
 """
 from __future__ import annotations
 
@@ -11,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from flightstack.control.laws import LAW_NAMES, Law
 from flightstack.params import dump_yaml, load, resolve
 from tools.figures import write_figures
 from tools.flightdata import CHANNELS, save_flight_data
@@ -21,27 +28,46 @@ from sitl.inprocess import fly, load_controller, load_scenario
 from sitl.launcher import fly_mavlink, mavlink_history
 from sitl.schemas import STUDY_SCHEMA
 
-__all__ = ["run_study", "evaluate_claims", "format_table", "format_values"]
+__all__ = ["run_study", "evaluate_claims", "format_table", "format_values", "sliding_held", "matches", "SEC4_RUNS",
+           "N_SEC4_CLAIMS"]
 
 INDI_KS = (2.0, 2.0, 0.5, 1.0)
 PAPER_NDI_KS = {"sim_nofault": (4.0, 5.0, 3.0, 8.0), "sim_fault25": (50.0, 40.0, 4.0, 10.0),
                 "sim_fault50": (150.0, 90.0, 5.0, 12.0)}
 
 
+_INDI_SMC, _NDI_SMC = LAW_NAMES[Law.INDI_SMC], LAW_NAMES[Law.NDI_SMC]
+#: the runs the Sec. 4 claims read: (scenario, law, K_s)
+SEC4_RUNS = (tuple((s, _INDI_SMC, INDI_KS) for s in PAPER_NDI_KS)
+             + tuple((s, _NDI_SMC, ks) for s, ks in PAPER_NDI_KS.items())
+             + tuple((s, _NDI_SMC, INDI_KS) for s in PAPER_NDI_KS))
+
+
+def sliding_held(m: dict, max_lost_s: float, key: str = "sliding_lost_s"):
+    """Sliding held in the metrics ``m``: no crash and no channel off its band longer than
+    ``max_lost_s`` (``key``: the time off the band over the flight, or
+    ``sliding_lost_post_fault_s``); None where ``m`` has no such time (a law without SMDO)."""
+    lost = m.get(key)
+    if lost is None:
+        return None
+    return (not m["crashed"]) and max(lost) <= max_lost_s
+
+
+def matches(m: dict, scenario: str, controller: str, ks, own_link: bool = False) -> bool:
+    """Whether the metrics ``m`` are of a run of ``controller`` with ``ks`` on ``scenario``;
+    ``own_link``: over the scenario's own link only (no mocap loss or burst override)."""
+    return (m["scenario"] == scenario and m["controller"] == controller and m.get("ks") is not None
+            and np.allclose(m["ks"], ks)
+            and not (own_link and (m.get("mocap_loss") is not None or m.get("mocap_burst_s") is not None)))
+
+
 def _find(results, scenario, controller, ks, own_link=False):
-    """The metrics of the first run of ``controller`` with ``ks`` on ``scenario``; ``own_link``:
-    only a run over the scenario's own link (no mocap loss or burst override)."""
-    for r in results:
-        m = r["metrics"]
-        if (m["scenario"] == scenario and m["controller"] == controller and np.allclose(m["ks"], ks)
-                and not (own_link and (m.get("mocap_loss") is not None or m.get("mocap_burst_s") is not None))):
-            return m
-    return None
+    """The metrics of the first run of :func:`matches`, or None."""
+    return next((r["metrics"] for r in results if matches(r["metrics"], scenario, controller, ks, own_link)), None)
 
 
-def _held(m, key, thr):
-    lost = m[key]
-    return lost is not None and not m["crashed"] and max(lost) <= thr
+def _held(m, key, thr) -> bool:
+    return sliding_held(m, thr, key) is True
 
 
 def format_values(v, digits=3) -> str:
@@ -65,7 +91,7 @@ def evaluate_claims(results: list[dict], thr: float) -> list[dict]:
     is not in the study).
     """
     claims = []
-    indi = [_find(results, s, "indi-smc", INDI_KS) for s in PAPER_NDI_KS]
+    indi = [_find(results, s, _INDI_SMC, INDI_KS) for s in PAPER_NDI_KS]
     measured = "; ".join(f"{s}: lost {format_values(m['sliding_lost_s'], 2)} s" + (" CRASHED" if m["crashed"] else "")
                          for s, m in zip(PAPER_NDI_KS, indi) if m)
     claims.append({
@@ -73,20 +99,20 @@ def evaluate_claims(results: list[dict], thr: float) -> list[dict]:
                  "surfaces in all three cases",
         "measured": measured or "not run",
         "reproduced": "n/a" if None in indi else _yes(all(_held(m, "sliding_lost_s", thr) for m in indi))})
-    m = _find(results, "sim_fault50", "ndi-smc", INDI_KS)
+    m = _find(results, "sim_fault50", _NDI_SMC, INDI_KS)
     claims.append({
         "paper": "NDI-SMC/SMDO with the same K_s does not keep sliding after the 50 % fault",
         "measured": (f"post-fault lost {format_values(m['sliding_lost_post_fault_s'], 2)} s"
                      + (f", crashed ({m['crash_reason']})" if m["crashed"] else "")) if m else "not run",
         "reproduced": "n/a" if m is None else _yes(not _held(m, "sliding_lost_post_fault_s", thr))})
     for s, ks in PAPER_NDI_KS.items():
-        m = _find(results, s, "ndi-smc", ks)
+        m = _find(results, s, _NDI_SMC, ks)
         claims.append({
             "paper": f"NDI-SMC/SMDO keeps sliding in {s} with K_s = diag{ks}",
             "measured": (f"lost {format_values(m['sliding_lost_s'], 2)} s, max|nu_eq| {format_values(m['max_abs_nu_eq'])}"
                          + (f", crashed ({m['crash_reason']})" if m["crashed"] else "")) if m else "not run",
             "reproduced": "n/a" if m is None else _yes(_held(m, "sliding_lost_s", thr))})
-    ndi = _find(results, "sim_fault50", "ndi-smc", PAPER_NDI_KS["sim_fault50"])
+    ndi = _find(results, "sim_fault50", _NDI_SMC, PAPER_NDI_KS["sim_fault50"])
     ind = indi[2]
     if ndi and ind:
         nu = np.array(ndi["max_abs_nu_eq"]) / np.array(ind["max_abs_nu_eq"])
@@ -109,21 +135,31 @@ def evaluate_claims(results: list[dict], thr: float) -> list[dict]:
                 + (f"; observer saturated at K_s in channels {[CHANNELS[i] for i in sat]}"
                    if sat else ""))
         claims.append({
-            "paper": "50 % fault: |nu_eq,p|, |nu_eq,q| about two orders of magnitude smaller under INDI",
+            "paper": _RATIO_CLAIMS[0],
             "measured": f"max|nu_eq| ratio NDI/INDI p {nu[0]:.1f}, q {nu[1]:.1f} (bounded by the gain ratio "
                         f"{bound[0]:.0f}, {bound[1]:.0f}, paper_errata.md){note}",
             "reproduced": verdict((0, 1), min(nu[0], nu[1]) >= 30.0)})
         claims.append({
-            "paper": "50 % fault: |nu_eq,r|, |nu_eq,T/m| about one order of magnitude smaller under INDI",
+            "paper": _RATIO_CLAIMS[1],
             "measured": f"ratio r {nu[2]:.1f}, T/m {nu[3]:.1f} (gain ratio {bound[2]:.0f}, {bound[3]:.0f}){note}",
             "reproduced": verdict((2, 3), min(nu[2], nu[3]) >= 3.0)})
         claims.append({
-            "paper": "50 % fault: |sigma_p|, |sigma_q| about one order of magnitude smaller under INDI",
+            "paper": _RATIO_CLAIMS[2],
             "measured": f"max|sigma| ratio NDI/INDI p {sg[0]:.1f}, q {sg[1]:.1f}"
                         + (f"; {' and '.join(crash)} run crashed" if crash else ""),
             "reproduced": "n/a" if crash else ("yes" if min(sg[0], sg[1]) >= 3.0 else "no")})
+    else:                     # a run the ratios need is missing: the claims stand, not judged
+        for text in _RATIO_CLAIMS:
+            claims.append({"paper": text, "measured": "not run", "reproduced": "n/a"})
     return claims
 
+
+_RATIO_CLAIMS = ("50 % fault: |nu_eq,p|, |nu_eq,q| about two orders of magnitude smaller under INDI",
+                 "50 % fault: |nu_eq,r|, |nu_eq,T/m| about one order of magnitude smaller under INDI",
+                 "50 % fault: |sigma_p|, |sigma_q| about one order of magnitude smaller under INDI")
+
+
+N_SEC4_CLAIMS = 8            #: the Sec. 4 claims, as many as evaluate_claims returns whatever was run
 
 FLIGHT_INDI_KS = (20.0, 20.0, 1.0, 1.0)
 FLIGHT_NDI_HG = (20.0, 50.0, 20.0, 10.0)
@@ -142,29 +178,29 @@ def evaluate_flight_claims(results: list[dict], thr: float) -> list[dict]:
                 + (f", crashed ({m['crash_reason']})" if m["crashed"] else ""))
 
     claims = []
-    a = _find(results, "flight_nofault", "indi-smc", FLIGHT_INDI_KS, own_link=True)
-    b = _find(results, "flight_fault55", "indi-smc", FLIGHT_INDI_KS, own_link=True)
+    a = _find(results, "flight_nofault", _INDI_SMC, FLIGHT_INDI_KS, own_link=True)
+    b = _find(results, "flight_fault55", _INDI_SMC, FLIGHT_INDI_KS, own_link=True)
     claims.append({"paper": "INDI-SMC/SMDO with K_s = diag(20, 20, 1, 1) holds its sliding surfaces with and "
                             "without the damaged rotor",
                    "measured": f"no fault: {meas(a)}; damaged: {meas(b)}",
                    "reproduced": "n/a" if a is None or b is None else _yes(held(a) and held(b))})
     for s, txt in (("flight_nofault", "without fault (Sec. 5.2: s_r diverges, s_q, s_T off for ~2 s)"),
                    ("flight_fault55", "with the damaged rotor (Sec. 5.3)")):
-        m = _find(results, s, "ndi-smc", FLIGHT_INDI_KS, own_link=True)
+        m = _find(results, s, _NDI_SMC, FLIGHT_INDI_KS, own_link=True)
         claims.append({"paper": f"NDI-SMC/SMDO with INDI's K_s does not hold sliding {txt}", "measured": meas(m),
                        "reproduced": "n/a" if m is None else _yes(not held(m))})
-    m = _find(results, "flight_nofault", "ndi-smc", FLIGHT_NDI_HG, own_link=True)
+    m = _find(results, "flight_nofault", _NDI_SMC, FLIGHT_NDI_HG, own_link=True)
     claims.append({"paper": "NDI-SMC/SMDO needs the high gain diag(20, 50, 20, 10) to hold sliding without fault",
                    "measured": meas(m), "reproduced": "n/a" if m is None else _yes(held(m))})
-    m = _find(results, "flight_fault55", "ndi-smc", FLIGHT_NDI_HG, own_link=True)
+    m = _find(results, "flight_fault55", _NDI_SMC, FLIGHT_NDI_HG, own_link=True)
     claims.append({"paper": "with the damaged rotor the high gain is not enough for NDI-SMC/SMDO",
                    "measured": meas(m), "reproduced": "n/a" if m is None else _yes(not held(m))})
-    m = _find(results, "flight_fault55", "ndi-smc", FLIGHT_NDI_VHG, own_link=True)
+    m = _find(results, "flight_fault55", _NDI_SMC, FLIGHT_NDI_VHG, own_link=True)
     claims.append({"paper": "with the damaged rotor NDI-SMC/SMDO holds sliding with the very high gain "
                             "diag(80, 100, 20, 10)",
                    "measured": meas(m), "reproduced": "n/a" if m is None else _yes(held(m))})
     v = m
-    i = _find(results, "flight_fault55", "indi-smc", FLIGHT_INDI_KS, own_link=True)
+    i = _find(results, "flight_fault55", _INDI_SMC, FLIGHT_INDI_KS, own_link=True)
     if v is not None and i is not None:
         claims.append({"paper": "damaged rotor: rotor 1 saturates at 3000 rpm for 0.3 s under NDI very high gain; "
                                 "INDI-SMC/SMDO stays within the limits",

@@ -21,13 +21,12 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import numpy as np
 
 from flightstack.params import ParamError
 
 from sitl.campaign.results import CHANNEL_KEYS, ResultStore
 from sitl.campaign.schema import HELD_MAX_LOST_S
-from sitl.study import INDI_KS, PAPER_NDI_KS, evaluate_claims, format_values
+from sitl.study import N_SEC4_CLAIMS, SEC4_RUNS, evaluate_claims, format_values, matches, sliding_held
 
 __all__ = ["write_claims", "sec4_rows", "row_metrics", "judged", "variant_claims", "DEFAULT_ALLOWANCES_S"]
 
@@ -65,8 +64,7 @@ def judged(m: dict, band: str) -> dict:
 
 
 def _held(m: dict, allowance_s: float):
-    lost = m.get("sliding_lost_s")
-    return None if lost is None else (not m["crashed"]) and max(lost) <= allowance_s
+    return sliding_held(m, allowance_s)
 
 
 def variant_claims(metrics: list, allowance_s: float, bands: list, allowances: list) -> dict:
@@ -87,19 +85,15 @@ def _mark(v) -> str:
 
 
 def sec4_rows(rows: list) -> list:
-    """The rows that speak to the claims: INDI-SMC/SMDO with INDI_KS, NDI-SMC/SMDO with the
-    paper's gains of the case or with INDI_KS, in a Sec. 4 case."""
+    """The rows that speak to the claims: a run of ``sitl.study.SEC4_RUNS`` (INDI-SMC/SMDO with
+    INDI_KS, NDI-SMC/SMDO with the paper's gains of the case or with INDI_KS, in a Sec. 4 case),
+    found as the study finds them (``sitl.study.matches``)."""
     out = []
     for r in rows:
-        if r.get("status") not in ("ok", "crashed") or r.get("scenario") not in PAPER_NDI_KS:
+        if r.get("status") not in ("ok", "crashed"):
             continue
         m = row_metrics(r)
-        if m["ks"] is None:
-            continue
-        ks = np.array(m["ks"])
-        if (m["controller"] == "indi-smc" and np.allclose(ks, INDI_KS)) or (
-                m["controller"] == "ndi-smc" and (np.allclose(ks, PAPER_NDI_KS[m["scenario"]])
-                                                  or np.allclose(ks, INDI_KS))):
+        if any(matches(m, *run) for run in SEC4_RUNS):
             out.append((r, m))
     return out
 
@@ -119,8 +113,9 @@ def write_claims(out_dir, allowances=None) -> Path:
     result = {"name": meta["name"] if meta else out.name, "allowance_s": thr, "bands": bands,
               "allowances_s": allowances, "variants": {}}
     claim_text = None
-    md_v = ["| variant | " + " | ".join(f"C{i}" for i in range(1, 9)) + " |", "|---|" + "---|" * 8]
-    md_s = ["| variant | " + " | ".join(f"C{i}" for i in range(1, 9)) + " |", "|---|" + "---|" * 8]
+    cols = "| variant | " + " | ".join(f"C{i}" for i in range(1, N_SEC4_CLAIMS + 1)) + " |"
+    md_v = [cols, "|---|" + "---|" * N_SEC4_CLAIMS]
+    md_s = [cols, "|---|" + "---|" * N_SEC4_CLAIMS]
     md_n = ["| variant | scenario | controller | K_s | crashed | lost [s] (p, q, r, T) | max abs eps before t_f | "
             "max abs eps after t_f | max abs nu_eq | RMS err after t_f [deg] | held: F " + ", ".join(bands)
             + " x " + ", ".join(f"{a:g}" for a in allowances) + " s |", "|---|" + "---|" * 10]

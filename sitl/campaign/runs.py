@@ -26,17 +26,9 @@ from sitl.campaign.results import flatten
 from sitl.campaign.schema import parse_channels
 from sitl.campaign.tune import tune_gains, tune_row
 from sitl.inprocess import fly
+from sitl.study import sliding_held
 
 __all__ = ["run_task", "run_chunk", "fly_config", "fly_metrics", "error_row", "base_row", "sliding_held", "config_objects"]
-
-
-def sliding_held(m: dict, max_lost_s: float):
-    """Sliding held: the run did not crash and no channel was off its band longer than
-    ``max_lost_s`` (the rule of ``sitl study``); None for a controller without SMDO."""
-    lost = m.get("sliding_lost_s")
-    if lost is None:
-        return None
-    return (not m["crashed"]) and max(lost) <= max_lost_s
 
 
 def config_objects(config: dict) -> tuple:
