@@ -19,6 +19,7 @@ import numpy as np
 from flightstack.control.controller import OUTPUT_FIELDS, FlightController
 from flightstack.estimation.measurement import MEAS_HEIGHT, MEAS_ROTOR_SPEEDS, MEAS_SIZE
 from flightstack.control.setpoints import SETPOINT_SIZE
+from flightstack.aiding import AIDS
 from flightstack.estimation.ins import Ins, fill_measurement
 from flightstack.jit import bound_kernel
 from flightstack.loop import PeriodMeter, Scheduler
@@ -122,6 +123,10 @@ class FlightLoop:
             if ins.mocap(tc, q, p):
                 self.last_mocap_t = tc if self.last_mocap_t is None else max(self.last_mocap_t, tc)
         plant.pending_mocap.clear()
+        if plant.pending_aiding:                 # the aiding sensors (flightstack.aiding), after the mocap
+            for m in plant.pending_aiding:
+                AIDS[m.get_type()](ins, m)
+            plant.pending_aiding.clear()
         est = settings["estimator"]
         # rotor speeds: ESC telemetry, else the first-order actuator model (with a warning)
         esc_fresh = plant.esc_speeds is not None and t_s - plant.esc_time <= est["esc_timeout_s"]

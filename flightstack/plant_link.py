@@ -21,6 +21,7 @@ import time
 import numpy as np
 from numba import njit
 
+from flightstack.aiding import AIDS
 from flightstack.frames import RPM_TO_RAD_S
 from flightstack.jit import bound_kernel
 from flightstack.loop import LockstepClock, WallClock
@@ -90,7 +91,8 @@ class PlantLink:
 
     Attributes read by the loop: :attr:`gyro`, :attr:`accel` (the newest sample, FRD, rad/s and
     m/s^2), :attr:`imu_time_us`, :attr:`pending_mocap` ((capture time s, q, p) poses for the
-    estimator, consumed by the tick), :attr:`esc_speeds` (rad/s, None: none yet), :attr:`esc_time`
+    estimator, consumed by the tick), :attr:`pending_aiding` (the aiding sensors' messages,
+    ``flightstack.aiding``, consumed by the tick), :attr:`esc_speeds` (rad/s, None: none yet), :attr:`esc_time`
     (flight time of the newest, -inf: none yet), :attr:`u_act` (the actuator model, w^2),
     :attr:`end_of_flight`.
     """
@@ -116,6 +118,7 @@ class PlantLink:
         self.imu_time_us = 0
         self.sensor_values = np.zeros(_SENSOR.n_values)             # HIL_SENSOR values of the fast lane
         self.pending_mocap: list = []
+        self.pending_aiding: list = []       # messages of flightstack.aiding.AIDS for the tick's estimator
         self.esc_speeds = None
         self.esc_time = -np.inf
         self.u_act = np.full(4, w_min ** 2)
@@ -285,6 +288,8 @@ class PlantLink:
                 if self.esc_time == -np.inf:
                     self.u_act[:] = self.esc_speeds ** 2    # the actuator model starts where the rotors are
                 self.esc_time = t_s
+            elif t in AIDS:
+                self.pending_aiding.append(m)
             elif t == "COMMAND_ACK" and m.command == mavlink.MAV_CMD_INJECT_FAILURE and self.faults_pending:
                 rotor, mu, at_s = self.faults_pending.pop(0)       # the plant answers in order
                 which = "all rotors" if rotor == 0 else f"rotor {rotor}"

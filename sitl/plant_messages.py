@@ -1,8 +1,10 @@
 """The plant's messages of one tick, built from what its sensors deliver and from the truth.
 
-One datagram per tick, in this order: ATT_POS_MOCAP for every mocap pose the Wi-Fi relay delivers
-now, ESC_TELEMETRY_1_TO_4 for every ESC measurement that arrives now, HIL_STATE_QUATERNION (the
-truth) and HIL_SENSOR (the IMU sample) last. The message conventions are the MAVLink layer's
+One datagram per tick, in this order: what every model of ``Sensors.message_models`` delivers
+now, each encoded by its model (ATT_POS_MOCAP for every mocap pose the Wi-Fi relay delivers,
+ESC_TELEMETRY_1_TO_4 for every ESC measurement that arrives, then the optional sensors', e.g.
+the sonar's DISTANCE_SENSOR), HIL_STATE_QUATERNION (the truth) and HIL_SENSOR (the IMU sample)
+last. The message conventions are the MAVLink layer's
 (``flightstack.mavlink.messages``); the plant's state layout is ``sitl.vehicle``'s.
 """
 from __future__ import annotations
@@ -12,7 +14,7 @@ from numba import njit
 
 from flightstack.jit import bound_kernel
 from flightstack.mavlink.protocol import layout
-from flightstack.mavlink.messages import att_pos_mocap_values, esc_rpm_into, hil_sensor_values, hil_state_values
+from flightstack.mavlink.messages import hil_sensor_values, hil_state_values
 from flightstack.mavlink.udp import mavlink
 from flightstack.mavlink.wire import encode_into
 
@@ -23,8 +25,6 @@ __all__ = ["TickMessages"]
 
 _TRUTH = layout(mavlink.MAVLink_hil_state_quaternion_message)
 _SENSOR = layout(mavlink.MAVLink_hil_sensor_message)
-_MOCAP = layout(mavlink.MAVLink_att_pos_mocap_message)
-_ESC = layout(mavlink.MAVLink_esc_telemetry_1_to_4_message)
 _TRUTH_TABLE, _TRUTH_SIZE, _TRUTH_ID, _TRUTH_EXTRA = _TRUTH.table, _TRUTH.size, _TRUTH.msg_id, _TRUTH.crc_extra
 _SENSOR_TABLE, _SENSOR_SIZE, _SENSOR_ID, _SENSOR_EXTRA = _SENSOR.table, _SENSOR.size, _SENSOR.msg_id, _SENSOR.crc_extra
 
@@ -60,38 +60,20 @@ class TickMessages:
         self.codec, self.x, self.sensors = codec, x, sensors
         self.truth = TrueState(x, plant_out)
         self._specific_force = self.truth.specific_force_m_s2
-        self._mocap_link, self._esc, self._imu = sensors.mocap_link, sensors.esc, sensors.imu
+        self._message_models, self._imu = sensors.message_models, sensors.imu
         self._truth_values, self._sensor_values = np.zeros(_TRUTH.n_values), np.zeros(_SENSOR.n_values)
         self._txbuf = np.zeros(512, dtype=np.uint8)
         self._tick_packets = bound_kernel(_tick_packets, 0, x, self._specific_force, np.zeros(6),
                                           self._truth_values, self._sensor_values, self._txbuf, 0, 0, 0)
-        self._mocap_values, self._esc_values = np.zeros(_MOCAP.n_values), np.zeros(_ESC.n_values)
-        self._esc_rpm = self._esc_values[_ESC.index["rpm"]]            # the other fields stay 0
-        self._att_pos_mocap_values = bound_kernel(att_pos_mocap_values, 0, np.zeros(4), np.zeros(3),
-                                                  self._mocap_values)
-        self._esc_rpm_into = bound_kernel(esc_rpm_into, np.zeros(4), self._esc_rpm)
-
-    def _mocap_packet(self, pose) -> bytes:
-        """ATT_POS_MOCAP of a pose ``(t_capture_us, q, p)`` the relay delivers."""
-        cap_us, q, p = pose
-        self._att_pos_mocap_values(cap_us, q, p, self._mocap_values)
-        return self.codec.encode_array(_MOCAP, self._mocap_values)
-
-    def _esc_packet(self, speeds_rad_s) -> bytes:
-        """ESC_TELEMETRY_1_TO_4 of measured rotor speeds (4,), rad/s."""
-        self._esc_rpm_into(speeds_rad_s, self._esc_rpm)
-        return self.codec.encode_array(_ESC, self._esc_values)
 
     def packets(self, t_s: float, t_us: int) -> list:
         """The packets of tick ``t_s`` (``t_us``, us), in datagram order; steps every sensor model."""
-        truth = self.truth
+        truth, codec = self.truth, self.codec
         pkts = []
-        for pose in self._mocap_link.step(t_s, truth):
-            pkts.append(self._mocap_packet(pose))
-        for speeds in self._esc.step(t_s, truth):
-            pkts.append(self._esc_packet(speeds))
+        for model in self._message_models:
+            for delivery in model.step(t_s, truth):
+                pkts.append(model.encode(delivery, codec))
         imu = self._imu.step(t_s, truth)[0]
-        codec = self.codec
         seq = codec.kernel_sequence(2)
         n1, n2 = self._tick_packets(t_us, self.x, self._specific_force, imu, self._truth_values, self._sensor_values,
                                     self._txbuf, seq, codec.system_id, codec.component_id)

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from flightstack.params import SCENARIO_AUTOPILOT_SCHEMA, Array, Bool, Float, Int, ListOf, Str
+from sitl.sensors.suite import OPTIONAL_SENSORS
 from tools.schemas import FAULTS_SCHEMA, METRICS_SCHEMA, SLIDING_HELD_MAX_LOST_S
 
 __all__ = ["SCENARIO_SCHEMA", "SENSORS_SCHEMA", "STUDY_SCHEMA"]
@@ -119,4 +120,6 @@ SENSORS_SCHEMA = {
         "delay_s": Float(0.0, 1.0, "s"),
         "noise_rel": Float(0.0, 1.0, "", "relative white noise of the rotor speed"),
     },
+    # the sensors a file may switch on, each section its model's schema (sitl.sensors.suite)
+    **{name: model.SCHEMA for name, model in OPTIONAL_SENSORS.items()},
 }

@@ -15,6 +15,11 @@ effect on the specific force already integrated into velocity is not re-applied.
 before the first fix is discarded (a pose older than it is refused). Gains per pose (complementary
 filter / alpha-beta): attitude ``K_att``, gyro bias ``K_b``, position ``K_p``, velocity ``K_v``.
 The first pose initialises the estimate outright.
+
+Height fixes (:meth:`Ins.height_fix`: a downward range sensor, ``flightstack.aiding``) correct the
+height and the climb rate the same way (delayed, carried forward, the position and velocity
+gains) while the mocap is lost: when no pose captured within the last ``history_s`` (the span
+over which a pose can still correct the estimate) has been taken.
 """
 from __future__ import annotations
 
@@ -125,6 +130,21 @@ def _correct(hq, hp, hv, ht, j_from, n_hist, head, q, p, v, bg, t_now, q_m, p_m,
         bg[2] -= k_b * bz
 
 
+@njit(cache=True)
+def _correct_down(hp, hv, ht, j_from, n_hist, head, p, v, t_now, down_m, k_p, k_v):
+    """Apply a height fix (NED down ``down_m``, m) measured at buffered index ``j_from``: the
+    position and velocity corrections of :func:`_correct`, down axis only, carried forward."""
+    e = down_m - hp[j_from, 2]
+    tj = ht[j_from]
+    n = (head - j_from) % n_hist
+    for s in range(n + 1):
+        i = (j_from + s) % n_hist
+        hp[i, 2] += k_p * e + k_v * e * (ht[i] - tj)
+        hv[i, 2] += k_v * e
+    p[2] += k_p * e + k_v * e * (t_now - tj)
+    v[2] += k_v * e
+
+
 class Ins:
     """Strapdown INS with delayed mocap correction.
 
@@ -151,6 +171,8 @@ class Ins:
         self.initialised = False
         self.t = 0.0
         self.rejected_old = 0
+        self.last_pose_s = -np.inf          # capture time of the newest pose taken, s
+        self.height_fixes = 0
         self._propagate = bound_kernel(_propagate_buffered, self.q, self.p, self.v, self.gyro_bias, np.zeros(3),
                                        np.zeros(3), self.dt, self.g, 0.0, 0, self.ht, self.hq, self.hp, self.hv)
         self._find = bound_kernel(_newest_at_or_before, self.ht, 0, n, 0.0)
@@ -158,6 +180,7 @@ class Ins:
                        cfg["mocap_velocity_gain"])
         self._correct = bound_kernel(_correct, self.hq, self.hp, self.hv, self.ht, 0, n, 0, self.q, self.p, self.v,
                                      self.gyro_bias, 0.0, np.zeros(4), np.zeros(3), *self._gains, False)
+        self._correct_down = None           # compiled at the first height fix
 
     def propagate(self, t_s: float, gyro: np.ndarray, accel: np.ndarray) -> None:
         """Integrate one IMU sample taken at ``t_s`` over the tick, then buffer the estimate.
@@ -184,6 +207,25 @@ class Ins:
             for s in range(keep, self.n):
                 self.ht[(j - (s - keep) - 1) % self.n] = -np.inf
         self.initialised = True
+        self.last_pose_s = max(self.last_pose_s, t_capture_s)
+        return True
+
+    def height_fix(self, t_capture_s: float, height_m: float) -> bool:
+        """Correct the height with a fix ``height_m`` (m, up) taken at ``t_capture_s`` while the
+        mocap is lost (module docstring); False (nothing done) while a pose of the last
+        ``history_s`` is in, before the first fix, or for a fix older than the history."""
+        if not self.initialised or self.t - self.last_pose_s <= self.cfg["history_s"]:
+            return False
+        j = self._find(self.ht, self.head, self.n, t_capture_s)
+        if j < 0:
+            self.rejected_old += 1
+            return False
+        if self._correct_down is None:
+            self._correct_down = bound_kernel(_correct_down, self.hp, self.hv, self.ht, 0, self.n, 0, self.p, self.v,
+                                              0.0, 0.0, 0.0, 0.0)
+        self._correct_down(self.hp, self.hv, self.ht, j, self.n, self.head, self.p, self.v, self.t, -height_m,
+                           self._gains[2], self._gains[3])
+        self.height_fixes += 1
         return True
 
 

@@ -1,8 +1,10 @@
 """The one interface of the plant's sensor models, and the true state they read.
 
-Every model (``sitl.sensors.imu.Imu``, ``mocap.Mocap``, ``wifi.WifiLink``, ``esc.Esc``) is stepped
-once per control tick, in tick order, with the tick's time and the :class:`TrueState`, and
-returns what it delivers at that tick, oldest first (often nothing). Each draws its noise from
+Every model (``sitl.sensors.imu.Imu``, ``mocap.Mocap``, ``wifi.WifiLink``, ``esc.Esc``,
+``sonar.Sonar``) is stepped once per control tick, in tick order, with the tick's time and the
+:class:`TrueState`, and returns what it delivers at that tick, oldest first (often nothing); a
+model whose deliveries travel as messages of their own encodes each (``encode``: the packet
+bytes, framed by the plant link's codec). Each draws its noise from
 its own seeded stream (``rng``; ``sitl.sensors.suite`` spawns them from the scenario's seed), so
 one model's draws never shift another's. Each model's docstring says what it reads of the truth,
 what it delivers and when (``rate_hz``).
@@ -63,3 +65,7 @@ class SensorModel(Protocol):
     def prepare(self) -> None:
         """Work the model may do ahead, where time is not critical (draw its next block of
         noise): a loop calls it after sending a tick's messages."""
+
+    def encode(self, delivery, codec) -> bytes:
+        """The MAVLink packet of one delivery (the models of ``Sensors.message_models``; the
+        IMU's sample is the tick's HIL_SENSOR, ``sitl.plant_messages``)."""

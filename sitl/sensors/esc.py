@@ -9,11 +9,15 @@ import numpy as np
 from numba import njit
 
 from flightstack.jit import bound_kernel
+from flightstack.mavlink.messages import esc_rpm_into
+from flightstack.mavlink.protocol import layout, mavlink
 
 from sitl.sensors.base import NOTHING, TrueState
 from sitl.sensors.noise import NormalBlocks
 
 __all__ = ["Esc"]
+
+_ESC = layout(mavlink.MAVLink_esc_telemetry_1_to_4_message)
 
 
 @njit(cache=True)
@@ -40,6 +44,14 @@ class Esc:
         self._queue: list = []
         self._next = 0
         self._measured = bound_kernel(_measured, np.zeros(4), np.zeros(4), 0.0, np.zeros(4))
+        self._esc_values = np.zeros(_ESC.n_values)
+        self._esc_rpm = self._esc_values[_ESC.index["rpm"]]            # the other fields stay 0
+        self._esc_rpm_into = bound_kernel(esc_rpm_into, np.zeros(4), self._esc_rpm)
+
+    def encode(self, speeds_rad_s, codec) -> bytes:
+        """ESC_TELEMETRY_1_TO_4 of measured rotor speeds (4,), rad/s (whole rpm)."""
+        self._esc_rpm_into(speeds_rad_s, self._esc_rpm)
+        return codec.encode_array(_ESC, self._esc_values)
 
     def prepare(self) -> None:
         """Nothing to do ahead: a block of noise lasts 64 samples (0.5 s at 128 Hz) and is drawn

@@ -12,9 +12,15 @@ import heapq
 
 import numpy as np
 
+from flightstack.jit import bound_kernel
+from flightstack.mavlink.messages import att_pos_mocap_values
+from flightstack.mavlink.protocol import layout, mavlink
+
 from sitl.sensors.base import NOTHING, TrueState
 
 __all__ = ["WifiLink"]
+
+_MOCAP = layout(mavlink.MAVLink_att_pos_mocap_message)
 
 #: a packet held back one period is also held this much longer, so that it arrives after a
 #: successor offered exactly one period later with the same delay instead of tying with it (ties
@@ -47,6 +53,14 @@ class WifiLink:
         self._n = 0
         self.sent = 0
         self.lost = 0
+        self._mocap_values = np.zeros(_MOCAP.n_values)
+        self._encode_values = bound_kernel(att_pos_mocap_values, 0, np.zeros(4), np.zeros(3), self._mocap_values)
+
+    def encode(self, pose, codec) -> bytes:
+        """ATT_POS_MOCAP of a relayed pose ``(t_capture_us, q, p)`` (``flightstack.mavlink.messages``)."""
+        cap_us, q, p = pose
+        self._encode_values(cap_us, q, p, self._mocap_values)
+        return codec.encode_array(_MOCAP, self._mocap_values)
 
     def prepare(self) -> None:
         """What the source does ahead (the link itself draws per packet)."""
