@@ -1,4 +1,7 @@
-"""The command protocol's parameters, as the MAVLink command definitions give them.
+"""The commands the vehicle supports, in one registry (:data:`COMMANDS`): for each, the
+parameters it uses (as the MAVLink command definitions give them), the ground-station link's
+method that executes it (``flightstack.gcs.link.GroundStationLink``) and what it does. A new
+command: its entry here and its method there.
 
 Ground stations send NaN in every parameter a command does not use (MAVSDK always, in
 COMMAND_LONG), and the definitions (``common.xml``) give NaN a meaning in some parameters that
@@ -25,7 +28,7 @@ from dataclasses import dataclass
 
 from flightstack.mavlink.udp import mavlink
 
-__all__ = ["Param", "COMMANDS", "command_name", "command_int_params", "read_params"]
+__all__ = ["Param", "Command", "COMMANDS", "command_name", "command_int_params", "read_params", "commands_text"]
 
 INT32_MAX = 2 ** 31 - 1
 
@@ -43,22 +46,51 @@ class Param:
 
 _LAT, _LON = Param("latitude", unset_only=True), Param("longitude", unset_only=True)
 
-#: command -> {parameter number: Param}, the parameters each supported command uses
+@dataclass(frozen=True)
+class Command:
+    """A supported command: ``params`` {parameter number: :class:`Param`} the parameters it
+    uses; ``execute`` the name of the ``GroundStationLink`` method that executes it
+    (``(params, t_s) -> (MAV_RESULT, refusal or '', messages after the ACK)``); ``does`` what
+    it does, one line."""
+
+    params: dict
+    execute: str
+    does: str
+
+
+#: command -> Command: every command the vehicle supports
 COMMANDS = {
-    mavlink.MAV_CMD_COMPONENT_ARM_DISARM: {1: Param("arm"), 2: Param("force", nan="no force", default=0.0)},
-    mavlink.MAV_CMD_DO_SET_MODE: {1: Param("base mode"), 2: Param("custom mode")},
-    mavlink.MAV_CMD_NAV_TAKEOFF: {4: Param("yaw deg", nan="the heading held"), 5: _LAT, 6: _LON,
-                                  7: Param("height m", nan="position_control.takeoff_height_m")},
-    mavlink.MAV_CMD_NAV_LAND: {4: Param("yaw deg", nan="the heading of now"), 5: _LAT, 6: _LON},
-    mavlink.MAV_CMD_SET_MESSAGE_INTERVAL: {1: Param("message id"), 2: Param("interval us")},
-    mavlink.MAV_CMD_REQUEST_MESSAGE: {1: Param("message id")},
-    mavlink.MAV_CMD_PREFLIGHT_STORAGE: {1: Param("parameter storage")},
-    mavlink.MAV_CMD_INJECT_FAILURE: {1: Param("failure unit"), 2: Param("failure type"), 3: Param("instance"),
-                                     4: Param("effectiveness", nan="by the failure type"),
-                                     5: Param("start s", nan="now", default=0.0)},
+    mavlink.MAV_CMD_COMPONENT_ARM_DISARM: Command(
+        {1: Param("arm"), 2: Param("force", nan="no force", default=0.0)}, "_arm",
+        "arm (with the pre-arm checks of flightstack.modes) or disarm"),
+    mavlink.MAV_CMD_DO_SET_MODE: Command(
+        {1: Param("base mode"), 2: Param("custom mode")}, "_set_mode", "change the flight mode (custom modes)"),
+    mavlink.MAV_CMD_NAV_TAKEOFF: Command(
+        {4: Param("yaw deg", nan="the heading held"), 5: _LAT, 6: _LON,
+         7: Param("height m", nan="position_control.takeoff_height_m")}, "_takeoff", "take off to param7 m"),
+    mavlink.MAV_CMD_NAV_LAND: Command(
+        {4: Param("yaw deg", nan="the heading of now"), 5: _LAT, 6: _LON}, "_land", "land where the vehicle is"),
+    mavlink.MAV_CMD_SET_MESSAGE_INTERVAL: Command(
+        {1: Param("message id"), 2: Param("interval us")}, "_message_interval",
+        "set a stream's interval (the HEARTBEAT never slower than 1 Hz)"),
+    mavlink.MAV_CMD_REQUEST_MESSAGE: Command(
+        {1: Param("message id")}, "_request_message", "send AUTOPILOT_VERSION or any message streamed once"),
+    mavlink.MAV_CMD_PREFLIGHT_STORAGE: Command(
+        {1: Param("parameter storage")}, "_storage", "write the parameters to files (by a writer thread)"),
+    mavlink.MAV_CMD_INJECT_FAILURE: Command(
+        {1: Param("failure unit"), 2: Param("failure type"), 3: Param("instance"),
+         4: Param("effectiveness", nan="by the failure type"), 5: Param("start s", nan="now", default=0.0)},
+        "_inject_failure", "relay a rotor fault to the plant (refused unless SYS_FAILURE_EN is 1, or for a later start)"),
 }
+
+
+def commands_text() -> str:
+    """One line per supported command: its name and number, and what it does."""
+    return "\n".join(f"{command_name(c)} ({c}): {cmd.does}" for c, cmd in COMMANDS.items())
+
+
 #: the commands whose params 5, 6 are a position (COMMAND_INT x, y: degE7 in a global frame)
-POSITION_COMMANDS = frozenset(c for c, used in COMMANDS.items() if 5 in used and used[5].unset_only)
+POSITION_COMMANDS = frozenset(c for c, cmd in COMMANDS.items() if 5 in cmd.params and cmd.params[5].unset_only)
 _GLOBAL_FRAMES = frozenset((mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT,
                             mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT))
 
@@ -84,7 +116,7 @@ def read_params(command: int, values) -> tuple[list | None, str]:
     """The parameters ``values`` (params 1..7) of a supported ``command`` as it takes them (NaN
     replaced where :data:`COMMANDS` gives it a meaning), and '', or (None, why refused)."""
     out = [float(x) for x in values]
-    for i, p in COMMANDS[command].items():
+    for i, p in COMMANDS[command].params.items():
         x = out[i - 1]
         if math.isfinite(x):
             if p.unset_only and x != 0.0:

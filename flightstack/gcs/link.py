@@ -10,17 +10,14 @@ up to the loop rate) the controller internals as the stack logs them (the FCS re
 ``flightstack.mavlink.fcs``); STATUSTEXT for every event, on every link. Streams are timed on the
 stack's clock (simulated time in lockstep).
 
-Commands (COMMAND_LONG, and COMMAND_INT read as COMMAND_LONG: ``flightstack.gcs.commands``, where
-the parameters each command uses and what NaN means in them are declared) are answered with
-exactly one COMMAND_ACK each, to the ground station that sent it: ACCEPTED, DENIED with a
-STATUSTEXT saying why (a used parameter NaN or infinite too; refusal texts are rate-limited:
-``flightstack.vehicle.FlightEvents.refuse``), TEMPORARILY_REJECTED (HOME_POSITION
-asked before the first fix, PREFLIGHT_STORAGE while the last save is being written), FAILED, or UNSUPPORTED. SET_MESSAGE_INTERVAL (511), REQUEST_MESSAGE
-(512: AUTOPILOT_VERSION or any message streamed), PREFLIGHT_STORAGE (245, write the parameters to
-a file, by a writer thread), COMPONENT_ARM_DISARM (400, with the pre-arm checks of ``flightstack.modes``),
-DO_SET_MODE (176, custom modes), NAV_TAKEOFF (22, param7 height, NaN the default), NAV_LAND (21)
-and INJECT_FAILURE (420, relayed to the plant; refused unless SYS_FAILURE_EN is 1, and with a start
-time later than now). SET_MODE (11) is obeyed too.
+Commands (COMMAND_LONG, and COMMAND_INT read as COMMAND_LONG) are those of the one registry
+``flightstack.gcs.commands.COMMANDS`` (each with the parameters it uses, what NaN means in them,
+the method here that executes it and what it does; ``commands_text()`` lists them). Each is
+answered with exactly one COMMAND_ACK, to the ground station that sent it: ACCEPTED, DENIED with
+a STATUSTEXT saying why (a used parameter NaN or infinite too; refusal texts are rate-limited:
+``flightstack.vehicle.FlightEvents.refuse``), TEMPORARILY_REJECTED (HOME_POSITION asked before
+the first fix, PREFLIGHT_STORAGE while the last save is being written), FAILED, or UNSUPPORTED.
+SET_MODE (11) is obeyed too.
 
 Also answered: the parameter microservice (``flightstack.gcs.parameters``; an accepted set is
 echoed to every ground station), the mission protocol of a vehicle without missions
@@ -188,7 +185,7 @@ class GroundStationLink:
                 result = mavlink.MAV_RESULT_DENIED
             else:
                 try:
-                    result, why, then = self._EXECUTE[c](self, p, t_s)
+                    result, why, then = getattr(self, COMMANDS[c].execute)(p, t_s)
                 except (ValueError, OverflowError, TypeError) as exc:
                     result, why = mavlink.MAV_RESULT_FAILED, f"{command_name(c)} failed: {str(exc)[:60]}"
         self._ack(c, result, m)
@@ -198,8 +195,9 @@ class GroundStationLink:
         if then:
             self.link.send(*then)
 
-    # each returns (MAV_RESULT, the reason of a refusal or '', messages to send after the ACK);
-    # p[i - 1] is param i as read_params gives it
+    # the commands' methods (flightstack.gcs.commands.COMMANDS names each): each returns
+    # (MAV_RESULT, the reason of a refusal or '', messages to send after the ACK); p[i - 1] is
+    # param i as read_params gives it
     def _message_interval(self, p, t_s):
         mid, us = int(p[0]), p[1]
         if mid not in self.interval_s:
@@ -313,16 +311,6 @@ class GroundStationLink:
         self.relay_fault(rotor, float(mu), max(float(p[4]), 0.0))
         return mavlink.MAV_RESULT_ACCEPTED, "", []
 
-    _EXECUTE = {
-        mavlink.MAV_CMD_SET_MESSAGE_INTERVAL: _message_interval,
-        mavlink.MAV_CMD_REQUEST_MESSAGE: _request_message,
-        mavlink.MAV_CMD_PREFLIGHT_STORAGE: _storage,
-        mavlink.MAV_CMD_COMPONENT_ARM_DISARM: _arm,
-        mavlink.MAV_CMD_DO_SET_MODE: _set_mode,
-        mavlink.MAV_CMD_NAV_TAKEOFF: _takeoff,
-        mavlink.MAV_CMD_NAV_LAND: _land,
-        mavlink.MAV_CMD_INJECT_FAILURE: _inject_failure,
-    }
 
     def _set_mode_message(self, m, t_s: float) -> None:
         """SET_MODE (deprecated, still sent by some ground stations): like MAV_CMD_DO_SET_MODE, no ACK."""
@@ -516,6 +504,10 @@ class GroundStationLink:
 
     def close(self) -> None:
         self.link.close()
+
+
+_MISSING = [c.execute for c in COMMANDS.values() if not callable(getattr(GroundStationLink, c.execute, None))]
+assert not _MISSING, f"flightstack.gcs.commands.COMMANDS names methods GroundStationLink lacks: {_MISSING}"
 
 
 class GroundStations:
