@@ -41,7 +41,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from flightstack.control.controller_params import LAW_NDI_SMC, ControllerParams
+from flightstack.control.controller_params import ControllerParams
+from flightstack.control.laws import Law
 from flightstack.control.model import effectiveness_matrix
 from flightstack.estimation.angular_acceleration import indi_references
 from flightstack.estimation.measurement import (MEAS_OMEGA_DOT, MEAS_RATES, MEAS_ROTOR_SPEEDS, MEAS_SIZE,
@@ -212,10 +213,11 @@ def structural_bound(fd, plant: PlantParams, params: ControllerParams, from_s: f
     fault), the trim perturbation (effectiveness at the window's start), the largest ``|term|``
     of each term of the flown law (:func:`perturbation_terms`), their sum (the bound over the
     manoeuvre), the largest measured ``|eps|`` and ``|nu_eq|``. Channels p, q, r, T."""
-    law = "ndi" if params.law == LAW_NDI_SMC else "indi"
+    flown = Law(params.law)
+    law = flown.core
     terms = perturbation_terms(fd, plant, params)[law]
     t = fd.t
-    eps = fd["eps_ndi" if law == "ndi" else "eps_indi"]
+    eps = fd[flown.perturbation]
     windows = {"pre": (t >= from_s) & (t < fault_s), "post": t >= fault_s} if fault_s is not None else \
         {"flight": t >= from_s}
     out = {"law": law, "ks": [float(v) for v in params.k_s], "windows": {}}
@@ -226,7 +228,7 @@ def structural_bound(fd, plant: PlantParams, params: ControllerParams, from_s: f
         trim = trim_perturbation(plant, params, fd["effectiveness"][k0])
         per_term = {term: _max_abs(v, m) for term, v in terms.items()}
         out["windows"][name] = {
-            "from_s": float(t[k0]), "trim_eps": [float(v) for v in (trim["eps_ndi"] if law == "ndi" else trim["eps_indi"])],
+            "from_s": float(t[k0]), "trim_eps": [float(v) for v in trim[flown.perturbation]],
             "E_row_norm": [float(v) for v in trim["E_row_norm"]], "E_spectral_radius": trim["E_spectral_radius"],
             "terms": per_term,
             "bound": [float(v) for v in np.sum([per_term[k] for k in per_term], axis=0)],

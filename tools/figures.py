@@ -169,7 +169,7 @@ def _nu_eq(flights, have, labels, colors, suffix, skipped):
             k = fd.signals["ks"]
             for i in range(4):
                 _plot_pm(axes[i], k.t_s, k.values[:, i], color=c, ls=":", lw=0.7)
-        eps = "eps_ndi" if fd.meta.get("controller") == "ndi-smc" else "eps_indi"
+        eps = fd.perturbation_name
         if fd.has(eps):                 # the true perturbation of the law flown (nu_eq -> -eps, Eqs. 10, 19)
             e = fd.signals[eps]
             for i in range(4):
@@ -249,7 +249,7 @@ _FIGURES = (
      "no attitude or height in any flight"),
     ("sliding.png", lambda fd: fd.has("sigma") and fd.has("s"), _sliding,
      "sigma and s are only in the flight stack's tlog (DEBUG_FLOAT_ARRAY FCS)"),
-    ("nu_eq.png", lambda fd: fd.has("nu_eq") and fd.meta.get("controller") != "indi", _nu_eq,
+    ("nu_eq.png", lambda fd: fd.has("nu_eq") and fd.has_smdo, _nu_eq,
      "no flight has the nu_eq of an SMDO (plain INDI has none; of the tlogs only the flight stack's own records it, "
      "DEBUG_FLOAT_ARRAY FCS)"),
     ("rotors.png", lambda fd: fd.has("rotor_speed_rad_s") or fd.has("w_cmd"), _rotors,

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from flightstack.control.controller_params import LAW_CODES
+from flightstack.control.laws import LAW_NAMES, Law
 from flightstack.frames import RPM_TO_RAD_S
 from flightstack.mavlink.messages import END_OF_FLIGHT
 from flightstack.params import AIRFRAME_SCHEMA, ParamError, load, resolve
@@ -31,7 +31,7 @@ from tools.tlog_messages import param_values
 __all__ = ["scenario_fault_window", "find_scenario", "stats_next_to", "apply_settings", "KS_PARAMS"]
 
 KS_PARAMS = ("KS_P", "KS_Q", "KS_R", "KS_T")            #: the parameters of K_s, channels p, q, r, T
-_CTRL_TYPES = {code: name for name, code in LAW_CODES.items()}      # the CTRL_TYPE parameters values
+_CTRL_TYPES = {int(law): name for law, name in LAW_NAMES.items()}      # the CTRL_TYPE parameter's values
 
 
 def scenario_fault_window(sc: JudgedScenario) -> dict:
@@ -99,7 +99,7 @@ def _gains(fd: FlightData, params: dict, ks, stats) -> None:
         meta["controller_source"] = "flightstack_stats.json"
     elif (fd.has("s") and np.ptp(fd.signals["s"].t_s) >= 1.0 and not np.any(fd["s"])
           and not np.any(fd["nu_eq"])):
-        meta["controller"] = "indi"
+        meta["controller"] = LAW_NAMES[Law.INDI]
         meta["controller_source"] = "inferred: s and nu_eq are zero throughout (no SMDO)"
     else:
         meta["controller"] = "?"

@@ -38,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
+from flightstack.control.laws import LAW_CODES, Law
 from flightstack.mavlink.tlog import TlogData
 
 __all__ = ["Signal", "FlightData", "save_flight_data", "load_flight_data", "median_rate_hz", "CHANNELS"]
@@ -101,6 +102,24 @@ class FlightData:
     def __getitem__(self, name: str) -> np.ndarray:
         """The values of signal ``name``."""
         return self.signals[name].values
+
+    @property
+    def law(self) -> Law | None:
+        """The law flown (``meta["controller"]``), None where the record does not say ('?')."""
+        code = LAW_CODES.get(self.meta.get("controller"))
+        return None if code is None else Law(code)
+
+    @property
+    def has_smdo(self) -> bool:
+        """False only for a flight known to have flown a law without SMDO (plain INDI); a law
+        not known is read as having one (its signals decide)."""
+        return self.law is not Law.INDI
+
+    @property
+    def perturbation_name(self) -> str:
+        """The true perturbation of the law flown: ``eps_ndi`` (NDI-SMC/SMDO, Eq. 7), else
+        ``eps_indi`` (Eq. 17; also for a law not known)."""
+        return (self.law or Law.INDI_SMC).perturbation
 
     @property
     def label(self) -> str:

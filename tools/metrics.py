@@ -52,6 +52,7 @@ import math
 import numpy as np
 
 from flightstack.control.outer import wrap_pi
+from flightstack.control.smdo import sliding_band
 
 from tools.flightdata import FlightData, Signal
 
@@ -89,12 +90,6 @@ def euler_rms(err_rad: np.ndarray, mask: np.ndarray) -> dict | None:
         return None
     e = np.rad2deg(err_rad[mask])
     return {name: rms(e[:, i]) for i, name in enumerate(_ANGLES)}
-
-
-def sliding_band(ks, factor: float, dt: float) -> np.ndarray:
-    """The discrete-time sliding band ``F K_s,i dt`` (see the module docstring); ``ks`` may be
-    (4,) or per tick (n, 4)."""
-    return factor * np.asarray(ks, dtype=float) * dt
 
 
 def _first_entry(s: np.ndarray, band) -> tuple:
@@ -275,7 +270,7 @@ def sliding_metrics(fd: FlightData, tf: float | None, timing: dict) -> dict:
         sg = fd.signals["sigma"]
         m = sg.t_s >= FROM_S
         res["max_abs_sigma"] = [float(v) for v in np.abs(sg.values[m]).max(axis=0)] if m.any() else None
-    if not (fd.has("s") and fd.has("nu_eq") and fd.meta["controller"] != "indi"):
+    if not (fd.has("s") and fd.has("nu_eq") and fd.has_smdo):
         return res
     nu = fd.signals["nu_eq"]
     m = nu.t_s >= FROM_S
@@ -306,7 +301,7 @@ def sliding_lost_by_band(fd: FlightData, tf: float | None, timing: dict) -> dict
     ``meta["sliding_band_sensitivity"]`` (module docstring)."""
     res = {"sliding_lost_s_by_band": None, "sliding_lost_post_fault_s_by_band": None}
     factors = fd.meta.get("sliding_band_sensitivity")
-    if (not factors or not (fd.has("s") and fd.has("ks")) or fd.meta["controller"] == "indi"
+    if (not factors or not (fd.has("s") and fd.has("ks")) or not fd.has_smdo
             or timing["band_dt"] is None or timing["sample_dt"] is None):
         return res
     dt = timing["band_dt"] if timing["per_tick"] else timing["sample_dt"]
@@ -328,7 +323,7 @@ def perturbation_metrics(fd: FlightData, tf: float | None) -> dict:
     ``nu_eq`` follows it (module docstring); ``null`` where the flight has no ``eps``."""
     res = {"eps_law": None, "max_abs_eps": None, "max_abs_eps_pre_fault": None, "max_abs_eps_post_fault": None,
            "nu_eq_tracking_rms": None}
-    name = "eps_ndi" if fd.meta.get("controller") == "ndi-smc" else "eps_indi"
+    name = fd.perturbation_name
     if not fd.has(name):
         return res
     eps = fd.signals[name]
@@ -343,7 +338,7 @@ def perturbation_metrics(fd: FlightData, tf: float | None) -> dict:
     if tf is not None:
         res["max_abs_eps_pre_fault"] = peak(from1 & (t < tf))
         res["max_abs_eps_post_fault"] = peak(t >= tf)
-    if fd.has("nu_eq") and fd.meta["controller"] != "indi" and from1.any():
+    if fd.has("nu_eq") and fd.has_smdo and from1.any():
         d = hold(fd.signals["nu_eq"], t)[from1] + eps.values[from1]
         res["nu_eq_tracking_rms"] = [float(v) for v in np.sqrt(np.nanmean(d ** 2, axis=0))]
     return res
@@ -366,7 +361,7 @@ def rotor_metrics(fd: FlightData, timing: dict) -> dict:
     ch = res["chattering"]
     if timing["per_tick"]:
         ch["rate_hz"] = timing["rate_hz"]
-        if fd.has("nu_eq") and fd.meta["controller"] != "indi":
+        if fd.has("nu_eq") and fd.has_smdo:
             nu = fd.signals["nu_eq"]
             ch["nu_eq"] = chattering(nu.values[nu.t_s >= FROM_S])
         w = fd.signals["w_cmd"]

@@ -26,12 +26,13 @@ from numba import njit
 
 from flightstack.control.allocation import allocate
 from flightstack.control.inner import command_derivative, input_command, psi_bar, virtual_input
-from flightstack.control.controller_params import LAW_INDI, LAW_NDI_SMC, ControllerParams
+from flightstack.control.controller_params import ControllerParams
+from flightstack.control.laws import LAW_INDI, LAW_NDI_SMC
 from flightstack.control.outer import attitude_rate_command, height_thrust_command
 from flightstack.control.setpoints import (SETPOINT_SIZE, SP_EULER, SP_EULER_RATE, SP_HEIGHT, SP_HEIGHT_ACCEL,
                                              SP_HEIGHT_RATE)
 from flightstack.control.smc import sliding_variable, tracking_error
-from flightstack.control.smdo import smdo_integrate, smdo_switching
+from flightstack.control.smdo import clip_to_bound, smdo_integrate, smdo_switching
 from flightstack.estimation.angular_acceleration import indi_references
 from flightstack.estimation.measurement import (MEAS_EULER, MEAS_HEIGHT, MEAS_HEIGHT_RATE, MEAS_RATES,
                                                 MEAS_SIZE, MEAS_THRUST_PER_MASS)
@@ -215,7 +216,7 @@ class FlightController:
         out = np.zeros(OUTPUT_SIZE)
         control_step(measurement, setpoint, P, dry, out)
         nu = P.g_bar @ (np.asarray(u_target, dtype=float) - out[OUT_U_CMD])
-        self.state.nu_eq[:] = np.clip(nu, -P.k_s, P.k_s)
+        self.state.nu_eq[:] = clip_to_bound(nu, P.k_s)
 
     def field(self, name: str) -> np.ndarray:
         """A named part of the last output (see :data:`OUTPUT_FIELDS`)."""

@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from flightstack.control.controller_params import LAW_NDI_SMC
+from flightstack.control.laws import LAW_NDI_SMC
 from flightstack.control.model import f_bar
 
 __all__ = ["command_derivative", "psi_bar", "virtual_input", "input_command"]
