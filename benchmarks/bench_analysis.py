@@ -29,7 +29,7 @@ import numpy as np
 
 from flightstack.mavlink.codec import Codec
 from flightstack.mavlink.tlog import TlogWriter
-from flightstack.mavlink.udp import mavlink
+from flightstack.mavlink.protocol import mavlink
 from flightstack.mavlink.fcs import DEBUG_LAYOUT, DEBUG_NAME
 from flightstack.mavlink.messages import END_OF_FLIGHT, ned_to_latlon
 

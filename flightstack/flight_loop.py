@@ -24,7 +24,7 @@ from flightstack.estimation.ins import Ins, fill_measurement
 from flightstack.jit import bound_kernel
 from flightstack.loop import PeriodMeter, Scheduler
 from flightstack.mavlink.fcs import FcsRecord
-from flightstack.mavlink.udp import mavlink
+from flightstack.mavlink.protocol import mavlink
 from flightstack.modes import LANDED
 from flightstack.vehicle import heartbeat_message
 

@@ -29,7 +29,8 @@ from flightstack.mavlink.protocol import layout
 from flightstack.mavlink.signing import Signing
 from flightstack.mavlink.messages import (END_OF_FLIGHT, IMU_REFUSED, controls_from_speeds, imu_from_hil_sensor,
                                         pose_from_att_pos_mocap)
-from flightstack.mavlink.udp import InputBudget, MavUdp, mavlink
+from flightstack.mavlink.protocol import mavlink
+from flightstack.mavlink.udp import InputBudget, MavUdp
 from flightstack.mavlink.wire import encode_into
 from flightstack.runtime import LOG_EPOCH_UNIX_S
 

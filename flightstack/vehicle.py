@@ -20,7 +20,7 @@ from flightstack.control.setpoints import SP_EULER
 from flightstack.control.controller import OUTPUT_FIELDS
 from flightstack.estimation.measurement import MEAS_EULER, MEAS_RATES, MEAS_ROTOR_SPEEDS
 from flightstack.mavlink.messages import statustext_messages
-from flightstack.mavlink.udp import mavlink
+from flightstack.mavlink.protocol import mavlink
 from flightstack.modes import FAILSAFE
 
 __all__ = ["MAX_EVENTS", "REFUSAL_TEXTS_BURST", "REFUSAL_TEXTS_PER_S", "heartbeat_message", "FlightEvents",

@@ -15,7 +15,7 @@ from numba import njit
 from flightstack.jit import bound_kernel
 from flightstack.mavlink.protocol import layout
 from flightstack.mavlink.messages import hil_sensor_values, hil_state_values
-from flightstack.mavlink.udp import mavlink
+from flightstack.mavlink.protocol import mavlink
 from flightstack.mavlink.wire import encode_into
 
 from sitl.sensors.base import TrueState

@@ -31,7 +31,8 @@ from flightstack.mavlink.protocol import layout
 from flightstack.mavlink.signing import Signing, load_signing_key
 from flightstack.mavlink.messages import END_OF_FLIGHT, speeds_from_controls
 from flightstack.mavlink.tlog import TlogWriter
-from flightstack.mavlink.udp import MavUdp, mavlink
+from flightstack.mavlink.protocol import mavlink
+from flightstack.mavlink.udp import MavUdp
 from flightstack.runtime import LOG_EPOCH_UNIX_S, loop_process, parse_address, pin_to_cpu, start_or_report, write_text_atomic
 from tools.flightdata import FlightData, save_flight_data
 

@@ -24,7 +24,7 @@ import socket
 import threading
 import time
 
-from flightstack.mavlink.udp import mavlink
+from flightstack.mavlink.protocol import mavlink
 from support import random_message
 
 __all__ = ["KINDS", "flood_datagrams", "Flood"]

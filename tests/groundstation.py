@@ -4,7 +4,7 @@ from __future__ import annotations
 import socket
 import time
 
-from flightstack.mavlink.udp import mavlink
+from flightstack.mavlink.protocol import mavlink
 from sitl.launcher import fly_mavlink
 from support import scenario_copy
 

@@ -14,7 +14,7 @@ import select
 import socket
 
 from flightstack.process import FlightStack
-from flightstack.mavlink.udp import mavlink
+from flightstack.mavlink.protocol import mavlink
 
 __all__ = ["TIMEOUT_S", "InProcessVehicle", "udp_socket", "read_until_barrier", "pack", "of_type", "acks", "texts",
            "said"]

@@ -14,7 +14,7 @@ import numpy as np
 import yaml
 
 from flightstack.mavlink.protocol import layout
-from flightstack.mavlink.udp import mavlink
+from flightstack.mavlink.protocol import mavlink
 from flightstack.params import dump_yaml
 from sitl.config import load_scenario, load_sensors
 

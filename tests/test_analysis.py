@@ -27,7 +27,7 @@ from pymavlink import mavutil
 
 from sitl.config import load_scenario
 from flightstack.mavlink.tlog import TlogWriter
-from flightstack.mavlink.udp import mavlink
+from flightstack.mavlink.protocol import mavlink
 from flightstack.mavlink.fcs import DEBUG_SIZE
 from flightstack.mavlink.messages import END_OF_FLIGHT
 from sitl.launcher import fly_mavlink, mavlink_history

@@ -20,7 +20,7 @@ import yaml
 from inprocess import InProcessVehicle, acks, of_type, pack, read_until_barrier, texts, udp_socket
 
 from flightstack.estimation.measurement import MEAS_HEIGHT
-from flightstack.mavlink.udp import mavlink as C
+from flightstack.mavlink.protocol import mavlink as C
 from flightstack.params import params_dir
 
 MOTOR = C.FAILURE_UNIT_SYSTEM_MOTOR

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 from inprocess import InProcessVehicle, acks, of_type, said
 
-from flightstack.mavlink.udp import mavlink as C
+from flightstack.mavlink.protocol import mavlink as C
 from flightstack.mavlink.messages import ned_to_latlon
 from flightstack.process import gcs_peers
 

@@ -27,7 +27,7 @@ import flightstack.parameter_store as parameter_store
 from flightstack.config import load_controller, load_stack
 from flightstack.control.setpoints import SP_HEIGHT
 from flightstack.estimation.measurement import MEAS_HEIGHT
-from flightstack.mavlink.udp import mavlink as C
+from flightstack.mavlink.protocol import mavlink as C
 from flightstack.modes import ATTITUDE, LAND, POSITION
 from flightstack.process import FlightStack
 from flightstack.runtime import local_address_to

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from groundstation import GroundStation
 
-from flightstack.mavlink.udp import mavlink
+from flightstack.mavlink.protocol import mavlink
 
 pytestmark = pytest.mark.slow   # two-process SITL flights
 

@@ -11,7 +11,8 @@ from inprocess import TIMEOUT_S, InProcessVehicle, of_type, pack, udp_socket
 from support import loopback_barrier
 
 from flightstack.mavlink.protocol import layout
-from flightstack.mavlink.udp import InputBudget, MavUdp, mavlink as C
+from flightstack.mavlink.protocol import mavlink as C
+from flightstack.mavlink.udp import InputBudget, MavUdp
 from flightstack.mavlink.messages import statustext_messages
 from flightstack.mavlink.signing import Signing
 from flightstack.process import FlightStack

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from pymavlink import mavutil
 
-from flightstack.mavlink.udp import mavlink
+from flightstack.mavlink.protocol import mavlink
 from sitl.inprocess import fly, load_controller, load_scenario
 from sitl.launcher import fly_mavlink, mavlink_history
 from support import LossyRelay, scenario_copy, sensors_copy, tlog_records

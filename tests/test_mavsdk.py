@@ -35,7 +35,7 @@ from mavsdk.plugins.param import ParamError, ParamResult  # noqa: E402
 from mavsdk.plugins.telemetry import FlightMode, LandedState  # noqa: E402
 from mavsdk.plugins.action import ActionResult  # noqa: E402
 
-from flightstack.mavlink.udp import mavlink  # noqa: E402
+from flightstack.mavlink.protocol import mavlink  # noqa: E402
 from groundstation import GroundStation  # noqa: E402
 from mavsdk_station import MavsdkStation  # noqa: E402
 from sitl.launcher import fly_mavlink  # noqa: E402

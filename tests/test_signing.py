@@ -15,7 +15,8 @@ from inprocess import TIMEOUT_S, pack, udp_socket
 
 from flightstack.mavlink.codec import Codec, CodecError
 from flightstack.mavlink.signing import Signing, load_signing_key
-from flightstack.mavlink.udp import MavUdp, mavlink as C
+from flightstack.mavlink.protocol import mavlink as C
+from flightstack.mavlink.udp import MavUdp
 from flightstack.process import FlightStack
 
 KEY = bytes(range(32))

@@ -10,7 +10,7 @@ import pytest
 import yaml
 from groundstation import GroundStation
 
-from flightstack.mavlink.udp import mavlink
+from flightstack.mavlink.protocol import mavlink
 from flightstack.params import resolve
 from flightstack.modes import LAND, LANDED, OFFBOARD, POSITION
 from tools.flightdata import load_flight_data

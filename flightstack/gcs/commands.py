@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from flightstack.mavlink.udp import mavlink
+from flightstack.mavlink.protocol import mavlink
 
 __all__ = ["Param", "Command", "COMMANDS", "command_name", "command_int_params", "read_params", "commands_text"]
 

@@ -59,7 +59,8 @@ from flightstack.gcs.missions import MISSION_IDS, mission_answer
 from flightstack.gcs.telemetry import DEFAULT_RATES_HZ, autopilot_version_message, telemetry_message
 from flightstack.modes import FORCE_DISARM
 from flightstack.mavlink.signing import Signing
-from flightstack.mavlink.udp import MavUdp, mavlink
+from flightstack.mavlink.protocol import mavlink
+from flightstack.mavlink.udp import MavUdp
 from flightstack.runtime import local_address_to
 
 __all__ = ["COUNTERS", "GroundStationLink", "GroundStations"]

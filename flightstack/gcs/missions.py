@@ -12,7 +12,7 @@ scripted commands). So, for every ``mission_type``:
 """
 from __future__ import annotations
 
-from flightstack.mavlink.udp import mavlink
+from flightstack.mavlink.protocol import mavlink
 
 __all__ = ["MISSION_IDS", "NO_MISSIONS", "mission_answer"]
 

@@ -29,7 +29,7 @@ import yaml
 from flightstack.control.tunables import mavlink_params
 from flightstack.parameter_store import ParameterStore
 from flightstack.params import CONTROLLER_SCHEMA, STACK_SCHEMA, ParamError, params_dir
-from flightstack.mavlink.udp import mavlink
+from flightstack.mavlink.protocol import mavlink
 
 __all__ = ["REGISTRY_FILE", "WIRE_TYPE", "Parameter", "load_registry", "ParameterTable"]
 

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from flightstack.frames import euler_to_quat
 from flightstack.mavlink.messages import esc_rpm, ned_to_latlon
-from flightstack.mavlink.udp import mavlink
+from flightstack.mavlink.protocol import mavlink
 
 __all__ = ["DEFAULT_RATES_HZ", "CAPABILITIES", "SENSORS", "telemetry_message", "autopilot_version_message"]
 

@@ -15,7 +15,7 @@ from flightstack.control.setpoints import SP_EULER, SP_HEIGHT
 from flightstack.control.controller import OUTPUT_FIELDS
 from flightstack.estimation.measurement import MEAS_EULER, MEAS_HEIGHT, MEAS_HEIGHT_RATE
 from flightstack.mavlink.protocol import layout
-from flightstack.mavlink.udp import mavlink
+from flightstack.mavlink.protocol import mavlink
 
 __all__ = ["DEBUG_NAME", "STACK_FIELDS", "DEBUG_ORDER", "DEBUG_LAYOUT", "DEBUG_SIZE", "FcsRecord"]
 

@@ -39,7 +39,7 @@ from flightstack.mavlink.protocol import CRC_EXTRA, MAGIC_V1, MAGIC_V2, N_MSG_ID
 from flightstack.mavlink.signing import Signing
 from flightstack.mavlink.tlog import TlogWriter
 
-__all__ = ["mavlink", "InputBudget", "InputMeter", "LinkStats", "MavUdp", "kernel_drops"]
+__all__ = ["InputBudget", "InputMeter", "LinkStats", "MavUdp", "kernel_drops"]
 
 _NAMES = {mid: cls.msgname for mid, cls in mavlink.mavlink_map.items()}
 _now, _cpu = time.perf_counter, time.thread_time
