@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from flightstack.control.laws import law_of
 from flightstack.params import (AIRFRAME_SCHEMA, CONTROLLER_SCHEMA, SCENARIO_AUTOPILOT_SCHEMA, STACK_SCHEMA,
                                 ParamError, load, resolve, validate)
 
@@ -64,7 +65,7 @@ def _check_controller(data: dict, file) -> None:
     """Record where the controller came from (``_path``); refuse an SMC/SMDO controller without
     its SMDO gains."""
     data["_path"] = str(file)
-    if data["controller"]["type"] != "indi":
+    if law_of(data).smc:
         for key in ("k_sigma", "k_s", "tau_s"):
             if data["inner_loop"][key] is None:
                 raise ParamError(str(file), f"inner_loop.{key}",

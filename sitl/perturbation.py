@@ -200,7 +200,7 @@ def perturbation_terms(fd, plant: PlantParams, params: ControllerParams) -> dict
     dG = np.array([plant_effectiveness(plant, m) - params.g_bar for m in cases])[np.ravel(which)]   # (n, 4, 4)
     eff = np.einsum("kij,kj->ki", dG, du)
     indi = {INDI_TERMS[0]: eff, INDI_TERMS[1]: fd["eps_indi"] - eff}
-    return {"ndi": ndi, "indi": indi}
+    return {Law.NDI_SMC.core: ndi, Law.INDI_SMC.core: indi}
 
 
 def _max_abs(x, mask):

@@ -14,14 +14,15 @@ LONG_REASON = "Why this file is long:"
 
 
 def test_the_dependency_contracts_hold(capsys, monkeypatch):
-    """Layers sitl > tools > flightstack, pure controllers, no import circles: each contract of
+    """Layers sitl > tools > flightstack, pure controllers, sensor models that reach the stack only
+    over MAVLink, no import circles: each contract of
     ``[tool.importlinter]`` in pyproject.toml is kept (an import that breaks one fails here, and
     import-linter's report names it)."""
     from importlinter.cli import EXIT_STATUS_SUCCESS, lint_imports
     monkeypatch.chdir(ROOT)
     status = lint_imports(config_filename=str(ROOT / "pyproject.toml"), cache_dir=None, no_logo=True)
     report = capsys.readouterr().out
-    assert "Contracts: 3 kept, 0 broken." in report and status == EXIT_STATUS_SUCCESS, report
+    assert "Contracts: 4 kept, 0 broken." in report and status == EXIT_STATUS_SUCCESS, report
 
 
 @pytest.mark.parametrize("path", sorted(p.relative_to(ROOT) for pkg in PACKAGES for p in (ROOT / pkg).rglob("*.py")),
@@ -33,3 +34,43 @@ def test_a_long_file_says_why(path):
     if n > MAX_LINES:
         doc = ast.get_docstring(ast.parse(text)) or ""
         assert LONG_REASON in doc, f"{path}: {n} lines and no '{LONG_REASON}' in its docstring"
+
+
+def _imports(path: Path):
+    """(module, names) of every ``from module import names`` and ``import module`` of a file."""
+    for node in ast.walk(ast.parse((ROOT / path).read_text())):
+        if isinstance(node, ast.ImportFrom) and node.module:
+            yield node.module, [a.name for a in node.names]
+        elif isinstance(node, ast.Import):
+            for a in node.names:
+                yield a.name, []
+
+
+_SOURCES = sorted(p.relative_to(ROOT) for pkg in PACKAGES for p in (ROOT / pkg).rglob("*.py"))
+
+
+def test_the_dialect_comes_from_the_protocol_module_only():
+    """pymavlink's dialect is imported by ``flightstack/mavlink/protocol.py`` alone; every other
+    module takes it from there (not re-exported by the socket module)."""
+    bad = []
+    for path in _SOURCES:
+        for module, names in _imports(path):
+            if module.startswith("pymavlink.dialects") and str(path) != "flightstack/mavlink/protocol.py":
+                bad.append(f"{path}: imports {module}")
+            if module == "flightstack.mavlink.udp" and "mavlink" in names:
+                bad.append(f"{path}: the dialect from flightstack.mavlink.udp")
+    assert not bad, bad
+
+
+def test_the_law_names_are_written_once():
+    """The controller-file names of the laws appear as string literals only in
+    ``flightstack/control/laws.py`` (everything else asks ``Law`` / ``LAW_NAMES``)."""
+    names = {"ndi-smc", "indi-smc", "indi"}
+    bad = []
+    for path in _SOURCES:
+        if str(path) == "flightstack/control/laws.py":
+            continue
+        for node in ast.walk(ast.parse((ROOT / path).read_text())):
+            if isinstance(node, ast.Constant) and node.value in names:
+                bad.append(f"{path}:{node.lineno}: {node.value!r}")
+    assert not bad, bad

@@ -67,7 +67,7 @@ def gain_advice(fd: FlightData, margin: float = DEFAULT_MARGIN, eta=None,
     if missing:
         raise ValueError(f"the log lacks {' and '.join(missing)} (only in the flight stack's own tlog, "
                          f"DEBUG_FLOAT_ARRAY FCS)")
-    if fd.meta["controller"] == "indi":
+    if not fd.has_smdo:
         raise ValueError("plain INDI flight: no SMDO, no switching gain to advise on")
     if not fd.has("ks"):
         raise ValueError("K_s flown unknown: no PARAM_VALUE KS_P..KS_T in the log, no --ks, no flightstack_stats.json")

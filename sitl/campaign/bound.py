@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from flightstack.control.laws import LAW_NAMES, Law
 from flightstack.control.controller_params import build_controller_params
 from flightstack.params import ParamError
 from tools.metrics import FROM_S
@@ -54,7 +55,7 @@ def write_bound(out_dir, variants=None, echo=print) -> Path:
     if not rows:
         raise ParamError(str(out / "results"), "<folder>", "a campaign folder with stored runs", "no results")
     chosen = [(r, m) for r, m in sec4_rows(sorted(rows, key=lambda r: r["index"]))
-              if m["controller"] == "indi-smc" or not np.allclose(m["ks"], INDI_KS)]
+              if m["controller"] == LAW_NAMES[Law.INDI_SMC] or not np.allclose(m["ks"], INDI_KS)]
     known = list(dict.fromkeys(r.get("factor.variant") or "(base)" for r, _ in chosen))
     missing = [v for v in (variants or []) if v not in known]
     if missing:

@@ -17,6 +17,7 @@ import argparse
 import json
 from pathlib import Path
 
+from flightstack.control.laws import law_of
 from flightstack.config import load_controller
 from flightstack.params import ParamError, parse_ks, validate
 from sitl.campaign.bound import write_bound
@@ -124,7 +125,7 @@ def _cmd_tune(args, parser) -> int:
             opt = "--" + name.replace("_", "-")
             validate({opt: getattr(args, name)}, {opt: TUNE_SCHEMA[name]}, "sitl tune")
     typ = ctrl["controller"]["type"]
-    if typ == "indi":
+    if not law_of(ctrl).smc:
         raise ParamError(ctrl["_path"], "controller.type", "an SMC/SMDO controller (indi-smc or ndi-smc) for the "
                                                            "gains search", typ)
     out = Path(args.out or f"runs/tune_{sc.name}_{typ}")

@@ -28,9 +28,12 @@ from pathlib import Path
 import numpy as np
 
 from flightstack.params import ParamError
+from flightstack.control.laws import LAW_NAMES, Law
 
 from sitl.campaign.results import ResultStore, column_max
 from sitl.study import INDI_KS, PAPER_NDI_KS
+
+_INDI_SMC, _NDI_SMC = LAW_NAMES[Law.INDI_SMC], LAW_NAMES[Law.NDI_SMC]
 
 __all__ = ["write_report", "worst_rows", "wilson_interval", "summary_rows"]
 
@@ -148,7 +151,7 @@ def _tune_markdown(rows) -> tuple:
         ks = [r.get(f"tune.ks.{c}") for c in _CH]
         lo = [r.get(f"tune.fails_below.{c}") for c in _CH]
         typ = r["controller_type"]
-        paper = INDI_KS if typ == "indi-smc" else PAPER_NDI_KS.get(r["scenario"]) if typ == "ndi-smc" else None
+        paper = INDI_KS if typ == _INDI_SMC else PAPER_NDI_KS.get(r["scenario"]) if typ == _NDI_SMC else None
         lines.append(vcell + f"| {r['scenario']} | {r['label']} | " + ("(" + ", ".join(_f(x) for x in ks) + ")"
                                                                       if r.get("tune.held") else "not found") + " | ("
                      + ", ".join(_f(x) for x in lo) + f") | {r.get('tune.flights')} | "
@@ -160,7 +163,7 @@ def _tune_markdown(rows) -> tuple:
                   "INDI needs far smaller gains):", "",
               vcol + "| scenario | found (p, q, r, T) | paper (p, q, r, T) |", "|---|---|---|" + ("---|" if variants else "")]
     for v, s in dict.fromkeys((r.get("factor.variant"), r["scenario"]) for r in sorted(rows, key=lambda r: r["index"])):
-        a, b = found.get((v, s, "ndi-smc")), found.get((v, s, "indi-smc"))
+        a, b = found.get((v, s, _NDI_SMC)), found.get((v, s, _INDI_SMC))
         if a is None or b is None:
             continue
         rat = [x / y if y else None for x, y in zip(a, b)]

@@ -30,6 +30,7 @@ from __future__ import annotations
 import json
 import math
 
+from flightstack.control.laws import law_of
 
 from tools.gains import gain_advice
 from tools.flightdata import FlightData
@@ -76,7 +77,7 @@ def tune_gains(scenario, controller: dict, ks=None, channels=(0, 1, 2, 3), max_l
     margin = d["margin"] if margin is None else margin
     max_flights = d["max_flights"] if max_flights is None else max_flights
     floor_fraction = d["floor_fraction"] if floor_fraction is None else floor_fraction
-    if controller["controller"]["type"] == "indi":
+    if not law_of(controller).smc:
         raise ValueError("plain INDI has no SMDO: no switching gain to search")
     channels = list(channels)
     settings = {"max_lost_s": max_lost_s, "tolerance": tolerance, "margin": margin, "max_flights": max_flights,
