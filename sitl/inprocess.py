@@ -31,7 +31,7 @@ from sitl.config import SimScenario, load_scenario
 from sitl.perturbation import controller_references, true_perturbation
 from sitl.vehicle import (OUT_OMEGA_DOT, OUT_SPECIFIC_FORCE, X_ON_GROUND, X_POSITION, X_QUATERNION, X_RATES,
                           X_ROTOR_SPEEDS, X_VELOCITY, advance)
-from sitl.world import World, crash_code
+from sitl.world import World, crash_code, crash_reason
 
 __all__ = ["load_scenario", "load_controller", "fly", "LOG_COLUMNS"]
 
@@ -152,9 +152,7 @@ def fly(scenario: SimScenario, controller: dict, ks=None) -> FlightData:
                         n_sub, dt_plant, log, limits)
     wall = time.perf_counter() - t0
     crashed = code != 0
-    reason = {0: "", 1: "non-finite state", 2: f"tilt beyond {crit['crash_tilt_deg']:g} deg",
-              3: f"height error beyond {crit['crash_height_error_m']:g} m",
-              4: f"ground contact faster than {crit['crash_touchdown_speed_m_s']:g} m/s"}[code]
+    reason = crash_reason(code, crit)
     log = log[:n_done]
     data = {name: log[:, sl] for name, sl in LOG_COLUMNS.items()}
     data["t_s"] = t_ctrl[:n_done]

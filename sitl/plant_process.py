@@ -42,7 +42,7 @@ from sitl.plant_messages import TickMessages
 from sitl.progress import ProgressFile
 from sitl.sensors.suite import Sensors
 from sitl.vehicle import X_ON_GROUND, X_ROTOR_SPEEDS
-from sitl.world import World
+from sitl.world import World, crash_reason
 
 __all__ = ["PlantProcess", "main"]
 
@@ -301,8 +301,7 @@ class PlantProcess:
         code = self._tick(hist, k, self.dt, self.x, self.w_cmd, self.wind, self.mu_grid, self.n_sub, self.dt_plant,
                           self.plant, self.out, self._h_c, limits, airborne, self._stats)
         if code:
-            self.stop_reason = {1: "non-finite state", 2: "crashed: tilt", 4: "crashed: hard ground contact"}.get(
-                code, "crashed")
+            self.stop_reason = crash_reason(code)
         return airborne or self.x[X_ON_GROUND] < 0.5
 
     def _save(self, hist):

@@ -22,6 +22,7 @@ from flightstack.params import dump_yaml, load, resolve
 from tools.figures import write_figures
 from tools.flightdata import CHANNELS, save_flight_data
 from tools.metrics import flight_metrics
+from tools.text import format_values
 
 from sitl.config import load_sensors
 from sitl.inprocess import fly, load_controller, load_scenario
@@ -68,15 +69,6 @@ def _find(results, scenario, controller, ks, own_link=False):
 
 def _held(m, key, thr) -> bool:
     return sliding_held(m, thr, key) is True
-
-
-def format_values(v, digits=3) -> str:
-    """A number or a list of numbers as text, ``digits`` significant digits, ``-`` for None."""
-    if v is None:
-        return "-"
-    if isinstance(v, (list, tuple)):
-        return "(" + ", ".join(format_values(x, digits) for x in v) + ")"
-    return f"{v:.{digits}g}"
 
 
 def _yes(ok: bool) -> str:

@@ -20,7 +20,7 @@ from sitl.vehicle import (OUT_SIZE, OUT_TOUCHDOWN_SPEED, X_POSITION, X_QUATERNIO
                           build_plant_params, hover_trim_speeds, initial_state)
 from sitl.wind import wind_on_grid
 
-__all__ = ["World", "scenario_initial_state", "crash_code", "CRASH_NONE", "CRASH_NOT_FINITE", "CRASH_TILT",
+__all__ = ["World", "scenario_initial_state", "crash_code", "crash_reason", "CRASH_NONE", "CRASH_NOT_FINITE", "CRASH_TILT",
            "CRASH_HEIGHT_ERROR", "CRASH_HARD_CONTACT"]
 
 CRASH_NONE, CRASH_NOT_FINITE, CRASH_TILT, CRASH_HEIGHT_ERROR, CRASH_HARD_CONTACT = 0, 1, 2, 3, 4
@@ -56,6 +56,21 @@ def crash_code(x, plant_out, h_c, cos_tilt_max, max_height_error, max_touchdown_
     if plant_out[OUT_TOUCHDOWN_SPEED] > max_touchdown_speed:
         return CRASH_HARD_CONTACT
     return CRASH_NONE
+
+
+def crash_reason(code: int, crit: dict | None = None) -> str:
+    """The text of a :func:`crash_code`, in one place: with the scenario's ``metrics`` section
+    ``crit``, the limit crossed (the in-process runner's flight record); without it, the plant
+    process's stop reason. '' for CRASH_NONE."""
+    if code == CRASH_NONE:
+        return ""
+    if code == CRASH_NOT_FINITE:
+        return "non-finite state"
+    if crit is None:
+        return {CRASH_TILT: "crashed: tilt", CRASH_HARD_CONTACT: "crashed: hard ground contact"}.get(code, "crashed")
+    return {CRASH_TILT: f"tilt beyond {crit['crash_tilt_deg']:g} deg",
+            CRASH_HEIGHT_ERROR: f"height error beyond {crit['crash_height_error_m']:g} m",
+            CRASH_HARD_CONTACT: f"ground contact faster than {crit['crash_touchdown_speed_m_s']:g} m/s"}[code]
 
 
 class World:

@@ -36,6 +36,7 @@ from tools.analysis import analysis_metrics
 from tools.export import export_csv
 from tools.gains import DEFAULT_MARGIN, DEFAULT_MAX_LOST_S, gain_advice, gains_text
 from tools.report import compare_markdown, fault_text, summary_markdown
+from tools.text import format_values
 from tools.tlog_flight import flight_from_tlog
 
 __all__ = ["main", "ProgressBar"]
@@ -168,14 +169,7 @@ def _load(path, args, label=None):
     return fd
 
 
-def _fmt(v):
-    if v is None:
-        return "-"
-    if isinstance(v, dict):
-        v = list(v.values())
-    if isinstance(v, list):
-        return "(" + ", ".join("-" if x is None else f"{x:.3g}" for x in v) + ")"
-    return f"{v:.3g}"
+_fmt = format_values
 
 
 def _advice(fd, margin=None, eta=None, max_lost_s=None):

@@ -55,6 +55,7 @@ from flightstack.control.outer import wrap_pi
 from flightstack.control.smdo import sliding_band
 
 from tools.flightdata import FlightData, Signal
+from tools.text import format_values
 
 __all__ = ["flight_metrics", "summary_text", "tracking_metrics", "sliding_metrics", "rotor_metrics",
            "perturbation_metrics", "sliding_lost_by_band",
@@ -409,8 +410,7 @@ def flight_metrics(fd: FlightData) -> dict:
 
 def summary_text(m: dict) -> str:
     """The lines ``sitl fly`` prints of a flight's metrics (:func:`flight_metrics`)."""
-    def f(v):
-        return "-" if v is None else ("(" + ", ".join(f"{x:.3g}" for x in v) + ")" if isinstance(v, list) else f"{v:.3g}")
+    f = format_values
     e = m["rms_error_deg"] or {}
     pf = m["rms_error_post_fault_deg"] or {}
     lines = [

@@ -35,6 +35,7 @@ from flightstack.control.laws import law_of
 from tools.gains import gain_advice
 from tools.flightdata import FlightData
 from tools.metrics import flight_metrics
+from tools.text import format_values
 
 from sitl.campaign.schema import CHANNEL_NAMES, TUNE_SCHEMA
 from sitl.inprocess import fly
@@ -190,7 +191,7 @@ def _result(k, lo, held, probes, estimate, channels, note, settings) -> dict:
 
 
 def _g(v, digits=4):
-    return "-" if v is None else f"{v:.{digits}g}"
+    return format_values(v, digits)
 
 
 def _probe_line(p: dict) -> str:
