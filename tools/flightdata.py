@@ -119,7 +119,8 @@ class FlightData:
     def perturbation_name(self) -> str:
         """The true perturbation of the law flown: ``eps_ndi`` (NDI-SMC/SMDO, Eq. 7), else
         ``eps_indi`` (Eq. 17; also for a law not known)."""
-        return (self.law or Law.INDI_SMC).perturbation
+        law = self.law                    # (a Law is an int: NDI-SMC's is 0, never test it for truth)
+        return (Law.INDI_SMC if law is None else law).perturbation
 
     @property
     def label(self) -> str:
