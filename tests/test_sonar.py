@@ -132,3 +132,43 @@ def test_the_sonar_does_not_correct_while_the_mocap_is_fresh():
     ins.mocap(0.0, np.array([1.0, 0.0, 0.0, 0.0]), np.array([0.0, 0.0, -1.0]))
     ins.propagate(DT, np.zeros(3), np.array([0.0, 0.0, -G]))
     assert not ins.height_fix(DT, 1.5) and ins.p[2] == pytest.approx(-1.0, abs=1e-6)
+
+
+def _height_errors(d):
+    """The stack's estimated height (its FCS record, read with pymavlink from its tlog) less the
+    plant's true height at the same tick, and the DISTANCE_SENSOR messages the stack logged."""
+    from pymavlink import mavutil
+
+    from flightstack.mavlink.fcs import DEBUG_LAYOUT
+    from tools.flightdata import load_flight_data
+    conn = mavutil.mavlink_connection(str(d / "flightstack.tlog"), dialect="ardupilotmega")
+    est, n_sonar = {}, 0
+    while (m := conn.recv_match()) is not None:
+        if m.get_type() == "DEBUG_FLOAT_ARRAY" and m.name == "FCS":
+            est[m.time_usec] = m.data[DEBUG_LAYOUT["height_est_m"].start]
+        elif m.get_type() == "DISTANCE_SENSOR":
+            n_sonar += 1
+    truth = load_flight_data(d / "plant_history.npz")
+    t, h = truth["t_s"], -truth["position_ned_m"][:, 2]
+    rows = [(tk, est[int(round(tk * 1e6))] - hk) for tk, hk in zip(t, h) if int(round(tk * 1e6)) in est]
+    return np.array(rows), n_sonar
+
+
+@pytest.mark.slow
+def test_in_a_lockstep_flight_the_stack_holds_its_height_on_the_sonar(tmp_path):
+    """Two-process lockstep flights of flight_nofault with the mocap lost from 1 s: with the
+    sonar file the stack logs its DISTANCE_SENSOR messages and its height estimate stays closer to
+    the truth during the outage (and the failsafe descent) than with the sonar off."""
+    from sitl.launcher import fly_mavlink
+    from support import scenario_copy, sensors_copy
+    sc = scenario_copy(tmp_path, "flight_nofault", 3.0)
+    outage = {"outages": [{"start_s": 1.0, "end_s": 100.0}]}
+    worst = {}
+    for name in ("bebop2_flight", "bebop2_sonar"):
+        sens = sensors_copy(tmp_path, name, name=f"{name}.yaml", wifi=outage)
+        fly_mavlink(str(sc), tmp_path / name, sensors=str(sens), timeout_s=600)
+        err, n_sonar = _height_errors(tmp_path / name)
+        assert (n_sonar > 150) == (name == "bebop2_sonar")      # 100 Hz over the 3 s in range
+        lost = err[:, 0] >= 1.6                                  # the last pose's history has run out
+        worst[name] = float(np.abs(err[lost, 1]).max())
+    assert worst["bebop2_sonar"] < 0.05 and worst["bebop2_sonar"] < worst["bebop2_flight"]
