@@ -69,6 +69,8 @@ class FlightLoop:
         self.last_mocap_t = None
         self.running = True
         self.stop_reason = ""
+        self.logging_off = False   # the flight log's disk failed (said once)
+        self.stalls: list = []     # real time: {"t_s", "length_s"} of every stall of the loop
         self._arm_count = modes.arm_count
         self._warm_up()
         self._fill_measurement = bound_kernel(fill_measurement, ins.q, ins.p, ins.v, plant.gyro, ins.gyro_bias,
@@ -111,6 +113,10 @@ class FlightLoop:
 
     def _heartbeat_task(self, t_s):
         self.plant.send(heartbeat_message(self.modes))
+        if self.plant.tlog.error and not self.logging_off:      # the disk failed: say it once
+            self.logging_off = True
+            self._say(mavlink.MAV_SEVERITY_WARNING, "logging off: flight log write failed")
+            print(f"flightstack: {self.plant.tlog.error}; the flight goes on", file=sys.stderr, flush=True)
 
     # ---------------------------------------------------------------- one tick
     def control_task(self, t_s):
@@ -187,6 +193,14 @@ class FlightLoop:
         self.stop(f"plant silent for {timeout_s:g} s")
         print(f"flightstack: {self.stop_reason}; stopping", file=sys.stderr)
 
+    def _stalled(self, length_s: float) -> None:
+        """Real time: the loop did not run for ``length_s`` (the process stopped, starved or
+        swapped out): an event with its length, on stderr too."""
+        self.stalls.append({"t_s": round(self.t_s, 6), "length_s": round(length_s, 6)})
+        self._say(mavlink.MAV_SEVERITY_CRITICAL, f"STALL: loop stalled {length_s * 1e3:.0f} ms")
+        print(f"flightstack: loop stalled for {length_s * 1e3:.0f} ms at t = {self.t_s:.3f} s", file=sys.stderr,
+              flush=True)
+
     def _run_lockstep(self):
         """Lockstep: tick on every new HIL_SENSOR; silence is time without one, whatever else
         arrives."""
@@ -220,7 +234,9 @@ class FlightLoop:
         ``plant_link.MAX_CATCH_UP`` waiting samples only the newest is flown and the others count
         as skipped). Between samples the loop sleeps until shortly before the next one is due
         (the phase of the plant's schedule, learnt from the arrivals) and then polls, so its
-        wake-up does not add the operating system's sleep latency. Silence beyond
+        wake-up does not add the operating system's sleep latency. A pass of the loop that
+        comes more than ``failsafe.stall_s`` after the previous one is a stall (an event with its
+        length, :meth:`_stalled`). Silence beyond
         ``imu_timeout_s`` sends the motors to idle; TIMESYNC at 1 Hz measures the offset between
         the plant's and this process's clocks."""
         plant, meter = self.plant, self.meter
@@ -230,8 +246,12 @@ class FlightLoop:
         next_sync = 0.0
         last_beat = silent_since
         phase = None                  # min over samples of (arrival - sample time), s: the plant's schedule
+        last_pass = None
         while self.running:
             now = time.perf_counter()
+            if last_pass is not None and now - last_pass > fs["stall_s"]:
+                self._stalled(now - last_pass)
+            last_pass = now
             if now - silent_since > fs["plant_timeout_s"]:
                 self._plant_silent(fs["plant_timeout_s"])
                 return

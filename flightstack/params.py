@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 import re
+import reprlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -31,7 +32,7 @@ import yaml
 
 __all__ = [
     "ParamError", "Spec", "Float", "Int", "Str", "Bool", "Array", "ListOf",
-    "load", "read_yaml", "validate", "params_dir", "resolve", "parse_ks", "dump_yaml", "AIRFRAME_SCHEMA",
+    "load", "read_yaml", "short_repr", "MAX_YAML_NODES", "MAX_YAML_BYTES", "validate", "params_dir", "resolve", "parse_ks", "dump_yaml", "AIRFRAME_SCHEMA",
     "CONTROLLER_SCHEMA", "SCENARIO_AUTOPILOT_SCHEMA", "STACK_SCHEMA", "CONTROLLER_TYPES",
 ]
 
@@ -41,15 +42,32 @@ CONTROLLER_TYPES = ("indi-smc", "ndi-smc", "indi")
 class ParamError(ValueError):
     """A parameter file or value was refused.
 
-    The message always reads ``FILE: key 'a.b': expected ..., got ...``.
+    The message always reads ``FILE: key 'a.b': expected ..., got ...``; the value ``got`` is
+    quoted by at most :data:`QUOTE_CHARS` characters (a short prefix of a long value, built
+    without formatting the whole of it).
     """
 
     def __init__(self, file: str, key: str, expected: str, got: Any = None):
         self.file, self.key, self.expected, self.got = str(file), key, expected, got
         msg = f"{file}: key '{key}': expected {expected}"
         if got is not None:
-            msg += f", got {got!r}"
+            msg += f", got {short_repr(got)}"
         super().__init__(msg)
+
+
+QUOTE_CHARS = 80
+"""The longest quotation of a refused value in an error message, characters."""
+
+_SHORT = reprlib.Repr()
+_SHORT.maxlevel, _SHORT.maxdict, _SHORT.maxlist, _SHORT.maxtuple = 3, 4, 6, 6
+_SHORT.maxstring = _SHORT.maxother = _SHORT.maxlong = QUOTE_CHARS
+
+
+def short_repr(value: Any) -> str:
+    """``repr(value)`` cut to at most :data:`QUOTE_CHARS` characters (nested containers and long
+    strings abbreviated first, so the cost does not grow with the value)."""
+    text = _SHORT.repr(value)
+    return text if len(text) <= QUOTE_CHARS else text[:QUOTE_CHARS - 3] + "..."
 
 
 @dataclass(frozen=True)
@@ -249,8 +267,64 @@ def resolve(name_or_path: str | Path, kind: str) -> Path:
     return cand
 
 
+MAX_YAML_BYTES = 4 << 20
+"""The largest parameter file read, bytes (the shipped ones are a few kB)."""
+
+MAX_YAML_NODES = 100_000
+"""The most values (scalars, lists, mappings) a parameter file may hold once its aliases are
+expanded: an alias bomb is refused after composing (linear in the file) and before anything
+expands it."""
+
+
 class _Yaml12Loader(yaml.SafeLoader):
-    """SafeLoader that reads ``5.0e4`` and ``1e-6`` as numbers (YAML 1.2), not strings."""
+    """SafeLoader that reads ``5.0e4`` and ``1e-6`` as numbers (YAML 1.2), not strings, and
+    refuses a document of more than :data:`MAX_YAML_NODES` values once its aliases are
+    expanded (or one that contains itself)."""
+
+    def compose_document(self):
+        node = super().compose_document()
+        n = _expanded_size(node, MAX_YAML_NODES)
+        if n > MAX_YAML_NODES:
+            raise yaml.YAMLError(f"more than {MAX_YAML_NODES} values once its aliases are expanded "
+                                 f"(an alias bomb?)" if n < 2**62 else "an alias that contains itself")
+        return node
+
+
+def _expanded_size(root, limit: int) -> int:
+    """How many nodes ``root`` holds with every alias expanded: each distinct node counted once
+    with its size memoised, so the cost is linear in the composed file; stops early past
+    ``limit``; 2**62 for a node that contains itself."""
+    sizes: dict = {}
+    stack = [(root, False)]
+    open_ = set()
+    while stack:
+        node, done = stack.pop()
+        key = id(node)
+        if done:
+            open_.discard(key)
+            kids = _children(node)
+            sizes[key] = min(1 + sum(sizes[id(c)] for c in kids), limit + 1)
+            continue
+        if key in sizes:
+            continue
+        if key in open_:
+            return 2**62
+        open_.add(key)
+        stack.append((node, True))
+        for c in _children(node):
+            if id(c) in open_:
+                return 2**62
+            if id(c) not in sizes:
+                stack.append((c, False))
+    return sizes[id(root)]
+
+
+def _children(node) -> list:
+    if isinstance(node, yaml.SequenceNode):
+        return list(node.value)
+    if isinstance(node, yaml.MappingNode):
+        return [x for pair in node.value for x in pair]
+    return []
 
 
 _Yaml12Loader.add_implicit_resolver(
@@ -268,11 +342,24 @@ def read_yaml(path: str | Path) -> Any:
     ParamError naming the file if it cannot be read or parsed."""
     path = Path(path)
     try:
+        size = path.stat().st_size
+        if size > MAX_YAML_BYTES:
+            raise ParamError(str(path), "<file>", f"a parameter file of at most {MAX_YAML_BYTES >> 20} MB",
+                             f"{size / 2**20:.0f} MB")
         text = path.read_text()
     except OSError as exc:
         raise ParamError(str(path), "<file>", "a readable YAML file", exc.strerror) from None
+    except UnicodeDecodeError:
+        raise ParamError(str(path), "<file>", "a UTF-8 text file", "undecodable bytes") from None
     try:
         return yaml.load(text, Loader=_Yaml12Loader)
+    except yaml.MarkedYAMLError as exc:            # a syntax error: what, at which line and column
+        mark = exc.problem_mark or exc.context_mark
+        what = exc.problem or exc.context or "a syntax error"
+        err = ParamError(str(path), "<file>", "valid YAML",
+                         f"{what} at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else what)
+        err.line, err.column = (mark.line + 1, mark.column + 1) if mark is not None else (None, None)
+        raise err from None
     except yaml.YAMLError as exc:
         raise ParamError(str(path), "<file>", "valid YAML", str(exc).splitlines()[0]) from None
 
@@ -432,6 +519,9 @@ STACK_SCHEMA = {
         "landing_margin_s": Float(0.0, 60.0, "s", "FAILSAFE: motors idle this long after the descent from the failsafe height should have ended"),
         "imu_timeout_s": Float(0.001, 10.0, "s", "real time: no HIL_SENSOR for this long: motors safe"),
         "plant_timeout_s": Float(0.1, 600.0, "s", "no message from the plant for this long: stop"),
+        "stall_s": Float(0.005, 60.0, "s", "real time: the loop not running for longer than this is a stall, "
+                         "recorded as an event with its length; the flight is then not a clean one",
+                         default=0.1),
     },
     "start": {
         "mode": Str(("MISSION", "POSITION", "ATTITUDE"), "mode at start (MISSION: the scenario's scripted commands)",

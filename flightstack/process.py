@@ -36,7 +36,7 @@ from flightstack.modes import Modes
 from flightstack.parameter_store import ParameterStore
 from flightstack.params import ParamError, parse_ks
 from flightstack.plant_link import PlantLink
-from flightstack.runtime import loop_process, parse_address, pin_to_cpu, start_or_report, write_text_atomic
+from flightstack.runtime import loop_process, parse_address, pin_to_cpu, start_or_report, write_or_say, write_text_atomic
 from flightstack.vehicle import FlightEvents, VehicleView, heartbeat_message
 
 __all__ = ["FlightStack", "add_link_options", "gcs_peers", "main"]
@@ -124,6 +124,8 @@ class FlightStack:
                 loop.run()
             finally:
                 self._finish()                             # logs first, then the default handlers
+        if loop.stalls:                                    # not a clean flight, whatever ended it
+            return 1
         return 0 if loop.stop_reason == "end of flight" or loop.stop_reason.startswith("signal") else 1
 
     def _finish(self):
@@ -143,9 +145,14 @@ class FlightStack:
             stats["late_ticks"] = st["missed_deadlines"]       # interval > 1.5 periods
             stats["missed_deadlines"] = plant.samples_skipped  # IMU samples never given their own tick
             stats["clock_offset_us"] = plant.clock_offset_us
+            stats["stalls"] = loop.stalls
         if self.gcs is not None:
             stats["gcs"] = self.gcs.stats()
-        write_text_atomic(self.log_dir / "flightstack_stats.json", json.dumps(stats, indent=2))
+        self.tlog.close()                     # the rest of the log first: its fate goes in the stats
+        stats["log_error"] = self.tlog.error
+        stats["log_dropped_records"] = self.tlog.dropped_records
+        write_or_say("flightstack", self.log_dir / "flightstack_stats.json",
+                     lambda: write_text_atomic(self.log_dir / "flightstack_stats.json", json.dumps(stats, indent=2)))
         self.close()
         self.stats = stats
 
@@ -229,7 +236,11 @@ def main(argv=None) -> int:
     rc = fs.run()
     s = fs.stats
     gcs_in = s["gcs"]["link"]["input_cpu"] if "gcs" in s else None
-    print(f"flightstack: {s['ticks']} ticks, stopped: {s['stop_reason']}; refused input: {s['link']['refused']}"
+    stalls = s.get("stalls") or []
+    print(f"flightstack: {s['ticks']} ticks, stopped: {s['stop_reason']}"
+          + (f" after {len(stalls)} stall(s), longest {max(e['length_s'] for e in stalls):.3f} s: not a clean flight"
+             if stalls else "")
+          + f"; refused input: {s['link']['refused']}"
           + (f"; jitter p99 {s['jitter_us']['p99']:.0f} us" if "jitter_us" in s and s["jitter_us"]["p99"] else "")
           + (f"; ground-station input (CPU) p99 {gcs_in['p99_us']:.0f} us, max {gcs_in['max_us']:.0f} us per tick"
              if gcs_in and gcs_in["calls"] else ""))

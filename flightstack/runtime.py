@@ -10,7 +10,7 @@ import sys
 from contextlib import contextmanager
 
 __all__ = ["LOG_EPOCH_UNIX_S", "LOOP_SWITCH_INTERVAL_S", "parse_address", "local_address_to", "start_or_report",
-           "write_text_atomic", "loop_process", "pin_to_cpu"]
+           "write_text_atomic", "write_or_say", "loop_process", "pin_to_cpu"]
 
 LOG_EPOCH_UNIX_S = 1.7e9
 """Lockstep tlog stamps are this epoch (s since 1970) plus simulated time: the same flight gives
@@ -65,9 +65,32 @@ def write_text_atomic(path, text: str) -> None:
     while writing) never sees half a file."""
     path = os.fspath(path)
     tmp = path + ".tmp"
-    with open(tmp, "w") as f:
-        f.write(text)
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "w") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:              # a full disk, a signal: no half file, no file left aside
+        _unlink_quietly(tmp)
+        raise
+
+
+def _unlink_quietly(path) -> None:
+    try:
+        os.unlink(path)
+    except OSError:
+        pass
+
+
+def write_or_say(prog: str, what, write) -> bool:
+    """``write()`` (one of a process's final files: stats, history); on an OSError (a full or
+    failing disk) one line on stderr naming the file instead of a traceback, and False, so that
+    the process writes what else it can and ends cleanly."""
+    try:
+        write()
+        return True
+    except OSError as exc:
+        print(f"{prog}: cannot write {what}: {exc.strerror or exc}", file=sys.stderr, flush=True)
+        return False
 
 
 @contextmanager

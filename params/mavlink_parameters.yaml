@@ -50,6 +50,7 @@ parameters:
   - {name: "FS_LAND_MARGIN", file: "stack", key: "failsafe.landing_margin_s", type: "REAL32", unit: "s", min: 0.0, max: 60.0, description: "FAILSAFE: motors idle this long after the descent from the failsafe height should have ended", locked_in_flight: true}
   - {name: "FS_IMU_TIMEOUT", file: "stack", key: "failsafe.imu_timeout_s", type: "REAL32", unit: "s", min: 0.001, max: 10.0, description: "real time: no HIL_SENSOR for this long: motors safe", locked_in_flight: true}
   - {name: "FS_PLANT_TIMEOUT", file: "stack", key: "failsafe.plant_timeout_s", type: "REAL32", unit: "s", min: 0.1, max: 600.0, description: "no message from the plant for this long: stop", locked_in_flight: true}
+  - {name: "FS_STALL", file: "stack", key: "failsafe.stall_s", type: "REAL32", unit: "s", min: 0.005, max: 60.0, description: "real time: a loop gap longer than this is a stall (an event)", locked_in_flight: true}
   - {name: "ARM_MAX_HEIGHT", file: "stack", key: "arming.max_ground_height_m", type: "REAL32", unit: "m", min: 0.0, max: 0.5, description: "pre-arm: estimated height at most this (on the ground)", locked_in_flight: true}
   - {name: "ARM_MAX_SPEED", file: "stack", key: "arming.max_ground_speed_m_s", type: "REAL32", unit: "m/s", min: 0.0, max: 1.0, description: "pre-arm: estimated speed at most this", locked_in_flight: true}
   - {name: "ARM_AUTO_DISARM", file: "stack", key: "arming.auto_disarm_s", type: "REAL32", unit: "s", min: 0.0, max: 600.0, description: "LANDED for this long: disarm (0: never)", locked_in_flight: true}

@@ -65,8 +65,14 @@ def _fly_mavlink(args, sc) -> int:
         for e in fs["events"]:
             print(f"  t = {e['t_s']:.3f} s: {e['text']}")
         print(f"  stack refused input: {fs['link']['refused']}, ticks {fs['ticks']}")
+        if fs.get("stalls"):
+            print(f"  not a clean flight: the stack's loop stalled {len(fs['stalls'])} time(s), longest "
+                  f"{max(e['length_s'] for e in fs['stalls']):.3f} s")
     if pl:
-        print(f"simulated {pl['ticks'] / rate:.2f} s; lockstep loop at {pl.get('real_time_factor') or 0:.1f}x real time")
+        loop = "real-time loop" if pl.get("realtime") else "lockstep loop"
+        print(f"simulated {pl['ticks'] / rate:.2f} s; {loop} at {pl.get('real_time_factor') or 0:.1f}x real time")
+        for e in pl.get("events", []):
+            print(f"  plant, t = {e['t_s']:.3f} s: {e['text']}")
     if fs and (out / "flightstack.tlog").exists() and (out / "plant_history.npz").exists():
         h = mavlink_history(res, sc)
         m = flight_metrics(h)

@@ -7,7 +7,13 @@ ground truth, and HIL_SENSOR last), and then:
 
 - lockstep (default, as PX4's simulator_mavlink): waits for the HIL_ACTUATOR_CONTROLS that
   answers this HIL_SENSOR (same ``time_usec``) and only then integrates the plant over the tick;
-- real time (``--realtime``): integrates on the wall clock with the newest rotor command.
+- real time (``--realtime``): integrates on the wall clock with the newest rotor command. A
+  command stream that stops (the stack killed, frozen or stalled) is what an ESC sees when its
+  PWM/DShot input goes quiet: after ``esc.command_timeout_s`` of the sensors file without a
+  HIL_ACTUATOR_CONTROLS (once the stream has begun) every rotor goes to idle (``w_min``); the
+  plant says so (stderr, a STATUSTEXT in ``sitl.tlog``, an event in ``sitl_stats.json``; the
+  rotor command column of ``plant_history.npz`` shows it) and stops after ``esc.stop_after_s``
+  of silence (docs/reliability.md).
 
 The plant, wind and faults are exactly those of the in-process runner (``sitl.world``). Message
 contents and the control mapping: ``flightstack.mavlink.messages``. Writes ``sitl.tlog`` (both directions) and
@@ -33,7 +39,7 @@ from flightstack.mavlink.signing import Signing, load_signing_key
 from flightstack.mavlink.messages import END_OF_FLIGHT, speeds_from_controls
 from flightstack.mavlink.tlog import TlogWriter
 from flightstack.mavlink.udp import MavUdp, mavlink
-from flightstack.runtime import LOG_EPOCH_UNIX_S, loop_process, parse_address, pin_to_cpu, start_or_report, write_text_atomic
+from flightstack.runtime import LOG_EPOCH_UNIX_S, loop_process, parse_address, pin_to_cpu, start_or_report, write_or_say, write_text_atomic
 from tools.flightdata import FlightData, save_flight_data
 
 from sitl.config import load_scenario, load_sensors
@@ -151,6 +157,12 @@ class PlantProcess:
         self.retries = 0
         self.repeated_answers = 0      # lockstep: answers to an earlier sample (after a retry), dropped
         self.injected: list = []       # faults injected by MAV_CMD_INJECT_FAILURE
+        self.events: list = []         # what the plant said: {"t_s", "text"}
+        self.logging_off = False       # sitl.tlog's disk failed (said once)
+        self.command_lost = False      # real time: the ESCs at idle, the command stream quiet
+        self._commands_seen = self._commands_before = 0     # HIL_ACTUATOR_CONTROLS applied or refused
+        esc = self.sensors_cfg["esc"]
+        self.command_timeout_s, self.stop_after_s = esc["command_timeout_s"], esc["stop_after_s"]
         self.skipped_ticks = 0         # real time: ticks integrated without sensor output (late process)
         try:
             self.progress = ProgressFile(progress) if progress is not None else None
@@ -181,6 +193,7 @@ class PlantProcess:
         """HIL_ACTUATOR_CONTROLS values: the command in force unless refused (not finite) or
         disarmed; True if they answer sample ``t_us``."""
         code = self._apply_controls(values, t_us, self.plant.w_min, self.plant.w_max, self.w_cmd, self._engaged)
+        self._commands_seen += 1
         if code < 0:
             self.rejected_values += 1
         return code == 2
@@ -214,9 +227,12 @@ class PlantProcess:
         return mavlink.MAV_RESULT_ACCEPTED
 
     # ---------------------------------------------------------------- run
-    def run(self, startup_timeout_s: float = 60.0, stack_timeout_s: float = 5.0) -> int:
-        """Serve the flight until its end, a crash, a signal or a silent stack; the logs are
+    def run(self, startup_timeout_s: float = 60.0, stack_timeout_s: float | None = None) -> int:
+        """Serve the flight until its end, a crash, a signal or a silent stack (for
+        ``stack_timeout_s``, default the sensors file's ``esc.stop_after_s``); the logs are
         written whatever ends it. Returns 0, or 1 when no flight stack came."""
+        if stack_timeout_s is None:
+            stack_timeout_s = self.stop_after_s
         hist = np.full((self.n_ticks, 23), np.nan)
         crit = self.sc.data["metrics"]
         limits = np.array([math.cos(math.radians(crit["crash_tilt_deg"])), crit["crash_touchdown_speed_m_s"]])
@@ -225,6 +241,34 @@ class PlantProcess:
                 return self._fly(hist, limits, startup_timeout_s, stack_timeout_s)
             finally:
                 self._save(hist)                           # logs first, then the default handlers
+
+    def _say(self, text: str, t_s: float) -> None:
+        """An event of the plant: on stderr, in ``sitl.tlog`` (STATUSTEXT) and in the stats."""
+        self.events.append({"t_s": round(t_s, 6), "text": text})
+        print(f"sitl: {text} (t = {t_s:.3f} s)", file=sys.stderr, flush=True)
+        self.link.send(mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_CRITICAL, text.encode()[:50]))
+
+    def _watch_command_stream(self, answered: bool, now: float, t_s: float) -> None:
+        """Real time: the ESCs' view of the command stream at tick ``t_s`` (wall time ``now``).
+        Quiet for ``command_timeout_s`` after it began: every rotor to idle (an ESC's
+        lost-input behaviour), said once; a command again: said, and the plant obeys it (it
+        was applied by ``_apply``); quiet for ``stop_after_s``: the flight stops."""
+        if answered or self._last_command_s is None:
+            if answered:
+                self._last_command_s = now
+                if self.command_lost:
+                    self.command_lost = False
+                    self._say("ESC: commands back", t_s)
+            return
+        quiet = now - self._last_command_s
+        if quiet >= self.command_timeout_s and not self.command_lost:
+            self.command_lost = True
+            self._say(f"ESC: no command for {self.command_timeout_s * 1e3:.0f} ms: motors to idle", t_s)
+        if self.command_lost:
+            self.w_cmd[:] = self.plant.w_min
+        if quiet >= self.stop_after_s:
+            self.stop_reason = f"flight stack silent for {self.stop_after_s:g} s"
+            print(f"sitl: {self.stop_reason}; stopping", file=sys.stderr, flush=True)
 
     def _stop(self, signal_name: str) -> None:
         self.running = False
@@ -244,6 +288,7 @@ class PlantProcess:
                     print("sitl: no HEARTBEAT from a flight stack; stopping", file=sys.stderr)
                     return 1
         self._t_loop0 = time.perf_counter()
+        self._last_command_s = None            # wall time of the last command (real time)
         k = 0
         self.k = 0
         while k < self.n_ticks and self.running:
@@ -281,6 +326,8 @@ class PlantProcess:
                         break
                     answered = self._handle(self.link.receive(), t_us)
                 self.late_answers += 0 if answered else 1
+                self._watch_command_stream(self._commands_seen != self._commands_before, time.perf_counter(), t_s)
+                self._commands_before = self._commands_seen
             else:
                 # wait for this sample's answer; other traffic does not count; after 20 ms
                 # without it, send the sample again (a datagram may have been lost)
@@ -302,6 +349,10 @@ class PlantProcess:
             airborne = self._integrate(k, hist, limits, airborne)
             k += 1
             self.k = k
+            if self.tlog.error and not self.logging_off:        # the disk failed: say it once
+                self.logging_off = True
+                print(f"sitl: {self.tlog.error}; the flight goes on", file=sys.stderr, flush=True)
+                self.events.append({"t_s": round(t_s, 6), "text": "logging off: sitl.tlog write failed"})
             if self.stop_reason:
                 break
         self.loop_wall_s = time.perf_counter() - self._t_loop0
@@ -337,7 +388,7 @@ class PlantProcess:
                 "stop_reason": self.stop_reason, "ticks": n, "link": self.link.stats.as_dict(),
                 "wifi_sent": self.wifi.sent, "wifi_lost": self.wifi.lost, "realtime": self.realtime,
                 "simulated_s": n * self.dt, "max_touchdown_speed_m_s": float(self._stats[0]),
-                "rejected_values": self.rejected_values, "retries": self.retries, "repeated_answers": self.repeated_answers, "injected_faults": self.injected,
+                "events": self.events, "rejected_values": self.rejected_values, "retries": self.retries, "repeated_answers": self.repeated_answers, "injected_faults": self.injected,
                 "landed": bool(self.x[17] > 0.5), "loop_wall_s": getattr(self, "loop_wall_s", None),
                 "real_time_factor": (n * self.dt / self.loop_wall_s) if getattr(self, "loop_wall_s", None) else None}
         if self.realtime:
@@ -345,9 +396,14 @@ class PlantProcess:
             meta["missed_deadlines"] = self.clock.missed
             meta["late_answers"] = self.late_answers
             meta["skipped_ticks"] = self.skipped_ticks
-        save_flight_data(self.log_dir / "plant_history.npz", FlightData.from_ticks(data, meta, "plant"))
-        write_text_atomic(self.log_dir / "sitl_stats.json", json.dumps(meta, indent=2))
-        self.tlog.close()
+        self.tlog.close()                     # the rest of the log first: its fate goes in the stats
+        meta["log_error"] = self.tlog.error
+        meta["log_dropped_records"] = self.tlog.dropped_records
+        write_or_say("sitl", self.log_dir / "plant_history.npz",
+                     lambda: save_flight_data(self.log_dir / "plant_history.npz",
+                                              FlightData.from_ticks(data, meta, "plant")))
+        write_or_say("sitl", self.log_dir / "sitl_stats.json",
+                     lambda: write_text_atomic(self.log_dir / "sitl_stats.json", json.dumps(meta, indent=2)))
         self.link.close()
         if self.progress is not None:
             self.progress.close()

@@ -118,5 +118,12 @@ SENSORS_SCHEMA = {
         "rate_hz": Float(0.0, 10000.0, "Hz", "ESC_STATUS rate (0: no telemetry)"),
         "delay_s": Float(0.0, 1.0, "s"),
         "noise_rel": Float(0.0, 1.0, "", "relative white noise of the rotor speed"),
+        "command_timeout_s": Float(0.001, 10.0, "s",
+                                   "real time: the ESCs' lost-command timeout; no HIL_ACTUATOR_CONTROLS for this long "
+                                   "after the stream began sends every rotor to idle (docs/reliability.md)",
+                                   default=0.1),
+        "stop_after_s": Float(0.1, 60.0, "s",
+                              "the plant stops when the flight stack has been silent this long (both modes)",
+                              default=5.0),
     },
 }

@@ -120,7 +120,7 @@ def link(tmp_path):
 
 
 def _read(tlog):
-    tlog.flush()
+    tlog.sync()
     return tlog_records(tlog.path)
 
 
@@ -188,7 +188,7 @@ def test_tlog_insert_puts_records_before_what_came_after_the_mark(tmp_path):
     mark = t.mark()
     t.write(3, b"c")
     t.insert(mark, 2, [b"b1", b"b2"])
-    t.flush()
+    t.sync()
     raw = open(t.path, "rb").read()
     assert raw == b"".join(s.to_bytes(8, "big") + p for s, p in ((1, b"a"), (2, b"b1"), (2, b"b2"), (3, b"c")))
     assert t.records == 4

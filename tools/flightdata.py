@@ -148,9 +148,13 @@ def save_flight_data(path: str | Path, fd: FlightData) -> Path:
         if fd.t is None or not (sig.t_s is fd.t or np.array_equal(sig.t_s, fd.t)):
             arrays[_TIME_PREFIX + name] = sig.t_s
     tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as f:                 # write aside, then rename: never a half file
-        np.savez_compressed(f, meta_json=np.array(json.dumps(fd.meta)), **arrays)
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "wb") as f:                 # write aside, then rename: never a half file
+            np.savez_compressed(f, meta_json=np.array(json.dumps(fd.meta)), **arrays)
+        os.replace(tmp, path)
+    except BaseException:                          # a full disk: no file left aside
+        tmp.unlink(missing_ok=True)
+        raise
     return path
 
 

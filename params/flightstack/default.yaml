@@ -21,3 +21,4 @@ failsafe:
   landing_margin_s: 1.0
   imu_timeout_s: 0.05
   plant_timeout_s: 3.0
+  stall_s: 0.1                   # real time: a loop gap longer than this is a stall (an event)

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 from flightstack.config import load_controller
@@ -22,6 +23,7 @@ from flightstack.params import ParamError, parse_ks, validate
 from sitl.campaign.bound import write_bound
 from sitl.campaign.claims import write_claims
 from sitl.campaign.engine import run_campaign
+from sitl.campaign.results import FolderInUse
 from sitl.campaign.report import write_report
 from sitl.campaign.rerun import rerun
 from sitl.campaign.schema import TUNE_SCHEMA, parse_channels
@@ -110,9 +112,13 @@ def _cmd_campaign(args, parser) -> int:
         parser.error(f"campaign FILE: unexpected {' '.join(args.more)}")
     if args.workers and args.scheduler:
         parser.error("--workers: only for the local cluster, not with --scheduler")
-    return run_campaign(args.target, args.out, workers=args.workers, scheduler=args.scheduler,
-                        figures=not args.no_figures, limit=args.limit, flush_rows=args.flush_rows,
-                        window=args.window, progress=not args.no_progress, chunk=args.chunk)
+    try:
+        return run_campaign(args.target, args.out, workers=args.workers, scheduler=args.scheduler,
+                            figures=not args.no_figures, limit=args.limit, flush_rows=args.flush_rows,
+                            window=args.window, progress=not args.no_progress, chunk=args.chunk)
+    except FolderInUse as exc:
+        print(f"sitl: error: {exc}", file=sys.stderr)
+        return 2
 
 
 def _cmd_tune(args, parser) -> int:

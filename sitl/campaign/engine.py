@@ -36,7 +36,7 @@ from flightstack.params import ParamError
 
 from sitl.campaign.factors import Plan, jsonable
 from sitl.campaign.report import write_report, worst_rows
-from sitl.campaign.results import ResultStore
+from sitl.campaign.results import FolderLock, ResultStore
 from sitl.campaign.rerun import rerun
 from sitl.campaign.runs import error_row, fly_config, run_chunk
 from sitl.campaign.schema import load_campaign
@@ -113,6 +113,13 @@ def run_campaign(file, out=None, workers: int | None = None, scheduler: str | No
     total = len(plan) if limit is None else min(limit, len(plan))
     out = Path(out or f"runs/campaigns/{camp['name']}")
     out.mkdir(parents=True, exist_ok=True)
+    with FolderLock(out):                # one writer per folder: a second client is refused here
+        return _run_locked(camp, plan, total, out, workers, scheduler, figures, flush_rows, window, progress,
+                           chunk, echo)
+
+
+def _run_locked(camp, plan, total, out, workers, scheduler, figures, flush_rows, window, progress, chunk,
+                echo) -> int:
     store = ResultStore(out)
     meta = campaign_meta(camp, total)
     (out / "campaign.yaml").write_text(f"# {camp['_file']}, as flown by the latest session\n"

@@ -12,6 +12,13 @@ started afresh. A campaign killed at any moment keeps every finished run: at the
 journals left behind become part files (:meth:`ResultStore.recover`). A run is never stored
 twice: the writer skips a run id already stored, and reading keeps the first row of each id.
 
+A part that cannot be read whole (truncated, damaged) is quarantined by the first reader: renamed
+``part-....parquet.damaged`` (out of the dataset, kept for inspection) with a warning naming it
+on stderr; its runs are then not stored, so the next session flies them again, and ``sitl
+campaign report`` reports the rest (:meth:`ResultStore.quarantine`).
+
+One client writes a folder at a time: :class:`FolderLock` (``DIR/campaign.lock``).
+
 Each part's schema metadata holds the campaign (``sitl.campaign``: its name, file, validated
 settings and size), so that ``sitl campaign report`` needs only the stored results.
 
@@ -25,8 +32,11 @@ every factor, ``sliding_held``, and every ``metrics.json`` key flattened (:func:
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import json
 import os
+import socket
+import sys
 import signal
 import threading
 import time
@@ -36,7 +46,7 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-__all__ = ["ResultStore", "ResultWriter", "flatten", "CHANNEL_KEYS", "METADATA_KEY", "column_max"]
+__all__ = ["ResultStore", "ResultWriter", "FolderLock", "FolderInUse", "flatten", "CHANNEL_KEYS", "METADATA_KEY", "column_max"]
 
 METADATA_KEY = b"sitl.campaign"
 CHANNEL_KEYS = ("p", "q", "r", "T")
@@ -88,9 +98,32 @@ class ResultStore:
     def __init__(self, out_dir: str | Path):
         self.out = Path(out_dir)
         self.dir = self.out / "results"
+        self.quarantined: list = []          # the damaged parts this store moved aside
+        self._checked = False
 
     def parts(self) -> list:
+        """The readable part files (the damaged ones quarantined first, see :meth:`quarantine`)."""
+        if not self._checked:
+            self.quarantine()
         return sorted(self.dir.glob(_PART_GLOB)) if self.dir.is_dir() else []
+
+    def quarantine(self) -> list:
+        """Read every part whole; rename each that fails (truncated, damaged, not Parquet) to
+        ``NAME.damaged``, with a warning naming it on stderr. Returns the new paths."""
+        self._checked = True
+        moved = []
+        for p in sorted(self.dir.glob(_PART_GLOB)) if self.dir.is_dir() else []:
+            try:
+                pq.read_table(p)
+            except (OSError, ValueError, pa.ArrowException) as exc:
+                dest = p.with_name(p.name + ".damaged")
+                os.replace(p, dest)
+                why = str(exc).splitlines()[0][:120] if str(exc) else type(exc).__name__
+                print(f"sitl: warning: {p}: damaged ({why}); moved aside to {dest.name}; "
+                      f"its runs are not stored and will be flown again", file=sys.stderr, flush=True)
+                moved.append(dest)
+        self.quarantined += moved
+        return moved
 
     def journals(self) -> list:
         return sorted(self.dir.glob(_JOURNAL_GLOB)) if self.dir.is_dir() else []
@@ -255,3 +288,55 @@ class ResultWriter:
 
     def close(self) -> None:
         self.flush()
+
+
+class FolderInUse(ValueError):
+    """Another campaign client holds the folder (the message says who: host, pid, since)."""
+
+
+class FolderLock:
+    """One writer per campaign folder: ``DIR/campaign.lock``, an exclusive ``flock`` held for the
+    session, the file holding the owner (``host pid started_unix_s``).
+
+    The operating system releases the lock when its process ends, however it ends (SIGKILL, a
+    crash): a lock file left by a dead client is stale and the next client takes it over (the
+    lock is free; it rewrites the owner). A second live client is refused with
+    :class:`FolderInUse` naming the owner. (``flock`` is per host: two hosts writing one folder
+    on a network file system are not excluded, the host in the file says who wrote it.)
+    """
+
+    NAME = "campaign.lock"
+
+    def __init__(self, out_dir: str | Path):
+        self.path = Path(out_dir) / self.NAME
+        self._fd = -1
+
+    def acquire(self) -> "FolderLock":
+        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            owner = os.pread(fd, 200, 0).decode(errors="replace").split()
+            os.close(fd)
+            who = (f"host {owner[0]}, pid {owner[1]}, since "
+                   f"{time.strftime('%Y-%m-%d %H:%M:%S', time.localtime(float(owner[2])))}"
+                   if len(owner) >= 3 else "owner unknown")
+            raise FolderInUse(f"{self.path.parent}: in use by another campaign client ({who}); "
+                              f"wait for it to end or give another --out") from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{socket.gethostname()} {os.getpid()} {time.time():.0f}\n".encode(), 0)
+        self._fd = fd
+        return self
+
+    def release(self) -> None:
+        if self._fd >= 0:
+            os.ftruncate(self._fd, 0)          # no owner: a reader sees the folder free
+            fcntl.flock(self._fd, fcntl.LOCK_UN)
+            os.close(self._fd)
+            self._fd = -1
+
+    def __enter__(self):
+        return self.acquire()
+
+    def __exit__(self, *exc):
+        self.release()
