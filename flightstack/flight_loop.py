@@ -25,6 +25,7 @@ from flightstack.loop import PeriodMeter, Scheduler
 from flightstack.mavlink.fcs import FcsRecord
 from flightstack.mavlink.udp import mavlink
 from flightstack.modes import LANDED
+from flightstack.runtime import console
 from flightstack.vehicle import heartbeat_message
 
 __all__ = ["AIRBORNE_M", "FlightLoop"]
@@ -116,7 +117,7 @@ class FlightLoop:
         if self.plant.tlog.error and not self.logging_off:      # the disk failed: say it once
             self.logging_off = True
             self._say(mavlink.MAV_SEVERITY_WARNING, "logging off: flight log write failed")
-            print(f"flightstack: {self.plant.tlog.error}; the flight goes on", file=sys.stderr, flush=True)
+            console(f"flightstack: {self.plant.tlog.error}; the flight goes on")
 
     # ---------------------------------------------------------------- one tick
     def control_task(self, t_s):
@@ -191,15 +192,14 @@ class FlightLoop:
 
     def _plant_silent(self, timeout_s: float) -> None:
         self.stop(f"plant silent for {timeout_s:g} s")
-        print(f"flightstack: {self.stop_reason}; stopping", file=sys.stderr)
+        console(f"flightstack: {self.stop_reason}; stopping")
 
     def _stalled(self, length_s: float) -> None:
         """Real time: the loop did not run for ``length_s`` (the process stopped, starved or
         swapped out): an event with its length, on stderr too."""
         self.stalls.append({"t_s": round(self.t_s, 6), "length_s": round(length_s, 6)})
         self._say(mavlink.MAV_SEVERITY_CRITICAL, f"STALL: loop stalled {length_s * 1e3:.0f} ms")
-        print(f"flightstack: loop stalled for {length_s * 1e3:.0f} ms at t = {self.t_s:.3f} s", file=sys.stderr,
-              flush=True)
+        console(f"flightstack: loop stalled for {length_s * 1e3:.0f} ms at t = {self.t_s:.3f} s")
 
     def _run_lockstep(self):
         """Lockstep: tick on every new HIL_SENSOR; silence is time without one, whatever else

@@ -5,21 +5,67 @@ tick ``k`` runs every task with ``k % (base / rate) == 0`` in declaration order.
 :class:`LockstepClock` takes its time from HIL_SENSOR (the plant owns time);
 :class:`WallClock` schedules ticks on ``time.perf_counter`` and measures period jitter,
 overruns (a tick's work longer than its period) and missed deadlines (a tick started a whole
-period late).
+period late). Both meters keep a :class:`DurationHistogram`, not a list per tick: their memory
+does not grow with the length of the flight.
 """
 from __future__ import annotations
 
+import math
 import os
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Task", "Scheduler", "LockstepClock", "WallClock", "PeriodMeter", "SPIN_BEFORE_S"]
+__all__ = ["Task", "Scheduler", "LockstepClock", "WallClock", "PeriodMeter", "DurationHistogram", "SPIN_BEFORE_S"]
 
 #: how long before a due time a real-time loop stops sleeping and polls (the operating system's
 #: wake-up from a sleep is late by up to about this much)
 SPIN_BEFORE_S = 1e-3
+
+
+class DurationHistogram:
+    """Counts of durations (us) in bins of 1 us up to :attr:`LINEAR_US`, then 1 % wide (to
+    :attr:`TOP_US`, the last bin holding everything longer): percentiles to within a bin, the
+    largest value exact, fixed memory (about 2,400 counters) however long the flight."""
+
+    LINEAR_US = 1000.0
+    GROWTH = 1.01
+    TOP_US = 1e9
+
+    def __init__(self):
+        self._log_g = math.log(self.GROWTH)
+        n_log = int(math.ceil(math.log(self.TOP_US / self.LINEAR_US) / self._log_g))
+        self.counts = np.zeros(int(self.LINEAR_US) + n_log + 1, dtype=np.int64)
+        self.n = 0
+        self.max_us = 0.0
+
+    def _bin(self, us: float) -> int:
+        if us < self.LINEAR_US:
+            return int(us) if us > 0.0 else 0
+        return min(int(self.LINEAR_US) + int(math.log(us / self.LINEAR_US) / self._log_g), len(self.counts) - 1)
+
+    def _lower_us(self, b: int) -> float:
+        if b < self.LINEAR_US:
+            return float(b)
+        return self.LINEAR_US * self.GROWTH ** (b - int(self.LINEAR_US))
+
+    def add(self, us: float) -> None:
+        self.counts[self._bin(us)] += 1
+        self.n += 1
+        if us > self.max_us:
+            self.max_us = us
+
+    def percentile(self, q: float) -> float | None:
+        """The ``q``-th percentile (0..100), us: the middle of its bin (at most the largest
+        value); None before the first value."""
+        if self.n == 0:
+            return None
+        if q >= 100.0:
+            return float(self.max_us)
+        b = int(np.searchsorted(np.cumsum(self.counts), q / 100.0 * self.n, side="left"))
+        b = min(b, len(self.counts) - 1)
+        return min(0.5 * (self._lower_us(b) + self._lower_us(b + 1)), self.max_us)
 
 
 @dataclass
@@ -77,7 +123,7 @@ class WallClock:
         self.spin = spin_s
         self.t0 = None
         self.k = 0
-        self.late_s: list = []
+        self.late_us = DurationHistogram()   # lateness of every tick start but the first
         self.overruns = 0
         self.missed = 0
         self._work_start = None
@@ -111,17 +157,17 @@ class WallClock:
                 time.sleep(rest - self.spin)
             else:
                 os.sched_yield()      # polling, but kernel work queued on this CPU (the network's) runs
-        self.late_s.append(now - target)
+        if self._work_start is not None:
+            self.late_us.add((now - target) * 1e6)
         self._work_start = now
         return self.k * self.period
 
     def jitter_us(self) -> dict:
         """Lateness of tick starts against the schedule: p50, p99, max (us)."""
-        a = np.asarray(self.late_s[1:]) * 1e6
-        if a.size == 0:
+        h = self.late_us
+        if h.n == 0:
             return {"p50": None, "p99": None, "max": None, "ticks": 0}
-        return {"p50": float(np.percentile(a, 50)), "p99": float(np.percentile(a, 99)),
-                "max": float(a.max()), "ticks": int(a.size)}
+        return {"p50": h.percentile(50), "p99": h.percentile(99), "max": float(h.max_us), "ticks": int(h.n)}
 
 
 class PeriodMeter:
@@ -135,24 +181,30 @@ class PeriodMeter:
 
     def __init__(self, rate_hz: float):
         self.period = 1.0 / rate_hz
-        self.starts: list = []
+        self.deviation_us = DurationHistogram()   # |interval - period| of every interval
+        self.ticks = 0
+        self.late = 0                             # intervals longer than 1.5 periods
         self.overruns = 0
         self._t = None
 
     def start(self) -> float:
-        self._t = time.perf_counter()
-        self.starts.append(self._t)
-        return self._t
+        t = time.perf_counter()
+        if self._t is not None:
+            interval = t - self._t
+            self.deviation_us.add(abs(interval - self.period) * 1e6)
+            if interval > 1.5 * self.period:
+                self.late += 1
+        self._t = t
+        self.ticks += 1
+        return t
 
     def end(self) -> None:
         if self._t is not None and time.perf_counter() - self._t > self.period:
             self.overruns += 1
 
     def stats(self) -> dict:
-        a = np.diff(np.asarray(self.starts))
-        if a.size == 0:
+        h = self.deviation_us
+        if h.n == 0:
             return {"p50": None, "p99": None, "max": None, "ticks": 0, "missed_deadlines": 0}
-        dev = np.abs(a - self.period) * 1e6
-        return {"p50": float(np.percentile(dev, 50)), "p99": float(np.percentile(dev, 99)),
-                "max": float(dev.max()), "ticks": int(a.size + 1),
-                "missed_deadlines": int(np.count_nonzero(a > 1.5 * self.period))}
+        return {"p50": h.percentile(50), "p99": h.percentile(99), "max": float(h.max_us), "ticks": self.ticks,
+                "missed_deadlines": self.late}

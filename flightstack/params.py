@@ -66,6 +66,8 @@ _SHORT.maxstring = _SHORT.maxother = _SHORT.maxlong = QUOTE_CHARS
 def short_repr(value: Any) -> str:
     """``repr(value)`` cut to at most :data:`QUOTE_CHARS` characters (nested containers and long
     strings abbreviated first, so the cost does not grow with the value)."""
+    if isinstance(value, str) and len(value) > QUOTE_CHARS - 5:   # a prefix, not reprlib's middle cut
+        return repr(value[:QUOTE_CHARS - 5])[:QUOTE_CHARS - 3] + "..."
     text = _SHORT.repr(value)
     return text if len(text) <= QUOTE_CHARS else text[:QUOTE_CHARS - 3] + "..."
 

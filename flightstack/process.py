@@ -36,7 +36,7 @@ from flightstack.modes import Modes
 from flightstack.parameter_store import ParameterStore
 from flightstack.params import ParamError, parse_ks
 from flightstack.plant_link import PlantLink
-from flightstack.runtime import loop_process, parse_address, pin_to_cpu, start_or_report, write_or_say, write_text_atomic
+from flightstack.runtime import loop_process, parse_address, pin_to_cpu, start_or_report, write_or_say, write_text_atomic, console
 from flightstack.vehicle import FlightEvents, VehicleView, heartbeat_message
 
 __all__ = ["FlightStack", "add_link_options", "gcs_peers", "main"]
@@ -237,13 +237,13 @@ def main(argv=None) -> int:
     s = fs.stats
     gcs_in = s["gcs"]["link"]["input_cpu"] if "gcs" in s else None
     stalls = s.get("stalls") or []
-    print(f"flightstack: {s['ticks']} ticks, stopped: {s['stop_reason']}"
+    console(f"flightstack: {s['ticks']} ticks, stopped: {s['stop_reason']}"
           + (f" after {len(stalls)} stall(s), longest {max(e['length_s'] for e in stalls):.3f} s: not a clean flight"
              if stalls else "")
           + f"; refused input: {s['link']['refused']}"
           + (f"; jitter p99 {s['jitter_us']['p99']:.0f} us" if "jitter_us" in s and s["jitter_us"]["p99"] else "")
           + (f"; ground-station input (CPU) p99 {gcs_in['p99_us']:.0f} us, max {gcs_in['max_us']:.0f} us per tick"
-             if gcs_in and gcs_in["calls"] else ""))
+             if gcs_in and gcs_in["calls"] else ""), stdout=True)
     return rc
 
 

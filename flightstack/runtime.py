@@ -10,7 +10,7 @@ import sys
 from contextlib import contextmanager
 
 __all__ = ["LOG_EPOCH_UNIX_S", "LOOP_SWITCH_INTERVAL_S", "parse_address", "local_address_to", "start_or_report",
-           "write_text_atomic", "write_or_say", "loop_process", "pin_to_cpu"]
+           "write_text_atomic", "write_or_say", "console", "loop_process", "pin_to_cpu"]
 
 LOG_EPOCH_UNIX_S = 1.7e9
 """Lockstep tlog stamps are this epoch (s since 1970) plus simulated time: the same flight gives
@@ -81,6 +81,18 @@ def _unlink_quietly(path) -> None:
         pass
 
 
+def console(text: str, stdout: bool = False) -> None:
+    """One line on stderr (or stdout) that never raises: a console on a full disk (``sitl fly``
+    keeps each child's output in a file beside its logs) must not take the flight down. A
+    stream that failed is replaced by the null device (so that the interpreter's own flush at
+    exit does not fail either)."""
+    name = "stdout" if stdout else "stderr"
+    try:
+        print(text, file=getattr(sys, name), flush=True)
+    except (OSError, ValueError):
+        setattr(sys, name, open(os.devnull, "w"))
+
+
 def write_or_say(prog: str, what, write) -> bool:
     """``write()`` (one of a process's final files: stats, history); on an OSError (a full or
     failing disk) one line on stderr naming the file instead of a traceback, and False, so that
@@ -89,7 +101,7 @@ def write_or_say(prog: str, what, write) -> bool:
         write()
         return True
     except OSError as exc:
-        print(f"{prog}: cannot write {what}: {exc.strerror or exc}", file=sys.stderr, flush=True)
+        console(f"{prog}: cannot write {what}: {exc.strerror or exc}")
         return False
 
 

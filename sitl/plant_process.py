@@ -39,7 +39,7 @@ from flightstack.mavlink.signing import Signing, load_signing_key
 from flightstack.mavlink.messages import END_OF_FLIGHT, speeds_from_controls
 from flightstack.mavlink.tlog import TlogWriter
 from flightstack.mavlink.udp import MavUdp, mavlink
-from flightstack.runtime import LOG_EPOCH_UNIX_S, loop_process, parse_address, pin_to_cpu, start_or_report, write_or_say, write_text_atomic
+from flightstack.runtime import LOG_EPOCH_UNIX_S, loop_process, parse_address, pin_to_cpu, start_or_report, write_or_say, write_text_atomic, console
 from tools.flightdata import FlightData, save_flight_data
 
 from sitl.config import load_scenario, load_sensors
@@ -245,7 +245,7 @@ class PlantProcess:
     def _say(self, text: str, t_s: float) -> None:
         """An event of the plant: on stderr, in ``sitl.tlog`` (STATUSTEXT) and in the stats."""
         self.events.append({"t_s": round(t_s, 6), "text": text})
-        print(f"sitl: {text} (t = {t_s:.3f} s)", file=sys.stderr, flush=True)
+        console(f"sitl: {text} (t = {t_s:.3f} s)")
         self.link.send(mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_CRITICAL, text.encode()[:50]))
 
     def _watch_command_stream(self, answered: bool, now: float, t_s: float) -> None:
@@ -268,7 +268,7 @@ class PlantProcess:
             self.w_cmd[:] = self.plant.w_min
         if quiet >= self.stop_after_s:
             self.stop_reason = f"flight stack silent for {self.stop_after_s:g} s"
-            print(f"sitl: {self.stop_reason}; stopping", file=sys.stderr, flush=True)
+            console(f"sitl: {self.stop_reason}; stopping")
 
     def _stop(self, signal_name: str) -> None:
         self.running = False
@@ -339,7 +339,7 @@ class PlantProcess:
                     if now - sent_at >= stack_timeout_s:
                         self.running = False
                         self.stop_reason = f"flight stack silent for {stack_timeout_s:g} s"
-                        print(f"sitl: {self.stop_reason}; stopping", file=sys.stderr)
+                        console(f"sitl: {self.stop_reason}; stopping")
                     elif now - last_try >= 0.02:
                         self.link.resend(sensor_datagram)
                         self.retries += 1
@@ -351,7 +351,7 @@ class PlantProcess:
             self.k = k
             if self.tlog.error and not self.logging_off:        # the disk failed: say it once
                 self.logging_off = True
-                print(f"sitl: {self.tlog.error}; the flight goes on", file=sys.stderr, flush=True)
+                console(f"sitl: {self.tlog.error}; the flight goes on")
                 self.events.append({"t_s": round(t_s, 6), "text": "logging off: sitl.tlog write failed"})
             if self.stop_reason:
                 break
@@ -423,8 +423,8 @@ def main_run(args) -> int:
     if p is None:
         return 2
     rc = p.run()
-    print(f"sitl: {p.k} ticks, stopped: {p.stop_reason}; refused input: {p.link.stats.refused()}; "
-          f"mocap sent {p.wifi.sent}, lost {p.wifi.lost}")
+    console(f"sitl: {p.k} ticks, stopped: {p.stop_reason}; refused input: {p.link.stats.refused()}; "
+            f"mocap sent {p.wifi.sent}, lost {p.wifi.lost}", stdout=True)
     return rc
 
 

@@ -428,3 +428,65 @@ def test_the_worst_runs_are_found_by_a_flattened_metric():
             {"run_id": "c", "status": "crashed", "rms_error_post_fault_deg": None},
             {"run_id": "d", "status": "error", "rms_error_post_fault_deg.phi": 99.0}]
     assert [r["run_id"] for r in worst_rows(rows, "rms_error_post_fault_deg", 3)] == ["b", "a"]
+
+
+# ------------------------------------------------------------------ damaged parts, one writer per folder
+@pytest.mark.slow
+def test_a_damaged_part_is_quarantined_its_runs_flown_again_and_report_works(dask_cluster, tmp_path, capsys):
+    """A part file cut short (a disk that filled, a copy interrupted): reading the folder moves it
+    aside (``.damaged``) with a warning naming it; the next session flies its runs again, so
+    every run is stored once; ``sitl campaign report`` works on what is stored."""
+    from sitl.campaign.report import write_report
+    address = dask_cluster[0]
+    f = _write(tmp_path / "long.yaml", _long(6, 1.0))
+    out = tmp_path / "out"
+    assert run_campaign(f, out, scheduler=address, figures=False, progress=False, flush_rows=2, echo=_quiet) == 0
+    parts = ResultStore(out).parts()
+    assert len(parts) >= 3
+    victim = parts[1]
+    lost = set(pq.read_table(victim, columns=["run_id"]).column("run_id").to_pylist())
+    data = victim.read_bytes()
+    victim.write_bytes(data[:len(data) // 2])                  # truncated: no footer
+    capsys.readouterr()
+    rows, _ = ResultStore(out).read(with_config=False)         # a reader quarantines it
+    err = capsys.readouterr().err
+    assert f"{victim}: damaged" in err and "flown again" in err and "Traceback" not in err
+    assert not victim.exists() and victim.with_name(victim.name + ".damaged").exists()
+    assert len(rows) == 6 - len(lost) and not lost & {r["run_id"] for r in rows}
+    assert write_report(out, figures=False).exists()           # the report on the rest
+    assert run_campaign(f, out, scheduler=address, figures=False, progress=False, echo=_quiet) == 0
+    rows, _ = ResultStore(out).read(with_config=False)
+    assert len(rows) == 6 and lost <= {r["run_id"] for r in rows}
+    assert sorted(_raw_ids(out)) == sorted(r["run_id"] for r in rows)       # none twice
+
+
+def test_one_writer_per_campaign_folder(tmp_path):
+    """A second client on a folder in use is refused in one line naming the owner (host, pid);
+    the lock file a dead client left (its lock released by the system) is taken over."""
+    from sitl.campaign.results import FolderInUse, FolderLock
+    import socket as _socket
+    f = _write(tmp_path / "c.yaml", SMALL)
+    out = tmp_path / "out"
+    out.mkdir()
+    with FolderLock(out) as lock:
+        assert lock.path.read_text().split()[:2] == [_socket.gethostname(), str(os.getpid())]
+        with pytest.raises(FolderInUse, match=f"in use by another campaign client .host {_socket.gethostname()}, "
+                                              f"pid {os.getpid()}"):
+            FolderLock(out).acquire()
+        r = subprocess.run([PY, "-m", "sitl.cli", "campaign", str(f), "--out", str(out), "--no-progress"],
+                           cwd=ROOT, env=ENV, capture_output=True, text=True, timeout=120)
+        assert r.returncode == 2 and r.stdout == ""
+        assert r.stderr.count("\n") == 1 and r.stderr.startswith(f"sitl: error: {out}: in use by another")
+        assert not (out / "results").exists()                 # refused before anything was written
+    # a client killed while holding the lock leaves the file; the system has released its lock
+    p = subprocess.Popen([PY, "-c", "import sys, time; from sitl.campaign.results import FolderLock; "
+                          f"FolderLock({str(out)!r}).acquire(); print('locked', flush=True); time.sleep(60)"],
+                         cwd=ROOT, env=ENV, stdout=subprocess.PIPE, text=True)
+    assert p.stdout.readline().strip() == "locked"
+    with pytest.raises(FolderInUse, match=f"pid {p.pid}"):
+        FolderLock(out).acquire()
+    p.kill()
+    p.wait()
+    assert (out / "campaign.lock").read_text().split()[1] == str(p.pid)      # the stale file is there
+    with FolderLock(out) as lock:                                           # and taken over
+        assert lock.path.read_text().split()[1] == str(os.getpid())

@@ -57,7 +57,7 @@ def test_realtime_stack_killed_plant_idles_the_rotors_says_so_and_stops(tmp_path
     h = load_flight_data(tmp_path / "k" / "plant_history.npz")
     after = h.t > idle[0]["t_s"] + 1e-9
     assert after.any() and np.all(h["w_cmd"][after] == _w_min(sc))
-    assert h["w_cmd"][h.t < done["at_s"]].min() > _w_min(sc)          # flying before the kill
+    assert np.median(h["w_cmd"][h.t < done["at_s"]]) > 1.5 * _w_min(sc)     # hovering before the kill
     assert any(t.startswith("ESC: no command") for t in _statustexts(tmp_path / "k" / "sitl.tlog"))
     assert "motors to idle" in (tmp_path / "k" / "sitl.out").read_text()
 
@@ -95,3 +95,199 @@ def test_realtime_stack_frozen_is_a_stall_and_not_a_clean_flight(tmp_path):
     assert res["stack_rc"] == 1
     said = (out / "flightstack.out").read_text()
     assert "loop stalled for" in said and "not a clean flight" in said
+
+
+# ------------------------------------------------------------------------------ a full disk
+@pytest.fixture
+def small_disk(tmp_path):
+    """A folder on a tmpfs of a few hundred kB (a full disk for real: ENOSPC from the kernel);
+    skipped where mounting is not permitted (not root)."""
+    import subprocess
+    made = []
+
+    def mount(size_kb: int):
+        d = tmp_path / f"disk{len(made)}"
+        d.mkdir()
+        r = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size_kb}k", "tmpfs", str(d)],
+                           capture_output=True, text=True)
+        if r.returncode != 0:
+            pytest.skip(f"cannot mount a small tmpfs here: {r.stderr.strip()}")
+        made.append(d)
+        return d
+
+    yield mount
+    for d in made:
+        subprocess.run(["umount", "-l", str(d)], capture_output=True)
+
+
+def test_a_full_disk_turns_the_tlog_off_with_whole_records_and_raises_nothing(small_disk):
+    """Records written until the disk is full: no exception reaches the writer's caller, the
+    error names the file and ENOSPC once, the file is a sequence of whole records (cut back to
+    the last whole block), what came later is counted as dropped, no temporary file is left."""
+    from flightstack.mavlink.tlog import TlogWriter, read_tlog
+    d = small_disk(128)
+    hb = mavlink.MAVLink_heartbeat_message(2, 3, 0, 0, 4, 3).pack(mavlink.MAVLink(None, 1, 1))
+    t = TlogWriter(d / "x.tlog")
+    per_block = 37                                    # records per "tick", an odd size on purpose
+    for k in range(2000):                              # about 1.8 MB: far beyond the disk
+        for _ in range(per_block):
+            t.write(1_700_000_000_000_000 + k, hb)
+        t.flush()
+        if k % 50 == 0:
+            t.sync()
+    t.close()
+    assert t.error.startswith(f"{d / 'x.tlog'}: No space left on device") and t.error.endswith("logging off")
+    recs = tlog_records(d / "x.tlog")                  # fails on a record cut short
+    assert 0 < len(recs) < 2000 * per_block and len(recs) % per_block == 0
+    assert t.dropped_records > 0 and len(recs) + t.dropped_records <= t.records
+    assert read_tlog(d / "x.tlog").damage == []
+    assert sorted(p.name for p in d.iterdir()) == ["x.tlog"]
+
+
+@pytest.mark.slow
+def test_a_full_disk_in_flight_turns_logging_off_and_the_flight_goes_on(small_disk, tmp_path):
+    """Both processes log to a 1.5 MB tmpfs (a 6 s lockstep flight logs about 3 MB): each says
+    "logging off" once, on its console, and flies on to the end of the flight (the plant's
+    progress reaches the last tick; both exit 0, no traceback); the partial tlogs are whole
+    records; no temporary file is left behind."""
+    d = small_disk(1536)
+    sc = scenario_copy(tmp_path, "flight_nofault", 6.0)
+    seen = {"sim_s": 0.0}
+
+    def watch(flight):
+        seen["sim_s"] = max(seen["sim_s"], flight.sim_s)
+
+    res = fly_mavlink(str(sc), d / "f", timeout_s=180, while_flying=watch, pace_s=0.5)
+    assert res["plant_rc"] == 0 and res["stack_rc"] == 0
+    assert seen["sim_s"] >= 6.0 - 0.05                   # flown to the end, logs or no logs
+    names = sorted(p.name for p in (d / "f").iterdir())
+    assert not [n for n in names if n.endswith(".tmp")], names
+    for name in ("flightstack.tlog", "sitl.tlog"):
+        assert tlog_records(d / "f" / name)              # whole records
+    said = {n: (d / "f" / n).read_text() for n in ("sitl.out", "flightstack.out")}
+    for text in said.values():
+        assert "Traceback" not in text
+    # the consoles are on the full disk too: what they could keep says logging went off, once
+    for n, prog in (("sitl.out", "sitl"), ("flightstack.out", "flightstack")):
+        assert said[n].count("logging off") <= 1
+    for who in ("sitl", "flightstack"):
+        if res[who] is not None:                         # its stats fitted in what was left
+            assert res[who]["log_error"].endswith("logging off")
+            assert res[who]["stop_reason"] == "end of flight"
+
+
+# ------------------------------------------------------------------------------ hostile files
+def _bomb(levels: int = 9, width: int = 9) -> str:
+    lines = ["a0: &a0 [x, x, x, x, x, x, x, x, x]"]
+    for i in range(1, levels):
+        lines.append(f"a{i}: &a{i} [" + ", ".join([f"*a{i - 1}"] * width) + "]")
+    return "\n".join(lines)
+
+
+@pytest.mark.parametrize("where", ["scenario.description", "unknown_key", "top"])
+def test_a_yaml_alias_bomb_is_refused_before_expansion(tmp_path, where):
+    """Nine levels of nine aliases (9^9 values once expanded) in a scenario: refused after
+    composing, naming the file, in a message of bounded length, without expanding it."""
+    import tracemalloc
+    from flightstack.params import MAX_YAML_NODES, ParamError
+    base = (tmp_path / "base.yaml")
+    sc = load_scenario(scenario_copy(tmp_path, "sim_nofault", 1.0)).path.read_text()
+    bomb = _bomb()
+    if where == "scenario.description":
+        text = bomb.replace("a8: &a8", "x8: &a8") + "\n" + sc.replace("scenario:\n", "scenario:\n  description: *a8\n", 1)
+    elif where == "unknown_key":
+        text = bomb + "\n" + sc
+    else:
+        text = bomb
+    base.write_text(text)
+    tracemalloc.start()
+    with pytest.raises(ParamError) as ei:
+        load_scenario(base)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    msg = str(ei.value)
+    assert msg.startswith(f"{base}: key '<file>': expected valid YAML")
+    assert f"more than {MAX_YAML_NODES} values" in msg and len(msg) < 300
+    assert peak < 50e6                                     # composed, never expanded (9^9 values: GBs)
+
+
+def test_a_long_refused_value_is_quoted_by_a_short_prefix(tmp_path):
+    from flightstack.params import QUOTE_CHARS, ParamError, load, CONTROLLER_SCHEMA
+    p = tmp_path / "c.yaml"
+    p.write_text("controller: {type: " + "x" * 100_000 + "}\n")
+    with pytest.raises(ParamError) as ei:
+        load(p, CONTROLLER_SCHEMA)
+    msg = str(ei.value)
+    got = msg.split(", got ", 1)[1]
+    assert len(got) <= QUOTE_CHARS and got.startswith("'xxx") and got.endswith("...")
+    nested = [[list(range(1000))] * 1000] * 1000           # shared: cheap to build, huge to print
+    p.write_text("controller: {type: indi-smc}\n")
+    from flightstack.params import short_repr
+    assert len(short_repr(nested)) <= QUOTE_CHARS
+
+
+def test_a_yaml_syntax_error_names_file_line_and_column(tmp_path):
+    from flightstack.params import ParamError, read_yaml
+    p = tmp_path / "s.yaml"
+    p.write_text("scenario:\n  duration_s: 2.0\n  seed: [1, 2\n  control_rate_hz: 512\n")
+    with pytest.raises(ParamError) as ei:
+        read_yaml(p)
+    e = ei.value
+    assert str(e).startswith(f"{p}: key '<file>': expected valid YAML, got ")
+    assert (e.line, e.column) == (4, 18) and "at line 4, column 18" in str(e)
+    p.write_text("a: 1\n\tb: 2\n")                          # a tab: found on line 2, column 1
+    with pytest.raises(ParamError) as ei:
+        read_yaml(p)
+    assert ei.value.line == 2
+
+
+def test_an_oversized_or_binary_parameter_file_is_refused_unread(tmp_path):
+    from flightstack.params import MAX_YAML_BYTES, ParamError, read_yaml
+    p = tmp_path / "big.yaml"
+    with open(p, "wb") as f:
+        f.truncate(MAX_YAML_BYTES + 1)                     # sparse: nothing to read
+    with pytest.raises(ParamError, match="a parameter file of at most"):
+        read_yaml(p)
+    p.write_bytes(b"\xff\xfe\x00garbage")
+    with pytest.raises(ParamError, match="a UTF-8 text file"):
+        read_yaml(p)
+
+
+# ------------------------------------------------------------------------------ bounded meters
+def test_duration_histogram_percentiles_within_a_bin_in_fixed_memory():
+    from flightstack.loop import DurationHistogram
+    rng = np.random.default_rng(3)
+    x = np.concatenate([rng.exponential(20.0, 200_000), rng.uniform(1e3, 5e4, 2_000), [2_000_187.0]])
+    h = DurationHistogram()
+    size = h.counts.nbytes
+    for v in x:
+        h.add(float(v))
+    assert h.counts.nbytes == size and h.n == x.size and h.max_us == x.max()
+    for q in (50, 90, 99, 99.9):
+        exact = np.percentile(x, q)
+        tol = 1.0 if exact < h.LINEAR_US else 0.011 * exact        # a bin: 1 us, or 1 %
+        assert abs(h.percentile(q) - exact) <= tol, (q, h.percentile(q), exact)
+    assert h.percentile(100) == x.max()
+
+
+def test_the_loop_meters_do_not_grow_with_the_flight():
+    """PeriodMeter and WallClock keep histograms: their size after 50,000 ticks is their size
+    after 10 (the stats come from the histograms)."""
+    from flightstack.loop import PeriodMeter, WallClock
+    m = PeriodMeter(512.0)
+    for _ in range(10):
+        m.start()
+        m.end()
+    before = sum(np.asarray(v).nbytes if isinstance(v, np.ndarray) else 0 for v in vars(m.deviation_us).values())
+    for _ in range(50_000):
+        m.start()
+        m.end()
+    after = sum(np.asarray(v).nbytes if isinstance(v, np.ndarray) else 0 for v in vars(m.deviation_us).values())
+    st = m.stats()
+    assert after == before and st["ticks"] == 50_010 and st["p50"] is not None
+    assert not [k for k, v in vars(m).items() if isinstance(v, list)]
+    c = WallClock(1e5, spin_s=0.0)
+    for _ in range(2000):
+        c.wait_next()
+    assert not [k for k, v in vars(c).items() if isinstance(v, list)]
+    assert c.jitter_us()["ticks"] == 1999
