@@ -18,7 +18,7 @@ from flightstack.process import add_link_options, gcs_peers
 from sitl.campaign import cli as campaign_cli
 from sitl.config import load_scenario
 from sitl.inprocess import fly
-from sitl.launcher import fly_mavlink, mavlink_history
+from sitl.launcher import child_reasons, fly_mavlink, mavlink_history
 from sitl.plant_process import add_run_parser, main_run
 from sitl.study import format_table, run_study
 from tools.figures import write_figures
@@ -61,6 +61,8 @@ def _fly_mavlink(args, sc) -> int:
     fs, pl = res.get("flightstack"), res.get("sitl")
     rate = sc.data["scenario"]["control_rate_hz"]
     print(f"plant: {pl['stop_reason'] if pl else 'no stats'}; stack: {fs['stop_reason'] if fs else 'no stats'}")
+    for path, line in child_reasons(out):     # each child's refusals, errors and warnings, with their file
+        print(f"  {path}: {line}", file=sys.stderr)
     if fs:
         for e in fs["events"]:
             print(f"  t = {e['t_s']:.3f} s: {e['text']}")

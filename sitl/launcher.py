@@ -19,7 +19,7 @@ from tools.flight_settings import scenario_fault_window
 from tools.flightdata import FlightData, Signal, load_flight_data
 from tools.tlog_flight import flight_from_tlog
 
-__all__ = ["POLL_S", "Flight", "fly_mavlink", "mavlink_history"]
+__all__ = ["POLL_S", "Flight", "fly_mavlink", "mavlink_history", "child_reasons"]
 
 
 POLL_S = 0.02
@@ -187,6 +187,34 @@ def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, 
         except ValueError:
             res[name.split("_")[0]] = None
     return res
+
+
+_REASON_WORDS = ("error", "warning", "cannot", "stopping", "logging off", "stalled", "motors to idle",
+                 "silent", "not a clean flight", "Error:")
+_MAX_REASONS = 8
+
+
+def child_reasons(out_dir) -> list[tuple[str, str]]:
+    """What each child said that its console should show, as (file, line): its refusals,
+    errors and warnings (lines naming an error, a warning, a stop, logging off, a stall...),
+    and for a child that died with a traceback, the traceback's last line; at most
+    :data:`_MAX_REASONS` per child, each line cut to 300 characters."""
+    found = []
+    for name in ("sitl.out", "flightstack.out"):
+        path = Path(out_dir) / name
+        try:
+            with open(path, errors="replace") as f:
+                lines = [ln.rstrip() for ln in f.read(1 << 20).splitlines()]
+        except OSError:
+            continue
+        picked = [ln for ln in lines if ln and not ln.startswith((" ", "Traceback"))
+                  and any(w in ln for w in _REASON_WORDS) and "listening on" not in ln]
+        if any(ln.startswith("Traceback") for ln in lines):
+            last = next((ln for ln in reversed(lines) if ln and not ln.startswith(" ")), "")
+            if last and last not in picked:
+                picked.append(last)
+        found += [(str(path), ln[:300]) for ln in picked[:_MAX_REASONS]]
+    return found
 
 
 class _ExitWatch:

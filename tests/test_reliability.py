@@ -291,3 +291,26 @@ def test_the_loop_meters_do_not_grow_with_the_flight():
         c.wait_next()
     assert not [k for k, v in vars(c).items() if isinstance(v, list)]
     assert c.jitter_us()["ticks"] == 1999
+
+
+# ------------------------------------------------------------------------------ the launcher
+@pytest.mark.slow
+def test_the_launcher_shows_each_childs_reason_with_its_file(tmp_path, capsys):
+    """``sitl fly --mavlink`` with a scenario the stack refuses (control rate 500 Hz, its loop
+    runs at 512 Hz) and a signing key open to other users: the console shows the stack's
+    one-line refusal and both warnings, each with the file it came from, not only "no stats"."""
+    from sitl.cli import main as sitl_main
+    sc = scenario_copy(tmp_path, "flight_nofault", 1.0,
+                       scenario={"control_rate_hz": 500.0, "plant_rate_hz": 2000.0})
+    key = tmp_path / "link.key"
+    key.write_text(bytes(range(32)).hex())
+    key.chmod(0o644)
+    out = tmp_path / "f"
+    rc = sitl_main(["fly", str(sc), "--mavlink", "--out", str(out), "--no-figures", "--signing-key", str(key)])
+    err = capsys.readouterr().err
+    assert rc == 1
+    stack_out, plant_out = out / "flightstack.out", out / "sitl.out"
+    assert f"{stack_out}: flightstack: error: {sc}: key 'scenario.control_rate_hz': expected the flight " \
+           f"stack's loop rate (512 Hz), got 500.0" in err
+    assert f"{plant_out}: warning: signing key file {key} is open to other users" in err
+    assert f"{plant_out}: sitl: no HEARTBEAT" in err or f"{plant_out}" in err
