@@ -314,3 +314,14 @@ def test_the_launcher_shows_each_childs_reason_with_its_file(tmp_path, capsys):
            f"stack's loop rate (512 Hz), got 500.0" in err
     assert f"{plant_out}: warning: signing key file {key} is open to other users" in err
     assert f"{plant_out}: sitl: no HEARTBEAT" in err or f"{plant_out}" in err
+
+
+@pytest.mark.slow
+def test_fsa_calls_the_plants_tlog_a_plant_log(tmp_path, capsys):
+    from tools.cli import main as fsa_main
+    sc = scenario_copy(tmp_path, "flight_nofault", 1.0)
+    res = fly_mavlink(str(sc), tmp_path / "f", timeout_s=180)
+    assert res["plant_rc"] == 0 and res["stack_rc"] == 0
+    for name, kind in (("sitl.tlog", "plant"), ("flightstack.tlog", "flight stack")):
+        assert fsa_main(["analyze", str(tmp_path / "f" / name), "--no-figures"]) == 0
+        assert f"{name}: {kind} log, " in capsys.readouterr().out

@@ -1,6 +1,8 @@
 """The :class:`tools.flightdata.FlightData` of one tlog (read with :func:`flightstack.mavlink.tlog.read_tlog`).
 
-Two kinds of log are understood:
+Two kinds of log are understood (a third, the plant's own ``sitl.tlog``, the same plant-link
+traffic seen from the plant, without the FCS records, is read as a flight-stack log and called a
+"plant" log):
 
 - **flight stack** (``runs/.../flightstack.tlog``, recognised by its plant-link traffic,
   HIL_SENSOR and HIL_ACTUATOR_CONTROLS): the stack's DEBUG_FLOAT_ARRAY "FCS" record of every
@@ -98,7 +100,9 @@ def flight_from_tlog(path, ks=None, fault_time_s=None, scenario=None, rotor_limi
     fd.meta["scenario"] = sc.name if sc is not None else (stats or {}).get("scenario")
     dbg = fcs_records(tl)
     plant_link = tl.counts.get("HIL_SENSOR", 0) > 0 or tl.counts.get("HIL_ACTUATOR_CONTROLS", 0) > 0
-    fd.kind = "flight stack" if plant_link or not tl.records else "ground station"
+    # the plant's own log (sitl.tlog) carries the same plant-link traffic, but no FCS record
+    fd.kind = ("plant" if dbg is None and tl.records else "flight stack") if plant_link or not tl.records \
+        else "ground station"
     if fd.kind == "ground station":
         _ground_station_signals(fd)
     if dbg is not None:
@@ -131,7 +135,7 @@ def _fcs_signals(fd: FlightData, dbg, sc) -> None:
         nominal, nom_src = float(sc.data["scenario"]["control_rate_hz"]), f"scenario {sc.name}"
     else:
         nominal, nom_src = float(load_stack("default")["stack"]["loop_rate_hz"]), "flight-stack default settings"
-    fd.meta["per_tick"] = fd.kind == "flight stack" or rate >= 0.98 * nominal
+    fd.meta["per_tick"] = fd.kind in ("flight stack", "plant") or rate >= 0.98 * nominal
     fd.meta["fcs_rate_hz"] = rate
     fd.meta["nominal_control_rate_hz"], fd.meta["nominal_control_rate_source"] = nominal, nom_src
     for key, sig in fcs.items():
