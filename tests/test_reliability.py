@@ -325,3 +325,34 @@ def test_fsa_calls_the_plants_tlog_a_plant_log(tmp_path, capsys):
     for name, kind in (("sitl.tlog", "plant"), ("flightstack.tlog", "flight stack")):
         assert fsa_main(["analyze", str(tmp_path / "f" / name), "--no-figures"]) == 0
         assert f"{name}: {kind} log, " in capsys.readouterr().out
+
+
+# ------------------------------------------------------------------------------ one system id, two vehicles
+@pytest.mark.slow
+@pytest.mark.parametrize("component", [1, 2])
+def test_another_vehicle_with_our_system_id_on_the_ground_station_link_is_warned_of(tmp_path, component):
+    """A ground station that relays a second vehicle's HEARTBEAT with the same system id (its
+    autopilot component 1, as this vehicle's, or another component): the vehicle warns once,
+    STATUSTEXT to the ground station, an event and a console line; a ground station's own
+    HEARTBEAT (system 255, type GCS) does not count."""
+    from groundstation import GroundStation
+    gs = GroundStation(tmp_path, duration_s=2.0)
+    twin = mavlink.MAVLink(None, srcSystem=1, srcComponent=component)
+    sent = {"n": 0}
+
+    def step(flight):
+        if gs.addr and sent["n"] < 3:
+            gs.send(mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
+            if gs.t_ms > 500:
+                gs.sock.sendto(mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_QUADROTOR,
+                                                                 mavlink.MAV_AUTOPILOT_GENERIC, 0, 0, 4, 3).pack(twin),
+                               gs.addr)
+                sent["n"] += 1
+
+    res = gs.fly(tmp_path / "f", step)
+    assert sent["n"] == 3 and res["stack_rc"] == 0
+    warned = [e for e in res["flightstack"]["events"] if e["text"].startswith("duplicate system id 1")]
+    assert len(warned) == 1 and warned[0]["t_s"] >= 0.5
+    gs.update()
+    assert sum(t.startswith("duplicate system id 1") for t in gs.texts) == 1
+    assert (tmp_path / "f" / "flightstack.out").read_text().count("another vehicle with system id 1") == 1

@@ -63,7 +63,7 @@ from flightstack.gcs.telemetry import DEFAULT_RATES_HZ, autopilot_version_messag
 from flightstack.modes import FORCE_DISARM
 from flightstack.mavlink.signing import Signing
 from flightstack.mavlink.udp import MavUdp, mavlink
-from flightstack.runtime import local_address_to
+from flightstack.runtime import console, local_address_to
 
 __all__ = ["COUNTERS", "GroundStationLink", "GroundStations"]
 
@@ -130,6 +130,7 @@ class GroundStationLink:
             self.link.close()
             raise
         self.fellows: list = []
+        self.duplicate_id_said = False
         self.interval_s = {mid: 1.0 / hz if hz > 0 else math.inf for mid, hz in DEFAULT_RATES_HZ.items()}
         self.next_due = {mid: 0.0 for mid in self.interval_s}
         self._sent_state = {mid: None for mid in _ON_CHANGE}     # the state last reported: resent on change
@@ -424,9 +425,22 @@ class GroundStationLink:
         """Handle ground-station input within its budget (:meth:`_input`) and send the streams
         that are due (a loop-rate task)."""
         self._input(t_s)
+        if self.link.stats.own_heartbeats and not self.duplicate_id_said:
+            self._duplicate_id(t_s)
         if self._saving:
             self._saves_done(t_s)
         self._streams(t_s)
+
+    def _duplicate_id(self, t_s: float) -> None:
+        """A vehicle's HEARTBEAT with this vehicle's system id came over the ground-station link
+        (a ground station or router that relays between vehicles: another vehicle has the same
+        id, and a command for one reaches both): a warning, once, as PX4 gives it."""
+        self.duplicate_id_said = True
+        sysid = self._settings["stack"]["system_id"]
+        host, port = self.link.peer or ("?", 0)
+        self.events.say(mavlink.MAV_SEVERITY_WARNING, f"duplicate system id {sysid} on the ground-station link", t_s)
+        console(f"flightstack: warning: another vehicle with system id {sysid} on the ground-station link "
+                f"{host}:{port} (its HEARTBEAT arrived here); give each vehicle its own stack.system_id")
 
     def _input(self, t_s: float) -> None:
         """The tick's input work within the budget ``input.gcs_*``: at most ``gcs_max_packets``
@@ -477,6 +491,9 @@ class GroundStationLink:
             self._offboard(m, t_s)
         elif mid == mavlink.MAVLINK_MSG_ID_SET_MODE:
             self._set_mode_message(m, t_s)
+        elif mid == mavlink.MAVLINK_MSG_ID_HEARTBEAT and m.get_srcSystem() == self._settings["stack"]["system_id"] \
+                and m.type != mavlink.MAV_TYPE_GCS:                # another vehicle with our system id
+            self.link.stats.own_heartbeats += 1
         elif mid in MISSION_IDS or mid in (mavlink.MAVLINK_MSG_ID_TIMESYNC, mavlink.MAVLINK_MSG_ID_PING):
             self._service(m, t_s)
 

@@ -133,6 +133,7 @@ class LinkStats:
     bad_signature: int = 0      # signing on: a signature that does not match the key
     replay: int = 0             # signing on: a timestamp not newer than the stream's last
     reflected: int = 0          # this endpoint's own system and component id
+    own_heartbeats: int = 0     # of those, HEARTBEATs: another vehicle with our ids (or a looped link)
     incompat_flags: int = 0     # an incompatibility flag other than signed (pymavlink drops them)
     wrong_address: int = 0      # datagrams from an address other than the peer
     cut_after_refusal: int = 0  # datagrams whose rest was dropped after a refused packet
@@ -481,6 +482,7 @@ class MavUdp:
                 if why is None:
                     if (system, component) == own:
                         why = "reflected"
+                        st.own_heartbeats += mid == 0
                     elif accept >= 0 and system != accept:
                         why = "wrong_system"
                 pkt = data[start:start + length]
@@ -567,6 +569,7 @@ class MavUdp:
                     why = "unknown_id"
                 elif (system, m.get_srcComponent()) == own:
                     why = "reflected"
+                    st.own_heartbeats += t == "HEARTBEAT"
                 elif accept is not None and system != accept:
                     why = "wrong_system"
                 if why:
