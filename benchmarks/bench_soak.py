@@ -1,6 +1,6 @@
 """Soak: the resident memory of both processes over a long real-time flight with a ground station.
 
-Run: ``python benchmarks/bench_soak.py [--seconds 600] [--sample-s 10] [--warm-up-s 60]``. Flies
+Run: ``python benchmarks/bench_soak.py [--seconds 600] [--sample-s 10] [--warm-up-s 60] [--ground]``. Flies
 ``flight_nofault`` without its doublet (a hover at 1 m) on the wall clock for ``--seconds``, with
 a pymavlink ground station on the stack's ``--gcs`` port that reads everything the vehicle
 streams and, every 30 s, asks for the whole parameter list and sets a parameter to the value it
@@ -42,9 +42,10 @@ def rss_mb(pid: int) -> float | None:
     return None
 
 
-def soak(out: Path, seconds: float, sample_s: float) -> dict:
+def soak(out: Path, seconds: float, sample_s: float, ground: bool = False) -> dict:
     out.mkdir(parents=True, exist_ok=True)
-    sc = scenario_copy(out, "flight_nofault", seconds, commands={"doublets": []})
+    extra = {"scenario": {"initial_height_m": 0.0}} if ground else {}
+    sc = scenario_copy(out, "flight_nofault", seconds, commands={"doublets": []}, **extra)
     probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     probe.bind(("127.0.0.1", 0))
     port = probe.getsockname()[1]
@@ -102,12 +103,15 @@ def main() -> None:
     ap.add_argument("--sample-s", type=float, default=10.0)
     ap.add_argument("--warm-up-s", type=float, default=60.0)
     ap.add_argument("--out", help="keep the flight here (default: a temporary folder)")
+    ap.add_argument("--ground", action="store_true",
+                    help="start on the ground (initial_height_m 0): the same loops and links, no flight to lose "
+                         "on a machine too loaded to fly in real time")
     a = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        st = soak(Path(a.out or tmp), a.seconds, a.sample_s)
+        st = soak(Path(a.out or tmp), a.seconds, a.sample_s, a.ground)
         res = st["res"]
         fs, pl = res.get("flightstack") or {}, res.get("sitl") or {}
-        print(f"soak: {a.seconds:g} s real-time hover, RSS sampled every {a.sample_s:g} s "
+        print(f"soak: {a.seconds:g} s real-time {'on the ground' if a.ground else 'hover'}, RSS sampled every {a.sample_s:g} s "
               f"({len(st['samples'])} samples), slope after {a.warm_up_s:g} s")
         print(f"flight: plant {pl.get('stop_reason')}, stack {fs.get('stop_reason')}, "
               f"simulated {pl.get('simulated_s', 0):.1f} s, stack jitter {fs.get('jitter_us')}, "
