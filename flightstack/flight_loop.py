@@ -11,8 +11,8 @@ Real time: the IMU drives the loop; its silence sends the motors to a safe state
 """
 from __future__ import annotations
 
-import sys
 import time
+from collections import deque
 
 import numpy as np
 
@@ -26,7 +26,7 @@ from flightstack.mavlink.fcs import FcsRecord
 from flightstack.mavlink.udp import mavlink
 from flightstack.modes import LANDED
 from flightstack.runtime import console
-from flightstack.vehicle import heartbeat_message
+from flightstack.vehicle import MAX_EVENTS, heartbeat_message
 
 __all__ = ["AIRBORNE_M", "FlightLoop"]
 
@@ -71,7 +71,7 @@ class FlightLoop:
         self.running = True
         self.stop_reason = ""
         self.logging_off = False   # the flight log's disk failed (said once)
-        self.stalls: list = []     # real time: {"t_s", "length_s"} of every stall of the loop
+        self.stalls: deque = deque(maxlen=MAX_EVENTS)   # real time: {"t_s", "length_s"}, the newest stalls
         self._arm_count = modes.arm_count
         self._warm_up()
         self._fill_measurement = bound_kernel(fill_measurement, ins.q, ins.p, ins.v, plant.gyro, ins.gyro_bias,

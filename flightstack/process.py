@@ -145,7 +145,7 @@ class FlightStack:
             stats["late_ticks"] = st["missed_deadlines"]       # interval > 1.5 periods
             stats["missed_deadlines"] = plant.samples_skipped  # IMU samples never given their own tick
             stats["clock_offset_us"] = plant.clock_offset_us
-            stats["stalls"] = loop.stalls
+            stats["stalls"] = list(loop.stalls)
         if self.gcs is not None:
             stats["gcs"] = self.gcs.stats()
         self.tlog.close()                     # the rest of the log first: its fate goes in the stats

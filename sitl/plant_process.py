@@ -26,6 +26,7 @@ import json
 import math
 import sys
 import time
+from collections import deque
 from pathlib import Path
 
 import numpy as np
@@ -40,6 +41,7 @@ from flightstack.mavlink.messages import END_OF_FLIGHT, speeds_from_controls
 from flightstack.mavlink.tlog import TlogWriter
 from flightstack.mavlink.udp import MavUdp, mavlink
 from flightstack.runtime import LOG_EPOCH_UNIX_S, loop_process, parse_address, pin_to_cpu, start_or_report, write_or_say, write_text_atomic, console
+from flightstack.vehicle import MAX_EVENTS
 from tools.flightdata import FlightData, save_flight_data
 
 from sitl.config import load_scenario, load_sensors
@@ -157,7 +159,7 @@ class PlantProcess:
         self.retries = 0
         self.repeated_answers = 0      # lockstep: answers to an earlier sample (after a retry), dropped
         self.injected: list = []       # faults injected by MAV_CMD_INJECT_FAILURE
-        self.events: list = []         # what the plant said: {"t_s", "text"}
+        self.events: deque = deque(maxlen=MAX_EVENTS)   # what the plant said: {"t_s", "text"}, the newest
         self.logging_off = False       # sitl.tlog's disk failed (said once)
         self.command_lost = False      # real time: the ESCs at idle, the command stream quiet
         self._commands_seen = self._commands_before = 0     # HIL_ACTUATOR_CONTROLS applied or refused
@@ -388,7 +390,7 @@ class PlantProcess:
                 "stop_reason": self.stop_reason, "ticks": n, "link": self.link.stats.as_dict(),
                 "wifi_sent": self.wifi.sent, "wifi_lost": self.wifi.lost, "realtime": self.realtime,
                 "simulated_s": n * self.dt, "max_touchdown_speed_m_s": float(self._stats[0]),
-                "events": self.events, "rejected_values": self.rejected_values, "retries": self.retries, "repeated_answers": self.repeated_answers, "injected_faults": self.injected,
+                "events": list(self.events), "rejected_values": self.rejected_values, "retries": self.retries, "repeated_answers": self.repeated_answers, "injected_faults": self.injected,
                 "landed": bool(self.x[17] > 0.5), "loop_wall_s": getattr(self, "loop_wall_s", None),
                 "real_time_factor": (n * self.dt / self.loop_wall_s) if getattr(self, "loop_wall_s", None) else None}
         if self.realtime:
