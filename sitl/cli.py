@@ -18,7 +18,7 @@ from flightstack.process import add_link_options, gcs_peers
 from sitl.campaign import cli as campaign_cli
 from sitl.config import load_scenario
 from sitl.inprocess import fly
-from sitl.launcher import fly_mavlink, mavlink_history
+from sitl.launcher import child_reasons, fly_mavlink, mavlink_history
 from sitl.plant_process import add_run_parser, main_run
 from sitl.study import format_table, run_study
 from tools.figures import write_figures
@@ -61,12 +61,20 @@ def _fly_mavlink(args, sc) -> int:
     fs, pl = res.get("flightstack"), res.get("sitl")
     rate = sc.data["scenario"]["control_rate_hz"]
     print(f"plant: {pl['stop_reason'] if pl else 'no stats'}; stack: {fs['stop_reason'] if fs else 'no stats'}")
+    for path, line in child_reasons(out):     # each child's refusals, errors and warnings, with their file
+        print(f"  {path}: {line}", file=sys.stderr)
     if fs:
         for e in fs["events"]:
             print(f"  t = {e['t_s']:.3f} s: {e['text']}")
         print(f"  stack refused input: {fs['link']['refused']}, ticks {fs['ticks']}")
+        if fs.get("stalls"):
+            print(f"  not a clean flight: the stack's loop stalled {len(fs['stalls'])} time(s), longest "
+                  f"{max(e['length_s'] for e in fs['stalls']):.3f} s")
     if pl:
-        print(f"simulated {pl['ticks'] / rate:.2f} s; lockstep loop at {pl.get('real_time_factor') or 0:.1f}x real time")
+        loop = "real-time loop" if pl.get("realtime") else "lockstep loop"
+        print(f"simulated {pl['ticks'] / rate:.2f} s; {loop} at {pl.get('real_time_factor') or 0:.1f}x real time")
+        for e in pl.get("events", []):
+            print(f"  plant, t = {e['t_s']:.3f} s: {e['text']}")
     if fs and (out / "flightstack.tlog").exists() and (out / "plant_history.npz").exists():
         h = mavlink_history(res, sc)
         m = flight_metrics(h)
