@@ -10,10 +10,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from flightstack.params import (AIRFRAME_SCHEMA, CONTROLLER_SCHEMA, SCENARIO_AUTOPILOT_SCHEMA, STACK_SCHEMA,
                                 ParamError, load, resolve, validate)
 
-__all__ = ["Scenario", "load_airframe", "load_scenario", "load_controller", "controller_from_data", "load_stack"]
+__all__ = ["Scenario", "load_airframe", "check_airframe", "airframe_path", "load_scenario", "load_controller",
+           "controller_from_data", "load_stack"]
 
 
 @dataclass
@@ -28,8 +31,53 @@ class Scenario:
 
 
 def load_airframe(name_or_path: str | Path) -> dict:
-    """Load and validate an airframe file (a path, or a name in ``params/airframes``)."""
-    return load(resolve(name_or_path, "airframes"), AIRFRAME_SCHEMA)
+    """Load and validate an airframe file (a path, or a name in ``params/airframes``), with the
+    physical checks of :func:`check_airframe`."""
+    path = resolve(name_or_path, "airframes")
+    return check_airframe(load(path, AIRFRAME_SCHEMA), path)
+
+
+def airframe_path(name_or_path: str, scenario_path: Path) -> str | Path:
+    """A scenario's ``airframe:`` entry as a file to load: a bare name (``params/airframes``) as
+    given, a relative path against the scenario file's folder, not the working directory."""
+    p = Path(name_or_path)
+    if p.suffix in (".yaml", ".yml") and not p.is_absolute():
+        return Path(scenario_path).parent / p
+    return name_or_path
+
+
+#: relative tolerance of two descriptions of the same geometry (hub position against an arm length)
+_GEOMETRY_RTOL = 1e-9
+
+
+def check_airframe(data: dict, file) -> dict:
+    """The physical checks of a validated airframe (``data`` completed in place and returned).
+
+    The rotor geometry has one source, ``airframe.rotor_positions_m`` (body FRD): the arm lengths
+    ``arm_l_m`` (|x| of the hubs) and ``arm_b_m`` (|y|) are derived from it when left out and
+    refused when given and they disagree. Refused as well: an inertia that is not symmetric
+    positive definite, a maximum rotor speed not above the minimum.
+    """
+    af, file = data["airframe"], str(file)
+    inertia = af["inertia_kgm2"]
+    if not np.allclose(inertia, inertia.T, rtol=0.0, atol=1e-12 * np.abs(inertia).max()) \
+            or np.linalg.eigvalsh(0.5 * (inertia + inertia.T)).min() <= 0.0:
+        raise ParamError(file, "airframe.inertia_kgm2", "a symmetric positive definite matrix",
+                         f"eigenvalues {np.round(np.linalg.eigvals(inertia).real, 8).tolist()}")
+    pos = af["rotor_positions_m"]
+    for key, axis, what in (("arm_l_m", 0, "|x|"), ("arm_b_m", 1, "|y|")):
+        hub = np.abs(pos[:, axis])
+        if af[key] is None:
+            af[key] = float(hub.mean()) if np.ptp(hub) > 0.0 else float(hub[0])
+        elif not np.allclose(hub, af[key], rtol=_GEOMETRY_RTOL, atol=0.0):
+            raise ParamError(file, f"airframe.{key}",
+                             f"{what} of every hub in airframe.rotor_positions_m ({', '.join(f'{h:g}' for h in hub)} m)"
+                             " or the key left out (the hub positions are the one source of the geometry)", af[key])
+    act = data["actuator"]
+    if act["max_speed_rpm"] <= act["min_speed_rpm"]:
+        raise ParamError(file, "actuator.max_speed_rpm", f"above actuator.min_speed_rpm ({act['min_speed_rpm']:g})",
+                         act["max_speed_rpm"])
+    return data
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:
@@ -37,7 +85,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     validated, and its airframe; the world's sections are not read."""
     path = resolve(name_or_path, "scenarios")
     data = load(path, SCENARIO_AUTOPILOT_SCHEMA, shared=("scenario",))
-    return Scenario(name=path.stem, path=path, data=data, airframe=load_airframe(data["airframe"]))
+    return Scenario(name=path.stem, path=path, data=data, airframe=load_airframe(airframe_path(data["airframe"], path)))
 
 
 def load_controller(name_or_path: str | Path) -> dict:

@@ -30,7 +30,7 @@ import numpy as np
 import yaml
 
 __all__ = [
-    "ParamError", "Spec", "Float", "Int", "Str", "Bool", "Array", "ListOf",
+    "ParamError", "Spec", "Float", "Int", "Str", "Bool", "Array", "ListOf", "OptionalSection",
     "load", "read_yaml", "validate", "params_dir", "resolve", "parse_ks", "dump_yaml", "AIRFRAME_SCHEMA",
     "CONTROLLER_SCHEMA", "SCENARIO_AUTOPILOT_SCHEMA", "STACK_SCHEMA", "CONTROLLER_TYPES",
 ]
@@ -130,6 +130,11 @@ def ListOf(item: dict, doc="", default="__required__") -> Spec:
     return Spec("list", item=item, doc=doc, default=default)
 
 
+class OptionalSection(dict):
+    """A schema section that a file may leave out: then it reads as None (a plain ``dict``
+    section left out reads as its defaults, or is refused for its required keys)."""
+
+
 def _check_number(v, spec: Spec, file, key):
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise ParamError(file, key, spec.expected(), v)
@@ -192,7 +197,9 @@ def validate(data: Any, schema: dict, file: str, prefix: str = "") -> dict:
     for k, spec in schema.items():
         key = f"{prefix}{k}"
         if isinstance(spec, dict):
-            if k not in data:
+            if isinstance(spec, OptionalSection) and data.get(k) is None:
+                out[k] = None
+            elif k not in data:
                 out[k] = validate({}, spec, file, key + ".")
             else:
                 out[k] = validate(data[k], spec, file, key + ".")
@@ -303,12 +310,16 @@ AIRFRAME_SCHEMA = {
     "airframe": {
         "mass_kg": Float(1e-3, 100.0, "kg", "vehicle mass"),
         "inertia_kgm2": Array((3, 3), -10.0, 10.0, "kg m^2", "full inertia matrix, body FRD"),
-        "arm_l_m": Float(POS, 10.0, "m", "|x| of every rotor hub"),
-        "arm_b_m": Float(POS, 10.0, "m", "|y| of every rotor hub"),
+        "arm_l_m": Float(POS, 10.0, "m", "|x| of every rotor hub (optional: derived from rotor_positions_m, "
+                         "refused if it disagrees)", default=None),
+        "arm_b_m": Float(POS, 10.0, "m", "|y| of every rotor hub (optional: derived from rotor_positions_m, "
+                         "refused if it disagrees)", default=None),
         "rotor_radius_m": Float(1e-3, 2.0, "m", "propeller radius"),
         "rotor_inertia_kgm2": Array((3,), 0.0, 1.0, "kg m^2", "rotor+propeller inertia, diag"),
-        "rotor_positions_m": Array((4, 3), -10.0, 10.0, "m", "rotor hub positions, body FRD"),
-        "spin_sign": Array((4,), -1.0, 1.0, "", "SN_i of the identified model"),
+        "rotor_positions_m": Array((4, 3), -10.0, 10.0, "m", "rotor hub positions, body FRD (the one source of "
+                                   "the rotor geometry)"),
+        "spin_sign": Array((4,), -1.0, 1.0, "", "SN_i: +1 a rotor turning clockwise seen from above (its reaction "
+                           "torque -lambda w^2 about body z down), -1 counter-clockwise"),
     },
     "simple_model": {
         "thrust_coeff_k": Float(1e-9, 1e-2, "N/(rad/s)^2", "hover thrust coefficient"),
@@ -324,7 +335,7 @@ AIRFRAME_SCHEMA = {
     "environment": {
         "gravity_m_s2": Float(0.0, 30.0, "m/s^2", "gravitational acceleration"),
     },
-    "aero_model": {
+    "aero_model": OptionalSection({   # the identified model (plant.aerodynamics: identified); optional otherwise
         "air_density_kg_m3": Float(0.1, 2.0, "kg/m^3", "air density"),
         "advance_ratio_clip": Float(0.01, 2.0, "", "advance ratio clip"),
         "k_Ct0": Array((16,), doc="thrust coefficient regressor weights"),
@@ -332,6 +343,21 @@ AIRFRAME_SCHEMA = {
         "k_T0": Array((2,)), "k_X0": Array((2,)), "k_Y0": Array((2,)),
         "k4": Float(), "k5": Float(), "k6": Float(), "k7": Float(),
         "k_L0": Array((6,)), "k_M0": Array((6,)), "k_N0": Array((6,)),
+    }),
+    # the physics-based model (plant.aerodynamics: physics, sitl.aero_physics), RotorPy's family
+    # (RotorPy 3, rotorpy/vehicles/multirotor.py); thrust and reaction torque are simple_model's
+    # k and lambda; every coefficient 0 turns its term off (left out: all off)
+    "aero_physics": {
+        "rotor_drag_k_d": Float(0.0, 1.0, "N/(rad/s)/(m/s)", "rotor drag (H-force) -k_d w_i v_i of the in-plane "
+                                "air velocity at hub i (RotorPy k_d)", default=0.0),
+        "induced_inflow_k_z": Float(0.0, 1.0, "N/(rad/s)/(m/s)", "induced inflow -k_z w_i v_z,i along the rotor "
+                                    "axis (RotorPy k_z)", default=0.0),
+        "translational_lift_k_h": Float(0.0, 10.0, "N/(m/s)^2", "translational lift k_h (u_i^2 + v_i^2) added "
+                                        "to T_i (RotorPy k_h)", default=0.0),
+        "flapping_k_flap": Float(0.0, 1.0, "N m/(rad/s)/(m/s)", "blade flapping moment k_flap w_i (V_i x e_z) "
+                                 "(RotorPy k_flap)", default=0.0),
+        "frame_drag_c_d": Array((3,), 0.0, 10.0, "N/(m/s)^2", "parasitic frame drag -|V| c_D,j V_j per body "
+                                "axis x, y, z (RotorPy c_Dx, c_Dy, c_Dz)", default=np.zeros(3)),
     },
 }
 

@@ -18,6 +18,14 @@ __all__ = ["AeroParams", "build_aero_params", "thrust_coefficient_regressor", "r
 AERODYNAMICS = {"identified": 0, "hover": 1}
 
 
+#: the identified model's coefficients of an airframe without one (``aero_model`` left out): the
+#: hover model replaces every coefficient but the air density, which only converts k to Ct
+_NO_IDENTIFIED_MODEL = {"air_density_kg_m3": 1.225, "advance_ratio_clip": 0.6, "k_Ct0": np.zeros(16),
+                        "k_Cq0": np.zeros(16), "k_T0": np.zeros(2), "k_X0": np.zeros(2), "k_Y0": np.zeros(2),
+                        "k4": 0.0, "k5": 0.0, "k6": 0.0, "k7": 0.0, "k_L0": np.zeros(6), "k_M0": np.zeros(6),
+                        "k_N0": np.zeros(6)}
+
+
 class AeroParams(NamedTuple):
     """Coefficients of the identified model (arrays float64)."""
 
@@ -55,6 +63,10 @@ def build_aero_params(airframe: dict, aerodynamics: str = "identified", rotor_in
     :func:`aero_loads` evaluates one set of equations whichever model flies.
     """
     af, am, sm = airframe["airframe"], airframe["aero_model"], airframe["simple_model"]
+    if am is None:                  # no identified model: only the hover model can be built
+        if AERODYNAMICS[aerodynamics] == AERODYNAMICS["identified"]:
+            raise ValueError("the identified aerodynamics need the airframe's aero_model section")
+        am = _NO_IDENTIFIED_MODEL
     b, l = af["arm_b_m"], af["arm_l_m"]
     pos = np.ascontiguousarray(af["rotor_positions_m"], dtype=float)
     # SL_i, SM_i follow from the hub positions: roll arm -y_i, pitch arm +x_i (r x F with F = -T e_z).
@@ -63,12 +75,12 @@ def build_aero_params(airframe: dict, aerodynamics: str = "identified", rotor_in
         area_s=4.0 * b * l, arm_b=b, arm_l=l, rotor_pos=pos,
         sn=np.ascontiguousarray(af["spin_sign"], dtype=float),
         sl=np.ascontiguousarray(-np.sign(pos[:, 1])), sm=np.ascontiguousarray(np.sign(pos[:, 0])),
-        k_ct=np.ascontiguousarray(am["k_Ct0"]), k_cq=np.ascontiguousarray(am["k_Cq0"]),
-        k_t0=np.ascontiguousarray(am["k_T0"]), k_x0=np.ascontiguousarray(am["k_X0"]),
-        k_y0=np.ascontiguousarray(am["k_Y0"]),
+        k_ct=np.ascontiguousarray(am["k_Ct0"], dtype=float), k_cq=np.ascontiguousarray(am["k_Cq0"], dtype=float),
+        k_t0=np.ascontiguousarray(am["k_T0"], dtype=float), k_x0=np.ascontiguousarray(am["k_X0"], dtype=float),
+        k_y0=np.ascontiguousarray(am["k_Y0"], dtype=float),
         k_inplane=np.array([am["k4"], am["k5"], am["k6"], am["k7"]]),
-        k_l0=np.ascontiguousarray(am["k_L0"]), k_m0=np.ascontiguousarray(am["k_M0"]),
-        k_n0=np.ascontiguousarray(am["k_N0"]),
+        k_l0=np.ascontiguousarray(am["k_L0"], dtype=float), k_m0=np.ascontiguousarray(am["k_M0"], dtype=float),
+        k_n0=np.ascontiguousarray(am["k_N0"], dtype=float),
         hover_model=0, k_hover=float(sm["thrust_coeff_k"]), lambda_hover=float(sm["torque_coeff_lambda"]),
     )
     if not rotor_inplane_moments:

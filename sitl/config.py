@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from flightstack.config import load_airframe
+from flightstack.config import airframe_path, check_airframe, load_airframe
 from flightstack.params import AIRFRAME_SCHEMA, ParamError, load, resolve, validate
 from tools.schemas import JudgedScenario
 
@@ -33,7 +33,9 @@ def load_scenario(name_or_path: str | Path) -> SimScenario:
     path = resolve(name_or_path, "scenarios")
     data = load(path, SCENARIO_SCHEMA)
     _check_rates(data, path)
-    return SimScenario(name=path.stem, path=path, data=data, airframe=load_airframe(data["airframe"]))
+    airframe = load_airframe(airframe_path(data["airframe"], path))
+    _check_aerodynamics(data, airframe, resolve(airframe_path(data["airframe"], path), "airframes"))
+    return SimScenario(name=path.stem, path=path, data=data, airframe=airframe)
 
 
 def scenario_from_data(data: dict, airframe: dict, name: str, source: str) -> SimScenario:
@@ -41,8 +43,18 @@ def scenario_from_data(data: dict, airframe: dict, name: str, source: str) -> Si
     :func:`load_scenario` validates a file; ``source`` stands for the file in error messages."""
     data = validate(data, SCENARIO_SCHEMA, source)
     _check_rates(data, source)
-    airframe = validate(airframe, AIRFRAME_SCHEMA, f"{source} (airframe)")
+    airframe = check_airframe(validate(airframe, AIRFRAME_SCHEMA, f"{source} (airframe)"), f"{source} (airframe)")
+    _check_aerodynamics(data, airframe, f"{source} (airframe)")
     return SimScenario(name=name, path=Path(source), data=data, airframe=airframe)
+
+
+def _check_aerodynamics(data: dict, airframe: dict, airframe_file) -> None:
+    """Refuse the identified aerodynamics for an airframe without an identified model."""
+    if data["plant"]["aerodynamics"] == "identified" and airframe["aero_model"] is None:
+        raise ParamError(str(airframe_file), "aero_model",
+                         "an aero_model section (the identified model's coefficients) for the scenario's "
+                         "plant.aerodynamics 'identified', or a scenario with plant.aerodynamics 'hover'",
+                         "missing section")
 
 
 def _check_rates(data: dict, file) -> None:

@@ -14,6 +14,7 @@ import yaml
 
 from flightstack.control.controller_params import LAW_CODES, build_controller_params
 from flightstack.params import AIRFRAME_SCHEMA, CONTROLLER_SCHEMA, ParamError, load, params_dir, resolve
+from flightstack.config import load_airframe
 from sitl.inprocess import load_controller, load_scenario
 from sitl.schemas import STUDY_SCHEMA
 
@@ -338,7 +339,7 @@ def test_shipped_files_found():
 
 @pytest.mark.parametrize("path", AIRFRAMES, ids=lambda p: p.stem)
 def test_shipped_airframe_loads(path):
-    af = load(path, AIRFRAME_SCHEMA)
+    af = load_airframe(path)
     I = af["airframe"]["inertia_kgm2"]
     np.testing.assert_allclose(I, I.T, atol=0)
     assert np.all(np.linalg.eigvalsh(I) > 0)

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from flightstack.config import Scenario, load_airframe
+from flightstack.config import Scenario, airframe_path, load_airframe
 from flightstack.params import SCENARIO_AUTOPILOT_SCHEMA, Array, Float, Int, ListOf, load, resolve
 
 __all__ = ["FAULTS_SCHEMA", "METRICS_SCHEMA", "SLIDING_HELD_MAX_LOST_S", "SCENARIO_ANALYSIS_SCHEMA",
@@ -66,4 +66,4 @@ def load_scenario(name_or_path: str | Path) -> JudgedScenario:
     validated, and its airframe; the other sections are not read."""
     path = resolve(name_or_path, "scenarios")
     data = load(path, SCENARIO_ANALYSIS_SCHEMA, shared=("scenario",))
-    return JudgedScenario(name=path.stem, path=path, data=data, airframe=load_airframe(data["airframe"]))
+    return JudgedScenario(name=path.stem, path=path, data=data, airframe=load_airframe(airframe_path(data["airframe"], path)))
