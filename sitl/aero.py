@@ -15,7 +15,8 @@ __all__ = ["AeroParams", "build_aero_params", "thrust_coefficient_regressor", "r
            "aero_loads", "hover_coefficients", "without_rotor_inplane_moments", "as_hover_model", "AERODYNAMICS"]
 
 #: the plant's aerodynamic models (scenario ``plant.aerodynamics``) and their codes in :class:`AeroParams`
-AERODYNAMICS = {"identified": 0, "hover": 1}
+#: (``physics``: :mod:`sitl.aero_physics` computes the loads; its AeroParams are the hover model's)
+AERODYNAMICS = {"identified": 0, "hover": 1, "physics": 2}
 
 
 #: the identified model's coefficients of an airframe without one (``aero_model`` left out): the
@@ -33,12 +34,12 @@ class AeroParams(NamedTuple):
     radius: float              # rotor radius R, m
     mu_clip: float             # advance ratio clip
     area_s: float              # reference area S = 4 b l, m^2
-    arm_b: float               # |y| of the hubs, m
-    arm_l: float               # |x| of the hubs, m
+    arm_b: float               # |y| of the hubs, m (derived from rotor_pos: flightstack.config.check_airframe)
+    arm_l: float               # |x| of the hubs, m (the same)
     rotor_pos: np.ndarray      # (4, 3) hub positions, m
     sn: np.ndarray             # (4,) SN_i
-    sl: np.ndarray             # (4,) SL_i = [1, -1, -1, 1]
-    sm: np.ndarray             # (4,) SM_i = [1, 1, -1, -1]
+    sl: np.ndarray             # (4,) SL_i = [1, -1, -1, 1] (Bebop 2), -sign(y_i)
+    sm: np.ndarray             # (4,) SM_i = [1, 1, -1, -1] (Bebop 2), sign(x_i)
     k_ct: np.ndarray           # (16,)
     k_cq: np.ndarray           # (16,)
     k_t0: np.ndarray           # (2,)
@@ -85,7 +86,7 @@ def build_aero_params(airframe: dict, aerodynamics: str = "identified", rotor_in
     )
     if not rotor_inplane_moments:
         p = without_rotor_inplane_moments(p)
-    return as_hover_model(p) if AERODYNAMICS[aerodynamics] == AERODYNAMICS["hover"] else p
+    return p if AERODYNAMICS[aerodynamics] == AERODYNAMICS["identified"] else as_hover_model(p)
 
 
 def without_rotor_inplane_moments(p: AeroParams) -> AeroParams:
@@ -232,9 +233,11 @@ def aero_loads(v_air, omega, w_rot, effectiveness, p, force, moment, thrusts):
         fx += xi
         fy += yi
         tsum += ti
-        mx += p.sl[i] * p.arm_b * ti + li
-        my += p.sm[i] * p.arm_l * ti + mi
-        mz += p.arm_b * p.sl[i] * xi + p.arm_l * p.sm[i] * yi + ni
+        # r_i x (X_i, Y_i, -T_i) from the hub position, the one source of the geometry (for the
+        # Bebop 2's hubs -y_i = SL_i b, x_i = SM_i l of bebop2_model.md, the same numbers)
+        mx += -dy * ti + li - dz * yi
+        my += dx * ti + mi + dz * xi
+        mz += -dy * xi + dx * yi + ni
     # airframe
     V = math.sqrt(v_air[0] ** 2 + v_air[1] ** 2 + v_air[2] ** 2)
     if V >= 0.01:

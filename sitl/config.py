@@ -53,7 +53,7 @@ def _check_aerodynamics(data: dict, airframe: dict, airframe_file) -> None:
     if data["plant"]["aerodynamics"] == "identified" and airframe["aero_model"] is None:
         raise ParamError(str(airframe_file), "aero_model",
                          "an aero_model section (the identified model's coefficients) for the scenario's "
-                         "plant.aerodynamics 'identified', or a scenario with plant.aerodynamics 'hover'",
+                         "plant.aerodynamics 'identified', or a scenario with plant.aerodynamics 'physics' or 'hover'",
                          "missing section")
 
 

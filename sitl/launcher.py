@@ -266,6 +266,6 @@ def mavlink_history(res: dict, scenario) -> FlightData:
             fd.signals[key] = Signal(fd.t, v, f"plant_history.npz {key} (truth)", fd.signals["s"].rate_hz)
         fd.signals.pop("height_m", None)
         fd.add_tick_derived("plant_history.npz")
-    pp = build_plant_params(scenario.airframe)
+    pp = build_plant_params(scenario.airframe, scenario.data.get("plant"))
     fd.meta["rotor_limits_rad_s"] = [pp.w_min, pp.w_max]
     return fd

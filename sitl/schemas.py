@@ -38,10 +38,12 @@ SCENARIO_SCHEMA = {
     "model_uncertainty": _AUTOPILOT["model_uncertainty"],
     "commands": _AUTOPILOT["commands"],
     "plant": {          # what the plant models (sitl.vehicle); the defaults are the identified Bebop 2
-        "aerodynamics": Str(("identified", "hover"),
-                            "identified: the Sun & de Visser model; hover: the controllers' simplified model "
-                            "(Eq. 34: T_i = mu_i k w_i^2, |N_i| = mu_i lambda w_i^2 with the airframe's simple_model, "
-                            "no other aerodynamic force or moment)", default="identified"),
+        "aerodynamics": Str(("identified", "hover", "physics"),
+                            "identified: the Sun & de Visser model (the airframe's aero_model); hover: the controllers' "
+                            "simplified model (Eq. 34: T_i = mu_i k w_i^2, |N_i| = mu_i lambda w_i^2 with the airframe's "
+                            "simple_model, no other aerodynamic force or moment); physics: hover plus RotorPy's rotor "
+                            "drag, induced inflow, translational lift, flapping moment and frame drag (the airframe's "
+                            "aero_physics, sitl.aero_physics)", default="identified"),
         "rotor_inplane_moments": Bool("the identified model's rotor in-plane moments L_i, M_i (k6, k7 terms)",
                                       default=True),
         "gyroscopic_moment": Bool("the rotors' gyroscopic moment -Omega x h_r", default=True),

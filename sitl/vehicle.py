@@ -27,7 +27,8 @@ it can neither sink into the ground nor be launched by it. The descent speed at 
 reported so that a runner can call a hard contact a crash.
 
 What the plant models is switchable per scenario (section ``plant``, ``sitl.schemas``): the
-aerodynamics (the identified model, or the controllers' hover model of Eq. 34), the identified
+aerodynamics (the identified model, the controllers' hover model of Eq. 34, or the physics-based
+model of any quadrotor, ``sitl.aero_physics``), the identified
 model's rotor in-plane moments, the rotors' gyroscopic moment and their spin-up torque. With the
 airframe's ``actuator.time_constant_s`` 0 the rotors follow their command at once: each
 :func:`advance` starts by setting the speeds to the (clipped) command, and the rotors' change of
@@ -44,7 +45,8 @@ from numba import njit
 
 from flightstack.frames import RPM_TO_RAD_S, euler_to_quat, quat_to_dcm, quat_to_euler
 
-from sitl.aero import AeroParams, aero_loads, build_aero_params, hover_coefficients
+from sitl.aero import AERODYNAMICS, AeroParams, aero_loads, build_aero_params, hover_coefficients
+from sitl.aero_physics import PhysicsParams, build_physics_params, physics_loads
 from sitl.rotors import rotor_acceleration
 
 __all__ = ["PlantParams", "build_plant_params", "STATE_SIZE", "X_POSITION", "X_VELOCITY", "X_QUATERNION", "X_RATES",
@@ -61,6 +63,7 @@ X_RATES = slice(10, 13)            # body p, q, r, rad/s
 X_ROTOR_SPEEDS = slice(13, 17)     # rad/s
 X_ON_GROUND = 17                   # 1.0 while resting on the ground
 _DERIV = 17
+_PHYSICS = AERODYNAMICS["physics"]
 # layout of the ``out`` array of :func:`advance`
 OUT_OMEGA_DOT = slice(0, 3)        # body angular acceleration at the end of the step, rad/s^2
 OUT_SPECIFIC_FORCE = slice(3, 6)   # specific force (what an accelerometer senses), body, m/s^2
@@ -84,6 +87,8 @@ class PlantParams(NamedTuple):
     aero: AeroParams
     izz_gyroscopic: float      # the rotor inertia of the gyroscopic moment -Omega x h_r: rotor_izz, or 0 (off)
     izz_spin_up: float         # the rotor inertia of the spin-up torque -Izz_r sum(s_i dw_i/dt): rotor_izz, or 0 (off)
+    aerodynamics: int          # sitl.aero.AERODYNAMICS code: physics computes the loads with ``physics``, else ``aero``
+    physics: PhysicsParams     # the physics-based model's coefficients (sitl.aero_physics)
 
 
 #: the scenario's ``plant`` section as the identified Bebop 2 (``sitl.schemas``)
@@ -105,7 +110,8 @@ def build_plant_params(airframe: dict, plant: dict | None = None) -> PlantParams
         rate_limit=act["rate_limit_rad_s2"], w_min=act["min_speed_rpm"] * RPM_TO_RAD_S,
         w_max=act["max_speed_rpm"] * RPM_TO_RAD_S,
         aero=build_aero_params(airframe, plant["aerodynamics"], plant["rotor_inplane_moments"]),
-        izz_gyroscopic=izz if plant["gyroscopic_moment"] else 0.0, izz_spin_up=izz if plant["spin_up_torque"] else 0.0)
+        izz_gyroscopic=izz if plant["gyroscopic_moment"] else 0.0, izz_spin_up=izz if plant["spin_up_torque"] else 0.0,
+        aerodynamics=AERODYNAMICS[plant["aerodynamics"]], physics=build_physics_params(airframe))
 
 
 def hover_trim_speeds(params: PlantParams, effectiveness=np.ones(4)) -> np.ndarray:
@@ -167,7 +173,10 @@ def derivative(x, w_cmd, wind_ned, effectiveness, P, dx, thrusts, scratch):
     w = x[13:17]
     force = scratch[3:6]
     moment = scratch[6:9]
-    aero_loads(v_air, om, w, effectiveness, P.aero, force, moment, thrusts)
+    if P.aerodynamics == _PHYSICS:
+        physics_loads(v_air, om, w, effectiveness, P.physics, force, moment, thrusts)
+    else:
+        aero_loads(v_air, om, w, effectiveness, P.aero, force, moment, thrusts)
     wdot = scratch[9:13]
     rotor_acceleration(w, w_cmd, P.tau_rotor, P.rate_limit, P.w_min, P.w_max, wdot)
     # rotor angular momentum h_r = Izz_r sum(s_i w_i) e_z with s_i = SN_i (bebop2_model.md)
