@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from flightstack.control.model import effectiveness_matrix, hover_trim
 from flightstack.params import (AIRFRAME_SCHEMA, CONTROLLER_SCHEMA, SCENARIO_AUTOPILOT_SCHEMA, STACK_SCHEMA,
                                 ParamError, load, resolve, validate)
 
@@ -46,6 +47,8 @@ def airframe_path(name_or_path: str, scenario_path: Path) -> str | Path:
     return name_or_path
 
 
+#: the largest condition number of G_m an airframe may have (a larger one: refused as singular)
+MAX_GM_CONDITION = 1e8
 #: relative tolerance of two descriptions of the same geometry (hub position against an arm length)
 _GEOMETRY_RTOL = 1e-9
 
@@ -56,7 +59,8 @@ def check_airframe(data: dict, file) -> dict:
     The rotor geometry has one source, ``airframe.rotor_positions_m`` (body FRD): the arm lengths
     ``arm_l_m`` (|x| of the hubs) and ``arm_b_m`` (|y|) are derived from it when left out and
     refused when given and they disagree. Refused as well: an inertia that is not symmetric
-    positive definite, a maximum rotor speed not above the minimum.
+    positive definite, a maximum rotor speed not above the minimum, a singular ``G_m`` (Eq. 34
+    with ``simple_model``'s coefficients) and no hover trim within the rotor speed limits.
     """
     af, file = data["airframe"], str(file)
     inertia = af["inertia_kgm2"]
@@ -77,6 +81,28 @@ def check_airframe(data: dict, file) -> dict:
     if act["max_speed_rpm"] <= act["min_speed_rpm"]:
         raise ParamError(file, "actuator.max_speed_rpm", f"above actuator.min_speed_rpm ({act['min_speed_rpm']:g})",
                          act["max_speed_rpm"])
+    sm = data["simple_model"]
+    gm = effectiveness_matrix(pos, af["spin_sign"], sm["thrust_coeff_k"], sm["torque_coeff_lambda"])
+    cond = np.linalg.cond(gm)
+    if not cond < MAX_GM_CONDITION:
+        # the hubs alone (roll, pitch, thrust rows) singular: their fault; else the spin signs'
+        rows = gm[[0, 1, 3]]
+        scale = np.abs(rows).max(axis=1, keepdims=True)
+        hubs_singular = bool(np.any(scale == 0.0)) or np.linalg.matrix_rank(rows / scale, tol=1e-8) < 3
+        key = "airframe.rotor_positions_m" if hubs_singular else "airframe.spin_sign"
+        raise ParamError(file, key, f"hub positions and spin signs that give a nonsingular G_m (Eq. 34, "
+                         f"condition number below {MAX_GM_CONDITION:g})", f"condition number {cond:.3g}")
+    rpm = np.sqrt(np.maximum(hover_trim(gm, af["mass_kg"] * data["environment"]["gravity_m_s2"]), 0.0)) \
+        * 60.0 / (2.0 * np.pi)
+    if rpm.max() > act["max_speed_rpm"]:
+        raise ParamError(file, "actuator.max_speed_rpm",
+                         f"at least the hover trim's rotor speeds ({', '.join(f'{v:.0f}' for v in rpm)} rpm: "
+                         "simple_model's k with the mass, gravity and hubs; no trim within the limits)",
+                         act["max_speed_rpm"])
+    if rpm.min() < act["min_speed_rpm"]:
+        raise ParamError(file, "actuator.min_speed_rpm",
+                         f"at most the hover trim's rotor speeds ({', '.join(f'{v:.0f}' for v in rpm)} rpm; "
+                         "no trim within the limits)", act["min_speed_rpm"])
     return data
 
 

@@ -15,6 +15,7 @@ from pathlib import Path
 from flightstack.config import load_controller
 from flightstack.params import ParamError, parse_ks
 from flightstack.process import add_link_options, gcs_peers
+from sitl import airframe_check
 from sitl.campaign import cli as campaign_cli
 from sitl.config import load_scenario
 from sitl.inprocess import fly
@@ -23,7 +24,7 @@ from sitl.plant_process import add_run_parser, main_run
 from sitl.study import format_table, run_study
 from tools.figures import write_figures
 from tools.flightdata import save_flight_data
-from tools.metrics import flight_metrics, summary_text
+from tools.metrics import flight_metrics, flight_warnings, summary_text
 
 __all__ = ["main"]
 
@@ -41,7 +42,7 @@ def _cmd_fly(args) -> int:
     if args.mavlink:
         return _fly_mavlink(args, sc)
     hist = fly(sc, load_controller(args.controller or sc.data["controller"]), args.ks)
-    m = flight_metrics(hist)
+    m = _with_warnings(hist, flight_metrics(hist))
     out = Path(args.out or f"runs/{sc.name}_{m['controller']}")
     out.mkdir(parents=True, exist_ok=True)
     save_flight_data(out / "history.npz", hist)
@@ -51,6 +52,12 @@ def _cmd_fly(args) -> int:
     print(summary_text(m))
     print(f"wrote {out}/ (history.npz, metrics.json{'' if args.no_figures else ', figures'})")
     return 0
+
+
+def _with_warnings(hist, m: dict) -> dict:
+    """``m`` with the flight's warnings (``tools.metrics.flight_warnings``) when it has any."""
+    w = flight_warnings(hist, m)
+    return dict(m, warnings=w) if w else m
 
 
 def _fly_mavlink(args, sc) -> int:
@@ -69,7 +76,7 @@ def _fly_mavlink(args, sc) -> int:
         print(f"simulated {pl['ticks'] / rate:.2f} s; lockstep loop at {pl.get('real_time_factor') or 0:.1f}x real time")
     if fs and (out / "flightstack.tlog").exists() and (out / "plant_history.npz").exists():
         h = mavlink_history(res, sc)
-        m = flight_metrics(h)
+        m = _with_warnings(h, flight_metrics(h))
         (out / "metrics.json").write_text(json.dumps(m, indent=2))
         if not args.no_figures:
             write_figures([h], out, f"{sc.name} over MAVLink: {m['controller']} K_s {m['ks']}", [m["controller"]])
@@ -113,6 +120,7 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--no-figures", action="store_true")
     add_run_parser(sub)
     campaign_cli.add_parsers(sub)
+    airframe_check.add_parsers(sub)
     return p
 
 
@@ -131,6 +139,8 @@ def main(argv=None) -> int:
     try:
         if args.command == "run":
             return main_run(args)
+        if args.command == "airframe":
+            return args.func(args)
         if args.command in campaign_cli.COMMANDS:
             return campaign_cli.COMMANDS[args.command](args, p)
         return {"fly": _cmd_fly, "study": _cmd_study}[args.command](args)

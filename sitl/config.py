@@ -9,7 +9,10 @@ from pathlib import Path
 
 from flightstack.config import airframe_path, check_airframe, load_airframe
 from flightstack.params import AIRFRAME_SCHEMA, ParamError, load, resolve, validate
+from flightstack.frames import RPM_TO_RAD_S
 from tools.schemas import JudgedScenario
+
+from sitl.aero import build_aero_params, hover_coefficients
 
 from sitl.schemas import SCENARIO_SCHEMA, SENSORS_SCHEMA
 
@@ -49,12 +52,23 @@ def scenario_from_data(data: dict, airframe: dict, name: str, source: str) -> Si
 
 
 def _check_aerodynamics(data: dict, airframe: dict, airframe_file) -> None:
-    """Refuse the identified aerodynamics for an airframe without an identified model."""
-    if data["plant"]["aerodynamics"] == "identified" and airframe["aero_model"] is None:
+    """Refuse the identified aerodynamics for an airframe without an identified model, or with
+    one whose hover thrust cannot carry the weight inside the rotor speed limits."""
+    if data["plant"]["aerodynamics"] != "identified":
+        return
+    if airframe["aero_model"] is None:
         raise ParamError(str(airframe_file), "aero_model",
                          "an aero_model section (the identified model's coefficients) for the scenario's "
                          "plant.aerodynamics 'identified', or a scenario with plant.aerodynamics 'physics' or 'hover'",
                          "missing section")
+    k = hover_coefficients(build_aero_params(airframe, "identified"))[0]
+    a = airframe["airframe"]
+    w_max = airframe["actuator"]["max_speed_rpm"] * RPM_TO_RAD_S
+    if not 4.0 * k * w_max ** 2 > a["mass_kg"] * airframe["environment"]["gravity_m_s2"]:
+        raise ParamError(str(airframe_file), "aero_model.k_Ct0",
+                         f"an identified hover thrust coefficient that carries the weight below the maximum rotor "
+                         f"speed ({w_max:.0f} rad/s): no hover trim (Ct(0) rho pi R^4 = {k:.3g} N/(rad/s)^2)",
+                         float(airframe["aero_model"]["k_Ct0"][0]))
 
 
 def _check_rates(data: dict, file) -> None:

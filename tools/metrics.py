@@ -55,7 +55,7 @@ from flightstack.control.outer import wrap_pi
 
 from tools.flightdata import FlightData, Signal
 
-__all__ = ["flight_metrics", "summary_text", "tracking_metrics", "sliding_metrics", "rotor_metrics",
+__all__ = ["flight_metrics", "flight_warnings", "summary_text", "tracking_metrics", "sliding_metrics", "rotor_metrics",
            "perturbation_metrics", "sliding_lost_by_band",
            "control_timing", "tick_rate_hz", "hold", "rms", "euler_rms", "sliding_band", "sliding_lost_time",
            "after_first_entry", "off_band_intervals", "chattering", "recovery_time", "FROM_S", "HEIGHT_FROM_S",
@@ -412,6 +412,33 @@ def flight_metrics(fd: FlightData) -> dict:
     }
 
 
+#: below this largest height above the start (m) a flight never left the ground
+LEFT_GROUND_M = 0.05
+#: rotor saturation (s, the longest of the four) worth a warning
+SATURATION_WARNING_S = 0.5
+
+
+def flight_warnings(fd: FlightData, m: dict) -> list:
+    """What went wrong without a crash, one sentence each: a flight commanded to climb whose
+    vehicle never left the ground (highest point below :data:`LEFT_GROUND_M`), rotors saturated
+    for longer than :data:`SATURATION_WARNING_S`. ``sitl fly`` adds them to its summary and to
+    ``metrics.json`` (key ``warnings``, present only when there is one)."""
+    out = []
+    if fd.has("position_ned_m"):
+        z = fd.signals["position_ned_m"].values[:, 2]
+        height = z[0] - z
+    elif fd.has("height_m"):
+        height = fd.signals["height_m"].values - fd.signals["height_m"].values[0]
+    else:
+        height = None
+    if height is not None and height.size and np.nanmax(height) < LEFT_GROUND_M:
+        out.append(f"never left the ground (highest {np.nanmax(height):.3f} m above the start)")
+    sat = m.get("rotor_saturated_s")
+    if sat and max(sat) > SATURATION_WARNING_S:
+        out.append("rotors saturated: " + ", ".join(f"rotor {i + 1} {v:.2f} s" for i, v in enumerate(sat) if v > 0.0))
+    return out
+
+
 def summary_text(m: dict) -> str:
     """The lines ``sitl fly`` prints of a flight's metrics (:func:`flight_metrics`)."""
     def f(v):
@@ -432,4 +459,5 @@ def summary_text(m: dict) -> str:
         f"time off the sliding band [s]: {f(m['sliding_lost_s'])}",
         f"rotor saturated [s]: {f(m['rotor_saturated_s'])}",
     ]
+    lines += [f"WARNING: {w}" for w in m.get("warnings", [])]
     return "\n".join(lines)

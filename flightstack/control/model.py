@@ -17,7 +17,7 @@ import numpy as np
 from numba import njit
 
 
-__all__ = ["effectiveness_matrix", "f_bar"]
+__all__ = ["effectiveness_matrix", "hover_trim", "f_bar"]
 
 def effectiveness_matrix(rotor_positions_m: np.ndarray, spin_sign: np.ndarray,
                          k_thrust: float, lambda_torque: float) -> np.ndarray:
@@ -36,6 +36,13 @@ def effectiveness_matrix(rotor_positions_m: np.ndarray, spin_sign: np.ndarray,
     gm[2] = -np.asarray(spin_sign) * lambda_torque   # yaw reaction, sign -SN_i
     gm[3] = k_thrust
     return gm
+
+
+def hover_trim(gm: np.ndarray, weight_n: float, effectiveness=np.ones(4)) -> np.ndarray:
+    """Squared rotor speeds ``u`` (4,), (rad/s)^2, of the hover trim ``G_m diag(mu) u = [0, 0, 0, m g]``:
+    no moment about any axis (yaw included), thrust the weight. A component below 0 means no
+    trim exists with the rotors turning one way; LinAlgError for a singular ``G_m diag(mu)``."""
+    return np.linalg.solve(np.asarray(gm, float) * np.asarray(effectiveness, float), [0.0, 0.0, 0.0, weight_n])
 
 
 @njit(cache=True)
