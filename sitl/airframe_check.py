@@ -12,6 +12,8 @@ is refused by the loader (``flightstack.config.check_airframe``) with one line n
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from flightstack.config import load_airframe
@@ -20,11 +22,38 @@ from flightstack.frames import RPM_TO_RAD_S
 from flightstack.params import ParamError, resolve
 from sitl.aero import build_aero_params, hover_coefficients
 
-__all__ = ["airframe_report", "format_report", "LOSSES", "COEFFICIENT_MISMATCH"]
+__all__ = ["airframe_report", "format_report", "plant_linearisation", "LOSSES", "COEFFICIENT_MISMATCH"]
 
 LOSSES = (0.25, 0.5)               #: the loss of effectiveness checked on each rotor
 COEFFICIENT_MISMATCH = 0.10        #: relative difference of plant and controller k or lambda worth a word
 TIGHT_MARGIN = 0.05                #: a trim with less than this fraction of the maximum speed left is worth a word
+
+
+def plant_linearisation(plant, effectiveness=np.ones(4), relative_step: float = 1e-4) -> np.ndarray:
+    """The plant's G1 at hover (4, 4): d[p_dot, q_dot, r_dot, T/m] / d(w_i^2) at the hover trim in
+    still air (``sitl.vehicle.hover_trim_speeds``), by central differences of the plant's own
+    right-hand side (``sitl.vehicle.derivative``), rotor commands moved with the speeds (no
+    spin-up torque). The reference of ``fsa identify``; ``T/m`` is the specific thrust ``-f_z``."""
+    from sitl.vehicle import STATE_SIZE, derivative, hover_trim_speeds, initial_state
+    mu = np.asarray(effectiveness, dtype=float)
+    w0 = hover_trim_speeds(plant, mu)
+    x0 = initial_state(plant, on_ground=False, position_ned_m=(0.0, 0.0, -10.0))
+    dx, thr, scratch = np.zeros(STATE_SIZE - 1), np.zeros(4), np.zeros(20)
+
+    def outputs(w):
+        x = x0.copy()
+        x[13:17] = w
+        derivative(x, w, np.zeros(3), mu, plant, dx, thr, scratch)
+        return np.array([dx[10], dx[11], dx[12], -(dx[5] - plant.gravity)])   # level: f_z = a_z - g
+
+    g1 = np.empty((4, 4))
+    for i in range(4):
+        du = relative_step * w0[i] ** 2
+        wp, wm = w0.copy(), w0.copy()
+        wp[i] = math.sqrt(w0[i] ** 2 + du)
+        wm[i] = math.sqrt(w0[i] ** 2 - du)
+        g1[:, i] = (outputs(wp) - outputs(wm)) / (2.0 * du)
+    return g1
 
 
 def airframe_report(name_or_path, aerodynamics: str | None = None) -> dict:

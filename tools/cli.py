@@ -7,6 +7,7 @@ Commands::
                                                    the figures overlaid, compare.md, metrics.json
     fsa gains FLIGHT.tlog [--margin F | --eta E]   smallest K_s the flight shows was needed
     fsa export FLIGHT.tlog --csv DIR               time histories as CSV
+    fsa identify FLIGHT.tlog [--from S] [--out F]  control effectiveness G1, G2 from the log
 
 Common options: ``--ks KP,KQ,KR,KT`` (gains flown, when the log has no PARAM_VALUE for them),
 ``--fault-time S`` (start of the post-fault window), ``--scenario NAME|FILE`` (fault time,
@@ -30,7 +31,7 @@ import time
 from pathlib import Path
 
 from flightstack.mavlink.tlog import TlogError, read_tlog
-from flightstack.params import parse_ks
+from flightstack.params import ParamError, parse_ks
 from flightstack.runtime import write_text_atomic
 from tools.analysis import analysis_metrics
 from tools.export import export_csv
@@ -142,6 +143,17 @@ def _parser() -> argparse.ArgumentParser:
                    help="sliding counts as held if off the band no longer than this (default 0.1 s)")
     g.add_argument("--json", metavar="FILE", help="also write the advice as JSON")
     common(g)
+    i = sub.add_parser("identify", help="the INDI control effectiveness G1, G2 from a flight stack's tlog "
+                                        "(least squares on the increments)")
+    i.add_argument("tlog")
+    i.add_argument("--from", dest="from_s", type=_nonneg, default=1.0, metavar="S",
+                   help="fit from this flight time, s (default 1: after the filter's start; after a fault: its time)")
+    i.add_argument("--to", dest="to_s", type=_nonneg, default=None, metavar="S", help="fit up to this time, s")
+    i.add_argument("--cutoff-hz", type=_nonneg, default=None,
+                   help="wash-out cut-off, Hz (default: the flight's controller file's washout_cutoff_hz)")
+    i.add_argument("--scenario", help="the flight's scenario (default: flightstack_stats.json beside the tlog)")
+    i.add_argument("--airframe", help="the airframe to compare with and to write (default: the scenario's)")
+    i.add_argument("--out", metavar="FILE", help="write the airframe with the identified k, lambda, Ixx, Iyy here")
     e = sub.add_parser("export", help="time histories as CSV files")
     e.add_argument("tlog")
     e.add_argument("--csv", required=True, metavar="DIR", help="output folder")
@@ -284,6 +296,34 @@ def _cmd_export(args) -> int:
     return 0
 
 
+def _cmd_identify(args) -> int:
+    from flightstack.config import load_airframe, load_controller, load_scenario
+    from tools.flight_settings import stats_next_to
+    from tools.identify import format_identification, identify, log_signals, nominal_effectiveness, write_identified
+    path = Path(args.tlog)
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no such file")
+    stats = stats_next_to(path, "flightstack_stats.json") or {}
+    name = args.scenario or stats.get("scenario")
+    sc = load_scenario(name) if name else None         # a bad --scenario: ParamError, one line
+    airframe_name = args.airframe or (sc.data["airframe"] if sc is not None else "bebop2")
+    airframe = load_airframe(airframe_name)
+    cutoff = args.cutoff_hz
+    if cutoff is None:
+        cutoff = load_controller(sc.data["controller"] if sc is not None else "indi_smc")["estimation"]["washout_cutoff_hz"]
+    try:
+        r = identify(log_signals(path), cutoff, args.from_s, args.to_s)
+    except ValueError as exc:
+        print(f"fsa: error: {exc}", file=sys.stderr)
+        return 2
+    print(f"{path}: airframe {airframe_name}")
+    print(format_identification(r, nominal_effectiveness(airframe)))
+    print("(row error: against the airframe file's G_bar = blockdiag(I^-1, 1/m) G_m with its own inertia)")
+    if args.out:
+        print(f"wrote {write_identified(args.out, airframe, r, str(path))}")
+    return 0
+
+
 def main(argv=None) -> int:
     """Entry point of the ``fsa`` console command; returns the exit status."""
     try:
@@ -292,9 +332,9 @@ def main(argv=None) -> int:
         return int(exc.code or 0)
     target = getattr(args, "tlog", None) or ", ".join(getattr(args, "tlogs", []) or [])
     try:
-        return {"analyze": _cmd_analyze, "compare": _cmd_compare, "gains": _cmd_gains,
+        return {"analyze": _cmd_analyze, "compare": _cmd_compare, "gains": _cmd_gains, "identify": _cmd_identify,
                 "export": _cmd_export}[args.command](args)
-    except TlogError as exc:
+    except (TlogError, ParamError) as exc:
         print(f"fsa: error: {exc}", file=sys.stderr)
         return 2
     except FileNotFoundError as exc:
