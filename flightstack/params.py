@@ -333,6 +333,17 @@ AIRFRAME_SCHEMA = {
         "k4": Float(), "k5": Float(), "k6": Float(), "k7": Float(),
         "k_L0": Array((6,)), "k_M0": Array((6,)), "k_N0": Array((6,)),
     },
+    # PX4's simulator MAVLink API (flightstack.px4_sim_link, sitl.px4_api): how its motor
+    # outputs map to this file's rotors and how a control in 0..1 maps to a rotor speed
+    "simulator_api": {
+        "px4_motor_rotors": Array((4,), 1.0, 4.0, "", "the rotor of this file (1..4) on PX4 motor output 1, 2, 3, "
+                                  "4 (PX4 quad X: front right, rear left, front left, rear right); none: this "
+                                  "airframe cannot fly a PX4-API simulator", default=None),
+        "px4_control_zero_rpm": Float(0.0, 1e5, "rpm", "the rotor speed a control of 0 means (Gazebo, RotorPy: 0)",
+                                      default=0.0),
+        "px4_control_full_rpm": Float(0.0, 1e5, "rpm", "the rotor speed a control of 1 means (0: "
+                                      "actuator.max_speed_rpm)", default=0.0),
+    },
 }
 
 _G4 = dict(lo=0.0, hi=1e4)

@@ -101,11 +101,7 @@ class PlantLink:
         self.clock = WallClock(st["loop_rate_hz"]) if realtime else LockstepClock(LOG_EPOCH_UNIX_S)
         self.tlog = tlog
         self.plant_system_id = st["plant_system_id"]
-        self.udp = MavUdp(bind, plant, st["system_id"], mavlink.MAV_COMP_ID_AUTOPILOT1,
-                          accept_system=st["plant_system_id"], tlog=tlog, clock_us=self.clock.stamp_us,
-                          log_only_types=("HIL_STATE_QUATERNION",),     # truth: for the log only
-                          hot_types=("HIL_SENSOR", "ATT_POS_MOCAP", "ESC_TELEMETRY_1_TO_4"),
-                          signing=Signing(signing_key, link_id=1) if signing_key else None, budget=InputBudget())
+        self.udp = self._endpoint(bind, plant, st, tlog, signing_key)
         self._input = settings["input"]      # the input budget in force (read at every receive)
         # in
         self.imu = np.array([0.0, 0.0, 0.0, 0.0, 0.0, -gravity])    # gyro rad/s, accel m/s^2 (FRD)
@@ -133,6 +129,14 @@ class PlantLink:
         self._txbuf = np.zeros(300, dtype=np.uint8)
         self._rotor_command = bound_kernel(rotor_command, np.zeros(4), False, 0.0, 1.0, self.u_act, 0.0, 0, True,
                                            True, self.w_cmd, self._actuator_values, self._txbuf, 0, 0, 0)
+
+    def _endpoint(self, bind, plant, st: dict, tlog, signing_key):
+        """The link's MAVLink endpoint: UDP, the own protocol (``flightstack.px4_sim_link``: TCP)."""
+        return MavUdp(bind, plant, st["system_id"], mavlink.MAV_COMP_ID_AUTOPILOT1,
+                      accept_system=st["plant_system_id"], tlog=tlog, clock_us=self.clock.stamp_us,
+                      log_only_types=("HIL_STATE_QUATERNION",),     # truth: for the log only
+                      hot_types=("HIL_SENSOR", "ATT_POS_MOCAP", "ESC_TELEMETRY_1_TO_4"),
+                      signing=Signing(signing_key, link_id=1) if signing_key else None, budget=InputBudget())
 
     @property
     def address(self) -> tuple[str, int]:

@@ -36,6 +36,7 @@ from flightstack.modes import Modes
 from flightstack.parameter_store import ParameterStore
 from flightstack.params import ParamError, parse_ks
 from flightstack.plant_link import PlantLink
+from flightstack.px4_sim_link import Px4SimLink, parse_simulator_url, px4_motor_map
 from flightstack.runtime import loop_process, parse_address, pin_to_cpu, start_or_report, write_text_atomic
 from flightstack.vehicle import FlightEvents, VehicleView, heartbeat_message
 
@@ -58,6 +59,8 @@ class FlightStack:
     gcs_signing_key : 32-byte key of the ground-station links, or None (unsigned)
     gcs_bind : the address the ground-station endpoints bind (``--gcs-bind``), or None: the
         interface that reaches each ground station
+    simulator : None (the own protocol: ``plant``), or the text ``px4://HOST:PORT``: fly a
+        simulator of PX4's simulator MAVLink API (``flightstack.px4_sim_link``) instead
 
     Attributes
     ----------
@@ -67,7 +70,7 @@ class FlightStack:
     """
 
     def __init__(self, scenario, controller, stack, plant, log_dir, realtime=False, ks=None, bind=None, gcs=None,
-                 signing_key=None, gcs_signing_key=None, gcs_bind=None):
+                 signing_key=None, gcs_signing_key=None, gcs_bind=None, simulator=None):
         self.scenario = load_scenario(scenario)
         ctrl_cfg = load_controller(controller or self.scenario.data["controller"])
         cfg = load_stack(stack or self.scenario.data["stack"])
@@ -92,8 +95,12 @@ class FlightStack:
         self.log_dir = log_dir
         self.tlog = TlogWriter(log_dir / "flightstack.tlog")
         self.events = FlightEvents()
-        self.plant = PlantLink(bind, plant, cfg, self.tlog, af["actuator"]["min_speed_rpm"] * RPM_TO_RAD_S,
-                               af["actuator"]["max_speed_rpm"] * RPM_TO_RAD_S, g, realtime, self.events, signing_key)
+        w_min, w_max = af["actuator"]["min_speed_rpm"] * RPM_TO_RAD_S, af["actuator"]["max_speed_rpm"] * RPM_TO_RAD_S
+        if simulator is None:
+            self.plant = PlantLink(bind, plant, cfg, self.tlog, w_min, w_max, g, realtime, self.events, signing_key)
+        else:
+            self.plant = Px4SimLink(parse_simulator_url(simulator), px4_motor_map(af, f"{self.scenario.path} (airframe)"),
+                                    cfg, self.tlog, w_min, w_max, g, realtime, self.events, signing_key)
         self.events.attach(self.plant, flight_log=True)
         # the mission's setpoints on the tick grid (the plant's ticks are multiples of dt)
         commands = self.scenario.data["commands"]
@@ -145,6 +152,8 @@ class FlightStack:
             stats["clock_offset_us"] = plant.clock_offset_us
         if self.gcs is not None:
             stats["gcs"] = self.gcs.stats()
+        if hasattr(plant, "protocol_stats"):
+            stats["simulator_api"] = plant.protocol_stats()
         write_text_atomic(self.log_dir / "flightstack_stats.json", json.dumps(stats, indent=2))
         self.close()
         self.stats = stats
@@ -201,6 +210,9 @@ def main(argv=None) -> int:
     r.add_argument("--ks", help="K_s override KP,KQ,KR,KT")
     r.add_argument("--plant", default="127.0.0.1:14560", help="plant address HOST:PORT")
     r.add_argument("--bind", help="HOST:PORT of the stack's plant-link socket (default: any free port)")
+    r.add_argument("--simulator", metavar="px4://HOST:PORT",
+                   help="fly a simulator of PX4's simulator MAVLink API (TCP client, as PX4 SITL; usually "
+                        "px4://127.0.0.1:4560) instead of the plant of --plant; docs/px4_api.md")
     r.add_argument("--log", default="runs/flight", help="log folder")
     r.add_argument("--realtime", action="store_true")
     r.add_argument("--cpu", type=int, help="run on this CPU only (real time: not on the plant's)")
@@ -220,12 +232,15 @@ def main(argv=None) -> int:
                            gcs_peers(a.gcs), key,
                            key if a.gcs_signing_key is None else
                            None if a.gcs_signing_key == "none" else load_signing_key(a.gcs_signing_key),
-                           a.gcs_bind)
+                           a.gcs_bind, a.simulator)
     fs = start_or_report("flightstack", a.bind, make)
     if fs is None:
         return 2
     host, port = fs.plant.address
-    print(f"flightstack: listening on {host}:{port}", flush=True)     # the plant link (--bind port 0: any)
+    if a.simulator:
+        print(f"flightstack: connecting to px4://{host}:{port}", flush=True)
+    else:
+        print(f"flightstack: listening on {host}:{port}", flush=True)     # the plant link (--bind port 0: any)
     rc = fs.run()
     s = fs.stats
     gcs_in = s["gcs"]["link"]["input_cpu"] if "gcs" in s else None

@@ -126,14 +126,11 @@ class PlantProcess:
         self.log_dir = Path(log_dir)
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.tlog = TlogWriter(self.log_dir / "sitl.tlog")
-        self.link = MavUdp(bind, None, self.SYSTEM_ID, mavlink.MAV_COMP_ID_AUTOPILOT1,
-                           accept_system=stack_system_id, tlog=self.tlog, clock_us=self.clock.stamp_us,
-                           signing=Signing(signing_key, link_id=1) if signing_key else None,
-                           hot_types=("HIL_ACTUATOR_CONTROLS",))
+        self.link = self._open_link(bind, stack_system_id, signing_key)
         # what the plant tells the stack every tick: the sensors' deliveries and the truth
         self.sensors = Sensors(self.sensors_cfg, self.dt, self.sc.data["scenario"]["seed"])
         self.wifi = self.sensors.mocap_link
-        self.messages = TickMessages(self.link.codec, self.x, self.out, self.sensors)
+        self.messages = self._tick_messages()
         # the tick's kernels, compiled (or loaded) now and called without per-call type resolution
         self._stats = np.zeros(1)              # the largest touchdown speed, m/s
         self._h_c = float(self.sc.data["commands"]["height_m"])
@@ -157,6 +154,17 @@ class PlantProcess:
         except OSError as exc:
             raise ValueError(f"--progress {progress}: {exc.strerror}") from None
         self.paced = paced
+
+    def _open_link(self, bind, stack_system_id: int, signing_key):
+        """The plant's MAVLink endpoint: UDP, the own protocol (``sitl.px4_api``: PX4's, TCP)."""
+        return MavUdp(bind, None, self.SYSTEM_ID, mavlink.MAV_COMP_ID_AUTOPILOT1,
+                      accept_system=stack_system_id, tlog=self.tlog, clock_us=self.clock.stamp_us,
+                      signing=Signing(signing_key, link_id=1) if signing_key else None,
+                      hot_types=("HIL_ACTUATOR_CONTROLS",))
+
+    def _tick_messages(self):
+        """What the plant sends every tick (``sitl.plant_messages.TickMessages``)."""
+        return TickMessages(self.link.codec, self.x, self.out, self.sensors)
 
     def _receive_answer(self, t_us: int) -> bool:
         """Lockstep: read one datagram from the stack and apply it; True if it answered sample
@@ -360,10 +368,20 @@ def main_run(args) -> int:
         except ValueError as exc:
             print(f"sitl: error: {exc}", file=sys.stderr)
             return 2
-    p = start_or_report("sitl", args.bind, lambda: PlantProcess(
-        args.scenario, args.sensors, parse_address(args.bind, "--bind", allow_any_port=True), args.log,
-        args.realtime, signing_key=load_signing_key(args.signing_key) if args.signing_key else None,
-        progress=args.progress, paced=args.paced))
+    api = getattr(args, "api", "own")
+    if api == "px4":
+        from sitl.px4_api import Px4ApiPlant
+        bind_text = args.bind or "127.0.0.1:4560"
+        p = start_or_report("sitl", bind_text, lambda: Px4ApiPlant(
+            args.scenario, args.sensors, parse_address(bind_text, "--bind", allow_any_port=True), args.log,
+            args.realtime, signing_key=load_signing_key(args.signing_key) if args.signing_key else None,
+            progress=args.progress, paced=args.paced, api_sensors=args.api_sensors))
+    else:
+        bind_text = args.bind or "127.0.0.1:14560"
+        p = start_or_report("sitl", bind_text, lambda: PlantProcess(
+            args.scenario, args.sensors, parse_address(bind_text, "--bind", allow_any_port=True), args.log,
+            args.realtime, signing_key=load_signing_key(args.signing_key) if args.signing_key else None,
+            progress=args.progress, paced=args.paced))
     if p is None:
         return 2
     rc = p.run()
@@ -376,7 +394,13 @@ def add_run_parser(sub) -> None:
     r = sub.add_parser("run", help="the plant process: serve a flight stack over MAVLink/UDP")
     r.add_argument("scenario")
     r.add_argument("--sensors", help="sensors name or path (default: the scenario's)")
-    r.add_argument("--bind", default="127.0.0.1:14560", help="HOST:PORT to listen on (port 0: any free port)")
+    r.add_argument("--bind", help="HOST:PORT to listen on (port 0: any free port; default 127.0.0.1:14560, "
+                                  "with --api px4 127.0.0.1:4560)")
+    r.add_argument("--api", choices=("own", "px4"), default="own",
+                   help="the link: own (MAVLink/UDP, the default) or px4 (PX4's simulator MAVLink API, a TCP server "
+                        "for PX4 SITL or flightstack run --simulator px4://HOST:PORT; docs/px4_api.md)")
+    r.add_argument("--api-sensors", metavar="NAME|FILE",
+                   help="--api px4: barometer, magnetometer and GPS models (default params/sensors/px4_api.yaml)")
     r.add_argument("--log", default="runs/flight", help="log folder")
     r.add_argument("--realtime", action="store_true")
     r.add_argument("--cpu", type=int, help="run on this CPU only (real time: not on the flight stack's)")

@@ -59,6 +59,14 @@ SCENARIO_SCHEMA = {
     },
     "faults": FAULTS_SCHEMA,
     "metrics": METRICS_SCHEMA,
+    # where NED's origin is on the earth: the home of PX4's simulator API (sitl.px4_api: GPS,
+    # barometer, magnetometer, HIL_STATE_QUATERNION); the default is the TU Delft CyberZoo
+    "home": {
+        "lat_deg": Float(-90.0, 90.0, "deg", "latitude of the NED origin", default=51.99),
+        "lon_deg": Float(-180.0, 180.0, "deg", "longitude of the NED origin", default=4.377),
+        "alt_m": Float(-500.0, 9000.0, "m", "altitude of the NED origin (the floor) above mean sea level",
+                       default=0.0),
+    },
 }
 
 _STUDY_RUN = {
