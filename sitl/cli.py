@@ -20,6 +20,7 @@ from sitl.config import load_scenario
 from sitl.inprocess import fly
 from sitl.launcher import fly_mavlink, mavlink_history
 from sitl.plant_process import add_run_parser, main_run
+from sitl.px4_api import add_api_options, main_run as main_run_px4
 from sitl.study import format_table, run_study
 from tools.figures import write_figures
 from tools.flightdata import save_flight_data
@@ -111,7 +112,7 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--study", default="sec4", help="study name in params/studies or a YAML path")
     s.add_argument("--out", default="runs/sec4", help="output folder")
     s.add_argument("--no-figures", action="store_true")
-    add_run_parser(sub)
+    add_api_options(add_run_parser(sub))                   # --api px4: sitl.px4_api
     campaign_cli.add_parsers(sub)
     return p
 
@@ -129,6 +130,8 @@ def main(argv=None) -> int:
         except ValueError as exc:
             p.error(str(exc))
     try:
+        if args.command == "run" and args.api == "px4":
+            return main_run_px4(args)                            # PX4's simulator API (docs/px4_api.md)
         if args.command == "run":
             return main_run(args)
         if args.command in campaign_cli.COMMANDS:

@@ -12,6 +12,10 @@ ground truth, and HIL_SENSOR last), and then:
 The plant, wind and faults are exactly those of the in-process runner (``sitl.world``). Message
 contents and the control mapping: ``flightstack.mavlink.messages``. Writes ``sitl.tlog`` (both directions) and
 ``plant_history.npz`` (truth, one row per tick).
+
+Why this file is long: it is the plant's whole process (the tick kernels, the lockstep and
+real-time loops, the stack's answers and fault injections, the logs and the command line), which
+share the state of one flight; ``sitl.px4_api`` is the same process on PX4's simulator API.
 """
 from __future__ import annotations
 
@@ -368,20 +372,11 @@ def main_run(args) -> int:
         except ValueError as exc:
             print(f"sitl: error: {exc}", file=sys.stderr)
             return 2
-    api = getattr(args, "api", "own")
-    if api == "px4":
-        from sitl.px4_api import Px4ApiPlant
-        bind_text = args.bind or "127.0.0.1:4560"
-        p = start_or_report("sitl", bind_text, lambda: Px4ApiPlant(
-            args.scenario, args.sensors, parse_address(bind_text, "--bind", allow_any_port=True), args.log,
-            args.realtime, signing_key=load_signing_key(args.signing_key) if args.signing_key else None,
-            progress=args.progress, paced=args.paced, api_sensors=args.api_sensors))
-    else:
-        bind_text = args.bind or "127.0.0.1:14560"
-        p = start_or_report("sitl", bind_text, lambda: PlantProcess(
-            args.scenario, args.sensors, parse_address(bind_text, "--bind", allow_any_port=True), args.log,
-            args.realtime, signing_key=load_signing_key(args.signing_key) if args.signing_key else None,
-            progress=args.progress, paced=args.paced))
+    bind_text = args.bind or "127.0.0.1:14560"
+    p = start_or_report("sitl", bind_text, lambda: PlantProcess(
+        args.scenario, args.sensors, parse_address(bind_text, "--bind", allow_any_port=True), args.log,
+        args.realtime, signing_key=load_signing_key(args.signing_key) if args.signing_key else None,
+        progress=args.progress, paced=args.paced))
     if p is None:
         return 2
     rc = p.run()
@@ -390,17 +385,12 @@ def main_run(args) -> int:
     return rc
 
 
-def add_run_parser(sub) -> None:
+def add_run_parser(sub):
     r = sub.add_parser("run", help="the plant process: serve a flight stack over MAVLink/UDP")
     r.add_argument("scenario")
     r.add_argument("--sensors", help="sensors name or path (default: the scenario's)")
     r.add_argument("--bind", help="HOST:PORT to listen on (port 0: any free port; default 127.0.0.1:14560, "
                                   "with --api px4 127.0.0.1:4560)")
-    r.add_argument("--api", choices=("own", "px4"), default="own",
-                   help="the link: own (MAVLink/UDP, the default) or px4 (PX4's simulator MAVLink API, a TCP server "
-                        "for PX4 SITL or flightstack run --simulator px4://HOST:PORT; docs/px4_api.md)")
-    r.add_argument("--api-sensors", metavar="NAME|FILE",
-                   help="--api px4: barometer, magnetometer and GPS models (default params/sensors/px4_api.yaml)")
     r.add_argument("--log", default="runs/flight", help="log folder")
     r.add_argument("--realtime", action="store_true")
     r.add_argument("--cpu", type=int, help="run on this CPU only (real time: not on the flight stack's)")
@@ -410,6 +400,7 @@ def add_run_parser(sub) -> None:
                    help="write the simulated time of every tick to FILE (sitl.progress.ProgressFile, 16 bytes)")
     r.add_argument("--paced", action="store_true",
                    help="lockstep: fly no further than the simulated time another process allows in --progress FILE")
+    return r
 
 
 def main(argv=None) -> int:

@@ -37,13 +37,14 @@ from flightstack.mavlink.protocol import layout
 from flightstack.mavlink.tcp import MavTcp
 from flightstack.mavlink.udp import mavlink
 from flightstack.params import load, resolve
+from flightstack.runtime import parse_address, pin_to_cpu, start_or_report
 from flightstack.px4_sim_link import FIELDS_ACCEL, FIELDS_GYRO, px4_motor_map
 
 from sitl.plant_process import PlantProcess
 from sitl.sensors.base import TrueState
 from sitl.sensors.px4_sensors import PX4_SENSORS_SCHEMA, Barometer, Gps, Magnetometer
 
-__all__ = ["Px4ApiPlant", "Px4TickMessages", "FIELDS_MAG", "FIELDS_BARO", "DEFAULT_BIND"]
+__all__ = ["Px4ApiPlant", "Px4TickMessages", "main_run", "add_api_options", "FIELDS_MAG", "FIELDS_BARO", "DEFAULT_BIND"]
 
 FIELDS_MAG = 0b111000000
 FIELDS_BARO = 0b1101000000000        # abs_pressure, pressure_alt, temperature
@@ -180,3 +181,33 @@ class Px4ApiPlant(PlantProcess):
         if not self._closed_said:
             self._closed_said = True
             print(f"sitl: {self.stop_reason} at t = {self.k * self.dt:.3f} s; stopping", file=sys.stderr, flush=True)
+
+
+def add_api_options(r) -> None:
+    """``--api`` and ``--api-sensors`` on ``sitl run``'s parser."""
+    r.add_argument("--api", choices=("own", "px4"), default="own",
+                   help="the link: own (MAVLink/UDP, the default) or px4 (PX4's simulator MAVLink API, a TCP server "
+                        "for PX4 SITL or flightstack run --simulator px4://HOST:PORT; docs/px4_api.md)")
+    r.add_argument("--api-sensors", metavar="NAME|FILE",
+                   help="--api px4: barometer, magnetometer and GPS models (default params/sensors/px4_api.yaml)")
+
+
+def main_run(args) -> int:
+    """``sitl run SCENARIO --api px4`` (the options of ``sitl.plant_process.add_run_parser``)."""
+    if args.cpu is not None:
+        try:
+            pin_to_cpu(args.cpu, "--cpu")
+        except ValueError as exc:
+            print(f"sitl: error: {exc}", file=sys.stderr)
+            return 2
+    bind_text = args.bind or "127.0.0.1:4560"
+    p = start_or_report("sitl", bind_text, lambda: Px4ApiPlant(
+        args.scenario, args.sensors, parse_address(bind_text, "--bind", allow_any_port=True), args.log, args.realtime,
+        signing_key=b"" if args.signing_key else None, progress=args.progress, paced=args.paced,
+        api_sensors=args.api_sensors))
+    if p is None:
+        return 2
+    rc = p.run()
+    print(f"sitl: {p.k} ticks, stopped: {p.stop_reason}; refused input: {p.link.stats.refused()}; "
+          f"mocap sent {p.wifi.sent}, lost {p.wifi.lost}")
+    return rc
