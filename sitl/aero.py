@@ -15,7 +15,16 @@ __all__ = ["AeroParams", "build_aero_params", "thrust_coefficient_regressor", "r
            "aero_loads", "hover_coefficients", "without_rotor_inplane_moments", "as_hover_model", "AERODYNAMICS"]
 
 #: the plant's aerodynamic models (scenario ``plant.aerodynamics``) and their codes in :class:`AeroParams`
-AERODYNAMICS = {"identified": 0, "hover": 1}
+#: (``physics``: :mod:`sitl.aero_physics` computes the loads; its AeroParams are the hover model's)
+AERODYNAMICS = {"identified": 0, "hover": 1, "physics": 2}
+
+
+#: the identified model's coefficients of an airframe without one (``aero_model`` left out): the
+#: hover model replaces every coefficient but the air density, which only converts k to Ct
+_NO_IDENTIFIED_MODEL = {"air_density_kg_m3": 1.225, "advance_ratio_clip": 0.6, "k_Ct0": np.zeros(16),
+                        "k_Cq0": np.zeros(16), "k_T0": np.zeros(2), "k_X0": np.zeros(2), "k_Y0": np.zeros(2),
+                        "k4": 0.0, "k5": 0.0, "k6": 0.0, "k7": 0.0, "k_L0": np.zeros(6), "k_M0": np.zeros(6),
+                        "k_N0": np.zeros(6)}
 
 
 class AeroParams(NamedTuple):
@@ -25,12 +34,12 @@ class AeroParams(NamedTuple):
     radius: float              # rotor radius R, m
     mu_clip: float             # advance ratio clip
     area_s: float              # reference area S = 4 b l, m^2
-    arm_b: float               # |y| of the hubs, m
-    arm_l: float               # |x| of the hubs, m
+    arm_b: float               # |y| of the hubs, m (derived from rotor_pos: flightstack.config.check_airframe)
+    arm_l: float               # |x| of the hubs, m (the same)
     rotor_pos: np.ndarray      # (4, 3) hub positions, m
     sn: np.ndarray             # (4,) SN_i
-    sl: np.ndarray             # (4,) SL_i = [1, -1, -1, 1]
-    sm: np.ndarray             # (4,) SM_i = [1, 1, -1, -1]
+    sl: np.ndarray             # (4,) SL_i = [1, -1, -1, 1] (Bebop 2), -sign(y_i)
+    sm: np.ndarray             # (4,) SM_i = [1, 1, -1, -1] (Bebop 2), sign(x_i)
     k_ct: np.ndarray           # (16,)
     k_cq: np.ndarray           # (16,)
     k_t0: np.ndarray           # (2,)
@@ -55,6 +64,10 @@ def build_aero_params(airframe: dict, aerodynamics: str = "identified", rotor_in
     :func:`aero_loads` evaluates one set of equations whichever model flies.
     """
     af, am, sm = airframe["airframe"], airframe["aero_model"], airframe["simple_model"]
+    if am is None:                  # no identified model: only the hover model can be built
+        if AERODYNAMICS[aerodynamics] == AERODYNAMICS["identified"]:
+            raise ValueError("the identified aerodynamics need the airframe's aero_model section")
+        am = _NO_IDENTIFIED_MODEL
     b, l = af["arm_b_m"], af["arm_l_m"]
     pos = np.ascontiguousarray(af["rotor_positions_m"], dtype=float)
     # SL_i, SM_i follow from the hub positions: roll arm -y_i, pitch arm +x_i (r x F with F = -T e_z).
@@ -63,17 +76,17 @@ def build_aero_params(airframe: dict, aerodynamics: str = "identified", rotor_in
         area_s=4.0 * b * l, arm_b=b, arm_l=l, rotor_pos=pos,
         sn=np.ascontiguousarray(af["spin_sign"], dtype=float),
         sl=np.ascontiguousarray(-np.sign(pos[:, 1])), sm=np.ascontiguousarray(np.sign(pos[:, 0])),
-        k_ct=np.ascontiguousarray(am["k_Ct0"]), k_cq=np.ascontiguousarray(am["k_Cq0"]),
-        k_t0=np.ascontiguousarray(am["k_T0"]), k_x0=np.ascontiguousarray(am["k_X0"]),
-        k_y0=np.ascontiguousarray(am["k_Y0"]),
+        k_ct=np.ascontiguousarray(am["k_Ct0"], dtype=float), k_cq=np.ascontiguousarray(am["k_Cq0"], dtype=float),
+        k_t0=np.ascontiguousarray(am["k_T0"], dtype=float), k_x0=np.ascontiguousarray(am["k_X0"], dtype=float),
+        k_y0=np.ascontiguousarray(am["k_Y0"], dtype=float),
         k_inplane=np.array([am["k4"], am["k5"], am["k6"], am["k7"]]),
-        k_l0=np.ascontiguousarray(am["k_L0"]), k_m0=np.ascontiguousarray(am["k_M0"]),
-        k_n0=np.ascontiguousarray(am["k_N0"]),
+        k_l0=np.ascontiguousarray(am["k_L0"], dtype=float), k_m0=np.ascontiguousarray(am["k_M0"], dtype=float),
+        k_n0=np.ascontiguousarray(am["k_N0"], dtype=float),
         hover_model=0, k_hover=float(sm["thrust_coeff_k"]), lambda_hover=float(sm["torque_coeff_lambda"]),
     )
     if not rotor_inplane_moments:
         p = without_rotor_inplane_moments(p)
-    return as_hover_model(p) if AERODYNAMICS[aerodynamics] == AERODYNAMICS["hover"] else p
+    return p if AERODYNAMICS[aerodynamics] == AERODYNAMICS["identified"] else as_hover_model(p)
 
 
 def without_rotor_inplane_moments(p: AeroParams) -> AeroParams:
@@ -220,9 +233,11 @@ def aero_loads(v_air, omega, w_rot, effectiveness, p, force, moment, thrusts):
         fx += xi
         fy += yi
         tsum += ti
-        mx += p.sl[i] * p.arm_b * ti + li
-        my += p.sm[i] * p.arm_l * ti + mi
-        mz += p.arm_b * p.sl[i] * xi + p.arm_l * p.sm[i] * yi + ni
+        # r_i x (X_i, Y_i, -T_i) from the hub position, the one source of the geometry (for the
+        # Bebop 2's hubs -y_i = SL_i b, x_i = SM_i l of bebop2_model.md, the same numbers)
+        mx += -dy * ti + li - dz * yi
+        my += dx * ti + mi + dz * xi
+        mz += -dy * xi + dx * yi + ni
     # airframe
     V = math.sqrt(v_air[0] ** 2 + v_air[1] ** 2 + v_air[2] ** 2)
     if V >= 0.01:
