@@ -18,7 +18,7 @@ What this driver adds, each a wrapper around RotorPy's own code, never a copy of
   test the machine, not the controller, so the wait is ``LOCKSTEP_WAIT_S``, as PX4's lockstep
   waits; the answers that took longer than RotorPy's 10 ms are counted (``late_answers``);
 - the initial state: trimmed hover at the scenario's ``initial_height_m`` (rotors at the hover
-  speed);
+  speed), heading north (the mission's heading);
 - the integrator: RK45 instead of RotorPy's default Radau (the SIH quad has no stiff mode; about
   1.5x faster in pure Python).
 
@@ -77,7 +77,9 @@ def make_vehicle(quad_params, fault, height_m: float, port: int):
             return None
 
     w_hover = math.sqrt(quad_params["mass"] * 9.81 / (quad_params["num_rotors"] * quad_params["k_eta"]))
-    initial = {"x": np.array([0.0, 0.0, height_m]), "v": np.zeros(3), "q": np.array([0.0, 0.0, 0.0, 1.0]),
+    # heading north (RotorPy's world is ENU, its body FLU: the identity faces east), psi = 0 in NED
+    initial = {"x": np.array([0.0, 0.0, height_m]), "v": np.zeros(3),
+               "q": np.array([0.0, 0.0, math.sin(math.pi / 4), math.cos(math.pi / 4)]),
                "w": np.zeros(3), "wind": np.zeros(3), "rotor_speeds": np.full(quad_params["num_rotors"], w_hover)}
     return PeerVehicle(quad_params, initial_state=initial, mavlink_url=f"tcpin:127.0.0.1:{port}", lockstep=True,
                        enable_ground=True, integrator_kwargs={"method": "RK45", "max_step": 0.01})
@@ -130,11 +132,52 @@ def fly(scenario: str, out: Path, port: int = 4560, duration_s: float | None = N
     if fault is not None:
         cmd += ["--fault-time", str(fault[2])]
     subprocess.run(cmd, cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
+    peer["truth"] = summary(out, scenario)
+    (out / "peer.json").write_text(json.dumps(peer, indent=2))
     return peer
 
 
 def PeerVehicle_late(vehicle) -> int:
     return int(type(vehicle).late_answers)
+
+
+def truth_euler_deg(q_xyzw: np.ndarray) -> np.ndarray:
+    """ZYX Euler angles (phi, theta, psi), deg, body FRD -> NED, of RotorPy's quaternions (body
+    FLU -> world ENU, scalar last): R_ned_frd = C_ned_enu R_enu_flu C_flu_frd."""
+    x, y, z, w = q_xyzw.T
+    R = np.empty((len(w), 3, 3))
+    R[:, 0, 0], R[:, 0, 1], R[:, 0, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)
+    R[:, 1, 0], R[:, 1, 1], R[:, 1, 2] = 2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)
+    R[:, 2, 0], R[:, 2, 1], R[:, 2, 2] = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
+    C = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])       # ENU -> NED
+    F = np.diag([1.0, -1.0, -1.0])                                           # FRD -> FLU
+    Rn = C @ R @ F
+    return np.degrees(np.column_stack([np.arctan2(Rn[:, 2, 1], Rn[:, 2, 2]), -np.arcsin(np.clip(Rn[:, 2, 0], -1, 1)),
+                                       np.arctan2(Rn[:, 1, 0], Rn[:, 0, 0])]))
+
+
+def summary(out: Path, scenario: str) -> dict:
+    """From RotorPy's truth: the attitude RMS error (phi, theta, psi; deg) about the mission's
+    commands from 1 s to the fault and from the fault on, the largest tilt, the final height, and
+    whether it crashed (the scenario's crash tilt, or down on the floor)."""
+    from flightstack.control.setpoints import SP_EULER, setpoints_on_grid
+    from sitl.config import load_scenario
+    sc = load_scenario(scenario)
+    d = np.load(out / "rotorpy.npz")
+    t, e = d["t_s"], truth_euler_deg(d["q_xyzw"])
+    e_c = np.degrees(setpoints_on_grid(t, sc.data["commands"])[:, SP_EULER])
+    err = e - e_c
+    err[:, 2] = (err[:, 2] + 180.0) % 360.0 - 180.0
+    tf = sc.data["faults"][0]["time_s"] if sc.data["faults"] else t[-1]
+    tilt = np.degrees(np.arccos(np.clip(np.cos(np.radians(e[:, 0])) * np.cos(np.radians(e[:, 1])), -1, 1)))
+
+    def rms(mask):
+        return dict(zip(("phi", "theta", "psi"), np.sqrt(np.mean(err[mask] ** 2, axis=0)).round(3).tolist()))
+
+    crash_tilt = sc.data["metrics"]["crash_tilt_deg"]
+    return {"rms_error_before_fault_deg": rms((t >= 1.0) & (t < tf)), "rms_error_after_fault_deg": rms(t >= tf),
+            "max_tilt_deg": float(tilt.max()), "final_height_m": float(d["x_enu_m"][-1, 2]),
+            "crashed": bool(tilt.max() > crash_tilt or d["x_enu_m"][:, 2].min() < 0.05)}
 
 
 def main(argv=None) -> int:

@@ -45,3 +45,7 @@ aero_physics:                        # RotorPy's coefficients: the rotor terms o
   translational_lift_k_h: 0.0        # RotorPy k_h
   flapping_k_flap: 0.0               # RotorPy k_flap
   frame_drag_c_d: [1.0e-2, 1.0e-2, 1.0e-2]   # RotorPy c_Dx, c_Dy, c_Dz
+simulator_api:                       # PX4's simulator MAVLink API (docs/px4_api.md)
+  px4_motor_rotors: [1, 2, 3, 4]     # this file numbers the rotors as PX4 does (output i = rotor i)
+  px4_control_zero_rpm: 0.0          # RotorPy: omega = control * rotor_speed_max
+  px4_control_full_rpm: 9549.29658551372   # rotor_speed_max 1000 rad/s
