@@ -85,7 +85,7 @@ def make_vehicle(quad_params, fault, height_m: float, port: int):
                        enable_ground=True, integrator_kwargs={"method": "RK45", "max_step": 0.01})
 
 
-def fly(scenario: str, out: Path, port: int = 4560, duration_s: float | None = None) -> dict:
+def fly(scenario: str, out: Path, port: int = 4560, duration_s: float | None = None, imu_noise: bool = True) -> dict:
     """Fly ``scenario`` (its airframe must be RotorPy's sihsim_quadx) against RotorPy; returns peer.json's dict."""
     os.environ.setdefault("MAVLINK20", "1")             # pymavlink (RotorPy's link): MAVLink 2, as the API
     from rotorpy.controllers.quadrotor_control import SE3Control
@@ -108,6 +108,7 @@ def fly(scenario: str, out: Path, port: int = 4560, duration_s: float | None = N
                              cwd=ROOT)
     try:
         vehicle = make_vehicle(quad_params, fault, h, port)       # waits for the stack's HEARTBEAT
+        vehicle._enable_imu_noise = imu_noise                     # RotorPy's default: on (a diagnosis: off)
         env = Environment(vehicle=vehicle, controller=SE3Control(quad_params),
                           trajectory=HoverTraj(x0=np.array([0.0, 0.0, h])), sim_rate=rate)
         t0 = time.perf_counter()
@@ -125,7 +126,7 @@ def fly(scenario: str, out: Path, port: int = 4560, duration_s: float | None = N
     peer = {"scenario": sc.name, "simulated_s": float(res["time"][-1]), "wall_s": wall,
             "real_time_factor": float(res["time"][-1]) / wall, "late_answers": PeerVehicle_late(vehicle),
             "steps": int(len(res["time"])), "exit": str(res["exit"].value), "fault": fault,
-            "stack_returncode": stack.returncode}
+            "stack_returncode": stack.returncode, "imu_noise": imu_noise}
     (out / "peer.json").write_text(json.dumps(peer, indent=2))
     cmd = [_bin("fsa"), "analyze", str(out / "flightstack.tlog"), "--scenario", str(sc.path), "--out", str(out / "fsa"),
            "--quiet"]
@@ -186,12 +187,13 @@ def main(argv=None) -> int:
     p.add_argument("--out", default="runs/rotorpy_px4")
     p.add_argument("--port", type=int, default=4560)
     p.add_argument("--duration", type=float, help="simulated seconds (default: the scenario's)")
+    p.add_argument("--no-imu-noise", action="store_true", help="a diagnosis: RotorPy's IMU without its noise")
     a = p.parse_args(argv)
-    peer = fly(a.scenario, Path(a.out), a.port, a.duration)
+    peer = fly(a.scenario, Path(a.out), a.port, a.duration, imu_noise=not a.no_imu_noise)
     m = json.loads((Path(a.out) / "fsa" / "metrics.json").read_text())
     print(json.dumps(peer, indent=2))
-    print("fsa:", {k: m.get(k) for k in ("crashed", "rms_error_deg", "rms_error_post_fault_deg", "sliding_lost_s",
-                                         "sliding_lost_post_fault_s")})
+    print("fsa:", {k: m.get(k) for k in ("rms_error_deg", "rms_error_post_fault_deg", "sliding_lost_s",
+                                         "sliding_lost_post_fault_s", "rotor_saturated_s")})
     return 0
 
 
