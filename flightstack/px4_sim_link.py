@@ -48,9 +48,11 @@ from flightstack.mavlink.udp import InputBudget, mavlink
 from flightstack.params import ParamError
 from flightstack.plant_link import PlantLink
 
-__all__ = ["PX4_SCHEME", "CONNECT_TIMEOUT_S", "parse_simulator_url", "Px4SimLink", "px4_motor_map", "FIELDS_ACCEL", "FIELDS_GYRO"]
+__all__ = ["PX4_SCHEME", "CONNECT_TIMEOUT_S", "RATE_SAMPLES", "parse_simulator_url", "Px4SimLink", "px4_motor_map",
+           "FIELDS_ACCEL", "FIELDS_GYRO"]
 
 PX4_SCHEME = "px4"
+RATE_SAMPLES = 64                 # the sensor period: the shortest of the first intervals
 CONNECT_TIMEOUT_S = 60.0           # the simulator must accept the connection within this (PX4 SITL waits)
 FIELDS_ACCEL = 0b111               # HIL_SENSOR fields_updated: xacc, yacc, zacc
 FIELDS_GYRO = 0b111000             # xgyro, ygyro, zgyro
@@ -138,6 +140,7 @@ class Px4SimLink(PlantLink):
         self._close_said = False
         self._connect_tried = False
         self._loop_rate_hz = settings["stack"]["loop_rate_hz"]
+        self._rate_samples = 0
 
     def _endpoint(self, bind, plant, st: dict, tlog, signing_key):
         return MavTcp(connect=plant, system_id=st["system_id"], component_id=mavlink.MAV_COMP_ID_AUTOPILOT1,
@@ -287,19 +290,23 @@ class Px4SimLink(PlantLink):
             self.imu[3:6] = acc
         if superseding:
             self.samples_skipped += 1
-        if self.last_tick_us >= 0 and self.sensor_period_us is None:
+        if self.last_tick_us >= 0 and self._rate_samples < RATE_SAMPLES:
             self._check_rate(t_us - self.imu_time_us)
         self.imu_time_us = t_us
         return True
 
     def _check_rate(self, period_us: int) -> None:
-        """Say once if the simulator's sensor rate is not the loop's (the controller's dt is)."""
-        self.sensor_period_us = period_us
+        """The simulator's sensor period: the shortest of the first RATE_SAMPLES intervals (a real-time
+        simulator may skip samples); said once if it is not the loop's (the controller's dt is)."""
+        self._rate_samples += 1
+        if self.sensor_period_us is None or period_us < self.sensor_period_us:
+            self.sensor_period_us = period_us
         loop_us = 1e6 / self._loop_rate_hz
-        if abs(period_us - loop_us) > 0.1 * loop_us and not self._rate_said:
+        if self._rate_samples == RATE_SAMPLES and abs(self.sensor_period_us - loop_us) > 0.1 * loop_us and \
+                not self._rate_said:
             self._rate_said = True
-            self.events.say(mavlink.MAV_SEVERITY_WARNING, f"HIL_SENSOR every {period_us} us, the loop is built for "
-                            f"{loop_us:.0f} us (stack.loop_rate_hz)", self.imu_time_us * 1e-6)
+            self.events.say(mavlink.MAV_SEVERITY_WARNING, f"HIL_SENSOR every {self.sensor_period_us} us, the loop is "
+                            f"built for {loop_us:.0f} us (stack.loop_rate_hz)", self.imu_time_us * 1e-6)
 
     def _odometry(self, m) -> None:
         if m.frame_id != mavlink.MAV_FRAME_LOCAL_NED or m.child_frame_id not in (mavlink.MAV_FRAME_BODY_FRD, 0):

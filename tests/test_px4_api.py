@@ -480,3 +480,22 @@ def test_our_stack_on_our_plant_in_px4_mode_flies_the_own_protocols_flight(tmp_p
     assert len(a["t_s"]) == len(b["t_s"]) == 6144
     d = np.degrees(a["euler_rad"] - b["euler_rad"])
     assert np.sqrt(np.mean(d ** 2, axis=0)).max() < 0.1
+
+
+def test_client_says_once_when_the_sensor_rate_is_not_the_loops(tmp_path):
+    """The controller is built for the loop's dt: a simulator at another HIL_SENSOR rate is said
+    once (from the shortest of the first 64 intervals: a skipped sample is no rate change)."""
+    link = _link(tmp_path)
+    for k in range(70):
+        t = k * 1953 + (1953 if k > 10 else 0)              # 512 Hz, one sample skipped
+        link.imu_sample(_sensor_values(t, (0, 0, -G), (0, 0, 0), 0b111111))
+        link.last_tick_us = t
+    assert link.sensor_period_us == 1953 and not link.events.events
+    slow = _link(tmp_path)
+    for k in range(70):
+        slow.imu_sample(_sensor_values(k * 4000, (0, 0, -G), (0, 0, 0), 0b111111))
+        slow.last_tick_us = k * 4000
+    assert [e["text"] for e in slow.events.events] == [
+        "HIL_SENSOR every 4000 us, the loop is built for 1953 us (stack.loop_rate_hz)"]
+    link.close()
+    slow.close()
