@@ -451,6 +451,17 @@ AIRFRAME_SCHEMA = {
         "frame_drag_c_d": Array((3,), 0.0, 10.0, "N/(m/s)^2", "parasitic frame drag -|V| c_D,j V_j per body "
                                 "axis x, y, z (RotorPy c_Dx, c_Dy, c_Dz)", default=np.zeros(3)),
     },
+    # PX4's simulator MAVLink API (flightstack.px4_sim_link, sitl.px4_api): how its motor
+    # outputs map to this file's rotors and how a control in 0..1 maps to a rotor speed
+    "simulator_api": {
+        "px4_motor_rotors": Array((4,), 1.0, 4.0, "", "the rotor of this file (1..4) on PX4 motor output 1, 2, 3, "
+                                  "4 (PX4 quad X: front right, rear left, front left, rear right); none: this "
+                                  "airframe cannot fly a PX4-API simulator", default=None),
+        "px4_control_zero_rpm": Float(0.0, 1e5, "rpm", "the rotor speed a control of 0 means (Gazebo, RotorPy: 0)",
+                                      default=0.0),
+        "px4_control_full_rpm": Float(0.0, 1e5, "rpm", "the rotor speed a control of 1 means (0: "
+                                      "actuator.max_speed_rpm)", default=0.0),
+    },
 }
 
 def _spec(t) -> Spec:
