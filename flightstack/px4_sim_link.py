@@ -44,7 +44,8 @@ import numpy as np
 from flightstack.frames import RPM_TO_RAD_S
 from flightstack.mavlink.protocol import layout
 from flightstack.mavlink.tcp import MavTcp
-from flightstack.mavlink.udp import InputBudget, mavlink
+from flightstack.mavlink.protocol import mavlink
+from flightstack.mavlink.udp import InputBudget
 from flightstack.params import ParamError
 from flightstack.plant_link import PlantLink
 

@@ -35,7 +35,7 @@ import numpy as np
 
 from flightstack.mavlink.protocol import layout
 from flightstack.mavlink.tcp import MavTcp
-from flightstack.mavlink.udp import mavlink
+from flightstack.mavlink.protocol import mavlink
 from flightstack.params import load, resolve
 from flightstack.runtime import parse_address, pin_to_cpu, start_or_report
 from flightstack.px4_sim_link import FIELDS_ACCEL, FIELDS_GYRO, px4_motor_map

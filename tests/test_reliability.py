@@ -8,7 +8,7 @@ import signal
 import numpy as np
 import pytest
 
-from flightstack.mavlink.udp import mavlink
+from flightstack.mavlink.protocol import mavlink
 from sitl.config import load_scenario
 from sitl.launcher import fly_mavlink
 from sitl.vehicle import build_plant_params
