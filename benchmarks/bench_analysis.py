@@ -32,6 +32,7 @@ from flightstack.mavlink.tlog import TlogWriter
 from flightstack.mavlink.udp import mavlink
 from flightstack.mavlink.fcs import DEBUG_LAYOUT, DEBUG_NAME
 from flightstack.mavlink.messages import END_OF_FLIGHT, ned_to_latlon
+from flightstack.mavlink.protocol import layout
 
 RATE_HZ = 512.0
 EPOCH_US = 1_700_000_000_000_000
@@ -46,8 +47,10 @@ def _lowpass(x: np.ndarray, a: float) -> np.ndarray:
     return lfilter([a], [1.0, a - 1.0], x, axis=0)
 
 
-def synthesise(path: Path, minutes: float, seed: int = 1) -> dict:
-    """Write a flight-stack tlog of ``minutes`` at 512 Hz to ``path``; returns its counts."""
+def synthesise(path: Path, minutes: float, seed: int = 1, fault_text: bool = True) -> dict:
+    """Write a flight-stack tlog of ``minutes`` at 512 Hz to ``path``; returns its counts
+    (``fault_text``: the rotor fault's STATUSTEXT half-way, else none: the fault then comes from
+    the scenario given to the analysis)."""
     rng = np.random.default_rng(seed)
     n = int(round(minutes * 60 * RATE_HZ))
     dt = 1.0 / RATE_HZ
@@ -93,38 +96,54 @@ def synthesise(path: Path, minutes: float, seed: int = 1) -> dict:
     next_frame = 0
     lat, lon = ned_to_latlon(0.0, 0.0)
     M = mavlink
-    texts = {1: "controller engaged in flight (bumpless)", fault_k: "FAULT: rotor 3 effectiveness 50 %",
-             n - 1: f"{END_OF_FLIGHT} (end of flight)"}
-    for k in range(n):
-        stamp = EPOCH_US + int(t_us[k])
-        tu = int(t_us[k])
-        pk = []
-        if t[k] * 120.0 + 1e-9 >= next_frame:
-            next_frame = int(math.floor(t[k] * 120.0 + 1e-9)) + 1
-            if rng.random() > 0.02:
-                q = quat[k].tolist()
-                pk.append(plant.encode_values(M.MAVLink_att_pos_mocap_message, tu, *q, 0.0, 0.0, -height[k],
-                                              *([float("nan")] + [0.0] * 20)))
-                counts["mocap"] += 1
-        if k % 4 == 0:
-            rpm = [int(round(v * 60 / (2 * math.pi))) for v in w[k].tolist()]
-            pk.append(plant.encode_values(M.MAVLink_esc_telemetry_1_to_4_message, *([0] * 12), *rpm, *([0] * 8)))
-            counts["esc"] += 1
-        pk.append(plant.encode_values(M.MAVLink_hil_state_quaternion_message, tu, *quat[k].tolist(), 0.0, 0.0, 0.0,
-                                      lat, lon, int(round(height[k] * 1000)), 0, 0, 0, 0, 0, 0, 0, -1000))
-        pk.append(plant.encode_values(M.MAVLink_hil_sensor_message, tu, 0.0, 0.0, -9.81, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-                                      1013.25, 0.0, 0.0, 20.0, 0x3F, 0))
-        if k % 512 == 0:
-            pk.append(stack.encode_values(M.MAVLink_heartbeat_message, 0, 2, 0, 129, 4, 3))
-        if k in texts:
-            pk.append(stack.encode(M.MAVLink_statustext_message(5, texts[k].encode()[:50], 0, 0)))
-        ctl = ((w_cmd[k] - W_MIN) / (W_MAX - W_MIN)).tolist() + [0.0] * 12
-        pk.append(stack.encode_values(M.MAVLink_hil_actuator_controls_message, tu, 1, *ctl, 128))
-        pk.append(log.encode_values(M.MAVLink_debug_float_array_message, tu, 1, DEBUG_NAME, *dbg[k].tolist()))
-        for p_ in pk:
-            tlog.write(stamp, p_)
-        if k % 1024 == 0:
-            tlog.flush()
+    texts = {1: "controller engaged in flight (bumpless)", n - 1: f"{END_OF_FLIGHT} (end of flight)"}
+    if fault_text:
+        texts[fault_k] = "FAULT: rotor 3 effectiveness 50 %"
+    # the per-tick messages packed by the codec's compiled lane (encode_array: byte for byte what
+    # encode_values gives), their wire values built a block of ticks at a time
+    l_hsq, l_hs = layout(M.MAVLink_hil_state_quaternion_message), layout(M.MAVLink_hil_sensor_message)
+    l_hac, l_dbg = layout(M.MAVLink_hil_actuator_controls_message), layout(M.MAVLink_debug_float_array_message)
+    name = list(DEBUG_NAME) + [0] * (10 - len(DEBUG_NAME))
+    block = 4096
+    for k0 in range(0, n, block):
+        k1 = min(n, k0 + block)
+        nb = k1 - k0
+        tu_b = t_us[k0:k1].astype(np.float64)[:, None]
+        z = np.zeros((nb, 1))
+        v_hsq = np.hstack([tu_b, quat[k0:k1], np.zeros((nb, 3)), z + lat, z + lon,
+                           np.round(height[k0:k1] * 1000)[:, None], np.zeros((nb, 7)), z - 1000])
+        v_hs = np.hstack([tu_b, np.tile([0.0, 0.0, -9.81, 0, 0, 0, 0, 0, 0, 1013.25, 0.0, 0.0, 20.0, 0x3F, 0],
+                                        (nb, 1))])
+        v_hac = np.hstack([tu_b, z + 1, (w_cmd[k0:k1] - W_MIN) / (W_MAX - W_MIN), np.zeros((nb, 12)), z + 128])
+        v_dbg = np.hstack([tu_b, z + 1, np.tile(name, (nb, 1)), dbg[k0:k1]])
+        for j in range(nb):
+            k = k0 + j
+            stamp = EPOCH_US + int(t_us[k])
+            tu = int(t_us[k])
+            pk = []
+            if t[k] * 120.0 + 1e-9 >= next_frame:
+                next_frame = int(math.floor(t[k] * 120.0 + 1e-9)) + 1
+                if rng.random() > 0.02:
+                    q = quat[k].tolist()
+                    pk.append(plant.encode_values(M.MAVLink_att_pos_mocap_message, tu, *q, 0.0, 0.0, -height[k],
+                                                  *([float("nan")] + [0.0] * 20)))
+                    counts["mocap"] += 1
+            if k % 4 == 0:
+                rpm = [int(round(v * 60 / (2 * math.pi))) for v in w[k].tolist()]
+                pk.append(plant.encode_values(M.MAVLink_esc_telemetry_1_to_4_message, *([0] * 12), *rpm, *([0] * 8)))
+                counts["esc"] += 1
+            pk.append(plant.encode_array(l_hsq, v_hsq[j]))
+            pk.append(plant.encode_array(l_hs, v_hs[j]))
+            if k % 512 == 0:
+                pk.append(stack.encode_values(M.MAVLink_heartbeat_message, 0, 2, 0, 129, 4, 3))
+            if k in texts:
+                pk.append(stack.encode(M.MAVLink_statustext_message(5, texts[k].encode()[:50], 0, 0)))
+            pk.append(stack.encode_array(l_hac, v_hac[j]))
+            pk.append(log.encode_array(l_dbg, v_dbg[j]))
+            for p_ in pk:
+                tlog.write(stamp, p_)
+            if k % 1024 == 0:
+                tlog.flush()
     tlog.close()
     counts["bytes"] = path.stat().st_size
     return counts

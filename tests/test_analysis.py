@@ -211,7 +211,9 @@ def test_analyze_matches_the_runner_with_the_damaged_rotor(fault55, tmp_path, ca
     assert rc == 0
     m = json.loads((out / "metrics.json").read_text())
     _assert_metrics_match(m, fault55["ref"])
-    assert m["fault_source"].startswith("scenario") and m["fault_time_s"] == m["post_fault_from_s"]
+    # the fault as it happened (rotor 3 damaged from t = 0), the metrics window from the scenario's 1 s
+    assert m["fault_source"] == "scenario flight_fault55_6s: faults[0]" and m["fault_time_s"] == 0.0
+    assert m["post_fault_from_s"] == 1.0 and m["fault_text"].endswith("from the start")
     # peak transient: the largest error in [t_f, t_f + 2 s], against the plant's float64 truth
     from flightstack.control.outer import wrap_pi
     h = mavlink_history(fault55["res"], load_scenario(fault55["scenario"]))

@@ -7,6 +7,8 @@ Commands::
                                                    the figures overlaid, compare.md, metrics.json
     fsa gains FLIGHT.tlog [--margin F | --eta E]   smallest K_s the flight shows was needed
     fsa export FLIGHT.tlog --csv DIR               time histories as CSV
+    fsa report LOG|RUN_DIR [--out DIR]             one interactive, self-contained HTML page per flight
+    fsa compare ... --html                         also compare.html: the flights on one time axis
 
 Common options: ``--ks KP,KQ,KR,KT`` (gains flown, when the log has no PARAM_VALUE for them),
 ``--fault-time S`` (start of the post-fault window), ``--scenario NAME|FILE`` (fault time,
@@ -132,7 +134,13 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("tlogs", nargs="+")
     c.add_argument("--out", default="runs/compare", help="output folder (default runs/compare)")
     c.add_argument("--labels", help="comma-separated names, one per tlog (default: file names)")
+    c.add_argument("--html", action="store_true", help="also compare.html, the flights overlaid interactively")
     common(c)
+    r = sub.add_parser("report", help="one interactive HTML page per flight (a tlog, or a sitl fly run folder)")
+    r.add_argument("logs", nargs="+", metavar="LOG|RUN_DIR",
+                   help="a tlog, or a run folder (history.npz of sitl fly, or flightstack.tlog of sitl fly --mavlink)")
+    r.add_argument("--out", help="output folder (default: next to each log: report_<name>.html)")
+    common(r)
     g = sub.add_parser("gains", help="the smallest switching gains the flight shows were needed")
     g.add_argument("tlog")
     g.add_argument("--margin", type=_nonneg, default=None,
@@ -193,10 +201,8 @@ def _figures(flights, out, title=""):
     return write_figures(flights, out, title)
 
 
-def _cmd_analyze(args) -> int:
-    fd = _load(args.tlog, args, args.label)
-    out = Path(args.out) if args.out else Path(args.tlog).parent / f"analysis_{Path(args.tlog).stem}"
-    out.mkdir(parents=True, exist_ok=True)
+def _tlog_metrics(fd):
+    """(``metrics.json`` of a tlog's flight with the gain advice, the advice or None)."""
     m = analysis_metrics(fd)
     try:
         adv = _advice(fd)
@@ -204,6 +210,14 @@ def _cmd_analyze(args) -> int:
         adv = None
         m["gain_advice_note"] = str(exc)
     m["gain_advice"] = adv
+    return m, adv
+
+
+def _cmd_analyze(args) -> int:
+    fd = _load(args.tlog, args, args.label)
+    out = Path(args.out) if args.out else Path(args.tlog).parent / f"analysis_{Path(args.tlog).stem}"
+    out.mkdir(parents=True, exist_ok=True)
+    m, adv = _tlog_metrics(fd)
     if args.no_figures:
         figs, skipped = [], {"figures": "--no-figures"}
     else:
@@ -212,7 +226,8 @@ def _cmd_analyze(args) -> int:
     write_text_atomic(out / "summary.md", summary_markdown(m, figs, skipped, adv))
     print(f"fsa: {fd.path}: {fd.kind} log, {m['flight_s']:.2f} s, controller {m['controller']}, "
           f"K_s {_fmt(m['ks'])} ({m['ks_source'] or 'unknown'}), {fault_text(m)}")
-    after = ("the fault" if m["fault_time_s"] is not None else f"{m['post_fault_from_s']:g} s (no fault)"
+    after = ("the fault" if m["fault_time_s"] is not None and m["fault_time_s"] == m["post_fault_from_s"]
+             else f"{m['post_fault_from_s']:g} s" + (" (no fault)" if m["fault_time_s"] is None else "")
              if m["post_fault_from_s"] is not None else "t_f (no post-fault window)")
     print(f"  RMS attitude error from 1 s [deg] (phi, theta, psi): {_fmt(m['rms_error_deg'])}; "
           f"after {after}: "
@@ -255,7 +270,57 @@ def _cmd_compare(args) -> int:
     print(table)
     for k, v in skipped.items():
         print(f"  {k} not written: {v}")
-    print(f"wrote {out}/: compare.md, metrics.json" + "".join(f", {p.name}" for p in figs))
+    extra = []
+    if args.html:
+        from tools.html_report import compare_page, write_page
+        write_page(compare_page(flights, ms, [f.label for f in flights]), out / "compare.html", "flights compared",
+                   {"metrics": ms})
+        extra.append("compare.html")
+    print(f"wrote {out}/: compare.md, metrics.json" + "".join(f", {p.name}" for p in figs)
+          + "".join(f", {n}" for n in extra))
+    return 0
+
+
+def _report_source(path: Path):
+    """(kind, file) of what ``fsa report`` reads at ``path``: a tlog, or a run folder's history or tlog."""
+    if path.is_dir():
+        for name, kind in (("history.npz", "history"), ("flightstack.tlog", "tlog")):
+            if (path / name).is_file():
+                return kind, path / name
+        raise FileNotFoundError(f"{path}: a run folder holds history.npz (sitl fly) or flightstack.tlog "
+                                f"(sitl fly --mavlink); found neither")
+    if path.suffix == ".npz":
+        return "history", path
+    return "tlog", path
+
+
+def _cmd_report(args) -> int:
+    from tools.flightdata import load_flight_data
+    from tools.html_report import flight_page, write_page
+    from tools.metrics import flight_metrics
+    for given in args.logs:
+        kind, f = _report_source(Path(given))
+        if kind == "history":
+            try:
+                fd = load_flight_data(f)
+            except (OSError, ValueError, KeyError) as exc:
+                print(f"fsa: error: {f}: not a flight history written by sitl fly ({exc})", file=sys.stderr)
+                return 2
+            fd.meta.setdefault("label", f.parent.name)
+            m = flight_metrics(fd)
+            name = f.parent.name
+        else:
+            fd = _load(f, args)
+            m = _tlog_metrics(fd)[0]
+            name = f.parent.name if Path(given).is_dir() else f.stem
+        if args.out:
+            page = Path(args.out) / ("report.html" if len(args.logs) == 1 else f"report_{name}.html")
+        else:
+            page = f.parent / ("report.html" if Path(given).is_dir() else f"report_{f.stem}.html")
+        write_page(flight_page(fd, m), page, f"flight report: {fd.label}", {"metrics": m})
+        print(f"fsa: {f}: {fd.kind} record, {m.get('flight_s', m.get('simulated_s', 0.0)):.2f} s, controller "
+              f"{m['controller']}" + (", CRASHED: " + str(m.get("crash_reason")) if m.get("crashed") else ""))
+        print(f"wrote {page}")
     return 0
 
 
@@ -290,10 +355,11 @@ def main(argv=None) -> int:
         args = _parser().parse_args(argv)
     except SystemExit as exc:          # a malformed command line (one line, status 2) or --help (0)
         return int(exc.code or 0)
-    target = getattr(args, "tlog", None) or ", ".join(getattr(args, "tlogs", []) or [])
+    target = getattr(args, "tlog", None) or ", ".join(getattr(args, "tlogs", None) or getattr(args, "logs", None)
+                                                      or [])
     try:
         return {"analyze": _cmd_analyze, "compare": _cmd_compare, "gains": _cmd_gains,
-                "export": _cmd_export}[args.command](args)
+                "export": _cmd_export, "report": _cmd_report}[args.command](args)
     except TlogError as exc:
         print(f"fsa: error: {exc}", file=sys.stderr)
         return 2

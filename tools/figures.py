@@ -1,5 +1,6 @@
 """Figures in the style of the paper's Figs. 4-20 from one or several flights
-(:class:`tools.flightdata.FlightData`; one line per flight, t_f dashed for a flight with a fault),
+(:class:`tools.flightdata.FlightData`; one line per flight, each fault dashed at its own time, or
+noted "from the start" for a rotor damaged from t = 0; :func:`tools.events.fault_marks`),
 for ``sitl fly``, ``sitl study`` and ``fsa``:
 
 - ``tracking.png``  attitude and height against their commands (Figs. 4, 8, 13, 16)
@@ -26,6 +27,7 @@ import numpy as np  # noqa: E402
 from scipy.signal import welch  # noqa: E402
 
 from flightstack.frames import RAD_S_TO_RPM  # noqa: E402
+from tools.events import fault_marks  # noqa: E402
 from tools.metrics import FROM_S, control_timing, sliding_band  # noqa: E402
 
 __all__ = ["write_figures", "envelope", "psd", "MAX_POINTS", "PSD_SEGMENT"]
@@ -84,11 +86,22 @@ def _drawn(flights, have, colors):
     return ((j, fd, colors[j % len(colors)]) for j, fd in enumerate(flights) if fd in have)
 
 
-def _mark_fault(ax, flights, colors):
+def _mark_fault(ax, flights, colors, top=False):
+    """Each fault where it happened: a dashed line at its time; a fault from the start written in
+    the top panel (``top``) instead (no line: nothing changed during the flight)."""
+    notes = []
     for j, fd in enumerate(flights):
-        tf = fd.meta.get("post_fault_from_s")
-        if tf is not None and fd.meta.get("fault"):
-            ax.axvline(tf, color=colors[j % len(colors)] if len(flights) > 1 else "0.4", ls="--", lw=0.8)
+        if not fd.meta.get("fault"):
+            continue
+        c = colors[j % len(colors)] if len(flights) > 1 else "0.4"
+        for mk in fault_marks(fd):
+            if mk["from_start"]:
+                notes.append((mk["text"] + (f" ({fd.label})" if len(flights) > 1 else ""), c))
+            else:
+                ax.axvline(mk["t_s"], color=c, ls="--", lw=0.8)
+    if top:
+        for k, (text, c) in enumerate(notes):
+            ax.text(0.01, 0.97 - 0.09 * k, text, transform=ax.transAxes, ha="left", va="top", fontsize=7, color=c)
 
 
 def _finish(fig, axes, path, flights, colors, titles=(), xlabel="t [s]", fault=True):
@@ -99,10 +112,10 @@ def _finish(fig, axes, path, flights, colors, titles=(), xlabel="t [s]", fault=T
         ax.set_title(t, fontsize=9)
     for ax in grid[-1]:
         ax.set_xlabel(xlabel)
-    for ax in np.ravel(axes):
+    for k, ax in enumerate(np.ravel(axes)):
         ax.grid(True, lw=0.3)
         if fault:
-            _mark_fault(ax, flights, colors)
+            _mark_fault(ax, flights, colors, top=k == 0)
     if np.ravel(axes)[0].get_legend_handles_labels()[0]:
         np.ravel(axes)[0].legend(fontsize=7, loc="upper right")
     ncols = np.shape(axes)[1] if np.ndim(axes) == 2 else 1

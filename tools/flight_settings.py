@@ -8,6 +8,9 @@
   ``--fault-time`` (a fault), else the first STATUSTEXT starting ``"FAULT:"`` (an injected
   fault), else the scenario (:func:`scenario_fault_window`: ``metrics.post_fault_from_s``, else
   its first fault; a fault only if the scenario has one);
+- the faults themselves (``fault_marks``, :func:`tools.events.fault_marks`), from what happened:
+  ``--fault-time``, else the ``FAULT:`` texts, else the scenario's faults at their own times
+  ("from the start" for a rotor damaged from t = 0), whatever the post-fault window;
 - rotor limits: ``--rotor-limits-rpm``, else the scenario's airframe, else ``bebop2``;
 - sliding band factor: the scenario's ``metrics.sliding_band_factor``, else the schema default;
 - stop reason and crash: the plant's end-of-flight STATUSTEXT, else ``sitl_stats.json``.
@@ -24,6 +27,7 @@ from flightstack.frames import RPM_TO_RAD_S
 from flightstack.mavlink.messages import END_OF_FLIGHT
 from flightstack.params import AIRFRAME_SCHEMA, ParamError, load, resolve
 
+from tools.events import scenario_fault_marks, text_fault_marks
 from tools.flightdata import FlightData
 from tools.schemas import METRICS_SCHEMA, JudgedScenario, load_scenario
 from tools.tlog_messages import param_values
@@ -109,13 +113,19 @@ def _gains(fd: FlightData, params: dict, ks, stats) -> None:
 def _fault_window(fd: FlightData, fault_time_s, sc) -> dict:
     fault_ev = next((e for e in fd.events if e["text"].startswith("FAULT:")), None)
     fd.meta["faults_seen"] = [e for e in fd.events if e["text"].startswith("FAULT:")]
+    t0 = float(fd.t[0]) if fd.t is not None and fd.t.size else 0.0
     if fault_time_s is not None:
+        fd.meta["fault_marks"] = [{"t_s": float(fault_time_s), "text": f"fault at {float(fault_time_s):.3f} s",
+                                   "from_start": False, "source": "--fault-time"}]
         return {"post_fault_from_s": float(fault_time_s), "post_fault_source": "--fault-time", "fault": True}
     if fault_ev is not None:
+        fd.meta["fault_marks"] = text_fault_marks(fd.events, t0)
         return {"post_fault_from_s": fault_ev["t_s"], "post_fault_source": f"STATUSTEXT \"{fault_ev['text']}\"",
                 "fault": True}
     if sc is not None:
+        fd.meta["fault_marks"] = scenario_fault_marks(sc.data["faults"], sc.name, t0)
         return scenario_fault_window(sc)
+    fd.meta["fault_marks"] = []
     return {"post_fault_from_s": None, "post_fault_source": None, "fault": False}
 
 

@@ -26,18 +26,30 @@ def _vec(v, fmt="{:.3g}"):
 def fault_text(m: dict) -> str:
     """The fault, or its absence and the post-fault window used instead, in words."""
     if m["fault_time_s"] is not None:
-        return f"fault time {m['fault_time_s']:.3f} s ({m['fault_source']})"
+        what = m.get("fault_text") or f"fault time {m['fault_time_s']:.3f} s"
+        if _window_is_fault(m):
+            return f"{what} ({m['fault_source']})"
+        return (f"{what} ({m['fault_source']}); post-fault window from {m['post_fault_from_s']:.3f} s "
+                f"({m['post_fault_source']})")
     if m["post_fault_from_s"] is not None:
         return (f"no fault in the flight; post-fault window from {m['post_fault_from_s']:.3f} s "
                 f"({m['post_fault_source']})")
     return "no fault in the log, none given; no post-fault window"
 
 
+def _window_is_fault(m: dict) -> bool:
+    """The post-fault window starts at the fault itself (not, say, 1 s into a flight damaged from the start)."""
+    return (m["fault_time_s"] is not None and m["post_fault_from_s"] is not None
+            and abs(m["fault_time_s"] - m["post_fault_from_s"]) < 1e-9)
+
+
 def _after(m: dict) -> str:
-    """How the rows measured from t_f name it: "the fault", or the window start without a fault."""
-    if m["fault_time_s"] is not None:
+    """How the rows measured from t_f name it: "the fault", or the window start when that is not the fault."""
+    if _window_is_fault(m):
         return "the fault"
-    return f"t_f = {_vec(m['post_fault_from_s'], '{:.3f}')} s (post-fault window, no fault)"
+    return f"t_f = {_vec(m['post_fault_from_s'], '{:.3f}')} s (post-fault window" + (
+        ", the fault " + ("from the start" if m["fault_time_s"] == 0 else f"at {m['fault_time_s']:.3f} s")
+        if m["fault_time_s"] is not None else ", no fault") + ")"
 
 
 def summary_markdown(m: dict, figures: list, skipped: dict, adv: dict | None = None) -> str:
@@ -70,7 +82,7 @@ def summary_markdown(m: dict, figures: list, skipped: dict, adv: dict | None = N
         return f"| {name} | " + " | ".join(_vec(a.get(k), fmt) for k in _ANGLES) + f" | {_vec(h, fmt)} |"
     L.append(row("RMS error from 1 s (height 3 s) [deg]", m["rms_error_deg"], m["height_rms_error_m"]))
     after = _after(m)
-    before = "the fault" if m["fault_time_s"] is not None else after
+    before = after
     L.append(row(f"RMS error before {before} [deg]", m["rms_error_pre_fault_deg"], m["height_rms_error_pre_fault_m"]))
     L.append(row(f"RMS error after {after} [deg]", m["rms_error_post_fault_deg"], m["height_rms_error_post_fault_m"]))
     pk, rc = m["peak_transient"] or {}, m["recovery_time_s"] or {}

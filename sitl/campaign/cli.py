@@ -4,7 +4,7 @@
 
     sitl campaign FILE [--out DIR] [--workers N] [--scheduler ADDRESS] [--no-figures] [--limit N]
                        [--flush-rows N] [--window N] [--chunk N] [--no-progress]
-    sitl campaign report DIR [--no-figures]
+    sitl campaign report DIR [--no-figures] [--html]
     sitl campaign claims DIR          # the paper's Sec. 4 claims per variant, judged with several bands
     sitl campaign bound DIR [--variant LABEL ...]   # the structural bound of its Sec. 4 runs
     sitl campaign rerun DIR RUN_ID [--out DIR] [--no-figures]
@@ -63,6 +63,8 @@ def add_parsers(sub) -> None:
     c.add_argument("--workers", type=_positive, help="local worker processes (default: one per core)")
     c.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, tcp://HOST:PORT")
     c.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    c.add_argument("--html", action="store_true", help="report: also DIR/report.html, the envelope and survival "
+                                                       "interactive (runs and their rerun command on hover)")
     c.add_argument("--limit", type=_positive, help="fly only the first N runs of the campaign")
     c.add_argument("--flush-rows", type=_positive, default=64, help="rows per Parquet part file (default 64)")
     c.add_argument("--window", type=_positive, help="runs in flight at most (default two tasks per worker, at least 8)")
@@ -97,6 +99,9 @@ def _cmd_campaign(args, parser) -> int:
             raise ParamError(args.more[0], "<folder>", "a campaign folder (with results/)", "no results folder")
         if args.target == "report":
             print(f"wrote {write_report(args.more[0], figures=not args.no_figures)}")
+            if args.html:
+                from sitl.campaign.report_html import write_report_html
+                print(f"wrote {write_report_html(args.more[0])}")
             return 0
         if args.target == "claims":
             print(f"wrote {write_claims(args.more[0])}")
