@@ -229,8 +229,9 @@ def _open(drv, page: Path, shot: Path) -> dict:
 
 
 def _source(drv, name: str) -> dict:
-    return drv.execute_script(f"return Object.fromEntries([...Bokeh.documents[0].get_model_by_name('{name}')"
-                              ".data.entries()].map(([k, v]) => [k, Array.from(v)]))")
+    return drv.execute_script(f"const d = Bokeh.documents[0].get_model_by_name('{name}').data; "
+                              "const e = d instanceof Map ? [...d.entries()] : Object.entries(d); "
+                              "return Object.fromEntries(e.map(([k, v]) => [k, Array.from(v)]));")
 
 
 def _assert_rendered(c: dict, at_least: int) -> None:
