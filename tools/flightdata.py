@@ -40,7 +40,7 @@ import numpy as np
 
 from flightstack.mavlink.tlog import TlogData
 
-__all__ = ["Signal", "FlightData", "save_flight_data", "load_flight_data", "median_rate_hz", "CHANNELS"]
+__all__ = ["Signal", "LazySignal", "FlightData", "save_flight_data", "load_flight_data", "median_rate_hz", "CHANNELS"]
 
 CHANNELS = ("p", "q", "r", "T")     #: the sliding channels of 4-vectors (T: thrust, T/m)
 _TIME_PREFIX = "t_s."
@@ -61,6 +61,22 @@ class Signal:
     def __post_init__(self):
         if not math.isfinite(self.rate_hz):
             self.rate_hz = median_rate_hz(self.t_s)
+
+
+class LazySignal:
+    """A :class:`Signal` whose ``values`` are read on first use by ``loader()`` (a long tlog's
+    column group kept on disk by the reader: only the signals an analysis uses take memory)."""
+
+    def __init__(self, t_s: np.ndarray, loader, source: str, rate_hz: float = float("nan"), derived: bool = False):
+        self.t_s, self._loader, self.source, self.derived = t_s, loader, source, derived
+        self.rate_hz = rate_hz if math.isfinite(rate_hz) else median_rate_hz(t_s)
+        self._values = None
+
+    @property
+    def values(self) -> np.ndarray:
+        if self._values is None:
+            self._values, self._loader = self._loader(), None
+        return self._values
 
 
 def median_rate_hz(t: np.ndarray) -> float:

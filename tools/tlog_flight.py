@@ -35,7 +35,7 @@ from flightstack.mavlink.tlog import TlogData, TlogError, read_tlog
 from flightstack.modes import MODE_NAMES
 
 from tools.flight_settings import apply_settings, find_scenario, stats_next_to
-from tools.flightdata import FlightData, Signal
+from tools.flightdata import FlightData, LazySignal, Signal, median_rate_hz
 from tools.tlog_messages import (MAV_TYPE_GCS, fcs_columns, fcs_records, from_vehicle, statustexts, truth_at,
                                  vehicle_sysid)
 
@@ -124,7 +124,9 @@ def _fcs_signals(fd: FlightData, dbg, sc) -> None:
         cols = {key: np.zeros((0, sl.stop - sl.start), np.float32) for key, sl in DEBUG_LAYOUT.items()}
     t = t_us * 1e-6
     fd.t = t
-    fcs = {key: Signal(t, v[:, 0] if v.shape[1] == 1 else v, f"{_FCS} {key}") for key, v in cols.items()}
+    rate0 = median_rate_hz(t)
+    fcs = {key: (LazySignal(t, (lambda v=v: _squeeze(v())), f"{_FCS} {key}", rate0) if callable(v) else
+                 Signal(t, _squeeze(v), f"{_FCS} {key}", rate0)) for key, v in cols.items()}
     rate = fcs["sigma"].rate_hz
     # per tick? the stack's own log always; a ground station's when it asked at the loop rate
     if sc is not None:
@@ -140,7 +142,7 @@ def _fcs_signals(fd: FlightData, dbg, sc) -> None:
     # truth from the plant (HIL_STATE_QUATERNION, logged by the stack), matched by time_usec
     truth = tl.get("HIL_STATE_QUATERNION")
     if truth is not None:
-        tr = truth_at(truth, t_us)
+        tr = truth_at(truth, t_us, ("euler_rad", "rates_rad_s", "position_ned_m"))
         tsrc = "HIL_STATE_QUATERNION (truth, from the plant)"
         for key in ("euler_rad", "rates_rad_s", "position_ned_m"):
             fd.signals[key] = Signal(t, tr[key], tsrc, rate)
@@ -154,6 +156,10 @@ def _fcs_signals(fd: FlightData, dbg, sc) -> None:
     if mocap is not None:
         fd.signals["mocap_capture"] = Signal(mocap.t_s, mocap.t_s.copy(), "ATT_POS_MOCAP time_usec (capture time, "
                                                                          "as received by the stack)")
+
+
+def _squeeze(v: np.ndarray) -> np.ndarray:
+    return v[:, 0] if v.shape[1] == 1 else v
 
 
 def _ground_station_signals(fd: FlightData) -> None:
@@ -219,9 +225,13 @@ def _derived_signals(fd: FlightData) -> None:
             fd.signals["saturated"] = Signal(so.t_s, sat, src + ", at PWM 1000 or 2000")
     if fd.has("s") and fd.meta["ks"] is not None:
         s = fd.signals["s"]
-        ks = np.tile(np.asarray(fd.meta["ks_initial"], dtype=float), (s.t_s.size, 1))
-        for tc, i, v in fd.meta["ks_timeline"]:
-            ks[s.t_s >= tc, i] = v
+        ks0 = np.asarray(fd.meta["ks_initial"], dtype=float)
+        if fd.meta["ks_timeline"]:
+            ks = np.tile(ks0, (s.t_s.size, 1))
+            for tc, i, v in fd.meta["ks_timeline"]:
+                ks[s.t_s >= tc, i] = v
+        else:                                  # constant: one row seen on every tick (no n x 4 copy)
+            ks = np.broadcast_to(ks0, (s.t_s.size, 4))
         fd.signals["ks"] = Signal(s.t_s, ks, "K_s in force (" + fd.meta["ks_source"] + ")", s.rate_hz)
     if fd.has("mode"):
         m = fd.signals["mode"]

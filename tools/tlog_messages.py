@@ -71,7 +71,12 @@ def fcs_records(tl: TlogData) -> MessageArrays | None:
 
 def fcs_columns(dbg: MessageArrays) -> tuple:
     """(tick times, µs (int64), {``DEBUG_LAYOUT`` name: (n, k) columns}) of FCS records; the
-    columns are float32 as logged, views (no copies: long logs)."""
+    columns are float32 as logged, views (no copies: long logs); of records kept on disk
+    (``dbg.spilled``) each column is a function that reads it (called when the signal is used)."""
+    if dbg.spilled:              # a long log's records on disk: a reader per column group, called when used
+        spilled = dbg.data
+        return spilled["time_usec"].astype(np.int64), {key: (lambda sl=sl: spilled.columns("data", sl))
+                                                       for key, sl in DEBUG_LAYOUT.items()}
     d = dbg.data["data"]
     return dbg.data["time_usec"].astype(np.int64), {key: d[:, sl] for key, sl in DEBUG_LAYOUT.items()}
 
@@ -100,22 +105,35 @@ def truth_values(rec: np.ndarray) -> dict:
     }
 
 
-def truth_at(truth: MessageArrays | None, t_us: np.ndarray) -> dict:
+def truth_at(truth: MessageArrays | None, t_us: np.ndarray, keys=None, block: int = 1 << 18) -> dict:
     """:func:`truth_values` at the ticks ``t_us`` (µs): the HIL_STATE_QUATERNION record with the
     same ``time_usec`` (the first, if several), NaN at ticks without one (all of them for
-    ``truth`` None)."""
+    ``truth`` None); only ``keys`` (default all four). Computed ``block`` ticks at a time into the
+    outputs (bounded temporaries on long logs); the records are not copied when they are the
+    ticks in order (a flight stack's own log)."""
     t_us = np.asarray(t_us, dtype=np.int64)
-    out = {k: np.full((t_us.size, 3), np.nan) for k in ("position_ned_m", "euler_rad", "rates_rad_s",
-                                                          "velocity_ned_m_s")}
+    keys = tuple(keys or ("position_ned_m", "euler_rad", "rates_rad_s", "velocity_ned_m_s"))
+    out = {k: np.full((t_us.size, 3), np.nan) for k in keys}
     if truth is None or not len(truth) or not t_us.size:
         return out
     tt = truth.data["time_usec"].astype(np.int64)
+    if tt.size == t_us.size and np.array_equal(tt, t_us) and (tt.size < 2 or np.all(np.diff(tt) > 0)):
+        for a in range(0, t_us.size, block):           # one record per tick, in order: no index needed
+            for k, v in truth_values(truth.data[a:a + block]).items():
+                if k in out:
+                    out[k][a:a + block] = v
+        return out
     order = np.argsort(tt, kind="stable")
     tt_sorted = tt[order]
+    del tt
     pos = np.minimum(np.searchsorted(tt_sorted, t_us), tt_sorted.size - 1)
     ok = tt_sorted[pos] == t_us
-    for k, v in truth_values(truth.data[order[pos[ok]]]).items():
-        out[k][ok] = v
+    rows, where = order[pos[ok]], np.flatnonzero(ok)
+    del order, pos, ok, tt_sorted
+    for a in range(0, rows.size, block):
+        for k, v in truth_values(truth.data[rows[a:a + block]]).items():
+            if k in out:
+                out[k][where[a:a + block]] = v
     return out
 
 

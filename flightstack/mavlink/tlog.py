@@ -28,7 +28,14 @@ optional 13-byte signature; v1: magic 0xFE, 6-byte header, payload, CRC). This r
 - decodes the payloads of the requested message types with the numpy structured dtypes of
   their layouts (:class:`flightstack.mavlink.protocol.Layout`, from pymavlink's message
   definitions; MAVLink 2 trailing-zero truncation undone), one array per
-  type, each with the record stamps, record indices, system and component ids.
+  type, each with the record stamps, record indices, system and component ids; each chunk's
+  records are appended in place to columnar arrays that grow geometrically (``ndarray.resize``:
+  a large block is remapped, not copied) and are trimmed at the end, so the peak memory of a
+  read is the decoded arrays themselves, not twice them (no list of chunks concatenated);
+- keeps a message type whose decoded records pass ``spill_bytes`` (64 MB: a long log's per-tick
+  types) in an unnamed temporary file instead of memory (:class:`SpilledRecords`, in the page
+  cache, not in the process): its fields and column groups are read back in blocks when asked
+  for, so the memory of reading a long log grows with what the analysis uses, not with the log.
 
 ``read_tlog`` raises :class:`TlogError` for a file that is missing, unreadable, empty or holds
 no valid record at all (not a tlog).
@@ -96,9 +103,79 @@ class TlogWriter:
             self._fd = -1
 
 
-__all__ = ["TlogWriter", "TlogError", "Damage", "MessageArrays", "TlogData", "read_tlog", "CHUNK_BYTES", "OWN_TIME"]
+__all__ = ["TlogWriter", "TlogError", "Damage", "MessageArrays", "TlogData", "read_tlog", "CHUNK_BYTES", "OWN_TIME",
+           "SpilledRecords", "SPILL_BYTES"]
 
 CHUNK_BYTES = 8 << 20                        #: bytes read per pass
+SPILL_BYTES = 64 << 20                       #: decoded records of one type beyond this go to a temporary file
+_BLOCK_ROWS = 1 << 16                        #: rows read back from a spilled file at a time
+
+
+class SpilledRecords:
+    """Decoded records of one message type in an unnamed temporary file (the rows of a numpy
+    structured ``dtype``, in file order): a read-only stand-in for the structured array.
+
+    ``r["field"]`` reads that field of every record (one pass, block by block); ``r[a:b]``,
+    ``r[int_array]``, ``r[bool_mask]`` read those rows as a structured array; ``r[k]`` one row;
+    :meth:`columns` a column group of an array field as one C-ordered array. Nothing of the file
+    is mapped into the process, so only what is read back takes memory."""
+
+    def __init__(self, dtype, f, n: int):
+        self.dtype, self._f, self._n = np.dtype(dtype), f, int(n)
+        self.shape, self.ndim = (self._n,), 1
+        self.nbytes_on_disk = self._n * self.dtype.itemsize
+
+    def __len__(self) -> int:
+        return self._n
+
+    def _rows(self, a: int, b: int) -> np.ndarray:
+        out = np.empty(max(b - a, 0), self.dtype)
+        if out.size:
+            self._f.seek(a * self.dtype.itemsize)
+            self._f.readinto(memoryview(out.view(np.uint8)))
+        return out
+
+    def _blocks(self):
+        for a in range(0, self._n, _BLOCK_ROWS):
+            b = min(self._n, a + _BLOCK_ROWS)
+            yield a, b, self._rows(a, b)
+
+    def columns(self, field: str, cols: slice) -> np.ndarray:
+        """``field[:, cols]`` of every record, (n, k) C-ordered (an array field's column group)."""
+        sub = self.dtype[field]
+        k = len(range(*cols.indices(sub.shape[0])))
+        out = np.empty((self._n, k), sub.base)
+        for a, b, rows in self._blocks():
+            out[a:b] = rows[field][:, cols]
+        return out
+
+    def __getitem__(self, key):
+        if isinstance(key, str):
+            sub = self.dtype[key]
+            out = np.empty((self._n,) + sub.shape, sub.base)
+            for a, b, rows in self._blocks():
+                out[a:b] = rows[key]
+            return out
+        if isinstance(key, slice):
+            a, b, step = key.indices(self._n)
+            rows = self._rows(a, b)
+            return rows[::step] if step != 1 else rows
+        if isinstance(key, (int, np.integer)):
+            k = int(key) + (self._n if key < 0 else 0)
+            return self._rows(k, k + 1)[0]
+        key = np.asarray(key)
+        idx = np.flatnonzero(key) if key.dtype == bool else key.astype(np.int64)
+        out = np.empty(idx.size, self.dtype)
+        if not idx.size:
+            return out
+        order = np.argsort(idx, kind="stable")
+        srt = idx[order]
+        for a in range(0, self._n, _BLOCK_ROWS):          # blocks that hold wanted rows only
+            lo, hi = np.searchsorted(srt, [a, a + _BLOCK_ROWS])
+            if hi > lo:
+                rows = self._rows(a, min(self._n, a + _BLOCK_ROWS))
+                out[order[lo:hi]] = rows[srt[lo:hi] - a]
+        return out
 
 
 class TlogError(Exception):
@@ -142,6 +219,11 @@ class MessageArrays:
 
     def __getitem__(self, fieldname: str) -> np.ndarray:
         return self.data[fieldname]
+
+    @property
+    def spilled(self) -> bool:
+        """The records are in a temporary file (:class:`SpilledRecords`), not in memory."""
+        return isinstance(self.data, SpilledRecords)
 
     def select(self, mask: np.ndarray) -> "MessageArrays":
         """The records where ``mask`` is true."""
@@ -222,7 +304,8 @@ def _open(path: Path):
     return f
 
 
-def read_tlog(path: str | os.PathLike, types=None, progress=None, chunk_bytes: int = CHUNK_BYTES) -> TlogData:
+def read_tlog(path: str | os.PathLike, types=None, progress=None, chunk_bytes: int = CHUNK_BYTES,
+              spill_bytes: int | None = SPILL_BYTES) -> TlogData:
     """Read a tlog (see the module docstring).
 
     Parameters
@@ -232,6 +315,8 @@ def read_tlog(path: str | os.PathLike, types=None, progress=None, chunk_bytes: i
         every type is counted either way
     progress : callable ``progress(bytes_done, bytes_total)`` called after each chunk, or None
     chunk_bytes : bytes per read
+    spill_bytes : decoded records of one type beyond this many bytes are kept in a temporary file
+        (:class:`SpilledRecords`); None: all in memory
 
     Returns
     -------
@@ -250,7 +335,7 @@ def read_tlog(path: str | os.PathLike, types=None, progress=None, chunk_bytes: i
     want_ids = None
     if types is not None:
         want_ids = {getattr(mavlink, f"MAVLINK_MSG_ID_{t}") for t in types if hasattr(mavlink, f"MAVLINK_MSG_ID_{t}")}
-    parts: dict[int, list] = {}
+    parts: dict[int, _Growing] = {}
     counts: dict[int, int] = {}
     damage: list[Damage] = []
     cap = (chunk_bytes + 2 * MAX_RECORD_LEN) // MIN_RECORD_LEN + 2
@@ -306,9 +391,11 @@ def read_tlog(path: str | os.PathLike, types=None, progress=None, chunk_bytes: i
                     dt = layout(cls).dtype
                     rows = np.empty((sel.size, dt.itemsize), np.uint8)
                     gather_payloads(buf, rec_off[sel], rec_hdr[sel], rec_plen[sel], dt.itemsize, rows)
-                    parts.setdefault(mid, []).append((rows.view(dt).ravel(), rec_stamp[sel],
-                                                      sel.astype(np.int64) + n_records, rec_sys[sel],
-                                                      rec_comp[sel]))
+                    g = parts.get(mid)
+                    if g is None:
+                        g = parts[mid] = _Growing(dt, spill_bytes)
+                    g.append(rows.view(dt).ravel(), rec_stamp[sel], sel.astype(np.int64) + n_records, rec_sys[sel],
+                             rec_comp[sel])
                 if first_stamp is None:
                     first_stamp = int(rec_stamp[0])
                 last_stamp = int(rec_stamp[nr - 1])
@@ -331,12 +418,10 @@ def read_tlog(path: str | os.PathLike, types=None, progress=None, chunk_bytes: i
     for mid, c in counts.items():
         cls = mavlink.mavlink_map.get(mid)
         out.counts[cls.msgname if cls is not None else f"UNKNOWN_{mid}"] = c
-    for mid, plist in parts.items():
+    for mid, g in parts.items():
         cls = mavlink.mavlink_map[mid]
         name = cls.msgname
-        cat = [np.concatenate([p[k] for p in plist]) for k in range(5)]
-        plist.clear()
-        out.messages[name] = MessageArrays(name, mid, *cat)
+        out.messages[name] = MessageArrays(name, mid, *g.finish())
     _set_clock(out)
     for name, m in out.messages.items():
         own = OWN_TIME.get(name)
@@ -348,6 +433,44 @@ def read_tlog(path: str | os.PathLike, types=None, progress=None, chunk_bytes: i
         if d.stamp_us is not None:
             d.t_s = float(out.flight_time(np.array([max(d.record_index - 1, 0)]), np.array([d.stamp_us]))[0])
     return out
+
+
+class _Growing:
+    """The columns of one message type's records (payload, stamp, index, sysid, compid), appended
+    a chunk at a time into arrays that double when full (``ndarray.resize``: realloc, which
+    remaps a large block instead of copying it) and are trimmed to their length at the end."""
+
+    def __init__(self, dtype, spill_bytes=None):
+        self.n = 0
+        self.dtype, self.spill_bytes, self.file = np.dtype(dtype), spill_bytes, None
+        self.cols = [np.empty(0, dtype), np.empty(0, np.int64), np.empty(0, np.int64), np.empty(0, np.uint8),
+                     np.empty(0, np.uint8)]
+
+    def append(self, *parts) -> None:
+        k = len(parts[0])
+        if self.file is None and self.spill_bytes is not None and (self.n + k) * self.dtype.itemsize > self.spill_bytes:
+            import tempfile
+            self.file = tempfile.TemporaryFile(prefix="tlog-records-")     # unnamed: gone when closed
+            self.file.write(memoryview(self.cols[0][:self.n].view(np.uint8)))
+            self.cols[0] = np.empty(0, self.dtype)
+        if self.file is not None:
+            self.file.write(memoryview(np.ascontiguousarray(parts[0]).view(np.uint8)))
+            parts = (np.empty(0, self.dtype),) + parts[1:]
+        if self.n + k > len(self.cols[1]):
+            cap = max(2 * len(self.cols[1]), self.n + k, 1024)
+            for c in self.cols[0 if self.file is None else 1:]:
+                c.resize((cap,), refcheck=False)
+        for c, v in zip(self.cols[0 if self.file is None else 1:], parts[0 if self.file is None else 1:]):
+            c[self.n:self.n + k] = v
+        self.n += k
+
+    def finish(self) -> list:
+        for c in self.cols[0 if self.file is None else 1:]:
+            c.resize((self.n,), refcheck=False)
+        if self.file is not None:
+            self.file.flush()
+            self.cols[0] = SpilledRecords(self.dtype, self.file, self.n)
+        return self.cols
 
 
 def _set_clock(out: TlogData) -> None:
