@@ -1,6 +1,7 @@
 """Benchmark of the post-flight analysis (``fsa``) on a long flight-stack tlog.
 
-Run: ``python benchmarks/bench_analysis.py [--minutes 10] [--keep DIR] [--export]``.
+Run: ``python benchmarks/bench_analysis.py [--minutes 10] [--keep DIR] [--export] [--tlog FILE]``
+(``--tlog``: analyse that log, for example one kept by ``--keep``, instead of synthesising one).
 
 Synthesises a flight-stack tlog of ``--minutes`` at 512 Hz with the message mix of a real
 ``flightstack.tlog`` (per tick: HIL_STATE_QUATERNION, HIL_SENSOR, HIL_ACTUATOR_CONTROLS and the
@@ -177,6 +178,7 @@ def main(argv=None) -> int:
     ap.add_argument("--minutes", type=float, default=10.0)
     ap.add_argument("--keep", help="write the tlog and the outputs here (default: a temporary folder)")
     ap.add_argument("--export", action="store_true", help="also time fsa export --csv")
+    ap.add_argument("--tlog", help="analyse this tlog (e.g. kept by --keep) instead of synthesising one")
     a = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(a.keep or tmp)
@@ -186,16 +188,23 @@ def main(argv=None) -> int:
         small = root / "warmup.tlog"
         synthesise(small, 1.0 / 60.0)
         _run(fsa + ["analyze", str(small), "--out", str(root / "warmup"), "--ks", ks, "--quiet"])
-        big = root / "flightstack.tlog"
-        t0 = time.perf_counter()
-        c = synthesise(big, a.minutes)
-        print(f"synthesised {a.minutes:g} min at {RATE_HZ:g} Hz: {c['ticks']} ticks, {c['bytes'] / 1e6:.0f} MB "
-              f"({c['esc']} ESC, {c['mocap']} mocap records) in {time.perf_counter() - t0:.0f} s")
+        if a.tlog:
+            big = Path(a.tlog)
+            print(f"analysing {big}: {big.stat().st_size / 1e6:.0f} MB")
+        else:
+            big = root / "flightstack.tlog"
+            t0 = time.perf_counter()
+            c = synthesise(big, a.minutes)
+            print(f"synthesised {a.minutes:g} min at {RATE_HZ:g} Hz: {c['ticks']} ticks, {c['bytes'] / 1e6:.0f} MB "
+                  f"({c['esc']} ESC, {c['mocap']} mocap records) in {time.perf_counter() - t0:.0f} s")
+        size_mb = big.stat().st_size / 1e6
         wall, rss, rc = _run(fsa + ["analyze", str(big), "--out", str(root / "analysis"), "--ks", ks, "--quiet"])
         print(f"fsa analyze (read, metrics, gain advice, 5 figures, summary): {wall:.1f} s wall, "
-              f"peak RSS {rss:.0f} MB, exit {rc}")
+              f"peak RSS {rss:.0f} MB, exit {rc}; per MB of log: {wall / size_mb * 1e3:.0f} ms, "
+              f"{rss / size_mb:.2f} MB")
         wall, rss, rc = _run(fsa + ["gains", str(big), "--ks", ks, "--quiet"])
-        print(f"fsa gains: {wall:.1f} s wall, peak RSS {rss:.0f} MB, exit {rc}")
+        print(f"fsa gains: {wall:.1f} s wall, peak RSS {rss:.0f} MB, exit {rc}; per MB of log: "
+              f"{wall / size_mb * 1e3:.0f} ms, {rss / size_mb:.2f} MB")
         if a.export:
             wall, rss, rc = _run(fsa + ["export", str(big), "--csv", str(root / "csv"), "--quiet"])
             print(f"fsa export --csv: {wall:.1f} s wall, peak RSS {rss:.0f} MB, exit {rc}")

@@ -324,3 +324,29 @@ def test_campaign_page_in_chromium(browser, tmp_path):
         assert surv == np.mean([r["status"] == "ok" for r in cell])
         assert all(r["run_id"] in runs for r in cell)
         assert cmd == f"sitl campaign rerun {out} {cell[0]['run_id']}"
+
+
+# --------------------------------------------------------------------------- streaming reader
+def test_records_kept_on_disk_read_back_the_same_and_analyse_the_same(synth):
+    """A log read with every type's records spilled to disk (64 kB) gives the same records, the
+    same signals and the same metrics as one read into memory."""
+    from flightstack.mavlink.tlog import SpilledRecords, read_tlog
+    from tools.analysis import analysis_metrics
+    from tools.tlog_flight import ANALYSIS_TYPES, flight_from_tlog
+    path = synth / "flightstack.tlog"
+    mem, disk = read_tlog(path, ANALYSIS_TYPES, spill_bytes=None), read_tlog(path, ANALYSIS_TYPES, spill_bytes=1 << 16)
+    assert isinstance(disk.messages["DEBUG_FLOAT_ARRAY"].data, SpilledRecords)
+    for name, m in mem.messages.items():
+        d = disk.messages[name]
+        for f in m.data.dtype.names:
+            np.testing.assert_array_equal(d.data[f], m.data[f])
+        np.testing.assert_array_equal(d.t_s, m.t_s)
+        rows = np.arange(len(m))[::7]
+        assert d.data[rows].tobytes() == m.data[rows].tobytes()
+        assert d.data[3:50].tobytes() == m.data[3:50].tobytes() and d.data[-1].tobytes() == m.data[-1].tobytes()
+    a = flight_from_tlog(path, ks=KS, spill_bytes=None)
+    b = flight_from_tlog(path, ks=KS, spill_bytes=1 << 16)
+    assert set(a.signals) == set(b.signals)
+    for k in a.signals:
+        np.testing.assert_array_equal(b[k], a[k])
+    assert analysis_metrics(b) == analysis_metrics(a)

@@ -31,7 +31,7 @@ import numpy as np
 from flightstack.config import load_stack
 from flightstack.frames import RPM_TO_RAD_S, quat_to_euler_array
 from flightstack.mavlink.fcs import DEBUG_LAYOUT
-from flightstack.mavlink.tlog import TlogData, TlogError, read_tlog
+from flightstack.mavlink.tlog import SPILL_BYTES, TlogData, TlogError, read_tlog
 from flightstack.modes import MODE_NAMES
 
 from tools.flight_settings import apply_settings, find_scenario, stats_next_to
@@ -53,7 +53,7 @@ _FCS = "DEBUG_FLOAT_ARRAY FCS"
 
 
 def flight_from_tlog(path, ks=None, fault_time_s=None, scenario=None, rotor_limits_rpm=None, label=None,
-                     progress=None, empty_ok: bool = False) -> FlightData:
+                     progress=None, empty_ok: bool = False, spill_bytes: int | None = SPILL_BYTES) -> FlightData:
     """Read ``path`` and assemble its flight.
 
     Parameters
@@ -68,6 +68,8 @@ def flight_from_tlog(path, ks=None, fault_time_s=None, scenario=None, rotor_limi
     progress : reading progress callback (see :func:`flightstack.mavlink.tlog.read_tlog`)
     empty_ok : an existing file without a valid record gives a flight-stack flight without ticks
         (instead of TlogError)
+    spill_bytes : a message type's decoded records beyond this are kept on disk (see
+        :func:`flightstack.mavlink.tlog.read_tlog`); None: all in memory
 
     Raises
     ------
@@ -76,7 +78,7 @@ def flight_from_tlog(path, ks=None, fault_time_s=None, scenario=None, rotor_limi
     """
     path = Path(path)
     try:
-        tl = read_tlog(path, ANALYSIS_TYPES, progress)
+        tl = read_tlog(path, ANALYSIS_TYPES, progress, spill_bytes=spill_bytes)
     except TlogError:
         if not (empty_ok and path.is_file()):
             raise
