@@ -46,12 +46,17 @@ def envelope(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS):
     nb = max_points // 2
     size = -(-n // nb)
     nb = -(-n // size)
-    yy = np.full(nb * size, np.nan)
-    yy[:n] = y
-    yy = yy.reshape(nb, size)
-    nan = np.isnan(yy)
-    i0 = np.argmin(np.where(nan, np.inf, yy), axis=1)
-    i1 = np.argmax(np.where(nan, -np.inf, yy), axis=1)
+    i0, i1 = np.empty(nb, np.int64), np.empty(nb, np.int64)
+    per = max(1, (1 << 20) // size)                   # buckets a pass: bounded temporaries on long logs
+    for r0 in range(0, nb, per):
+        r1 = min(nb, r0 + per)
+        yy = np.full((r1 - r0) * size, np.nan)
+        part = y[r0 * size:min(n, r1 * size)]
+        yy[:part.size] = part
+        yy = yy.reshape(r1 - r0, size)
+        nan = np.isnan(yy)
+        i0[r0:r1] = np.argmin(np.where(nan, np.inf, yy), axis=1)
+        i1[r0:r1] = np.argmax(np.where(nan, -np.inf, yy), axis=1)
     base = np.arange(nb) * size
     a = np.minimum(base + np.minimum(i0, i1), n - 1)
     b = np.minimum(base + np.maximum(i0, i1), n - 1)

@@ -267,8 +267,7 @@ def _sliding(fd, xr, bands, color):
             src = ColumnDataSource({"t": tt, "y1": -hi, "y2": hi}, name=f"band_{ch}")
             p2.varea("t", "y1", "y2", source=src, fill_color="#d62728", fill_alpha=0.12,
                      legend_label=f"band ±F K_s dt (F = {F:g}, dt = {timing['band_dt'] * 1e3:.3g} ms)")
-            p2.title.text = (title + f": |s| stays in the shaded band ±{F:g} K_s dt while the SMDO holds "
-                             "sliding (|eps| < K_s); outside it, sliding is lost")
+            p2.title.text = f"s, channel {ch} (Eq. 5/14); shaded: the sliding band ±{F:g} K_s dt"
         _hover(p2, [_line(p2, s.t_s, s.values[:, i], color=color, name=f"s_{ch}")], f" {u}")
         _marks(p2, fd)
         _legend(p2)
@@ -312,18 +311,18 @@ def _rotors(fd, xr, bands, color):
     lo, hi = np.asarray(fd.meta["rotor_limits_rad_s"]) * RAD_S_TO_RPM
     figs = []
     for i in range(4):
-        p = _fig(f"rotor {i + 1}: measured speed (solid) and command (orange), limits red", f"w_{i + 1} [rpm]", xr,
-                 height=170)
+        p = _fig(f"rotor {i + 1}: speed (blue, wide) and command (orange, drawn on top); limits {lo:.0f} and "
+                 f"{hi:.0f} rpm dashed red", f"w_{i + 1} [rpm]", xr, height=170)
         _add_mode_bands(p, bands)
         rs = []
-        if fd.has("w_cmd"):
-            w = fd.signals["w_cmd"]
-            rs.append(_line(p, w.t_s, w.values[:, i] * RAD_S_TO_RPM, color="#ff7f0e", line_width=1.0, alpha=0.85,
-                            legend_label="command", name=f"w_cmd_{i + 1}"))
         if fd.has("rotor_speed_rad_s"):
             w = fd.signals["rotor_speed_rad_s"]
-            rs.append(_line(p, w.t_s, w.values[:, i] * RAD_S_TO_RPM, color=color, line_width=1.4,
+            rs.append(_line(p, w.t_s, w.values[:, i] * RAD_S_TO_RPM, color=color, line_width=3.0, alpha=0.45,
                             legend_label=f"speed ({_src(w)})", name=f"w_{i + 1}"))
+        if fd.has("w_cmd"):
+            w = fd.signals["w_cmd"]
+            rs.append(_line(p, w.t_s, w.values[:, i] * RAD_S_TO_RPM, color="#ff7f0e", line_width=1.0,
+                            legend_label="command", name=f"w_cmd_{i + 1}"))
         for v, n in ((lo, "min"), (hi, "max")):
             p.add_layout(Span(location=float(v), dimension="width", line_color="#d62728", line_dash="dashed",
                               name=f"limit_{n}_{i + 1}"))
@@ -512,7 +511,11 @@ def flight_page(fd: FlightData, m: dict, title: str | None = None):
     parts += [_h("Attitude")] + _attitude(fd, xr, bands, color) + [_rates(fd, xr, bands)]
     sl = _sliding(fd, xr, bands, color)
     if sl:
-        parts += [_h("Sliding variables")] + sl
+        parts += [_h("Sliding variables"),
+                  _note("The band shaded on s is b = F K_s dt (F the scenario's sliding_band_factor, dt the control "
+                        "period): while the SMDO holds sliding (|eps| < K_s, Eq. 8/18) one tick moves s by at most "
+                        "2 K_s dt, so |s| stays inside it; s outside the band means sliding is lost (the metrics' "
+                        "time off the band). sigma in rad/s for p, q, r and m/s for T.")] + sl
     else:
         parts += [_h("Sliding variables"), _note("sigma and s are not in this record (a ground station's log without "
                                                  "the FCS records)")]

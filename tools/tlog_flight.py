@@ -144,11 +144,17 @@ def _fcs_signals(fd: FlightData, dbg, sc) -> None:
     # truth from the plant (HIL_STATE_QUATERNION, logged by the stack), matched by time_usec
     truth = tl.get("HIL_STATE_QUATERNION")
     if truth is not None:
-        tr = truth_at(truth, t_us, ("euler_rad", "rates_rad_s", "position_ned_m"))
+        tr = truth_at(truth, t_us, ("euler_rad", "position_ned_m"))
         tsrc = "HIL_STATE_QUATERNION (truth, from the plant)"
-        for key in ("euler_rad", "rates_rad_s", "position_ned_m"):
-            fd.signals[key] = Signal(t, tr[key], tsrc, rate)
+        fd.signals["euler_rad"] = Signal(t, tr["euler_rad"], tsrc, rate)
+        if truth.spilled:          # a long log: rates and position matched again when used (the analysis does not)
+            for key in ("rates_rad_s", "position_ned_m"):
+                fd.signals[key] = LazySignal(t, lambda key=key: truth_at(truth, t_us, (key,))[key], tsrc, rate)
+        else:
+            fd.signals["rates_rad_s"] = Signal(t, truth_at(truth, t_us, ("rates_rad_s",))["rates_rad_s"], tsrc, rate)
+            fd.signals["position_ned_m"] = Signal(t, tr["position_ned_m"], tsrc, rate)
         fd.signals["height_m"] = Signal(t, -tr["position_ned_m"][:, 2], tsrc + " alt", rate)
+        del tr
     else:                        # the estimates; a ground station's ATTITUDE/LOCAL_POSITION_NED stay if there
         fd.signals.setdefault("euler_rad", Signal(t, fcs["euler_est_rad"].values,
                                                   f"{_FCS} euler_est_rad (the stack's estimate)", rate))
