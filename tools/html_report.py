@@ -19,6 +19,9 @@ chattering envelope; zooming shows that envelope, not every tick.
 The page's models carry names the tests read in the browser (``Bokeh.documents[0]``):
 ``metrics`` (the metrics table: ``key``, ``value``), ``band_<ch>`` (the sliding band),
 ``ks_<ch>`` (+-K_s), ``fault_<k>`` (fault spans).
+
+Why this file is long: it is one page of a dozen panels, each a short function beside the others
+that share its time axis, mode bands and fault marks; split, a panel and its helpers would part.
 """
 from __future__ import annotations
 

@@ -39,6 +39,9 @@ optional 13-byte signature; v1: magic 0xFE, 6-byte header, payload, CRC). This r
 
 ``read_tlog`` raises :class:`TlogError` for a file that is missing, unreadable, empty or holds
 no valid record at all (not a tlog).
+
+Why this file is long: the writer, the reader and the reader's two stores of decoded records (in
+memory, growing; on disk, :class:`SpilledRecords`) are one format's two ends, kept together.
 """
 from __future__ import annotations
 
