@@ -1,6 +1,7 @@
 """Benchmark of the post-flight analysis (``fsa``) on a long flight-stack tlog.
 
-Run: ``python benchmarks/bench_analysis.py [--minutes 10] [--keep DIR] [--export]``.
+Run: ``python benchmarks/bench_analysis.py [--minutes 10] [--keep DIR] [--export] [--tlog FILE]``
+(``--tlog``: analyse that log, for example one kept by ``--keep``, instead of synthesising one).
 
 Synthesises a flight-stack tlog of ``--minutes`` at 512 Hz with the message mix of a real
 ``flightstack.tlog`` (per tick: HIL_STATE_QUATERNION, HIL_SENSOR, HIL_ACTUATOR_CONTROLS and the
@@ -32,6 +33,7 @@ from flightstack.mavlink.tlog import TlogWriter
 from flightstack.mavlink.protocol import mavlink
 from flightstack.mavlink.fcs import DEBUG_LAYOUT, DEBUG_NAME
 from flightstack.mavlink.messages import END_OF_FLIGHT, ned_to_latlon
+from flightstack.mavlink.protocol import layout
 
 RATE_HZ = 512.0
 EPOCH_US = 1_700_000_000_000_000
@@ -46,8 +48,10 @@ def _lowpass(x: np.ndarray, a: float) -> np.ndarray:
     return lfilter([a], [1.0, a - 1.0], x, axis=0)
 
 
-def synthesise(path: Path, minutes: float, seed: int = 1) -> dict:
-    """Write a flight-stack tlog of ``minutes`` at 512 Hz to ``path``; returns its counts."""
+def synthesise(path: Path, minutes: float, seed: int = 1, fault_text: bool = True) -> dict:
+    """Write a flight-stack tlog of ``minutes`` at 512 Hz to ``path``; returns its counts
+    (``fault_text``: the rotor fault's STATUSTEXT half-way, else none: the fault then comes from
+    the scenario given to the analysis)."""
     rng = np.random.default_rng(seed)
     n = int(round(minutes * 60 * RATE_HZ))
     dt = 1.0 / RATE_HZ
@@ -93,38 +97,54 @@ def synthesise(path: Path, minutes: float, seed: int = 1) -> dict:
     next_frame = 0
     lat, lon = ned_to_latlon(0.0, 0.0)
     M = mavlink
-    texts = {1: "controller engaged in flight (bumpless)", fault_k: "FAULT: rotor 3 effectiveness 50 %",
-             n - 1: f"{END_OF_FLIGHT} (end of flight)"}
-    for k in range(n):
-        stamp = EPOCH_US + int(t_us[k])
-        tu = int(t_us[k])
-        pk = []
-        if t[k] * 120.0 + 1e-9 >= next_frame:
-            next_frame = int(math.floor(t[k] * 120.0 + 1e-9)) + 1
-            if rng.random() > 0.02:
-                q = quat[k].tolist()
-                pk.append(plant.encode_values(M.MAVLink_att_pos_mocap_message, tu, *q, 0.0, 0.0, -height[k],
-                                              *([float("nan")] + [0.0] * 20)))
-                counts["mocap"] += 1
-        if k % 4 == 0:
-            rpm = [int(round(v * 60 / (2 * math.pi))) for v in w[k].tolist()]
-            pk.append(plant.encode_values(M.MAVLink_esc_telemetry_1_to_4_message, *([0] * 12), *rpm, *([0] * 8)))
-            counts["esc"] += 1
-        pk.append(plant.encode_values(M.MAVLink_hil_state_quaternion_message, tu, *quat[k].tolist(), 0.0, 0.0, 0.0,
-                                      lat, lon, int(round(height[k] * 1000)), 0, 0, 0, 0, 0, 0, 0, -1000))
-        pk.append(plant.encode_values(M.MAVLink_hil_sensor_message, tu, 0.0, 0.0, -9.81, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-                                      1013.25, 0.0, 0.0, 20.0, 0x3F, 0))
-        if k % 512 == 0:
-            pk.append(stack.encode_values(M.MAVLink_heartbeat_message, 0, 2, 0, 129, 4, 3))
-        if k in texts:
-            pk.append(stack.encode(M.MAVLink_statustext_message(5, texts[k].encode()[:50], 0, 0)))
-        ctl = ((w_cmd[k] - W_MIN) / (W_MAX - W_MIN)).tolist() + [0.0] * 12
-        pk.append(stack.encode_values(M.MAVLink_hil_actuator_controls_message, tu, 1, *ctl, 128))
-        pk.append(log.encode_values(M.MAVLink_debug_float_array_message, tu, 1, DEBUG_NAME, *dbg[k].tolist()))
-        for p_ in pk:
-            tlog.write(stamp, p_)
-        if k % 1024 == 0:
-            tlog.flush()
+    texts = {1: "controller engaged in flight (bumpless)", n - 1: f"{END_OF_FLIGHT} (end of flight)"}
+    if fault_text:
+        texts[fault_k] = "FAULT: rotor 3 effectiveness 50 %"
+    # the per-tick messages packed by the codec's compiled lane (encode_array: byte for byte what
+    # encode_values gives), their wire values built a block of ticks at a time
+    l_hsq, l_hs = layout(M.MAVLink_hil_state_quaternion_message), layout(M.MAVLink_hil_sensor_message)
+    l_hac, l_dbg = layout(M.MAVLink_hil_actuator_controls_message), layout(M.MAVLink_debug_float_array_message)
+    name = list(DEBUG_NAME) + [0] * (10 - len(DEBUG_NAME))
+    block = 4096
+    for k0 in range(0, n, block):
+        k1 = min(n, k0 + block)
+        nb = k1 - k0
+        tu_b = t_us[k0:k1].astype(np.float64)[:, None]
+        z = np.zeros((nb, 1))
+        v_hsq = np.hstack([tu_b, quat[k0:k1], np.zeros((nb, 3)), z + lat, z + lon,
+                           np.round(height[k0:k1] * 1000)[:, None], np.zeros((nb, 7)), z - 1000])
+        v_hs = np.hstack([tu_b, np.tile([0.0, 0.0, -9.81, 0, 0, 0, 0, 0, 0, 1013.25, 0.0, 0.0, 20.0, 0x3F, 0],
+                                        (nb, 1))])
+        v_hac = np.hstack([tu_b, z + 1, (w_cmd[k0:k1] - W_MIN) / (W_MAX - W_MIN), np.zeros((nb, 12)), z + 128])
+        v_dbg = np.hstack([tu_b, z + 1, np.tile(name, (nb, 1)), dbg[k0:k1]])
+        for j in range(nb):
+            k = k0 + j
+            stamp = EPOCH_US + int(t_us[k])
+            tu = int(t_us[k])
+            pk = []
+            if t[k] * 120.0 + 1e-9 >= next_frame:
+                next_frame = int(math.floor(t[k] * 120.0 + 1e-9)) + 1
+                if rng.random() > 0.02:
+                    q = quat[k].tolist()
+                    pk.append(plant.encode_values(M.MAVLink_att_pos_mocap_message, tu, *q, 0.0, 0.0, -height[k],
+                                                  *([float("nan")] + [0.0] * 20)))
+                    counts["mocap"] += 1
+            if k % 4 == 0:
+                rpm = [int(round(v * 60 / (2 * math.pi))) for v in w[k].tolist()]
+                pk.append(plant.encode_values(M.MAVLink_esc_telemetry_1_to_4_message, *([0] * 12), *rpm, *([0] * 8)))
+                counts["esc"] += 1
+            pk.append(plant.encode_array(l_hsq, v_hsq[j]))
+            pk.append(plant.encode_array(l_hs, v_hs[j]))
+            if k % 512 == 0:
+                pk.append(stack.encode_values(M.MAVLink_heartbeat_message, 0, 2, 0, 129, 4, 3))
+            if k in texts:
+                pk.append(stack.encode(M.MAVLink_statustext_message(5, texts[k].encode()[:50], 0, 0)))
+            pk.append(stack.encode_array(l_hac, v_hac[j]))
+            pk.append(log.encode_array(l_dbg, v_dbg[j]))
+            for p_ in pk:
+                tlog.write(stamp, p_)
+            if k % 1024 == 0:
+                tlog.flush()
     tlog.close()
     counts["bytes"] = path.stat().st_size
     return counts
@@ -158,6 +178,7 @@ def main(argv=None) -> int:
     ap.add_argument("--minutes", type=float, default=10.0)
     ap.add_argument("--keep", help="write the tlog and the outputs here (default: a temporary folder)")
     ap.add_argument("--export", action="store_true", help="also time fsa export --csv")
+    ap.add_argument("--tlog", help="analyse this tlog (e.g. kept by --keep) instead of synthesising one")
     a = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(a.keep or tmp)
@@ -167,16 +188,23 @@ def main(argv=None) -> int:
         small = root / "warmup.tlog"
         synthesise(small, 1.0 / 60.0)
         _run(fsa + ["analyze", str(small), "--out", str(root / "warmup"), "--ks", ks, "--quiet"])
-        big = root / "flightstack.tlog"
-        t0 = time.perf_counter()
-        c = synthesise(big, a.minutes)
-        print(f"synthesised {a.minutes:g} min at {RATE_HZ:g} Hz: {c['ticks']} ticks, {c['bytes'] / 1e6:.0f} MB "
-              f"({c['esc']} ESC, {c['mocap']} mocap records) in {time.perf_counter() - t0:.0f} s")
+        if a.tlog:
+            big = Path(a.tlog)
+            print(f"analysing {big}: {big.stat().st_size / 1e6:.0f} MB")
+        else:
+            big = root / "flightstack.tlog"
+            t0 = time.perf_counter()
+            c = synthesise(big, a.minutes)
+            print(f"synthesised {a.minutes:g} min at {RATE_HZ:g} Hz: {c['ticks']} ticks, {c['bytes'] / 1e6:.0f} MB "
+                  f"({c['esc']} ESC, {c['mocap']} mocap records) in {time.perf_counter() - t0:.0f} s")
+        size_mb = big.stat().st_size / 1e6
         wall, rss, rc = _run(fsa + ["analyze", str(big), "--out", str(root / "analysis"), "--ks", ks, "--quiet"])
         print(f"fsa analyze (read, metrics, gain advice, 5 figures, summary): {wall:.1f} s wall, "
-              f"peak RSS {rss:.0f} MB, exit {rc}")
+              f"peak RSS {rss:.0f} MB, exit {rc}; per MB of log: {wall / size_mb * 1e3:.0f} ms, "
+              f"{rss / size_mb:.2f} MB")
         wall, rss, rc = _run(fsa + ["gains", str(big), "--ks", ks, "--quiet"])
-        print(f"fsa gains: {wall:.1f} s wall, peak RSS {rss:.0f} MB, exit {rc}")
+        print(f"fsa gains: {wall:.1f} s wall, peak RSS {rss:.0f} MB, exit {rc}; per MB of log: "
+              f"{wall / size_mb * 1e3:.0f} ms, {rss / size_mb:.2f} MB")
         if a.export:
             wall, rss, rc = _run(fsa + ["export", str(big), "--csv", str(root / "csv"), "--quiet"])
             print(f"fsa export --csv: {wall:.1f} s wall, peak RSS {rss:.0f} MB, exit {rc}")

@@ -1,5 +1,6 @@
 """Figures in the style of the paper's Figs. 4-20 from one or several flights
-(:class:`tools.flightdata.FlightData`; one line per flight, t_f dashed for a flight with a fault),
+(:class:`tools.flightdata.FlightData`; one line per flight, each fault dashed at its own time, or
+noted "from the start" for a rotor damaged from t = 0; :func:`tools.events.fault_marks`),
 for ``sitl fly``, ``sitl study`` and ``fsa``:
 
 - ``tracking.png``  attitude and height against their commands (Figs. 4, 8, 13, 16)
@@ -26,6 +27,7 @@ import numpy as np  # noqa: E402
 from scipy.signal import welch  # noqa: E402
 
 from flightstack.frames import RAD_S_TO_RPM  # noqa: E402
+from tools.events import fault_marks  # noqa: E402
 from tools.metrics import FROM_S, control_timing, sliding_band  # noqa: E402
 
 __all__ = ["write_figures", "envelope", "psd", "MAX_POINTS", "PSD_SEGMENT"]
@@ -44,12 +46,17 @@ def envelope(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS):
     nb = max_points // 2
     size = -(-n // nb)
     nb = -(-n // size)
-    yy = np.full(nb * size, np.nan)
-    yy[:n] = y
-    yy = yy.reshape(nb, size)
-    nan = np.isnan(yy)
-    i0 = np.argmin(np.where(nan, np.inf, yy), axis=1)
-    i1 = np.argmax(np.where(nan, -np.inf, yy), axis=1)
+    i0, i1 = np.empty(nb, np.int64), np.empty(nb, np.int64)
+    per = max(1, (1 << 20) // size)                   # buckets a pass: bounded temporaries on long logs
+    for r0 in range(0, nb, per):
+        r1 = min(nb, r0 + per)
+        yy = np.full((r1 - r0) * size, np.nan)
+        part = y[r0 * size:min(n, r1 * size)]
+        yy[:part.size] = part
+        yy = yy.reshape(r1 - r0, size)
+        nan = np.isnan(yy)
+        i0[r0:r1] = np.argmin(np.where(nan, np.inf, yy), axis=1)
+        i1[r0:r1] = np.argmax(np.where(nan, -np.inf, yy), axis=1)
     base = np.arange(nb) * size
     a = np.minimum(base + np.minimum(i0, i1), n - 1)
     b = np.minimum(base + np.maximum(i0, i1), n - 1)
@@ -84,11 +91,22 @@ def _drawn(flights, have, colors):
     return ((j, fd, colors[j % len(colors)]) for j, fd in enumerate(flights) if fd in have)
 
 
-def _mark_fault(ax, flights, colors):
+def _mark_fault(ax, flights, colors, top=False):
+    """Each fault where it happened: a dashed line at its time; a fault from the start written in
+    the top panel (``top``) instead (no line: nothing changed during the flight)."""
+    notes = []
     for j, fd in enumerate(flights):
-        tf = fd.meta.get("post_fault_from_s")
-        if tf is not None and fd.meta.get("fault"):
-            ax.axvline(tf, color=colors[j % len(colors)] if len(flights) > 1 else "0.4", ls="--", lw=0.8)
+        if not fd.meta.get("fault"):
+            continue
+        c = colors[j % len(colors)] if len(flights) > 1 else "0.4"
+        for mk in fault_marks(fd):
+            if mk["from_start"]:
+                notes.append((mk["text"] + (f" ({fd.label})" if len(flights) > 1 else ""), c))
+            else:
+                ax.axvline(mk["t_s"], color=c, ls="--", lw=0.8)
+    if top:
+        for k, (text, c) in enumerate(notes):
+            ax.text(0.01, 0.97 - 0.09 * k, text, transform=ax.transAxes, ha="left", va="top", fontsize=7, color=c)
 
 
 def _finish(fig, axes, path, flights, colors, titles=(), xlabel="t [s]", fault=True):
@@ -99,10 +117,10 @@ def _finish(fig, axes, path, flights, colors, titles=(), xlabel="t [s]", fault=T
         ax.set_title(t, fontsize=9)
     for ax in grid[-1]:
         ax.set_xlabel(xlabel)
-    for ax in np.ravel(axes):
+    for k, ax in enumerate(np.ravel(axes)):
         ax.grid(True, lw=0.3)
         if fault:
-            _mark_fault(ax, flights, colors)
+            _mark_fault(ax, flights, colors, top=k == 0)
     if np.ravel(axes)[0].get_legend_handles_labels()[0]:
         np.ravel(axes)[0].legend(fontsize=7, loc="upper right")
     ncols = np.shape(axes)[1] if np.ndim(axes) == 2 else 1

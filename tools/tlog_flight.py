@@ -33,11 +33,11 @@ import numpy as np
 from flightstack.config import load_stack
 from flightstack.frames import RPM_TO_RAD_S, quat_to_euler_array
 from flightstack.mavlink.fcs import DEBUG_LAYOUT
-from flightstack.mavlink.tlog import TlogData, TlogError, read_tlog
+from flightstack.mavlink.tlog import SPILL_BYTES, TlogData, TlogError, read_tlog
 from flightstack.modes import MODE_NAMES
 
 from tools.flight_settings import apply_settings, find_scenario, stats_next_to
-from tools.flightdata import FlightData, Signal
+from tools.flightdata import FlightData, LazySignal, Signal, median_rate_hz
 from tools.tlog_messages import (MAV_TYPE_GCS, fcs_columns, fcs_records, from_vehicle, statustexts, truth_at,
                                  vehicle_sysid)
 
@@ -55,7 +55,7 @@ _FCS = "DEBUG_FLOAT_ARRAY FCS"
 
 
 def flight_from_tlog(path, ks=None, fault_time_s=None, scenario=None, rotor_limits_rpm=None, label=None,
-                     progress=None, empty_ok: bool = False) -> FlightData:
+                     progress=None, empty_ok: bool = False, spill_bytes: int | None = SPILL_BYTES) -> FlightData:
     """Read ``path`` and assemble its flight.
 
     Parameters
@@ -70,6 +70,8 @@ def flight_from_tlog(path, ks=None, fault_time_s=None, scenario=None, rotor_limi
     progress : reading progress callback (see :func:`flightstack.mavlink.tlog.read_tlog`)
     empty_ok : an existing file without a valid record gives a flight-stack flight without ticks
         (instead of TlogError)
+    spill_bytes : a message type's decoded records beyond this are kept on disk (see
+        :func:`flightstack.mavlink.tlog.read_tlog`); None: all in memory
 
     Raises
     ------
@@ -78,7 +80,7 @@ def flight_from_tlog(path, ks=None, fault_time_s=None, scenario=None, rotor_limi
     """
     path = Path(path)
     try:
-        tl = read_tlog(path, ANALYSIS_TYPES, progress)
+        tl = read_tlog(path, ANALYSIS_TYPES, progress, spill_bytes=spill_bytes)
     except TlogError:
         if not (empty_ok and path.is_file()):
             raise
@@ -128,7 +130,9 @@ def _fcs_signals(fd: FlightData, dbg, sc) -> None:
         cols = {key: np.zeros((0, sl.stop - sl.start), np.float32) for key, sl in DEBUG_LAYOUT.items()}
     t = t_us * 1e-6
     fd.t = t
-    fcs = {key: Signal(t, v[:, 0] if v.shape[1] == 1 else v, f"{_FCS} {key}") for key, v in cols.items()}
+    rate0 = median_rate_hz(t)
+    fcs = {key: (LazySignal(t, (lambda v=v: _squeeze(v())), f"{_FCS} {key}", rate0) if callable(v) else
+                 Signal(t, _squeeze(v), f"{_FCS} {key}", rate0)) for key, v in cols.items()}
     rate = fcs["sigma"].rate_hz
     # per tick? the stack's own log always; a ground station's when it asked at the loop rate
     if sc is not None:
@@ -144,11 +148,17 @@ def _fcs_signals(fd: FlightData, dbg, sc) -> None:
     # truth from the plant (HIL_STATE_QUATERNION, logged by the stack), matched by time_usec
     truth = tl.get("HIL_STATE_QUATERNION")
     if truth is not None:
-        tr = truth_at(truth, t_us)
+        tr = truth_at(truth, t_us, ("euler_rad", "position_ned_m"))
         tsrc = "HIL_STATE_QUATERNION (truth, from the plant)"
-        for key in ("euler_rad", "rates_rad_s", "position_ned_m"):
-            fd.signals[key] = Signal(t, tr[key], tsrc, rate)
+        fd.signals["euler_rad"] = Signal(t, tr["euler_rad"], tsrc, rate)
+        if truth.spilled:          # a long log: rates and position matched again when used (the analysis does not)
+            for key in ("rates_rad_s", "position_ned_m"):
+                fd.signals[key] = LazySignal(t, lambda key=key: truth_at(truth, t_us, (key,))[key], tsrc, rate)
+        else:
+            fd.signals["rates_rad_s"] = Signal(t, truth_at(truth, t_us, ("rates_rad_s",))["rates_rad_s"], tsrc, rate)
+            fd.signals["position_ned_m"] = Signal(t, tr["position_ned_m"], tsrc, rate)
         fd.signals["height_m"] = Signal(t, -tr["position_ned_m"][:, 2], tsrc + " alt", rate)
+        del tr
     else:                        # the estimates; a ground station's ATTITUDE/LOCAL_POSITION_NED stay if there
         fd.signals.setdefault("euler_rad", Signal(t, fcs["euler_est_rad"].values,
                                                   f"{_FCS} euler_est_rad (the stack's estimate)", rate))
@@ -158,6 +168,10 @@ def _fcs_signals(fd: FlightData, dbg, sc) -> None:
     if mocap is not None:
         fd.signals["mocap_capture"] = Signal(mocap.t_s, mocap.t_s.copy(), "ATT_POS_MOCAP time_usec (capture time, "
                                                                          "as received by the stack)")
+
+
+def _squeeze(v: np.ndarray) -> np.ndarray:
+    return v[:, 0] if v.shape[1] == 1 else v
 
 
 def _ground_station_signals(fd: FlightData) -> None:
@@ -223,9 +237,13 @@ def _derived_signals(fd: FlightData) -> None:
             fd.signals["saturated"] = Signal(so.t_s, sat, src + ", at PWM 1000 or 2000")
     if fd.has("s") and fd.meta["ks"] is not None:
         s = fd.signals["s"]
-        ks = np.tile(np.asarray(fd.meta["ks_initial"], dtype=float), (s.t_s.size, 1))
-        for tc, i, v in fd.meta["ks_timeline"]:
-            ks[s.t_s >= tc, i] = v
+        ks0 = np.asarray(fd.meta["ks_initial"], dtype=float)
+        if fd.meta["ks_timeline"]:
+            ks = np.tile(ks0, (s.t_s.size, 1))
+            for tc, i, v in fd.meta["ks_timeline"]:
+                ks[s.t_s >= tc, i] = v
+        else:                                  # constant: one row seen on every tick (no n x 4 copy)
+            ks = np.broadcast_to(ks0, (s.t_s.size, 4))
         fd.signals["ks"] = Signal(s.t_s, ks, "K_s in force (" + fd.meta["ks_source"] + ")", s.rate_hz)
     if fd.has("mode"):
         m = fd.signals["mode"]
