@@ -171,6 +171,24 @@ def test_wind_factors_land_where_documented(tmp_path):
     assert cfg["controller"]["estimation"]["washout_cutoff_hz"] == 15.0 and cfg["ks"] == [1.0, 2.0, 3.0, 4.0]
 
 
+@pytest.mark.parametrize("rate_hz, multiple, plant_hz, cutoff_hz", [
+    (100.0, 4, 2000.0, 4.0), (300.0, 4, 2100.0, 12.0), (500.0, 4, 2000.0, 20.0), (4000.0, 4, 16000.0, 160.0),
+    (1000.0, 8, 8000.0, 40.0)])
+def test_the_rate_factors_scale_the_plant_rate_and_the_washout_with_the_control_rate(tmp_path, rate_hz, multiple,
+                                                                                      plant_hz, cutoff_hz):
+    """sim_fault50's plant runs at 2 kHz: the plant rate is the smallest whole multiple of the control rate
+    at least ``multiple`` times it and at least 2 kHz; the wash-out at 0.04 of the rate is the paper's 20 Hz
+    at 500 Hz."""
+    spec = {"campaign": {"scenario": "sim_fault50"},
+            "factors": {"control_rate_hz": rate_hz, "plant_rate_multiple": multiple, "washout_cutoff_hz": 15.0,
+                        "washout_cutoff_per_rate": 0.04}}
+    cfg = Plan(load_campaign(_write(tmp_path / "r.yaml", spec))).run(0).config
+    sc = cfg["scenario"]["scenario"]
+    assert (sc["control_rate_hz"], sc["plant_rate_hz"]) == (rate_hz, plant_hz)
+    assert (sc["plant_rate_hz"] / rate_hz).is_integer() and sc["plant_rate_hz"] / rate_hz >= multiple
+    assert cfg["controller"]["estimation"]["washout_cutoff_hz"] == pytest.approx(cutoff_hz, rel=1e-12)
+
+
 def test_the_shipped_campaigns_load_with_their_sizes():
     sizes = {"fault_envelope": 756, "monte_carlo": 3000, "sec4_gains": 6, "sec4_ablation": 630, "sec4_ablation_gains": 30}
     for name, n in sizes.items():

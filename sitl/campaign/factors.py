@@ -44,10 +44,23 @@ this order, after the campaign's ``overrides``):
 ``seed``             ``S.scenario.seed`` (the Dryden turbulence; over MAVLink also the sensor noise)
 ``duration_s``       ``S.scenario.duration_s``
 ``control_rate_hz``  ``S.scenario.control_rate_hz`` (the plant rate stays: a value that does not
-                     divide it makes the run fail, recorded as an error)
+                     divide it makes the run fail, recorded as an error, unless ``plant_rate_multiple``)
+``plant_rate_multiple`` ``S.scenario.plant_rate_hz`` := ``R max(N, ceil(P / R))``, ``R`` the run's control
+                     rate, ``P`` the scenario's plant rate: the smallest whole multiple of the control
+                     rate that is at least ``N`` times it and at least ``P`` (2 kHz, N = 4: 100 Hz ->
+                     2 kHz, 300 Hz -> 2.1 kHz, 4 kHz -> 16 kHz)
 ``washout_cutoff_hz`` ``C.estimation.washout_cutoff_hz``
+``washout_cutoff_per_rate`` ``C.estimation.washout_cutoff_hz`` := value x the run's control rate (the
+                     wash-out scaled with the rate, as a user keeps its cut-off a fixed fraction of the
+                     sampling rate: the paper's 20 Hz at 500 Hz is 0.04); applied after
+                     ``washout_cutoff_hz``
 ``angular_acceleration`` ``C.estimation.angular_acceleration`` (washout | ideal | washout_unsynchronised)
 ``doublet_amplitude_deg`` ``S.commands.doublets[*].amplitude_deg`` := the value, each doublet's sign kept
+``doublet_transition_s`` ``S.commands.doublets[*].transition_s`` (the doublet's sigmoid filter)
+``sensors_set``      the emulated sensors and link of a MAVLink run (``transport: mavlink``):
+                     ``{SECTION: {KEY: VALUE}}`` merged into its sensors file, each key one of
+                     ``sitl.schemas.SENSORS_SCHEMA`` (``{imu: {quantization_bits: 0}}``,
+                     ``{wifi: {loss: 0.0}}``); refused for an in-process campaign
 ``actuator_time_constant_s`` ``A.actuator.time_constant_s`` (0: the rotors follow their command at once)
 ``plant_model``      ``S.plant``: ``identified`` (identified aerodynamics, gyroscopic moment and spin-up
                      torque on) or ``simplified`` (the controllers' model: hover aerodynamics, both off)
@@ -150,6 +163,25 @@ def _check_rotors(v, file, key):
     return [int(r) for r in v]
 
 
+def _check_sensors_set(v, file, key):
+    from sitl.schemas import SENSORS_SCHEMA
+    if not isinstance(v, dict) or not v:
+        raise ParamError(file, key, "a mapping {SECTION: {KEY: VALUE}} of sensors-file keys", v)
+    out = {}
+    for sec, vals in v.items():
+        if sec not in SENSORS_SCHEMA or sec == "sensors":
+            raise ParamError(file, f"{key}.{sec}", "a sensors-file section (one of: "
+                             + ", ".join(k for k in SENSORS_SCHEMA if k != "sensors") + ")", "unknown section")
+        if not isinstance(vals, dict):
+            raise ParamError(file, f"{key}.{sec}", "a mapping of keys to values", vals)
+        bad = sorted(set(vals) - set(SENSORS_SCHEMA[sec]))
+        if bad:
+            raise ParamError(file, f"{key}.{sec}.{bad[0]}", "a key of the sensors file's " + sec + " section (one of: "
+                             + ", ".join(SENSORS_SCHEMA[sec]) + ")", "unknown key")
+        out[sec] = jsonable(validate(vals, {k: SENSORS_SCHEMA[sec][k] for k in vals}, file, f"{key}.{sec}."))
+    return out
+
+
 FACTORS = {f.name: f for f in (
     Factor("scenario", Str(doc="scenario name or path"), "S, A := the scenario file and its airframe"),
     Factor("controller", None, "C := the controller file; {controller, ks, label}"),
@@ -168,10 +200,14 @@ FACTORS = {f.name: f for f in (
     Factor("seed", Int(0, 2**31 - 1), "S.scenario.seed"),
     Factor("duration_s", Float(0.01, 3600.0, "s"), "S.scenario.duration_s"),
     Factor("control_rate_hz", Float(1.0, 10000.0, "Hz"), "S.scenario.control_rate_hz"),
+    Factor("plant_rate_multiple", Int(1, 1000), "S.scenario.plant_rate_hz := R max(N, ceil(P / R))"),
     Factor("washout_cutoff_hz", Float(0.1, 200.0, "Hz"), "C.estimation.washout_cutoff_hz"),
+    Factor("washout_cutoff_per_rate", Float(1e-4, 0.5), "C.estimation.washout_cutoff_hz := value x control rate"),
     Factor("angular_acceleration", CONTROLLER_SCHEMA["estimation"]["angular_acceleration"],
            "C.estimation.angular_acceleration"),
     Factor("doublet_amplitude_deg", Float(0.0, 90.0, "deg"), "S.commands.doublets[*].amplitude_deg, sign kept"),
+    Factor("doublet_transition_s", Float(0.001, 100.0, "s"), "S.commands.doublets[*].transition_s"),
+    Factor("sensors_set", None, "the MAVLink run's sensors: {section: {key: value}} merged"),
     Factor("actuator_time_constant_s", AIRFRAME_SCHEMA["actuator"]["time_constant_s"], "A.actuator.time_constant_s"),
     Factor("plant_model", Str(PLANT_MODELS), "S.plant: the identified model, or the controllers' simplified one"),
     Factor("plant_aerodynamics", SCENARIO_SCHEMA["plant"]["aerodynamics"], "S.plant.aerodynamics"),
@@ -180,7 +216,8 @@ FACTORS = {f.name: f for f in (
     Factor("spin_up_torque", Bool(), "S.plant.spin_up_torque"),
     Factor("variant", None, "several factors at once: {label, set: {factor: value}}"),
 )}
-_CUSTOM_CHECKS = {"controller": _check_controller_value, "fault_rotors": _check_rotors, "variant": _check_variant}
+_CUSTOM_CHECKS = {"controller": _check_controller_value, "fault_rotors": _check_rotors, "variant": _check_variant,
+                  "sensors_set": _check_sensors_set}
 
 
 def check_value(name: str, v, file: str, key: str):
@@ -316,11 +353,21 @@ def _apply(name: str, v, S: dict, A: dict, C: dict, run: dict, factors: dict) ->
         S["wind"]["dryden"]["enabled"] = v > 0
     elif name in ("seed", "duration_s", "control_rate_hz"):
         S["scenario"][name] = v
+    elif name == "plant_rate_multiple":
+        rate = S["scenario"]["control_rate_hz"]
+        S["scenario"]["plant_rate_hz"] = rate * max(v, math.ceil(S["scenario"]["plant_rate_hz"] / rate - 1e-9))
     elif name in ("washout_cutoff_hz", "angular_acceleration"):
         C["estimation"][name] = v
+    elif name == "washout_cutoff_per_rate":
+        C["estimation"]["washout_cutoff_hz"] = round(v * S["scenario"]["control_rate_hz"], _ROUND_DIGITS)
     elif name == "doublet_amplitude_deg":
         for d in S["commands"]["doublets"]:
             d["amplitude_deg"] = math.copysign(v, d["amplitude_deg"])
+    elif name == "doublet_transition_s":
+        for d in S["commands"]["doublets"]:
+            d["transition_s"] = v
+    elif name == "sensors_set":
+        run["sensors_set"] = v
     elif name == "actuator_time_constant_s":
         A["actuator"]["time_constant_s"] = v
     elif name == "plant_model":
@@ -426,7 +473,7 @@ class Plan:
         if c["mode"] == "tune":
             config["tune"] = dict(self.camp["tune"])
         if c["transport"] == "mavlink":
-            config["sensors"] = jsonable(load_sensors(S["sensors"]))
+            config["sensors"] = _merge(jsonable(load_sensors(S["sensors"])), run.get("sensors_set") or {})
             config["stack"] = jsonable(load_stack(S["stack"]))
         return config, label, name
 

@@ -133,6 +133,13 @@ def load_campaign(name_or_path: str | Path) -> dict:
         if clash:
             raise ParamError(file, f"factors.variant[{i}].set.{clash[0]}", "a factor that is not also a factor of "
                                                                          "the file", "set twice")
+    if c["transport"] != "mavlink":                          # the emulated sensors exist only over MAVLink
+        where = ["factors.sensors_set"] if "sensors_set" in factors else []
+        where += [f"factors.variant[{i}].set.sensors_set" for i, v in enumerate(_values(factors, "variant"))
+                  if "sensors_set" in v["set"]]
+        if where:
+            raise ParamError(file, where[0], "no sensors_set in an in-process campaign (its sensors are ideal; "
+                                             "campaign.transport: mavlink flies the emulated ones)", "sensors_set")
     randoms = [n for n, (kind, _) in factors.items() if kind == "random"]
     if randoms and c["samples"] is None:
         raise ParamError(file, "campaign.samples", f"the number of random draws (factor {randoms[0]} is a "
