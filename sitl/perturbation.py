@@ -35,6 +35,14 @@ The runner computes both for every tick ``k`` from the plant's truth, whichever 
   the rest, ``y_dot - y_dot_0 - G (u - u0)`` (``delta + Delta d`` and what ``u0`` and
   ``y_dot_0``'s filter, the rotor lag and the spin-up torque add within a tick). The largest
   ``|term|`` summed over the terms bounds the largest ``|eps|``.
+
+**Theorem 2's bound** (:func:`theorem2_bound`), Eqs. 26-31 evaluated on a flight: with the lumped
+virtual control as applied, ``v = y_dot - eps_indi`` (Eq. 25; ``y_dot = eps_ndi + f_bar + G_bar
+u``), the recursion ``eps(k) = E eps(k-1) - E Delta v(k) + w(k)`` (Eq. 27) leaves ``w = delta +
+Delta d`` as its residual (with the measured ``y_dot_0``: also what its filter adds). With ``E``
+at the window's trim, ``rho(|E|) < 1`` gives the component-wise ultimate bound ``|eps| <= (I -
+|E|)^-1 (|E| max|Delta v| + max|w|)`` (Eq. 31 per channel; with ``||E||_inf = b < 1`` Eq. 31
+itself, ``(b max||Delta v|| + max||w||) / (1 - b)`` in the infinity norm, is reported beside).
 """
 from __future__ import annotations
 
@@ -52,7 +60,8 @@ from sitl.aero import as_hover_model, hover_coefficients, without_rotor_inplane_
 from sitl.vehicle import PlantParams, STATE_SIZE, derivative
 
 __all__ = ["controller_references", "model_prediction", "true_perturbation", "trim_perturbation",
-           "plant_effectiveness", "perturbation_terms", "structural_bound", "NDI_TERMS", "INDI_TERMS"]
+           "plant_effectiveness", "perturbation_terms", "structural_bound", "theorem2_residual",
+           "theorem2_bound", "flight_theorem2", "NDI_TERMS", "INDI_TERMS"]
 
 #: the terms of NDI's perturbation over the manoeuvre (:func:`perturbation_terms`)
 NDI_TERMS = ("rotor in-plane moments", "other aerodynamics", "rotor gyroscopic moment", "spin-up torque",
@@ -231,4 +240,55 @@ def structural_bound(fd, plant: PlantParams, params: ControllerParams, from_s: f
             "terms": per_term,
             "bound": [float(v) for v in np.sum([per_term[k] for k in per_term], axis=0)],
             "max_abs_eps": _max_abs(eps, m), "max_abs_nu_eq": _max_abs(fd["nu_eq"], m)}
+    return out
+
+
+def theorem2_residual(eps_indi, v, E) -> tuple:
+    """``(Delta v, w)`` (n - 1, 4) of Eq. 27 along ``eps_indi`` (n, 4) and the lumped virtual
+    control ``v`` (n, 4) with a constant ``E`` (4, 4): ``Delta v(k) = v(k) - v(k-1)`` and
+    ``w(k) = eps(k) - E eps(k-1) + E Delta v(k)`` (``delta + Delta d``), k = 1 .. n-1."""
+    eps, v = np.asarray(eps_indi, float), np.asarray(v, float)
+    dv = np.diff(v, axis=0)
+    w = eps[1:] - eps[:-1] @ E.T + dv @ E.T
+    return dv, w
+
+
+def theorem2_bound(dv_max, w_max, E) -> dict:
+    """Theorem 2's ultimate bound of ``|eps_indi|`` from the largest ``|Delta v|`` and ``|w|``
+    per channel (4,) and ``E`` (module docstring): ``component`` (4,) ``(I - |E|)^-1 (|E| dv_max +
+    w_max)`` if ``rho(|E|) < 1`` else None; ``norm``, Eq. 31 in the infinity norm, if ``||E||_inf <
+    1`` else None; and ``rho_abs_E``, ``E_inf_norm``, ``E_spectral_radius``."""
+    A = np.abs(np.asarray(E, float))
+    dv_max, w_max = np.asarray(dv_max, float), np.asarray(w_max, float)
+    rho_abs = float(np.max(np.abs(np.linalg.eigvals(A))))
+    b = float(A.sum(axis=1).max())
+    comp = np.linalg.solve(np.eye(len(A)) - A, A @ dv_max + w_max) if rho_abs < 1.0 else None
+    norm = (b * float(dv_max.max()) + float(w_max.max())) / (1.0 - b) if b < 1.0 else None
+    return {"component": None if comp is None else [float(x) for x in comp], "norm": norm, "rho_abs_E": rho_abs,
+            "E_inf_norm": b, "E_spectral_radius": float(np.max(np.abs(np.linalg.eigvals(E))))}
+
+
+def flight_theorem2(fd, plant: PlantParams, params: ControllerParams, from_s: float, fault_s: float | None) -> dict:
+    """Theorem 2's bound (:func:`theorem2_bound`) of an in-process flight ``fd`` per window
+    (``pre``: [from_s, t_f), ``post``: from t_f; ``flight`` without a fault), ``E`` at the trim of
+    the window's start, beside the measured ``max |eps_indi|``, ``max |Delta v|`` and ``max |w|``."""
+    t = fd.t
+    eps = fd["eps_indi"]
+    v = fd["eps_ndi"] + model_prediction(fd["rates_rad_s"], fd["u"], params) - eps
+    windows = {"pre": (t >= from_s) & (t < fault_s), "post": t >= fault_s} if fault_s is not None else \
+        {"flight": t >= from_s}
+    out = {}
+    for name, m in windows.items():
+        idx = np.flatnonzero(m)
+        if len(idx) < 2:
+            continue
+        k0 = int(idx[0])
+        E = trim_perturbation(plant, params, fd["effectiveness"][k0])["E"]
+        sl = slice(k0, int(idx[-1]) + 1)
+        dv, w = theorem2_residual(eps[sl], v[sl], E)
+        ok = np.all(np.isfinite(dv), axis=1) & np.all(np.isfinite(w), axis=1)
+        dv_max, w_max = np.max(np.abs(dv[ok]), axis=0), np.max(np.abs(w[ok]), axis=0)
+        out[name] = {"from_s": float(t[k0]), **theorem2_bound(dv_max, w_max, E),
+                     "max_abs_dv": [float(x) for x in dv_max], "max_abs_w": [float(x) for x in w_max],
+                     "max_abs_eps": _max_abs(eps, m)}
     return out

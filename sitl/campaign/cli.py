@@ -8,6 +8,7 @@
     sitl campaign claims DIR          # the paper's Sec. 4 claims per variant, judged with several bands
     sitl campaign bound DIR [--variant LABEL ...]   # the structural bound of its Sec. 4 runs
     sitl campaign rerun DIR RUN_ID [--out DIR] [--no-figures]
+    sitl campaign rate DIR [--gains DIR] [--out DIR] [--no-figures]   # the sampling-rate argument
     sitl tune SCENARIO [--controller C] [--ks KP,KQ,KR,KT] [--channels p,q,r,T] [--max-lost-s 0.1]
                        [--tolerance 0.05] [--margin 0.1] [--max-flights 200] [--out DIR]
 """
@@ -22,6 +23,7 @@ from flightstack.params import ParamError, parse_ks, validate
 from sitl.campaign.bound import write_bound
 from sitl.campaign.claims import write_claims
 from sitl.campaign.engine import run_campaign
+from sitl.campaign.rate import write_rate
 from sitl.campaign.report import write_report
 from sitl.campaign.rerun import rerun
 from sitl.campaign.schema import TUNE_SCHEMA, parse_channels
@@ -52,12 +54,13 @@ def add_parsers(sub) -> None:
     """Add ``campaign`` and ``tune`` to the ``sitl`` subcommands."""
     c = sub.add_parser("campaign", help="fly a campaign (thousands of runs) on a Dask cluster; "
                                         "'campaign report DIR', 'campaign claims DIR', 'campaign bound DIR', "
-                                        "'campaign rerun DIR RUN_ID'",
+                                        "'campaign rerun DIR RUN_ID', 'campaign rate DIR'",
                        description="sitl campaign FILE | sitl campaign report DIR | sitl campaign claims DIR | "
-                                   "sitl campaign bound DIR | sitl campaign rerun DIR RUN_ID")
+                                   "sitl campaign bound DIR | sitl campaign rerun DIR RUN_ID | "
+                                   "sitl campaign rate DIR [--gains DIR]")
     c.add_argument("target", help="campaign name in params/campaigns or a YAML path; or 'report' / 'claims' / "
-                                  "'bound' / 'rerun'")
-    c.add_argument("more", nargs="*", help="report, claims, bound: DIR; rerun: DIR RUN_ID")
+                                  "'bound' / 'rerun' / 'rate'")
+    c.add_argument("more", nargs="*", help="report, claims, bound, rate: DIR; rerun: DIR RUN_ID")
     c.add_argument("--out", help="output folder (campaign: default runs/campaigns/NAME; rerun: default "
                                  "DIR/rerun/RUN_ID)")
     c.add_argument("--workers", type=_positive, help="local worker processes (default: one per core)")
@@ -72,6 +75,7 @@ def add_parsers(sub) -> None:
     c.add_argument("--no-progress", action="store_true", help="no progress bar")
     c.add_argument("--variant", action="append", metavar="LABEL",
                    help="bound: only this variant's runs (repeatable; default every variant)")
+    c.add_argument("--gains", metavar="DIR", help="rate: the rate campaign's gains search (mode: tune) folder")
     t = sub.add_parser("tune", help="search the smallest switching gains K_s that keep sliding held")
     t.add_argument("scenario", help="scenario name in params/scenarios or a YAML path")
     t.add_argument("--controller", help="indi-smc | ndi-smc, or a controller YAML path (default: the scenario's)")
@@ -89,7 +93,9 @@ def add_parsers(sub) -> None:
 def _cmd_campaign(args, parser) -> int:
     if args.variant and args.target != "bound":
         parser.error("--variant: only with 'campaign bound DIR'")
-    if args.target in ("report", "claims", "bound", "rerun"):
+    if args.gains and args.target != "rate":
+        parser.error("--gains: only with 'campaign rate DIR'")
+    if args.target in ("report", "claims", "bound", "rerun", "rate"):
         want = 2 if args.target == "rerun" else 1
         if len(args.more) != want:
             parser.error(f"campaign {args.target}: expected {'DIR' if want == 1 else 'DIR RUN_ID'}")
@@ -103,6 +109,11 @@ def _cmd_campaign(args, parser) -> int:
             return 0
         if args.target == "bound":
             print(f"wrote {write_bound(args.more[0], args.variant)}")
+            return 0
+        if args.target == "rate":
+            if args.gains and not (Path(args.gains) / "results").is_dir():
+                raise ParamError(args.gains, "--gains", "a campaign folder (with results/)", "no results folder")
+            print(f"wrote {write_rate(args.more[0], args.gains, args.out, figures=not args.no_figures)}")
             return 0
         rerun(args.more[0], args.more[1], args.out, figures=not args.no_figures)
         return 0

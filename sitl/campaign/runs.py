@@ -27,7 +27,7 @@ from sitl.campaign.schema import parse_channels
 from sitl.campaign.tune import tune_gains, tune_row
 from sitl.inprocess import fly
 
-__all__ = ["run_task", "run_chunk", "fly_config", "fly_metrics", "error_row", "base_row", "sliding_held", "config_objects"]
+__all__ = ["run_task", "run_chunk", "fly_config", "fly_metrics", "mavlink_flight_data", "error_row", "base_row", "sliding_held", "config_objects"]
 
 
 def sliding_held(m: dict, max_lost_s: float):
@@ -55,6 +55,44 @@ def fly_config(config: dict) -> FlightData:
     return fly(sc, ctrl, ks)
 
 
+def _mavlink_flight(config: dict, ks, d: Path) -> Path:
+    """Fly a resolved MAVLink configuration with the gains ``ks`` (or its own) by ``sitl fly
+    --mavlink`` in a process of its own, its logs in ``d / "log"`` (returned)."""
+    files = {}
+    for name in ("airframe", "sensors", "stack", "controller"):
+        files[name] = d / f"{name}.yaml"
+        files[name].write_text(dump_yaml(config[name]))
+    scenario = dict(config["scenario"], airframe=str(files["airframe"]), sensors=str(files["sensors"]),
+                    stack=str(files["stack"]))
+    (d / "scenario.yaml").write_text(dump_yaml(scenario))
+    log = d / "log"
+    shutil.rmtree(log, ignore_errors=True)
+    cmd = [sys.executable, "-m", "sitl.cli", "fly", str(d / "scenario.yaml"), "--mavlink", "--out", str(log),
+           "--controller", str(files["controller"]), "--sensors", str(files["sensors"]),
+           "--params", str(files["stack"]), "--gcs", "none", "--no-figures"]
+    if ks is not None:
+        cmd += ["--ks", ",".join(repr(float(v)) for v in ks)]
+    r = subprocess.run(cmd, capture_output=True, text=True,
+                       timeout=max(600.0, 20 * config["scenario"]["scenario"]["duration_s"]))
+    if not (log / "metrics.json").exists():
+        raise RuntimeError(f"the MAVLink flight left no metrics (exit status {r.returncode}): "
+                           + " | ".join((r.stdout + r.stderr).strip().splitlines()[-3:]))
+    return log
+
+
+def mavlink_flight_data(config: dict, ks, d: Path) -> FlightData:
+    """The :class:`FlightData` of a MAVLink configuration flown with the gains ``ks``
+    (``sitl.launcher.mavlink_history`` of its logs): what a gains search over MAVLink probes."""
+    from sitl.launcher import mavlink_history
+    log = _mavlink_flight(config, ks, d)
+    res = {"out": str(log)}
+    for key, name in (("flightstack", "flightstack_stats.json"), ("sitl", "sitl_stats.json")):
+        f = log / name
+        res[key] = json.loads(f.read_text()) if f.exists() else None
+    sc, _, _ = config_objects(config)
+    return mavlink_history(res, sc)
+
+
 def fly_metrics(config: dict) -> dict:
     """The ``metrics.json`` of a resolved configuration flown as it says: in process, or
     (``transport: mavlink``) by ``sitl fly --mavlink`` in a process of its own, which starts
@@ -65,24 +103,7 @@ def fly_metrics(config: dict) -> dict:
     config_objects(config)                      # refuse a bad configuration before starting processes
     d = Path(tempfile.mkdtemp(prefix="sitl-campaign-"))
     try:
-        files = {}
-        for name in ("airframe", "sensors", "stack", "controller"):
-            files[name] = d / f"{name}.yaml"
-            files[name].write_text(dump_yaml(config[name]))
-        scenario = dict(config["scenario"], airframe=str(files["airframe"]), sensors=str(files["sensors"]),
-                        stack=str(files["stack"]))
-        (d / "scenario.yaml").write_text(dump_yaml(scenario))
-        cmd = [sys.executable, "-m", "sitl.cli", "fly", str(d / "scenario.yaml"), "--mavlink", "--out", str(d / "log"),
-               "--controller", str(files["controller"]), "--sensors", str(files["sensors"]),
-               "--params", str(files["stack"]), "--gcs", "none", "--no-figures"]
-        if config["ks"] is not None:
-            cmd += ["--ks", ",".join(repr(float(v)) for v in config["ks"])]
-        r = subprocess.run(cmd, capture_output=True, text=True,
-                           timeout=max(600.0, 20 * config["scenario"]["scenario"]["duration_s"]))
-        if not (d / "log" / "metrics.json").exists():
-            raise RuntimeError(f"the MAVLink flight left no metrics (exit status {r.returncode}): "
-                               + " | ".join((r.stdout + r.stderr).strip().splitlines()[-3:]))
-        m = json.loads((d / "log" / "metrics.json").read_text())
+        m = json.loads((_mavlink_flight(config, config["ks"], d) / "metrics.json").read_text())
         m["scenario"] = config.get("scenario_name", m["scenario"])
         return m
     finally:
@@ -140,9 +161,15 @@ def run_task(task: dict, max_lost_s: float = 0.1) -> dict:
         if cfg["mode"] == "tune":
             sc, ctrl, ks = config_objects(cfg)
             t = cfg["tune"]
-            res = tune_gains(sc, ctrl, ks, channels=parse_channels(t["channels"]), max_lost_s=t["max_lost_s"],
-                             tolerance=t["tolerance"], margin=t["margin"], max_flights=t["max_flights"],
-                             floor_fraction=t["floor_fraction"])
+            d = Path(tempfile.mkdtemp(prefix="sitl-tune-")) if cfg["transport"] == "mavlink" else None
+            fly_fn = None if d is None else (lambda _sc, _ctrl, k: mavlink_flight_data(cfg, k, d))
+            try:
+                res = tune_gains(sc, ctrl, ks, channels=parse_channels(t["channels"]), max_lost_s=t["max_lost_s"],
+                                 tolerance=t["tolerance"], margin=t["margin"], max_flights=t["max_flights"],
+                                 floor_fraction=t["floor_fraction"], fly_fn=fly_fn)
+            finally:
+                if d is not None:
+                    shutil.rmtree(d, ignore_errors=True)
             row.update(tune_row(res))
             row["status"] = "ok"                      # tune.held says whether gains were found
         else:

@@ -53,7 +53,7 @@ def start_estimate(h: FlightData, margin: float, max_lost_s: float) -> list:
 
 def tune_gains(scenario, controller: dict, ks=None, channels=(0, 1, 2, 3), max_lost_s: float | None = None,
                tolerance: float | None = None, margin: float | None = None, max_flights: int | None = None,
-               floor_fraction: float | None = None, echo=None) -> dict:
+               floor_fraction: float | None = None, echo=None, fly_fn=None) -> dict:
     """Search the smallest holding ``K_s`` (module docstring) on ``scenario`` with ``controller``.
 
     Parameters
@@ -64,6 +64,8 @@ def tune_gains(scenario, controller: dict, ks=None, channels=(0, 1, 2, 3), max_l
     channels : indices of the channels searched (0 p, 1 q, 2 r, 3 T/m); the others keep their gains
     max_lost_s, tolerance, margin, max_flights, floor_fraction : as ``sitl.campaign.schema.TUNE_SCHEMA``
     echo : callable(str) or None, told of every probe
+    fly_fn : callable(scenario, controller, ks) -> FlightData, how a probe is flown (default the
+        in-process runner, ``sitl.inprocess.fly``; a MAVLink campaign passes its two-process flight)
 
     Returns
     -------
@@ -89,7 +91,7 @@ def tune_gains(scenario, controller: dict, ks=None, channels=(0, 1, 2, 3), max_l
     def probe(k, stage, channel=None):
         if len(probes) >= max_flights:
             raise _OutOfFlights
-        h = fly(scenario, controller, list(k))
+        h = (fly_fn or fly)(scenario, controller, list(k))
         m = flight_metrics(h)
         lost = m["sliding_lost_s"]
         failing = [i for i in channels if lost[i] > max_lost_s]
