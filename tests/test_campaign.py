@@ -202,6 +202,23 @@ def test_the_shipped_campaigns_load_with_their_sizes():
                                    for c in ("indi-smc", "ndi-smc")}
 
 
+def test_the_rate_and_sec5_campaigns_load_with_their_sizes():
+    """The 500 Hz runs of the fixed and the scaled wash-out are one configuration each (12 runs);
+    every Sec. 5 run is over MAVLink with the emulated sensors."""
+    sizes = {"sec4_rate": (252, 240), "sec4_rate_gains": (20, 20), "sec5_ablation": (144, 144),
+             "sec5_severity": (4, 4), "sec5_yaw_gain": (8, 8), "sec5_gains": (4, 4)}
+    for name, (n, distinct) in sizes.items():
+        plan = Plan(load_campaign(name))
+        assert len(plan) == n, name
+        if name.startswith("sec4"):
+            assert len({plan.run(i).run_id for i in range(n)}) == distinct, name
+        else:
+            runs = [plan.run(i) for i in range(0, n, max(1, n // 12))]
+            assert len({r.run_id for r in runs}) == len(runs), name
+            assert {r.config["transport"] for r in runs} == {"mavlink"}, name
+            assert {r.config["scenario"]["scenario"]["control_rate_hz"] for r in runs} == {512.0}
+
+
 BAD = [
     ({"factors": {"fault_rotr": [1]}}, "factors.fault_rotr", "a known factor"),
     ({"factors": {"fault_mu": [0.5, 1.5]}}, "factors.fault_mu[1]", "a number in [0, 1]"),

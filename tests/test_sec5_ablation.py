@@ -82,3 +82,29 @@ def test_sec5_claims_per_band_and_allowance():
     assert [res["sensitivity"][k][0] for k in ("3/0.1", "3/0.5", "3/1", "10/0.1")] == ["no", "no", "yes", "yes"]
     assert {res["sensitivity"][k][5] for k in res["sensitivity"]} == {"no"}
     assert row_metrics(rows[0])["sliding_lost_s_by_band"]["3"] == [0.0, 0.0, 0.8, 0.0]
+
+
+@pytest.mark.slow
+def test_a_gains_search_over_mavlink_probes_two_process_flights(tmp_path):
+    """A tune-mode MAVLink campaign run: every probe is a two-process flight with the emulated
+    sensors; its first probe (the file's gains) is the flight ``transport: mavlink`` flies in fly
+    mode (lockstep: the same flight), and the search stops at ``max_flights``."""
+    import json
+
+    from sitl.campaign.runs import fly_metrics, run_task
+    spec = {"campaign": {"scenario": "flight_fault55", "transport": "mavlink", "mode": "tune"},
+            "overrides": {"scenario": {"scenario": {"duration_s": 2.5},
+                                       "commands": {"doublets": [{"axis": "pitch", "amplitude_deg": 10.0,
+                                                                  "start_s": 1.0, "half_period_s": 0.5,
+                                                                  "transition_s": 0.15}]}}},
+            "factors": {"controller": [{"controller": "flight_indi_smc", "label": "INDI-S/S"}]},
+            "tune": {"channels": "r", "max_flights": 2}}
+    plan = Plan(load_campaign(_write(tmp_path / "t.yaml", spec)))
+    task = plan.run(0).task()
+    row = run_task(task)
+    assert row["status"] == "ok", row["error"]
+    probes = json.loads(row["tune.probes_json"])
+    assert 1 <= row["tune.flights"] <= 2 and len(probes) == row["tune.flights"]
+    assert probes[0]["ks"] == [20.0, 20.0, 1.0, 1.0]
+    m = fly_metrics(dict(task["config"], mode="fly"))
+    assert probes[0]["lost_s"] == pytest.approx(m["sliding_lost_s"], abs=1e-9)

@@ -54,3 +54,29 @@ def test_the_bound_holds_for_random_drives_and_fails_open_beyond_the_condition()
     assert np.abs(eps).max() <= b["norm"]
     big = theorem2_bound(np.ones(4), np.ones(4), np.diag([1.2, 0.3, 0.3, 0.3]))     # ||E|| >= 1: no bound
     assert big["component"] is None and big["norm"] is None
+
+
+# ------------------------------------------------------------------- sitl campaign rate: crossover, scaling
+from sitl.campaign.rate import crossover, fit_exponent  # noqa: E402
+
+RATES = [100.0, 200.0, 500.0, 1000.0, 2000.0]
+
+
+@pytest.mark.parametrize("indi, ndi, expected", [
+    ([5, 4, 3, 2, 1], [3, 3, 3, 3, 3], "(500, 1000]"),         # below from 1000 Hz on
+    ([1, 1, 1, 1, 1], [3, 3, 3, 3, 3], "<= 100"),              # at every rate
+    ([1, 1, 5, 1, 5], [3, 3, 3, 3, 3], "none"),                # not at the highest rate
+    ([1, 5, 1, 1, 1], [3, 3, 3, 3, 3], "(200, 500]"),          # a dip at 200 Hz: from 500 Hz on
+    ([None, 4, 1, 1, 1], [3, 3, 3, 3, 3], "(200, 500]"),       # unknown (crashed) counts as not below
+])
+def test_the_crossover_is_the_rate_from_which_on_indi_stays_below(indi, ndi, expected):
+    assert crossover(RATES, indi, ndi) == expected
+    assert crossover(RATES[::-1], indi[::-1], ndi[::-1]) == expected          # order of the grid irrelevant
+
+
+def test_the_fitted_exponent_of_a_power_law():
+    a, se, n = fit_exponent(RATES, [3.0 * r ** -0.5 for r in RATES])
+    assert a == pytest.approx(-0.5, abs=1e-12) and se == pytest.approx(0.0, abs=1e-9) and n == 5
+    a, se, n = fit_exponent(RATES, [2.0, None, 2.0, float("nan"), 2.0])
+    assert a == pytest.approx(0.0, abs=1e-12) and n == 3
+    assert fit_exponent(RATES, [1.0, None, None, None, 2.0]) == (None, None, 2)

@@ -22,7 +22,8 @@ gains search) with the rate: per variant, case, law and channel, the slope ``a``
 against ``log rate`` (least squares over the rates where the search found holding gains; ``K_s ~
 rate^a``) with its standard error.
 
-Writes ``OUT/rate.md``, ``OUT/rate.json`` and (figures) ``OUT/rate_<variant>.png``.
+Writes ``OUT/rate.md``, ``OUT/rate.json`` and (figures) ``OUT/rate_<variant>.png``; the runs
+measured in an ``OUT/rate.json`` already there are taken from it by run id (not flown again).
 """
 from __future__ import annotations
 
@@ -86,25 +87,28 @@ def measure_run(config: dict) -> dict:
     return out
 
 
-def rate_table(fly_dir, echo=print) -> list:
+def rate_table(fly_dir, echo=print, cache: dict | None = None) -> list:
     """The judged runs of a rate campaign, each measured (:func:`measure_run`), with the stored
-    sliding verdicts: a list of dicts (variant, rate_hz, scenario, law, ks, crashed, lost_s, windows)."""
+    sliding verdicts: a list of dicts (variant, rate_hz, scenario, law, ks, crashed, lost_s, windows,
+    run_id). ``cache``: run id -> an earlier :func:`measure_run` (the flight is deterministic)."""
     rows, _ = ResultStore(Path(fly_dir)).read(with_config=True)
     if not rows:
         raise ParamError(str(Path(fly_dir) / "results"), "<folder>", "a campaign folder with stored runs", "no results")
     out = []
+    cache = cache or {}
     for r in sorted(rows, key=lambda r: r["index"]):
         if r["status"] not in ("ok", "crashed") or not _is_judged(r):
             continue
         cfg = json.loads(r["config_json"])
         rate = cfg["scenario"]["scenario"]["control_rate_hz"]
-        m = measure_run(cfg)
+        m = cache.get(r["run_id"]) or measure_run(cfg)
         out.append({"variant": r.get("factor.variant") or "(base)", "rate_hz": rate,
                     "plant_rate_hz": cfg["scenario"]["scenario"]["plant_rate_hz"],
                     "washout_cutoff_hz": cfg["controller"]["estimation"]["washout_cutoff_hz"],
                     "angular_acceleration": cfg["controller"]["estimation"]["angular_acceleration"],
                     "scenario": r["scenario"], "ks": cfg["ks"] or cfg["controller"]["inner_loop"]["k_s"],
-                    "lost_s": [r.get(f"sliding_lost_s.{c}") for c in CHANNEL_KEYS], **m})
+                    "lost_s": [r.get(f"sliding_lost_s.{c}") for c in CHANNEL_KEYS], "run_id": r["run_id"],
+                    **{k: m[k] for k in ("law", "crashed", "windows")}})
         echo(f"rate: {out[-1]['variant']} / {rate:g} Hz / {r['scenario']} / {m['law']}")
     return out
 
@@ -163,7 +167,9 @@ def write_rate(fly_dir, gains_dir=None, out_dir=None, figures=True, echo=print) 
     """Write ``rate.md``, ``rate.json`` (and figures) of a rate campaign (module docstring)."""
     out = Path(out_dir or fly_dir)
     out.mkdir(parents=True, exist_ok=True)
-    table = rate_table(fly_dir, echo)
+    cached = out / "rate.json"          # the measured runs of an earlier call, by run id
+    cache = {t["run_id"]: t for t in json.loads(cached.read_text())["runs"]} if cached.exists() else {}
+    table = rate_table(fly_dir, echo, cache)
     gains = _gain_rows(gains_dir) if gains_dir else {}
     variants = list(dict.fromkeys(t["variant"] for t in table))
     scenarios = list(dict.fromkeys(t["scenario"] for t in table))
