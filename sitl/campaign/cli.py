@@ -74,7 +74,7 @@ def add_parsers(sub) -> None:
                         "a task's overhead is shared")
     c.add_argument("--no-progress", action="store_true", help="no progress bar")
     c.add_argument("--variant", action="append", metavar="LABEL",
-                   help="bound: only this variant's runs (repeatable; default every variant)")
+                   help="bound, rate: only this variant's runs (repeatable; default every variant)")
     c.add_argument("--gains", metavar="DIR", help="rate: the rate campaign's gains search (mode: tune) folder")
     t = sub.add_parser("tune", help="search the smallest switching gains K_s that keep sliding held")
     t.add_argument("scenario", help="scenario name in params/scenarios or a YAML path")
@@ -91,8 +91,8 @@ def add_parsers(sub) -> None:
 
 
 def _cmd_campaign(args, parser) -> int:
-    if args.variant and args.target != "bound":
-        parser.error("--variant: only with 'campaign bound DIR'")
+    if args.variant and args.target not in ("bound", "rate"):
+        parser.error("--variant: only with 'campaign bound DIR' or 'campaign rate DIR'")
     if args.gains and args.target != "rate":
         parser.error("--gains: only with 'campaign rate DIR'")
     if args.target in ("report", "claims", "bound", "rerun", "rate"):
@@ -113,7 +113,7 @@ def _cmd_campaign(args, parser) -> int:
         if args.target == "rate":
             if args.gains and not (Path(args.gains) / "results").is_dir():
                 raise ParamError(args.gains, "--gains", "a campaign folder (with results/)", "no results folder")
-            print(f"wrote {write_rate(args.more[0], args.gains, args.out, figures=not args.no_figures)}")
+            print(f"wrote {write_rate(args.more[0], args.gains, args.out, figures=not args.no_figures, variants=args.variant)}")
             return 0
         rerun(args.more[0], args.more[1], args.out, figures=not args.no_figures)
         return 0

@@ -23,7 +23,9 @@ against ``log rate`` (least squares over the rates where the search found holdin
 rate^a``) with its standard error.
 
 Writes ``OUT/rate.md``, ``OUT/rate.json`` and (figures) ``OUT/rate_<variant>.png``; the runs
-measured in an ``OUT/rate.json`` already there are taken from it by run id (not flown again).
+measured in an ``OUT/rate*.json`` already there are taken from it by run id (not flown again);
+``--variant V``: only V's runs, into ``OUT/rate_part_<V>.json`` (run one process per variant, then
+once without ``--variant``).
 """
 from __future__ import annotations
 
@@ -87,10 +89,11 @@ def measure_run(config: dict) -> dict:
     return out
 
 
-def rate_table(fly_dir, echo=print, cache: dict | None = None) -> list:
+def rate_table(fly_dir, echo=print, cache: dict | None = None, variants=None) -> list:
     """The judged runs of a rate campaign, each measured (:func:`measure_run`), with the stored
     sliding verdicts: a list of dicts (variant, rate_hz, scenario, law, ks, crashed, lost_s, windows,
-    run_id). ``cache``: run id -> an earlier :func:`measure_run` (the flight is deterministic)."""
+    run_id). ``cache``: run id -> an earlier :func:`measure_run` (the flight is deterministic);
+    ``variants``: only these variants' runs."""
     rows, _ = ResultStore(Path(fly_dir)).read(with_config=True)
     if not rows:
         raise ParamError(str(Path(fly_dir) / "results"), "<folder>", "a campaign folder with stored runs", "no results")
@@ -98,6 +101,8 @@ def rate_table(fly_dir, echo=print, cache: dict | None = None) -> list:
     cache = cache or {}
     for r in sorted(rows, key=lambda r: r["index"]):
         if r["status"] not in ("ok", "crashed") or not _is_judged(r):
+            continue
+        if variants and (r.get("factor.variant") or "(base)") not in variants:
             continue
         cfg = json.loads(r["config_json"])
         rate = cfg["scenario"]["scenario"]["control_rate_hz"]
@@ -163,13 +168,20 @@ def _windows(scenario: str) -> list:
     return ["flight"] if scenario == "sim_nofault" else ["pre", "post"]
 
 
-def write_rate(fly_dir, gains_dir=None, out_dir=None, figures=True, echo=print) -> Path:
-    """Write ``rate.md``, ``rate.json`` (and figures) of a rate campaign (module docstring)."""
+def write_rate(fly_dir, gains_dir=None, out_dir=None, figures=True, echo=print, variants=None) -> Path:
+    """Write ``rate.md``, ``rate.json`` (and figures) of a rate campaign (module docstring); with
+    ``variants``, measure only their runs into ``rate_part_<variant>.json`` (a later call without
+    ``variants`` takes them from there: parts can be measured by several processes at once)."""
     out = Path(out_dir or fly_dir)
     out.mkdir(parents=True, exist_ok=True)
-    cached = out / "rate.json"          # the measured runs of an earlier call, by run id
-    cache = {t["run_id"]: t for t in json.loads(cached.read_text())["runs"]} if cached.exists() else {}
-    table = rate_table(fly_dir, echo, cache)
+    cache = {}                          # the measured runs of earlier calls, by run id
+    for f in sorted(out.glob("rate*.json")):
+        cache.update({t["run_id"]: t for t in json.loads(f.read_text()).get("runs", [])})
+    table = rate_table(fly_dir, echo, cache, variants)
+    if variants:
+        path = out / f"rate_part_{_slug('_'.join(variants))}.json"
+        path.write_text(json.dumps({"runs": table}, indent=1))
+        return path
     gains = _gain_rows(gains_dir) if gains_dir else {}
     variants = list(dict.fromkeys(t["variant"] for t in table))
     scenarios = list(dict.fromkeys(t["scenario"] for t in table))
