@@ -118,6 +118,15 @@ def sec4_rows(rows: list) -> list:
     return out
 
 
+def _group(row: dict) -> str:
+    """The runs judged together: the row's variant, and the value of every other factor but the
+    scenario and the controller (``fault_mu 0.55``), ``(base)`` without any."""
+    parts = [row["factor.variant"]] if row.get("factor.variant") else []
+    parts += [f"{k[len('factor.'):]} {row[k]}" for k in sorted(row) if k.startswith("factor.")
+              and k not in ("factor.variant", "factor.scenario", "factor.controller") and row[k] is not None]
+    return ", ".join(parts) or "(base)"
+
+
 def sec5_rows(rows: list) -> list:
     """The rows that speak to the Sec. 5 claims: a flight-test scenario, INDI-SMC/SMDO with
     diag(20, 20, 1, 1), NDI-SMC/SMDO with INDI's, the HG or the VHG gains."""
@@ -150,7 +159,7 @@ def write_claims(out_dir, allowances=None) -> Path:
     evaluate = evaluate_claims
     if not flown:
         flown, sec, evaluate = sec5_rows(sorted(rows, key=lambda r: r["index"])), "Sec. 5", evaluate_flight_claims
-    variants = list(dict.fromkeys(r.get("factor.variant") or "(base)" for r, _ in flown))
+    variants = list(dict.fromkeys(_group(r) for r, _ in flown))
     bands = sorted({b for _, m in flown for b in (m.get("sliding_lost_s_by_band") or {})}, key=float)
     result = {"name": meta["name"] if meta else out.name, "allowance_s": thr, "bands": bands,
               "allowances_s": allowances, "variants": {}}
@@ -163,7 +172,7 @@ def write_claims(out_dir, allowances=None) -> Path:
             + "held: F " + ", ".join(bands) + " x " + ", ".join(f"{a:g}" for a in allowances) + " s |",
             "|---|" + "---|" * (10 + (nc == 7))]
     for v in variants:
-        vm = [(r, m) for r, m in flown if (r.get("factor.variant") or "(base)") == v]
+        vm = [(r, m) for r, m in flown if _group(r) == v]
         res = variant_claims([m for _, m in vm], thr, bands, allowances, evaluate)
         claim_text = claim_text or [c["paper"] for c in res["claims"]]
         runs = []
@@ -186,7 +195,8 @@ def write_claims(out_dir, allowances=None) -> Path:
     runs_text = ("INDI-SMC/SMDO with diag(2, 2, 0.5, 1), NDI-SMC/SMDO with the paper's gains of each case and "
                  "with INDI's gains." if sec == "Sec. 4" else
                  "INDI-SMC/SMDO with diag(20, 20, 1, 1), NDI-SMC/SMDO with INDI's gains, the HG gains diag(20, 50, "
-                 "20, 10) and the VHG gains diag(80, 100, 20, 10), in the two flight tests over MAVLink.")
+                 "20, 10) and the VHG gains diag(80, 100, 20, 10), in the two flight tests ("
+                 + ", ".join(sorted({r.get("transport") or "inprocess" for r, _ in flown})) + ").")
     result["section"] = sec
     lines = [f"# {sec} claims per variant: {result['name']}", "",
              f"Judged as `sitl study` judges them (each scenario's sliding band, allowance {thr:g} s); the "

@@ -8,7 +8,7 @@
     sitl campaign claims DIR          # the paper's Sec. 4 claims per variant, judged with several bands
     sitl campaign bound DIR [--variant LABEL ...]   # the structural bound of its Sec. 4 runs
     sitl campaign rerun DIR RUN_ID [--out DIR] [--no-figures]
-    sitl campaign rate DIR [--gains DIR] [--out DIR] [--no-figures]   # the sampling-rate argument
+    sitl campaign rate DIR [--gains DIR] [--out DIR] [--variant LABEL] [--no-bounds] [--no-figures]
     sitl tune SCENARIO [--controller C] [--ks KP,KQ,KR,KT] [--channels p,q,r,T] [--max-lost-s 0.1]
                        [--tolerance 0.05] [--margin 0.1] [--max-flights 200] [--out DIR]
 """
@@ -75,6 +75,7 @@ def add_parsers(sub) -> None:
     c.add_argument("--no-progress", action="store_true", help="no progress bar")
     c.add_argument("--variant", action="append", metavar="LABEL",
                    help="bound, rate: only this variant's runs (repeatable; default every variant)")
+    c.add_argument("--no-bounds", action="store_true", help="rate: the stored maxima only, no run flown again")
     c.add_argument("--gains", metavar="DIR", help="rate: the rate campaign's gains search (mode: tune) folder")
     t = sub.add_parser("tune", help="search the smallest switching gains K_s that keep sliding held")
     t.add_argument("scenario", help="scenario name in params/scenarios or a YAML path")
@@ -113,7 +114,9 @@ def _cmd_campaign(args, parser) -> int:
         if args.target == "rate":
             if args.gains and not (Path(args.gains) / "results").is_dir():
                 raise ParamError(args.gains, "--gains", "a campaign folder (with results/)", "no results folder")
-            print(f"wrote {write_rate(args.more[0], args.gains, args.out, figures=not args.no_figures, variants=args.variant)}")
+            path = write_rate(args.more[0], args.gains, args.out, figures=not args.no_figures, variants=args.variant,
+                              bounds=not args.no_bounds)
+            print(f"wrote {path}")
             return 0
         rerun(args.more[0], args.more[1], args.out, figures=not args.no_figures)
         return 0

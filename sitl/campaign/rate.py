@@ -22,6 +22,8 @@ gains search) with the rate: per variant, case, law and channel, the slope ``a``
 against ``log rate`` (least squares over the rates where the search found holding gains; ``K_s ~
 rate^a``) with its standard error.
 
+``--no-bounds``: the stored maxima only (nothing flown again; the bound columns empty).
+
 Writes ``OUT/rate.md``, ``OUT/rate.json`` and (figures) ``OUT/rate_<variant>.png``; the runs
 measured in an ``OUT/rate*.json`` already there are taken from it by run id (not flown again);
 ``--variant V``: only V's runs, into ``OUT/rate_part_<V>.json`` (run one process per variant, then
@@ -89,11 +91,22 @@ def measure_run(config: dict) -> dict:
     return out
 
 
-def rate_table(fly_dir, echo=print, cache: dict | None = None, variants=None) -> list:
+def _stored(row: dict) -> dict:
+    """What :func:`measure_run` gives, from a row's stored metrics alone: the measured maxima per
+    window, no bound (``--no-bounds``)."""
+    vec = lambda k: None if row.get(f"{k}.p") is None else [row.get(f"{k}.{c}") for c in CHANNEL_KEYS]
+    wins = {"flight": vec("max_abs_eps")} if row["scenario"] == "sim_nofault" else \
+        {"pre": vec("max_abs_eps_pre_fault"), "post": vec("max_abs_eps_post_fault")}
+    return {"law": "indi" if row["controller_type"] == "indi-smc" else "ndi", "crashed": row["status"] == "crashed",
+            "windows": {k: {"max_abs_eps": v, "bound": None, "E_inf_norm": None, "E_spectral_radius": None}
+                        for k, v in wins.items()}, "stored_only": True}
+
+
+def rate_table(fly_dir, echo=print, cache: dict | None = None, variants=None, bounds=True) -> list:
     """The judged runs of a rate campaign, each measured (:func:`measure_run`), with the stored
     sliding verdicts: a list of dicts (variant, rate_hz, scenario, law, ks, crashed, lost_s, windows,
     run_id). ``cache``: run id -> an earlier :func:`measure_run` (the flight is deterministic);
-    ``variants``: only these variants' runs."""
+    ``variants``: only these variants' runs; ``bounds=False``: the stored maxima only, nothing flown."""
     rows, _ = ResultStore(Path(fly_dir)).read(with_config=True)
     if not rows:
         raise ParamError(str(Path(fly_dir) / "results"), "<folder>", "a campaign folder with stored runs", "no results")
@@ -106,14 +119,14 @@ def rate_table(fly_dir, echo=print, cache: dict | None = None, variants=None) ->
             continue
         cfg = json.loads(r["config_json"])
         rate = cfg["scenario"]["scenario"]["control_rate_hz"]
-        m = cache.get(r["run_id"]) or measure_run(cfg)
+        m = cache.get(r["run_id"]) or (measure_run(cfg) if bounds else _stored(r))
         out.append({"variant": r.get("factor.variant") or "(base)", "rate_hz": rate,
                     "plant_rate_hz": cfg["scenario"]["scenario"]["plant_rate_hz"],
                     "washout_cutoff_hz": cfg["controller"]["estimation"]["washout_cutoff_hz"],
                     "angular_acceleration": cfg["controller"]["estimation"]["angular_acceleration"],
                     "scenario": r["scenario"], "ks": cfg["ks"] or cfg["controller"]["inner_loop"]["k_s"],
                     "lost_s": [r.get(f"sliding_lost_s.{c}") for c in CHANNEL_KEYS], "run_id": r["run_id"],
-                    **{k: m[k] for k in ("law", "crashed", "windows")}})
+                    **{k: m[k] for k in ("law", "crashed", "windows")}, "stored_only": bool(m.get("stored_only"))})
         echo(f"rate: {out[-1]['variant']} / {rate:g} Hz / {r['scenario']} / {m['law']}")
     return out
 
@@ -168,7 +181,7 @@ def _windows(scenario: str) -> list:
     return ["flight"] if scenario == "sim_nofault" else ["pre", "post"]
 
 
-def write_rate(fly_dir, gains_dir=None, out_dir=None, figures=True, echo=print, variants=None) -> Path:
+def write_rate(fly_dir, gains_dir=None, out_dir=None, figures=True, echo=print, variants=None, bounds=True) -> Path:
     """Write ``rate.md``, ``rate.json`` (and figures) of a rate campaign (module docstring); with
     ``variants``, measure only their runs into ``rate_part_<variant>.json`` (a later call without
     ``variants`` takes them from there: parts can be measured by several processes at once)."""
@@ -176,8 +189,8 @@ def write_rate(fly_dir, gains_dir=None, out_dir=None, figures=True, echo=print, 
     out.mkdir(parents=True, exist_ok=True)
     cache = {}                          # the measured runs of earlier calls, by run id
     for f in sorted(out.glob("rate*.json")):
-        cache.update({t["run_id"]: t for t in json.loads(f.read_text()).get("runs", [])})
-    table = rate_table(fly_dir, echo, cache, variants)
+        cache.update({t["run_id"]: t for t in json.loads(f.read_text()).get("runs", []) if not t.get("stored_only")})
+    table = rate_table(fly_dir, echo, cache, variants, bounds)
     if variants:
         path = out / f"rate_part_{_slug('_'.join(variants))}.json"
         path.write_text(json.dumps({"runs": table}, indent=1))
@@ -208,7 +221,7 @@ def write_rate(fly_dir, gains_dir=None, out_dir=None, figures=True, echo=print, 
                         continue
                     iw = (i or {}).get("windows", {}).get(w, {})
                     nw = (n or {}).get("windows", {}).get(w, {})
-                    e = f"{iw['E_inf_norm']:.3g}, {iw['E_spectral_radius']:.3g}" if iw else "-"
+                    e = f"{iw['E_inf_norm']:.3g}, {iw['E_spectral_radius']:.3g}" if iw.get("E_inf_norm") is not None else "-"
                     L.append(f"| {v} | {s} | {w} | {r:g} | {format_values(iw.get('max_abs_eps'))} | "
                              f"{format_values(iw.get('bound'))} | {e} | {format_values(nw.get('max_abs_eps'))} | "
                              f"{format_values(nw.get('bound'))} | {format_values((i or {}).get('lost_s'), 2)} | "
