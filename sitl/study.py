@@ -29,7 +29,7 @@ from sitl.inprocess import fly, load_controller, load_scenario
 from sitl.launcher import fly_mavlink, mavlink_history
 from sitl.schemas import STUDY_SCHEMA
 
-__all__ = ["run_study", "evaluate_claims", "format_table", "format_values", "sliding_held", "matches", "SEC4_RUNS",
+__all__ = ["run_study", "evaluate_claims", "format_table", "format_values", "sliding_held", "matches", "SEC4_RUNS", "N_SEC5_CLAIMS",
            "N_SEC4_CLAIMS"]
 
 INDI_KS = (2.0, 2.0, 0.5, 1.0)
@@ -153,6 +153,8 @@ _RATIO_CLAIMS = ("50 % fault: |nu_eq,p|, |nu_eq,q| about two orders of magnitude
 
 N_SEC4_CLAIMS = 8            #: the Sec. 4 claims, as many as evaluate_claims returns whatever was run
 
+N_SEC5_CLAIMS = 7            #: the Sec. 5 claims, as many as evaluate_flight_claims returns whatever was run
+
 FLIGHT_INDI_KS = (20.0, 20.0, 1.0, 1.0)
 FLIGHT_NDI_HG = (20.0, 50.0, 20.0, 10.0)
 FLIGHT_NDI_VHG = (80.0, 100.0, 20.0, 10.0)
@@ -193,11 +195,13 @@ def evaluate_flight_claims(results: list[dict], thr: float) -> list[dict]:
                    "measured": meas(m), "reproduced": "n/a" if m is None else _yes(held(m))})
     v = m
     i = _find(results, "flight_fault55", _INDI_SMC, FLIGHT_INDI_KS, own_link=True)
-    if v is not None and i is not None:
-        claims.append({"paper": "damaged rotor: rotor 1 saturates at 3000 rpm for 0.3 s under NDI very high gain; "
-                                "INDI-SMC/SMDO stays within the limits",
-                       "measured": f"NDI-VHG rotor sat. {format_values(v['rotor_saturated_s'], 2)} s; INDI {format_values(i['rotor_saturated_s'], 2)} s",
-                       "reproduced": _yes(sum(i["rotor_saturated_s"]) == 0.0 and v["rotor_saturated_s"][0] > 0.0)})
+    both = v is not None and i is not None
+    claims.append({"paper": "damaged rotor: rotor 1 saturates at 3000 rpm for 0.3 s under NDI very high gain; "
+                            "INDI-SMC/SMDO stays within the limits",
+                   "measured": (f"NDI-VHG rotor sat. {format_values(v['rotor_saturated_s'], 2)} s; "
+                                f"INDI {format_values(i['rotor_saturated_s'], 2)} s") if both else "not run",
+                   "reproduced": _yes(sum(i["rotor_saturated_s"]) == 0.0 and v["rotor_saturated_s"][0] > 0.0)
+                   if both else "n/a"})
     return claims
 
 
