@@ -4,12 +4,12 @@ PY ?= python3
 VENV := .venv
 STAMP := $(VENV)/.installed
 
-.PHONY: study flight test bench clean
+.PHONY: study flight test docs bench clean
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(VENV)/bin/pip install --quiet --upgrade pip
-	$(VENV)/bin/pip install --quiet -e '.[test]'
+	$(VENV)/bin/pip install --quiet -e '.[test,docs]'
 	touch $(STAMP)
 
 study: $(STAMP)
@@ -21,6 +21,10 @@ flight: $(STAMP)
 
 test: $(STAMP)
 	$(VENV)/bin/python -m pytest -q
+
+# The documentation site (mkdocs.yml) into site/, warnings as errors; tests/test_docs.py builds it too
+docs: $(STAMP)
+	$(VENV)/bin/mkdocs build --strict --site-dir site
 
 # The README figure set: Sec. 4 conditions over MAVLink (mav_check: sim_fault50's gusts, inertia
 # error and 50 % fault at 5 s, ideal sensors) and the Sec. 5 flight tests, each flown with

@@ -54,7 +54,11 @@ def load_controller(name_or_path: str | Path) -> dict:
 
 def controller_from_data(data: dict, source: str) -> dict:
     """A controller given as a dict (a campaign's resolved run), validated as
-    :func:`load_controller` validates a file; ``source`` stands for the file in error messages."""
+    :func:`load_controller` validates a file; ``source`` stands for the file in error messages.
+    The loader's own annotations (keys starting with ``_``, as ``_path``) are left out, so a
+    loaded controller, edited, can be given back."""
+    if isinstance(data, dict):
+        data = {k: v for k, v in data.items() if not str(k).startswith("_")}
     data = validate(data, CONTROLLER_SCHEMA, source)
     _check_controller(data, source)
     return data

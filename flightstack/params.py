@@ -31,7 +31,7 @@ import yaml
 
 __all__ = [
     "ParamError", "Spec", "Float", "Int", "Str", "Bool", "Array", "ListOf",
-    "load", "read_yaml", "validate", "params_dir", "resolve", "parse_ks", "dump_yaml", "AIRFRAME_SCHEMA",
+    "load", "read_yaml", "validate", "params_dir", "resolve", "parse_ks", "check_ks", "dump_yaml", "AIRFRAME_SCHEMA",
     "CONTROLLER_SCHEMA", "SCENARIO_AUTOPILOT_SCHEMA", "STACK_SCHEMA", "CONTROLLER_TYPES",
 ]
 
@@ -206,6 +206,19 @@ def validate(data: Any, schema: dict, file: str, prefix: str = "") -> dict:
     return out
 
 
+def check_ks(values, source: str = "ks") -> list:
+    """Four finite non-negative SMDO gains ``K_s`` (rad/s^2 for p, q, r; m/s^2 for T) given as
+    numbers, checked as ``--ks`` checks them; ParamError on key ``ks`` of ``source`` otherwise."""
+    expected = "4 finite non-negative numbers KP, KQ, KR, KT"
+    try:
+        vals = [float(v) for v in values]
+    except (TypeError, ValueError):
+        raise ParamError(source, "ks", expected, values) from None
+    if len(vals) != 4 or any(not (0.0 <= v < float("inf")) for v in vals):
+        raise ParamError(source, "ks", expected, vals)
+    return vals
+
+
 def parse_ks(text: str) -> list:
     """``KP,KQ,KR,KT`` -> four finite non-negative SMDO gains; ValueError naming the format."""
     try:
@@ -230,8 +243,11 @@ def dump_yaml(data: dict) -> str:
 
 
 def params_dir() -> Path:
-    """The project's ``params/`` folder (next to the packages)."""
-    return Path(__file__).resolve().parent.parent / "params"
+    """The shipped parameter files: the copy a wheel carries in ``flightstack/_params``
+    (``setup.py``), else ``params/`` beside the packages (a checkout, an editable install)."""
+    here = Path(__file__).resolve().parent
+    shipped = here / "_params"
+    return shipped if shipped.is_dir() else here.parent / "params"
 
 
 def resolve(name_or_path: str | Path, kind: str) -> Path:

@@ -12,12 +12,11 @@ import json
 import sys
 from pathlib import Path
 
-from flightstack.config import load_controller
 from flightstack.params import ParamError, parse_ks
 from flightstack.process import add_link_options, gcs_peers
+from sitl import api
 from sitl.campaign import cli as campaign_cli
 from sitl.config import load_scenario
-from sitl.inprocess import fly
 from sitl.launcher import fly_mavlink, mavlink_history
 from sitl.plant_process import add_run_parser, main_run
 from sitl.study import format_table, run_study
@@ -40,7 +39,7 @@ def _cmd_fly(args) -> int:
     sc = load_scenario(args.scenario)           # refuse a bad scenario before starting anything
     if args.mavlink:
         return _fly_mavlink(args, sc)
-    hist = fly(sc, load_controller(args.controller or sc.data["controller"]), args.ks)
+    hist = api.fly(sc, args.controller, args.ks).data
     m = flight_metrics(hist)
     out = Path(args.out or f"runs/{sc.name}_{m['controller']}")
     out.mkdir(parents=True, exist_ok=True)

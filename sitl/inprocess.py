@@ -18,7 +18,8 @@ from numba import njit
 
 from flightstack.control.controller_params import build_controller_params
 from flightstack.control.setpoints import setpoints_on_grid
-from flightstack.config import load_controller
+from flightstack.config import controller_from_data, load_controller
+from flightstack.params import check_ks
 from flightstack.control.controller import OUTPUT_FIELDS, OUTPUT_SIZE, FlightController, control_step, new_state
 from flightstack.estimation.measurement import (MEAS_EULER, MEAS_HEIGHT, MEAS_HEIGHT_RATE, MEAS_OMEGA_DOT, MEAS_RATES,
                                                 MEAS_ROTOR_SPEEDS, MEAS_SIZE, MEAS_THRUST_PER_MASS)
@@ -118,15 +119,28 @@ def fly(scenario: SimScenario, controller: dict, ks=None) -> FlightData:
     Parameters
     ----------
     scenario : SimScenario
-    controller : dict, a validated controller file (:func:`load_controller`)
-    ks : (4,) array_like, optional, replaces the controller's K_s
+        A whole scenario (:func:`sitl.config.load_scenario`); the autopilot's sections alone
+        (``flightstack.config.Scenario``) are read again whole from their file.
+    controller : dict, a controller file's content (:func:`load_controller`), validated again
+        here as the file is (so a dict edited in Python is refused as the file would be)
+    ks : (4,) array_like, optional, replaces the controller's K_s (4 finite non-negative numbers)
 
     Returns
     -------
     FlightData
         Time histories (one row per control tick), the run's metadata and ``crashed`` /
         ``crash_reason`` / ``real_time_factor``.
+
+    Raises
+    ------
+    flightstack.params.ParamError
+        The controller or ``ks`` refused (the message names the key).
     """
+    if not isinstance(scenario, SimScenario):
+        scenario = load_scenario(scenario.path)
+    controller = controller_from_data(controller, controller.get("_path") or "controller")
+    if ks is not None:
+        ks = check_ks(ks)
     sc = scenario.data["scenario"]
     crit = scenario.data["metrics"]
     world = World(scenario)

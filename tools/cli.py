@@ -34,7 +34,8 @@ from flightstack.params import parse_ks
 from flightstack.runtime import write_text_atomic
 from tools.analysis import analysis_metrics
 from tools.export import export_csv
-from tools.gains import DEFAULT_MARGIN, DEFAULT_MAX_LOST_S, gain_advice, gains_text
+from tools.flight import Flight, gains
+from tools.gains import gains_text
 from tools.report import compare_markdown, fault_text, summary_markdown
 from tools.tlog_flight import flight_from_tlog
 
@@ -179,8 +180,7 @@ def _fmt(v):
 
 
 def _advice(fd, margin=None, eta=None, max_lost_s=None):
-    return gain_advice(fd, margin=DEFAULT_MARGIN if margin is None else margin, eta=eta,
-                       max_lost_s=DEFAULT_MAX_LOST_S if max_lost_s is None else max_lost_s)
+    return gains(Flight(fd), margin=margin, eta=eta, max_lost_s=max_lost_s)
 
 
 def _write_json(path: Path, data) -> None:

@@ -41,7 +41,9 @@ from sitl.campaign.rerun import rerun
 from sitl.campaign.runs import error_row, fly_config, run_chunk
 from sitl.campaign.schema import load_campaign
 
-__all__ = ["run_campaign", "campaign_meta", "ALLOWED_FAILURES", "IN_PROCESS_CHUNK", "default_workers"]
+__all__ = ["run_campaign", "campaign_meta", "ALLOWED_FAILURES", "SCHEDULER_CONNECT_TIMEOUT_S", "IN_PROCESS_CHUNK", "default_workers"]
+
+SCHEDULER_CONNECT_TIMEOUT_S = 5   #: how long a ``--scheduler`` that does not answer is waited for
 
 ALLOWED_FAILURES = 3          #: worker deaths a run may see before it is recorded as an error
 
@@ -68,7 +70,7 @@ def _client(workers: int | None, scheduler: str | None, echo):
     from distributed import Client, LocalCluster
     if scheduler:
         try:
-            client = Client(scheduler, timeout="30s")
+            client = Client(scheduler, timeout=f"{SCHEDULER_CONNECT_TIMEOUT_S}s")
         except (OSError, TimeoutError, ValueError) as exc:
             raise ParamError("--scheduler", "ADDRESS", "the address of a running Dask scheduler, tcp://HOST:PORT",
                              f"{scheduler} ({exc})") from None

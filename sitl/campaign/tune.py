@@ -30,6 +30,9 @@ from __future__ import annotations
 import json
 import math
 
+import numpy as np
+
+from flightstack.frames import RPM_TO_RAD_S
 
 from tools.gains import gain_advice
 from tools.flightdata import FlightData
@@ -38,7 +41,7 @@ from tools.metrics import flight_metrics
 from sitl.campaign.schema import CHANNEL_NAMES, TUNE_SCHEMA
 from sitl.inprocess import fly
 
-__all__ = ["tune_gains", "tune_row", "tune_markdown", "start_estimate", "MAX_GAIN"]
+__all__ = ["tune_gains", "tune_row", "tune_markdown", "start_estimate", "no_answer_reason", "MAX_GAIN"]
 
 MAX_GAIN = 1e4          #: the controller schema's bound on K_s
 
@@ -96,7 +99,7 @@ def tune_gains(scenario, controller: dict, ks=None, channels=(0, 1, 2, 3), max_l
         rec = {"n": len(probes) + 1, "stage": stage, "channel": None if channel is None else CHANNEL_NAMES[channel],
                "ks": [float(v) for v in k], "lost_s": lost, "crashed": m["crashed"],
                "crash_reason": m["crash_reason"], "failing": [CHANNEL_NAMES[i] for i in failing],
-               "held": not m["crashed"] and not failing}
+               "held": not m["crashed"] and not failing, "rotor_saturated_s": m["rotor_saturated_s"]}
         probes.append(rec)
         if echo:
             echo(_probe_line(rec))
@@ -141,7 +144,7 @@ def tune_gains(scenario, controller: dict, ks=None, channels=(0, 1, 2, 3), max_l
             for i in failing or channels:
                 k[i] = max(2.0 * k[i] if k[i] > 0 else 1.0, est[i] or 0.0)
             if any(k[i] > MAX_GAIN for i in channels):
-                note = f"no holding gains up to K_s = {MAX_GAIN:g}"
+                note = f"no holding gains up to K_s = {MAX_GAIN:g}: {no_answer_reason(scenario, probes)}"
                 return _result(None, lo, False, probes, estimate, channels, note, settings)
         # 3. each channel down
         for i in channels:
@@ -176,9 +179,37 @@ def tune_gains(scenario, controller: dict, ks=None, channels=(0, 1, 2, 3), max_l
         note += f"stopped after {max_flights} flights (the answer may not be the smallest); "
         held_probes = [p for p in probes if p["held"]]
         if not held_probes:
+            note += f"none held: {no_answer_reason(scenario, probes)}"
             return _result(None, lo, False, probes, estimate, channels, note, settings)
         k = held_probes[-1]["ks"]
     return _result(k, lo, True, probes, estimate, channels, note.strip("; "), settings)
+
+
+def no_answer_reason(scenario, probes: list) -> str:
+    """Why no flight of a search held: the case has no trim (the rotors at full speed, with the
+    scenario's faults, lift less than the weight), the rotors saturate, the flights crash, or the
+    channels lose their band; from the scenario and the last probes."""
+    af = scenario.airframe
+    eff = np.ones(4)
+    for f in scenario.data.get("faults", []):
+        eff[f["rotor"] - 1] = min(eff[f["rotor"] - 1], f["effectiveness"])
+    w_max = af["actuator"]["max_speed_rpm"] * RPM_TO_RAD_S
+    lift_n = af["simple_model"]["thrust_coeff_k"] * w_max ** 2 * float(eff.sum())
+    weight_n = af["airframe"]["mass_kg"] * af["environment"]["gravity_m_s2"]
+    reasons = []
+    if lift_n < weight_n:
+        reasons.append(f"the case has no trim: the rotors at full speed lift {lift_n:.3g} N, the vehicle weighs "
+                       f"{weight_n:.3g} N")
+    last = probes[-1] if probes else None
+    sat = (last or {}).get("rotor_saturated_s") or []
+    if any(v and v > 0 for v in sat):
+        reasons.append("the rotors saturate (at a limit " + ", ".join(f"{v:.3g}" for v in sat)
+                       + " s of the last flight, rotors 1-4)")
+    if last is not None and last["crashed"]:
+        reasons.append(f"the last flight crashed ({last['crash_reason']})")
+    if last is not None and last["failing"] and not reasons:
+        reasons.append(f"sliding is lost on {', '.join(last['failing'])} whatever the gain")
+    return "; ".join(reasons) or "no flight held"
 
 
 def _result(k, lo, held, probes, estimate, channels, note, settings) -> dict:
