@@ -196,7 +196,13 @@ def _fly_mavlink(sc, ctrl, ks, scenario_overrides, out, sensors, stack, realtime
     ctrl_file = out / "controller.yaml"
     ctrl_file.write_text(dump_yaml(ctrl))
     res = fly_mavlink(str(sc_file), out, str(ctrl_file), ks, sensors, stack, realtime)
-    if not (res.get("flightstack") and (out / "flightstack.tlog").exists() and (out / "plant_history.npz").exists()):
+    fd = None
+    if res.get("flightstack") and (out / "flightstack.tlog").exists() and (out / "plant_history.npz").exists():
+        try:
+            fd = mavlink_history(res, sc)
+        except KeyError:                       # a log without a single tick
+            fd = None
+    if fd is None or fd.t is None or not len(fd.t):
         why = []
         for name, log in (("stack", "flightstack.out"), ("plant", "sitl.out")):
             text = (out / log).read_text().strip().splitlines() if (out / log).exists() else []
@@ -204,7 +210,7 @@ def _fly_mavlink(sc, ctrl, ks, scenario_overrides, out, sensors, stack, realtime
                 why.append(f"{name}: {text[-1]}")
         raise RuntimeError(f"{out}: no flight logged (plant exit {res['plant_rc']}, stack exit {res['stack_rc']})"
                            + (": " + "; ".join(why) if why else ""))
-    fl = Flight(mavlink_history(res, sc), out=out)
+    fl = Flight(fd, out=out)
     (out / "metrics.json").write_text(json.dumps(fl.metrics, indent=2))
     return fl
 

@@ -214,12 +214,12 @@ def test_every_public_name_is_documented():
 
 
 def test_tune_without_a_holding_gain_says_why(tmp_path, capsys):
-    """Three rotors dead from the start: no gain can hold, the search says the case has no trim
-    and the command exits 1."""
+    """Three rotors dead from the start of a flight begun at 2 m: every flight falls, no gain can
+    hold, the search says the case has no trim and the command exits 1."""
     from sitl.cli import main
     sc = tmp_path / "dead.yaml"
     data = yaml.safe_load(fl.load_scenario("sim_fault50").path.read_text())
-    data["scenario"]["duration_s"] = 1.0
+    data["scenario"].update(duration_s=2.0, initial_height_m=2.0)
     data["faults"] = [{"rotor": r, "effectiveness": 0.0, "time_s": 0.0} for r in (1, 2, 3)]
     sc.write_text(yaml.safe_dump(data))
     rc = main(["tune", str(sc), "--channels", "T", "--out", str(tmp_path / "t")])
