@@ -72,6 +72,8 @@ SIGNAL_UNITS = {
     "eps_ndi": ("rad/s^2 | m/s^2", "true perturbation of the NDI law, Eq. (7)"),
     "eps_indi": ("rad/s^2 | m/s^2", "true perturbation of the INDI law, Eq. (17)"),
 }
+"""Signal name -> (unit, meaning) of the time histories (``"a | b"``: unit a for the channels p, q, r,
+b for T); :meth:`Flight.columns` gives the unit of each column."""
 
 
 class FlightLogWarning(UserWarning):
@@ -493,7 +495,7 @@ def gains(flight: Flight, margin: float | None = None, eta=None, max_lost_s: flo
     Returns
     -------
     dict
-        ``channels``: per channel p, q, r, T its ``verdict``, ``ks`` flown, ``ks_needed`` and the
+        ``channels``: per channel p, q, r, T its ``verdict``, ``ks_flown``, ``ks_needed`` and the
         evidence (see :func:`tools.gains.gain_advice`).
 
     Raises
