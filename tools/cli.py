@@ -37,7 +37,8 @@ from flightstack.params import ParamError, parse_ks
 from flightstack.runtime import write_text_atomic
 from tools.analysis import analysis_metrics
 from tools.export import export_csv
-from tools.gains import DEFAULT_MARGIN, DEFAULT_MAX_LOST_S, gain_advice, gains_text
+from tools.flight import Flight, gains
+from tools.gains import gains_text
 from tools.report import compare_markdown, fault_text, summary_markdown
 from tools.text import format_values
 from tools.tlog_flight import flight_from_tlog
@@ -193,8 +194,7 @@ _fmt = format_values
 
 
 def _advice(fd, margin=None, eta=None, max_lost_s=None):
-    return gain_advice(fd, margin=DEFAULT_MARGIN if margin is None else margin, eta=eta,
-                       max_lost_s=DEFAULT_MAX_LOST_S if max_lost_s is None else max_lost_s)
+    return gains(Flight(fd), margin=margin, eta=eta, max_lost_s=max_lost_s)
 
 
 def _write_json(path: Path, data) -> None:
