@@ -177,8 +177,12 @@ def _slug(text: str) -> str:
     return re.sub(r"[^a-z0-9]+", "_", text.lower()).strip("_")
 
 
+_WINDOW_ORDER = ("flight", "pre", "post")
+_WINDOWS: dict = {}          # scenario -> the windows its measured runs have (write_rate)
+
+
 def _windows(scenario: str) -> list:
-    return ["flight"] if scenario == "sim_nofault" else ["pre", "post"]
+    return _WINDOWS.get(scenario) or (["flight"] if scenario == "sim_nofault" else ["pre", "post"])
 
 
 def write_rate(fly_dir, gains_dir=None, out_dir=None, figures=True, echo=print, variants=None, bounds=True) -> Path:
@@ -199,6 +203,9 @@ def write_rate(fly_dir, gains_dir=None, out_dir=None, figures=True, echo=print, 
     variants = list(dict.fromkeys(t["variant"] for t in table))
     scenarios = list(dict.fromkeys(t["scenario"] for t in table))
     by = {(t["variant"], t["rate_hz"], t["scenario"], t["law"]): t for t in table}
+    for s in scenarios:                 # a no-fault case has pre/post windows where its scenario sets t_f
+        names = {w for t in table if t["scenario"] == s for w in t["windows"]}
+        _WINDOWS[s] = [w for w in _WINDOW_ORDER if w in names]
     rates = sorted({t["rate_hz"] for t in table})
     L = ["# The sampling-rate argument, measured", "",
          f"Runs: `{fly_dir}`" + (f"; gains search: `{gains_dir}`" if gains_dir else "") + ". INDI-SMC/SMDO with "
