@@ -451,6 +451,7 @@ def test_plant_refuses_signing_and_a_missing_motor_map(tmp_path):
 
 # ------------------------------------------------------------------ two processes: the same flight
 @pytest.mark.slow
+@pytest.mark.timeout(1800)          # four processes and two fsa runs; minutes on a loaded machine
 def test_our_stack_on_our_plant_in_px4_mode_flies_the_own_protocols_flight(tmp_path):
     """flight_nofault (the Sec. 5 pitch doublet) over the own protocol and over PX4's API (pose
     as ODOMETRY through the same Wi-Fi model, no ESC telemetry: the actuator model): the attitude
