@@ -15,6 +15,10 @@ ground truth, and HIL_SENSOR last), and then:
   rotor command column of ``plant_history.npz`` shows it) and stops after ``esc.stop_after_s``
   of silence (docs/reliability.md).
 
+Why this file is long: it is the plant's whole process (the compiled tick, the lockstep and
+real-time loops with their peer checks, fault injection, the logs it writes, the command line);
+the parts it uses (sensors, messages, world) are modules of their own.
+
 The plant, wind and faults are exactly those of the in-process runner (``sitl.world``). Message
 contents and the control mapping: ``flightstack.mavlink.messages``. Writes ``sitl.tlog`` (both directions) and
 ``plant_history.npz`` (truth, one row per tick).
