@@ -149,7 +149,7 @@ def _height_errors(d):
         elif m.get_type() == "DISTANCE_SENSOR":
             n_sonar += 1
     truth = load_flight_data(d / "plant_history.npz")
-    t, h = truth["t_s"], -truth["position_ned_m"][:, 2]
+    t, h = truth.t, -truth["position_ned_m"][:, 2]
     rows = [(tk, est[int(round(tk * 1e6))] - hk) for tk, hk in zip(t, h) if int(round(tk * 1e6)) in est]
     return np.array(rows), n_sonar
 
