@@ -135,8 +135,9 @@ def test_the_sonar_does_not_correct_while_the_mocap_is_fresh():
 
 
 def _height_errors(d):
-    """The stack's estimated height (its FCS record, read with pymavlink from its tlog) less the
-    plant's true height at the same tick, and the DISTANCE_SENSOR messages the stack logged."""
+    """Rows (t, the stack's estimated height (its FCS record, read with pymavlink from its tlog)
+    less the plant's true height at the same tick, the true height), and the DISTANCE_SENSOR
+    messages the stack logged."""
     from pymavlink import mavutil
 
     from flightstack.mavlink.fcs import DEBUG_LAYOUT
@@ -150,15 +151,17 @@ def _height_errors(d):
             n_sonar += 1
     truth = load_flight_data(d / "plant_history.npz")
     t, h = truth.t, -truth["position_ned_m"][:, 2]
-    rows = [(tk, est[int(round(tk * 1e6))] - hk) for tk, hk in zip(t, h) if int(round(tk * 1e6)) in est]
+    rows = [(tk, est[int(round(tk * 1e6))] - hk, hk) for tk, hk in zip(t, h) if int(round(tk * 1e6)) in est]
     return np.array(rows), n_sonar
 
 
 @pytest.mark.slow
 def test_in_a_lockstep_flight_the_stack_holds_its_height_on_the_sonar(tmp_path):
     """Two-process lockstep flights of flight_nofault with the mocap lost from 1 s: with the
-    sonar file the stack logs its DISTANCE_SENSOR messages and its height estimate stays closer to
-    the truth during the outage (and the failsafe descent) than with the sonar off."""
+    sonar file the stack logs its DISTANCE_SENSOR messages, and while the vehicle is in the air
+    after the last pose's history has run out (the failsafe descent, above the sonar's 0.1 m
+    minimum range) its height estimate stays closer to the truth than with the sonar off. (On
+    the ground, below that range, the sonar reads nothing.)"""
     from sitl.launcher import fly_mavlink
     from support import scenario_copy, sensors_copy
     sc = scenario_copy(tmp_path, "flight_nofault", 3.0)
@@ -169,6 +172,6 @@ def test_in_a_lockstep_flight_the_stack_holds_its_height_on_the_sonar(tmp_path):
         fly_mavlink(str(sc), tmp_path / name, sensors=str(sens), timeout_s=600)
         err, n_sonar = _height_errors(tmp_path / name)
         assert (n_sonar > 150) == (name == "bebop2_sonar")      # 100 Hz over the 3 s in range
-        lost = err[:, 0] >= 1.6                                  # the last pose's history has run out
+        lost = (err[:, 0] >= 1.6) & (err[:, 2] > 0.1)          # history run out, in the sonar's range
         worst[name] = float(np.abs(err[lost, 1]).max())
     assert worst["bebop2_sonar"] < 0.05 and worst["bebop2_sonar"] < worst["bebop2_flight"]
