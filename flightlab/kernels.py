@@ -28,6 +28,7 @@ from typing import Mapping
 from flightstack.control.controller import (OUTPUT_FIELDS, OUTPUT_SIZE, ControllerState, FlightController,
                                             control_step, new_state)
 from flightstack.control.controller_params import ControllerParams, build_controller_params
+from flightstack.control.laws import LAW_NAMES, Law
 from flightstack.control.setpoints import (SETPOINT_SIZE, SP_EULER, SP_EULER_RATE, SP_HEIGHT, SP_HEIGHT_ACCEL,
                                            SP_HEIGHT_RATE, setpoints_on_grid)
 from flightstack.estimation.measurement import (MEAS_EULER, MEAS_HEIGHT, MEAS_HEIGHT_RATE, MEAS_OMEGA_DOT,
@@ -42,7 +43,7 @@ __all__ = [
 ]
 
 
-def controller_params(controller: str | Path | Mapping = "indi-smc", airframe: str | Path = "bebop2",
+def controller_params(controller: str | Path | Mapping = LAW_NAMES[Law.INDI_SMC], airframe: str | Path = "bebop2",
                       control_rate_hz: float = 500.0, inertia_scale: float = 1.0, ks=None,
                       overrides: Mapping | None = None) -> ControllerParams:
     """The parameters :func:`control_step` takes, from a controller and an airframe.

@@ -16,6 +16,7 @@ import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
 
+from flightstack.control.laws import LAW_NAMES, Law, law_of
 from flightstack.config import controller_from_data, load_airframe
 from flightstack.params import ParamError, check_ks, dump_yaml, read_yaml, resolve
 from tools.flight import Flight
@@ -461,9 +462,10 @@ def tune(scenario: str | Path | SimScenario = "sim_fault50", controller: str | P
     from sitl.campaign.tune import tune_gains
     sc = load_scenario(scenario, scenario_overrides)
     ctrl = load_controller(controller or sc.data["controller"], controller_overrides)
-    if ctrl["controller"]["type"] == "indi":
-        raise ParamError(ctrl["_path"], "controller.type", "an SMC/SMDO controller (indi-smc or ndi-smc) for the "
-                                                           "gains search", "indi")
+    if not law_of(ctrl).smc:
+        raise ParamError(ctrl["_path"], "controller.type", "an SMC/SMDO controller ("
+                         + " or ".join(LAW_NAMES[law] for law in Law if law.smc) + ") for the gains search",
+                         ctrl["controller"]["type"])
     ks = None if ks is None else check_ks(ks)
     chans = parse_channels(",".join(channels), "channels", "channels")
     settings = {"max_lost_s": max_lost_s, "tolerance": tolerance, "margin": margin, "max_flights": max_flights}

@@ -22,6 +22,9 @@ Exit status: 0 done; 1 the analysis asked for is not possible with this log (for
 ``gains`` on a ground-station log); 2 bad input: a missing file, a file that is not a tlog, a
 malformed option (one line naming the file or option, no traceback). A damaged or truncated log
 is analysed up to and beyond the damage, with a warning naming the byte offset and flight time.
+
+Why this file is long: it is the whole command line of ``fsa`` (six commands, their options and
+their one-line error handling) in one place, as ``sitl/cli.py`` is for ``sitl``.
 """
 from __future__ import annotations
 

@@ -279,9 +279,9 @@ def _sliding(fd, xr, bands, color):
 
 
 def _nu_eq(fd, xr, bands, color):
-    if not fd.has("nu_eq") or fd.meta.get("controller") == "indi":
+    if not fd.has("nu_eq") or not fd.has_smdo:
         return []
-    eps_name = "eps_ndi" if fd.meta.get("controller") == "ndi-smc" else "eps_indi"
+    eps_name = fd.perturbation_name
     figs = []
     for i, ch in enumerate(CHANNELS):
         u = _NU_UNITS[i]

@@ -28,7 +28,9 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 
+from flightstack.control.laws import Law, law_of
 from flightstack.params import ParamError
 
 from sitl.campaign.results import CHANNEL_KEYS, ResultStore
@@ -133,8 +135,9 @@ def sec5_rows(rows: list) -> list:
         if m["ks"] is None:
             continue
         ks = np.array(m["ks"])
-        if (m["controller"] == "indi-smc" and np.allclose(ks, FLIGHT_INDI_KS)) or (
-                m["controller"] == "ndi-smc" and any(np.allclose(ks, k) for k in
+        law = law_of(m["controller"])
+        if (law is Law.INDI_SMC and np.allclose(ks, FLIGHT_INDI_KS)) or (
+                law is Law.NDI_SMC and any(np.allclose(ks, k) for k in
                                                      (FLIGHT_INDI_KS, FLIGHT_NDI_HG, FLIGHT_NDI_VHG))):
             out.append((r, m))
     return out

@@ -38,6 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from flightstack.control.controller_params import build_controller_params
+from flightstack.control.laws import Law, law_of
 from flightstack.params import ParamError
 from tools.metrics import FROM_S
 
@@ -50,6 +51,9 @@ from sitl.vehicle import build_plant_params
 
 __all__ = ["measure_run", "rate_table", "crossover", "fit_exponent", "write_rate", "PAPARAZZI_RATE_HZ"]
 
+#: the cores of the two laws compared (INDI-SMC/SMDO, NDI-SMC/SMDO), as the tables key them
+INDI, NDI = Law.INDI_SMC.core, Law.NDI_SMC.core
+
 PAPARAZZI_RATE_HZ = 512.0         #: the flight tests' loop rate (Sec. 5.1)
 
 
@@ -58,9 +62,10 @@ def _is_judged(row: dict) -> bool:
     ks = json.loads(row["config_json"])["ks"]
     ctrl = json.loads(row["config_json"])["controller"]
     ks = ks if ks is not None else ctrl["inner_loop"]["k_s"]
-    if row["controller_type"] == "indi-smc":
+    law = law_of(row["controller_type"])
+    if law is Law.INDI_SMC:
         return np.allclose(ks, INDI_KS)
-    return row["controller_type"] == "ndi-smc" and row["scenario"] in PAPER_NDI_KS and \
+    return law is Law.NDI_SMC and row["scenario"] in PAPER_NDI_KS and \
         np.allclose(ks, PAPER_NDI_KS[row["scenario"]])
 
 
@@ -76,11 +81,11 @@ def measure_run(config: dict) -> dict:
     sb = structural_bound(fd, plant, cparams, FROM_S, tf)
     law = sb["law"]
     out = {"law": law, "crashed": bool(fd.meta["crashed"]), "windows": {}}
-    th = flight_theorem2(fd, plant, cparams, FROM_S, tf) if law == "indi" else {}
+    th = flight_theorem2(fd, plant, cparams, FROM_S, tf) if law == INDI else {}
     for name, w in sb["windows"].items():
         rec = {"max_abs_eps": w["max_abs_eps"], "structural_bound": w["bound"],
                "E_inf_norm": max(w["E_row_norm"]), "E_spectral_radius": w["E_spectral_radius"]}
-        if law == "indi" and name in th:
+        if law == INDI and name in th:
             t = th[name]
             rec.update(theorem2_bound=t["component"], theorem2_norm_bound=t["norm"], rho_abs_E=t["rho_abs_E"],
                        max_abs_dv=t["max_abs_dv"], max_abs_w=t["max_abs_w"])
@@ -97,7 +102,7 @@ def _stored(row: dict) -> dict:
     vec = lambda k: None if row.get(f"{k}.p") is None else [row.get(f"{k}.{c}") for c in CHANNEL_KEYS]
     wins = {"flight": vec("max_abs_eps")} if row["scenario"] == "sim_nofault" else \
         {"pre": vec("max_abs_eps_pre_fault"), "post": vec("max_abs_eps_post_fault")}
-    return {"law": "indi" if row["controller_type"] == "indi-smc" else "ndi", "crashed": row["status"] == "crashed",
+    return {"law": law_of(row["controller_type"]).core, "crashed": row["status"] == "crashed",
             "windows": {k: {"max_abs_eps": v, "bound": None, "E_inf_norm": None, "E_spectral_radius": None}
                         for k, v in wins.items()}, "stored_only": True}
 
@@ -166,7 +171,7 @@ def _gain_rows(gains_dir) -> dict:
             continue
         cfg = json.loads(r["config_json"])
         key = (r.get("factor.variant") or "(base)", cfg["scenario"]["scenario"]["control_rate_hz"], r["scenario"],
-               "indi" if r["controller_type"] == "indi-smc" else "ndi")
+               law_of(r["controller_type"]).core)
         out[key] = {"held": bool(r.get("tune.held")), "note": r.get("tune.note") or "",
                     "ks": [r.get(f"tune.ks.{c}") for c in CHANNEL_KEYS] if r.get("tune.held") else [None] * 4,
                     "flights": r.get("tune.flights")}
@@ -223,7 +228,7 @@ def write_rate(fly_dir, gains_dir=None, out_dir=None, figures=True, echo=print, 
         for s in scenarios:
             for w in _windows(s):
                 for r in rates:
-                    i, n = by.get((v, r, s, "indi")), by.get((v, r, s, "ndi"))
+                    i, n = by.get((v, r, s, INDI)), by.get((v, r, s, NDI))
                     if i is None and n is None:
                         continue
                     iw = (i or {}).get("windows", {}).get(w, {})
@@ -246,8 +251,8 @@ def write_rate(fly_dir, gains_dir=None, out_dir=None, figures=True, echo=print, 
                 for kind in ("max_abs_eps", "bound"):
                     res[kind] = []
                     for c in range(4):
-                        ia = [_at(by.get((v, r, s, "indi")), w, kind, c) for r in rates]
-                        na = [_at(by.get((v, r, s, "ndi")), w, kind, c) for r in rates]
+                        ia = [_at(by.get((v, r, s, INDI)), w, kind, c) for r in rates]
+                        na = [_at(by.get((v, r, s, NDI)), w, kind, c) for r in rates]
                         res[kind].append(crossover(rates, ia, na))
                 cross.append({"variant": v, "scenario": s, "window": w, **res})
                 L.append(f"| {v} | {s} | {w} | " + ", ".join(res["max_abs_eps"]) + " | " + ", ".join(res["bound"]) + " |")
@@ -259,7 +264,7 @@ def write_rate(fly_dir, gains_dir=None, out_dir=None, figures=True, echo=print, 
               "|---|---|---|" + "---|" * len(grates)]
         for v in dict.fromkeys(k[0] for k in gains):
             for s in dict.fromkeys(k[2] for k in gains):
-                for law in ("indi", "ndi"):
+                for law in (INDI, NDI):
                     cells = []
                     for r in grates:
                         g = gains.get((v, r, s, law))
@@ -270,7 +275,7 @@ def write_rate(fly_dir, gains_dir=None, out_dir=None, figures=True, echo=print, 
               "| variant | case | law | p | q | r | T |", "|---|---|---|---|---|---|---|"]
         for v in dict.fromkeys(k[0] for k in gains):
             for s in dict.fromkeys(k[2] for k in gains):
-                for law in ("indi", "ndi"):
+                for law in (INDI, NDI):
                     cells = []
                     for c in range(4):
                         ks = [(gains.get((v, r, s, law)) or {}).get("ks", [None] * 4)[c] for r in grates]
@@ -314,7 +319,7 @@ def _figure(by, gains, variant, scenarios, rates, path) -> None:
     for c in range(4):
         for s in scenarios:
             w = _windows(s)[-1]
-            for law, style in (("indi", "-"), ("ndi", "--")):
+            for law, style in ((INDI, "-"), (NDI, "--")):
                 y = [_at(by.get((variant, r, s, law)), w, "max_abs_eps", c) for r in rates]
                 axes[0, c].plot(rates, [np.nan if v is None else v for v in y], style, marker="o", ms=3,
                                 color=colours[s], label=f"{law.upper()} {s}")
