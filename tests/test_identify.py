@@ -72,7 +72,7 @@ _FITS = {}
 def test_rows_within_5_percent_of_the_linearisation(name, row):
     """The issue's accuracy: the Bebop 2 with its identified aerodynamics and the Hummingbird with
     the physics model, each row of G1 within 5 % of the plant's linearisation at hover (the Bebop's
-    rows come out 3-4.5 % low: its identified thrust and moments change with the airflow the
+    rows come out 2-3.5 % low: its identified thrust and moments change with the airflow the
     excitation itself makes, which the static linearisation leaves out)."""
     if name not in _FITS:
         signals, P, mu, _ = _flown(name)
