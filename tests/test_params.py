@@ -379,7 +379,8 @@ def test_shipped_scenario_loads(name):
     s = sc.data["scenario"]
     ratio = s["plant_rate_hz"] / s["control_rate_hz"]
     assert ratio == round(ratio) and ratio >= 1
-    assert sc.data["commands"]["height_m"] == 1.0
+    if not name.startswith("identify_"):          # the excitation flights climb 0.5 m from hover at 1 m
+        assert sc.data["commands"]["height_m"] == 1.0
     assert load_controller(sc.data["controller"])["controller"]["type"] in LAW_CODES
     faults = sc.data["faults"]
     if name.startswith("flight_"):                                # paper Sec. 5
