@@ -1,6 +1,5 @@
 # The documentation site: `make docs` (mkdocs build --strict into site/); tests/test_docs.py builds it
-# on every test run. Pages other work adds are listed under extra.optional_nav and appear in the
-# nav when their file exists (docs/hooks.py); any other page goes into nav below.
+# on every test run. A new page goes into nav below.
 site_name: flightstack
 site_description: INDI-SMC/SMDO quadrotor flight stack and Bebop 2 software-in-the-loop simulator
 docs_dir: docs
@@ -14,8 +13,6 @@ theme:
     - search.suggest
   palette:
     primary: indigo
-hooks:
-  - docs/hooks.py
 plugins:
   - search
   - mkdocs-jupyter:
@@ -64,6 +61,11 @@ nav:
       - Campaigns and the gains search: guide/campaigns.md
       - Parameters and their files: guide/parameters.md
       - Airframes: guide/airframes.md
+      - Shipped airframes, the physics plant, identification: airframes.md
+      - PX4 simulator API: px4_api.md
+      - Interactive reports: reports.md
+      - Reliability: reliability.md
+      - The downward sonar: sonar.md
       - Modelling choices: guide/modelling.md
   - Tutorials:
       - The Sec. 4 fault case: tutorials/sec4_fault_case.ipynb
@@ -74,17 +76,10 @@ nav:
       - Sec. 4, measured: results/sec4.md
       - The ablation: results/ablation.md
       - Sec. 5 flight tests: results/sec5.md
+      - The sampling rate and Sec. 5, measured: sampling_rate.md
       - Speed: results/speed.md
   - Architecture: architecture.md
   - API reference:
       - flightlab: api/flightlab.md
       - flightlab.kernels: api/kernels.md
   - Development: development.md
-extra:
-  optional_nav:                 # shown when the file exists: {file, title, section}
-    - {file: reliability.md, title: Reliability, section: User guide}
-    - {file: airframes.md, title: Shipped airframes, section: User guide}
-    - {file: px4_api.md, title: PX4 simulator API, section: User guide}
-    - {file: px4.md, title: PX4 simulator API, section: User guide}
-    - {file: reports.md, title: Interactive reports, section: User guide}
-    - {file: sampling_rate.md, title: Sampling rate, section: Results}
