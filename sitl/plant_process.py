@@ -402,18 +402,21 @@ class PlantProcess:
             self.progress.close()
 
 
-def main_run(args) -> int:
+def main_run(args, plant_class=None, default_bind: str = "127.0.0.1:14560", **plant_options) -> int:
+    """``sitl run``: pin, start ``plant_class`` (default :class:`PlantProcess`; ``plant_options``
+    go to its constructor) on ``--bind`` (default ``default_bind``), serve the flight, say how it
+    ended. Returns the exit status (2: a refused option or start)."""
     if args.cpu is not None:
         try:
             pin_to_cpu(args.cpu, "--cpu")
         except ValueError as exc:
             print(f"sitl: error: {exc}", file=sys.stderr)
             return 2
-    bind_text = args.bind or "127.0.0.1:14560"
-    p = start_or_report("sitl", bind_text, lambda: PlantProcess(
+    bind_text = args.bind or default_bind
+    p = start_or_report("sitl", bind_text, lambda: (plant_class or PlantProcess)(
         args.scenario, args.sensors, parse_address(bind_text, "--bind", allow_any_port=True), args.log,
         args.realtime, signing_key=load_signing_key(args.signing_key) if args.signing_key else None,
-        progress=args.progress, paced=args.paced))
+        progress=args.progress, paced=args.paced, **plant_options))
     if p is None:
         return 2
     rc = p.run()

@@ -37,9 +37,9 @@ from flightstack.mavlink.protocol import layout
 from flightstack.mavlink.tcp import MavTcp
 from flightstack.mavlink.protocol import mavlink
 from flightstack.params import load, resolve
-from flightstack.runtime import parse_address, pin_to_cpu, start_or_report
 from flightstack.px4_sim_link import FIELDS_ACCEL, FIELDS_GYRO, px4_motor_map
 
+from sitl import plant_process
 from sitl.plant_process import PlantProcess
 from sitl.sensors.base import TrueState
 from sitl.sensors.px4_sensors import PX4_SENSORS_SCHEMA, Barometer, Gps, Magnetometer
@@ -194,20 +194,4 @@ def add_api_options(r) -> None:
 
 def main_run(args) -> int:
     """``sitl run SCENARIO --api px4`` (the options of ``sitl.plant_process.add_run_parser``)."""
-    if args.cpu is not None:
-        try:
-            pin_to_cpu(args.cpu, "--cpu")
-        except ValueError as exc:
-            print(f"sitl: error: {exc}", file=sys.stderr)
-            return 2
-    bind_text = args.bind or "127.0.0.1:4560"
-    p = start_or_report("sitl", bind_text, lambda: Px4ApiPlant(
-        args.scenario, args.sensors, parse_address(bind_text, "--bind", allow_any_port=True), args.log, args.realtime,
-        signing_key=b"" if args.signing_key else None, progress=args.progress, paced=args.paced,
-        api_sensors=args.api_sensors))
-    if p is None:
-        return 2
-    rc = p.run()
-    print(f"sitl: {p.k} ticks, stopped: {p.stop_reason}; refused input: {p.link.stats.refused()}; "
-          f"mocap sent {p.wifi.sent}, lost {p.wifi.lost}")
-    return rc
+    return plant_process.main_run(args, Px4ApiPlant, "%s:%d" % DEFAULT_BIND, api_sensors=args.api_sensors)
