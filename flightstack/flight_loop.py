@@ -241,7 +241,8 @@ class FlightLoop:
         (the phase of the plant's schedule, learnt from the arrivals) and then polls, so its
         wake-up does not add the operating system's sleep latency. A pass of the loop that
         comes more than ``failsafe.stall_s`` after the previous one is a stall (an event with its
-        length, :meth:`_stalled`). Silence beyond
+        length, :meth:`_stalled`), once a tick has been flown before the previous pass (the first
+        tick loads the compiled kernels: start-up, not a stall). Silence beyond
         ``imu_timeout_s`` sends the motors to idle; TIMESYNC at 1 Hz measures the offset between
         the plant's and this process's clocks."""
         plant, meter = self.plant, self.meter
@@ -252,11 +253,12 @@ class FlightLoop:
         last_beat = silent_since
         phase = None                  # min over samples of (arrival - sample time), s: the plant's schedule
         last_pass = None
+        ticks_before_last_pass = 0
         while self.running:
             now = time.perf_counter()
-            if last_pass is not None and now - last_pass > fs["stall_s"]:
+            if ticks_before_last_pass and now - last_pass > fs["stall_s"]:
                 self._stalled(now - last_pass)
-            last_pass = now
+            last_pass, ticks_before_last_pass = now, self.ticks
             if now - silent_since > fs["plant_timeout_s"]:
                 self._plant_silent(fs["plant_timeout_s"])
                 return
