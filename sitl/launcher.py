@@ -276,6 +276,7 @@ def mavlink_history(res: dict, scenario) -> FlightData:
         "scenario": scenario.name, "controller": fs.get("controller", "?"), "ks": fs.get("ks", [0.0] * 4),
         "control_rate_hz": sc["scenario"]["control_rate_hz"], **scenario_fault_window(scenario),
         "faults": sc["faults"], "sliding_band_factor": sc["metrics"]["sliding_band_factor"],
+        "sliding_band_sensitivity": [float(v) for v in sc["metrics"]["sliding_band_sensitivity"]],
         "crashed": str(pl.get("stop_reason", "")).startswith(("crashed", "non-finite")),
         "crash_reason": pl.get("stop_reason", ""), "simulated_s": pl.get("simulated_s", 0.0),
         "real_time_factor": pl.get("real_time_factor") or float("nan"), "transport": "mavlink",

@@ -226,6 +226,20 @@ def test_analyze_matches_the_runner_with_the_damaged_rotor(fault55, tmp_path, ca
     assert abs(m["peak_transient"]["height_m"] - eh) < 1e-3
 
 
+def test_mavlink_runs_measure_every_sliding_band(fault55):
+    """A two-process run's metrics carry the time off the band at every band factor of the
+    scenario's ``sliding_band_sensitivity`` (3, 10, 30 K_s dt), as an in-process run's do, so that
+    ``sitl campaign claims`` judges MAVLink campaigns under every band: the scenario's own factor
+    (3) gives ``sliding_lost_s`` itself, and a wider band is never left for longer."""
+    m = fault55["ref"]
+    by = m["sliding_lost_s_by_band"]
+    assert sorted(by, key=float) == ["3", "10", "30"]
+    assert by["3"] == m["sliding_lost_s"]
+    for i in range(4):
+        assert by["3"][i] >= by["10"][i] >= by["30"][i] >= 0.0
+    assert m["sliding_lost_post_fault_s_by_band"]["3"] == m["sliding_lost_post_fault_s"]
+
+
 def test_analyze_matches_the_runner_on_a_crash(ndi_low_fault55, tmp_path, capsys):
     out = tmp_path / "c"
     rc, _, _ = _fsa(["analyze", ndi_low_fault55["tlog"], "--scenario", ndi_low_fault55["scenario"], "--out", out,
