@@ -40,7 +40,7 @@ from flightstack.params import ParamError, parse_ks
 from flightstack.runtime import write_text_atomic
 from tools.analysis import analysis_metrics
 from tools.export import export_csv
-from tools.flight import Flight, gains
+from tools.flight import Flight, gains, with_gain_advice
 from tools.gains import gains_text
 from tools.report import compare_markdown, fault_text, summary_markdown
 from tools.text import format_values
@@ -212,14 +212,7 @@ def _figures(flights, out, title=""):
 
 def _tlog_metrics(fd):
     """(``metrics.json`` of a tlog's flight with the gain advice, the advice or None)."""
-    m = analysis_metrics(fd)
-    try:
-        adv = _advice(fd)
-    except ValueError as exc:
-        adv = None
-        m["gain_advice_note"] = str(exc)
-    m["gain_advice"] = adv
-    return m, adv
+    return with_gain_advice(analysis_metrics(fd), Flight(fd))
 
 
 def _cmd_analyze(args) -> int:

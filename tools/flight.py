@@ -400,13 +400,7 @@ def analyze(flight: Flight, out: str | Path | None = None, figures: bool = True)
         :attr:`Flight.metrics` with ``gain_advice`` (:func:`gains`, or None and
         ``gain_advice_note`` when the flight cannot tell).
     """
-    m = dict(flight.metrics)
-    try:
-        adv = gains(flight)
-    except ValueError as exc:
-        adv = None
-        m["gain_advice_note"] = str(exc)
-    m["gain_advice"] = adv
+    m, _ = with_gain_advice(dict(flight.metrics), flight)
     if out is not None:
         import json
 
@@ -476,6 +470,18 @@ def _vals(v, n: int) -> list:
     if isinstance(v, dict):
         v = list(v.values())
     return list(v)
+
+
+def with_gain_advice(metrics: dict, flight: Flight) -> tuple[dict, dict | None]:
+    """``metrics`` (changed in place) with ``gain_advice`` (:func:`gains`), or with None there
+    and ``gain_advice_note`` saying why the flight cannot tell; returns (metrics, the advice)."""
+    try:
+        adv = gains(flight)
+    except ValueError as exc:
+        adv = None
+        metrics["gain_advice_note"] = str(exc)
+    metrics["gain_advice"] = adv
+    return metrics, adv
 
 
 def gains(flight: Flight, margin: float | None = None, eta=None, max_lost_s: float | None = None) -> dict:
