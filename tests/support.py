@@ -222,3 +222,13 @@ class LossyRelay:
         if self._thread is not None:
             self._thread.join()
         self.sock.close()
+
+
+def free_tcp_port() -> int:
+    """A TCP port on 127.0.0.1 free now, for a peer that must be told its port before it listens
+    (a PX4-API simulator such as RotorPy's ``PX4Multirotor`` opens its own server)."""
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port

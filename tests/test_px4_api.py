@@ -33,20 +33,13 @@ from flightstack.px4_sim_link import Px4SimLink, parse_simulator_url, px4_motor_
 from flightstack.vehicle import FlightEvents  # noqa: E402
 from sitl.sensors.px4_sensors import isa_pressure_hpa  # noqa: E402
 from support import scenario_copy  # noqa: E402
+from support import free_tcp_port
 
 ROOT = Path(__file__).resolve().parents[1]
 G = 9.8124
 FIELDS_IMU, FIELDS_MAG, FIELDS_BARO = 0b111111, 0b111000000, 0b1101000000000
 LOCKSTEP = mav.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
 ARMED = mav.MAV_MODE_FLAG_SAFETY_ARMED
-
-
-def _free_port() -> int:
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 class ScriptedSimulator(threading.Thread):
@@ -461,7 +454,7 @@ def test_our_stack_on_our_plant_in_px4_mode_flies_the_own_protocols_flight(tmp_p
     subprocess.run([bin_ / "sitl", "fly", "flight_nofault", "--mavlink", "--gcs", "none", "--out", str(own),
                     "--no-figures"], check=True, cwd=ROOT, stdout=subprocess.DEVNULL, timeout=600)
     px4 = tmp_path / "px4"
-    port = _free_port()
+    port = free_tcp_port()
     plant = subprocess.Popen([bin_ / "sitl", "run", "flight_nofault", "--api", "px4", "--bind", f"127.0.0.1:{port}",
                               "--log", str(px4)], cwd=ROOT, stdout=subprocess.PIPE, text=True)
     assert "listening" in plant.stdout.readline()

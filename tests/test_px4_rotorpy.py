@@ -5,20 +5,12 @@ over TCP, the rotor loss applied inside RotorPy (tests/rotorpy_px4.py; docs/px4_
 from __future__ import annotations
 
 import json
-import socket
 
 import numpy as np
 import pytest
 
 from flightstack.mavlink.tlog import read_tlog
-
-
-def _free_port() -> int:
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
+from support import free_tcp_port
 
 
 @pytest.fixture(scope="module")
@@ -26,7 +18,7 @@ def flight(tmp_path_factory):
     pytest.importorskip("rotorpy")
     from rotorpy_px4 import fly
     out = tmp_path_factory.mktemp("rotorpy") / "rp"
-    return out, fly("rotorpy_sihsim", out, port=_free_port())
+    return out, fly("rotorpy_sihsim", out, port=free_tcp_port())
 
 
 @pytest.mark.slow
