@@ -107,3 +107,18 @@ def test_flight_that_never_leaves_the_ground_says_so(tmp_path, capsys):
     assert any(w.startswith("never left the ground") for w in m["warnings"])
     assert any(w.startswith("rotors saturated") for w in m["warnings"])
     assert "WARNING: never left the ground" in out
+
+
+def test_a_flight_started_in_hover_is_not_said_to_stay_on_the_ground(tmp_path):
+    """Started in hover at 1 m and held there (no doublet): airborne from the first tick, so no
+    "never left the ground" although it climbs less than LEFT_GROUND_M."""
+    data = yaml.safe_load((params_dir() / "scenarios" / "sim_nofault.yaml").read_text())
+    data["scenario"].update(duration_s=1.0, initial_height_m=1.0)
+    data["commands"].update(doublets=[], height_m=1.0)
+    data["commands"].pop("height_steps", None)
+    data["wind"] = {"gusts": []}
+    sc = tmp_path / "hover.yaml"
+    sc.write_text(yaml.safe_dump(data, sort_keys=False))
+    assert cli.main(["fly", str(sc), "--no-figures", "--out", str(tmp_path / "out")]) == 0
+    m = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    assert not any(w.startswith("never left the ground") for w in m.get("warnings", []))

@@ -415,20 +415,22 @@ SATURATION_WARNING_S = 0.5
 
 
 def flight_warnings(fd: FlightData, m: dict) -> list:
-    """What went wrong without a crash, one sentence each: a flight commanded to climb whose
-    vehicle never left the ground (highest point below :data:`LEFT_GROUND_M`), rotors saturated
-    for longer than :data:`SATURATION_WARNING_S`. ``sitl fly`` adds them to its summary and to
+    """What went wrong without a crash, one sentence each: a flight that started on the ground
+    (below :data:`LEFT_GROUND_M`; a flight started in hover is airborne) whose vehicle never left
+    it (highest point below :data:`LEFT_GROUND_M` above the start), rotors saturated for longer
+    than :data:`SATURATION_WARNING_S`. ``sitl fly`` adds them to its summary and to
     ``metrics.json`` (key ``warnings``, present only when there is one)."""
     out = []
     if fd.has("position_ned_m"):
-        z = fd.signals["position_ned_m"].values[:, 2]
-        height = z[0] - z
+        height_ground_m = -fd.signals["position_ned_m"].values[:, 2]       # NED: the ground at z = 0
     elif fd.has("height_m"):
-        height = fd.signals["height_m"].values - fd.signals["height_m"].values[0]
+        height_ground_m = fd.signals["height_m"].values
     else:
-        height = None
-    if height is not None and height.size and np.nanmax(height) < LEFT_GROUND_M:
-        out.append(f"never left the ground (highest {np.nanmax(height):.3f} m above the start)")
+        height_ground_m = None
+    if height_ground_m is not None and height_ground_m.size and height_ground_m[0] < LEFT_GROUND_M:
+        climb_m = np.nanmax(height_ground_m - height_ground_m[0])
+        if climb_m < LEFT_GROUND_M:
+            out.append(f"never left the ground (highest {climb_m:.3f} m above the start)")
     sat = m.get("rotor_saturated_s")
     if sat and max(sat) > SATURATION_WARNING_S:
         out.append("rotors saturated: " + ", ".join(f"rotor {i + 1} {v:.2f} s" for i, v in enumerate(sat) if v > 0.0))
