@@ -10,8 +10,8 @@
 # rear-left, r3 = d(1, 1) front-left, r4 = d(-1, -1) rear-right. NOT the Bebop 2's numbering.
 # spin_sign = RotorPy rotor_directions [-1, -1, 1, 1]: rotors 1 and 2 counter-clockwise seen from
 # above (PX4: motors 1, 2 CCW), 3 and 4 clockwise (reaction torque -lambda w^2 about z down).
-# Not given by RotorPy (estimates, marked): rotor radius, rotor inertia (PX4 SIH models neither the
-# gyroscopic moment nor the spin-up torque), rotor acceleration limit (never binding).
+# Not given by RotorPy (estimates, marked): rotor radius, rotor acceleration limit (never binding).
+# Rotor inertia 0: PX4 SIH and RotorPy model neither the gyroscopic moment nor the spin-up torque.
 # Known: at hover each rotor turns at 700 of its 1000 rad/s (thrust-to-weight 2.04); with 50 %
 # of one rotor lost, trim needs about 990 rad/s on it (sitl airframe check says so).
 airframe:
@@ -21,7 +21,9 @@ airframe:
     - [0.0, 0.025, 0.0]
     - [0.0, 0.0, 0.030]
   rotor_radius_m: 0.127              # estimate: a 10 inch propeller
-  rotor_inertia_kgm2: [1.5e-5, 1.5e-5, 3.0e-5]   # estimate: a 10 inch, 10 g propeller as a thin rod
+  rotor_inertia_kgm2: [0.0, 0.0, 0.0]   # none: PX4 SIH and RotorPy model no rotor inertia (no gyroscopic
+                                      # moment, no spin-up torque); an estimate here (a 10 inch propeller,
+                                      # 3e-5 kg m^2) gave this plant a yaw torque neither has (docs/px4_api.md)
   rotor_positions_m:                 # RotorPy d = 0.17 m, mapped FLU -> FRD (y -> -y)
     - [0.17, 0.17, 0.0]              # 1 front-right
     - [-0.17, -0.17, 0.0]            # 2 rear-left

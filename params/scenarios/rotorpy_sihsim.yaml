@@ -12,7 +12,7 @@ scenario:
   seed: 0
   initial_height_m: 1.0
 airframe: px4_sihsim_quadx
-controller: flight_indi_smc       # the paper's Sec. 5 gains (not tuned for this airframe; docs/px4_api.md)
+controller: indi_smc_px4_sihsim_quadx   # gains from `sitl tune` on this airframe (px4_sihsim_quadx_sim_*; docs/airframes.md)
 sensors: ideal
 stack: rotorpy
 model_uncertainty:
