@@ -493,3 +493,33 @@ def test_client_says_once_when_the_sensor_rate_is_not_the_loops(tmp_path):
         "HIL_SENSOR every 4000 us, the loop is built for 1953 us (stack.loop_rate_hz)"]
     link.close()
     slow.close()
+
+
+@pytest.mark.realtime
+@pytest.mark.timeout(600)
+def test_our_stack_on_our_plant_in_px4_mode_on_the_wall_clock(tmp_path):
+    """Real time on both ends (``sitl run --api px4 --realtime``, ``flightstack run --simulator
+    px4:// --realtime``): the actuator answers carry no lockstep flag, the plant integrates on its
+    own clock with the newest command, and the 6 s pitch doublet of flight_nofault is flown
+    without a crash, the attitude within 1 deg RMS of its command (the plant's history)."""
+    bin_ = Path(sys.executable).parent
+    sc = scenario_copy(tmp_path, "flight_nofault", 6.0)
+    out = tmp_path / "rt"
+    port = free_tcp_port()
+    plant = subprocess.Popen([bin_ / "sitl", "run", str(sc), "--api", "px4", "--realtime", "--bind",
+                              f"127.0.0.1:{port}", "--log", str(out)], cwd=ROOT, stdout=subprocess.PIPE, text=True)
+    assert "listening" in plant.stdout.readline()
+    subprocess.run([bin_ / "flightstack", "run", str(sc), "--simulator", f"px4://127.0.0.1:{port}", "--realtime",
+                    "--gcs", "none", "--log", str(out)], check=True, cwd=ROOT, stdout=subprocess.DEVNULL, timeout=300)
+    assert plant.wait(timeout=60) == 0
+    log = read_tlog(out / "flightstack.tlog", ["HIL_ACTUATOR_CONTROLS"])
+    flags = log.get("HIL_ACTUATOR_CONTROLS")["flags"]
+    assert len(flags) > 1000 and not np.any(flags & mav.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP)
+    h = np.load(out / "plant_history.npz")
+    assert h["t_s"][-1] == pytest.approx(6.0, abs=0.1)
+    from flightstack.control.setpoints import SP_EULER, setpoints_on_grid
+    from sitl.config import load_scenario
+    cmd = setpoints_on_grid(h["t_s"], load_scenario(str(sc)).data["commands"])[:, SP_EULER]
+    err = np.degrees(h["euler_rad"] - cmd)[h["t_s"] >= 1.0]
+    assert np.sqrt(np.mean(err ** 2, axis=0)).max() < 1.0
+    assert np.degrees(np.abs(h["euler_rad"][:, :2])).max() < 30.0
