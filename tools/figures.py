@@ -28,12 +28,14 @@ from scipy.signal import welch  # noqa: E402
 
 from flightstack.frames import RAD_S_TO_RPM  # noqa: E402
 from tools.events import fault_marks  # noqa: E402
-from tools.metrics import FROM_S, control_timing, sliding_band  # noqa: E402
+from tools.blocks import BLOCK_ROWS  # noqa: E402
+from tools.metrics import FROM_S, band_of, control_timing  # noqa: E402
 
-__all__ = ["write_figures", "envelope", "psd", "MAX_POINTS", "PSD_SEGMENT"]
+__all__ = ["write_figures", "envelope", "psd", "MAX_POINTS", "PSD_SEGMENT", "PSD_SEGMENTS_PER_PASS"]
 
 MAX_POINTS = 4000
 PSD_SEGMENT = 1024            #: Welch segment length, samples (2 s at 512 Hz)
+PSD_SEGMENTS_PER_PASS = 256   #: Welch segments of a long record taken at a time (4 MB of a float64 4-vector)
 _CH = (r"$p$", r"$q$", r"$r$", r"$T/m$")
 
 
@@ -64,15 +66,37 @@ def envelope(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS):
     return t[idx], y[idx]
 
 
-def psd(x: np.ndarray, rate_hz: float):
-    """Welch PSD (``scipy.signal.welch``, Hann, ``PSD_SEGMENT`` samples, mean removed) per column
-    of ``x`` (n, k); returns (f_hz, (n_f, k)); ``None`` when too short."""
-    x = np.asarray(x, dtype=float)
-    x = x[np.all(np.isfinite(x), axis=1)]
-    if x.shape[0] < 64:
+def psd(x: np.ndarray, rate_hz: float, rows: np.ndarray | None = None,
+        segments_per_pass: int = PSD_SEGMENTS_PER_PASS):
+    """Welch PSD (``scipy.signal.welch``, Hann, ``PSD_SEGMENT`` samples, half overlap, mean
+    removed) per column of ``x`` (n, k), in float64, over the rows of the mask ``rows`` (default
+    all) whose values are all finite; returns (f_hz, (n_f, k)); ``None`` with fewer than 64 such
+    rows. A record of more than ``segments_per_pass`` segments is taken that many segments at a
+    time (bounded temporaries on long logs): the mean of all the segments' periodograms, as one
+    ``welch`` call gives it, to rounding."""
+    keep = np.empty(len(x), bool)                   # the rows used: selected, all finite
+    for a in range(0, len(x), BLOCK_ROWS):
+        keep[a:a + BLOCK_ROWS] = np.all(np.isfinite(x[a:a + BLOCK_ROWS]), axis=1)
+    if rows is not None:
+        keep &= rows
+    m = int(np.count_nonzero(keep))
+    if m < 64:
         return None
-    f, p = welch(x, fs=rate_hz, nperseg=min(PSD_SEGMENT, x.shape[0]), axis=0, detrend="constant")
-    return f, p
+    nperseg = min(PSD_SEGMENT, m)
+    step = nperseg - nperseg // 2                   # welch's default overlap, nperseg // 2
+    nseg = (m - nperseg) // step + 1
+    if nseg <= segments_per_pass:
+        return welch(np.asarray(x[keep], dtype=float), fs=rate_hz, nperseg=nperseg, axis=0, detrend="constant")
+    lo = int(np.argmax(keep))
+    idx = None if keep[lo:lo + m].all() else np.flatnonzero(keep)      # the rows used, if not one run
+    total = None
+    for j0 in range(0, nseg, segments_per_pass):
+        j1 = min(nseg, j0 + segments_per_pass)
+        a, b = j0 * step, (j1 - 1) * step + nperseg                      # segments j0 .. j1 - 1
+        part = np.asarray(x[lo + a:lo + b] if idx is None else x[idx[a:b]], dtype=float)
+        f, p = welch(part, fs=rate_hz, nperseg=nperseg, axis=0, detrend="constant")
+        total = p * (j1 - j0) if total is None else total + p * (j1 - j0)
+    return f, total / nseg
 
 
 def _plot(ax, t, y, **kw):
@@ -167,7 +191,7 @@ def _sliding(flights, have, labels, colors, suffix, skipped):
             _plot(axes[i, 1], s.t_s, s.values[:, i], color=c, lw=0.8)
         band_dt = control_timing(fd)["band_dt"]
         if fd.has("ks") and not multi and band_dt:
-            band = sliding_band(fd["ks"], fd.meta["sliding_band_factor"], band_dt)
+            band = band_of(fd["ks"], fd.meta["sliding_band_factor"], band_dt)
             for i in range(4):
                 _plot_pm(axes[i, 1], s.t_s, band[:, i], color="r", ls=":", lw=0.7)
     for i in range(4):
@@ -231,7 +255,7 @@ def _psd(flights, have, labels, colors, suffix, skipped):
     for j, fd, c in _drawn(flights, have, colors):
         for col, name in enumerate(("u_smc", "u")):
             sig = fd.signals[name]
-            res = psd(sig.values[sig.t_s >= FROM_S], sig.rate_hz)
+            res = psd(sig.values, sig.rate_hz, rows=sig.t_s >= FROM_S)
             if res is None:
                 short = True
                 continue

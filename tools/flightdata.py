@@ -33,6 +33,7 @@ from __future__ import annotations
 import json
 import math
 import os
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -41,10 +42,13 @@ import numpy as np
 from flightstack.control.laws import LAW_CODES, Law
 from flightstack.mavlink.tlog import TlogData
 
-__all__ = ["Signal", "LazySignal", "FlightData", "save_flight_data", "load_flight_data", "median_rate_hz", "CHANNELS"]
+__all__ = ["Signal", "LazySignal", "LoadedValues", "FlightData", "save_flight_data", "load_flight_data",
+           "median_rate_hz", "CHANNELS", "LOADED_BYTES"]
 
 CHANNELS = ("p", "q", "r", "T")     #: the sliding channels of 4-vectors (T: thrust, T/m)
 _TIME_PREFIX = "t_s."
+#: the values of a flight's :class:`LazySignal` kept in memory together (:class:`LoadedValues`), bytes
+LOADED_BYTES = 192 << 20
 
 
 @dataclass(eq=False)
@@ -64,20 +68,62 @@ class Signal:
             self.rate_hz = median_rate_hz(self.t_s)
 
 
-class LazySignal:
-    """A :class:`Signal` whose ``values`` are read on first use by ``loader()`` (a long tlog's
-    column group kept on disk by the reader: only the signals an analysis uses take memory)."""
+class LoadedValues:
+    """The values of a flight's :class:`LazySignal`\ s read so far, the most recently used last,
+    kept up to ``budget_bytes`` together: reading one more lets go of the least recently used
+    others beyond the budget (read again when next used; an array a caller holds stays valid), so
+    an analysis that uses the signals of a long log one stage after the other holds a few of them
+    at a time, not all it has used."""
 
-    def __init__(self, t_s: np.ndarray, loader, source: str, rate_hz: float = float("nan"), derived: bool = False):
+    def __init__(self, budget_bytes: int = LOADED_BYTES):
+        self.budget_bytes = budget_bytes
+        self._held: OrderedDict = OrderedDict()         # id -> LazySignal
+
+    def used(self, sig: "LazySignal") -> None:
+        """``sig`` was just used (its values are in memory)."""
+        key = id(sig)
+        if key in self._held:
+            self._held.move_to_end(key)
+            return
+        self._held[key] = sig
+        total = sum(s.nbytes for s in self._held.values())
+        while total > self.budget_bytes and len(self._held) > 1:
+            _, old = self._held.popitem(last=False)
+            total -= old.nbytes
+            old.drop()
+
+
+class LazySignal:
+    """A :class:`Signal` whose ``values`` are read when used by ``loader()`` (a long tlog's
+    column group kept on disk by the reader: only the signals an analysis uses take memory), and
+    kept while ``loaded`` (a :class:`LoadedValues`, shared by a flight's lazy signals) holds them;
+    without one, kept once read."""
+
+    def __init__(self, t_s: np.ndarray, loader, source: str, rate_hz: float = float("nan"), derived: bool = False,
+                 loaded: LoadedValues | None = None):
         self.t_s, self._loader, self.source, self.derived = t_s, loader, source, derived
         self.rate_hz = rate_hz if math.isfinite(rate_hz) else median_rate_hz(t_s)
-        self._values = None
+        self._values, self._loaded = None, loaded
 
     @property
     def values(self) -> np.ndarray:
         if self._values is None:
-            self._values, self._loader = self._loader(), None
+            self._values = self._loader()
+            if self._loaded is None:
+                self._loader = None
+        if self._loaded is not None:
+            self._loaded.used(self)
         return self._values
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of the values in memory (0 when not read)."""
+        return 0 if self._values is None else int(self._values.nbytes)
+
+    def drop(self) -> None:
+        """Let go of the values (read again when next used); only with a loader to read them."""
+        if self._loader is not None:
+            self._values = None
 
 
 def median_rate_hz(t: np.ndarray) -> float:

@@ -17,7 +17,7 @@ import numpy as np
 from tools.schemas import SLIDING_HELD_MAX_LOST_S
 
 from tools.flightdata import CHANNELS, FlightData
-from tools.metrics import after_first_entry, control_timing, off_band_intervals, sliding_band, sliding_lost_time
+from tools.metrics import after_first_entry, band_of, control_timing, off_band_intervals, sliding_lost_time
 
 __all__ = ["gain_advice", "gains_text", "DEFAULT_MARGIN", "DEFAULT_MAX_LOST_S"]
 
@@ -76,7 +76,7 @@ def gain_advice(fd: FlightData, margin: float = DEFAULT_MARGIN, eta=None,
     if timing["sample_dt"] is None or timing["band_dt"] is None:
         raise ValueError("fewer than two FCS records in the log")
     rate, dt = timing["rate_hz"], timing["sample_dt"]
-    band = sliding_band(ks.values, fd.meta["sliding_band_factor"], timing["band_dt"])
+    band = band_of(ks.values, fd.meta["sliding_band_factor"], timing["band_dt"])
     eta_v = None if eta is None else np.broadcast_to(np.asarray(eta, dtype=float), (4,))
     chans = []
     t = s.t_s

@@ -54,12 +54,13 @@ import numpy as np
 from flightstack.control.outer import wrap_pi
 from flightstack.control.smdo import sliding_band
 
+from tools.blocks import count_nonzero, max_abs, row_blocks, sum_rows
 from tools.flightdata import FlightData, Signal
 from tools.text import format_values
 
 __all__ = ["flight_metrics", "flight_warnings", "summary_text", "tracking_metrics", "sliding_metrics", "rotor_metrics",
            "perturbation_metrics", "sliding_lost_by_band",
-           "control_timing", "tick_rate_hz", "hold", "rms", "euler_rms", "sliding_band", "sliding_lost_time",
+           "control_timing", "tick_rate_hz", "hold", "rms", "sliding_band", "band_of", "sliding_lost_time",
            "after_first_entry", "off_band_intervals", "chattering", "recovery_time", "FROM_S", "HEIGHT_FROM_S",
            "TRANSIENT_WINDOW_S", "RECOVERY_HOLD_S", "RECOVERY_FACTOR", "RECOVERY_FLOOR", "MERGE_GAP_S",
            "CHATTERING_DEFINITION"]
@@ -84,24 +85,17 @@ def rms(x: np.ndarray) -> float | None:
     return float(np.sqrt(np.mean(x ** 2, axis=0))) if x.size else None
 
 
-def euler_rms(err_rad: np.ndarray, mask: np.ndarray) -> dict | None:
-    """RMS per Euler angle, deg, of ``err_rad`` (n, 3) over the rows in ``mask``; ``None`` if
-    the window is empty."""
-    if not mask.any():
-        return None
-    e = np.rad2deg(err_rad[mask])
-    return {name: rms(e[:, i]) for i, name in enumerate(_ANGLES)}
-
-
 def _first_entry(s: np.ndarray, band) -> tuple:
     """(``|s| <= band`` per sample, index of the first sample inside the band or at a sign change,
     or None if ``s`` never gets there)."""
     s = np.asarray(s, dtype=float)
     inside = np.abs(s) <= band
-    crossed = np.zeros_like(inside)
-    crossed[1:] = np.signbit(s[1:]) != np.signbit(s[:-1])
-    hit = np.flatnonzero(inside | crossed)
-    return inside, (int(hit[0]) if hit.size else None)
+    hit = inside.copy()
+    hit[1:] |= np.signbit(s[1:]) != np.signbit(s[:-1])
+    if not hit.size:
+        return inside, None
+    k0 = int(np.argmax(hit))                        # the first true (no index array of the samples)
+    return inside, (k0 if hit[k0] else None)
 
 
 def sliding_lost_time(s: np.ndarray, band, dt: float) -> float:
@@ -140,13 +134,34 @@ def off_band_intervals(off: np.ndarray, t: np.ndarray, dt: float, merge_s: float
     return [[round(a, 6), round(b, 6)] for a, b in runs]
 
 
-def chattering(x: np.ndarray) -> list | None:
-    """RMS of the first difference of ``x`` (n, k) per sample, per column (``None`` if n < 2)."""
-    x = np.asarray(x, dtype=float)
-    if x.shape[0] < 2:
+def chattering(x: np.ndarray, rows: np.ndarray | None = None) -> list | None:
+    """RMS of the first difference of ``x`` (n, k) per sample, per column, over the rows of the
+    mask ``rows`` (default all) in order: ``sqrt(nanmean(diff(x[rows], axis=0) ** 2, axis=0))``
+    in float64 (``None`` with fewer than 2 rows). Computed a block of rows at a time with the
+    same numbers (:func:`tools.blocks.sum_rows`), a single column in one pass."""
+    x = np.asarray(x)
+    if x.shape[1] < 2:                     # numpy sums one column pairwise: one pass
+        x = np.asarray(x if rows is None else x[rows], dtype=float)
+        if x.shape[0] < 2:
+            return None
+        return [float(v) for v in np.sqrt(np.nanmean(np.diff(x, axis=0) ** 2, axis=0))]
+    count = np.zeros(x.shape[1], np.int64)
+
+    def squares():                         # (x[k+1] - x[k])^2, NaN as 0 (as nanmean sums them), counted
+        prev = None
+        for part in row_blocks(x, rows):
+            part = np.asarray(part, dtype=float)
+            d2 = np.diff(part, axis=0, prepend=prev) ** 2 if prev is not None else np.diff(part, axis=0) ** 2
+            prev = part[-1:]
+            nan = np.isnan(d2)
+            count[:] += np.count_nonzero(~nan, axis=0)
+            d2[nan] = 0.0
+            yield d2
+    total = sum_rows(squares())
+    if total is None:
         return None
-    d = np.diff(x, axis=0)
-    return [float(v) for v in np.sqrt(np.nanmean(d ** 2, axis=0))]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return [float(v) for v in np.sqrt(total / count)]
 
 
 def recovery_time(t: np.ndarray, a: np.ndarray, tf: float, th: float) -> float | None:
@@ -213,6 +228,16 @@ def hold(sig: Signal, t: np.ndarray) -> np.ndarray:
     return out
 
 
+def band_of(ks: np.ndarray, factor: float, dt: float) -> np.ndarray:
+    """:func:`sliding_band` of the K_s in force per tick ``ks`` (n, 4); a constant one (one row
+    broadcast over the ticks, as a tlog's) gives one row broadcast (no n x 4 copy), the same
+    numbers."""
+    ks = np.asarray(ks, dtype=float)
+    if ks.ndim == 2 and ks.shape[0] > 1 and ks.strides[0] == 0:
+        return np.broadcast_to(sliding_band(ks[0], factor, dt), ks.shape)
+    return sliding_band(ks, factor, dt)
+
+
 # --------------------------------------------------------------------------- metrics
 def tracking_metrics(fd: FlightData, tf: float | None) -> dict:
     """The tracking metrics (RMS windows, peak transient, recovery) and their sources."""
@@ -220,19 +245,40 @@ def tracking_metrics(fd: FlightData, tf: float | None) -> dict:
            "height_rms_error_m": None, "height_rms_error_pre_fault_m": None, "height_rms_error_post_fault_m": None,
            "peak_transient": None, "recovery_time_s": None, "recovery_threshold": None,
            "tracking_sources": {}}
-    err = {}
+    peak, rec, thr = {}, {}, {}
+
+    def transient(name, t, e, t0):          # peak transient, recovery and its threshold of error e from tf
+        pre = (t >= t0) & (t < tf)
+        pre_rms = rms(e[pre]) if pre.any() else None
+        th = max(RECOVERY_FLOOR[name], RECOVERY_FACTOR * pre_rms) if pre_rms is not None and math.isfinite(pre_rms) \
+            else RECOVERY_FLOOR[name]
+        thr[name] = th
+        win = (t >= tf) & (t <= tf + TRANSIENT_WINDOW_S)
+        a = np.abs(e[win])
+        peak[name] = float(np.nanmax(a)) if a.size and np.isfinite(a).any() else None
+        rec[name] = recovery_time(t, np.abs(e), tf, th)
+
+    # one angle's whole-flight error at a time (n floats, not n x 3)
     if fd.has("euler_rad") and fd.has("euler_c_rad"):
         att, cmd = fd.signals["euler_rad"], fd.signals["euler_c_rad"]
         t = att.t_s
-        e = wrap_pi.py_func(hold(cmd, t) - att.values)       # the same wrap as the controller
+        c = hold(cmd, t)
         res["tracking_sources"]["attitude"] = f"{cmd.source} - {att.source}"
         from1 = t >= FROM_S
-        res["rms_error_deg"] = euler_rms(e, from1)
+        windows = {"rms_error_deg": from1}
         if tf is not None:
-            res["rms_error_pre_fault_deg"] = euler_rms(e, from1 & (t < tf))
-            res["rms_error_post_fault_deg"] = euler_rms(e, t >= tf)
+            windows.update(rms_error_pre_fault_deg=from1 & (t < tf), rms_error_post_fault_deg=t >= tf)
+        for key, mask in windows.items():
+            res[key] = {} if mask.any() else None
         for i, a in enumerate(_ANGLES):
-            err[a] = (t, np.rad2deg(e[:, i]), FROM_S)
+            e = np.rad2deg(wrap_pi.py_func(c[:, i] - att.values[:, i]))     # the same wrap as the controller
+            for key, mask in windows.items():
+                if res[key] is not None:
+                    res[key][a] = rms(e[mask])
+            if tf is not None:
+                transient(a, t, e, FROM_S)
+            del e
+        del c
     if fd.has("height_m") and fd.has("height_c_m"):
         h, cmd = fd.signals["height_m"], fd.signals["height_c_m"]
         t = h.t_s
@@ -244,19 +290,8 @@ def tracking_metrics(fd: FlightData, tf: float | None) -> dict:
             pre, post = from3 & (t < tf), from3 & (t >= tf)
             res["height_rms_error_pre_fault_m"] = rms(eh[pre]) if pre.any() else None
             res["height_rms_error_post_fault_m"] = rms(eh[post]) if post.any() else None
-        err["height"] = (t, eh, HEIGHT_FROM_S)
-    if tf is not None and err:
-        peak, rec, thr = {}, {}, {}
-        for name, (t, e, t0) in err.items():
-            pre = (t >= t0) & (t < tf)
-            pre_rms = rms(e[pre]) if pre.any() else None
-            th = max(RECOVERY_FLOOR[name], RECOVERY_FACTOR * pre_rms) if pre_rms is not None and math.isfinite(pre_rms) \
-                else RECOVERY_FLOOR[name]
-            thr[name] = th
-            win = (t >= tf) & (t <= tf + TRANSIENT_WINDOW_S)
-            a = np.abs(e[win])
-            peak[name] = float(np.nanmax(a)) if a.size and np.isfinite(a).any() else None
-            rec[name] = recovery_time(t, np.abs(e), tf, th)
+            transient("height", t, eh, HEIGHT_FROM_S)
+    if peak:
         res["peak_transient"] = {("height_m" if k == "height" else f"{k}_deg"): v for k, v in peak.items()}
         res["recovery_time_s"] = rec
         res["recovery_threshold"] = {("height_m" if k == "height" else f"{k}_deg"): v for k, v in thr.items()}
@@ -269,18 +304,18 @@ def sliding_metrics(fd: FlightData, tf: float | None, timing: dict) -> dict:
            "sliding_lost_post_fault_s": None, "sliding_lost_intervals_s": None}
     if fd.has("sigma"):
         sg = fd.signals["sigma"]
-        m = sg.t_s >= FROM_S
-        res["max_abs_sigma"] = [float(v) for v in np.abs(sg.values[m]).max(axis=0)] if m.any() else None
+        mx = max_abs(sg.values, sg.t_s >= FROM_S)
+        res["max_abs_sigma"] = None if mx is None else [float(v) for v in mx]
     if not (fd.has("s") and fd.has("nu_eq") and fd.has_smdo):
         return res
     nu = fd.signals["nu_eq"]
-    m = nu.t_s >= FROM_S
-    res["max_abs_nu_eq"] = [float(v) for v in np.abs(nu.values[m]).max(axis=0)] if m.any() else None
+    mx = max_abs(nu.values, nu.t_s >= FROM_S)
+    res["max_abs_nu_eq"] = None if mx is None else [float(v) for v in mx]
     if not fd.has("ks") or timing["band_dt"] is None or timing["sample_dt"] is None:
         return res
     dt = timing["band_dt"] if timing["per_tick"] else timing["sample_dt"]
     s = fd.signals["s"]
-    band = sliding_band(fd["ks"], fd.meta["sliding_band_factor"], timing["band_dt"])
+    band = band_of(fd["ks"], fd.meta["sliding_band_factor"], timing["band_dt"])
     last = band[-1] if band.shape[0] else sliding_band(fd.meta["ks"], fd.meta["sliding_band_factor"], timing["band_dt"])
     res["sliding_band"] = [float(b) for b in last]
     res["sliding_lost_s"] = [sliding_lost_time(s.values[:, i], band[:, i], dt) for i in range(4)]
@@ -310,7 +345,7 @@ def sliding_lost_by_band(fd: FlightData, tf: float | None, timing: dict) -> dict
     post = s.t_s >= tf if tf is not None else None
     lost, lost_post = {}, {}
     for f in factors:
-        band = sliding_band(fd["ks"], f, timing["band_dt"])
+        band = band_of(fd["ks"], f, timing["band_dt"])
         lost[f"{f:g}"] = [sliding_lost_time(s.values[:, i], band[:, i], dt) for i in range(4)]
         if post is not None and post.any():
             lost_post[f"{f:g}"] = [sliding_lost_time(s.values[post, i], band[post, i], dt) for i in range(4)]
@@ -356,7 +391,7 @@ def rotor_metrics(fd: FlightData, timing: dict) -> dict:
         r = tick_rate_hz(sat.t_s)
         period = timing["sample_dt"] if timing["declared"] else (1.0 / r if r else None)
         if period:
-            res["rotor_saturated_s"] = [float(v) for v in np.count_nonzero(sat.values[m], axis=0) * period]
+            res["rotor_saturated_s"] = [float(v) for v in count_nonzero(sat.values, m) * period]
             exact = timing["per_tick"] and (timing["declared"] or sat.source.startswith("DEBUG_FLOAT_ARRAY"))
             res["rotor_saturation_source"] = sat.source + ("" if exact else f" (sampled at {r:.4g} Hz: an estimate)")
     ch = res["chattering"]
@@ -364,9 +399,9 @@ def rotor_metrics(fd: FlightData, timing: dict) -> dict:
         ch["rate_hz"] = timing["rate_hz"]
         if fd.has("nu_eq") and fd.has_smdo:
             nu = fd.signals["nu_eq"]
-            ch["nu_eq"] = chattering(nu.values[nu.t_s >= FROM_S])
+            ch["nu_eq"] = chattering(nu.values, nu.t_s >= FROM_S)
         w = fd.signals["w_cmd"]
-        ch["w_cmd_rad_s"] = chattering(w.values[w.t_s >= FROM_S])
+        ch["w_cmd_rad_s"] = chattering(w.values, w.t_s >= FROM_S)
     else:
         ch["note"] = ("not computed: the log has no per-tick record of nu_eq and w_cmd (ground-station streams "
                       "below the loop rate do not resolve chattering)")

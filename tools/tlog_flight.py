@@ -37,7 +37,7 @@ from flightstack.mavlink.tlog import SPILL_BYTES, TlogData, TlogError, read_tlog
 from flightstack.modes import MODE_NAMES
 
 from tools.flight_settings import apply_settings, find_scenario, stats_next_to
-from tools.flightdata import FlightData, LazySignal, Signal, median_rate_hz
+from tools.flightdata import FlightData, LazySignal, LoadedValues, Signal, median_rate_hz
 from tools.tlog_messages import (MAV_TYPE_GCS, fcs_columns, fcs_records, from_vehicle, statustexts, truth_at,
                                  vehicle_sysid)
 
@@ -125,14 +125,16 @@ def _fcs_signals(fd: FlightData, dbg, sc) -> None:
     tl = fd.tlog
     if dbg is not None:
         t_us, cols = fcs_columns(dbg)
+        t = dbg.t_s                        # time_usec x 1e-6, the reader's (the same numbers as t_us * 1e-6)
     else:
         t_us = np.zeros(0, np.int64)
         cols = {key: np.zeros((0, sl.stop - sl.start), np.float32) for key, sl in DEBUG_LAYOUT.items()}
-    t = t_us * 1e-6
+        t = t_us * 1e-6
     fd.t = t
     rate0 = median_rate_hz(t)
-    fcs = {key: (LazySignal(t, (lambda v=v: _squeeze(v())), f"{_FCS} {key}", rate0) if callable(v) else
-                 Signal(t, _squeeze(v), f"{_FCS} {key}", rate0)) for key, v in cols.items()}
+    loaded = LoadedValues()                # a long log's signals: a few in memory at a time
+    fcs = {key: (LazySignal(t, (lambda v=v: _squeeze(v())), f"{_FCS} {key}", rate0, loaded=loaded) if callable(v)
+                 else Signal(t, _squeeze(v), f"{_FCS} {key}", rate0)) for key, v in cols.items()}
     rate = fcs["sigma"].rate_hz
     # per tick? the stack's own log always; a ground station's when it asked at the loop rate
     if sc is not None:
@@ -153,7 +155,8 @@ def _fcs_signals(fd: FlightData, dbg, sc) -> None:
         fd.signals["euler_rad"] = Signal(t, tr["euler_rad"], tsrc, rate)
         if truth.spilled:          # a long log: rates and position matched again when used (the analysis does not)
             for key in ("rates_rad_s", "position_ned_m"):
-                fd.signals[key] = LazySignal(t, lambda key=key: truth_at(truth, t_us, (key,))[key], tsrc, rate)
+                fd.signals[key] = LazySignal(t, lambda key=key: truth_at(truth, fcs_columns(dbg)[0], (key,))[key],
+                                             tsrc, rate, loaded=loaded)
         else:
             fd.signals["rates_rad_s"] = Signal(t, truth_at(truth, t_us, ("rates_rad_s",))["rates_rad_s"], tsrc, rate)
             fd.signals["position_ned_m"] = Signal(t, tr["position_ned_m"], tsrc, rate)

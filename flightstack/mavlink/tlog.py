@@ -377,12 +377,13 @@ def read_tlog(path: str | os.PathLike, types=None, progress=None, chunk_bytes: i
         cls = mavlink.mavlink_map[mid]
         name = cls.msgname
         out.messages[name] = MessageArrays(name, mid, *g.finish())
-    _set_clock(out)
-    for name, m in out.messages.items():
+    for name, m in out.messages.items():          # own clocks first: the flight clock is one of them
         own = OWN_TIME.get(name)
         if own is not None and own[0] in m.data.dtype.names:
             m.t_s = m.data[own[0]].astype(np.float64) * own[1]
-        else:
+    _set_clock(out)
+    for name, m in out.messages.items():
+        if m.t_s is None:
             m.t_s = out.flight_time(m.index, m.stamp_us)
     for d in damage:
         if d.stamp_us is not None:
@@ -438,11 +439,13 @@ def _set_clock(out: TlogData) -> None:
         if m is None or not len(m):
             continue
         fld, scale = _CLOCKED[name]
-        t = m.data[fld].astype(np.float64) * scale
-        order = np.argsort(m.index, kind="stable")
-        out._clock_index = m.index[order]
-        out._clock_t = np.maximum.accumulate(t[order])
-        out._clock_stamp = m.stamp_us[order]
+        t = m.t_s if m.t_s is not None else m.data[fld].astype(np.float64) * scale       # (its own time, OWN_TIME)
+        if np.all(m.index[1:] > m.index[:-1]):     # in file order (as read): the record arrays themselves, no copies
+            out._clock_index, out._clock_stamp = m.index, m.stamp_us
+        else:
+            order = np.argsort(m.index, kind="stable")
+            out._clock_index, out._clock_stamp, t = m.index[order], m.stamp_us[order], t[order]
+        out._clock_t = t if np.all(t[1:] >= t[:-1]) else np.maximum.accumulate(t)      # monotone: t itself
         d = np.diff(out._clock_stamp)
         out.clock_by_stamp = bool(d.size and np.all(d > 0))
         out.clock_source = f"{name}.{fld}" + (" (by log stamp)" if out.clock_by_stamp else " (by record order)")
