@@ -69,7 +69,7 @@ class Signal:
 
 
 class LoadedValues:
-    """The values of a flight's :class:`LazySignal`\ s read so far, the most recently used last,
+    """The values of a flight's lazy signals (:class:`LazySignal`) read so far, the most recently used last,
     kept up to ``budget_bytes`` together: reading one more lets go of the least recently used
     others beyond the budget (read again when next used; an array a caller holds stays valid), so
     an analysis that uses the signals of a long log one stage after the other holds a few of them
