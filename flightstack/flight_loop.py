@@ -31,7 +31,7 @@ from flightstack.vehicle import MAX_EVENTS, heartbeat_message
 
 __all__ = ["AIRBORNE_M", "FlightLoop"]
 
-_THRUST_C = OUTPUT_FIELDS["thrust_c"][0].start
+_THRUST_C = OUTPUT_FIELDS["thrust_c"].columns.start
 AIRBORNE_M = 0.1                  # a first fix above this height: engaged in flight (bumpless)
 
 

@@ -27,8 +27,8 @@ from flightstack.jit import bound_kernel
 from flightstack.loop import LockstepClock, WallClock
 from flightstack.mavlink.protocol import layout
 from flightstack.mavlink.signing import Signing
-from flightstack.mavlink.messages import (END_OF_FLIGHT, IMU_REFUSED, controls_from_speeds, imu_from_hil_sensor,
-                                        pose_from_att_pos_mocap)
+from flightstack.mavlink.messages import (END_OF_FLIGHT, IMU_ACCEL, IMU_GYRO, IMU_REFUSED, IMU_SIZE,
+                                        controls_from_speeds, imu_from_hil_sensor, pose_from_att_pos_mocap)
 from flightstack.mavlink.protocol import mavlink
 from flightstack.mavlink.udp import InputBudget, MavUdp
 from flightstack.mavlink.wire import encode_into
@@ -110,8 +110,9 @@ class PlantLink:
         self.udp = self._endpoint(bind, plant, st, tlog, signing_key)
         self._input = settings["input"]      # the input budget in force (read at every receive)
         # in
-        self.imu = np.array([0.0, 0.0, 0.0, 0.0, 0.0, -gravity])    # gyro rad/s, accel m/s^2 (FRD)
-        self.gyro, self.accel = self.imu[0:3], self.imu[3:6]
+        self.imu = np.zeros(IMU_SIZE)                               # the IMU sample (flightstack.mavlink.messages)
+        self.gyro, self.accel = self.imu[IMU_GYRO], self.imu[IMU_ACCEL]   # rad/s, m/s^2 (FRD): views of it
+        self.accel[2] = -gravity                                    # at rest, level
         self.imu_time_us = 0
         self.sensor_values = np.zeros(_SENSOR.n_values)             # HIL_SENSOR values of the fast lane
         self.pending_mocap: list = []

@@ -42,6 +42,7 @@ from urllib.parse import parse_qs, urlsplit
 import numpy as np
 
 from flightstack.frames import RPM_TO_RAD_S
+from flightstack.mavlink.messages import IMU_ACCEL, IMU_GYRO
 from flightstack.mavlink.protocol import layout
 from flightstack.mavlink.tcp import MavTcp
 from flightstack.mavlink.protocol import mavlink
@@ -286,9 +287,9 @@ class Px4SimLink(PlantLink):
             self.rejected_values += 1
             return False
         if take_gyro:
-            self.imu[0:3] = gyro
+            self.imu[IMU_GYRO] = gyro
         if take_acc:
-            self.imu[3:6] = acc
+            self.imu[IMU_ACCEL] = acc
         if superseding:
             self.samples_skipped += 1
         if self.last_tick_us >= 0 and self._rate_samples < RATE_SAMPLES:

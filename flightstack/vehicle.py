@@ -34,9 +34,9 @@ MAX_EVENTS = 1000
 REFUSAL_TEXTS_BURST = 20
 REFUSAL_TEXTS_PER_S = 10.0
 
-_OMEGA_C = OUTPUT_FIELDS["omega_c"][0]
-_THRUST_C = OUTPUT_FIELDS["thrust_c"][0].start
-_W_CMD = OUTPUT_FIELDS["w_cmd"][0]
+_OMEGA_C = OUTPUT_FIELDS["omega_c"].columns
+_THRUST_C = OUTPUT_FIELDS["thrust_c"].columns.start
+_W_CMD = OUTPUT_FIELDS["w_cmd"].columns
 
 
 def heartbeat_message(modes):

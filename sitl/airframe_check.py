@@ -34,17 +34,19 @@ def plant_linearisation(plant, effectiveness=np.ones(4), relative_step: float = 
     still air (``sitl.vehicle.hover_trim_speeds``), by central differences of the plant's own
     right-hand side (``sitl.vehicle.derivative``), rotor commands moved with the speeds (no
     spin-up torque). The reference of ``fsa identify``; ``T/m`` is the specific thrust ``-f_z``."""
-    from sitl.vehicle import STATE_SIZE, derivative, hover_trim_speeds, initial_state
+    from sitl.vehicle import (DERIVATIVE_SIZE, SCRATCH_SIZE, X_RATES, X_ROTOR_SPEEDS, X_VELOCITY, derivative,
+                              hover_trim_speeds, initial_state)
     mu = np.asarray(effectiveness, dtype=float)
     w0 = hover_trim_speeds(plant, mu)
     x0 = initial_state(plant, on_ground=False, position_ned_m=(0.0, 0.0, -10.0))
-    dx, thr, scratch = np.zeros(STATE_SIZE - 1), np.zeros(4), np.zeros(20)
+    dx, thr, scratch = np.zeros(DERIVATIVE_SIZE), np.zeros(4), np.zeros(SCRATCH_SIZE)
 
     def outputs(w):
         x = x0.copy()
-        x[13:17] = w
+        x[X_ROTOR_SPEEDS] = w
         derivative(x, w, np.zeros(3), mu, plant, dx, thr, scratch)
-        return np.array([dx[10], dx[11], dx[12], -(dx[5] - plant.gravity)])   # level: f_z = a_z - g
+        omega_dot, a_down = dx[X_RATES], dx[X_VELOCITY][2]
+        return np.array([omega_dot[0], omega_dot[1], omega_dot[2], -(a_down - plant.gravity)])  # level: f_z = a_z - g
 
     g1 = np.empty((4, 4))
     for i in range(4):

@@ -58,7 +58,8 @@ from flightstack.estimation.measurement import (MEAS_OMEGA_DOT, MEAS_RATES, MEAS
 from flightstack.frames import euler_to_quat
 
 from sitl.aero import as_hover_model, hover_coefficients, without_rotor_inplane_moments
-from sitl.vehicle import PlantParams, STATE_SIZE, derivative
+from sitl.vehicle import (DERIVATIVE_SIZE, SCRATCH_FORCE, SCRATCH_SIZE, STATE_SIZE, X_POSITION, X_QUATERNION, X_RATES,
+                          X_ROTOR_SPEEDS, X_VELOCITY, PlantParams, derivative)
 
 __all__ = ["controller_references", "model_prediction", "true_perturbation", "trim_perturbation",
            "plant_effectiveness", "perturbation_terms", "structural_bound", "theorem2_residual",
@@ -69,6 +70,7 @@ NDI_TERMS = ("rotor in-plane moments", "other aerodynamics", "rotor gyroscopic m
              "rotor lag", "effectiveness (inertia, fault)")
 #: the terms of INDI's perturbation over the manoeuvre
 INDI_TERMS = ("(G - G_bar)(u - u0)", "y_dot - y_dot_0 - G (u - u0)")
+_W = X_RATES.start                    # the body rates' first element in the state and its derivative
 
 
 @njit(cache=True)
@@ -161,15 +163,16 @@ def trim_perturbation(plant: PlantParams, params: ControllerParams, effectivenes
 def _right_hand_sides(X, W_cmd, wind, mu, P, ydot):
     """``[Omega_dot; T/m]`` (n, 4) of the plant ``P`` at the states ``X`` (n, 18) with the
     commands ``W_cmd`` (n, 4), winds ``wind`` (n, 3) and effectiveness ``mu`` (n, 4)."""
-    dx = np.empty(17)
+    dx = np.empty(DERIVATIVE_SIZE)
     thr = np.empty(4)
-    scratch = np.empty(20)
+    scratch = np.empty(SCRATCH_SIZE)
+    force = scratch[SCRATCH_FORCE]                 # the body force of the last call
     for k in range(X.shape[0]):
         derivative(X[k], W_cmd[k], wind[k], mu[k], P, dx, thr, scratch)
-        ydot[k, 0] = dx[10]
-        ydot[k, 1] = dx[11]
-        ydot[k, 2] = dx[12]
-        ydot[k, 3] = -scratch[5] / P.mass          # body force z = scratch[3:6]
+        ydot[k, 0] = dx[_W]
+        ydot[k, 1] = dx[_W + 1]
+        ydot[k, 2] = dx[_W + 2]
+        ydot[k, 3] = -force[2] / P.mass
     return ydot
 
 
@@ -177,11 +180,11 @@ def _states(fd) -> np.ndarray:
     """The plant states (n, 18) at the tick starts of an in-process flight, rebuilt from its truth."""
     n = len(fd.t)
     X = np.zeros((n, STATE_SIZE))
-    X[:, 0:3] = fd["position_ned_m"]
-    X[:, 3:6] = fd["velocity_ned_m_s"]
-    X[:, 6:10] = [euler_to_quat(*e) for e in fd["euler_rad"]]
-    X[:, 10:13] = fd["rates_rad_s"]
-    X[:, 13:17] = fd["rotor_speed_rad_s"]
+    X[:, X_POSITION] = fd["position_ned_m"]
+    X[:, X_VELOCITY] = fd["velocity_ned_m_s"]
+    X[:, X_QUATERNION] = [euler_to_quat(*e) for e in fd["euler_rad"]]
+    X[:, X_RATES] = fd["rates_rad_s"]
+    X[:, X_ROTOR_SPEEDS] = fd["rotor_speed_rad_s"]
     return X
 
 
@@ -199,7 +202,7 @@ def perturbation_terms(fd, plant: PlantParams, params: ControllerParams) -> dict
     n = len(fd.t)
     ydots = [_right_hand_sides(X, w_cmd, wind, mu, P, np.empty((n, 4))) for P in steps]
     X_cmd = X.copy()
-    X_cmd[:, 13:17] = np.sqrt(fd["u"])                 # the rotors at the commanded (applied) input
+    X_cmd[:, X_ROTOR_SPEEDS] = np.sqrt(fd["u"])                 # the rotors at the commanded (applied) input
     ydot_cmd = _right_hand_sides(X_cmd, w_cmd, wind, mu, steps[-1], np.empty((n, 4)))
     ndi = {name: ydots[i] - ydots[i + 1] for i, name in enumerate(NDI_TERMS[:4])}
     ndi[NDI_TERMS[4]] = ydots[-1] - ydot_cmd

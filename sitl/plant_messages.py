@@ -14,11 +14,12 @@ from numba import njit
 
 from flightstack.jit import bound_kernel
 from flightstack.mavlink.protocol import layout
-from flightstack.mavlink.messages import hil_sensor_values, hil_state_values
+from flightstack.mavlink.messages import IMU_SIZE, hil_sensor_values, hil_state_values
 from flightstack.mavlink.protocol import mavlink
 from flightstack.mavlink.wire import encode_into
 
 from sitl.sensors.base import TrueState
+from sitl.vehicle import X_POSITION, X_QUATERNION, X_RATES, X_VELOCITY
 from sitl.sensors.suite import Sensors
 
 __all__ = ["TickMessages"]
@@ -35,7 +36,7 @@ def _tick_packets(t_us, x, specific_force, imu, truth_values, sensor_values, buf
     ``sitl.vehicle`` layout, and the specific force, m/s^2, body FRD) and HIL_SENSOR (the IMU
     sample ``imu``) values, and, with ``seq`` >= 0 (``Codec.kernel_sequence``), both packets at
     ``buf`` (sequence numbers ``seq``, ``seq + 1``). Returns the ends of the two packets."""
-    hil_state_values(t_us, x[0:3], x[3:6], x[6:10], x[10:13], specific_force, truth_values)
+    hil_state_values(t_us, x[X_POSITION], x[X_VELOCITY], x[X_QUATERNION], x[X_RATES], specific_force, truth_values)
     hil_sensor_values(t_us, imu, sensor_values)
     if seq < 0:
         return 0, 0
@@ -63,7 +64,7 @@ class TickMessages:
         self._message_models, self._imu = sensors.message_models, sensors.imu
         self._truth_values, self._sensor_values = np.zeros(_TRUTH.n_values), np.zeros(_SENSOR.n_values)
         self._txbuf = np.zeros(512, dtype=np.uint8)
-        self._tick_packets = bound_kernel(_tick_packets, 0, x, self._specific_force, np.zeros(6),
+        self._tick_packets = bound_kernel(_tick_packets, 0, x, self._specific_force, np.zeros(IMU_SIZE),
                                           self._truth_values, self._sensor_values, self._txbuf, 0, 0, 0)
 
     def packets(self, t_s: float, t_us: int) -> list:

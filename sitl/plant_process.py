@@ -55,7 +55,7 @@ from tools.flightdata import FlightData, save_flight_data
 from sitl.config import load_scenario, load_sensors
 from sitl.plant_history import HISTORY_LAYOUT, HISTORY_WIDTH, H_T, plant_tick
 from sitl.plant_messages import TickMessages
-from sitl.progress import ProgressFile
+from sitl.progress import ALLOWED_US, SIM_US, ProgressFile
 from sitl.sensors.suite import Sensors
 from sitl.vehicle import X_ON_GROUND, X_ROTOR_SPEEDS
 from sitl.world import World, crash_reason
@@ -303,7 +303,7 @@ class PlantProcess:
             t_s = k * self.dt
             t_us = int(round(t_s * 1e6))
             if self.progress is not None:
-                self.progress.values[0] = t_us
+                self.progress.values[SIM_US] = t_us
                 if self.paced:
                     self._wait_for_allowance(t_us)
             if not self.realtime:
@@ -361,7 +361,7 @@ class PlantProcess:
     def _wait_for_allowance(self, t_us: int) -> None:
         """Paced lockstep: hold tick ``t_us`` until the progress file allows it (or a signal)."""
         allowed = self.progress.values
-        while t_us > allowed[1] and self.running:
+        while t_us > allowed[ALLOWED_US] and self.running:
             time.sleep(0.001)
 
     def _integrate(self, k: int, hist, limits, airborne: bool) -> bool:

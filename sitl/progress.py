@@ -18,9 +18,11 @@ import os
 
 import numpy as np
 
-__all__ = ["ProgressFile"]
+__all__ = ["ProgressFile", "SIM_US", "ALLOWED_US"]
 
 _SIZE = 16
+#: the file's two int64 values (module docstring)
+SIM_US, ALLOWED_US = 0, 1
 
 
 class ProgressFile:
@@ -36,16 +38,16 @@ class ProgressFile:
             self._map = mmap.mmap(fd, _SIZE)
         finally:
             os.close(fd)
-        self.values = np.ndarray((2,), dtype="<i8", buffer=self._map)   # [sim_us, allowed_us]
+        self.values = np.ndarray((2,), dtype="<i8", buffer=self._map)   # SIM_US, ALLOWED_US
 
     @property
     def sim_s(self) -> float:
         """The simulated time of the tick being flown, s (-1e-6 before the first tick)."""
-        return float(self.values[0]) * 1e-6
+        return float(self.values[SIM_US]) * 1e-6
 
     def allow(self, t_s: float) -> None:
         """Let a paced plant fly up to simulated time ``t_s`` (never back)."""
-        self.values[1] = max(int(self.values[1]), int(round(t_s * 1e6)))
+        self.values[ALLOWED_US] = max(int(self.values[ALLOWED_US]), int(round(t_s * 1e6)))
 
     def close(self) -> None:
         self.values = None

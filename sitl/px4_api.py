@@ -33,6 +33,7 @@ import sys
 
 import numpy as np
 
+from flightstack.mavlink.messages import IMU_ACCEL, IMU_GYRO
 from flightstack.mavlink.protocol import layout
 from flightstack.mavlink.tcp import MavTcp
 from flightstack.mavlink.protocol import mavlink
@@ -96,15 +97,16 @@ class Px4TickMessages:
             pkts.append(enc(mavlink.MAVLink_hil_gps_message(
                 t_us, g["fix_type"], g["lat"], g["lon"], g["alt"], g["eph"], g["epv"], g["vel"], g["vn"], g["ve"],
                 g["vd"], g["cog"], g["satellites_visible"])))
-        x = self.x
-        lat, lon = self._latlon_e7(x[0], x[1])
+        pos, vel, rates = truth.position_ned_m, truth.velocity_ned_m_s, truth.rates_rad_s
+        lat, lon = self._latlon_e7(pos[0], pos[1])
         sf = truth.specific_force_m_s2
         mg = [int(max(-32768, min(32767, round(v / 9.80665 * 1000.0)))) for v in sf]
         pkts.append(enc(mavlink.MAVLink_hil_state_quaternion_message(
-            t_us, [float(v) for v in x[6:10]], float(x[10]), float(x[11]), float(x[12]), lat, lon,
-            int(round((self.alt0 - x[2]) * 1000.0)), int(round(x[3] * 100)), int(round(x[4] * 100)),
-            int(round(x[5] * 100)), 0, 0, mg[0], mg[1], mg[2])))
+            t_us, [float(v) for v in truth.q], float(rates[0]), float(rates[1]), float(rates[2]), lat, lon,
+            int(round((self.alt0 - pos[2]) * 1000.0)), int(round(vel[0] * 100)), int(round(vel[1] * 100)),
+            int(round(vel[2] * 100)), 0, 0, mg[0], mg[1], mg[2])))
         imu = self._imu.step(t_s, truth)[0]
+        gyro, acc = imu[IMU_GYRO], imu[IMU_ACCEL]
         fields = FIELDS_ACCEL | FIELDS_GYRO
         for m in self.mag.step(t_s, truth):
             self._mag = m
@@ -114,7 +116,7 @@ class Px4TickMessages:
             fields |= FIELDS_BARO
         p_hpa, p_alt, temp = self._baro
         pkts.append(enc(mavlink.MAVLink_hil_sensor_message(
-            t_us, float(imu[3]), float(imu[4]), float(imu[5]), float(imu[0]), float(imu[1]), float(imu[2]),
+            t_us, float(acc[0]), float(acc[1]), float(acc[2]), float(gyro[0]), float(gyro[1]), float(gyro[2]),
             float(self._mag[0]), float(self._mag[1]), float(self._mag[2]), float(p_hpa), 0.0, float(p_alt),
             float(temp), fields, 0)))
         return pkts

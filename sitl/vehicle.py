@@ -2,16 +2,19 @@
 
 State vector ``x`` (float64, length :data:`STATE_SIZE`), NED inertial and FRD body axes:
 
-====== ===================================================
-index  content
-====== ===================================================
-0:3    position NED, m
-3:6    velocity NED, m/s
-6:10   attitude quaternion body -> NED (w, x, y, z)
-10:13  body rates p, q, r, rad/s
-13:17  rotor speeds w_1..w_4, rad/s
-17     1.0 while resting on the ground, else 0.0
-====== ===================================================
+================== ===== ===========================================
+name               index content
+================== ===== ===========================================
+``X_POSITION``     0:3   position NED, m
+``X_VELOCITY``     3:6   velocity NED, m/s
+``X_QUATERNION``   6:10  attitude quaternion body -> NED (w, x, y, z)
+``X_RATES``        10:13 body rates p, q, r, rad/s
+``X_ROTOR_SPEEDS`` 13:17 rotor speeds w_1..w_4, rad/s
+``X_ON_GROUND``    17    1.0 while resting on the ground, else 0.0
+================== ===== ===========================================
+
+Code indexes the state by these names only (``tests/test_architecture.py`` checks it); the
+derivative of :func:`derivative` has the same layout without the ground flag.
 
 Integration: classical RK4 at a fixed step (the scenario's ``plant_rate_hz``, at least 1 kHz).
 Why RK4: the fastest plant mode is the rotor lag (tau = 0.02 s, lambda = -50 1/s); at 2 kHz,
@@ -50,9 +53,10 @@ from sitl.aero_physics import PhysicsParams, build_physics_params, physics_loads
 from sitl.rotors import rotor_acceleration
 
 __all__ = ["PlantParams", "build_plant_params", "STATE_SIZE", "X_POSITION", "X_VELOCITY", "X_QUATERNION", "X_RATES",
-           "X_ROTOR_SPEEDS", "X_ON_GROUND", "initial_state", "derivative",
+           "X_ROTOR_SPEEDS", "X_ON_GROUND", "DERIVATIVE_SIZE", "initial_state", "derivative",
            "advance", "hover_trim_speeds", "OUT_SIZE",
-           "OUT_OMEGA_DOT", "OUT_SPECIFIC_FORCE", "OUT_TOUCHDOWN_SPEED", "OUT_THRUST"]
+           "OUT_OMEGA_DOT", "OUT_SPECIFIC_FORCE", "OUT_TOUCHDOWN_SPEED", "OUT_THRUST",
+           "SCRATCH_AIR_VELOCITY", "SCRATCH_FORCE", "SCRATCH_MOMENT", "SCRATCH_ROTOR_ACCEL", "SCRATCH_SIZE"]
 
 STATE_SIZE = 18
 # layout of the state vector ``x`` (the table above)
@@ -62,7 +66,10 @@ X_QUATERNION = slice(6, 10)        # body -> NED (w, x, y, z)
 X_RATES = slice(10, 13)            # body p, q, r, rad/s
 X_ROTOR_SPEEDS = slice(13, 17)     # rad/s
 X_ON_GROUND = 17                   # 1.0 while resting on the ground
-_DERIV = 17
+#: the derivative ``dx`` of :func:`derivative` has the state's layout up to the ground flag
+DERIVATIVE_SIZE = X_ON_GROUND
+# the first element of each field, for the kernels' element-wise code (numba compiles them in)
+_P, _V, _Q, _W, _R = (X_POSITION.start, X_VELOCITY.start, X_QUATERNION.start, X_RATES.start, X_ROTOR_SPEEDS.start)
 _PHYSICS = AERODYNAMICS["physics"]
 # layout of the ``out`` array of :func:`advance`
 OUT_OMEGA_DOT = slice(0, 3)        # body angular acceleration at the end of the step, rad/s^2
@@ -70,6 +77,12 @@ OUT_SPECIFIC_FORCE = slice(3, 6)   # specific force (what an accelerometer sense
 OUT_TOUCHDOWN_SPEED = 6            # largest descent speed at a ground contact in this call, m/s
 OUT_THRUST = slice(7, 11)          # rotor thrusts T_i, N
 OUT_SIZE = 11
+# layout of the work space ``scratch`` of :func:`derivative`
+SCRATCH_AIR_VELOCITY = slice(0, 3)  # air velocity, body, m/s
+SCRATCH_FORCE = slice(3, 6)         # aerodynamic force, body, N
+SCRATCH_MOMENT = slice(6, 9)        # aerodynamic moment, body, N m
+SCRATCH_ROTOR_ACCEL = slice(9, 13)  # rotor accelerations, rad/s^2
+SCRATCH_SIZE = 20
 
 
 class PlantParams(NamedTuple):
@@ -129,10 +142,10 @@ def initial_state(params: PlantParams, yaw_rad: float = 0.0, on_ground: bool = T
                   position_ned_m=(0.0, 0.0, 0.0), rotor_speed_rad_s: float | None = None) -> np.ndarray:
     """A state at rest, level at ``yaw_rad``, rotors idling at ``w_min`` unless given."""
     x = np.zeros(STATE_SIZE)
-    x[0:3] = position_ned_m
-    x[6:10] = euler_to_quat(0.0, 0.0, yaw_rad)
-    x[13:17] = params.w_min if rotor_speed_rad_s is None else rotor_speed_rad_s
-    x[17] = 1.0 if on_ground else 0.0
+    x[X_POSITION] = position_ned_m
+    x[X_QUATERNION] = euler_to_quat(0.0, 0.0, yaw_rad)
+    x[X_ROTOR_SPEEDS] = params.w_min if rotor_speed_rad_s is None else rotor_speed_rad_s
+    x[X_ON_GROUND] = 1.0 if on_ground else 0.0
     return x
 
 
@@ -142,16 +155,16 @@ def derivative(x, w_cmd, wind_ned, effectiveness, P, dx, thrusts, scratch):
 
     Parameters
     ----------
-    x : (18,) state (see module docstring)
+    x : (STATE_SIZE,) state (see module docstring)
     w_cmd : (4,) rotor speed commands, rad/s
     wind_ned : (3,) wind velocity, NED, m/s (airspeed = ground velocity - wind)
     effectiveness : (4,) rotor fault scale mu_i
     P : PlantParams
-    dx : (17,) output, d x[0:17] / dt
+    dx : (DERIVATIVE_SIZE,) output, d x / dt of every field but the ground flag (the state's layout)
     thrusts : (4,) output, T_i, N
-    scratch : (20,) work space (no allocation in the hot path)
+    scratch : (SCRATCH_SIZE,) work space (no allocation in the hot path; its layout ``SCRATCH_*``)
     """
-    qw, qx, qy, qz = x[6], x[7], x[8], x[9]
+    qw, qx, qy, qz = x[_Q], x[_Q + 1], x[_Q + 2], x[_Q + 3]
     # R body -> NED (quat_to_dcm, inlined)
     r00 = 1 - 2 * (qy * qy + qz * qz)
     r01 = 2 * (qx * qy - qw * qz)
@@ -162,22 +175,22 @@ def derivative(x, w_cmd, wind_ned, effectiveness, P, dx, thrusts, scratch):
     r20 = 2 * (qx * qz - qw * qy)
     r21 = 2 * (qy * qz + qw * qx)
     r22 = 1 - 2 * (qx * qx + qy * qy)
-    ex = x[3] - wind_ned[0]
-    ey = x[4] - wind_ned[1]
-    ez = x[5] - wind_ned[2]
-    v_air = scratch[0:3]
+    ex = x[_V] - wind_ned[0]
+    ey = x[_V + 1] - wind_ned[1]
+    ez = x[_V + 2] - wind_ned[2]
+    v_air = scratch[SCRATCH_AIR_VELOCITY]
     v_air[0] = r00 * ex + r10 * ey + r20 * ez      # R^T (v - wind)
     v_air[1] = r01 * ex + r11 * ey + r21 * ez
     v_air[2] = r02 * ex + r12 * ey + r22 * ez
-    om = x[10:13]
-    w = x[13:17]
-    force = scratch[3:6]
-    moment = scratch[6:9]
+    om = x[X_RATES]
+    w = x[X_ROTOR_SPEEDS]
+    force = scratch[SCRATCH_FORCE]
+    moment = scratch[SCRATCH_MOMENT]
     if P.aerodynamics == _PHYSICS:
         physics_loads(v_air, om, w, effectiveness, P.physics, force, moment, thrusts)
     else:
         aero_loads(v_air, om, w, effectiveness, P.aero, force, moment, thrusts)
-    wdot = scratch[9:13]
+    wdot = scratch[SCRATCH_ROTOR_ACCEL]
     rotor_acceleration(w, w_cmd, P.tau_rotor, P.rate_limit, P.w_min, P.w_max, wdot)
     # rotor angular momentum h_r = Izz_r sum(s_i w_i) e_z with s_i = SN_i (bebop2_model.md)
     h_r = 0.0
@@ -199,39 +212,39 @@ def derivative(x, w_cmd, wind_ned, effectiveness, P, dx, thrusts, scratch):
     bz = mz - (p * iy - q * ix)
     J = P.inertia_inv
     fx, fy, fz = force[0] / P.mass, force[1] / P.mass, force[2] / P.mass
-    dx[0] = x[3]
-    dx[1] = x[4]
-    dx[2] = x[5]
-    dx[3] = r00 * fx + r01 * fy + r02 * fz
-    dx[4] = r10 * fx + r11 * fy + r12 * fz
-    dx[5] = r20 * fx + r21 * fy + r22 * fz + P.gravity
-    dx[6] = -0.5 * (qx * p + qy * q + qz * r)
-    dx[7] = 0.5 * (qw * p + qy * r - qz * q)
-    dx[8] = 0.5 * (qw * q + qz * p - qx * r)
-    dx[9] = 0.5 * (qw * r + qx * q - qy * p)
-    dx[10] = J[0, 0] * bx + J[0, 1] * by + J[0, 2] * bz
-    dx[11] = J[1, 0] * bx + J[1, 1] * by + J[1, 2] * bz
-    dx[12] = J[2, 0] * bx + J[2, 1] * by + J[2, 2] * bz
-    dx[13] = wdot[0]
-    dx[14] = wdot[1]
-    dx[15] = wdot[2]
-    dx[16] = wdot[3]
+    dx[_P] = x[_V]
+    dx[_P + 1] = x[_V + 1]
+    dx[_P + 2] = x[_V + 2]
+    dx[_V] = r00 * fx + r01 * fy + r02 * fz
+    dx[_V + 1] = r10 * fx + r11 * fy + r12 * fz
+    dx[_V + 2] = r20 * fx + r21 * fy + r22 * fz + P.gravity
+    dx[_Q] = -0.5 * (qx * p + qy * q + qz * r)
+    dx[_Q + 1] = 0.5 * (qw * p + qy * r - qz * q)
+    dx[_Q + 2] = 0.5 * (qw * q + qz * p - qx * r)
+    dx[_Q + 3] = 0.5 * (qw * r + qx * q - qy * p)
+    dx[_W] = J[0, 0] * bx + J[0, 1] * by + J[0, 2] * bz
+    dx[_W + 1] = J[1, 0] * bx + J[1, 1] * by + J[1, 2] * bz
+    dx[_W + 2] = J[2, 0] * bx + J[2, 1] * by + J[2, 2] * bz
+    dx[_R] = wdot[0]
+    dx[_R + 1] = wdot[1]
+    dx[_R + 2] = wdot[2]
+    dx[_R + 3] = wdot[3]
 
 
 @njit(cache=True, error_model="numpy")
 def _hold_on_ground(x):
     """Stop the rigid body on the ground, level at its heading."""
     e = np.empty(3)
-    quat_to_euler(x[6:10], e)
+    quat_to_euler(x[X_QUATERNION], e)
     psi = e[2]
-    x[2] = 0.0
-    x[3:6] = 0.0
-    x[6] = math.cos(psi / 2)
-    x[7] = 0.0
-    x[8] = 0.0
-    x[9] = math.sin(psi / 2)
-    x[10:13] = 0.0
-    x[17] = 1.0
+    x[_P + 2] = 0.0
+    x[X_VELOCITY] = 0.0
+    x[_Q] = math.cos(psi / 2)
+    x[_Q + 1] = 0.0
+    x[_Q + 2] = 0.0
+    x[_Q + 3] = math.sin(psi / 2)
+    x[X_RATES] = 0.0
+    x[X_ON_GROUND] = 1.0
 
 
 @njit(cache=True, error_model="numpy")
@@ -242,11 +255,11 @@ def _rotors_to_command(x, w_cmd, P):
     dh = 0.0
     for i in range(4):
         w_new = min(max(w_cmd[i], P.w_min), P.w_max)
-        dh += P.aero.sn[i] * (w_new - x[13 + i])
-        x[13 + i] = w_new
+        dh += P.aero.sn[i] * (w_new - x[_R + i])
+        x[_R + i] = w_new
     dh *= P.izz_spin_up
     for a in range(3):
-        x[10 + a] -= P.inertia_inv[a, 2] * dh
+        x[_W + a] -= P.inertia_inv[a, 2] * dh
 
 
 @njit(cache=True, error_model="numpy")
@@ -255,7 +268,7 @@ def advance(x, w_cmd, wind_seq, effectiveness, n_sub, dt, P, out):
 
     Parameters
     ----------
-    x : (18,) state, updated in place
+    x : (STATE_SIZE,) state, updated in place
     w_cmd : (4,) rotor speed commands held over the call, rad/s
     wind_seq : (n_sub + 1, 3) wind NED at the step boundaries, m/s (linear in between)
     effectiveness : (4,) rotor fault scale mu_i over the call
@@ -266,13 +279,13 @@ def advance(x, w_cmd, wind_seq, effectiveness, n_sub, dt, P, out):
         call adds its impulse averaged over the call), the largest descent speed at a ground
         contact during the call, and the rotor thrusts.
     """
-    k1 = np.empty(_DERIV)
-    k2 = np.empty(_DERIV)
-    k3 = np.empty(_DERIV)
-    k4 = np.empty(_DERIV)
+    k1 = np.empty(DERIVATIVE_SIZE)
+    k2 = np.empty(DERIVATIVE_SIZE)
+    k3 = np.empty(DERIVATIVE_SIZE)
+    k4 = np.empty(DERIVATIVE_SIZE)
     xt = np.empty(STATE_SIZE)
     thr = np.empty(4)
-    scratch = np.empty(20)
+    scratch = np.empty(SCRATCH_SIZE)
     wm = np.empty(3)
     touchdown = 0.0
     dv_ground = np.zeros(3)         # velocity removed by ground contact in this call (NED)
@@ -284,46 +297,46 @@ def advance(x, w_cmd, wind_seq, effectiveness, n_sub, dt, P, out):
         for i in range(3):
             wm[i] = 0.5 * (w0[i] + w1[i])
         derivative(x, w_cmd, w0, effectiveness, P, k1, thr, scratch)
-        grounded = x[17] > 0.5
-        if grounded and k1[5] < 0.0:   # net upward force: lift off
+        grounded = x[X_ON_GROUND] > 0.5
+        if grounded and k1[_V + 2] < 0.0:   # net upward force: lift off
             grounded = False
-            x[17] = 0.0
-        xt[17] = x[17]
-        for i in range(_DERIV):
+            x[X_ON_GROUND] = 0.0
+        xt[X_ON_GROUND] = x[X_ON_GROUND]
+        for i in range(DERIVATIVE_SIZE):
             xt[i] = x[i] + 0.5 * dt * k1[i]
         derivative(xt, w_cmd, wm, effectiveness, P, k2, thr, scratch)
-        for i in range(_DERIV):
+        for i in range(DERIVATIVE_SIZE):
             xt[i] = x[i] + 0.5 * dt * k2[i]
         derivative(xt, w_cmd, wm, effectiveness, P, k3, thr, scratch)
-        for i in range(_DERIV):
+        for i in range(DERIVATIVE_SIZE):
             xt[i] = x[i] + dt * k3[i]
         derivative(xt, w_cmd, w1, effectiveness, P, k4, thr, scratch)
-        for i in range(_DERIV):
+        for i in range(DERIVATIVE_SIZE):
             x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-        n = math.sqrt(x[6] ** 2 + x[7] ** 2 + x[8] ** 2 + x[9] ** 2)
-        x[6:10] /= n
+        n = math.sqrt(x[_Q] ** 2 + x[_Q + 1] ** 2 + x[_Q + 2] ** 2 + x[_Q + 3] ** 2)
+        x[X_QUATERNION] /= n
         if grounded:
             _hold_on_ground(x)
-        elif x[2] > 0.0:                # reached the ground from above
-            touchdown = max(touchdown, x[5])
+        elif x[_P + 2] > 0.0:           # reached the ground from above
+            touchdown = max(touchdown, x[_V + 2])
             for a in range(3):
-                dv_ground[a] -= x[3 + a]
+                dv_ground[a] -= x[_V + a]
             _hold_on_ground(x)
     # what the sensors see at the final state
     derivative(x, w_cmd, wind_seq[n_sub], effectiveness, P, k1, thr, scratch)
     R = np.empty((3, 3))
-    quat_to_dcm(x[6:10], R)
-    if x[17] > 0.5:
+    quat_to_dcm(x[X_QUATERNION], R)
+    if x[X_ON_GROUND] > 0.5:
         acc = np.zeros(3)
-        out[0:3] = 0.0
+        out[OUT_OMEGA_DOT] = 0.0
     else:
-        acc = k1[3:6].copy()
-        out[0:3] = k1[10:13]
+        acc = k1[X_VELOCITY].copy()
+        out[OUT_OMEGA_DOT] = k1[X_RATES]
     if n_sub > 0:
         # the impact: its impulse averaged over the call, as a sampled accelerometer senses it
         for a in range(3):
             acc[a] += dv_ground[a] / (n_sub * dt)
     acc[2] -= P.gravity
-    out[3:6] = R.T @ acc
-    out[6] = touchdown
-    out[7:11] = thr
+    out[OUT_SPECIFIC_FORCE] = R.T @ acc
+    out[OUT_TOUCHDOWN_SPEED] = touchdown
+    out[OUT_THRUST] = thr

@@ -74,3 +74,53 @@ def test_the_law_names_are_written_once():
             if isinstance(node, ast.Constant) and node.value in names:
                 bad.append(f"{path}:{node.lineno}: {node.value!r}")
     assert not bad, bad
+
+
+#: the arrays that carry a named layout, by the names the code gives them, and the layout's names:
+#: every element of one is indexed by those names (a literal offset from a named start is the
+#: element of a named field, as ``x[_Q + 1]``, the quaternion's x)
+_VECTORS = {
+    "x": "the plant state, sitl.vehicle X_*", "xt": "the plant state, sitl.vehicle X_*",
+    "dx": "its derivative, sitl.vehicle X_*", "k1": "its derivative", "k2": "its derivative",
+    "k3": "its derivative", "k4": "its derivative", "scratch": "sitl.vehicle SCRATCH_*",
+    "plant_out": "sitl.vehicle.advance's output OUT_*", "imu": "the IMU sample, flightstack.mavlink.messages IMU_*",
+    "meas": "the measurement, MEAS_*", "sp": "the setpoint, SP_*", "ctrl_out": "the controller output, OUTPUT_FIELDS",
+    "output": "the controller output, OUTPUT_FIELDS", "row": "a history or log row, HISTORY_LAYOUT / LOG_COLUMNS",
+}
+#: tables (rows by tick, by position; columns by a named layout)
+_TABLES = {"X": "plant states, X_*", "X_cmd": "plant states, X_*", "setpoints": "setpoints, SP_*",
+           "hist": "the plant history, HISTORY_LAYOUT", "log": "the in-process log, LOG_COLUMNS"}
+#: names that carry a layout in one file only
+_VECTORS_OF = {"sitl/vehicle.py": {"out": "advance's output OUT_*"},
+               "sitl/plant_history.py": {"out": "advance's output OUT_*"}}
+
+
+def _hand_numbered(index) -> bool:
+    """An index with an integer literal and no module constant (an upper-case name) in it."""
+    nodes = list(ast.walk(index))
+    literal = any(isinstance(n, ast.Constant) and type(n.value) is int for n in nodes)
+    named = any(isinstance(n, ast.Name) and n.id.strip("_").isupper() for n in nodes)
+    return literal and not named
+
+
+def test_layouts_are_indexed_by_name():
+    """No hand-numbered index into an array with a named layout (the plant state and its
+    derivative, ``advance``'s output, the IMU sample, the measurement, the setpoint, the controller
+    output, the history and log rows) in ``flightstack`` and ``sitl``: ``x[X_ROTOR_SPEEDS]``, not
+    ``x[13:17]``."""
+    bad = []
+    for path in _SOURCES:
+        if path.parts[0] == "tools":        # the analysis holds no such arrays (its x, X are data)
+            continue
+        vectors = {**_VECTORS, **_VECTORS_OF.get(str(path), {})}
+        for node in ast.walk(ast.parse((ROOT / path).read_text())):
+            if not isinstance(node, ast.Subscript):
+                continue
+            v = node.value
+            name = v.id if isinstance(v, ast.Name) else v.attr if isinstance(v, ast.Attribute) else None
+            if name in vectors and _hand_numbered(node.slice):
+                bad.append(f"{path}:{node.lineno}: {ast.unparse(node)} ({vectors[name]})")
+            elif name in _TABLES and isinstance(node.slice, ast.Tuple) \
+                    and any(_hand_numbered(e) for e in node.slice.elts[1:]):
+                bad.append(f"{path}:{node.lineno}: {ast.unparse(node)} ({_TABLES[name]})")
+    assert not bad, bad

@@ -38,7 +38,7 @@ from flightstack.estimation.measurement import (MEAS_EULER, MEAS_HEIGHT, MEAS_HE
                                                 MEAS_SIZE, MEAS_THRUST_PER_MASS)
 from flightstack.jit import bound_kernel
 
-__all__ = ["OUTPUT_FIELDS", "OUTPUT_SIZE", "OUT_W_CMD", "OUT_U_CMD",
+__all__ = ["OUTPUT_FIELDS", "OutputField", "OUTPUT_SIZE", "OUT_W_CMD", "OUT_U_CMD",
            "ControllerState", "new_state", "control_step", "FlightController"]
 
 #: the output vector's fields in their order: (name, size, unit, description); every offset follows
@@ -60,26 +60,34 @@ _OUTPUT_ORDER = (
 )
 
 
+class OutputField(NamedTuple):
+    """One field of the output vector."""
+
+    columns: slice            # its elements in the output vector
+    unit: str
+    doc: str
+
+
 def _output_fields() -> dict:
     fields, at = {}, 0
     for name, size, unit, doc in _OUTPUT_ORDER:
-        fields[name] = (slice(at, at + size), unit, doc)
+        fields[name] = OutputField(slice(at, at + size), unit, doc)
         at += size
     return fields
 
 
-#: name -> (slice of the output vector, unit, description)
+#: name -> OutputField (slice of the output vector, unit, description)
 OUTPUT_FIELDS = _output_fields()
 OUTPUT_SIZE = max(sl.stop for sl, _, _ in OUTPUT_FIELDS.values())
 #: the rotor-speed commands (4,), rad/s: the slice every runner sends to the rotors
-OUT_W_CMD = OUTPUT_FIELDS["w_cmd"][0]
+OUT_W_CMD = OUTPUT_FIELDS["w_cmd"].columns
 #: the command before saturation (4,), (rad/s)^2
-OUT_U_CMD = OUTPUT_FIELDS["u_cmd"][0]
+OUT_U_CMD = OUTPUT_FIELDS["u_cmd"].columns
 # the kernel's slices (module constants: numba compiles them in)
 _O_SIGMA, _O_S, _O_NU_EQ, _O_U, _O_DU, _O_U0, _O_OMEGA_DOT0, _O_OMEGA_C, _O_SAT, _O_U_SMC, _O_E = (
-    OUTPUT_FIELDS[n][0] for n in ("sigma", "s", "nu_eq", "u", "du", "u0", "omega_dot0", "omega_c", "saturated",
+    OUTPUT_FIELDS[n].columns for n in ("sigma", "s", "nu_eq", "u", "du", "u0", "omega_dot0", "omega_c", "saturated",
                                   "u_smc", "e"))
-_O_THRUST_C = OUTPUT_FIELDS["thrust_c"][0].start
+_O_THRUST_C = OUTPUT_FIELDS["thrust_c"].columns.start
 
 
 class ControllerState(NamedTuple):
@@ -220,6 +228,6 @@ class FlightController:
 
     def field(self, name: str) -> np.ndarray:
         """A named part of the last output (see :data:`OUTPUT_FIELDS`)."""
-        return self.output[OUTPUT_FIELDS[name][0]]
+        return self.output[OUTPUT_FIELDS[name].columns]
 
 

@@ -42,7 +42,7 @@ DEBUG_ORDER = ("sigma", "s", "nu_eq", "omega_dot0", "u0", "du", "omega_c", "thru
 def _size(name: str) -> int:
     if name in STACK_FIELDS:
         return STACK_FIELDS[name][0]
-    sl = OUTPUT_FIELDS[name][0]
+    sl = OUTPUT_FIELDS[name].columns
     return sl.stop - sl.start
 
 
@@ -62,7 +62,8 @@ _TIME = _WIRE.index["time_usec"].start
 _CONTROLLER_PART = [n for n in DEBUG_ORDER if n not in STACK_FIELDS]
 #: record data indices <- controller output indices, copied with one fancy-index assignment a tick
 _COPY_TO = np.concatenate([np.arange(DEBUG_LAYOUT[n].start, DEBUG_LAYOUT[n].stop) for n in _CONTROLLER_PART])
-_COPY_FROM = np.concatenate([np.arange(OUTPUT_FIELDS[n][0].start, OUTPUT_FIELDS[n][0].stop) for n in _CONTROLLER_PART])
+_COPY_FROM = np.concatenate([np.arange(OUTPUT_FIELDS[n].columns.start, OUTPUT_FIELDS[n].columns.stop)
+                             for n in _CONTROLLER_PART])
 assert DEBUG_SIZE <= _WIRE.index["data"].stop - _WIRE.index["data"].start
 
 

@@ -31,7 +31,7 @@ from flightstack.mavlink.protocol import layout, mavlink
 __all__ = ["controls_from_speeds",
            "speeds_from_controls", "ned_to_latlon", "latlon_to_ned", "REF_LAT_DEG", "REF_LON_DEG",
            "END_OF_FLIGHT", "statustext_messages", "esc_rpm", "esc_rpm_into", "hil_state_values", "hil_sensor_values",
-           "imu_from_hil_sensor", "IMU_REFUSED", "IMU_REPEAT", "att_pos_mocap_values", "pose_from_att_pos_mocap"]
+           "imu_from_hil_sensor", "IMU_REFUSED", "IMU_REPEAT", "IMU_GYRO", "IMU_ACCEL", "IMU_SIZE", "att_pos_mocap_values", "pose_from_att_pos_mocap"]
 
 END_OF_FLIGHT = "sitl: end of flight"
 
@@ -41,6 +41,13 @@ _R_EARTH = 6378137.0
 _RAD_TO_DEG = 180.0 / math.pi                                      # as math.degrees
 _LON_SCALE_M = _R_EARTH * math.cos(math.radians(REF_LAT_DEG))
 _MG_PER_M_S2 = 1000.0 / 9.80665
+
+#: the IMU sample both ends pass (the plant's IMU model, HIL_SENSOR, the stack's plant link):
+#: (IMU_SIZE,) float64, body FRD, the gyro (rad/s) then the specific force (m/s^2)
+IMU_GYRO = slice(0, 3)
+IMU_ACCEL = slice(3, 6)
+IMU_SIZE = 6
+_I_GYRO, _I_ACCEL = IMU_GYRO.start, IMU_ACCEL.start
 
 # wire positions of the fields the kernels below fill or read, from the messages' layouts
 _MOCAP = layout(mavlink.MAVLink_att_pos_mocap_message).index
@@ -130,8 +137,8 @@ IMU_REFUSED, IMU_REPEAT = -1, -2          # imu_from_hil_sensor: not a new sampl
 
 @njit(cache=True)
 def imu_from_hil_sensor(values, repeat_us, imu):
-    """The inverse of :func:`hil_sensor_values`: [gyro (rad/s), accel (m/s^2)], body FRD, into
-    ``imu`` (6,) from HIL_SENSOR values. Returns the sample time, us, or, with ``imu``
+    """The inverse of :func:`hil_sensor_values`: the IMU sample (``IMU_GYRO``, ``IMU_ACCEL``) into
+    ``imu`` (IMU_SIZE,) from HIL_SENSOR values. Returns the sample time, us, or, with ``imu``
     untouched, IMU_REFUSED (a value not finite) or IMU_REPEAT (the time is ``repeat_us``)."""
     for i in range(3):
         if not (math.isfinite(values[_S_ACC + i]) and math.isfinite(values[_S_GYRO + i])):
@@ -140,8 +147,8 @@ def imu_from_hil_sensor(values, repeat_us, imu):
     if t_us == repeat_us:
         return IMU_REPEAT
     for i in range(3):
-        imu[i] = values[_S_GYRO + i]
-        imu[3 + i] = values[_S_ACC + i]
+        imu[_I_GYRO + i] = values[_S_GYRO + i]
+        imu[_I_ACCEL + i] = values[_S_ACC + i]
     return t_us
 
 
@@ -176,12 +183,12 @@ def hil_state_values(t_us, position_ned_m, velocity_ned_m_s, q, rates_rad_s, spe
 
 @njit(cache=True)
 def hil_sensor_values(t_us, imu, values):
-    """HIL_SENSOR values in wire order into ``values`` (16,): ``imu`` = [gyro (rad/s), accel
-    (m/s^2)], body FRD; no magnetometer, 1013.25 hPa, 20 degC; fields_updated 0x3F."""
+    """HIL_SENSOR values in wire order into ``values`` (16,): ``imu`` the IMU sample (``IMU_GYRO``,
+    ``IMU_ACCEL``); no magnetometer, 1013.25 hPa, 20 degC; fields_updated 0x3F."""
     values[_S_TIME] = t_us
     for i in range(3):
-        values[_S_ACC + i] = imu[3 + i]           # xacc, yacc, zacc
-        values[_S_GYRO + i] = imu[i]              # xgyro, ygyro, zgyro
+        values[_S_ACC + i] = imu[_I_ACCEL + i]    # xacc, yacc, zacc
+        values[_S_GYRO + i] = imu[_I_GYRO + i]    # xgyro, ygyro, zgyro
         values[_S_MAG + i] = 0.0
     values[_S_PRESSURE] = 1013.25
     values[_S_DIFF_PRESSURE] = 0.0

@@ -11,17 +11,20 @@ import numpy as np
 from numba import njit
 
 from flightstack.jit import bound_kernel
+from flightstack.mavlink.messages import IMU_ACCEL, IMU_GYRO, IMU_SIZE
 
 from sitl.sensors.base import TrueState
 from sitl.sensors.noise import NormalBlocks
 
 __all__ = ["Imu"]
 
+_GYRO, _ACCEL = IMU_GYRO.start, IMU_ACCEL.start
+
 
 class Imu:
     """A :class:`sitl.sensors.base.SensorModel`: reads the body rates and the specific force;
-    delivers one sample every tick (``rate_hz`` the tick rate): [gyro (rad/s), accel (m/s^2)],
-    body FRD, (6,).
+    delivers one sample every tick (``rate_hz`` the tick rate): the IMU sample of
+    ``flightstack.mavlink.messages`` (``IMU_GYRO`` rad/s, ``IMU_ACCEL`` m/s^2, body FRD).
 
     Parameters: the validated ``imu`` section of a sensors file, the sample period, an RNG.
     """
@@ -37,12 +40,13 @@ class Imu:
         bits = cfg["quantization_bits"]
         self.gyro_lsb = cfg["gyro_range"] / 2 ** (bits - 1) if bits else 0.0
         self.accel_lsb = cfg["accel_range"] / 2 ** (bits - 1) if bits else 0.0
-        self._lsb_or_zero = np.array([self.gyro_lsb] * 3 + [self.accel_lsb] * 3)
-        self._full_scale = np.array([cfg["gyro_range"]] * 3 + [cfg["accel_range"]] * 3)
+        self._lsb_or_zero, self._full_scale = np.empty(IMU_SIZE), np.empty(IMU_SIZE)   # per value of the sample
+        self._lsb_or_zero[IMU_GYRO], self._lsb_or_zero[IMU_ACCEL] = self.gyro_lsb, self.accel_lsb
+        self._full_scale[IMU_GYRO], self._full_scale[IMU_ACCEL] = cfg["gyro_range"], cfg["accel_range"]
         sq = np.sqrt(dt_s)
         self._gyro_walk = cfg["gyro_bias_walk"] * sq
         self._accel_walk = cfg["accel_bias_walk"] * sq
-        self._out = np.zeros(6)
+        self._out = np.zeros(IMU_SIZE)
         self._delivery = (self._out,)
         # per sample: gyro noise, accel noise, gyro walk, accel walk (3 each)
         self._draws = NormalBlocks(rng, 12, 512)
@@ -76,9 +80,9 @@ def _imu_sample(rates, sf, z, gyro_bias, accel_bias, gyro_walk, accel_walk, gyro
     for i in range(3):
         gyro_bias[i] += z[6 + i] * gyro_walk
         accel_bias[i] += z[9 + i] * accel_walk
-        out[i] = rates[i] + gyro_bias[i] + z[i] * gyro_sigma
-        out[3 + i] = sf[i] + accel_bias[i] + z[3 + i] * accel_sigma
-    for i in range(6):
+        out[_GYRO + i] = rates[i] + gyro_bias[i] + z[i] * gyro_sigma
+        out[_ACCEL + i] = sf[i] + accel_bias[i] + z[3 + i] * accel_sigma
+    for i in range(IMU_SIZE):
         v = min(max(out[i], -full_scale[i]), full_scale[i])
         if lsb[i] > 0.0:
             v = np.round(v / lsb[i]) * lsb[i]
