@@ -86,12 +86,20 @@ _STUDY_RUN = {
     "washout_cutoff_hz": Float(0.1, 200.0, "Hz", "override of estimation.washout_cutoff_hz", default=None),
     "label": Str(default=""),
 }
+_PAPER_GAIN = {
+    "name": Str(doc="the name the claims read it by (sitl.study)"),
+    "scenario": Str(doc="the case it is the paper's gain for (none: every case)", default=None),
+    "ks": Array((4,), 0.0, 1e4, "rad/s^2 | m/s^2", "K_s, channels p, q, r, T/m"),
+}
 STUDY_SCHEMA = {
     "study": {
         "description": Str(default=""),
         "sliding_held_max_lost_s": SLIDING_HELD_MAX_LOST_S,
         "claims": Str(("sec4", "sec5", "none"), "which of the paper's claims to check", default="sec4"),
     },
+    # the paper's gains, written once in the study file that flies them: its claims read them
+    # (sitl.study.paper_gains), its runs name them (YAML aliases)
+    "paper_gains": ListOf(_PAPER_GAIN, default=[]),
     "runs": ListOf(_STUDY_RUN),
 }
 

@@ -9,6 +9,10 @@ the time off its band (no SMDO) has no verdict (None), which no claim counts as 
 The runs a claim reads are found by :func:`matches` (scenario, law, K_s); :data:`SEC4_RUNS` are
 those of the Sec. 4 claims, which :func:`evaluate_claims` always returns all of
 (:data:`N_SEC4_CLAIMS`), "n/a" where a run is missing.
+
+The paper's gains are the study files' (``paper_gains`` of ``params/studies/sec4.yaml`` and
+``sec5.yaml``, which fly them): :func:`paper_gains` reads them, :data:`INDI_KS`,
+:data:`PAPER_NDI_KS` and the ``FLIGHT_*`` gains are what it read.
 """
 from __future__ import annotations
 
@@ -30,11 +34,22 @@ from sitl.launcher import fly_mavlink, mavlink_history
 from sitl.schemas import STUDY_SCHEMA
 
 __all__ = ["run_study", "evaluate_claims", "format_table", "format_values", "sliding_held", "matches", "SEC4_RUNS", "N_SEC5_CLAIMS",
-           "N_SEC4_CLAIMS"]
+           "N_SEC4_CLAIMS", "paper_gains", "INDI_KS", "PAPER_NDI_KS", "FLIGHT_INDI_KS", "FLIGHT_NDI_HG",
+           "FLIGHT_NDI_VHG"]
 
-INDI_KS = (2.0, 2.0, 0.5, 1.0)
-PAPER_NDI_KS = {"sim_nofault": (4.0, 5.0, 3.0, 8.0), "sim_fault25": (50.0, 40.0, 4.0, 10.0),
-                "sim_fault50": (150.0, 90.0, 5.0, 12.0)}
+
+def paper_gains(study: str) -> dict:
+    """The paper's gains a study file (a name in ``params/studies`` or a path) writes down, its
+    ``paper_gains``: ``{(name, scenario or None): K_s}``, each K_s a tuple of 4 floats."""
+    spec = load(resolve(study, "studies"), STUDY_SCHEMA)
+    return {(g["name"], g["scenario"]): tuple(float(v) for v in g["ks"]) for g in spec["paper_gains"]}
+
+
+_SEC4_GAINS, _SEC5_GAINS = paper_gains("sec4"), paper_gains("sec5")
+#: Sec. 4.2: INDI-SMC/SMDO's K_s, the same in every case
+INDI_KS = _SEC4_GAINS["indi_smc", None]
+#: Sec. 4.1, 4.2: NDI-SMC/SMDO's K_s per case (scenario -> K_s), in the study file's order
+PAPER_NDI_KS = {scenario: ks for (name, scenario), ks in _SEC4_GAINS.items() if name == "ndi_smc"}
 
 
 _INDI_SMC, _NDI_SMC = LAW_NAMES[Law.INDI_SMC], LAW_NAMES[Law.NDI_SMC]
@@ -155,9 +170,10 @@ N_SEC4_CLAIMS = 8            #: the Sec. 4 claims, as many as evaluate_claims re
 
 N_SEC5_CLAIMS = 7            #: the Sec. 5 claims, as many as evaluate_flight_claims returns whatever was run
 
-FLIGHT_INDI_KS = (20.0, 20.0, 1.0, 1.0)
-FLIGHT_NDI_HG = (20.0, 50.0, 20.0, 10.0)
-FLIGHT_NDI_VHG = (80.0, 100.0, 20.0, 10.0)
+#: Sec. 5.2: the flight tests' K_s of INDI-SMC/SMDO, of NDI-SMC/SMDO's high and very high gains
+FLIGHT_INDI_KS = _SEC5_GAINS["indi_smc", None]
+FLIGHT_NDI_HG = _SEC5_GAINS["ndi_smc_high", None]
+FLIGHT_NDI_VHG = _SEC5_GAINS["ndi_smc_very_high", None]
 
 
 def evaluate_flight_claims(results: list[dict], thr: float) -> list[dict]:

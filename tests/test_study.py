@@ -13,12 +13,15 @@ from __future__ import annotations
 import json
 import re
 
+import numpy as np
 import pytest
 import yaml
 
 from flightstack.config import load_scenario
+from flightstack.params import load, resolve
 from sitl.cli import main as sitl_main
-from sitl.study import INDI_KS, PAPER_NDI_KS, evaluate_claims
+from sitl.schemas import STUDY_SCHEMA
+from sitl.study import FLIGHT_INDI_KS, FLIGHT_NDI_HG, FLIGHT_NDI_VHG, INDI_KS, PAPER_NDI_KS, evaluate_claims, paper_gains
 
 THR = 0.1
 SCENARIOS = tuple(PAPER_NDI_KS)                     # sim_nofault, sim_fault25, sim_fault50
@@ -179,3 +182,27 @@ def test_study_end_to_end(tiny_study, capsys):
         for claim, chans, need in ((NU_PQ, (0, 1), 30.0), (NU_RT, (2, 3), 3.0)):
             assert v(claim) == ("n/a" if sat & set(chans) else ("yes" if min(nu[i] for i in chans) >= need else "no"))
     assert (d / "out" / "study.md").read_text().count("| sim_fault50 |") == 3
+
+
+def test_the_papers_gains_are_the_papers():
+    """The gains the claims read (from the study files) are those the paper gives: Sec. 4.2
+    INDI-SMC/SMDO diag(2, 2, 0.5, 1) in every case, NDI-SMC/SMDO (4, 5, 3, 8), (50, 40, 4, 10),
+    (150, 90, 5, 12) without fault and with the 25 % and 50 % faults; Sec. 5.2 (20, 20, 1, 1), the
+    high gain (20, 50, 20, 10) and the very high gain (80, 100, 20, 10)."""
+    assert INDI_KS == (2.0, 2.0, 0.5, 1.0)
+    assert PAPER_NDI_KS == {"sim_nofault": (4.0, 5.0, 3.0, 8.0), "sim_fault25": (50.0, 40.0, 4.0, 10.0),
+                            "sim_fault50": (150.0, 90.0, 5.0, 12.0)}
+    assert (FLIGHT_INDI_KS, FLIGHT_NDI_HG, FLIGHT_NDI_VHG) == ((20.0, 20.0, 1.0, 1.0), (20.0, 50.0, 20.0, 10.0),
+                                                              (80.0, 100.0, 20.0, 10.0))
+
+
+@pytest.mark.parametrize("study", ["sec4", "sec5"])
+def test_the_papers_gains_are_written_once_in_the_study_file_that_flies_them(study):
+    """``paper_gains`` of the study file is where the claims' gains come from, and every one of
+    them is flown by a run of that file (in its case, if it is a case's)."""
+    spec = load(resolve(study, "studies"), STUDY_SCHEMA)
+    gains = paper_gains(study)
+    assert len(gains) == len(spec["paper_gains"]) >= 3         # one entry per (name, case)
+    for (name, scenario), ks in gains.items():
+        assert any(r["ks"] is not None and np.array_equal(r["ks"], ks) and scenario in (None, r["scenario"])
+                   for r in spec["runs"]), (study, name, scenario)

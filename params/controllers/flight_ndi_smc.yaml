@@ -5,7 +5,7 @@ controller:
 inner_loop:
   k_c: [8.0, 8.0, 6.0, 0.0]
   k_sigma: [0.5, 0.5, 0.5, 1.0]      # as in simulation (Sec. 5.1)
-  k_s: [20.0, 50.0, 20.0, 10.0]        # Sec. 5.2 'NDI-S/S-HG'; very high gain 'VHG': [80, 100, 20, 10]
+  k_s: [20.0, 50.0, 20.0, 10.0]        # Sec. 5.2 'NDI-S/S-HG' (the very high gain: params/studies/sec5.yaml)
   tau_s: [0.1, 0.1, 0.17, 0.1]       # Sec. 5.1: larger than in simulation against sensor noise
   rate_command_derivative: backward_difference
 outer_loop:

@@ -5,7 +5,7 @@ controller:
 inner_loop:
   k_c: [8.0, 8.0, 6.0, 0.0]
   k_sigma: [0.5, 0.5, 0.5, 1.0]
-  k_s: [4.0, 5.0, 3.0, 8.0]          # Sec. 4.1, no fault; 25 %: [50, 40, 4, 10]; 50 %: [150, 90, 5, 12]
+  k_s: [4.0, 5.0, 3.0, 8.0]          # Sec. 4.1, no fault (the fault cases' gains: params/studies/sec4.yaml)
   tau_s: [0.05, 0.05, 0.08, 0.05]
   rate_command_derivative: backward_difference
 outer_loop:
