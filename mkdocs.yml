@@ -60,6 +60,7 @@ nav:
       - Analysis (fsa): guide/analysis.md
       - Campaigns and the gains search: guide/campaigns.md
       - Parameters and their files: guide/parameters.md
+      - The controller's tunable values: guide/controller-values.md
       - Airframes: guide/airframes.md
       - Shipped airframes, the physics plant, identification: airframes.md
       - PX4 simulator API: px4_api.md

@@ -60,6 +60,20 @@ def test_the_site_builds_strict_with_the_api_reference_and_the_tutorials(tmp_pat
         assert (site / page / "index.html").is_file(), page
 
 
+def test_the_controller_values_page_is_generated_from_the_one_table():
+    """docs/guide/controller-values.md is the text ``flightstack.control.tunables_doc`` makes of
+    ``CONTROLLER_VALUES`` (regenerate: ``python -m flightstack.control.tunables_doc >
+    docs/guide/controller-values.md``), and it lists every value's key and MAVLink names."""
+    from flightstack.control.tunables import CONTROLLER_VALUES
+    from flightstack.control.tunables_doc import PAGE, page
+    text = (ROOT / PAGE).read_text()
+    assert text == page(), f"{PAGE} is not the generated text: python -m flightstack.control.tunables_doc > {PAGE}"
+    for t in CONTROLLER_VALUES:
+        assert f"`{t.key}`" in text
+        for name in (t.mavlink.names if t.mavlink else ()):
+            assert f"`{name}`" in text
+
+
 def _example(path: Path) -> str:
     m = EXAMPLE.search(path.read_text())
     assert m, f"{path}: no s_q example"
