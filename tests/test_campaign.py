@@ -206,7 +206,7 @@ def test_the_rate_and_sec5_campaigns_load_with_their_sizes():
     """The 500 Hz runs of the fixed and the scaled wash-out are one configuration each (12 runs);
     every Sec. 5 run is over MAVLink with the emulated sensors."""
     sizes = {"sec4_rate": (252, 240), "sec4_rate_gains": (20, 20), "sec5_ablation": (144, 144),
-             "sec5_severity": (4, 4), "sec5_yaw_gain": (8, 8), "sec5_gains": (4, 4)}
+             "sec5_ablation_rest": (64, 64), "sec5_severity": (4, 4), "sec5_yaw_gain": (8, 8), "sec5_gains": (4, 4)}
     for name, (n, distinct) in sizes.items():
         plan = Plan(load_campaign(name))
         assert len(plan) == n, name
@@ -217,6 +217,17 @@ def test_the_rate_and_sec5_campaigns_load_with_their_sizes():
             assert len({r.run_id for r in runs}) == len(runs), name
             assert {r.config["transport"] for r in runs} == {"mavlink"}, name
             assert {r.config["scenario"]["scenario"]["control_rate_hz"] for r in runs} == {512.0}
+
+
+def test_the_second_sitting_of_the_sec5_ablation_is_its_last_64_runs():
+    """sec5_ablation_rest flies the same configurations as the last 64 of sec5_ablation (the
+    variants from "ESC telemetry absent" on), in the same order, so that the two sittings together
+    are the 144-run grid and their rows are the same runs (the same run ids)."""
+    whole, rest = Plan(load_campaign("sec5_ablation")), Plan(load_campaign("sec5_ablation_rest"))
+    ids_whole = [whole.run(i).run_id for i in range(len(whole))]
+    ids_rest = [rest.run(i).run_id for i in range(len(rest))]
+    assert ids_rest == ids_whole[-64:]
+    assert [rest.run(i).label for i in range(len(rest))] == [whole.run(i).label for i in range(80, 144)]
 
 
 BAD = [
