@@ -55,6 +55,10 @@ class Flight:
         return self._stack_port
 
 
+class _PlantNotUp(Exception):
+    """The plant exited before it said its port: no flight stack is started."""
+
+
 def _listening_port(path: Path, prog: str) -> int | None:
     """The port of the ``PROG: listening on HOST:PORT`` line a process printed, or None yet."""
     try:
@@ -138,12 +142,18 @@ def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, 
         try:
             plant = subprocess.Popen(plant_cmd, stdout=po, stderr=subprocess.STDOUT, env=env)
             procs.append(plant)
-            while plant_port is None:                    # the plant owns time: let it bind first
+            # the plant owns time: let it bind first, however long its start-up (the compiled
+            # kernels are built on a first run or after a change, minutes on a loaded machine)
+            # takes; only its exit or the caller's timeout ends the wait
+            while plant_port is None:
                 plant_port = _listening_port(out / "sitl.out", "sitl")
-                if plant.poll() is not None or time.monotonic() - t0 > 120.0:
-                    break
-                time.sleep(0.01)
-            host, port = via(plant_port) if via is not None and plant_port else ("127.0.0.1", plant_port or 0)
+                if plant_port is None:
+                    if plant.poll() is not None:
+                        raise _PlantNotUp
+                    if timeout_s is not None and time.monotonic() - t0 > timeout_s:
+                        raise TimeoutError
+                    time.sleep(0.01)
+            host, port = via(plant_port) if via is not None else ("127.0.0.1", plant_port)
             stack_cmd += ["--plant", f"{host}:{port}"]
             stack = subprocess.Popen(stack_cmd, stdout=so, stderr=subprocess.STDOUT, env=env)
             procs.append(stack)
@@ -166,8 +176,8 @@ def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, 
                     time.sleep(POLL_S)
                 else:                    # sleep until one of them exits (no periodic wake-up that
                     exits(0.5)           # would take a core from a real-time pair), or 0.5 s
-        except (KeyboardInterrupt, TimeoutError):
-            pass                         # stopped below; the logs stay
+        except (KeyboardInterrupt, TimeoutError, _PlantNotUp):
+            pass                         # stopped below; the logs stay (the plant's reason in sitl.out)
         finally:                         # whatever ended the wait (an error in while_flying too):
             _stop(procs)                 # no process outlives the launcher
             if main:

@@ -316,6 +316,22 @@ def test_the_launcher_shows_each_childs_reason_with_its_file(tmp_path, capsys):
     assert f"{plant_out}: sitl: no HEARTBEAT" in err or f"{plant_out}" in err
 
 
+def test_a_plant_that_exits_before_binding_starts_no_flight_stack(tmp_path):
+    """The launcher waits for the plant's port as long as the plant lives (its start-up builds
+    the compiled kernels: minutes on a loaded machine, so no fixed wall-clock bound); a plant that
+    exits first (here: a sensors file it refuses) starts no flight stack, which would otherwise be
+    given port 0, and its reason stays in ``sitl.out``."""
+    sc = scenario_copy(tmp_path, "flight_nofault", 1.0)
+    bad = tmp_path / "sensors.yaml"
+    bad.write_text("imu: [not, a, mapping]\n")
+    out = tmp_path / "f"
+    res = fly_mavlink(str(sc), out, sensors=str(bad), timeout_s=600)
+    assert res["plant_rc"] not in (None, 0)
+    assert res["stack_rc"] is None and res["plant_port"] is None
+    assert (out / "flightstack.out").read_text() == ""
+    assert f"{bad}" in (out / "sitl.out").read_text()
+
+
 @pytest.mark.slow
 def test_fsa_calls_the_plants_tlog_a_plant_log(tmp_path, capsys):
     from tools.cli import main as fsa_main
