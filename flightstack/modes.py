@@ -51,8 +51,11 @@ arming (as PX4 sets it). The landed state (:attr:`Modes.landed_state`, MAV_LANDE
 EXTENDED_SYS_STATE carries it): TAKEOFF while a take-off climbs, LANDING in LAND and FAILSAFE,
 ON_GROUND in LANDED or on the ground by the pre-arm test, IN_AIR otherwise.
 
-Why this file is long: it is one state machine (the modes, arming, the commands and their limits
-share its state), whose transitions are easiest checked side by side.
+The limits themselves and the ground test are pure functions of the settings, in
+``flightstack.mode_limits``; this module is the state machine that applies them.
+
+Why this file is long: it is one state machine (the modes, arming, the commands share its
+state), whose transitions are easiest checked side by side.
 """
 from __future__ import annotations
 
@@ -65,6 +68,8 @@ from flightstack.control.outer import position_tilt_command
 from flightstack.control.setpoints import (SETPOINT_SIZE, SP_EULER, SP_HEIGHT, SP_HEIGHT_RATE, SP_YAW,
                                              setpoints_on_grid)
 from flightstack.mavlink.protocol import mavlink
+from flightstack.mode_limits import (attitude_target_refusal, climbed_height, position_target_refusal,
+                                     speed_limited, takeoff_refusal, within_ground_limits)
 
 __all__ = ["MISSION", "FAILSAFE", "LANDED", "ATTITUDE", "POSITION", "OFFBOARD", "LAND", "MODE_NAMES",
            "SELECTABLE", "Modes", "FORCE_DISARM"]
@@ -150,26 +155,20 @@ class Modes:
             self.climb_to = None
         self._event(f"mode {MODE_NAMES[mode]}" + (f": {why}" if why else ""), 5 if mode != FAILSAFE else 2)
 
-    def _within_ground_limits(self, meas, v) -> bool:
-        """Height and speed (NED velocity ``v``, m/s) below the ``arming`` limits."""
-        a = self.cfg["arming"]
-        return float(meas[MEAS_HEIGHT]) <= a["max_ground_height_m"] and \
-            math.sqrt(float(v[0]) ** 2 + float(v[1]) ** 2 + float(v[2]) ** 2) <= a["max_ground_speed_m_s"]
-
     def _track_airborne(self, meas, v) -> None:
         """Latch :attr:`airborne`: set when height or speed exceed the ``arming`` limits or a
         take-off climbs (armed); cleared only when the landing is detected (LANDED) or, disarmed
         (after a forced disarm in flight), when the vehicle is back within the limits."""
         if self.mode == LANDED:
             self.airborne = False
-        elif not self._within_ground_limits(meas, v) or (self.armed and self.climb_to is not None):
+        elif not within_ground_limits(meas, v, self.cfg["arming"]) or (self.armed and self.climb_to is not None):
             self.airborne = True
         elif not self.armed:
             self.airborne = False
 
     def _on_ground(self, meas, v) -> bool:
         """On the ground: not latched in the air (:attr:`airborne`) and within the ``arming`` limits."""
-        return not self.airborne and self._within_ground_limits(meas, v)
+        return not self.airborne and within_ground_limits(meas, v, self.cfg["arming"])
 
     def _set_home(self, p) -> None:
         self.home_ned_m = np.array(p, dtype=float)
@@ -264,9 +263,9 @@ class Modes:
         if self.mode == FAILSAFE:
             return False, "takeoff refused: in FAILSAFE"
         h = height_m if math.isfinite(height_m) and height_m > 0.0 else self.cfg["position_control"]["takeoff_height_m"]
-        ceiling = self.cfg["fence"]["max_height_m"]
-        if h - self._home_height() > ceiling:
-            return False, f"takeoff refused: {h:.2f} m above the fence (GF_MAX_VER_DIST {ceiling:g} m)"
+        why = takeoff_refusal(h, self._home_height(), self.cfg["fence"])
+        if why:
+            return False, why
         self._enter(POSITION, meas, p, "take-off")
         self.offboard_lost_t = None
         self.hold_p = np.array([p[0], p[1], -h], dtype=float)
@@ -293,40 +292,24 @@ class Modes:
     def position_target(self, p_c, v_c, psi_c) -> tuple[bool, str]:
         """SET_POSITION_TARGET_LOCAL_NED: position (NED m), velocity feed-forward (m/s), heading
         (rad, NaN: keep); followed in OFFBOARD. Refused outside the fence (module docstring); the
-        velocity feed-forward is clamped to the position controller's speeds (:meth:`_speed_limited`)."""
-        fence = self.cfg["fence"]
-        home = np.zeros(3) if self.home_ned_m is None else self.home_ned_m
-        away_m = math.hypot(float(p_c[0]) - float(home[0]), float(p_c[1]) - float(home[1]))
-        if away_m > fence["max_horizontal_m"]:
-            return False, f"position target refused: {away_m:.1f} m from home (GF_MAX_HOR_DIST " \
-                          f"{fence['max_horizontal_m']:g} m)"
-        if float(home[2]) - float(p_c[2]) > fence["max_height_m"]:
-            return False, f"position target refused: {float(home[2]) - float(p_c[2]):.1f} m above home " \
-                          f"(GF_MAX_VER_DIST {fence['max_height_m']:g} m)"
-        self.offboard = ("position", np.array(p_c, dtype=float), self._speed_limited(v_c), psi_c)
+        velocity feed-forward is clamped to the position controller's speeds
+        (``flightstack.mode_limits.speed_limited``)."""
+        why = position_target_refusal(p_c, np.zeros(3) if self.home_ned_m is None else self.home_ned_m,
+                                      self.cfg["fence"])
+        if why:
+            return False, why
+        self.offboard = ("position", np.array(p_c, dtype=float), speed_limited(v_c, self.cfg["position_control"]),
+                         psi_c)
         self.offboard_t = self.t
         return True, ""
-
-    def _speed_limited(self, v_c) -> np.ndarray:
-        """``v_c`` (NED, m/s) clamped as PX4 clamps velocity setpoints: the horizontal part to
-        ``position_control.max_speed_m_s`` in magnitude (direction kept), the vertical part to
-        ``position_control.max_climb_m_s`` either way."""
-        pc = self.cfg["position_control"]
-        v = np.array(v_c, dtype=float)
-        horizontal = math.hypot(float(v[0]), float(v[1]))
-        if horizontal > pc["max_speed_m_s"]:
-            v[:2] *= pc["max_speed_m_s"] / horizontal
-        v[2] = min(max(float(v[2]), -pc["max_climb_m_s"]), pc["max_climb_m_s"])
-        return v
 
     def attitude_target(self, euler_c, climb_m_s) -> tuple[bool, str]:
         """SET_ATTITUDE_TARGET: attitude (ZYX Euler, rad) and a climb rate (m/s, from the thrust
         field); followed in OFFBOARD and in ATTITUDE. Refused tilted more than
         ``offboard.max_tilt_deg`` (the angle between the body z axis and the vertical)."""
-        tilt_deg = math.degrees(math.acos(max(-1.0, min(1.0, math.cos(float(euler_c[0])) * math.cos(float(euler_c[1]))))))
-        limit = self.cfg["offboard"]["max_tilt_deg"]
-        if tilt_deg > limit:
-            return False, f"attitude target refused: tilt {tilt_deg:.1f} deg (OFB_MAX_TILT {limit:g} deg)"
+        why = attitude_target_refusal(euler_c, self.cfg["offboard"])
+        if why:
+            return False, why
         if self.offboard is None or self.offboard[0] != "attitude":
             self.hold_h = None             # from a position target: hold the height of the next tick
         self.offboard = ("attitude", np.array(euler_c, dtype=float), float(climb_m_s))
@@ -436,13 +419,8 @@ class Modes:
     def _attitude_sp(self, sp, euler_c, climb, meas) -> np.ndarray:
         if self.hold_h is None:
             self.hold_h = float(meas[MEAS_HEIGHT])
-        # the climb-rate stick moves the height target up to the fence (home + fence.max_height_m)
-        # and down to the ground (h = 0), never past them (a target already outside is not moved)
-        if climb > 0.0:
-            self.hold_h = min(self.hold_h + climb * self.dt, max(self._home_height() + self.cfg["fence"]["max_height_m"],
-                                                                 self.hold_h))
-        elif climb < 0.0:
-            self.hold_h = max(self.hold_h + climb * self.dt, min(0.0, self.hold_h))
+        # the climb-rate stick moves the height target up to the fence and down to the ground
+        self.hold_h = climbed_height(self.hold_h, climb, self.dt, self._home_height(), self.cfg["fence"])
         sp[SP_EULER] = euler_c
         sp[SP_HEIGHT] = self.hold_h
         sp[SP_HEIGHT_RATE] = climb

@@ -34,7 +34,7 @@ from flightstack.mavlink.udp import InputBudget, MavUdp
 from flightstack.mavlink.wire import encode_into
 from flightstack.runtime import LOG_EPOCH_UNIX_S
 
-__all__ = ["MAX_CATCH_UP", "rotor_command", "PlantLink"]
+__all__ = ["MAX_CATCH_UP", "rotor_command", "FaultRelay", "PlantLink"]
 
 _ACTUATORS = layout(mavlink.MAVLink_hil_actuator_controls_message)
 _ACTUATORS_TABLE, _ACTUATORS_SIZE, _ACTUATORS_ID, _ACTUATORS_EXTRA = (_ACTUATORS.table, _ACTUATORS.size,
@@ -74,6 +74,45 @@ def rotor_command(w_src, idle, w_min, w_max, u_act, actuator_gain, t_us, lockste
                        _ACTUATORS_EXTRA)
 
 
+class FaultRelay:
+    """The rotor faults relayed to the plant (MAV_CMD_INJECT_FAILURE) and the plant's answers.
+
+    Parameters
+    ----------
+    udp : the plant link's endpoint; plant_system_id : the plant's system id
+    events : ``flightstack.vehicle.FlightEvents`` (each answer becomes an event)
+
+    Attributes
+    ----------
+    pending : the relayed faults (rotor, mu, at_s) whose COMMAND_ACK the plant has not sent yet
+    """
+
+    def __init__(self, udp, plant_system_id: int, events):
+        self.udp, self.plant_system_id, self.events = udp, plant_system_id, events
+        self.pending: list = []
+
+    def relay(self, rotor: int, effectiveness: float, at_s: float = 0.0) -> None:
+        """Ask the plant to set rotor ``rotor``'s (1..4, 0: all) effectiveness mu from its next
+        tick, or from flight time ``at_s`` if later (param4 = mu, param5 = time)."""
+        self.udp.send(mavlink.MAVLink_command_long_message(
+            self.plant_system_id, mavlink.MAV_COMP_ID_AUTOPILOT1, mavlink.MAV_CMD_INJECT_FAILURE, 0,
+            mavlink.FAILURE_UNIT_SYSTEM_MOTOR, mavlink.FAILURE_TYPE_WRONG, rotor, effectiveness, at_s, 0, 0))
+        self.pending.append((rotor, effectiveness, at_s))
+
+    def answered(self, m, t_s: float) -> None:
+        """A COMMAND_ACK ``m`` from the plant at flight time ``t_s``: the answer to the oldest
+        fault relayed (the plant answers in order), said as an event; any other ACK is ignored."""
+        if m.command != mavlink.MAV_CMD_INJECT_FAILURE or not self.pending:
+            return
+        rotor, mu, at_s = self.pending.pop(0)
+        which = "all rotors" if rotor == 0 else f"rotor {rotor}"
+        if m.result == mavlink.MAV_RESULT_ACCEPTED:
+            when = f" at t = {at_s:g} s" if at_s > t_s else ""
+            self.events.say(mavlink.MAV_SEVERITY_CRITICAL, f"FAULT: {which} effectiveness {mu * 100:.0f} %{when}", t_s)
+        else:
+            self.events.say(mavlink.MAV_SEVERITY_ERROR, f"fault injection refused by the plant ({m.result})", t_s)
+
+
 class PlantLink:
     """The flight stack's end of the plant link.
 
@@ -95,7 +134,8 @@ class PlantLink:
     estimator, consumed by the tick), :attr:`pending_aiding` (the aiding sensors' messages,
     ``flightstack.aiding``, consumed by the tick), :attr:`esc_speeds` (rad/s, None: none yet), :attr:`esc_time`
     (flight time of the newest, -inf: none yet), :attr:`u_act` (the actuator model, w^2),
-    :attr:`end_of_flight`.
+    :attr:`end_of_flight`; :attr:`faults` (:class:`FaultRelay`: the rotor faults relayed to the
+    plant and not yet answered).
     """
 
     def __init__(self, bind, plant, settings: dict, tlog, w_min: float, w_max: float, gravity: float,
@@ -121,7 +161,7 @@ class PlantLink:
         self.esc_time = -np.inf
         self.u_act = np.full(4, w_min ** 2)
         self.end_of_flight = False
-        self.faults_pending: list = []       # relayed (rotor, mu, at_s), the plant's COMMAND_ACK not seen yet
+        self.faults = FaultRelay(self.udp, self.plant_system_id, events)
         self.rejected_values = 0
         self.duplicate_samples = 0
         self.samples_skipped = 0
@@ -168,11 +208,8 @@ class PlantLink:
     def relay_fault(self, rotor: int, effectiveness: float, at_s: float = 0.0) -> None:
         """Ask the plant to set rotor ``rotor``'s (1..4, 0: all) effectiveness mu from its next
         tick, or from flight time ``at_s`` if later (MAV_CMD_INJECT_FAILURE, param4 = mu,
-        param5 = time); the plant's COMMAND_ACK becomes an event."""
-        self.udp.send(mavlink.MAVLink_command_long_message(
-            self.plant_system_id, mavlink.MAV_COMP_ID_AUTOPILOT1, mavlink.MAV_CMD_INJECT_FAILURE, 0,
-            mavlink.FAILURE_UNIT_SYSTEM_MOTOR, mavlink.FAILURE_TYPE_WRONG, rotor, effectiveness, at_s, 0, 0))
-        self.faults_pending.append((rotor, effectiveness, at_s))
+        param5 = time); the plant's COMMAND_ACK becomes an event (:class:`FaultRelay`)."""
+        self.faults.relay(rotor, effectiveness, at_s)
 
     def preset_actuator_model(self, u) -> None:
         """Start the actuator model at ``u`` (w^2 per rotor)."""
@@ -296,15 +333,8 @@ class PlantLink:
                 self.esc_time = t_s
             elif t in AIDS:
                 self.pending_aiding.append(m)
-            elif t == "COMMAND_ACK" and m.command == mavlink.MAV_CMD_INJECT_FAILURE and self.faults_pending:
-                rotor, mu, at_s = self.faults_pending.pop(0)       # the plant answers in order
-                which = "all rotors" if rotor == 0 else f"rotor {rotor}"
-                if m.result == mavlink.MAV_RESULT_ACCEPTED:
-                    when = f" at t = {at_s:g} s" if at_s > t_s else ""
-                    self.events.say(mavlink.MAV_SEVERITY_CRITICAL, f"FAULT: {which} effectiveness {mu * 100:.0f} %{when}",
-                                    t_s)
-                else:
-                    self.events.say(mavlink.MAV_SEVERITY_ERROR, f"fault injection refused by the plant ({m.result})", t_s)
+            elif t == "COMMAND_ACK":
+                self.faults.answered(m, t_s)
             elif t == "STATUSTEXT":
                 text = m.text if isinstance(m.text, str) else bytes(m.text).decode(errors="replace")
                 if text.startswith(END_OF_FLIGHT):

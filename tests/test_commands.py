@@ -97,7 +97,7 @@ def test_the_plants_answer_to_a_fault_is_a_statustext(fault_vehicle, result, tex
     fs = fault_vehicle.fs
     fs.plant.dispatch(fs.plant.udp.receive(), fs.loop.t_s)
     assert texts(fault_vehicle.from_gcs_link()) == [text]
-    assert fs.plant.faults_pending == []
+    assert fs.plant.faults.pending == []
 
 
 @pytest.mark.parametrize("unit, kind, rotor, mu, why", [
@@ -116,7 +116,7 @@ def test_a_refused_fault_is_denied_with_its_reason_and_not_relayed(fault_vehicle
     assert acks(replies) == [(INJECT, C.MAV_RESULT_DENIED)]
     assert texts(replies) == [why]
     assert of_type(fault_vehicle.from_plant_link(), "COMMAND_LONG") == []
-    assert fault_vehicle.fs.plant.faults_pending == [] and fault_vehicle.gcs.refused_commands == 1
+    assert fault_vehicle.fs.plant.faults.pending == [] and fault_vehicle.gcs.refused_commands == 1
 
 
 def _to_plant(p, sock, data: bytes) -> list:

@@ -60,7 +60,7 @@ def _state(v) -> tuple:
     """What a command can change: arming, mode, climb target, heading held, the stream intervals,
     faults for the plant, saved parameter files."""
     m, g = v.fs.modes, v.gcs
-    return (m.armed, m.mode, m.climb_to, m.hold_psi, dict(g.interval_s), list(v.fs.plant.faults_pending),
+    return (m.armed, m.mode, m.climb_to, m.hold_psi, dict(g.streams.interval_s), list(v.fs.plant.faults.pending),
             sorted(p.name for p in v.fs.store.save_dir.glob("*_saved.yaml")))
 
 
@@ -77,13 +77,13 @@ ACCEPTED_WITH_NAN = [
                  id="NAV_TAKEOFF height and yaw, latitude and longitude 0"),
     pytest.param(True, LAND, _p(), lambda v, r: v.fs.modes.mode == LAND_MODE, id="NAV_LAND all NaN"),
     pytest.param(False, INTERVAL, _p(C.MAVLINK_MSG_ID_ATTITUDE, 100000),
-                 lambda v, r: v.gcs.interval_s[C.MAVLINK_MSG_ID_ATTITUDE] == pytest.approx(0.1), id="SET_MESSAGE_INTERVAL"),
+                 lambda v, r: v.gcs.streams.interval_s[C.MAVLINK_MSG_ID_ATTITUDE] == pytest.approx(0.1), id="SET_MESSAGE_INTERVAL"),
     pytest.param(False, REQUEST, _p(C.MAVLINK_MSG_ID_AUTOPILOT_VERSION),
                  lambda v, r: len(of_type(r, "AUTOPILOT_VERSION")) == 1, id="REQUEST_MESSAGE"),
     pytest.param(False, STORAGE, _p(1), lambda v, r: (v.fs.store.save_dir / "controller_saved.yaml").exists(),
                  id="PREFLIGHT_STORAGE"),
     pytest.param(False, INJECT, _p(C.FAILURE_UNIT_SYSTEM_MOTOR, C.FAILURE_TYPE_OFF, 3),
-                 lambda v, r: v.fs.plant.faults_pending != [], id="INJECT_FAILURE OFF, param4 and param5 NaN"),
+                 lambda v, r: v.fs.plant.faults.pending != [], id="INJECT_FAILURE OFF, param4 and param5 NaN"),
 ]
 
 

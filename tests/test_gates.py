@@ -68,7 +68,7 @@ def test_fault_injection_is_refused_until_its_parameter_enables_it(vehicle):
     replies = vehicle.command(INJECT, MOTOR, C.FAILURE_TYPE_OFF, 0)
     assert acks(replies) == [(INJECT, DENIED)]
     assert said(replies) == ["fault refused: fault injection disabled (SYS_FAILURE_EN 0)"]
-    assert of_type(vehicle.from_plant_link(), "COMMAND_LONG") == [] and vehicle.fs.plant.faults_pending == []
+    assert of_type(vehicle.from_plant_link(), "COMMAND_LONG") == [] and vehicle.fs.plant.faults.pending == []
     assert vehicle.gcs.refused_commands == 1
     vehicle.enable_fault_injection()
     assert acks(vehicle.command(INJECT, MOTOR, C.FAILURE_TYPE_OFF, 0)) == [(INJECT, ACCEPTED)]
@@ -85,7 +85,7 @@ def test_a_fault_for_later_is_refused_so_disabling_injection_leaves_none_pending
     replies = vehicle.command(INJECT, MOTOR, C.FAILURE_TYPE_WRONG, 3, 0.5, 5.0)
     assert acks(replies) == [(INJECT, DENIED)]
     assert said(replies) == ["fault refused: start t = 5 s is later than now (1 s)"]
-    assert of_type(vehicle.from_plant_link(), "COMMAND_LONG") == [] and vehicle.fs.plant.faults_pending == []
+    assert of_type(vehicle.from_plant_link(), "COMMAND_LONG") == [] and vehicle.fs.plant.faults.pending == []
     vehicle.t_s = 5.0
     assert acks(vehicle.command(INJECT, MOTOR, C.FAILURE_TYPE_WRONG, 3, 0.5, 5.0)) == [(INJECT, ACCEPTED)]
     assert [c.param5 for c in of_type(vehicle.from_plant_link(), "COMMAND_LONG")] == [5.0]
@@ -301,7 +301,7 @@ def test_the_heartbeat_cannot_be_stopped_or_slowed(vehicle, interval_us, accepte
     STATUSTEXT and the 1 s interval kept; the default (0), 2 Hz and 1 Hz are accepted."""
     replies = vehicle.command(INTERVAL, HEARTBEAT, interval_us)
     assert acks(replies) == [(INTERVAL, ACCEPTED if accepted else DENIED)]
-    interval = vehicle.gcs.interval_s[HEARTBEAT]
+    interval = vehicle.gcs.streams.interval_s[HEARTBEAT]
     if accepted:
         assert said(replies) == [] and interval == pytest.approx(max(interval_us, 0) * 1e-6 or 1.0)
     else:
@@ -457,4 +457,4 @@ def test_the_vehicle_starts_with_the_gates_closed(vehicle):
     """As loaded: fault injection off, the fence and the tilt limit at their defaults."""
     assert [_param(vehicle, n) for n in ("SYS_FAILURE_EN", "GF_MAX_HOR_DIST", "GF_MAX_VER_DIST", "OFB_MAX_TILT")] \
         == [0.0, 10.0, 5.0, 35.0]
-    assert vehicle.fs.modes.mode == POSITION and np.isfinite(vehicle.gcs.interval_s[HEARTBEAT])
+    assert vehicle.fs.modes.mode == POSITION and np.isfinite(vehicle.gcs.streams.interval_s[HEARTBEAT])

@@ -8,7 +8,8 @@ EXTENDED_SYS_STATE, HOME_POSITION, attitude, position, commands, rotors) at defa
 MAV_CMD_SET_MESSAGE_INTERVAL changes (the HEARTBEAT never slower than 1 Hz nor stopped), and on request (SET_MESSAGE_INTERVAL of DEBUG_FLOAT_ARRAY,
 up to the loop rate) the controller internals as the stack logs them (the FCS record,
 ``flightstack.mavlink.fcs``); STATUSTEXT for every event, on every link. Streams are timed on the
-stack's clock (simulated time in lockstep).
+stack's clock (simulated time in lockstep); what is due when is each link's
+``flightstack.gcs.streams.TelemetryStreams``.
 
 Commands (COMMAND_LONG, and COMMAND_INT read as COMMAND_LONG) are those of the one registry
 ``flightstack.gcs.commands.COMMANDS`` (each with the parameters it uses, what NaN means in them,
@@ -56,7 +57,8 @@ import numpy as np
 from flightstack.frames import quat_to_euler
 from flightstack.gcs.commands import COMMANDS, command_int_params, command_name, read_params
 from flightstack.gcs.missions import MISSION_IDS, mission_answer
-from flightstack.gcs.telemetry import DEFAULT_RATES_HZ, autopilot_version_message, telemetry_message
+from flightstack.gcs.streams import TelemetryStreams
+from flightstack.gcs.telemetry import autopilot_version_message
 from flightstack.modes import FORCE_DISARM
 from flightstack.mavlink.signing import Signing
 from flightstack.mavlink.protocol import mavlink
@@ -76,10 +78,6 @@ _PARAM_IDS = {mavlink.MAVLINK_MSG_ID_PARAM_REQUEST_LIST, mavlink.MAVLINK_MSG_ID_
 _OFFBOARD_IDS = {mavlink.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED, mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET}
 _MOTOR_FAILURES = {mavlink.FAILURE_TYPE_OK: "OK", mavlink.FAILURE_TYPE_OFF: "OFF", mavlink.FAILURE_TYPE_WRONG: "WRONG"}
 _MOTOR_FAILURE_LIST = ", ".join(f"{name} {kind}" for kind, name in _MOTOR_FAILURES.items()) + " with param4"
-_ON_CHANGE = (mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, mavlink.MAVLINK_MSG_ID_HOME_POSITION)
-#: the HEARTBEAT may be made faster, never slower than the MAVLink rate of 1 Hz, nor stopped: a
-#: ground station takes a vehicle without one for lost
-_HEARTBEAT_MAX_INTERVAL_US = 1e6
 #: the ``LinkStats`` figures that are a largest value, not a count: over several links, their largest
 _LINK_MAXIMA = ("most_packets",)
 _now, _cpu = time.perf_counter, time.thread_time          # the input budget's clock and the CPU meter's
@@ -107,6 +105,8 @@ class GroundStationLink:
     ----------
     fellows : the other ground-station links of the vehicle (an accepted parameter set is echoed
         on them too)
+    streams : ``flightstack.gcs.streams.TelemetryStreams``, the link's telemetry streams (their
+        intervals and next times)
     """
 
     def __init__(self, peer, *, vehicle, modes, parameters, store, events, relay_fault, bind=None,
@@ -129,9 +129,7 @@ class GroundStationLink:
             raise
         self.fellows: list = []
         self.duplicate_id_said = False
-        self.interval_s = {mid: 1.0 / hz if hz > 0 else math.inf for mid, hz in DEFAULT_RATES_HZ.items()}
-        self.next_due = {mid: 0.0 for mid in self.interval_s}
-        self._sent_state = {mid: None for mid in _ON_CHANGE}     # the state last reported: resent on change
+        self.streams = TelemetryStreams(vehicle, store, self.link.stats)
         self._param_queue: list = []          # indices still to stream after PARAM_REQUEST_LIST
         self._saving: list = []               # PREFLIGHT_STORAGE writes not yet said done (futures)
         self.commands = 0                     # COMMAND_LONG and COMMAND_INT received
@@ -201,29 +199,15 @@ class GroundStationLink:
     # (MAV_RESULT, the reason of a refusal or '', messages to send after the ACK); p[i - 1] is
     # param i as read_params gives it
     def _message_interval(self, p, t_s):
-        mid, us = int(p[0]), p[1]
-        if mid not in self.interval_s:
-            return mavlink.MAV_RESULT_DENIED, f"SET_MESSAGE_INTERVAL refused: message {mid} not streamed", []
-        if mid == mavlink.MAVLINK_MSG_ID_HEARTBEAT and (us == -1 or us > _HEARTBEAT_MAX_INTERVAL_US):
-            return mavlink.MAV_RESULT_DENIED, "SET_MESSAGE_INTERVAL refused: HEARTBEAT stays at 1 Hz or faster", []
-        if us == -1:
-            self.interval_s[mid] = math.inf                   # stop the stream
-        elif us == 0:
-            hz = DEFAULT_RATES_HZ[mid]
-            self.interval_s[mid] = 1.0 / hz if hz > 0 else math.inf
-        elif us > 0:
-            self.interval_s[mid] = max(us * 1e-6, self.vehicle.period_s)   # at most the loop rate
-        else:
-            return mavlink.MAV_RESULT_DENIED, f"SET_MESSAGE_INTERVAL refused: {us:g} us (-1 stop, 0 default)", []
-        self.next_due[mid] = t_s
-        return mavlink.MAV_RESULT_ACCEPTED, "", []
+        result, why = self.streams.set_interval(int(p[0]), p[1], t_s)
+        return result, why, []
 
     def _request_message(self, p, t_s):
         mid = int(p[0])
         if mid == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
             msg = autopilot_version_message(self._settings["stack"]["system_id"])
-        elif mid in self.interval_s:
-            msg = self._telemetry(mid, t_s)
+        elif mid in self.streams.interval_s:
+            msg = self.streams.message(mid, t_s)
             if msg is None:                                   # HOME_POSITION before the first fix
                 return mavlink.MAV_RESULT_TEMPORARILY_REJECTED, "", []
         else:
@@ -486,37 +470,13 @@ class GroundStationLink:
         elif mid in MISSION_IDS or mid in (mavlink.MAVLINK_MSG_ID_TIMESYNC, mavlink.MAVLINK_MSG_ID_PING):
             self._service(m, t_s)
 
-    def _telemetry(self, mid: int, t_s: float):
-        msg = telemetry_message(self.vehicle, mid, t_s, self._settings["failsafe"]["mocap_timeout_s"],
-                                self.link.stats.refused())
-        if mid in self._sent_state and msg is not None:
-            self._sent_state[mid] = self._state(mid)
-        return msg
-
-    def _state(self, mid: int):
-        """What EXTENDED_SYS_STATE and HOME_POSITION report, to see a change."""
-        v = self.vehicle
-        return v.landed_state if mid == mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE else v.home_count
-
     def _streams(self, t_s: float) -> None:
-        """Parameters still to list, and the telemetry streams that are due (the landed state and
-        home also at once when they change)."""
+        """Parameters still to list, and the telemetry streams that are due
+        (:meth:`TelemetryStreams.due`)."""
         if self._param_queue:                                  # paced: a few per tick
             batch, self._param_queue = self._param_queue[:8], self._param_queue[8:]
             self.link.send(*(self.parameters.value_message(i) for i in batch))
-        next_due, interval = self.next_due, self.interval_s
-        for mid, sent in self._sent_state.items():
-            if sent != self._state(mid) and interval[mid] < math.inf:
-                next_due[mid] = t_s
-        msgs = []
-        for mid, t in next_due.items():
-            if t_s + 1e-6 < t:                                 # stamps are whole us
-                continue
-            next_due[mid] = t + interval[mid] if t_s - t < interval[mid] else t_s + interval[mid]
-            if interval[mid] < math.inf:
-                msg = self._telemetry(mid, t_s)
-                if msg is not None:
-                    msgs.append(msg)
+        msgs = self.streams.due(t_s)
         if msgs:
             self.link.send(*msgs)
 

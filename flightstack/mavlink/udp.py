@@ -454,58 +454,22 @@ class MavUdp:
         :class:`~flightstack.mavlink.codec.Fields`, log-only ones are only logged, the others are
         pymavlink objects. The first refused packet ends the datagram (the rest is dropped and
         counted, ``cut_after_refusal``), so does the call's budget (``over_budget``); an unscanned
-        tail goes to :meth:`_parse_tail`.
+        tail goes to :meth:`_parse_tail`. A plain datagram (hot and log-only packets only, all
+        checked and counted by the scan) is taken whole (:meth:`_accept_plain`); the others are
+        checked packet by packet (:meth:`_check_scanned`) and delivered (:meth:`_deliver`).
         """
-        st, codec, buf = self.stats, self.codec, self._rx_u8
-        signing = codec.signing is not None
+        st, buf = self.stats, self._rx_u8
         accept = -1 if self.accept_system is None else self.accept_system
-        records = self._scan_records()
         k, end, used, plain, full = self._scan(buf, 0, n, CRC_EXTRA, self._kinds, self._hot_tables, accept,
-                                               self._plain_ok, records, self._values, st.by_id, self._no_single, -1)
-        if plain:             # hot and log-only packets only, all checked and counted by the scan
+                                               self._plain_ok, self._scan_records(), self._values, st.by_id,
+                                               self._no_single, -1)
+        if plain:
             self._packets_left -= k
             return self._accept_plain(n, self._records[:k].tolist(), addr, self._values[:used].copy())
         data = bytes(self._rx[:n])
         checked = []                      # accepted messages, in datagram order
-        log_only = self._log_only_ids
-        own = (codec.system_id, codec.component_id)
-        stop = False
         while True:
-            values = self._values[:used].copy()
-            for start, length, mid, status, system, component, at in self._records[:k].tolist():
-                if start and self._spent():           # a datagram read is begun, whatever the time
-                    st.over_budget += 1
-                    stop = True
-                    break
-                self._packets_left -= 1
-                why = _SCAN_REFUSALS.get(status)
-                if why is None:
-                    if (system, component) == own:
-                        why = "reflected"
-                        st.own_heartbeats += mid == 0
-                    elif accept >= 0 and system != accept:
-                        why = "wrong_system"
-                pkt = data[start:start + length]
-                if why is None:
-                    if status == wire.PACKET_HOT or mid in log_only:
-                        why = codec.signature_refusal(pkt) if signing else ""
-                        if not why:
-                            if status == wire.PACKET_HOT:
-                                lay = self._hot[mid]
-                                checked.append(Fields(lay, values[at:at + lay.n_values], pkt))
-                            else:
-                                checked.append(RawPacket(_NAMES[mid], pkt))
-                    else:
-                        try:
-                            checked.append(codec.decode(pkt))
-                        except CodecError as exc:
-                            why = "bad_crc" if exc.reason == "crc" else exc.reason
-                if why:
-                    setattr(st, why, getattr(st, why) + 1)
-                    if start + length < n:
-                        st.cut_after_refusal += 1
-                    stop = True
-                    break
+            stop = self._check_scanned(data, n, k, used, accept, checked)
             if stop or not full:
                 break
             if self._spent():
@@ -517,7 +481,58 @@ class MavUdp:
                                                    self._no_single, -1)
         if not stop and end < n:
             self._parse_tail(data, end, n, checked)
-        # accepted: counted, logged, returned (log-only: logged only)
+        return self._deliver(checked, addr)
+
+    def _check_scanned(self, data: bytes, n: int, k: int, used: int, accept: int, checked: list) -> bool:
+        """The ``k`` packets of the last scan of the datagram ``data`` (``n`` bytes; their values
+        the scan's first ``used``): each refused by the scan's status, as reflected, from a wrong
+        system or by its signature, else accepted into ``checked`` (hot-lane: Fields; log-only:
+        RawPacket; others: decoded). True if the datagram ends here: a packet refused (counted by
+        its reason, and ``cut_after_refusal`` if more followed) or the budget spent
+        (``over_budget``)."""
+        st, codec = self.stats, self.codec
+        signing = codec.signing is not None
+        log_only = self._log_only_ids
+        own = (codec.system_id, codec.component_id)
+        values = self._values[:used].copy()
+        for start, length, mid, status, system, component, at in self._records[:k].tolist():
+            if start and self._spent():           # a datagram read is begun, whatever the time
+                st.over_budget += 1
+                return True
+            self._packets_left -= 1
+            why = _SCAN_REFUSALS.get(status)
+            if why is None:
+                if (system, component) == own:
+                    why = "reflected"
+                    st.own_heartbeats += mid == 0
+                elif accept >= 0 and system != accept:
+                    why = "wrong_system"
+            pkt = data[start:start + length]
+            if why is None:
+                if status == wire.PACKET_HOT or mid in log_only:
+                    why = codec.signature_refusal(pkt) if signing else ""
+                    if not why:
+                        if status == wire.PACKET_HOT:
+                            lay = self._hot[mid]
+                            checked.append(Fields(lay, values[at:at + lay.n_values], pkt))
+                        else:
+                            checked.append(RawPacket(_NAMES[mid], pkt))
+                else:
+                    try:
+                        checked.append(codec.decode(pkt))
+                    except CodecError as exc:
+                        why = "bad_crc" if exc.reason == "crc" else exc.reason
+            if why:
+                setattr(st, why, getattr(st, why) + 1)
+                if start + length < n:
+                    st.cut_after_refusal += 1
+                return True
+        return False
+
+    def _deliver(self, checked: list, addr) -> list:
+        """The accepted messages ``checked`` of a datagram from ``addr``: counted, logged (the
+        peer learnt from the first), returned (the log-only ones are logged only)."""
+        st = self.stats
         good, pkts = [], []
         by_type = st.by_type
         for m in checked:
