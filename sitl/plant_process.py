@@ -60,7 +60,7 @@ from sitl.sensors.suite import Sensors
 from sitl.vehicle import X_ON_GROUND, X_ROTOR_SPEEDS
 from sitl.world import World, crash_reason
 
-__all__ = ["PlantProcess", "main"]
+__all__ = ["EscWatch", "PlantProcess", "main"]
 
 _CONTROLS_LAYOUT = layout(mavlink.MAVLink_hil_actuator_controls_message)
 _CONTROLS = _CONTROLS_LAYOUT.index
@@ -85,6 +85,62 @@ def _apply_controls(values, t_us, w_min, w_max, w_cmd, engaged):
     elif engaged[0] != 0.0:
         w_cmd[:] = w_min
     return 2 if values[_C_TIME] == t_us else 1
+
+
+class EscWatch:
+    """Real time: the ESCs' view of the command stream (the sensors file's ``esc`` section).
+
+    Quiet for ``command_timeout_s`` after it began: every rotor to idle (an ESC's lost-input
+    behaviour), said once; a command again: said, and the plant obeys it (it was applied when it
+    came); quiet for ``stop_after_s``: the flight stops.
+
+    Parameters
+    ----------
+    esc : the sensors file's ``esc`` section (``command_timeout_s``, ``stop_after_s``)
+    say : ``(text, t_s)``, an event of the plant
+    w_cmd : the rotor command in force, rad/s (set to ``w_min`` in place while the stream is lost)
+    w_min : the idle rotor speed, rad/s
+
+    Attributes
+    ----------
+    commands : HIL_ACTUATOR_CONTROLS applied or refused so far (counted by the plant)
+    lost : the stream is lost (the rotors at idle)
+    """
+
+    def __init__(self, esc: dict, say, w_cmd, w_min: float):
+        self.command_timeout_s, self.stop_after_s = esc["command_timeout_s"], esc["stop_after_s"]
+        self.say, self.w_cmd, self.w_min = say, w_cmd, w_min
+        self.commands = 0
+        self.lost = False
+        self._commands_before = 0
+        self._last_command_s = None            # wall time of the last command (None: none yet)
+
+    def start(self) -> None:
+        """The flight's loop begins: no command seen yet."""
+        self._last_command_s = None
+
+    def tick(self, now: float, t_s: float) -> str:
+        """The tick at flight time ``t_s`` (wall time ``now``, s) after its answer was awaited:
+        the stream's state updated from the commands counted since the last tick; the reason to
+        stop the flight, or ''."""
+        answered = self.commands != self._commands_before
+        self._commands_before = self.commands
+        if answered or self._last_command_s is None:
+            if answered:
+                self._last_command_s = now
+                if self.lost:
+                    self.lost = False
+                    self.say("ESC: commands back", t_s)
+            return ""
+        quiet = now - self._last_command_s
+        if quiet >= self.command_timeout_s and not self.lost:
+            self.lost = True
+            self.say(f"ESC: no command for {self.command_timeout_s * 1e3:.0f} ms: motors to idle", t_s)
+        if self.lost:
+            self.w_cmd[:] = self.w_min
+        if quiet >= self.stop_after_s:
+            return f"flight stack silent for {self.stop_after_s:g} s"
+        return ""
 
 
 class PlantProcess:
@@ -144,10 +200,7 @@ class PlantProcess:
         self.injected: list = []       # faults injected by MAV_CMD_INJECT_FAILURE
         self.events: deque = deque(maxlen=MAX_EVENTS)   # what the plant said: {"t_s", "text"}, the newest
         self.logging_off = False       # sitl.tlog's disk failed (said once)
-        self.command_lost = False      # real time: the ESCs at idle, the command stream quiet
-        self._commands_seen = self._commands_before = 0     # HIL_ACTUATOR_CONTROLS applied or refused
-        esc = self.sensors_cfg["esc"]
-        self.command_timeout_s, self.stop_after_s = esc["command_timeout_s"], esc["stop_after_s"]
+        self.esc = EscWatch(self.sensors_cfg["esc"], self._say, self.w_cmd, self.plant.w_min)   # real time
         self.skipped_ticks = 0         # real time: ticks integrated without sensor output (late process)
         try:
             self.progress = ProgressFile(progress) if progress is not None else None
@@ -189,7 +242,7 @@ class PlantProcess:
         """HIL_ACTUATOR_CONTROLS values: the command in force unless refused (not finite) or
         disarmed; True if they answer sample ``t_us``."""
         code = self._apply_controls(values, t_us, self.plant.w_min, self.plant.w_max, self.w_cmd, self._engaged)
-        self._commands_seen += 1
+        self.esc.commands += 1
         if code < 0:
             self.rejected_values += 1
         return code == 2
@@ -228,7 +281,7 @@ class PlantProcess:
         ``stack_timeout_s``, default the sensors file's ``esc.stop_after_s``); the logs are
         written whatever ends it. Returns 0, or 1 when no flight stack came."""
         if stack_timeout_s is None:
-            stack_timeout_s = self.stop_after_s
+            stack_timeout_s = self.esc.stop_after_s
         hist = np.full((self.n_ticks, HISTORY_WIDTH), np.nan)
         crit = self.sc.data["metrics"]
         limits = np.array([math.cos(math.radians(crit["crash_tilt_deg"])), crit["crash_touchdown_speed_m_s"]])
@@ -243,28 +296,6 @@ class PlantProcess:
         self.events.append({"t_s": round(t_s, 6), "text": text})
         console(f"sitl: {text} (t = {t_s:.3f} s)")
         self.link.send(mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_CRITICAL, text.encode()[:50]))
-
-    def _watch_command_stream(self, answered: bool, now: float, t_s: float) -> None:
-        """Real time: the ESCs' view of the command stream at tick ``t_s`` (wall time ``now``).
-        Quiet for ``command_timeout_s`` after it began: every rotor to idle (an ESC's
-        lost-input behaviour), said once; a command again: said, and the plant obeys it (it
-        was applied by ``_apply``); quiet for ``stop_after_s``: the flight stops."""
-        if answered or self._last_command_s is None:
-            if answered:
-                self._last_command_s = now
-                if self.command_lost:
-                    self.command_lost = False
-                    self._say("ESC: commands back", t_s)
-            return
-        quiet = now - self._last_command_s
-        if quiet >= self.command_timeout_s and not self.command_lost:
-            self.command_lost = True
-            self._say(f"ESC: no command for {self.command_timeout_s * 1e3:.0f} ms: motors to idle", t_s)
-        if self.command_lost:
-            self.w_cmd[:] = self.plant.w_min
-        if quiet >= self.stop_after_s:
-            self.stop_reason = f"flight stack silent for {self.stop_after_s:g} s"
-            console(f"sitl: {self.stop_reason}; stopping")
 
     def _stop(self, signal_name: str) -> None:
         self.running = False
@@ -284,7 +315,7 @@ class PlantProcess:
                     print("sitl: no HEARTBEAT from a flight stack; stopping", file=sys.stderr)
                     return 1
         self._t_loop0 = time.perf_counter()
-        self._last_command_s = None            # wall time of the last command (real time)
+        self.esc.start()
         k = 0
         self.k = 0
         while k < self.n_ticks and self.running:
@@ -322,8 +353,10 @@ class PlantProcess:
                         break
                     answered = self._handle(self.link.receive(), t_us)
                 self.late_answers += 0 if answered else 1
-                self._watch_command_stream(self._commands_seen != self._commands_before, time.perf_counter(), t_s)
-                self._commands_before = self._commands_seen
+                why = self.esc.tick(time.perf_counter(), t_s)
+                if why:
+                    self.stop_reason = why
+                    console(f"sitl: {self.stop_reason}; stopping")
             else:
                 # wait for this sample's answer; other traffic does not count; after 20 ms
                 # without it, send the sample again (a datagram may have been lost)
