@@ -2,7 +2,7 @@
 
 ``params/`` stays at the top of the repository (every command, test and page names its files
 there); a built wheel carries a copy at ``flightstack/_params``, where
-:func:`flightstack.params.params_dir` finds it when the package is installed without the checkout.
+:func:`flightstack.schema.params_dir` finds it when the package is installed without the checkout.
 Everything else about the build is in ``pyproject.toml``.
 """
 import shutil

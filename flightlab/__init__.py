@@ -30,7 +30,7 @@ a simulator of one's own.
 from __future__ import annotations
 
 from flightstack.mavlink.tlog import TlogError
-from flightstack.params import ParamError
+from flightstack.schema import ParamError
 from sitl.api import (Campaign, Study, bound, campaign, campaign_results, claims, fly, load_controller,
                       load_scenario, merge_overrides, save, study, tune)
 from tools.flight import Flight, FlightLogWarning, SIGNAL_UNITS, analyze, compare, gains, load_history, read_tlog

@@ -69,11 +69,11 @@ def controller_params(controller: str | Path | Mapping = LAW_NAMES[Law.INDI_SMC]
 
     Raises
     ------
-    flightstack.params.ParamError
+    flightstack.schema.ParamError
         A refused controller, airframe, override or ``ks`` (names the key).
     """
     from flightstack.config import load_airframe
-    from flightstack.params import check_ks
+    from flightstack.schema import check_ks
     from sitl.api import load_controller
     ctrl = load_controller(controller, overrides)
     return build_controller_params(ctrl, load_airframe(airframe), float(control_rate_hz), float(inertia_scale),

@@ -2,7 +2,7 @@
 the airframe), the controller, the flight-stack settings.
 
 A scenario file is shared: the autopilot reads its own sections
-(:data:`flightstack.params.SCENARIO_AUTOPILOT_SCHEMA`) and ignores the simulated world's, which the
+(:data:`flightstack.schema.SCENARIO_AUTOPILOT_SCHEMA`) and ignores the simulated world's, which the
 plant and ``sitl fly`` validate (``sitl.config``, the whole file).
 """
 from __future__ import annotations
@@ -14,7 +14,7 @@ import numpy as np
 
 from flightstack.control.model import effectiveness_matrix, hover_trim
 from flightstack.control.laws import law_of
-from flightstack.params import (AIRFRAME_SCHEMA, CONTROLLER_SCHEMA, SCENARIO_AUTOPILOT_SCHEMA, STACK_SCHEMA,
+from flightstack.schema import (AIRFRAME_SCHEMA, CONTROLLER_SCHEMA, SCENARIO_AUTOPILOT_SCHEMA, STACK_SCHEMA,
                                 ParamError, load, resolve, validate)
 
 __all__ = ["Scenario", "load_airframe", "check_airframe", "airframe_path", "load_scenario", "load_controller",

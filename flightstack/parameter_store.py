@@ -13,7 +13,7 @@ the values are copied at once and a writer thread formats and writes them (forma
 alone takes longer than a tick).
 
 A value is addressed as its file (``"controller"`` or ``"stack"``), its dotted key in that file
-and, for an array, its index. The MAVLink parameter service (``flightstack.gcs.parameters``) and
+and, for an array, its index. The MAVLink parameter service (``flightstack.gcs.param_protocol``) and
 MAV_CMD_PREFLIGHT_STORAGE (``flightstack.gcs.link``) use it.
 """
 from __future__ import annotations
@@ -24,7 +24,7 @@ from pathlib import Path
 
 from flightstack.control.tunables import BY_KEY
 from flightstack.estimation.washout import butterworth2_coefficients
-from flightstack.params import dump_yaml
+from flightstack.schema import dump_yaml
 from flightstack.runtime import write_text_atomic
 
 __all__ = ["ParameterStore"]

@@ -29,12 +29,12 @@ from flightstack.estimation.ins import Ins
 from flightstack.flight_loop import FlightLoop
 from flightstack.frames import RPM_TO_RAD_S
 from flightstack.gcs.link import GroundStations
-from flightstack.gcs.parameters import ParameterTable
+from flightstack.gcs.param_protocol import ParameterTable
 from flightstack.mavlink.signing import load_signing_key
 from flightstack.mavlink.tlog import TlogWriter
 from flightstack.modes import Modes
 from flightstack.parameter_store import ParameterStore
-from flightstack.params import ParamError, parse_ks
+from flightstack.schema import ParamError, parse_ks
 from flightstack.plant_link import PlantLink
 from flightstack.px4_sim_link import Px4SimLink, parse_simulator_url, px4_motor_map
 from flightstack.runtime import loop_process, parse_address, pin_to_cpu, start_or_report, write_or_say, write_text_atomic, console

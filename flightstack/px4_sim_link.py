@@ -47,7 +47,7 @@ from flightstack.mavlink.protocol import layout
 from flightstack.mavlink.tcp import MavTcp
 from flightstack.mavlink.protocol import mavlink
 from flightstack.mavlink.udp import InputBudget
-from flightstack.params import ParamError
+from flightstack.schema import ParamError
 from flightstack.plant_link import PlantLink
 
 __all__ = ["PX4_SCHEME", "CONNECT_TIMEOUT_S", "RATE_SAMPLES", "parse_simulator_url", "Px4SimLink", "px4_motor_map",

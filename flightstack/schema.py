@@ -1,5 +1,5 @@
-"""Typed, validated parameters loaded from the YAML files in ``params/``: the machinery, and the
-autopilot's schemas.
+"""The schemas of the YAML parameter files in ``params/`` and their checked loading: the
+machinery (:class:`Spec`, :func:`validate`, :func:`load`), and the autopilot's schemas.
 
 Every file kind has a schema: a nested mapping from key to a :class:`Spec`. :func:`load` reads a
 file, refuses unknown keys, missing values, wrong types, wrong shapes and out-of-range numbers with

@@ -6,7 +6,7 @@
 # file (file: controller) or of the flight-stack settings file (file: stack), an element of an
 # array key (index), with its type (REAL32, or INT32 for counts and choices: a whole number, for a
 # choice the index in the schema's list; on the wire every parameter is a MAVLink REAL32, see
-# flightstack/gcs/parameters.py), unit, range [min, max] and a one-line description. A PARAM_SET
+# flightstack/gcs/param_protocol.py), unit, range [min, max] and a one-line description. A PARAM_SET
 # outside the range, non-finite, not a whole number for an INT32 entry, not REAL32, of a read_only
 # entry, or of a locked_in_flight entry while armed is refused. The order here is the parameter
 # index; it is fixed while running.

@@ -55,7 +55,7 @@ class AeroParams(NamedTuple):
 
 
 def build_aero_params(airframe: dict, aerodynamics: str = "identified", rotor_inplane_moments: bool = True) -> AeroParams:
-    """:class:`AeroParams` from a validated airframe file (see ``flightstack.params``).
+    """:class:`AeroParams` from a validated airframe file (see ``flightstack.schema``).
 
     ``aerodynamics``: ``"identified"`` (the Sun & de Visser model) or ``"hover"`` (the
     controllers' simplified model, :func:`as_hover_model`); ``rotor_inplane_moments``: the

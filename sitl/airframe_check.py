@@ -19,7 +19,7 @@ import numpy as np
 from flightstack.config import load_airframe
 from flightstack.control.model import effectiveness_matrix, hover_trim
 from flightstack.frames import RPM_TO_RAD_S
-from flightstack.params import ParamError, resolve
+from flightstack.schema import ParamError, resolve
 from sitl.aero import build_aero_params, hover_coefficients
 
 __all__ = ["airframe_report", "format_report", "plant_linearisation", "LOSSES", "COEFFICIENT_MISMATCH"]

@@ -3,8 +3,8 @@ overrides, one flight (in process or over MAVLink), a study, a campaign, the gai
 ablation's claims and bound.
 
 Overrides are nested dicts laid over a file's content before it is validated, exactly as the file
-would be (:func:`flightstack.params.validate`): an unknown key, a wrong type or an out-of-range
-value raises :class:`flightstack.params.ParamError` naming the file and the key.
+would be (:func:`flightstack.schema.validate`): an unknown key, a wrong type or an out-of-range
+value raises :class:`flightstack.schema.ParamError` naming the file and the key.
 
 Why this file is long: it is the public simulator API, mostly numpydoc docstrings (parameters,
 units, what each raises) of short functions that delegate to the runners.
@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
 
 from flightstack.control.laws import LAW_NAMES, Law, law_of
 from flightstack.config import controller_from_data, load_airframe
-from flightstack.params import ParamError, check_ks, dump_yaml, read_yaml, resolve
+from flightstack.schema import ParamError, check_ks, dump_yaml, read_yaml, resolve
 from tools.flight import Flight
 
 from sitl.config import SimScenario, scenario_from_data
@@ -36,7 +36,7 @@ def merge_overrides(base: Any, overrides: Mapping | None) -> Any:
     Parameters
     ----------
     base : any
-        The file's content (as :func:`flightstack.params.read_yaml` reads it).
+        The file's content (as :func:`flightstack.schema.read_yaml` reads it).
     overrides : mapping or None
         Nested values: mappings are merged key by key, every other value (numbers, lists)
         replaces the file's. Neither argument is changed.
@@ -80,7 +80,7 @@ def load_scenario(name_or_path: str | Path | SimScenario = "sim_fault50",
 
     Raises
     ------
-    flightstack.params.ParamError
+    flightstack.schema.ParamError
         Unknown scenario name (the message lists the known ones), or a value refused (names the
         key).
     """
@@ -114,7 +114,7 @@ def load_controller(name_or_path: str | Path | Mapping, overrides: Mapping | Non
 
     Raises
     ------
-    flightstack.params.ParamError
+    flightstack.schema.ParamError
         Unknown controller, or a value refused (names the key).
     """
     if isinstance(name_or_path, Mapping):
@@ -165,7 +165,7 @@ def fly(scenario: str | Path | SimScenario = "sim_fault50", controller: str | Pa
 
     Raises
     ------
-    flightstack.params.ParamError
+    flightstack.schema.ParamError
         An unknown scenario or controller, a refused override (naming the key), ``ks`` not 4
         finite non-negative numbers.
     RuntimeError
@@ -306,7 +306,7 @@ def study(name: str | Path = "sec4", out: str | Path | None = None, figures: boo
 
     Raises
     ------
-    flightstack.params.ParamError
+    flightstack.schema.ParamError
         Unknown study or a refused file (names the key).
     """
     from sitl.study import run_study
@@ -386,7 +386,7 @@ def campaign(name_or_path: str | Path, out: str | Path | None = None, workers: i
 
     Raises
     ------
-    flightstack.params.ParamError
+    flightstack.schema.ParamError
         Unknown campaign, a refused file (names the key), or a scheduler that cannot be reached.
     """
     from sitl.campaign.engine import run_campaign
@@ -414,7 +414,7 @@ def campaign_results(out: str | Path) -> Campaign:
 
     Raises
     ------
-    flightstack.params.ParamError
+    flightstack.schema.ParamError
         ``out`` has no ``results/`` folder.
     """
     out = Path(out)
@@ -454,10 +454,10 @@ def tune(scenario: str | Path | SimScenario = "sim_fault50", controller: str | P
 
     Raises
     ------
-    flightstack.params.ParamError
+    flightstack.schema.ParamError
         As :func:`fly`, a bad channel, or a plain INDI controller (no gain to search).
     """
-    from flightstack.params import validate
+    from flightstack.schema import validate
     from sitl.campaign.schema import TUNE_SCHEMA, parse_channels
     from sitl.campaign.tune import tune_gains
     sc = load_scenario(scenario, scenario_overrides)

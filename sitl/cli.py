@@ -12,7 +12,7 @@ import json
 import sys
 from pathlib import Path
 
-from flightstack.params import ParamError, parse_ks
+from flightstack.schema import ParamError, parse_ks
 from flightstack.process import add_link_options, gcs_peers
 from sitl import airframe_check, api
 from sitl.campaign import cli as campaign_cli
@@ -29,7 +29,7 @@ __all__ = ["main"]
 
 
 def _ks(text: str):
-    """``--ks`` option parser (see ``flightstack.params.parse_ks``)."""
+    """``--ks`` option parser (see ``flightstack.schema.parse_ks``)."""
     try:
         return parse_ks(text)
     except ValueError as exc:

@@ -8,7 +8,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from flightstack.config import airframe_path, check_airframe, load_airframe
-from flightstack.params import AIRFRAME_SCHEMA, ParamError, load, resolve, validate
+from flightstack.schema import AIRFRAME_SCHEMA, ParamError, load, resolve, validate
 from flightstack.frames import RPM_TO_RAD_S
 from tools.schemas import JudgedScenario
 

@@ -21,7 +21,7 @@ from flightstack.control.setpoints import SP_EULER, SP_HEIGHT, setpoints_on_grid
 from flightstack.config import controller_from_data, load_controller
 from flightstack.control.controller import (OUT_W_CMD, OUTPUT_FIELDS, OUTPUT_SIZE, FlightController, control_step,
                                            new_state)
-from flightstack.params import check_ks
+from flightstack.schema import check_ks
 from flightstack.estimation.measurement import (MEAS_EULER, MEAS_HEIGHT, MEAS_HEIGHT_RATE, MEAS_OMEGA_DOT, MEAS_RATES,
                                                 MEAS_ROTOR_SPEEDS, MEAS_SIZE, MEAS_THRUST_PER_MASS)
 from tools.flight_settings import scenario_fault_window
@@ -134,7 +134,7 @@ def fly(scenario: SimScenario, controller: dict, ks=None) -> FlightData:
 
     Raises
     ------
-    flightstack.params.ParamError
+    flightstack.schema.ParamError
         The controller or ``ks`` refused (the message names the key).
     """
     if not isinstance(scenario, SimScenario):

@@ -37,7 +37,7 @@ from flightstack.mavlink.messages import IMU_ACCEL, IMU_GYRO
 from flightstack.mavlink.protocol import layout
 from flightstack.mavlink.tcp import MavTcp
 from flightstack.mavlink.protocol import mavlink
-from flightstack.params import load, resolve
+from flightstack.schema import load, resolve
 from flightstack.px4_sim_link import FIELDS_ACCEL, FIELDS_GYRO, px4_motor_map
 
 from sitl import plant_process

@@ -1,8 +1,8 @@
 """The simulated world's parameter files: its sections of a scenario, the whole scenario schema,
-the sensors and the studies (machinery: ``flightstack.params``).
+the sensors and the studies (machinery: ``flightstack.schema``).
 
 A scenario file has three readers. The whole schema, :data:`SCENARIO_SCHEMA`, is composed here
-from the autopilot's sections (``flightstack.params.SCENARIO_AUTOPILOT_SCHEMA``: the run's
+from the autopilot's sections (``flightstack.schema.SCENARIO_AUTOPILOT_SCHEMA``: the run's
 duration and control rate, airframe, controller, stack, model uncertainty, commands), the
 analysis's (``tools.schemas``: faults, metrics) and the world's below (plant rate, seed, initial
 height, sensors, what the plant models, wind); the plant and ``sitl fly`` validate the whole file
@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from flightstack.params import SCENARIO_AUTOPILOT_SCHEMA, Array, Bool, Float, Int, ListOf, Str
+from flightstack.schema import SCENARIO_AUTOPILOT_SCHEMA, Array, Bool, Float, Int, ListOf, Str
 from sitl.sensors.suite import OPTIONAL_SENSORS
 from tools.schemas import FAULTS_SCHEMA, METRICS_SCHEMA, SLIDING_HELD_MAX_LOST_S
 

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from flightstack.control.laws import LAW_NAMES, Law
-from flightstack.params import dump_yaml, load, resolve
+from flightstack.schema import dump_yaml, load, resolve
 from tools.figures import write_figures
 from tools.flightdata import CHANNELS, save_flight_data
 from tools.metrics import flight_metrics

@@ -1,14 +1,14 @@
 """Shared fixtures: the Bebop 2 airframe file and the plant parameters built from it."""
 import pytest
 
-from flightstack import params
+from flightstack import schema
 from sitl.vehicle import build_plant_params
 
 
 @pytest.fixture(scope="session")
 def airframe():
     """The validated ``params/airframes/bebop2.yaml`` (plain nested dicts, numpy arrays)."""
-    return params.load(params.resolve("bebop2", "airframes"), params.AIRFRAME_SCHEMA)
+    return schema.load(schema.resolve("bebop2", "airframes"), schema.AIRFRAME_SCHEMA)
 
 
 @pytest.fixture

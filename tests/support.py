@@ -15,7 +15,7 @@ import yaml
 
 from flightstack.mavlink.protocol import layout
 from flightstack.mavlink.protocol import mavlink
-from flightstack.params import dump_yaml
+from flightstack.schema import dump_yaml
 from sitl.config import load_scenario, load_sensors
 
 __all__ = ["scenario_copy", "sensors_copy", "tlog_records", "random_wire_values", "struct_args",

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import yaml
 
-from flightstack.params import ParamError, params_dir
+from flightstack.schema import ParamError, params_dir
 from sitl import cli
 from sitl.airframe_check import airframe_report
 from sitl.config import load_scenario

@@ -14,7 +14,7 @@ import pytest
 import yaml
 
 from flightstack.config import load_airframe
-from flightstack.params import ParamError, params_dir
+from flightstack.schema import ParamError, params_dir
 from sitl.config import load_scenario
 
 AIRFRAMES = params_dir() / "airframes"

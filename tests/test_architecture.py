@@ -124,3 +124,129 @@ def test_layouts_are_indexed_by_name():
                     and any(_hand_numbered(e) for e in node.slice.elts[1:]):
                 bad.append(f"{path}:{node.lineno}: {ast.unparse(node)} ({_TABLES[name]})")
     assert not bad, bad
+
+
+def _pure_contract() -> dict:
+    import tomllib
+    contracts = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["importlinter"]["contracts"]
+    return next(c for c in contracts if c["name"].startswith("The controllers and the estimators are pure"))
+
+
+#: what the controllers and estimators may import of the flight stack: each other, and the compiler's settings
+_PURE = {"flightstack.control", "flightstack.estimation", "flightstack.frames", "flightstack.jit"}
+
+
+def test_the_pure_contract_names_every_other_flightstack_module():
+    """The controllers and estimators import only each other and ``flightstack.jit`` of the
+    flight stack: the forbidden contract of ``pyproject.toml`` names every other top-level module
+    and package of ``flightstack`` (a new module is forbidden to them until it is named here)."""
+    contract = _pure_contract()
+    assert set(contract["source_modules"]) == _PURE - {"flightstack.jit"}
+    top = {f"flightstack.{p.stem if p.is_file() else p.name}" for p in (ROOT / "flightstack").iterdir()
+           if (p.suffix == ".py" and p.stem != "__init__") or (p.is_dir() and (p / "__init__.py").exists())}
+    assert set(contract["forbidden_modules"]) == top - _PURE, sorted(top - _PURE ^ set(contract["forbidden_modules"]))
+
+
+#: the standard library and third-party modules a pure step function may import (no clock, no I/O)
+_PURE_EXTERNAL = {"__future__", "dataclasses", "enum", "functools", "math", "numba", "numpy", "typing"}
+
+
+def test_the_controllers_read_no_clock_and_do_no_io():
+    """``flightstack.control``, ``flightstack.estimation`` and ``flightstack.frames`` import, outside
+    the flight stack, only numerics and declarations (no ``time``, ``os``, ``socket``, files,
+    ``yaml``): a step is a function of its arrays."""
+    bad = []
+    for path in _SOURCES:
+        if not (str(path).startswith(("flightstack/control/", "flightstack/estimation/"))
+                or str(path) == "flightstack/frames.py"):
+            continue
+        for module, _ in _imports(path):
+            if module.split(".")[0] not in _PURE_EXTERNAL | {"flightstack"}:
+                bad.append(f"{path}: imports {module}")
+    assert not bad, bad
+
+
+#: the files that draw: a flight's figures and compared flights' (tools), a campaign's summary
+#: figures and its rate study's
+_FIGURE_FILES = {"tools/figures.py", "sitl/campaign/report.py", "sitl/campaign/rate.py"}
+
+
+def test_figures_are_drawn_in_the_named_files_only():
+    """matplotlib is imported by the three files docs/architecture.md names, no other."""
+    bad = [f"{path}: imports {module}" for path in _SOURCES for module, _ in _imports(path)
+           if module.split(".")[0] == "matplotlib" and str(path) not in _FIGURE_FILES]
+    assert not bad, bad
+
+
+#: the flight stack's sockets: the two MAVLink endpoints, and the routing-table look-up of an address
+_SOCKET_FILES = {"flightstack/mavlink/udp.py", "flightstack/mavlink/tcp.py", "flightstack/runtime.py"}
+
+
+def test_the_flight_stack_talks_through_its_mavlink_endpoints_only():
+    """In ``flightstack`` the socket module is imported by ``MavUdp``'s and ``MavTcp``'s files (and
+    ``runtime.local_address_to``, which only asks the routing table): every link's input goes
+    through an endpoint, its refusal counters and its input budget."""
+    bad = [f"{path}: imports {module}" for path in _SOURCES if path.parts[0] == "flightstack"
+           for module, _ in _imports(path) if module in ("socket", "select", "selectors", "asyncio")
+           and str(path) not in _SOCKET_FILES]
+    assert not bad, bad
+
+
+def test_the_ground_station_link_changes_the_vehicle_through_the_modes_public_methods():
+    """``flightstack.gcs`` touches no private name of the modes or of the vehicle view, and assigns
+    no attribute of either (it reads ``VehicleView``, it changes the vehicle by ``Modes`` methods)."""
+    bad = []
+    for path in _SOURCES:
+        if not str(path).startswith("flightstack/gcs/"):
+            continue
+        tree = ast.parse((ROOT / path).read_text())
+        for node in ast.walk(tree):
+            if not isinstance(node, ast.Attribute):
+                continue
+            owner = node.value.attr if isinstance(node.value, ast.Attribute) else \
+                node.value.id if isinstance(node.value, ast.Name) else None
+            if owner in ("modes", "vehicle") and (node.attr.startswith("_") or isinstance(node.ctx, ast.Store)):
+                bad.append(f"{path}:{node.lineno}: {ast.unparse(node)}")
+    assert not bad, bad
+
+
+def test_a_ground_station_command_is_its_registry_entry_and_its_method():
+    """Every command of ``flightstack.gcs.commands.COMMANDS`` names a method of
+    ``GroundStationLink``; the link keeps no second table of commands."""
+    from flightstack.gcs.commands import COMMANDS
+    from flightstack.gcs.link import GroundStationLink
+    missing = [c.execute for c in COMMANDS.values() if not callable(getattr(GroundStationLink, c.execute, None))]
+    assert not missing, missing
+    tree = ast.parse((ROOT / "flightstack/gcs/link.py").read_text())
+    tables = [ast.unparse(n.targets[0]) for n in tree.body if isinstance(n, ast.Assign) and isinstance(n.value, ast.Dict)
+              and any(isinstance(k, ast.Attribute) and k.attr.startswith("MAV_CMD_") for k in n.value.keys)]
+    assert not tables, tables
+
+
+def test_a_sensor_is_a_sensor_model_with_its_schema():
+    """Every optional sensor of ``sitl.sensors.suite.OPTIONAL_SENSORS`` has the methods of the
+    ``SensorModel`` protocol (``step``, ``prepare``, ``encode``: the plant steps and encodes it by
+    that protocol alone) and its own ``SCHEMA`` (its section of a sensors file)."""
+    from sitl.sensors.base import SensorModel
+    from sitl.sensors.suite import OPTIONAL_SENSORS
+    methods = [n for n, v in vars(SensorModel).items() if callable(v) and not n.startswith("_")]
+    assert set(methods) == {"step", "prepare", "encode"}, methods
+    for name, model in OPTIONAL_SENSORS.items():
+        assert all(callable(getattr(model, m, None)) for m in methods), f"{name}: not a SensorModel"
+        assert isinstance(model.__dict__.get("SCHEMA"), dict), f"{name}: no SCHEMA of its own"
+
+
+def test_the_shared_conversions_are_defined_in_frames_only():
+    """No module but ``flightstack/frames.py`` defines a function or constant of the name of one of
+    its conversions (``quat_to_euler``, ``RPM_TO_RAD_S``, ...): code that shares one calls it."""
+    import flightstack.frames as frames
+    names = set(frames.__all__)
+    bad = []
+    for path in _SOURCES:
+        if str(path) == "flightstack/frames.py":
+            continue
+        for node in ast.parse((ROOT / path).read_text()).body:
+            defined = [node.name] if isinstance(node, (ast.FunctionDef, ast.ClassDef)) else \
+                [ast.unparse(t) for t in node.targets] if isinstance(node, ast.Assign) else []
+            bad += [f"{path}:{node.lineno}: {d}" for d in defined if d in names]
+    assert not bad, bad

@@ -21,7 +21,7 @@ from inprocess import InProcessVehicle, acks, of_type, pack, read_until_barrier,
 
 from flightstack.estimation.measurement import MEAS_HEIGHT
 from flightstack.mavlink.protocol import mavlink as C
-from flightstack.params import params_dir
+from flightstack.schema import params_dir
 
 MOTOR = C.FAILURE_UNIT_SYSTEM_MOTOR
 INJECT = C.MAV_CMD_INJECT_FAILURE

@@ -90,7 +90,7 @@ def test_parameters_list_read_set_and_refuse(tmp_path):
 
     res = gcs.fly(tmp_path / "p", poll)
     assert st["phase"] == 2
-    from flightstack.gcs.parameters import load_registry
+    from flightstack.gcs.param_protocol import load_registry
     registry = load_registry()
     assert gcs.param_count == len(st["values"]) == len(registry)     # every declared parameter, in order
     assert [st["values"][r.name][2] for r in registry] == list(range(len(registry)))

@@ -24,7 +24,7 @@ pytest.importorskip("MAVProxy", reason="MAVProxy is not installed (it is in the 
 from pymavlink import mavutil  # noqa: E402
 
 from flightstack.config import load_scenario  # noqa: E402
-from flightstack.gcs.parameters import load_registry  # noqa: E402
+from flightstack.gcs.param_protocol import load_registry  # noqa: E402
 from flightstack.modes import LAND, LANDED, POSITION  # noqa: E402
 from sitl.launcher import fly_mavlink  # noqa: E402
 from mavproxy_session import MAVProxySession, heartbeats  # noqa: E402

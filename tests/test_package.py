@@ -39,7 +39,7 @@ def test_installed_without_the_checkout_the_names_are_found(wheel, tmp_path):
     code = """
 import sys
 import flightstack, flightlab
-from flightstack.params import params_dir
+from flightstack.schema import params_dir
 from sitl.campaign.schema import load_campaign
 from sitl.config import load_scenario
 assert flightstack.__file__.startswith(sys.argv[1]), flightstack.__file__

@@ -1,4 +1,4 @@
-"""Parameter files: schema validation (flightstack.params) and every shipped YAML in params/.
+"""Parameter files: schema validation (flightstack.schema) and every shipped YAML in params/.
 
 Bad files are made by loading a good file, mutating it and dumping it into tmp_path. Each
 refusal must be a ParamError whose message names the file, the key and what was expected.
@@ -13,7 +13,7 @@ import pytest
 import yaml
 
 from flightstack.control.controller_params import LAW_CODES, build_controller_params
-from flightstack.params import AIRFRAME_SCHEMA, CONTROLLER_SCHEMA, ParamError, load, params_dir, resolve
+from flightstack.schema import AIRFRAME_SCHEMA, CONTROLLER_SCHEMA, ParamError, load, params_dir, resolve
 from flightstack.config import load_airframe
 from sitl.inprocess import load_controller, load_scenario
 from sitl.schemas import STUDY_SCHEMA
@@ -435,8 +435,8 @@ _NOT_PARAMETERS = {"controller.description", "stack.description", "stack.system_
 
 
 def test_every_tunable_value_is_a_declared_mavlink_parameter():
-    from flightstack.gcs.parameters import load_registry
-    from flightstack.params import CONTROLLER_SCHEMA, STACK_SCHEMA
+    from flightstack.gcs.param_protocol import load_registry
+    from flightstack.schema import CONTROLLER_SCHEMA, STACK_SCHEMA
     reg = load_registry()
     declared = {}
     for r in reg:
@@ -465,7 +465,7 @@ def test_every_tunable_value_is_a_declared_mavlink_parameter():
      "file controller|stack"),
 ])
 def test_a_bad_parameter_declaration_is_refused_naming_the_entry(tmp_path, entry, complaint):
-    from flightstack.gcs.parameters import load_registry
+    from flightstack.gcs.param_protocol import load_registry
     f = tmp_path / "reg.yaml"
     f.write_text(yaml.safe_dump({"parameters": [entry]}))
     with pytest.raises(ParamError, match=complaint) as e:
@@ -501,7 +501,7 @@ def test_the_autopilot_reads_its_own_sections_only(tmp_path):
     as the whole loader, and leaves the world's and the analysis's alone: a file whose wind,
     faults or plant rate the plant refuses is no concern of the autopilot's."""
     from flightstack.config import load_scenario as load_autopilot_sections
-    from flightstack.params import SCENARIO_AUTOPILOT_SCHEMA, dump_yaml
+    from flightstack.schema import SCENARIO_AUTOPILOT_SCHEMA, dump_yaml
     whole = load_scenario(GOOD_SCENARIO)
     mine = load_autopilot_sections(GOOD_SCENARIO)
     assert list(mine.data) == list(SCENARIO_AUTOPILOT_SCHEMA)

@@ -27,7 +27,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
 from flightstack.config import load_stack  # noqa: E402
 from flightstack.mavlink.tcp import MavTcp  # noqa: E402
 from flightstack.mavlink.tlog import TlogWriter, read_tlog  # noqa: E402
-from flightstack.params import ParamError, load, resolve, AIRFRAME_SCHEMA  # noqa: E402
+from flightstack.schema import ParamError, load, resolve, AIRFRAME_SCHEMA  # noqa: E402
 from flightstack.process import FlightStack  # noqa: E402
 from flightstack.px4_sim_link import Px4SimLink, parse_simulator_url, px4_motor_map  # noqa: E402
 from flightstack.vehicle import FlightEvents  # noqa: E402

@@ -189,7 +189,7 @@ def test_a_yaml_alias_bomb_is_refused_before_expansion(tmp_path, where):
     """Nine levels of nine aliases (9^9 values once expanded) in a scenario: refused after
     composing, naming the file, in a message of bounded length, without expanding it."""
     import tracemalloc
-    from flightstack.params import MAX_YAML_NODES, ParamError
+    from flightstack.schema import MAX_YAML_NODES, ParamError
     base = (tmp_path / "base.yaml")
     sc = load_scenario(scenario_copy(tmp_path, "sim_nofault", 1.0)).path.read_text()
     bomb = _bomb()
@@ -212,7 +212,7 @@ def test_a_yaml_alias_bomb_is_refused_before_expansion(tmp_path, where):
 
 
 def test_a_long_refused_value_is_quoted_by_a_short_prefix(tmp_path):
-    from flightstack.params import QUOTE_CHARS, ParamError, load, CONTROLLER_SCHEMA
+    from flightstack.schema import QUOTE_CHARS, ParamError, load, CONTROLLER_SCHEMA
     p = tmp_path / "c.yaml"
     p.write_text("controller: {type: " + "x" * 100_000 + "}\n")
     with pytest.raises(ParamError) as ei:
@@ -222,12 +222,12 @@ def test_a_long_refused_value_is_quoted_by_a_short_prefix(tmp_path):
     assert len(got) <= QUOTE_CHARS and got.startswith("'xxx") and got.endswith("...")
     nested = [[list(range(1000))] * 1000] * 1000           # shared: cheap to build, huge to print
     p.write_text("controller: {type: indi-smc}\n")
-    from flightstack.params import short_repr
+    from flightstack.schema import short_repr
     assert len(short_repr(nested)) <= QUOTE_CHARS
 
 
 def test_a_yaml_syntax_error_names_file_line_and_column(tmp_path):
-    from flightstack.params import ParamError, read_yaml
+    from flightstack.schema import ParamError, read_yaml
     p = tmp_path / "s.yaml"
     p.write_text("scenario:\n  duration_s: 2.0\n  seed: [1, 2\n  control_rate_hz: 512\n")
     with pytest.raises(ParamError) as ei:
@@ -242,7 +242,7 @@ def test_a_yaml_syntax_error_names_file_line_and_column(tmp_path):
 
 
 def test_an_oversized_or_binary_parameter_file_is_refused_unread(tmp_path):
-    from flightstack.params import MAX_YAML_BYTES, ParamError, read_yaml
+    from flightstack.schema import MAX_YAML_BYTES, ParamError, read_yaml
     p = tmp_path / "big.yaml"
     with open(p, "wb") as f:
         f.truncate(MAX_YAML_BYTES + 1)                     # sparse: nothing to read

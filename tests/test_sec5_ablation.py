@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 import yaml
 
-from flightstack.params import ParamError
+from flightstack.schema import ParamError
 from sitl.campaign.claims import row_metrics, sec5_rows, variant_claims
 from sitl.campaign.factors import Plan
 from sitl.campaign.results import flatten

@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 
 from flightstack.mavlink.messages import esc_rpm
-from flightstack.params import validate
+from flightstack.schema import validate
 from sitl.config import load_sensors
 from sitl.schemas import SENSORS_SCHEMA
 from sitl.sensors.base import TrueState

@@ -18,7 +18,7 @@ import pytest
 import yaml
 
 from flightstack.config import load_scenario
-from flightstack.params import load, resolve
+from flightstack.schema import load, resolve
 from sitl.cli import main as sitl_main
 from sitl.schemas import STUDY_SCHEMA
 from sitl.study import FLIGHT_INDI_KS, FLIGHT_NDI_HG, FLIGHT_NDI_VHG, INDI_KS, PAPER_NDI_KS, evaluate_claims, paper_gains

@@ -11,7 +11,7 @@ import yaml
 from groundstation import GroundStation
 
 from flightstack.mavlink.protocol import mavlink
-from flightstack.params import resolve
+from flightstack.schema import resolve
 from flightstack.modes import LAND, LANDED, OFFBOARD, POSITION
 from tools.flightdata import load_flight_data
 from tools.tlog_flight import flight_from_tlog

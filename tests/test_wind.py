@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from flightstack import params
+from flightstack import schema
 from sitl.schemas import SCENARIO_SCHEMA
 from sitl.wind import dryden_turbulence, one_minus_cos_gust, wind_on_grid
 
@@ -17,7 +17,7 @@ GUSTS = [(3.0, 2.0, 3.0), (-1.5, 0.0, 0.8), (10.0, 5.5, 12.0)]   # (peak m/s, st
 
 def wind_section(**over):
     """A validated scenario ``wind`` section (defaults filled by the schema)."""
-    return params.validate(over, SCENARIO_SCHEMA["wind"], "<test>", "wind.")
+    return schema.validate(over, SCENARIO_SCHEMA["wind"], "<test>", "wind.")
 
 
 # ------------------------------------------------------------------------------------------------
@@ -100,7 +100,7 @@ def test_wind_on_grid_puts_constant_wind_and_gusts_on_their_axes():
 @pytest.mark.parametrize("name", ["sim_nofault", "sim_fault25", "sim_fault50"])
 def test_sec4_scenarios_have_the_paper_gusts(name):
     """Paper Sec. 4, Fig. 3: gusts along inertial x and y, peak 3 m/s (and no vertical wind)."""
-    sc = params.load(params.resolve(name, "scenarios"), SCENARIO_SCHEMA)
+    sc = schema.load(schema.resolve(name, "scenarios"), SCENARIO_SCHEMA)
     t = np.arange(0.0, sc["scenario"]["duration_s"], 1.0 / sc["scenario"]["plant_rate_hz"])
     out = wind_on_grid(t, sc["wind"], np.random.default_rng(sc["scenario"]["seed"]))
     np.testing.assert_allclose(np.max(np.abs(out[:, 0:2]), axis=0), [3.0, 3.0], rtol=1e-6)

@@ -36,7 +36,7 @@ import time
 from pathlib import Path
 
 from flightstack.mavlink.tlog import TlogError, read_tlog
-from flightstack.params import ParamError, parse_ks
+from flightstack.schema import ParamError, parse_ks
 from flightstack.runtime import write_text_atomic
 from tools.analysis import analysis_metrics
 from tools.export import export_csv

@@ -27,7 +27,7 @@ import numpy as np
 
 from flightstack.control.controller import OUTPUT_FIELDS
 from flightstack.mavlink.tlog import TlogError
-from flightstack.params import ParamError, check_ks
+from flightstack.schema import ParamError, check_ks
 from tools.flightdata import CHANNELS, FlightData, load_flight_data
 
 if TYPE_CHECKING:                       # pandas and matplotlib are imported when first used
@@ -341,7 +341,7 @@ def read_tlog(path: str | Path, ks: Sequence[float] | None = None, fault_time_s:
     ------
     flightstack.mavlink.tlog.TlogError
         The file is missing or cannot be read as a tlog (the message names the file and why).
-    flightstack.params.ParamError
+    flightstack.schema.ParamError
         ``scenario`` or ``ks`` refused (the message names the file or key).
 
     Warns

@@ -25,7 +25,7 @@ import numpy as np
 from flightstack.control.laws import LAW_NAMES, Law
 from flightstack.frames import RPM_TO_RAD_S
 from flightstack.mavlink.messages import END_OF_FLIGHT
-from flightstack.params import AIRFRAME_SCHEMA, ParamError, load, resolve
+from flightstack.schema import AIRFRAME_SCHEMA, ParamError, load, resolve
 
 from tools.events import scenario_fault_marks, text_fault_marks
 from tools.flightdata import FlightData

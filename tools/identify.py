@@ -184,7 +184,7 @@ def identified_airframe(airframe: dict, r: dict) -> dict:
 
 def write_identified(path, airframe: dict, r: dict, source: str) -> Path:
     """Write :func:`identified_airframe` as an airframe file, the fit in its header comment."""
-    from flightstack.params import dump_yaml
+    from flightstack.schema import dump_yaml
     head = [f"# Identified by fsa identify from {source}",
             f"# fit: {r['samples']} increments, {r['from_s']:g}-{r['to_s']:.3g} s, wash-out {r['cutoff_hz']:g} Hz",
             "# G1 (rows p, q, r, T/m; columns rotors 1-4) and its 95 % half-widths:"]

@@ -1,7 +1,7 @@
 """The parameter-file parts the post-flight analysis owns, and its view of a scenario file.
 
 A scenario file has three readers: the autopilot (its sections,
-``flightstack.params.SCENARIO_AUTOPILOT_SCHEMA``), the simulated world (``sitl.schemas``, which
+``flightstack.schema.SCENARIO_AUTOPILOT_SCHEMA``), the simulated world (``sitl.schemas``, which
 composes the whole scenario schema) and the analysis. The analysis reads the control rate and the
 airframe (the autopilot's parts) and the two sections defined here: ``faults``, the scripted rotor
 faults (the world applies them; the post-fault window starts at the first), and ``metrics``, what
@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from flightstack.config import Scenario, airframe_path, load_airframe
-from flightstack.params import SCENARIO_AUTOPILOT_SCHEMA, Array, Float, Int, ListOf, load, resolve
+from flightstack.schema import SCENARIO_AUTOPILOT_SCHEMA, Array, Float, Int, ListOf, load, resolve
 
 __all__ = ["FAULTS_SCHEMA", "METRICS_SCHEMA", "SLIDING_HELD_MAX_LOST_S", "SCENARIO_ANALYSIS_SCHEMA",
            "JudgedScenario", "load_scenario"]

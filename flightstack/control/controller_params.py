@@ -56,7 +56,7 @@ def build_controller_params(controller: dict, airframe: dict, control_rate_hz: f
 
     Parameters
     ----------
-    controller, airframe : dict, validated (``flightstack.params``)
+    controller, airframe : dict, validated (``flightstack.schema``)
     control_rate_hz : float
     inertia_scale : float, I_bar = inertia_scale * plant inertia (model uncertainty)
     ks_override : (4,) array, optional, replaces the file's K_s

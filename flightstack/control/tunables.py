@@ -2,12 +2,12 @@
 
 From each :class:`Tunable` follow
 
-- its schema entry (``flightstack.params.CONTROLLER_SCHEMA``: kind, shape, range, unit, default);
+- its schema entry (``flightstack.schema.CONTROLLER_SCHEMA``: kind, shape, range, unit, default);
 - where a controller step reads it (:attr:`Tunable.field` of ``ControllerParams`` and how:
   :attr:`Tunable.store`), used by ``build_controller_params`` and by the MAVLink get/set of
   ``flightstack.parameter_store.ParameterStore``;
 - its MAVLink parameters (:attr:`Tunable.mavlink`: one name per element; the range a
-  PARAM_SET may set; locked in flight), which ``flightstack.gcs.parameters`` puts first in the
+  PARAM_SET may set; locked in flight), which ``flightstack.gcs.param_protocol`` puts first in the
   parameter table, in this order (the stack's settings follow, from
   ``params/mavlink_parameters.yaml``).
 
@@ -31,7 +31,7 @@ from flightstack.estimation.angular_acceleration import SOURCES
 __all__ = ["Tunable", "MavlinkParam", "CONTROLLER_VALUES", "RATE_DERIVATIVE_CODES", "ANGULAR_ACCELERATION_CODES",
            "REQUIRED", "mavlink_params"]
 
-REQUIRED = "__required__"          # the schema's marker of a value without default (flightstack.params)
+REQUIRED = "__required__"          # the schema's marker of a value without default (flightstack.schema)
 #: inner_loop.rate_command_derivative -> ControllerParams.rate_cmd_derivative
 RATE_DERIVATIVE_CODES = {"backward_difference": 1, "zero": 0}
 #: estimation.angular_acceleration -> ControllerParams.washout, in the schema's order of choices

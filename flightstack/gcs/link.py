@@ -20,7 +20,7 @@ a STATUSTEXT saying why (a used parameter NaN or infinite too; refusal texts are
 the first fix, PREFLIGHT_STORAGE while the last save is being written), FAILED, or UNSUPPORTED.
 SET_MODE (11) is obeyed too.
 
-Also answered: the parameter microservice (``flightstack.gcs.parameters``; an accepted set is
+Also answered: the parameter microservice (``flightstack.gcs.param_protocol``; an accepted set is
 echoed to every ground station), the mission protocol of a vehicle without missions
 (``flightstack.gcs.missions``), TIMESYNC (``tc1`` the flight time in ns, ``ts1`` mirrored) and
 PING.
@@ -38,7 +38,7 @@ counted.
 
 The link talks to the modes' public API (``flightstack.modes.Modes``), to a read-only view of the
 vehicle (``flightstack.vehicle.VehicleView``), to the parameter service and store
-(``flightstack.gcs.parameters``, ``flightstack.parameter_store``) and to the flight's events
+(``flightstack.gcs.param_protocol``, ``flightstack.parameter_store``) and to the flight's events
 (``flightstack.vehicle.FlightEvents``); a fault goes to the plant through the ``relay_fault`` it
 is given.
 
@@ -91,7 +91,7 @@ class GroundStationLink:
     peer : (host, port) of the ground station (14550 by convention)
     vehicle : ``flightstack.vehicle.VehicleView``, what is reported
     modes : ``flightstack.modes.Modes``, what the vehicle commands change
-    parameters : ``flightstack.gcs.parameters.ParameterTable``, the parameter microservice
+    parameters : ``flightstack.gcs.param_protocol.ParameterTable``, the parameter microservice
     store : ``flightstack.parameter_store.ParameterStore``, the values in force (its settings are
         read live; PREFLIGHT_STORAGE saves it)
     events : ``flightstack.vehicle.FlightEvents``; relay_fault : ``(rotor, mu, at_s)`` to the plant

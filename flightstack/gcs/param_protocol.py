@@ -3,7 +3,7 @@
 Which values, their names, types, units, ranges and descriptions are declared with each value:
 the controller's in ``flightstack.control.tunables`` (first, in its order), the flight-stack
 settings' in ``params/mavlink_parameters.yaml`` (after them); both validated here against the file
-schemas of ``flightstack.params`` (the key must exist, the range must lie inside the schema's). Each
+schemas of ``flightstack.schema`` (the key must exist, the range must lie inside the schema's). Each
 parameter is a value of the :class:`~flightstack.parameter_store.ParameterStore`, so a PARAM_SET
 changes what the next control tick uses and nothing else holds a copy.
 
@@ -28,7 +28,7 @@ import yaml
 
 from flightstack.control.tunables import mavlink_params
 from flightstack.parameter_store import ParameterStore
-from flightstack.params import CONTROLLER_SCHEMA, STACK_SCHEMA, ParamError, params_dir
+from flightstack.schema import CONTROLLER_SCHEMA, STACK_SCHEMA, ParamError, params_dir
 from flightstack.mavlink.protocol import mavlink
 
 __all__ = ["REGISTRY_FILE", "WIRE_TYPE", "Parameter", "load_registry", "ParameterTable"]

@@ -21,7 +21,7 @@ import numpy as np
 
 from flightstack.control.laws import LAW_NAMES, Law
 from flightstack.control.controller_params import build_controller_params
-from flightstack.params import ParamError
+from flightstack.schema import ParamError
 from tools.metrics import FROM_S
 
 from sitl.campaign.claims import sec4_rows

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from flightstack.control.laws import Law, law_of
-from flightstack.params import ParamError
+from flightstack.schema import ParamError
 
 from sitl.campaign.results import CHANNEL_KEYS, ResultStore
 from sitl.campaign.schema import HELD_MAX_LOST_S

@@ -21,7 +21,7 @@ from pathlib import Path
 
 from flightstack.control.laws import law_of
 from flightstack.config import load_controller
-from flightstack.params import ParamError, parse_ks, validate
+from flightstack.schema import ParamError, parse_ks, validate
 from sitl.campaign.bound import write_bound
 from sitl.campaign.claims import write_claims
 from sitl.campaign.engine import run_campaign

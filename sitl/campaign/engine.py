@@ -32,7 +32,7 @@ import sys
 import threading
 from pathlib import Path
 
-from flightstack.params import ParamError
+from flightstack.schema import ParamError
 
 from sitl.campaign.factors import Plan, jsonable
 from sitl.campaign.report import write_report, worst_rows

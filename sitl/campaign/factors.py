@@ -103,7 +103,7 @@ import numpy as np
 
 from flightstack.config import load_controller, load_stack
 from sitl.config import load_scenario, load_sensors
-from flightstack.params import AIRFRAME_SCHEMA, CONTROLLER_SCHEMA, Array, Bool, Float, Int, ParamError, Str, validate
+from flightstack.schema import AIRFRAME_SCHEMA, CONTROLLER_SCHEMA, Array, Bool, Float, Int, ParamError, Str, validate
 from sitl.schemas import SCENARIO_SCHEMA
 
 __all__ = ["FACTORS", "Factor", "Plan", "Run", "run_id", "jsonable", "canonical_json", "parse_factor",
@@ -119,7 +119,7 @@ PLANT_MODELS = {"identified": {"aerodynamics": "identified", "gyroscopic_moment"
 
 @dataclass(frozen=True)
 class Factor:
-    """One factor of the catalogue: its name, the :class:`flightstack.params.Spec` of one value
+    """One factor of the catalogue: its name, the :class:`flightstack.schema.Spec` of one value
     (``None``: a check of its own, ``_CUSTOM_CHECKS``) and what it sets (``doc``)."""
 
     name: str

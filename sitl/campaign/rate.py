@@ -39,7 +39,7 @@ import numpy as np
 
 from flightstack.control.controller_params import build_controller_params
 from flightstack.control.laws import Law, law_of
-from flightstack.params import ParamError
+from flightstack.schema import ParamError
 from tools.metrics import FROM_S
 
 from sitl.campaign.results import CHANNEL_KEYS, ResultStore

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from flightstack.params import ParamError
+from flightstack.schema import ParamError
 from flightstack.control.laws import LAW_NAMES, Law
 
 from sitl.campaign.results import ResultStore, column_max

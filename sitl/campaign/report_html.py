@@ -24,7 +24,7 @@ from bokeh.models import ColorBar, ColumnDataSource, DataTable, Div, HoverTool, 
 from bokeh.palettes import RdYlGn11, Viridis256
 from bokeh.plotting import figure
 
-from flightstack.params import ParamError
+from flightstack.schema import ParamError
 from sitl.campaign.report import _labels, _post_fault_error, _slug, summary_rows, wilson_interval
 from sitl.campaign.results import ResultStore
 from tools.html_report import write_page

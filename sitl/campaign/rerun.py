@@ -12,7 +12,7 @@ import json
 import math
 from pathlib import Path
 
-from flightstack.params import ParamError
+from flightstack.schema import ParamError
 from tools.figures import write_figures
 from tools.flightdata import save_flight_data
 from tools.metrics import flight_metrics, summary_text

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from flightstack.config import controller_from_data
 from sitl.config import scenario_from_data
-from flightstack.params import dump_yaml
+from flightstack.schema import dump_yaml
 from tools.flightdata import FlightData
 from tools.metrics import flight_metrics
 

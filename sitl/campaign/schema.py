@@ -24,7 +24,7 @@ A campaign file has four sections::
       channels: p,q,r,T
 
 Every key is checked; a refusal names the file, the key and what was expected, as for every
-parameter file (``flightstack.params.ParamError``).
+parameter file (``flightstack.schema.ParamError``).
 """
 from __future__ import annotations
 
@@ -34,7 +34,7 @@ import numpy as np
 
 from flightstack.config import load_controller
 from sitl.config import load_scenario
-from flightstack.params import Array, Bool, Float, Int, ParamError, Str, read_yaml, resolve, validate
+from flightstack.schema import Array, Bool, Float, Int, ParamError, Str, read_yaml, resolve, validate
 from sitl.schemas import STUDY_SCHEMA
 
 from sitl.campaign.factors import check_overrides, parse_factor

@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from flightstack.params import Float, Int, Str
+from flightstack.schema import Float, Int, Str
 
 from sitl.sensors.base import NOTHING, TrueState
 

@@ -30,7 +30,7 @@ import math
 import numpy as np
 
 from flightstack.mavlink.protocol import mavlink
-from flightstack.params import Bool, Float
+from flightstack.schema import Bool, Float
 
 from sitl.sensors.base import NOTHING, TrueState
 
