@@ -152,6 +152,7 @@ class Px4ApiPlant(PlantProcess):
         """HIL_ACTUATOR_CONTROLS values: the rotor command in force (the API's output order and
         scaling), as the own protocol's arming rules; True if they answer ``t_us``."""
         c = values[_C0:_C0 + 4]
+        self.esc.commands += 1                 # the real-time ESC watch sees the stream (EscWatch)
         if not np.all(np.isfinite(c)):
             self.rejected_values += 1
             return False

@@ -9,6 +9,7 @@ documentation only; the peer test against code no one here wrote is tests/test_p
 """
 from __future__ import annotations
 
+import json
 import math
 import os
 import socket
@@ -523,3 +524,45 @@ def test_our_stack_on_our_plant_in_px4_mode_on_the_wall_clock(tmp_path):
     err = np.degrees(h["euler_rad"] - cmd)[h["t_s"] >= 1.0]
     assert np.sqrt(np.mean(err ** 2, axis=0)).max() < 1.0
     assert np.degrees(np.abs(h["euler_rad"][:, :2])).max() < 30.0
+
+
+@pytest.mark.realtime
+@pytest.mark.timeout(600)
+def test_a_frozen_stack_in_px4_mode_sends_the_rotors_to_idle_and_stops_the_plant(tmp_path):
+    """Real time over PX4's simulator API, a hover, the stack frozen (SIGSTOP) once it has logged
+    about two seconds of flight: the TCP connection stays open, so it is the plant's ESC watch that must
+    see the command stream stop (the sensors file's ``esc.command_timeout_s``): every rotor to
+    idle, said once (an event in ``sitl_stats.json``), and the plant stops by itself (silence for
+    ``esc.stop_after_s``, or the fall the idle rotors cause) with exit status 0."""
+    import signal
+    bin_ = Path(sys.executable).parent
+    sc = scenario_copy(tmp_path, "flight_nofault", 30.0, commands={"doublets": []})     # a hover at 1 m
+    out = tmp_path / "fz"
+    port = free_tcp_port()
+    plant = subprocess.Popen([bin_ / "sitl", "run", str(sc), "--api", "px4", "--realtime", "--bind",
+                              f"127.0.0.1:{port}", "--log", str(out)], cwd=ROOT, stdout=subprocess.PIPE, text=True)
+    assert "listening" in plant.stdout.readline()
+    stack = subprocess.Popen([bin_ / "flightstack", "run", str(sc), "--simulator", f"px4://127.0.0.1:{port}",
+                              "--realtime", "--gcs", "none", "--log", str(out)], cwd=ROOT,
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    tlog = out / "flightstack.tlog"
+    try:
+        # about two seconds of flight logged (the stack's tlog grows by about 200 kB per second
+        # of flight): the trigger is the records written, not the wall clock
+        while plant.poll() is None and (not tlog.exists() or tlog.stat().st_size < 400_000):
+            time.sleep(0.05)
+        stack.send_signal(signal.SIGSTOP)
+        assert plant.wait(timeout=120) == 0
+    finally:
+        stack.send_signal(signal.SIGCONT)
+        stack.kill()
+        stack.wait()
+    stats = json.loads((out / "sitl_stats.json").read_text())
+    idle = [e for e in stats["events"] if e["text"].startswith("ESC: no command")]
+    assert len(idle) == 1 and "motors to idle" in idle[0]["text"]
+    assert stats["stop_reason"].startswith(("flight stack silent", "crashed"))
+    h = np.load(out / "plant_history.npz")
+    after = h["t_s"] > idle[0]["t_s"] + 1e-9
+    w_min = float(np.min(h["w_cmd"]))
+    assert after.any() and np.all(h["w_cmd"][after] == w_min)
+    assert np.median(h["w_cmd"][h["t_s"] < idle[0]["t_s"] - 0.2]) > 1.5 * w_min      # hovering before
