@@ -159,7 +159,7 @@ def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, 
             procs.append(stack)
             flight = Flight(out, plant, stack, progress, plant_port)
             t0 = time.monotonic()
-            first_exit = None
+            first_exit, writing = None, _LogsWritten(out)
             exits = _ExitWatch(plant, stack)
             while plant.poll() is None or stack.poll() is None:
                 now = time.monotonic()
@@ -167,7 +167,10 @@ def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, 
                     raise TimeoutError
                 if first_exit is None and (plant.poll() is not None or stack.poll() is not None):
                     first_exit = now
-                if first_exit is not None and now - first_exit > 8.0:   # the other outlived its own timeout
+                if first_exit is not None and writing.grew():
+                    first_exit = now     # the other is still writing its logs (an hour's history
+                                         # takes a while): let it finish
+                if first_exit is not None and now - first_exit > OUTLIVE_S:   # it outlived its own timeout
                     raise TimeoutError
                 if while_flying is not None:
                     while_flying(flight)
@@ -179,7 +182,7 @@ def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, 
         except (KeyboardInterrupt, TimeoutError, _PlantNotUp):
             pass                         # stopped below; the logs stay (the plant's reason in sitl.out)
         finally:                         # whatever ended the wait (an error in while_flying too):
-            _stop(procs)                 # no process outlives the launcher
+            _stop(procs, out)            # no process outlives the launcher
             if main:
                 signal.signal(signal.SIGTERM, old_term)
             if exits is not None:
@@ -255,17 +258,49 @@ class _ExitWatch:
         self.fds = {}
 
 
-def _stop(procs) -> None:
-    """SIGTERM to each process still running, then SIGKILL to any that has not exited 5 s later."""
+#: wall time a process is given, once the other has exited, without writing to its logs, s
+OUTLIVE_S = 8.0
+#: wall time a process is given after SIGTERM without writing to its logs, s
+TERM_QUIET_S = 5.0
+
+
+class _LogsWritten:
+    """Whether the processes' files in ``out`` (the logs, their ``*.tmp`` while being written)
+    changed since the last call: the sizes and modification times, no reading."""
+
+    def __init__(self, out: Path):
+        self.out, self._last = Path(out), None
+
+    def grew(self) -> bool:
+        try:
+            now = sorted((e.name, e.stat().st_size, e.stat().st_mtime_ns) for e in os.scandir(self.out)
+                         if e.is_file() and not e.name.endswith(".progress"))
+        except OSError:
+            return False
+        changed = self._last is not None and now != self._last
+        self._last = now
+        return changed
+
+
+def _stop(procs, out=None) -> None:
+    """SIGTERM to each process still running (each writes its logs on it), then SIGKILL to any
+    that has not exited after ``TERM_QUIET_S`` without writing to ``out``."""
     for p in procs:
         if p.poll() is None:
             p.send_signal(signal.SIGTERM)
+    writing = _LogsWritten(out) if out is not None else None
+    if writing is not None:
+        writing.grew()
     for p in procs:
-        try:
-            p.wait(5)
-        except subprocess.TimeoutExpired:
-            p.kill()
-            p.wait()
+        while True:
+            try:
+                p.wait(TERM_QUIET_S)
+                break
+            except subprocess.TimeoutExpired:
+                if writing is None or not writing.grew():
+                    p.kill()
+                    p.wait()
+                    break
 
 
 def _raise_interrupt(signum, frame):

@@ -316,6 +316,29 @@ def test_the_launcher_shows_each_childs_reason_with_its_file(tmp_path, capsys):
     assert f"{plant_out}: sitl: no HEARTBEAT" in err or f"{plant_out}" in err
 
 
+def test_the_launcher_sees_a_process_still_writing_its_logs(tmp_path):
+    """Once one process has exited, the other is stopped only after it has written nothing for a
+    while (``sitl.launcher.OUTLIVE_S``), so an hour's history being saved (hundreds of MB,
+    ``plant_history.npz.tmp`` growing) is not cut off: the check sees a file grow, appear or be
+    renamed, and no change when nothing is written."""
+    from sitl.launcher import _LogsWritten
+    (tmp_path / "sitl.tlog").write_bytes(b"x" * 10)
+    (tmp_path / "sitl.progress").write_bytes(b"p")
+    w = _LogsWritten(tmp_path)
+    assert not w.grew()                                   # the first look is the reference
+    assert not w.grew()
+    (tmp_path / "sitl.progress").write_bytes(b"pp")       # the progress file is not a log
+    assert not w.grew()
+    with open(tmp_path / "plant_history.npz.tmp", "wb") as f:
+        f.write(b"y" * 100)
+    assert w.grew()
+    with open(tmp_path / "plant_history.npz.tmp", "ab") as f:
+        f.write(b"y" * 100)
+    assert w.grew() and not w.grew()
+    (tmp_path / "plant_history.npz.tmp").rename(tmp_path / "plant_history.npz")
+    assert w.grew() and not w.grew()
+
+
 def test_a_plant_that_exits_before_binding_starts_no_flight_stack(tmp_path):
     """The launcher waits for the plant's port as long as the plant lives (its start-up builds
     the compiled kernels: minutes on a loaded machine, so no fixed wall-clock bound); a plant that
