@@ -12,7 +12,7 @@ doublets, noisy tracking, chattering ``s`` inside its band with excursions in ``
 ``nu_eq``, rotor speeds about hover. Then runs ``fsa analyze`` (figures, metrics.json,
 summary.md) and ``fsa gains`` on it, each in a fresh process after a warm-up run on a short log
 (so numba's compiled-kernel cache is warm), and prints for each the wall time and the peak
-resident memory of that process (``ru_maxrss`` of that process from ``os.wait4``). Nothing is
+resident memory of that process (its own ``VmHWM``, which it writes at its exit). Nothing is
 asserted.
 """
 from __future__ import annotations
@@ -158,19 +158,34 @@ def _quat(euler: np.ndarray) -> np.ndarray:
                             cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy])
 
 
-def _run(cmd: list) -> tuple[float, float, int]:
-    """(wall s, peak resident memory MB, exit status) of one fsa process (``os.wait4``: that
-    process's own resource usage)."""
+#: runs ``fsa ARGS`` and, at its exit, writes the process's own peak resident memory (``VmHWM``
+#: of /proc/self/status, kB) to stderr. Not ``ru_maxrss`` from ``os.wait4``: Linux folds the
+#: parent's resident set into a child's ``maxrss`` at exec, so a child of this benchmark after it
+#: has synthesised a long log (a GB in memory) would report the benchmark's size, not its own.
+_FSA_WITH_PEAK = ("import sys\n"
+                  "from tools.cli import main\n"
+                  "try:\n"
+                  "    rc = main(sys.argv[1:])\n"
+                  "finally:\n"
+                  "    hwm = [ln for ln in open('/proc/self/status') if ln.startswith('VmHWM:')]\n"
+                  "    sys.stderr.write('\\nPEAK_KB ' + hwm[0].split()[1] + '\\n')\n"
+                  "sys.exit(rc)\n")
+
+
+def _run(args: list) -> tuple[float, float, int]:
+    """(wall s, peak resident memory MB, exit status) of one ``fsa ARGS`` process (its own
+    ``VmHWM``, written by it at its exit)."""
     with tempfile.TemporaryFile("w+") as err:
         t0 = time.perf_counter()
-        p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err)
-        _, status, ru = os.wait4(p.pid, 0)
+        p = subprocess.Popen([sys.executable, "-c", _FSA_WITH_PEAK] + args, stdout=subprocess.DEVNULL, stderr=err)
+        rc = p.wait()
         wall = time.perf_counter() - t0
-        p.returncode = rc = os.waitstatus_to_exitcode(status)
-        if rc != 0:
-            err.seek(0)
-            print(err.read(), file=sys.stderr)
-    return wall, ru.ru_maxrss / 1024.0, rc
+        err.seek(0)
+        text = err.read()
+    peak = [ln.split()[1] for ln in text.splitlines() if ln.startswith("PEAK_KB ")]
+    if rc != 0:
+        print(text, file=sys.stderr)
+    return wall, (int(peak[-1]) / 1024.0 if peak else float("nan")), rc
 
 
 def main(argv=None) -> int:
@@ -183,7 +198,7 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(a.keep or tmp)
         root.mkdir(parents=True, exist_ok=True)
-        fsa = [sys.executable, "-m", "tools.cli"]
+        fsa = []                                         # fsa's arguments (_run starts fsa)
         ks = ",".join(f"{v:g}" for v in KS)
         small = root / "warmup.tlog"
         synthesise(small, 1.0 / 60.0)
