@@ -64,20 +64,42 @@ ROWS_WITHIN_5 = [("identify_excitation", 0), ("identify_excitation", 1), ("ident
                  ("identify_excitation_hummingbird", 1), ("identify_excitation_hummingbird", 3),
                  pytest.param("identify_excitation_hummingbird", 2, marks=pytest.mark.xfail(
                      strict=True, reason="measured 8.7 %: the Hummingbird's yaw effectiveness (lambda/Izz) is small "
-                     "beside its spin-up and yaw damping; the doublets do not separate them to 5 %"))]
+                     "beside its spin-up and yaw damping; the doublets do not separate them to 5 %")),
+                 *[(f"identify_excitation_{airframe}", row) for airframe in ("crazyflie2", "px4_sihsim_quadx")
+                   for row in range(4)]]
 _FITS = {}
+
+
+def _fit(name):
+    """The fit from 1 s of the in-process flight of ``name`` and the plant's linearisation, once."""
+    if name not in _FITS:
+        signals, P, mu, sc = _flown(name)
+        _FITS[name] = identify(signals, CUTOFF_HZ, 1.0), plant_linearisation(P), P, sc
+    return _FITS[name]
 
 
 @pytest.mark.parametrize("name, row", ROWS_WITHIN_5, ids=lambda v: str(v))
 def test_rows_within_5_percent_of_the_linearisation(name, row):
-    """The issue's accuracy: the Bebop 2 with its identified aerodynamics and the Hummingbird with
-    the physics model, each row of G1 within 5 % of the plant's linearisation at hover (the Bebop's
-    rows come out 2-3.5 % low: its identified thrust and moments change with the airflow the
-    excitation itself makes, which the static linearisation leaves out)."""
-    if name not in _FITS:
-        signals, P, mu, _ = _flown(name)
-        _FITS[name] = _row_errors(identify(signals, CUTOFF_HZ, 1.0)["g1"], plant_linearisation(P))
-    assert _FITS[name][row] < 0.05, _FITS[name]
+    """The issue's accuracy: each row of G1 within 5 % of the plant's linearisation at hover, for
+    the Bebop 2 with its identified aerodynamics and three airframes with the physics model, all
+    with the same excitation design (the Hummingbird's file with only the airframe changed). The
+    Bebop's rows come out 2-3.5 % low: its identified thrust and moments change with the airflow
+    the excitation itself makes, which the static linearisation leaves out. Measured: Crazyflie
+    2.0 (rotor drag, induced inflow, a spin-up term) 0.15, 0.14, 0.03, 0.97 %; PX4 quad-X (rotor
+    terms off, frame drag only, rotor inertia 0: close to the hover model) 0.01-0.02 %."""
+    r, reference, _, _ = _fit(name)
+    errors = _row_errors(r["g1"], reference)
+    assert errors[row] < 0.05, errors
+
+
+def test_crazyflie_spin_up_term():
+    """The Crazyflie's G2 (yaw row against the rotor acceleration) is its spin-up term
+    -Izz_r SN_i / Izz within 1 % (measured within 0.1 %), beside a yaw row within 5 %: the fit
+    separates the two on an airframe whose rotor inertia is not 0."""
+    r, reference, P, sc = _fit("identify_excitation_crazyflie2")
+    I = sc.airframe["airframe"]["inertia_kgm2"]
+    spin_up = -P.rotor_izz * np.linalg.inv(I)[2, 2] * np.asarray(sc.airframe["airframe"]["spin_sign"])
+    np.testing.assert_allclose(r["g2"], spin_up, rtol=0.01)
 
 
 def test_damaged_rotor_column_halved():
