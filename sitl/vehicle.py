@@ -149,7 +149,10 @@ def initial_state(params: PlantParams, yaw_rad: float = 0.0, on_ground: bool = T
     return x
 
 
-@njit(cache=True, error_model="numpy")
+# inline="always": the four calls per RK4 step take PlantParams (with the physics model's coefficients) by
+# value; inlined into the step, the flight runs 12 % fewer instructions, results bit-identical
+# (docs/results/speed.md, "A/B against 91394e7")
+@njit(cache=True, error_model="numpy", inline="always")
 def derivative(x, w_cmd, wind_ned, effectiveness, P, dx, thrusts, scratch):
     """Right-hand side of the free-flight equations (ground contact excluded).
 
