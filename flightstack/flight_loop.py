@@ -24,6 +24,7 @@ from flightstack.estimation.ins import Ins, fill_measurement
 from flightstack.jit import bound_kernel
 from flightstack.loop import PeriodMeter, Scheduler
 from flightstack.mavlink.fcs import FcsRecord
+from flightstack.mavlink.messages import POSITION_TARGET_RATE_HZ, position_target_message
 from flightstack.mavlink.protocol import mavlink
 from flightstack.modes import LANDED
 from flightstack.runtime import console
@@ -74,6 +75,7 @@ class FlightLoop:
         self.logging_off = False   # the flight log's disk failed (said once)
         self.stalls: deque = deque(maxlen=MAX_EVENTS)   # real time: {"t_s", "length_s"}, the newest stalls
         self._arm_count = modes.arm_count
+        self._next_target_log_s = 0.0      # when POSITION_TARGET_LOCAL_NED is next logged, flight time s
         self._warm_up()
         self._fill_measurement = bound_kernel(fill_measurement, ins.q, ins.p, ins.v, plant.gyro, ins.gyro_bias,
                                               plant.accel, np.zeros(4), self.meas)
@@ -156,6 +158,11 @@ class FlightLoop:
             for severity, text in modes.pop_events():
                 self._say(severity, text)
         self.setpoint = sp
+        if t_s >= self._next_target_log_s and modes.position_setpoint is not None:
+            # the position flown, for the analysis (x-y track): at POSITION_TARGET_RATE_HZ while
+            # there is one; a MISSION (the paper's flights) has none, so its log has none
+            self._next_target_log_s = t_s + 1.0 / POSITION_TARGET_RATE_HZ - 1e-9
+            plant.log_only(position_target_message(modes.position_setpoint, t_s))
         if modes.arm_count != self._arm_count:       # a fresh controller for every flight from the ground
             self._arm_count = modes.arm_count
             controller.reset()

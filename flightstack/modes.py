@@ -176,6 +176,22 @@ class Modes:
 
     # ------------------------------------------------------------------ state
     @property
+    def position_setpoint(self):
+        """The position the position controller flies to now: ``(p_c, psi_c, height_held)``, NED m
+        and rad, ``height_held`` False in LAND (its height descends, not held at ``p_c``); None
+        where no position is controlled (disarmed, MISSION, ATTITUDE, offboard attitude, FAILSAFE,
+        LANDED)."""
+        if not self.armed:
+            return None
+        if self.mode == OFFBOARD and self.offboard is not None:
+            if self.offboard[0] != "position":
+                return None
+            return self.offboard[1], self.hold_psi, True
+        if self.mode in (POSITION, LAND, OFFBOARD) and self.hold_p is not None:
+            return self.hold_p, self.hold_psi, self.mode != LAND
+        return None
+
+    @property
     def landed_state(self) -> int:
         """MAV_LANDED_STATE now: TAKEOFF while a take-off climbs, LANDING in LAND and FAILSAFE
         (armed), ON_GROUND in LANDED or on the ground (height and speed below ``arming.*``),

@@ -182,6 +182,12 @@ class VehicleView:
         return self._loop.setpoint[SP_EULER]
 
     @property
+    def position_setpoint(self):
+        """The position controller's target ``(p_c NED m, psi_c rad, height_held)`` or None
+        (``flightstack.modes.Modes.position_setpoint``)."""
+        return self.modes.position_setpoint
+
+    @property
     def rate_command_rad_s(self) -> np.ndarray:
         """The controller's body-rate command Omega_c, rad/s."""
         return self._output[_OMEGA_C]

@@ -11,6 +11,7 @@ import pytest
 from flightstack.config import load_stack
 from flightstack.control.outer import position_tilt_command
 from flightstack.control.setpoints import setpoints_on_grid
+from flightstack.mavlink.protocol import mavlink
 from flightstack.modes import ATTITUDE, FAILSAFE, LAND, LANDED, MISSION, OFFBOARD, POSITION, Modes
 
 G, DT = 9.81, 1.0 / 512
@@ -254,3 +255,40 @@ def test_no_arming_in_failsafe():
         t += DT
         m.step(t, _meas(0.0), np.zeros(3), np.zeros(3), 0.0, 0.1 * G)
     assert m.mode == LANDED and m.arm(True, False, OK, _meas(0.0), np.zeros(3), np.zeros(3))[0]
+
+
+def test_the_position_target_is_what_the_position_loop_flies():
+    """``Modes.position_setpoint`` (streamed as POSITION_TARGET_LOCAL_NED, drawn on the report's
+    x-y track): none disarmed; the take-off hold in POSITION, the offboard position target in OFFBOARD (its
+    height held), the hold's x-y in LAND (height not held: it descends), none for an offboard
+    attitude target."""
+    from flightstack.gcs.telemetry import telemetry_message
+    m = _modes()
+    p, v = np.zeros(3), np.zeros(3)
+    m.step(0.0, _meas(), p, v, 0.0, G)
+    assert m.position_setpoint is None                             # disarmed: no position flown
+    assert m.arm(True, False, OK, _meas(), p, v)[0] and m.takeoff(1.0, _meas(), p)[0]
+    target, psi, held = m.position_setpoint
+    assert m.mode == POSITION and np.array_equal(target, [0.0, 0.0, -1.0]) and held
+    t, p = 0.0, np.array([0.0, 0.0, -1.0])
+    for _ in range(20):
+        t += DT
+        m.position_target((2.0, -1.0, -1.5), (0, 0, 0), math.nan)
+        m.step(t, _meas(1.0), p, v, 0.0, G)
+    assert m.set_mode(OFFBOARD, _meas(1.0), p)[0]
+    target, _, held = m.position_setpoint
+    assert np.array_equal(target, [2.0, -1.0, -1.5]) and held
+
+    class View:                                 # what the ground-station link reads
+        position_setpoint = m.position_setpoint
+    msg = telemetry_message(View(), mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED, t, 1.0, 0)
+    assert (msg.x, msg.y, msg.z) == (2.0, -1.0, -1.5) and msg.coordinate_frame == mavlink.MAV_FRAME_LOCAL_NED
+    assert not msg.type_mask & mavlink.POSITION_TARGET_TYPEMASK_Z_IGNORE
+    assert msg.type_mask & mavlink.POSITION_TARGET_TYPEMASK_VX_IGNORE
+    assert m.attitude_target((0.0, 0.0, 0.0), 0.0)[0]
+    assert m.position_setpoint is None                               # an attitude is flown, no position
+    View.position_setpoint = None
+    assert telemetry_message(View(), mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED, t, 1.0, 0) is None
+    assert m.set_mode(LAND, _meas(1.0), p)[0]
+    target, _, held = m.position_setpoint
+    assert m.mode == LAND and not held

@@ -108,6 +108,16 @@ def test_fly_from_a_ground_station_end_to_end(tmp_path):
     h = flight_from_tlog(tmp_path / "f" / "flightstack.tlog")
     t_set = next(e["t_s"] for e in res["flightstack"]["events"] if e["text"].startswith("param KS_R"))
     assert abs(h["nu_eq"][h.t > t_set + 0.01, 2]).max() <= 0.3 + 1e-6
+    # the position controller's target as the vehicle streamed it (POSITION_TARGET_LOCAL_NED at
+    # 10 Hz while a position is flown, armed): the take-off hold 1 m above where it armed, then
+    # the offboard target for the 6 s and more it was held; the report draws it on the x-y track
+    tgt = h.signals["position_c_ned_m"]
+    hold = tgt.values[tgt.values[:, 2] == -1.0]
+    assert len(hold) >= 5 and np.all(np.hypot(hold[:, 0], hold[:, 1]) < 0.1)
+    assert np.all(np.isclose(tgt.values, TARGET), axis=1).sum() >= 60
+    from tools.cli import main as fsa_main
+    assert fsa_main(["report", str(tmp_path / "f" / "flightstack.tlog"), "--out", str(tmp_path / "r")]) == 0
+    assert '"track target"' in next((tmp_path / "r").glob("*.html")).read_text()
     modes = set(np.round(h["mode"]).astype(int))
     assert {OFFBOARD, POSITION, LAND, LANDED} <= modes
 

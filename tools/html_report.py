@@ -9,7 +9,8 @@ channel with the sliding band ``+-F K_s dt`` shaded on ``s``; ``nu_eq`` with ``+
 a simulated flight, the true ``-eps`` of the law flown; rotor speeds with their commands and
 limits; height with its command; link quality (mocap pose age, gaps between received poses, ESC
 telemetry freshness); loop timing (tick intervals, by flight clock and, in real time, by wall
-clock). Beside them: the x-y track, the parameters with their changes in flight, the metrics
+clock). Beside them: the x-y track with the position controller's target where one is flown
+(POSITION_TARGET_LOCAL_NED: POSITION, OFFBOARD, LAND; a MISSION flies attitudes and has none), the parameters with their changes in flight, the metrics
 table (the very numbers of ``metrics.json``), the signals the log lacks.
 
 Long flights are drawn through :func:`tools.figures.envelope` (min/max per bucket, at most
@@ -371,6 +372,17 @@ def _xy(fd, color):
                       legend_label="end")
         p.add_tools(HoverTool(renderers=[r], tooltips=[("t", "@t{0.00} s"), ("north", "@x{0.000} m"),
                                                        ("east", "@y{0.000} m")]))
+    if fd.has("position_c_ned_m"):      # the position controller's target, where one is flown
+        c = fd.signals["position_c_ned_m"]
+        ok = np.flatnonzero(np.all(np.isfinite(c.values[:, :2]), axis=1))
+        if ok.size > MAX_POINTS:
+            ok = ok[np.linspace(0, ok.size - 1, MAX_POINTS).astype(int)]
+        csrc = ColumnDataSource({"x": c.values[ok, 0], "y": c.values[ok, 1], "t": c.t_s[ok]}, name="track target")
+        rc = p.scatter("y", "x", source=csrc, marker="x", size=9, color=_CMD, legend_label="target (setpoint)")
+        p.line("y", "x", source=csrc, color=_CMD, line_dash="dashed")
+        p.add_tools(HoverTool(renderers=[rc], tooltips=[("t", "@t{0.00} s"), ("target north", "@x{0.000} m"),
+                                                        ("target east", "@y{0.000} m")]))
+    if fd.has("position_ned_m") or fd.has("position_c_ned_m"):
         _legend(p)
     return p
 

@@ -49,7 +49,7 @@ _MOCAP_HEALTH_BIT = 1 << 14                                 # MAV_SYS_STATUS_SEN
 ANALYSIS_TYPES = frozenset({
     "DEBUG_FLOAT_ARRAY", "HIL_STATE_QUATERNION", "ESC_TELEMETRY_1_TO_4", "ATT_POS_MOCAP", "HEARTBEAT",
     "STATUSTEXT", "PARAM_VALUE", "ATTITUDE", "ATTITUDE_TARGET", "LOCAL_POSITION_NED", "SERVO_OUTPUT_RAW",
-    "SYS_STATUS",
+    "SYS_STATUS", "POSITION_TARGET_LOCAL_NED",
 })
 _FCS = "DEBUG_FLOAT_ARRAY FCS"
 
@@ -107,6 +107,7 @@ def flight_from_tlog(path, ks=None, fault_time_s=None, scenario=None, rotor_limi
         else "ground station"
     if fd.kind == "ground station":
         _ground_station_signals(fd)
+    _position_target(fd)
     if dbg is not None:
         _fcs_signals(fd, dbg, sc)
     elif not tl.records:
@@ -175,6 +176,16 @@ def _fcs_signals(fd: FlightData, dbg, sc) -> None:
 
 def _squeeze(v: np.ndarray) -> np.ndarray:
     return v[:, 0] if v.shape[1] == 1 else v
+
+
+def _position_target(fd: FlightData) -> None:
+    """``position_c_ned_m``: the position controller's target, from POSITION_TARGET_LOCAL_NED (the
+    stack logs and streams it while a position is flown: POSITION, OFFBOARD, LAND; a MISSION has
+    none)."""
+    pt = from_vehicle(fd.tlog, "POSITION_TARGET_LOCAL_NED", vehicle_sysid(fd.tlog))
+    if pt is not None:
+        fd.signals["position_c_ned_m"] = Signal(pt.t_s, np.column_stack([pt["x"], pt["y"], pt["z"]]).astype(np.float64),
+                                                "POSITION_TARGET_LOCAL_NED (the position controller's target)")
 
 
 def _ground_station_signals(fd: FlightData) -> None:

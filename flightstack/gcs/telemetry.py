@@ -20,7 +20,7 @@ Every message carries the vehicle's flight time (simulated time in lockstep).
 from __future__ import annotations
 
 from flightstack.frames import euler_to_quat
-from flightstack.mavlink.messages import esc_rpm, ned_to_latlon
+from flightstack.mavlink.messages import POSITION_TARGET_RATE_HZ, esc_rpm, ned_to_latlon, position_target_message
 from flightstack.mavlink.protocol import mavlink
 
 __all__ = ["DEFAULT_RATES_HZ", "CAPABILITIES", "SENSORS", "telemetry_message", "autopilot_version_message"]
@@ -35,6 +35,7 @@ DEFAULT_RATES_HZ = {
     mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 50.0,
     mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 30.0,
     mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET: 50.0,
+    mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: POSITION_TARGET_RATE_HZ,   # only while a position is flown
     mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: 10.0,
     mavlink.MAVLINK_MSG_ID_ESC_TELEMETRY_1_TO_4: 10.0,
     mavlink.MAVLINK_MSG_ID_DEBUG_FLOAT_ARRAY: 0.0,     # the controller internals: off until asked
@@ -109,6 +110,8 @@ def telemetry_message(v, mid: int, t_s: float, mocap_timeout_s: float, errors_co
         thrust = float(min(max(v.thrust_command_m_s2 / (4.0 * v.gravity_m_s2), 0.0), 1.0))   # T_c/m over 4 g
         return mavlink.MAVLink_attitude_target_message(ms, 0, euler_to_quat(*v.attitude_command_rad).tolist(),
                                                        float(oc[0]), float(oc[1]), float(oc[2]), thrust)
+    if mid == mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED:    # None in MISSION, ATTITUDE...
+        return position_target_message(v.position_setpoint, t_s)
     if mid == mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW:
         w_min, w_max = v.rotor_speed_range
         pwm = [int(1000 + 1000 * min(max((wi - w_min) / (w_max - w_min), 0.0), 1.0))

@@ -31,7 +31,8 @@ from flightstack.mavlink.protocol import layout, mavlink
 __all__ = ["controls_from_speeds",
            "speeds_from_controls", "ned_to_latlon", "latlon_to_ned", "REF_LAT_DEG", "REF_LON_DEG",
            "END_OF_FLIGHT", "statustext_messages", "esc_rpm", "esc_rpm_into", "hil_state_values", "hil_sensor_values",
-           "imu_from_hil_sensor", "IMU_REFUSED", "IMU_REPEAT", "IMU_GYRO", "IMU_ACCEL", "IMU_SIZE", "att_pos_mocap_values", "pose_from_att_pos_mocap"]
+           "imu_from_hil_sensor", "IMU_REFUSED", "IMU_REPEAT", "IMU_GYRO", "IMU_ACCEL", "IMU_SIZE", "att_pos_mocap_values", "pose_from_att_pos_mocap",
+           "POSITION_TARGET_RATE_HZ", "position_target_message"]
 
 END_OF_FLIGHT = "sitl: end of flight"
 
@@ -221,3 +222,27 @@ def statustext_messages(severity: int, text: str) -> list:
     if len(chunks[-1]) == 50:
         chunks.append(b"")
     return [mavlink.MAVLink_statustext_message(severity, c, _statustext_id[0], k) for k, c in enumerate(chunks)]
+
+
+#: POSITION_TARGET_LOCAL_NED's rate while a position is flown, Hz: streamed to ground stations (their
+#: default, MAV_CMD_SET_MESSAGE_INTERVAL changes it) and written to the flight log
+POSITION_TARGET_RATE_HZ = 10.0
+#: its type_mask: the position and yaw set, velocity, acceleration and yaw rate ignored
+#: (POSITION_TARGET_TYPEMASK bits); z ignored too while LAND descends
+_POSITION_ONLY = (mavlink.POSITION_TARGET_TYPEMASK_VX_IGNORE | mavlink.POSITION_TARGET_TYPEMASK_VY_IGNORE
+                  | mavlink.POSITION_TARGET_TYPEMASK_VZ_IGNORE | mavlink.POSITION_TARGET_TYPEMASK_AX_IGNORE
+                  | mavlink.POSITION_TARGET_TYPEMASK_AY_IGNORE | mavlink.POSITION_TARGET_TYPEMASK_AZ_IGNORE
+                  | mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE)
+
+
+def position_target_message(target, t_s: float):
+    """POSITION_TARGET_LOCAL_NED of the position controller's target ``(p_c NED m, psi_c rad,
+    height_held)`` (``flightstack.modes.Modes.position_setpoint``) at flight time ``t_s``; None
+    for no target (no position flown)."""
+    if target is None:
+        return None
+    p, psi, height_held = target
+    mask = _POSITION_ONLY | (0 if height_held else mavlink.POSITION_TARGET_TYPEMASK_Z_IGNORE)
+    return mavlink.MAVLink_position_target_local_ned_message(
+        int(t_s * 1000) & 0xFFFFFFFF, mavlink.MAV_FRAME_LOCAL_NED, mask, float(p[0]), float(p[1]), float(p[2]),
+        0.0, 0.0, 0.0, 0.0, 0.0, 0.0, float(psi), 0.0)
