@@ -35,7 +35,7 @@ from sitl.schemas import STUDY_SCHEMA
 
 __all__ = ["run_study", "evaluate_claims", "format_table", "format_values", "sliding_held", "matches", "SEC4_RUNS", "N_SEC5_CLAIMS",
            "N_SEC4_CLAIMS", "paper_gains", "INDI_KS", "PAPER_NDI_KS", "FLIGHT_INDI_KS", "FLIGHT_NDI_HG",
-           "FLIGHT_NDI_VHG"]
+           "FLIGHT_NDI_VHG", "paper_ks"]
 
 
 def paper_gains(study: str) -> dict:
@@ -174,6 +174,18 @@ N_SEC5_CLAIMS = 7            #: the Sec. 5 claims, as many as evaluate_flight_cl
 FLIGHT_INDI_KS = _SEC5_GAINS["indi_smc", None]
 FLIGHT_NDI_HG = _SEC5_GAINS["ndi_smc_high", None]
 FLIGHT_NDI_VHG = _SEC5_GAINS["ndi_smc_very_high", None]
+#: the NDI-SMC/SMDO gains the paper found holding in each flight test (Sec. 5.2: the high gains
+#: without fault; Sec. 5.3: the very high gains with the damaged rotor)
+_FLIGHT_NDI_KS = {"flight_nofault": FLIGHT_NDI_HG, "flight_fault55": FLIGHT_NDI_VHG}
+
+
+def paper_ks(scenario: str, law: str):
+    """The paper's K_s (p, q, r, T) of ``law`` (``'indi-smc'`` or ``'ndi-smc'``) in ``scenario``:
+    the Sec. 5 gains in the two flight tests (INDI's, and NDI's that held there), the Sec. 4 gains
+    elsewhere (INDI's in every case, NDI's per Sec. 4 case); None where the paper gives none."""
+    if scenario in _FLIGHT_NDI_KS:
+        return FLIGHT_INDI_KS if law == _INDI_SMC else _FLIGHT_NDI_KS[scenario] if law == _NDI_SMC else None
+    return INDI_KS if law == _INDI_SMC else PAPER_NDI_KS.get(scenario) if law == _NDI_SMC else None
 
 
 def evaluate_flight_claims(results: list[dict], thr: float) -> list[dict]:

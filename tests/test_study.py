@@ -206,3 +206,17 @@ def test_the_papers_gains_are_written_once_in_the_study_file_that_flies_them(stu
     for (name, scenario), ks in gains.items():
         assert any(r["ks"] is not None and np.array_equal(r["ks"], ks) and scenario in (None, r["scenario"])
                    for r in spec["runs"]), (study, name, scenario)
+
+
+def test_the_papers_gains_per_scenario_and_law():
+    """``paper_ks``: the Sec. 5 gains in the two flight tests (INDI's diag(20, 20, 1, 1); NDI's high
+    gains without fault and very high gains with the damaged rotor, those the paper found holding),
+    the Sec. 4 gains in the simulation cases, none for plain INDI."""
+    from sitl.study import paper_ks
+    assert paper_ks("flight_nofault", "indi-smc") == paper_ks("flight_fault55", "indi-smc") == (20.0, 20.0, 1.0, 1.0)
+    assert paper_ks("flight_nofault", "ndi-smc") == (20.0, 50.0, 20.0, 10.0)
+    assert paper_ks("flight_fault55", "ndi-smc") == (80.0, 100.0, 20.0, 10.0)
+    assert paper_ks("sim_fault50", "indi-smc") == (2.0, 2.0, 0.5, 1.0)
+    assert paper_ks("sim_fault50", "ndi-smc") == (150.0, 90.0, 5.0, 12.0)
+    assert paper_ks("sim_nofault", "ndi-smc") == (4.0, 5.0, 3.0, 8.0)
+    assert paper_ks("flight_nofault", "indi") is None and paper_ks("my_scenario", "ndi-smc") is None

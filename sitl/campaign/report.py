@@ -31,7 +31,7 @@ from flightstack.schema import ParamError
 from flightstack.control.laws import LAW_NAMES, Law
 
 from sitl.campaign.results import ResultStore, column_max
-from sitl.study import INDI_KS, PAPER_NDI_KS
+from sitl.study import paper_ks
 
 _INDI_SMC, _NDI_SMC = LAW_NAMES[Law.INDI_SMC], LAW_NAMES[Law.NDI_SMC]
 
@@ -151,7 +151,7 @@ def _tune_markdown(rows) -> tuple:
         ks = [r.get(f"tune.ks.{c}") for c in _CH]
         lo = [r.get(f"tune.fails_below.{c}") for c in _CH]
         typ = r["controller_type"]
-        paper = INDI_KS if typ == _INDI_SMC else PAPER_NDI_KS.get(r["scenario"]) if typ == _NDI_SMC else None
+        paper = paper_ks(r["scenario"], typ)
         lines.append(vcell + f"| {r['scenario']} | {r['label']} | " + ("(" + ", ".join(_f(x) for x in ks) + ")"
                                                                       if r.get("tune.held") else "not found") + " | ("
                      + ", ".join(_f(x) for x in lo) + f") | {r.get('tune.flights')} | "
@@ -167,7 +167,8 @@ def _tune_markdown(rows) -> tuple:
         if a is None or b is None:
             continue
         rat = [x / y if y else None for x, y in zip(a, b)]
-        pap = (np.array(PAPER_NDI_KS[s]) / np.array(INDI_KS)).tolist() if s in PAPER_NDI_KS else None
+        p_ndi, p_indi = paper_ks(s, _NDI_SMC), paper_ks(s, _INDI_SMC)
+        pap = (np.array(p_ndi) / np.array(p_indi)).tolist() if p_ndi is not None else None
         ratios.append({"variant": v, "scenario": s, "found": rat, "paper": pap} if variants
                       else {"scenario": s, "found": rat, "paper": pap})
         lines.append((f"| {v} " if variants else "") + f"| {s} | (" + ", ".join(_f(x) for x in rat) + ") | "
