@@ -205,7 +205,8 @@ def test_the_shipped_campaigns_load_with_their_sizes():
 def test_the_rate_and_sec5_campaigns_load_with_their_sizes():
     """The 500 Hz runs of the fixed and the scaled wash-out are one configuration each (12 runs);
     every Sec. 5 run is over MAVLink with the emulated sensors."""
-    sizes = {"sec4_rate": (252, 240), "sec4_rate_gains": (20, 20), "sec5_ablation": (144, 144),
+    sizes = {"sec4_rate": (252, 240), "sec4_rate_gains": (72, 72),
+             "sec4_rate_gains_washout": (15, 15), "sec5_ablation": (144, 144),
              "sec5_ablation_rest": (64, 64), "sec5_severity": (4, 4), "sec5_yaw_gain": (8, 8), "sec5_gains": (4, 4)}
     for name, (n, distinct) in sizes.items():
         plan = Plan(load_campaign(name))
@@ -217,6 +218,10 @@ def test_the_rate_and_sec5_campaigns_load_with_their_sizes():
             assert len({r.run_id for r in runs}) == len(runs), name
             assert {r.config["transport"] for r in runs} == {"mavlink"}, name
             assert {r.config["scenario"]["scenario"]["control_rate_hz"] for r in runs} == {512.0}
+    plan = Plan(load_campaign("sec4_rate_gains_washout"))      # the wash-out a fixed fraction of the rate
+    cut = {(r.config["scenario"]["scenario"]["control_rate_hz"], r.config["controller"]["estimation"]["washout_cutoff_hz"])
+           for r in (plan.run(i) for i in range(len(plan)))}
+    assert cut == {(100.0, 4.0), (200.0, 8.0), (1000.0, 40.0), (2000.0, 80.0), (4000.0, 160.0)}
 
 
 def test_the_second_sitting_of_the_sec5_ablation_is_its_last_64_runs():

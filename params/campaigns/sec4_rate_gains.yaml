@@ -1,11 +1,11 @@
 # The smallest holding switching gains (the gains search, sitl tune) of both controllers in the
-# Sec. 4 50 % case against the control rate, under the paper's setup (wash-out held at 20 Hz)
+# three Sec. 4 cases against the control rate, under the paper's setup (wash-out held at 20 Hz)
 # and under the four changes of the Sec. 4 ablation; the plant as in sec4_rate.yaml (at least 4x
-# the control rate and at least 2 kHz). Cut for the machine (shared, 2 cores): the 50 % case only,
-# five rates 100 Hz - 2 kHz (4 kHz costs as much as all the others together), the fixed wash-out
-# only, the search's tolerance 20 % (the bracket [fails_below, ks] is reported) and at most 30
-# flights per search. 2 variants x 5 rates x 2 controllers = 20 searches, each from the controller
-# file's gains.
+# the control rate and at least 2 kHz). The scaled wash-out is sec4_rate_gains_washout.yaml (it
+# changes INDI-SMC/SMDO only). Six of sec4_rate's seven rates (300 Hz left out: 200 and 500 Hz
+# bracket it); the search's tolerance 20 % (the bracket [fails_below, ks] is reported) and at most
+# 30 flights per search. 2 variants x 6 rates x 3 cases x 2 controllers = 72 searches, each from
+# the controller file's gains.
 # Run:    sitl campaign sec4_rate_gains --out runs/campaigns/sec4_rate_gains --workers 1
 campaign:
   description: "Sec. 4 gains search against the control rate, paper's setup and four changes"
@@ -17,9 +17,9 @@ factors:
     - {label: "four changes",
        set: {plant_aerodynamics: hover, spin_up_torque: false, actuator_time_constant_s: 0.0,
              angular_acceleration: ideal}}
-  control_rate_hz: [100.0, 200.0, 500.0, 1000.0, 2000.0]
+  control_rate_hz: [100.0, 200.0, 500.0, 1000.0, 2000.0, 4000.0]
   plant_rate_multiple: 4
-  scenario: [sim_fault50]
+  scenario: [sim_nofault, sim_fault25, sim_fault50]
   controller:
     - {controller: indi_smc, label: "INDI-SMC/SMDO"}
     - {controller: ndi_smc, label: "NDI-SMC/SMDO"}
