@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from flightstack.mavlink.messages import is_crash_reason
 from sitl.progress import ProgressFile
 from sitl.vehicle import build_plant_params
 from tools.flight_settings import scenario_fault_window
@@ -322,7 +323,7 @@ def mavlink_history(res: dict, scenario) -> FlightData:
         "control_rate_hz": sc["scenario"]["control_rate_hz"], **scenario_fault_window(scenario),
         "faults": sc["faults"], "sliding_band_factor": sc["metrics"]["sliding_band_factor"],
         "sliding_band_sensitivity": [float(v) for v in sc["metrics"]["sliding_band_sensitivity"]],
-        "crashed": str(pl.get("stop_reason", "")).startswith(("crashed", "non-finite")),
+        "crashed": is_crash_reason(pl.get("stop_reason")),
         "crash_reason": pl.get("stop_reason", ""), "simulated_s": pl.get("simulated_s", 0.0),
         "real_time_factor": pl.get("real_time_factor") or float("nan"), "transport": "mavlink",
         "stack_events": fs.get("events", []), "mocap_sent": pl.get("wifi_sent"), "mocap_lost": pl.get("wifi_lost"),

@@ -26,14 +26,14 @@ from flightstack.schema import dump_yaml, load, resolve
 from tools.figures import write_figures
 from tools.flightdata import CHANNELS, save_flight_data
 from tools.metrics import flight_metrics
-from tools.text import format_values
+from tools.text import MISSING, format_values
 
 from sitl.config import load_sensors
 from sitl.inprocess import fly, load_controller, load_scenario
 from sitl.launcher import fly_mavlink, mavlink_history
 from sitl.schemas import STUDY_SCHEMA
 
-__all__ = ["run_study", "evaluate_claims", "format_table", "format_values", "sliding_held", "matches", "SEC4_RUNS", "N_SEC5_CLAIMS",
+__all__ = ["run_study", "evaluate_claims", "format_table", "sliding_held", "matches", "SEC4_RUNS", "N_SEC5_CLAIMS",
            "N_SEC4_CLAIMS", "paper_gains", "INDI_KS", "PAPER_NDI_KS", "FLIGHT_INDI_KS", "FLIGHT_NDI_HG",
            "FLIGHT_NDI_VHG", "paper_ks"]
 
@@ -247,7 +247,7 @@ def format_table(results: list[dict]) -> str:
             format_values([pf.get("phi"), pf.get("theta"), pf.get("psi")], 2), format_values(m["sliding_lost_s"], 2),
             format_values(m["max_abs_nu_eq"]), format_values(m["max_abs_sigma"]), format_values(sum(m["rotor_saturated_s"]), 2),
             format_values(m["height_rms_error_m"], 2),
-            "-" if m.get("mocap_lost_fraction") is None else f"{100 * m['mocap_lost_fraction']:.0f} %",
+            MISSING if m.get("mocap_lost_fraction") is None else f"{100 * m['mocap_lost_fraction']:.0f} %",
             format_values(m.get("failsafe_s"), 3), f"{m['real_time_factor']:.0f}"]) + " |")
     return "\n".join(lines)
 

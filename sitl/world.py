@@ -15,6 +15,7 @@ import math
 import numpy as np
 from numba import njit
 
+from flightstack.mavlink.messages import CRASHED, NOT_FINITE
 from sitl.rotors import effectiveness_at
 from sitl.vehicle import (OUT_SIZE, OUT_TOUCHDOWN_SPEED, X_POSITION, X_QUATERNION, X_ROTOR_SPEEDS, advance,
                           build_plant_params, hover_trim_speeds, initial_state)
@@ -65,9 +66,9 @@ def crash_reason(code: int, crit: dict | None = None) -> str:
     if code == CRASH_NONE:
         return ""
     if code == CRASH_NOT_FINITE:
-        return "non-finite state"
-    if crit is None:
-        return {CRASH_TILT: "crashed: tilt", CRASH_HARD_CONTACT: "crashed: hard ground contact"}.get(code, "crashed")
+        return NOT_FINITE
+    if crit is None:                    # the wire's texts (flightstack.mavlink.messages.is_crash_reason)
+        return {CRASH_TILT: f"{CRASHED}: tilt", CRASH_HARD_CONTACT: f"{CRASHED}: hard ground contact"}.get(code, CRASHED)
     return {CRASH_TILT: f"tilt beyond {crit['crash_tilt_deg']:g} deg",
             CRASH_HEIGHT_ERROR: f"height error beyond {crit['crash_height_error_m']:g} m",
             CRASH_HARD_CONTACT: f"ground contact faster than {crit['crash_touchdown_speed_m_s']:g} m/s"}[code]

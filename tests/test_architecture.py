@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 import pytest
@@ -250,3 +251,75 @@ def test_the_shared_conversions_are_defined_in_frames_only():
                 [ast.unparse(t) for t in node.targets] if isinstance(node, ast.Assign) else []
             bad += [f"{path}:{node.lineno}: {d}" for d in defined if d in names]
     assert not bad, bad
+
+
+def _table_text_helpers(tree) -> list:
+    """(line, what) of the number-to-text idioms ``tools/text.py`` owns: a tuple of values built as
+    ``"(" + ", ".join(<each formatted>)``, a missing value written as a literal ``"-"`` branch."""
+    dash = lambda n: isinstance(n, ast.Constant) and n.value == "-"
+    out = []
+    for n in ast.walk(tree):
+        left = n.left.values[-1] if isinstance(n, ast.BinOp) and isinstance(n.left, ast.JoinedStr) and n.left.values \
+            else getattr(n, "left", None)
+        if isinstance(n, ast.BinOp) and isinstance(n.op, ast.Add) and isinstance(left, ast.Constant) \
+                and isinstance(left.value, str) and left.value.endswith("(") and isinstance(n.right, ast.Call) \
+                and isinstance(n.right.func, ast.Attribute) and n.right.func.attr == "join" \
+                and isinstance(n.right.func.value, ast.Constant) and n.right.func.value.value == ", " \
+                and n.right.args and isinstance(n.right.args[0], (ast.GeneratorExp, ast.ListComp)):
+            out.append((n.lineno, "a '(a, b, ...)' text built by hand"))
+        elif isinstance(n, ast.IfExp) and (dash(n.body) or dash(n.orelse)):
+            out.append((n.lineno, "a literal '-' for a missing value"))
+        elif isinstance(n, ast.BoolOp) and isinstance(n.op, ast.Or) and dash(n.values[-1]):
+            out.append((n.lineno, "a literal '-' for a missing value"))
+    return out
+
+
+def test_numbers_become_table_text_in_one_place():
+    """Every table and summary of ``sitl``, ``fsa`` and the API formats numbers and missing values
+    with ``tools.text`` (``format_values``, ``MISSING``): no module builds its own ``(a, b, ...)``
+    text or writes its own ``"-"``."""
+    sources = _SOURCES + sorted(p.relative_to(ROOT) for p in (ROOT / "flightlab").rglob("*.py"))
+    bad = [f"{path}:{line}: {what}" for path in sources if str(path) != "tools/text.py"
+           and not str(path).startswith("flightstack/")          # the autopilot's own messages (below tools)
+           for line, what in _table_text_helpers(ast.parse((ROOT / path).read_text()))]
+    assert not bad, bad
+
+
+def test_the_table_text_check_finds_both_idioms():
+    """The check above on a module that has each idiom (so it can fail)."""
+    src = 'def f(v):\n    return "(" + ", ".join(str(x) for x in v) + ")"\n' \
+          'def g(v):\n    return "-" if v is None else str(v)\n' 'def h(v):\n    return v or "-"\n' \
+          'def i(v, n):\n    return f"K_s {n} (" + ", ".join(f"{x:g}" for x in v) + ")"\n' \
+          'def j(names):\n    return "one of (" + ", ".join(names) + ")"\n'         # names, not values
+    assert sorted(line for line, _ in _table_text_helpers(ast.parse(src))) == [2, 4, 6, 8]
+
+
+def test_crash_texts_are_written_in_one_place():
+    """The plant's crash texts are :mod:`flightstack.mavlink.messages`' ``CRASHED`` and
+    ``NOT_FINITE`` (``sitl.world.crash_reason`` composes them, ``is_crash_reason`` reads them): no
+    other module writes ``"crashed: ..."``, ``"non-finite ..."`` or tests a reason's prefix itself."""
+    bad = []
+    for path in _SOURCES:
+        if str(path) == "flightstack/mavlink/messages.py":
+            continue
+        for n in ast.walk(ast.parse((ROOT / path).read_text())):
+            if isinstance(n, ast.Constant) and isinstance(n.value, str) and \
+                    re.match(r"(crashed: \w|non-finite)", n.value):
+                bad.append(f"{path}:{n.lineno}: {n.value!r}")
+            if isinstance(n, ast.Call) and isinstance(n.func, ast.Attribute) and n.func.attr == "startswith" and \
+                    any("crashed" in ast.unparse(a) or "non-finite" in ast.unparse(a) for a in n.args):
+                bad.append(f"{path}:{n.lineno}: {ast.unparse(n)}")
+    assert not bad, bad
+
+
+def test_every_crash_of_the_plant_process_reads_as_a_crash():
+    """Each crash code's stop reason (the plant process's, no criteria) is a crash for the launcher
+    and ``fsa`` (``is_crash_reason``); the other ways a flight ends are not."""
+    from flightstack.mavlink.messages import END_OF_FLIGHT, is_crash_reason
+    from sitl.world import CRASH_HARD_CONTACT, CRASH_HEIGHT_ERROR, CRASH_NONE, CRASH_NOT_FINITE, CRASH_TILT, crash_reason
+    codes = (CRASH_NOT_FINITE, CRASH_TILT, CRASH_HEIGHT_ERROR, CRASH_HARD_CONTACT)
+    assert all(is_crash_reason(crash_reason(c)) for c in codes)
+    assert all(len(f"{END_OF_FLIGHT} ({crash_reason(c)})".encode()) <= 50 for c in codes)   # one STATUSTEXT
+    assert not any(is_crash_reason(r) for r in (crash_reason(CRASH_NONE), None, "end of flight", "signal SIGINT",
+                                                "no flight stack", "flight stack silent for 2 s",
+                                                "autopilot closed the connection (EOF)"))

@@ -3,6 +3,8 @@ Eq. 27 with a known answer: the residual recovers the drive, a constant drive se
 a random one stays within it, and no bound is given where the theorem's condition fails."""
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -80,3 +82,28 @@ def test_the_fitted_exponent_of_a_power_law():
     a, se, n = fit_exponent(RATES, [2.0, None, 2.0, float("nan"), 2.0])
     assert a == pytest.approx(0.0, abs=1e-12) and n == 3
     assert fit_exponent(RATES, [1.0, None, None, None, 2.0]) == (None, None, 2)
+
+
+def _gains_folder(path, rows):
+    from sitl.campaign.results import ResultStore
+    cfg = lambda rate: json.dumps({"scenario": {"scenario": {"control_rate_hz": rate}}})
+    ResultStore(path).write_part([{"run_id": f"{path.name}{i}", "status": "ok", "scenario": s, "controller_type": t,
+                                   "factor.variant": v, "config_json": cfg(rate), "tune.held": True,
+                                   "tune.ks.p": k, "tune.ks.q": k, "tune.ks.r": k, "tune.ks.T": k, "tune.flights": 9}
+                                  for i, (v, rate, s, t, k) in enumerate(rows)], {})
+
+
+def test_the_rate_tables_take_several_gains_folders_and_refuse_one_search_twice(tmp_path):
+    """sec4_rate_gains and sec4_rate_gains_washout are read together (each search under its
+    variant, rate, case and law); the same search in two folders is an error naming the folder."""
+    from sitl.campaign.rate import _gain_rows
+    from flightstack.schema import ParamError
+    a, b, c = tmp_path / "a", tmp_path / "b", tmp_path / "c"
+    _gains_folder(a, [("paper, wash-out 20 Hz", 500.0, "sim_fault50", "indi-smc", 52.0)])
+    _gains_folder(b, [("paper, wash-out 0.04 x rate", 1000.0, "sim_fault50", "indi-smc", 3.0)])
+    _gains_folder(c, [("paper, wash-out 20 Hz", 500.0, "sim_fault50", "indi-smc", 50.0)])
+    g = _gain_rows([str(a), str(b)])
+    assert g[("paper, wash-out 20 Hz", 500.0, "sim_fault50", "indi")]["ks"] == [52.0] * 4
+    assert g[("paper, wash-out 0.04 x rate", 1000.0, "sim_fault50", "indi")]["ks"] == [3.0] * 4
+    with pytest.raises(ParamError, match=str(c)):
+        _gain_rows([str(a), str(c)])

@@ -24,7 +24,7 @@ import numpy as np
 
 from flightstack.control.laws import LAW_NAMES, Law
 from flightstack.frames import RPM_TO_RAD_S
-from flightstack.mavlink.messages import END_OF_FLIGHT
+from flightstack.mavlink.messages import END_OF_FLIGHT, is_crash_reason
 from flightstack.schema import AIRFRAME_SCHEMA, ParamError, load, resolve
 
 from tools.events import scenario_fault_marks, text_fault_marks
@@ -162,7 +162,7 @@ def apply_settings(fd: FlightData, ks, fault_time_s, sc, rotor_limits_rpm, stats
     else:
         meta["stop_reason"], meta["stop_source"] = None, None
     r = meta["stop_reason"]
-    meta["crashed"] = None if r is None else r.startswith(("crashed", "non-finite"))
+    meta["crashed"] = None if r is None else is_crash_reason(r)
     meta["stack_stats"] = {k: stats[k] for k in ("overruns", "late_ticks", "missed_deadlines", "jitter_us",
                                                   "duplicate_samples", "rejected_values", "stop_reason")
                            if stats and k in stats} if stats else None

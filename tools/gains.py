@@ -18,6 +18,7 @@ from tools.schemas import SLIDING_HELD_MAX_LOST_S
 
 from tools.flightdata import CHANNELS, FlightData
 from tools.metrics import after_first_entry, band_of, control_timing, off_band_intervals, sliding_lost_time
+from tools.text import format_values
 
 __all__ = ["gain_advice", "gains_text", "DEFAULT_MARGIN", "DEFAULT_MAX_LOST_S"]
 
@@ -126,8 +127,7 @@ def gains_text(adv: dict, max_intervals: int = 8) -> str:
              f"{'ch':<3} {'K_s flown':>10} {'|eps| held':>11} {'|eps| off':>10} {'K_s needed':>11} "
              f"{'lost [s]':>9}  verdict"]
 
-    def g(v):
-        return "-" if v is None else f"{v:.3g}"
+    g = format_values
     for c in adv["channels"]:
         lines.append(f"{c['channel']:<3} {c['ks_flown']:>10.4g} {g(c['eps_held_max']):>11} "
                      f"{g(c['eps_off_band_lower_bound']):>10} {g(c['ks_needed']):>11} {c['sliding_lost_s']:>9.3g}  "

@@ -46,6 +46,7 @@ from tools.events import fault_marks
 from tools.figures import envelope
 from tools.flightdata import CHANNELS, FlightData
 from tools.metrics import control_timing, sliding_band
+from tools.text import MISSING
 
 __all__ = ["flight_page", "compare_page", "flat_metrics", "write_page", "MAX_POINTS"]
 
@@ -474,13 +475,13 @@ def _params(fd):
                 if v != cur:
                     ch.append(f"{v:g} at {t:.3f} s")
                     cur = v
-            rows.append((name, f"{first:g}", "; ".join(ch) or "-"))
+            rows.append((name, f"{first:g}", "; ".join(ch) or MISSING))
     else:
         meta = fd.meta
         for k in ("scenario", "controller", "controller_file", "ks", "control_rate_hz", "plant_rate_hz",
                   "duration_s", "sliding_band_factor", "rotor_limits_rad_s", "post_fault_from_s", "faults"):
             if k in meta:
-                rows.append((k, json.dumps(meta[k]), "-"))
+                rows.append((k, json.dumps(meta[k]), MISSING))
         for t, i, v in meta.get("ks_timeline", []):
             rows.append((f"KS_{CHANNELS[i]}", "", f"{v:g} at {t:.3f} s"))
     return rows
@@ -495,14 +496,14 @@ def _header(fd, m: dict, extra: str = "") -> Div:
     crashed = m.get("crashed", meta.get("crashed"))
     ks = meta.get("ks")
     lines = [
-        f"<b>{html.escape(str(meta.get('scenario') or '-'))}</b>, controller <b>{html.escape(str(meta.get('controller')))}"
+        f"<b>{html.escape(str(meta.get('scenario') or MISSING))}</b>, controller <b>{html.escape(str(meta.get('controller')))}"
         f"</b>, K_s {html.escape(json.dumps(ks))}" + (f" ({html.escape(str(meta['ks_source']))})"
                                                       if meta.get("ks_source") else ""),
         fault + (f"; post-fault window from {tf:.3f} s ({html.escape(str(meta.get('post_fault_source')))})"
                              if tf is not None else ""),
         ("<span style='color:#d62728'><b>CRASHED</b></span>: " if crashed else "stop: ")
-        + html.escape(str(crash or "-")),
-        f"source: {html.escape(str(fd.path) if fd.path else '-')} ({html.escape(fd.kind)})" + extra,
+        + html.escape(str(crash or MISSING)),
+        f"source: {html.escape(str(fd.path) if fd.path else MISSING)} ({html.escape(fd.kind)})" + extra,
         "Drag to pan, wheel to zoom the time axis of every panel together; click a legend entry to hide that signal; "
         "hover for values.",
     ]
@@ -568,7 +569,7 @@ def compare_page(flights: list, ms: list, labels: list):
     xr = Range1d(0.0, max(t_end, 1e-3), bounds=(min(0.0, -0.01 * t_end), t_end * 1.01 + 1e-3))
     cols = [_COLORS[j % len(_COLORS)] for j in range(len(flights))]
     parts = [Div(text="<h2>Flights compared</h2><div style='font-size:10pt'>" + "<br>".join(
-        f"<span style='color:{c}'>&#9632;</span> <b>{html.escape(lab)}</b>: {html.escape(str(fd.path or '-'))}, "
+        f"<span style='color:{c}'>&#9632;</span> <b>{html.escape(lab)}</b>: {html.escape(str(fd.path or MISSING))}, "
         f"{html.escape(str(fd.meta.get('controller')))}, K_s {html.escape(json.dumps(fd.meta.get('ks')))}"
         for fd, lab, c in zip(flights, labels, cols)) + "<br>One time axis: pan or zoom any panel, all follow; click "
         "a legend entry to hide that flight.</div>", sizing_mode="stretch_width")]

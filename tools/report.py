@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from tools.flightdata import CHANNELS
 from tools.gains import gains_text
+from tools.text import MISSING, format_values
 from tools.metrics import RECOVERY_FACTOR, RECOVERY_HOLD_S, TRANSIENT_WINDOW_S
 
 __all__ = ["summary_markdown", "compare_markdown", "fault_text"]
@@ -13,14 +14,8 @@ __all__ = ["summary_markdown", "compare_markdown", "fault_text"]
 _ANGLES = ("phi", "theta", "psi")
 
 
-def _vec(v, fmt="{:.3g}"):
-    if v is None:
-        return "-"
-    if isinstance(v, dict):
-        return "(" + ", ".join("-" if x is None else fmt.format(x) for x in v.values()) + ")"
-    if isinstance(v, (list, tuple)):
-        return "(" + ", ".join("-" if x is None else fmt.format(x) for x in v) + ")"
-    return fmt.format(v)
+def _vec(v, spec=".3g"):
+    return format_values(v, spec=spec)
 
 
 def fault_text(m: dict) -> str:
@@ -47,7 +42,7 @@ def _after(m: dict) -> str:
     """How the rows measured from t_f name it: "the fault", or the window start when that is not the fault."""
     if _window_is_fault(m):
         return "the fault"
-    return f"t_f = {_vec(m['post_fault_from_s'], '{:.3f}')} s (post-fault window" + (
+    return f"t_f = {_vec(m['post_fault_from_s'], '.3f')} s (post-fault window" + (
         ", the fault " + ("from the start" if m["fault_time_s"] == 0 else f"at {m['fault_time_s']:.3f} s")
         if m["fault_time_s"] is not None else ", no fault") + ")"
 
@@ -58,7 +53,7 @@ def summary_markdown(m: dict, figures: list, skipped: dict, adv: dict | None = N
          f"- file: `{m['file']}` ({m['bytes']} bytes, {m['records']} records), a **{m['log_kind']}** log; "
          f"flight clock: {m['clock']}; {m['flight_s']:.2f} s",
          f"- controller: {m['controller']} ({m['controller_source'] or 'unknown source'}); scenario: "
-         f"{m['scenario'] or '-'}",
+         f"{m['scenario'] or MISSING}",
          f"- K_s: {_vec(m['ks'])} (from {m['ks_source'] or 'nowhere: unknown'})"
          + ("; changed in flight: " + ", ".join(f"{c['channel']} = {c['ks']:g} at {c['t_s']:.3f} s"
                                                 for c in m["ks_changes"]) if m["ks_changes"] else ""),
@@ -72,12 +67,12 @@ def summary_markdown(m: dict, figures: list, skipped: dict, adv: dict | None = N
         L += ["## Damage in the log", ""]
         for d in m["damage"]:
             L.append(f"- {d['kind']} at byte {d['offset']} ({d['length']} bytes), after t = "
-                     f"{_vec(d['after_t_s'], '{:.3f}')} s; the readable rest was analysed")
+                     f"{_vec(d['after_t_s'], '.3f')} s; the readable rest was analysed")
         L.append("")
     L += ["## Tracking", "",
           "| | phi | theta | psi | height [m] |", "|---|---|---|---|---|"]
 
-    def row(name, att, h, fmt="{:.3g}"):
+    def row(name, att, h, fmt=".3g"):
         a = att or {}
         return f"| {name} | " + " | ".join(_vec(a.get(k), fmt) for k in _ANGLES) + f" | {_vec(h, fmt)} |"
     L.append(row("RMS error from 1 s (height 3 s) [deg]", m["rms_error_deg"], m["height_rms_error_m"]))
@@ -97,7 +92,7 @@ def summary_markdown(m: dict, figures: list, skipped: dict, adv: dict | None = N
                       ("sliding_band", "band F K_s dt"), ("sliding_lost_s", "time off the band [s]"),
                       ("sliding_lost_post_fault_s", f"time off the band after {after} [s]")):
         v = m[key]
-        L.append(f"| {name} | " + " | ".join("-" if v is None else f"{x:.3g}" for x in (v or [None] * 4)) + " |")
+        L.append(f"| {name} | " + " | ".join(format_values(x) for x in (v or [None] * 4)) + " |")
     ivs = m["sliding_lost_intervals_s"]
     if ivs:
         for ch, iv in zip(CHANNELS, ivs):
@@ -115,7 +110,7 @@ def summary_markdown(m: dict, figures: list, skipped: dict, adv: dict | None = N
           f"- chattering measure: {ch['definition']}." + (f" {ch['note']}." if ch["note"] else ""), ""]
     ev = m["events"]
     L += ["## Events", ""]
-    L.append(f"- mode at start: {ev['mode_start'] or '-'}; changes: "
+    L.append(f"- mode at start: {ev['mode_start'] or MISSING}; changes: "
              + (", ".join(f"{c['mode']} at {c['t_s']:.3f} s" for c in ev["mode_changes"]) or "none"))
     L.append("- failsafes: " + (", ".join(f"{c['mode']} at {c['t_s']:.3f} s" for c in ev["failsafe_modes"])
                                 or "no FAILSAFE/LAND/LANDED mode")
@@ -191,17 +186,15 @@ def compare_markdown(ms: list, labels: list) -> str:
                 v = v.get(sub)
             if key == "events" and sub == "mocap":
                 v = (f"{v['lost_fraction'] * 100:.1f} %" if v and "lost_fraction" in v else
-                     (f"unhealthy {v['unhealthy_s']:.2f} s" if v and "unhealthy_s" in v else "-"))
+                     (f"unhealthy {v['unhealthy_s']:.2f} s" if v and "unhealthy_s" in v else MISSING))
             elif key == "events" and sub == "failsafe_modes":
                 v = ", ".join(f"{c['mode']} {c['t_s']:.2f} s" for c in v) if v else "none"
             elif key == "damage":
                 v = ", ".join(f"{d['kind']} @ {d['offset']}" for d in v) if v else "none"
             elif isinstance(v, (list, dict)):
                 v = _vec(v)
-            elif isinstance(v, float):
-                v = f"{v:.3g}"
-            elif v is None:
-                v = "-"
+            elif isinstance(v, float) or v is None:
+                v = format_values(v)
             cells.append(str(v))
         L.append(f"| {name} | " + " | ".join(cells) + " |")
     return "\n".join(L) + "\n"

@@ -30,11 +30,20 @@ from flightstack.mavlink.protocol import layout, mavlink
 
 __all__ = ["controls_from_speeds",
            "speeds_from_controls", "ned_to_latlon", "latlon_to_ned", "REF_LAT_DEG", "REF_LON_DEG",
-           "END_OF_FLIGHT", "statustext_messages", "esc_rpm", "esc_rpm_into", "hil_state_values", "hil_sensor_values",
+           "END_OF_FLIGHT", "CRASHED", "NOT_FINITE", "is_crash_reason", "statustext_messages", "esc_rpm", "esc_rpm_into", "hil_state_values", "hil_sensor_values",
            "imu_from_hil_sensor", "IMU_REFUSED", "IMU_REPEAT", "IMU_GYRO", "IMU_ACCEL", "IMU_SIZE", "att_pos_mocap_values", "pose_from_att_pos_mocap",
            "POSITION_TARGET_RATE_HZ", "position_target_message"]
 
 END_OF_FLIGHT = "sitl: end of flight"
+#: the plant's stop reasons that are a crash (``sitl.world.crash_reason`` makes them; the launcher and
+#: ``fsa`` read them back from ``"<END_OF_FLIGHT> (<reason>)"`` or ``sitl_stats.json``)
+CRASHED = "crashed"
+NOT_FINITE = "non-finite state"
+
+
+def is_crash_reason(reason) -> bool:
+    """Whether a plant stop reason (str or None) is a crash (:data:`CRASHED`, :data:`NOT_FINITE`)."""
+    return bool(reason) and (reason == NOT_FINITE or reason == CRASHED or reason.startswith(CRASHED + ":"))
 
 REF_LAT_DEG = 51.99    # TU Delft CyberZoo, the origin of NED for HIL_STATE_QUATERNION
 REF_LON_DEG = 4.377

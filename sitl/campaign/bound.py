@@ -29,7 +29,8 @@ from sitl.campaign.results import ResultStore
 from sitl.campaign.runs import config_objects
 from sitl.inprocess import fly
 from sitl.perturbation import structural_bound
-from sitl.study import INDI_KS, format_values
+from sitl.study import INDI_KS
+from tools.text import format_values
 from sitl.vehicle import build_plant_params
 
 __all__ = ["run_bound", "write_bound"]

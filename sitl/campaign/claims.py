@@ -35,8 +35,9 @@ from flightstack.schema import ParamError
 
 from sitl.campaign.results import CHANNEL_KEYS, ResultStore
 from sitl.campaign.schema import HELD_MAX_LOST_S
+from tools.text import format_values
 from sitl.study import (FLIGHT_INDI_KS, FLIGHT_NDI_HG, FLIGHT_NDI_VHG, INDI_KS, N_SEC4_CLAIMS, N_SEC5_CLAIMS,
-                        PAPER_NDI_KS, SEC4_RUNS, evaluate_claims, evaluate_flight_claims, format_values, matches,
+                        PAPER_NDI_KS, SEC4_RUNS, evaluate_claims, evaluate_flight_claims, matches,
                         sliding_held)
 
 __all__ = ["write_claims", "sec4_rows", "sec5_rows", "row_metrics", "judged", "variant_claims", "DEFAULT_ALLOWANCES_S",

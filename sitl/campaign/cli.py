@@ -8,7 +8,7 @@
     sitl campaign claims DIR          # the paper's Sec. 4 claims per variant, judged with several bands
     sitl campaign bound DIR [--variant LABEL ...]   # the structural bound of its Sec. 4 runs
     sitl campaign rerun DIR RUN_ID [--out DIR] [--no-figures]
-    sitl campaign rate DIR [--gains DIR] [--out DIR] [--variant LABEL] [--no-bounds] [--no-figures]
+    sitl campaign rate DIR [--gains DIR ...] [--out DIR] [--variant LABEL] [--no-bounds] [--no-figures]
     sitl tune SCENARIO [--controller C] [--ks KP,KQ,KR,KT] [--channels p,q,r,T] [--max-lost-s 0.1]
                        [--tolerance 0.05] [--margin 0.1] [--max-flights 200] [--out DIR]
 """
@@ -31,6 +31,7 @@ from sitl.campaign.report import write_report
 from sitl.campaign.rerun import rerun
 from sitl.campaign.schema import TUNE_SCHEMA, parse_channels
 from sitl.campaign.tune import tune_gains, tune_markdown
+from tools.text import format_values
 from sitl.config import load_scenario
 
 __all__ = ["add_parsers", "COMMANDS"]
@@ -81,7 +82,9 @@ def add_parsers(sub) -> None:
     c.add_argument("--variant", action="append", metavar="LABEL",
                    help="bound, rate: only this variant's runs (repeatable; default every variant)")
     c.add_argument("--no-bounds", action="store_true", help="rate: the stored maxima only, no run flown again")
-    c.add_argument("--gains", metavar="DIR", help="rate: the rate campaign's gains search (mode: tune) folder")
+    c.add_argument("--gains", metavar="DIR", action="append",
+                   help="rate: a gains search (mode: tune) folder of the rate campaign (repeatable: "
+                        "sec4_rate_gains and sec4_rate_gains_washout)")
     t = sub.add_parser("tune", help="search the smallest switching gains K_s that keep sliding held")
     t.add_argument("scenario", help="scenario name in params/scenarios or a YAML path")
     t.add_argument("--controller", help="indi-smc | ndi-smc, or a controller YAML path (default: the scenario's)")
@@ -120,8 +123,9 @@ def _cmd_campaign(args, parser) -> int:
             print(f"wrote {write_bound(args.more[0], args.variant)}")
             return 0
         if args.target == "rate":
-            if args.gains and not (Path(args.gains) / "results").is_dir():
-                raise ParamError(args.gains, "--gains", "a campaign folder (with results/)", "no results folder")
+            for g in args.gains or []:
+                if not (Path(g) / "results").is_dir():
+                    raise ParamError(g, "--gains", "a campaign folder (with results/)", "no results folder")
             path = write_rate(args.more[0], args.gains, args.out, figures=not args.no_figures, variants=args.variant,
                               bounds=not args.no_bounds)
             print(f"wrote {path}")
@@ -162,7 +166,7 @@ def _cmd_tune(args, parser) -> int:
     (out / "tune.json").write_text(json.dumps(res, indent=2))
     (out / "tune.md").write_text(tune_markdown(res, f"{sc.name}, {typ}"))
     if res["held"]:
-        print("K_s = (" + ", ".join(f"{v:.4g}" for v in res["ks"]) + f") in {res['flights']} flights"
+        print(f"K_s = {format_values(res['ks'], 4)} in {res['flights']} flights"
               + (f"; {res['note']}" if res["note"] else ""))
     else:
         print(f"no holding gains found in {res['flights']} flights: {res['note']}")

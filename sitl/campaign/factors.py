@@ -105,6 +105,7 @@ from flightstack.config import load_controller, load_stack
 from sitl.config import load_scenario, load_sensors
 from flightstack.schema import AIRFRAME_SCHEMA, CONTROLLER_SCHEMA, Array, Bool, Float, Int, ParamError, Str, validate
 from sitl.schemas import SCENARIO_SCHEMA
+from tools.text import format_values
 
 __all__ = ["FACTORS", "Factor", "Plan", "Run", "run_id", "jsonable", "canonical_json", "parse_factor",
            "check_value", "check_overrides", "DISTRIBUTIONS", "PLANT_MODELS", "expand_variant"]
@@ -489,7 +490,7 @@ def _stem(name: str) -> str:
 
 
 def _gains(ks) -> str:
-    return "(" + ", ".join(f"{v:g}" for v in ks) + ")"
+    return format_values(list(ks), spec="g")
 
 
 def _draw(d: dict, n: int, rng: np.random.Generator) -> list:

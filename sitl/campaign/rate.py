@@ -1,7 +1,7 @@
-"""``sitl campaign rate DIR [--gains DIR] [--out DIR] [--no-figures]``: the paper's sampling-rate
+"""``sitl campaign rate DIR [--gains DIR ...] [--out DIR] [--no-figures]``: the paper's sampling-rate
 argument (Theorem 2, Remark 4, Sec. 2.3) measured on a control-rate campaign
-(``params/campaigns/sec4_rate.yaml``) and, with ``--gains``, its gains search
-(``sec4_rate_gains.yaml``).
+(``params/campaigns/sec4_rate.yaml``) and, with ``--gains`` (repeatable), its gains searches
+(``sec4_rate_gains.yaml``, ``sec4_rate_gains_washout.yaml``).
 
 The runs judged are INDI-SMC/SMDO with ``diag(2, 2, 0.5, 1)`` and NDI-SMC/SMDO with the paper's
 gains of each case, per variant, control rate and case. Each is flown again from its stored
@@ -46,7 +46,8 @@ from sitl.campaign.results import CHANNEL_KEYS, ResultStore
 from sitl.campaign.runs import config_objects
 from sitl.inprocess import fly
 from sitl.perturbation import flight_theorem2, structural_bound
-from sitl.study import INDI_KS, PAPER_NDI_KS, format_values
+from sitl.study import INDI_KS, PAPER_NDI_KS
+from tools.text import MISSING, format_values
 from sitl.vehicle import build_plant_params
 
 __all__ = ["measure_run", "rate_table", "crossover", "fit_exponent", "write_rate", "PAPARAZZI_RATE_HZ"]
@@ -163,15 +164,23 @@ def fit_exponent(rates, ks) -> tuple:
     return float(coef[0]), se, len(x)
 
 
-def _gain_rows(gains_dir) -> dict:
-    rows, _ = ResultStore(Path(gains_dir)).read(with_config=True)
-    out = {}
+def _gain_rows(gains_dirs) -> dict:
+    """The searches of one or more gains folders by (variant, rate, scenario, law); a search found
+    in two folders is refused (the folders would disagree on which answer is shown)."""
+    rows = []
+    for d in [gains_dirs] if isinstance(gains_dirs, (str, Path)) else gains_dirs:
+        rows += [dict(r, _folder=str(d)) for r in ResultStore(Path(d)).read(with_config=True)[0]]
+    out, where = {}, {}
     for r in rows:
         if r["status"] != "ok":
             continue
         cfg = json.loads(r["config_json"])
         key = (r.get("factor.variant") or "(base)", cfg["scenario"]["scenario"]["control_rate_hz"], r["scenario"],
                law_of(r["controller_type"]).core)
+        if key in where:
+            raise ParamError(r["_folder"], "--gains", f"one search of {key} over the folders",
+                             f"a second one (the first in {where[key]})")
+        where[key] = r["_folder"]
         out[key] = {"held": bool(r.get("tune.held")), "note": r.get("tune.note") or "",
                     "ks": [r.get(f"tune.ks.{c}") for c in CHANNEL_KEYS] if r.get("tune.held") else [None] * 4,
                     "flights": r.get("tune.flights")}
@@ -190,7 +199,7 @@ def _windows(scenario: str) -> list:
     return _WINDOWS.get(scenario) or (["flight"] if scenario == "sim_nofault" else ["pre", "post"])
 
 
-def write_rate(fly_dir, gains_dir=None, out_dir=None, figures=True, echo=print, variants=None, bounds=True) -> Path:
+def write_rate(fly_dir, gains_dirs=None, out_dir=None, figures=True, echo=print, variants=None, bounds=True) -> Path:
     """Write ``rate.md``, ``rate.json`` (and figures) of a rate campaign (module docstring); with
     ``variants``, measure only their runs into ``rate_part_<variant>.json`` (a later call without
     ``variants`` takes them from there: parts can be measured by several processes at once)."""
@@ -204,7 +213,8 @@ def write_rate(fly_dir, gains_dir=None, out_dir=None, figures=True, echo=print, 
         path = out / f"rate_part_{_slug('_'.join(variants))}.json"
         path.write_text(json.dumps({"runs": table}, indent=1))
         return path
-    gains = _gain_rows(gains_dir) if gains_dir else {}
+    gains = _gain_rows(gains_dirs) if gains_dirs else {}
+    gains_text = ", ".join(f"`{d}`" for d in ([gains_dirs] if isinstance(gains_dirs, (str, Path)) else gains_dirs or []))
     variants = list(dict.fromkeys(t["variant"] for t in table))
     scenarios = list(dict.fromkeys(t["scenario"] for t in table))
     by = {(t["variant"], t["rate_hz"], t["scenario"], t["law"]): t for t in table}
@@ -213,7 +223,7 @@ def write_rate(fly_dir, gains_dir=None, out_dir=None, figures=True, echo=print, 
         _WINDOWS[s] = [w for w in _WINDOW_ORDER if w in names]
     rates = sorted({t["rate_hz"] for t in table})
     L = ["# The sampling-rate argument, measured", "",
-         f"Runs: `{fly_dir}`" + (f"; gains search: `{gains_dir}`" if gains_dir else "") + ". INDI-SMC/SMDO with "
+         f"Runs: `{fly_dir}`" + (f"; gains search: {gains_text}" if gains_dirs else "") + ". INDI-SMC/SMDO with "
          "diag(2, 2, 0.5, 1), NDI-SMC/SMDO with the paper's gains of each case. Per window (flight: from 1 s; pre: "
          "1 s to the fault; post: from the fault): the true max |eps| of the law flown (INDI: Eq. 17, NDI: Eq. 7), "
          "`bound` = INDI: Theorem 2's component-wise ultimate bound (I - |E|)^-1 (|E| max|dv| + max|w|), NDI: the "
@@ -233,7 +243,7 @@ def write_rate(fly_dir, gains_dir=None, out_dir=None, figures=True, echo=print, 
                         continue
                     iw = (i or {}).get("windows", {}).get(w, {})
                     nw = (n or {}).get("windows", {}).get(w, {})
-                    e = f"{iw['E_inf_norm']:.3g}, {iw['E_spectral_radius']:.3g}" if iw.get("E_inf_norm") is not None else "-"
+                    e = f"{iw['E_inf_norm']:.3g}, {iw['E_spectral_radius']:.3g}" if iw.get("E_inf_norm") is not None else MISSING
                     L.append(f"| {v} | {s} | {w} | {r:g} | {format_values(iw.get('max_abs_eps'))} | "
                              f"{format_values(iw.get('bound'))} | {e} | {format_values(nw.get('max_abs_eps'))} | "
                              f"{format_values(nw.get('bound'))} | {format_values((i or {}).get('lost_s'), 2)} | "
@@ -265,10 +275,12 @@ def write_rate(fly_dir, gains_dir=None, out_dir=None, figures=True, echo=print, 
         for v in dict.fromkeys(k[0] for k in gains):
             for s in dict.fromkeys(k[2] for k in gains):
                 for law in (INDI, NDI):
+                    if not any((v, r, s, law) in gains for r in grates):
+                        continue                      # not searched (the scaled wash-out: INDI only)
                     cells = []
                     for r in grates:
                         g = gains.get((v, r, s, law))
-                        cells.append("-" if g is None else (format_values(g["ks"]) if g["held"] else "not found"))
+                        cells.append(MISSING if g is None else (format_values(g["ks"]) if g["held"] else "not found"))
                     L.append(f"| {v} | {s} | {law.upper()} | " + " | ".join(cells) + " |")
         L += ["", "Fitted exponent a of K_s ~ rate^a (least squares in log-log over the rates with holding gains; "
               "± its standard error, n rates):", "",
@@ -276,13 +288,15 @@ def write_rate(fly_dir, gains_dir=None, out_dir=None, figures=True, echo=print, 
         for v in dict.fromkeys(k[0] for k in gains):
             for s in dict.fromkeys(k[2] for k in gains):
                 for law in (INDI, NDI):
+                    if not any((v, r, s, law) in gains for r in grates):
+                        continue
                     cells = []
                     for c in range(4):
                         ks = [(gains.get((v, r, s, law)) or {}).get("ks", [None] * 4)[c] for r in grates]
                         a, se, n = fit_exponent(grates, ks)
                         fits.append({"variant": v, "scenario": s, "law": law, "channel": CHANNEL_KEYS[c], "a": a,
                                      "se": se, "n": n})
-                        cells.append("-" if a is None else f"{a:+.2f} ± {se:.2f} ({n})")
+                        cells.append(MISSING if a is None else f"{a:+.2f} ± {se:.2f} ({n})")
                     L.append(f"| {v} | {s} | {law.upper()} | " + " | ".join(cells) + " |")
     path = out / "rate.md"
     path.write_text("\n".join(L) + "\n")
@@ -296,7 +310,7 @@ def write_rate(fly_dir, gains_dir=None, out_dir=None, figures=True, echo=print, 
 
 
 def _yn(t) -> str:
-    return "-" if t is None else ("yes" if t["crashed"] else "no")
+    return MISSING if t is None else ("yes" if t["crashed"] else "no")
 
 
 def _at(t, window, kind, c):

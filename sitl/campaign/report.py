@@ -32,6 +32,7 @@ from flightstack.control.laws import LAW_NAMES, Law
 
 from sitl.campaign.results import ResultStore, column_max
 from sitl.study import paper_ks
+from tools.text import MISSING, format_values
 
 _INDI_SMC, _NDI_SMC = LAW_NAMES[Law.INDI_SMC], LAW_NAMES[Law.NDI_SMC]
 
@@ -95,12 +96,17 @@ def summary_rows(rows: list) -> list:
     return out
 
 
-def _f(v, fmt="{:.3g}"):
-    return "-" if v is None or (isinstance(v, float) and math.isnan(v)) else fmt.format(v)
+def _f(v, spec=".3g"):
+    return format_values(v, spec=spec)
+
+
+def _cell(v, spec=".3g"):
+    """A factor's value in a table: a float in format ``spec``, anything else as itself."""
+    return _f(v, spec) if isinstance(v, float) else (MISSING if v is None else str(v))
 
 
 def _pct(v):
-    return _f(None if v is None else 100 * v, "{:.1f} %")
+    return MISSING if v is None else format_values(100 * v, spec=".1f") + " %"
 
 
 def _factor_cols(rows: list) -> list:
@@ -130,49 +136,54 @@ def _fly_markdown(rows, meta, out) -> tuple:
               "| run id | controller | " + " | ".join(k[7:] for k in fcols) + f" | {metric} | status |",
               "|---|---|" + "---|" * (len(fcols) + 2)]
     for r in worst:
-        lines.append(f"| {r['run_id']} | {r['label']} | " + " | ".join(_f(r.get(k), "{}") if not isinstance(r.get(k), float)
-                                                                        else _f(r.get(k)) for k in fcols)
+        lines.append(f"| {r['run_id']} | {r['label']} | " + " | ".join(_cell(r.get(k)) for k in fcols)
                      + f" | {_f(column_max(r, metric))} | {r['status']}" + (f" ({r.get('crash_reason')})" if r['status'] == 'crashed' else "") + " |")
     return lines, agg
 
 
 def _tune_markdown(rows) -> tuple:
+    """The gains-search table and the NDI/INDI ratios: one row per search, its variant and any
+    other factor that varies (a control rate, ...) beside the case, a ratio per such group."""
     variants = any(r.get("factor.variant") is not None for r in rows)
-    vcol = "| variant " if variants else ""
-    lines = [vcol + "| scenario | controller | K_s found (p, q, r, T) | largest failing | flights | paper's K_s |",
-             "|---|---|---|---|---|---|" + ("---|" if variants else "")]
+    others = [k for k in _factor_cols(rows) if k not in ("factor.variant", "factor.scenario", "factor.controller")
+              and len({json.dumps(r.get(k), sort_keys=True, default=str) for r in rows}) > 1]
+    group = lambda r: (r.get("factor.variant"),) + tuple(r.get(k) for k in others)
+    gcells = lambda g: (f"| {g[0]} " if variants else "") + "".join(f"| {_cell(x, 'g')} " for x in g[1:])
+    gcols = ("| variant " if variants else "") + "".join(f"| {k[7:]} " for k in others)
+    gsep = "---|" * ((1 if variants else 0) + len(others))
+    lines = [gcols + "| scenario | controller | K_s found (p, q, r, T) | largest failing | flights | paper's K_s |",
+             "|---|---|---|---|---|---|" + gsep]
     found = {}
     for r in sorted(rows, key=lambda r: r["index"]):
-        v = r.get("factor.variant")
-        vcell = f"| {v} " if variants else ""
+        g = group(r)
         if r["status"] == "error":
-            lines.append(vcell + f"| {r['scenario']} | {r['label']} | error: {r['error']} | | | |")
+            lines.append(gcells(g) + f"| {r['scenario']} | {r['label']} | error: {r['error']} | | | |")
             continue
         ks = [r.get(f"tune.ks.{c}") for c in _CH]
         lo = [r.get(f"tune.fails_below.{c}") for c in _CH]
         typ = r["controller_type"]
         paper = paper_ks(r["scenario"], typ)
-        lines.append(vcell + f"| {r['scenario']} | {r['label']} | " + ("(" + ", ".join(_f(x) for x in ks) + ")"
-                                                                      if r.get("tune.held") else "not found") + " | ("
-                     + ", ".join(_f(x) for x in lo) + f") | {r.get('tune.flights')} | "
-                     + ("-" if paper is None else "diag(" + ", ".join(f"{x:g}" for x in paper) + ")") + " |")
+        lines.append(gcells(g) + f"| {r['scenario']} | {r['label']} | " + (format_values(ks)
+                                                                          if r.get("tune.held") else "not found") + " | "
+                     + format_values(lo) + f" | {r.get('tune.flights')} | "
+                     + (MISSING if paper is None else "diag" + format_values(paper, spec="g")) + " |")
         if r.get("tune.held"):
-            found.setdefault((v, r["scenario"], typ), ks)
+            found.setdefault((g, r["scenario"], typ), ks)
     ratios = []
     lines += ["", "Ratio NDI-SMC/SMDO / INDI-SMC/SMDO of the smallest holding gains (the paper's central claim: "
                   "INDI needs far smaller gains):", "",
-              vcol + "| scenario | found (p, q, r, T) | paper (p, q, r, T) |", "|---|---|---|" + ("---|" if variants else "")]
-    for v, s in dict.fromkeys((r.get("factor.variant"), r["scenario"]) for r in sorted(rows, key=lambda r: r["index"])):
-        a, b = found.get((v, s, _NDI_SMC)), found.get((v, s, _INDI_SMC))
+              gcols + "| scenario | found (p, q, r, T) | paper (p, q, r, T) |", "|---|---|---|" + gsep]
+    for g, s in dict.fromkeys((group(r), r["scenario"]) for r in sorted(rows, key=lambda r: r["index"])):
+        a, b = found.get((g, s, _NDI_SMC)), found.get((g, s, _INDI_SMC))
         if a is None or b is None:
             continue
         rat = [x / y if y else None for x, y in zip(a, b)]
         p_ndi, p_indi = paper_ks(s, _NDI_SMC), paper_ks(s, _INDI_SMC)
         pap = (np.array(p_ndi) / np.array(p_indi)).tolist() if p_ndi is not None else None
-        ratios.append({"variant": v, "scenario": s, "found": rat, "paper": pap} if variants
-                      else {"scenario": s, "found": rat, "paper": pap})
-        lines.append((f"| {v} " if variants else "") + f"| {s} | (" + ", ".join(_f(x) for x in rat) + ") | "
-                     + ("-" if pap is None else "(" + ", ".join(f"{x:.3g}" for x in pap) + ")") + " |")
+        ratio = {"variant": g[0]} if variants else {}
+        ratio.update({k[7:]: x for k, x in zip(others, g[1:])})
+        ratios.append({**ratio, "scenario": s, "found": rat, "paper": pap})
+        lines.append(gcells(g) + f"| {s} | {format_values(rat)} | {format_values(pap)} |")
     return lines, ratios
 
 

@@ -38,7 +38,7 @@ from flightstack.control.laws import law_of
 from tools.gains import gain_advice
 from tools.flightdata import FlightData
 from tools.metrics import flight_metrics
-from tools.text import format_values
+from tools.text import MISSING, format_values
 
 from sitl.campaign.schema import CHANNEL_NAMES, TUNE_SCHEMA
 from sitl.inprocess import fly
@@ -228,9 +228,8 @@ def _g(v, digits=4):
 
 
 def _probe_line(p: dict) -> str:
-    return (f"  flight {p['n']:3d} {p['stage']:8s} {p['channel'] or '-':2s} K_s ("
-            + ", ".join(_g(v) for v in p["ks"]) + ") lost (" + ", ".join(f"{v:.3g}" for v in p["lost_s"])
-            + ") s" + (f" CRASHED ({p['crash_reason']})" if p["crashed"] else "")
+    return (f"  flight {p['n']:3d} {p['stage']:8s} {p['channel'] or MISSING:2s} K_s {_g(p['ks'])}"
+            f" lost {format_values(p['lost_s'])} s" + (f" CRASHED ({p['crash_reason']})" if p["crashed"] else "")
             + ("  holds" if p["held"] else "  fails"))
 
 
@@ -257,8 +256,7 @@ def tune_markdown(res: dict, title: str) -> str:
              "| flight | stage | channel | K_s (p, q, r, T) | off band [s] (p, q, r, T) | crashed | holds |",
              "|---|---|---|---|---|---|---|"]
     for p in res["probes"]:
-        lines.append(f"| {p['n']} | {p['stage']} | {p['channel'] or '-'} | ("
-                     + ", ".join(_g(v) for v in p["ks"]) + ") | (" + ", ".join(f"{v:.3g}" for v in p["lost_s"])
-                     + ") | " + (f"yes ({p['crash_reason']})" if p["crashed"] else "no") + " | "
+        lines.append(f"| {p['n']} | {p['stage']} | {p['channel'] or MISSING} | {_g(p['ks'])} | "
+                     f"{format_values(p['lost_s'])} | " + (f"yes ({p['crash_reason']})" if p["crashed"] else "no") + " | "
                      + ("yes" if p["held"] else "no") + " |")
     return "\n".join(lines) + "\n"
