@@ -282,6 +282,17 @@ def write_rate(fly_dir, gains_dirs=None, out_dir=None, figures=True, echo=print,
                         g = gains.get((v, r, s, law))
                         cells.append(MISSING if g is None else (format_values(g["ks"]) if g["held"] else "not found"))
                     L.append(f"| {v} | {s} | {law.upper()} | " + " | ".join(cells) + " |")
+        L += ["", "The crossover of the holding gains (INDI's K_s below NDI's at a grid rate and every higher one; "
+              "a rate where INDI found none counts as not below; only where both laws were searched):", "",
+              "| variant | case | p | q | r | T |", "|---|---|---|---|---|---|"]
+        for v in dict.fromkeys(k[0] for k in gains):
+            for s in dict.fromkeys(k[2] for k in gains):
+                if not all(any((v, r, s, law) in gains for r in grates) for law in (INDI, NDI)):
+                    continue
+                ks_of = lambda law, c: [(gains.get((v, r, s, law)) or {}).get("ks", [None] * 4)[c] for r in grates]
+                cells = [crossover(grates, ks_of(INDI, c), ks_of(NDI, c)) for c in range(4)]
+                cross.append({"variant": v, "scenario": s, "window": "gains search", "smallest_holding_ks": cells})
+                L.append(f"| {v} | {s} | " + " | ".join(cells) + " |")
         L += ["", "Fitted exponent a of K_s ~ rate^a (least squares in log-log over the rates with holding gains; "
               "± its standard error, n rates):", "",
               "| variant | case | law | p | q | r | T |", "|---|---|---|---|---|---|---|"]
