@@ -15,36 +15,32 @@ ground truth, and HIL_SENSOR last), and then:
   rotor command column of ``plant_history.npz`` shows it) and stops after ``esc.stop_after_s``
   of silence (docs/reliability.md).
 
-Why this file is long: it is the plant's whole process (the compiled tick, the lockstep and
-real-time loops with their peer checks, fault injection, the logs it writes, the command line);
-the parts it uses (sensors, messages, world) are modules of their own.
-
 The plant, wind and faults are exactly those of the in-process runner (``sitl.world``). Message
 contents and the control mapping: ``flightstack.mavlink.messages``. Writes ``sitl.tlog`` (both directions) and
 ``plant_history.npz`` (truth, one row per tick).
 
-Why this file is long: it is the plant's whole process (the tick kernels, the lockstep and
-real-time loops, the stack's answers and fault injections, the logs and the command line), which
-share the state of one flight; ``sitl.px4_api`` is the same process on PX4's simulator API.
+The parts of the process: the simulation (``sitl.plant_simulation.PlantSimulation``: the world,
+the compiled tick, the crash limits, the truth history), the stack's answers
+(``sitl.plant_input``: ``ActuatorInput``, the rotor command; ``FaultInjection``,
+MAV_CMD_INJECT_FAILURE), the real-time ESC watch (:class:`EscWatch`) and the counters and events of
+``sitl_stats.json`` (:class:`PlantStats`); ``sitl.px4_api`` is the same process on PX4's simulator API.
+
+Why this file is long: it is the plant's whole process (the lockstep and real-time loops with
+their peer checks, the logs it writes, the command line), which share the state of one flight;
+the parts above, the sensors, the messages and the world are modules of their own.
 """
 from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import time
 from collections import deque
 from pathlib import Path
 
-import numpy as np
-from numba import njit
-
-from flightstack.jit import bound_kernel
 from flightstack.loop import LockstepClock, WallClock
-from flightstack.mavlink.protocol import layout
 from flightstack.mavlink.signing import Signing, load_signing_key
-from flightstack.mavlink.messages import END_OF_FLIGHT, speeds_from_controls
+from flightstack.mavlink.messages import END_OF_FLIGHT
 from flightstack.mavlink.tlog import TlogWriter
 from flightstack.mavlink.protocol import mavlink
 from flightstack.mavlink.udp import MavUdp
@@ -53,39 +49,14 @@ from flightstack.vehicle import MAX_EVENTS
 from tools.flightdata import FlightData, save_flight_data
 
 from sitl.config import load_scenario, load_sensors
-from sitl.plant_history import HISTORY_LAYOUT, HISTORY_WIDTH, H_T, plant_tick
+from sitl.plant_history import HISTORY_LAYOUT
+from sitl.plant_input import C_TIME, CONTROLS_LAYOUT, ActuatorInput, FaultInjection
 from sitl.plant_messages import TickMessages
+from sitl.plant_simulation import PlantSimulation
 from sitl.progress import ALLOWED_US, SIM_US, ProgressFile
 from sitl.sensors.suite import Sensors
-from sitl.vehicle import X_ON_GROUND, X_ROTOR_SPEEDS
-from sitl.world import World, crash_reason
 
-__all__ = ["EscWatch", "PlantProcess", "main"]
-
-_CONTROLS_LAYOUT = layout(mavlink.MAVLink_hil_actuator_controls_message)
-_CONTROLS = _CONTROLS_LAYOUT.index
-_ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-_C0, _C_MODE, _C_TIME = _CONTROLS["controls"].start, _CONTROLS["mode"].start, _CONTROLS["time_usec"].start
-
-
-@njit(cache=True)
-def _apply_controls(values, t_us, w_min, w_max, w_cmd, engaged):
-    """HIL_ACTUATOR_CONTROLS values (wire order) to the rotor command ``w_cmd`` (4,), rad/s
-    (``flightstack.mavlink.messages.speeds_from_controls``). Armed: the command in force, and
-    ``engaged[0]`` set. Disarmed: before the stack's first armed answer the plant keeps its
-    initial command (idle on the ground, the trim in the air); after it, disarmed means the
-    motors at idle, ``w_min`` (a forced disarm in flight is a kill switch). Returns -1
-    (refused: a control not finite), 1 (applied or kept), 2 (and it answers ``t_us``)."""
-    new = np.empty(4)
-    if not speeds_from_controls(values[_C0:_C0 + 4], w_min, w_max, new):
-        return -1
-    if np.int64(values[_C_MODE]) & _ARMED:
-        w_cmd[:] = new
-        engaged[0] = 1.0
-    elif engaged[0] != 0.0:
-        w_cmd[:] = w_min
-    return 2 if values[_C_TIME] == t_us else 1
-
+__all__ = ["EscWatch", "PlantProcess", "PlantStats", "main"]
 
 class EscWatch:
     """Real time: the ESCs' view of the command stream (the sensors file's ``esc`` section).
@@ -103,14 +74,12 @@ class EscWatch:
 
     Attributes
     ----------
-    commands : HIL_ACTUATOR_CONTROLS applied or refused so far (counted by the plant)
     lost : the stream is lost (the rotors at idle)
     """
 
     def __init__(self, esc: dict, say, w_cmd, w_min: float):
         self.command_timeout_s, self.stop_after_s = esc["command_timeout_s"], esc["stop_after_s"]
         self.say, self.w_cmd, self.w_min = say, w_cmd, w_min
-        self.commands = 0
         self.lost = False
         self._commands_before = 0
         self._last_command_s = None            # wall time of the last command (None: none yet)
@@ -119,12 +88,13 @@ class EscWatch:
         """The flight's loop begins: no command seen yet."""
         self._last_command_s = None
 
-    def tick(self, now: float, t_s: float) -> str:
-        """The tick at flight time ``t_s`` (wall time ``now``, s) after its answer was awaited:
-        the stream's state updated from the commands counted since the last tick; the reason to
-        stop the flight, or ''."""
-        answered = self.commands != self._commands_before
-        self._commands_before = self.commands
+    def tick(self, now: float, t_s: float, commands: int) -> str:
+        """The tick at flight time ``t_s`` (wall time ``now``, s) after its answer was awaited,
+        ``commands`` the HIL_ACTUATOR_CONTROLS applied or refused so far
+        (``sitl.plant_input.ActuatorInput.commands``): the stream's state updated from the
+        commands since the last tick; the reason to stop the flight, or ''."""
+        answered = commands != self._commands_before
+        self._commands_before = commands
         if answered or self._last_command_s is None:
             if answered:
                 self._last_command_s = now
@@ -143,6 +113,48 @@ class EscWatch:
         return ""
 
 
+class PlantStats:
+    """The counters and events of one flight that go into ``sitl_stats.json`` (beside the
+    link's, the simulation's and the parts' own).
+
+    Attributes
+    ----------
+    events : what the plant said, ``{"t_s", "text"}``, the newest ``MAX_EVENTS``
+    retries : lockstep: samples sent again (no answer within 20 ms)
+    repeated_answers : lockstep: answers to an earlier sample (after a retry), dropped
+    late_answers : real time: ticks integrated without this tick's answer
+    skipped_ticks : real time: ticks integrated without sensor output (a late process)
+    logging_off : ``sitl.tlog``'s disk failed (said once)
+    loop_wall_s : wall time of the flight's loop, s (None until it ended)
+    """
+
+    def __init__(self):
+        self.events: deque = deque(maxlen=MAX_EVENTS)
+        self.retries = 0
+        self.repeated_answers = 0
+        self.late_answers = 0
+        self.skipped_ticks = 0
+        self.logging_off = False
+        self.loop_wall_s = None
+        self._loop_start_s = None
+
+    def event(self, text: str, t_s: float) -> None:
+        """Record an event at flight time ``t_s``, s (kept to 1 us)."""
+        self.events.append({"t_s": round(t_s, 6), "text": text})
+
+    def start_loop(self) -> None:
+        """The flight's loop begins (wall clock)."""
+        self._loop_start_s = time.perf_counter()
+
+    def end_loop(self) -> None:
+        """The flight's loop ended: ``loop_wall_s``."""
+        self.loop_wall_s = time.perf_counter() - self._loop_start_s
+
+    def real_time_factor(self, simulated_s: float):
+        """Simulated over wall time of the loop, or None (no loop ended, or in no time)."""
+        return (simulated_s / self.loop_wall_s) if self.loop_wall_s else None
+
+
 class PlantProcess:
     """The SITL plant behind a MAVLink UDP port.
 
@@ -155,6 +167,21 @@ class PlantProcess:
     progress : path of a :class:`sitl.progress.ProgressFile` or None: the simulated time of
         every tick is written there
     paced : lockstep only: start no tick past the time the progress file allows
+
+    Attributes
+    ----------
+    sim : :class:`sitl.plant_simulation.PlantSimulation`, the world stepped a tick at a time
+        (the state, the rotor command ``sim.w_cmd``, the effectiveness grid ``sim.mu_grid``,
+        the truth history)
+    actuators : :class:`sitl.plant_input.ActuatorInput`, the stack's HIL_ACTUATOR_CONTROLS to
+        ``sim.w_cmd`` (the hook :meth:`_actuator_input` makes it)
+    fault_injection : :class:`sitl.plant_input.FaultInjection`, MAV_CMD_INJECT_FAILURE to
+        ``sim.mu_grid``
+    esc : :class:`EscWatch`, real time: the ESCs' view of the command stream
+    stats : :class:`PlantStats`, the counters and events of ``sitl_stats.json``
+    link, tlog, clock, sensors, messages : the MAVLink endpoint, ``sitl.tlog``, the clock that
+        stamps it, the sensor models and the tick's packets
+    k : the tick; running, stop_reason : the loop goes on; why it stopped ('' yet)
     """
 
     SYSTEM_ID = 100
@@ -165,43 +192,24 @@ class PlantProcess:
             raise ValueError("--paced: needs --progress FILE and lockstep (not --realtime)")
         self.sc = load_scenario(scenario)
         self.sensors_cfg = load_sensors(sensors or self.sc.data["sensors"])
-        world = World(self.sc)
-        self.rate, self.dt, self.n_ticks = world.rate_hz, world.dt_s, world.n_ticks
-        self.n_sub, self.dt_plant = world.n_sub, world.dt_plant_s
-        self.plant, self.wind, self.faults, self.mu_grid = world.plant, world.wind, world.faults, world.mu_grid
-        self.x, self.out = world.x, world.out
-        self.w_cmd = self.x[X_ROTOR_SPEEDS].copy()      # the initial command: idle on the ground, trim in the air
+        self.sim = sim = PlantSimulation(self.sc)
         self.realtime = realtime
-        self.clock = WallClock(self.rate) if realtime else LockstepClock(LOG_EPOCH_UNIX_S)
+        self.clock = WallClock(sim.rate_hz) if realtime else LockstepClock(LOG_EPOCH_UNIX_S)
         self.log_dir = Path(log_dir)
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.tlog = TlogWriter(self.log_dir / "sitl.tlog")
         self.link = self._open_link(bind, stack_system_id, signing_key)
         # what the plant tells the stack every tick: the sensors' deliveries and the truth
-        self.sensors = Sensors(self.sensors_cfg, self.dt, self.sc.data["scenario"]["seed"])
-        self.wifi = self.sensors.mocap_link
+        self.sensors = Sensors(self.sensors_cfg, sim.dt_s, self.sc.data["scenario"]["seed"])
         self.messages = self._tick_messages()
-        # the tick's kernels, compiled (or loaded) now and called without per-call type resolution
-        self._stats = np.zeros(1)              # the largest touchdown speed, m/s
-        self._h_c = float(self.sc.data["commands"]["height_m"])
-        self._tick = bound_kernel(plant_tick, np.zeros((1, HISTORY_WIDTH)), 0, self.dt, self.x, self.w_cmd, self.wind, self.mu_grid,
-                                  self.n_sub, self.dt_plant, self.plant, self.out, 0.0, np.zeros(2), False, self._stats)
-        self._answer_values = np.zeros(_CONTROLS_LAYOUT.n_values)
-        self._engaged = np.zeros(1)            # 1 once the stack has sent an armed answer
-        self._apply_controls = bound_kernel(_apply_controls, self._answer_values, 0, 0.0, 1.0, self.w_cmd,
-                                            self._engaged)
+        # what the stack's answers do to the plant
+        self.actuators = self._actuator_input()
+        self.fault_injection = FaultInjection(sim.mu_grid, sim.dt_s)
         self.running = True
         self.stop_reason = ""
         self.k = 0
-        self.late_answers = 0          # real time: ticks integrated without this tick's answer
-        self.rejected_values = 0
-        self.retries = 0
-        self.repeated_answers = 0      # lockstep: answers to an earlier sample (after a retry), dropped
-        self.injected: list = []       # faults injected by MAV_CMD_INJECT_FAILURE
-        self.events: deque = deque(maxlen=MAX_EVENTS)   # what the plant said: {"t_s", "text"}, the newest
-        self.logging_off = False       # sitl.tlog's disk failed (said once)
-        self.esc = EscWatch(self.sensors_cfg["esc"], self._say, self.w_cmd, self.plant.w_min)   # real time
-        self.skipped_ticks = 0         # real time: ticks integrated without sensor output (late process)
+        self.stats = PlantStats()
+        self.esc = EscWatch(self.sensors_cfg["esc"], self._say, sim.w_cmd, sim.plant.w_min)   # real time
         try:
             self.progress = ProgressFile(progress) if progress is not None else None
         except OSError as exc:
@@ -217,7 +225,13 @@ class PlantProcess:
 
     def _tick_messages(self):
         """What the plant sends every tick (``sitl.plant_messages.TickMessages``)."""
-        return TickMessages(self.link.codec, self.x, self.out, self.sensors)
+        return TickMessages(self.link.codec, self.sim.x, self.sim.out, self.sensors)
+
+    def _actuator_input(self):
+        """The stack's HIL_ACTUATOR_CONTROLS to the rotor command (``sitl.plant_input.ActuatorInput``:
+        the own protocol's mapping; ``sitl.px4_api``: PX4's)."""
+        plant = self.sim.plant
+        return ActuatorInput(self.sim.w_cmd, plant.w_min, plant.w_max)
 
     def _receive_answer(self, t_us: int) -> bool:
         """Lockstep: read one datagram from the stack and apply it; True if it answered sample
@@ -226,26 +240,19 @@ class PlantProcess:
         retry after its first answer had come, only late) is counted and neither applied nor
         logged, so the log does not depend on retries."""
         mark = self.tlog.mark()
-        msgs = self.link.receive_single(_CONTROLS_LAYOUT, self._answer_values)
+        actuators = self.actuators
+        values = actuators.values
+        msgs = self.link.receive_single(CONTROLS_LAYOUT, values)
         if msgs is None:
-            stale = self._answer_values[_C_TIME] < t_us
+            stale = values[C_TIME] < t_us
         else:
-            stale = bool(msgs) and all(m.get_type() == "HIL_ACTUATOR_CONTROLS" and m.values[_C_TIME] < t_us
+            stale = bool(msgs) and all(m.get_type() == "HIL_ACTUATOR_CONTROLS" and m.values[C_TIME] < t_us
                                        for m in msgs)
         if stale:
             self.tlog.discard_from(mark)
-            self.repeated_answers += 1
+            self.stats.repeated_answers += 1
             return False
-        return self._apply(self._answer_values, t_us) if msgs is None else self._handle(msgs, t_us)
-
-    def _apply(self, values, t_us: int) -> bool:
-        """HIL_ACTUATOR_CONTROLS values: the command in force unless refused (not finite) or
-        disarmed; True if they answer sample ``t_us``."""
-        code = self._apply_controls(values, t_us, self.plant.w_min, self.plant.w_max, self.w_cmd, self._engaged)
-        self.esc.commands += 1
-        if code < 0:
-            self.rejected_values += 1
-        return code == 2
+        return actuators.apply(values, t_us) if msgs is None else self._handle(msgs, t_us)
 
     def _handle(self, msgs, t_us: int) -> bool:
         """Apply messages from the stack; True if the actuator answer for ``t_us`` arrived."""
@@ -253,27 +260,13 @@ class PlantProcess:
         for m in msgs:
             t = m.get_type()
             if t == "HIL_ACTUATOR_CONTROLS":                 # hot lane: codec.Fields
-                answered = self._apply(m.values, t_us) or answered
+                answered = self.actuators.apply(m.values, t_us) or answered
             elif t == "COMMAND_LONG" and m.command == mavlink.MAV_CMD_INJECT_FAILURE:
-                self.link.send(mavlink.MAVLink_command_ack_message(m.command, self._inject(m), 0, 0,
-                                                                  m.get_srcSystem(), m.get_srcComponent()))
+                self.link.send(mavlink.MAVLink_command_ack_message(m.command, self.fault_injection.inject(m, self.k),
+                                                                  0, 0, m.get_srcSystem(), m.get_srcComponent()))
             elif t == "TIMESYNC" and m.tc1 == 0:     # answer with this process's clock, ns
                 self.link.send(mavlink.MAVLink_timesync_message(time.perf_counter_ns(), m.ts1))
         return answered
-
-    def _inject(self, m) -> int:
-        """MAV_CMD_INJECT_FAILURE from the stack: rotor param3 (1..4, 0: all) keeps the
-        effectiveness param4 from the next tick, or from simulated time param5 (s) if that is
-        later, to the end of the flight. Returns the MAV_RESULT."""
-        rotor, mu, at_s = int(m.param3), m.param4, m.param5
-        if int(m.param1) != mavlink.FAILURE_UNIT_SYSTEM_MOTOR or not 0 <= rotor <= 4 \
-                or not (math.isfinite(mu) and 0.0 <= mu <= 1.0) or not math.isfinite(at_s):
-            return mavlink.MAV_RESULT_DENIED
-        k0 = max(self.k + 1, int(math.ceil(at_s / self.dt - 1e-9)))
-        cols = slice(None) if rotor == 0 else slice(rotor - 1, rotor)
-        self.mu_grid[k0:, cols] = mu
-        self.injected.append({"t_s": round(k0 * self.dt, 6), "rotor": rotor, "effectiveness": mu})
-        return mavlink.MAV_RESULT_ACCEPTED
 
     # ---------------------------------------------------------------- run
     def run(self, startup_timeout_s: float = 60.0, stack_timeout_s: float | None = None) -> int:
@@ -282,18 +275,15 @@ class PlantProcess:
         written whatever ends it. Returns 0, or 1 when no flight stack came."""
         if stack_timeout_s is None:
             stack_timeout_s = self.esc.stop_after_s
-        hist = np.full((self.n_ticks, HISTORY_WIDTH), np.nan)
-        crit = self.sc.data["metrics"]
-        limits = np.array([math.cos(math.radians(crit["crash_tilt_deg"])), crit["crash_touchdown_speed_m_s"]])
         with loop_process(self._stop):
             try:
-                return self._fly(hist, limits, startup_timeout_s, stack_timeout_s)
+                return self._fly(startup_timeout_s, stack_timeout_s)
             finally:
-                self._save(hist)                           # logs first, then the default handlers
+                self._save()                               # logs first, then the default handlers
 
     def _say(self, text: str, t_s: float) -> None:
         """An event of the plant: on stderr, in ``sitl.tlog`` (STATUSTEXT) and in the stats."""
-        self.events.append({"t_s": round(t_s, 6), "text": text})
+        self.stats.event(text, t_s)
         console(f"sitl: {text} (t = {t_s:.3f} s)")
         self.link.send(mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_CRITICAL, text.encode()[:50]))
 
@@ -301,37 +291,40 @@ class PlantProcess:
         self.running = False
         self.stop_reason = f"signal {signal_name}"
 
-    def _fly(self, hist, limits, startup_timeout_s: float, stack_timeout_s: float) -> int:
-        airborne = False
-        print(f"sitl: listening on {self.link.address[0]}:{self.link.address[1]}", flush=True)
+    def _fly(self, startup_timeout_s: float, stack_timeout_s: float) -> int:
+        link, stats, actuators = self.link, self.stats, self.actuators
+        integrate, dt, n_ticks = self.sim.integrate, self.sim.dt_s, self.sim.n_ticks
+        print(f"sitl: listening on {link.address[0]}:{link.address[1]}", flush=True)
         waited = 0.0
-        while self.running and self.link.peer is None:       # the stack speaks first
-            if self.link.wait(0.2):
-                self._handle(self.link.receive(), -1)
+        while self.running and link.peer is None:       # the stack speaks first
+            if link.wait(0.2):
+                self._handle(link.receive(), -1)
             else:
                 waited += 0.2
                 if waited > startup_timeout_s:
                     self.stop_reason = "no flight stack"
                     print("sitl: no HEARTBEAT from a flight stack; stopping", file=sys.stderr)
                     return 1
-        self._t_loop0 = time.perf_counter()
+        stats.start_loop()
         self.esc.start()
         k = 0
         self.k = 0
-        while k < self.n_ticks and self.running:
+        while k < n_ticks and self.running:
             self.k = k
             if self.realtime:
                 self.clock.wait_next()
                 # ticks the wall clock skipped (the process was late): the world went on with
                 # the command in force, so integrate them, without sensor output
-                while k < min(self.clock.k, self.n_ticks - 1) and not self.stop_reason:
-                    airborne = self._integrate(k, hist, limits, airborne)
-                    self.skipped_ticks += 1
+                while k < min(self.clock.k, n_ticks - 1) and not self.stop_reason:
+                    crash = integrate(k)
+                    if crash:
+                        self.stop_reason = crash
+                    stats.skipped_ticks += 1
                     k += 1
                     self.k = k
                 if self.stop_reason:
                     break
-            t_s = k * self.dt
+            t_s = k * dt
             t_us = int(round(t_s * 1e6))
             if self.progress is not None:
                 self.progress.values[SIM_US] = t_us
@@ -339,21 +332,21 @@ class PlantProcess:
                     self._wait_for_allowance(t_us)
             if not self.realtime:
                 self.clock.set(t_us)
-            self.link.send_packets(self.messages.packets(t_s, t_us))
-            sensor_datagram = self.link.last_datagram
+            link.send_packets(self.messages.packets(t_s, t_us))
+            sensor_datagram = link.last_datagram
             self.sensors.prepare()              # off the critical path: the stack has the sample
             if self.realtime:
                 # the answer to this sample usually comes within a fraction of a tick: wait
                 # for it up to half a period, then integrate with the newest command
-                deadline = time.perf_counter() + 0.5 * self.dt
-                answered = self._handle(self.link.receive(), t_us)
+                deadline = time.perf_counter() + 0.5 * dt
+                answered = self._handle(link.receive(), t_us)
                 while not answered and self.running:
                     rest = deadline - time.perf_counter()
-                    if rest <= 0 or not self.link.wait(rest):
+                    if rest <= 0 or not link.wait(rest):
                         break
-                    answered = self._handle(self.link.receive(), t_us)
-                self.late_answers += 0 if answered else 1
-                why = self.esc.tick(time.perf_counter(), t_s)
+                    answered = self._handle(link.receive(), t_us)
+                stats.late_answers += 0 if answered else 1
+                why = self.esc.tick(time.perf_counter(), t_s, actuators.commands)
                 if why:
                     self.stop_reason = why
                     console(f"sitl: {self.stop_reason}; stopping")
@@ -362,7 +355,7 @@ class PlantProcess:
                 # without it, send the sample again (a datagram may have been lost)
                 sent_at = last_try = time.perf_counter()
                 while self.running:
-                    if self.link.wait(0.02, spin_s=0.005) and self._receive_answer(t_us):
+                    if link.wait(0.02, spin_s=0.005) and self._receive_answer(t_us):
                         break
                     now = time.perf_counter()
                     if now - sent_at >= stack_timeout_s:
@@ -370,25 +363,27 @@ class PlantProcess:
                         self.stop_reason = f"flight stack silent for {stack_timeout_s:g} s"
                         console(f"sitl: {self.stop_reason}; stopping")
                     elif now - last_try >= 0.02:
-                        self.link.resend(sensor_datagram)
-                        self.retries += 1
+                        link.resend(sensor_datagram)
+                        stats.retries += 1
                         last_try = now
                 if not self.running:
                     break
-            airborne = self._integrate(k, hist, limits, airborne)
+            crash = integrate(k)
+            if crash:
+                self.stop_reason = crash
             k += 1
             self.k = k
-            if self.tlog.error and not self.logging_off:        # the disk failed: say it once
-                self.logging_off = True
+            if self.tlog.error and not stats.logging_off:        # the disk failed: say it once
+                stats.logging_off = True
                 console(f"sitl: {self.tlog.error}; the flight goes on")
-                self.events.append({"t_s": round(t_s, 6), "text": "logging off: sitl.tlog write failed"})
+                stats.event("logging off: sitl.tlog write failed", t_s)
             if self.stop_reason:
                 break
-        self.loop_wall_s = time.perf_counter() - self._t_loop0
+        stats.end_loop()
         if not self.stop_reason:
             self.stop_reason = "end of flight"
-        self.link.send(mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_NOTICE,
-                                                          f"{END_OF_FLIGHT} ({self.stop_reason})".encode()[:50]))
+        link.send(mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_NOTICE,
+                                                     f"{END_OF_FLIGHT} ({self.stop_reason})".encode()[:50]))
         return 0
 
     def _wait_for_allowance(self, t_us: int) -> None:
@@ -397,31 +392,26 @@ class PlantProcess:
         while t_us > allowed[ALLOWED_US] and self.running:
             time.sleep(0.001)
 
-    def _integrate(self, k: int, hist, limits, airborne: bool) -> bool:
-        """Tick ``k``: its truth row, then the plant over one control period with the command in
-        force; sets ``stop_reason`` on a crash. Returns whether the vehicle has been airborne."""
-        code = self._tick(hist, k, self.dt, self.x, self.w_cmd, self.wind, self.mu_grid, self.n_sub, self.dt_plant,
-                          self.plant, self.out, self._h_c, limits, airborne, self._stats)
-        if code:
-            self.stop_reason = crash_reason(code)
-        return airborne or self.x[X_ON_GROUND] < 0.5
-
-    def _save(self, hist):
-        n = int(np.count_nonzero(np.isfinite(hist[:, H_T])))
-        h = hist[:n]
+    def _save(self):
+        sim, stats = self.sim, self.stats
+        h = sim.flown()
+        n = len(h)
         data = {name: h[:, cols] for name, cols in HISTORY_LAYOUT.items()}
+        wifi = self.sensors.mocap_link
         meta = {"scenario": self.sc.name, "sensors": self.sensors_cfg["sensors"]["description"],
                 "stop_reason": self.stop_reason, "ticks": n, "link": self.link.stats.as_dict(),
-                "wifi_sent": self.wifi.sent, "wifi_lost": self.wifi.lost, "realtime": self.realtime,
-                "simulated_s": n * self.dt, "max_touchdown_speed_m_s": float(self._stats[0]),
-                "events": list(self.events), "rejected_values": self.rejected_values, "retries": self.retries, "repeated_answers": self.repeated_answers, "injected_faults": self.injected,
-                "landed": bool(self.x[X_ON_GROUND] > 0.5), "loop_wall_s": getattr(self, "loop_wall_s", None),
-                "real_time_factor": (n * self.dt / self.loop_wall_s) if getattr(self, "loop_wall_s", None) else None}
+                "wifi_sent": wifi.sent, "wifi_lost": wifi.lost, "realtime": self.realtime,
+                "simulated_s": n * sim.dt_s, "max_touchdown_speed_m_s": sim.max_touchdown_speed_m_s,
+                "events": list(stats.events), "rejected_values": self.actuators.rejected_values,
+                "retries": stats.retries, "repeated_answers": stats.repeated_answers,
+                "injected_faults": self.fault_injection.injected,
+                "landed": sim.landed, "loop_wall_s": stats.loop_wall_s,
+                "real_time_factor": stats.real_time_factor(n * sim.dt_s)}
         if self.realtime:
             meta["jitter_us"] = self.clock.jitter_us()
             meta["missed_deadlines"] = self.clock.missed
-            meta["late_answers"] = self.late_answers
-            meta["skipped_ticks"] = self.skipped_ticks
+            meta["late_answers"] = stats.late_answers
+            meta["skipped_ticks"] = stats.skipped_ticks
         self.tlog.close()                     # the rest of the log first: its fate goes in the stats
         meta["log_error"] = self.tlog.error
         meta["log_dropped_records"] = self.tlog.dropped_records
@@ -453,8 +443,9 @@ def main_run(args, plant_class=None, default_bind: str = "127.0.0.1:14560", **pl
     if p is None:
         return 2
     rc = p.run()
+    wifi = p.sensors.mocap_link
     console(f"sitl: {p.k} ticks, stopped: {p.stop_reason}; refused input: {p.link.stats.refused()}; "
-            f"mocap sent {p.wifi.sent}, lost {p.wifi.lost}", stdout=True)
+            f"mocap sent {wifi.sent}, lost {wifi.lost}", stdout=True)
     return rc
 
 

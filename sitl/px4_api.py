@@ -41,11 +41,12 @@ from flightstack.schema import load, resolve
 from flightstack.px4_sim_link import FIELDS_ACCEL, FIELDS_GYRO, px4_motor_map
 
 from sitl import plant_process
+from sitl.plant_input import ActuatorInput
 from sitl.plant_process import PlantProcess
 from sitl.sensors.base import TrueState
 from sitl.sensors.px4_sensors import PX4_SENSORS_SCHEMA, Barometer, Gps, Magnetometer
 
-__all__ = ["Px4ApiPlant", "Px4TickMessages", "main_run", "add_api_options", "FIELDS_MAG", "FIELDS_BARO", "DEFAULT_BIND"]
+__all__ = ["Px4ApiPlant", "Px4ActuatorInput", "Px4TickMessages", "main_run", "add_api_options", "FIELDS_MAG", "FIELDS_BARO", "DEFAULT_BIND"]
 
 FIELDS_MAG = 0b111000000
 FIELDS_BARO = 0b1101000000000        # abs_pressure, pressure_alt, temperature
@@ -122,10 +123,45 @@ class Px4TickMessages:
         return pkts
 
 
+class Px4ActuatorInput(ActuatorInput):
+    """HIL_ACTUATOR_CONTROLS on PX4's simulator API to the rotor command in force (module
+    docstring: the API's output order and scaling), as the own protocol's arming rules.
+
+    Parameters
+    ----------
+    w_cmd, w_min, w_max : as :class:`sitl.plant_input.ActuatorInput`
+    motor_map : ``(motor_rotor, w_zero, w_full)`` of ``flightstack.px4_sim_link.px4_motor_map``:
+        the rotor of output ``j``, and the speeds, rad/s, of control 0 and 1
+    """
+
+    def __init__(self, w_cmd, w_min: float, w_max: float, motor_map):
+        super().__init__(w_cmd, w_min, w_max)
+        self.motor_rotor, self.w_zero, self.w_full = motor_map
+
+    def apply(self, values, t_us: int) -> bool:
+        """HIL_ACTUATOR_CONTROLS values: the rotor command in force unless refused (a control not
+        finite) or disarmed; True if they answer ``t_us`` (us)."""
+        c = values[_C0:_C0 + 4]
+        self.commands += 1                     # the real-time ESC watch sees the stream (EscWatch)
+        if not np.all(np.isfinite(c)):
+            self.rejected_values += 1
+            return False
+        w_min, w_max = self.w_min, self.w_max
+        if int(values[_C_MODE]) & _ARMED:
+            for j in range(4):
+                w = self.w_zero + min(max(float(c[j]), 0.0), 1.0) * (self.w_full - self.w_zero)
+                self.w_cmd[self.motor_rotor[j]] = min(max(w, w_min), w_max)
+            self.engaged[0] = 1.0
+        elif self.engaged[0] != 0.0:
+            self.w_cmd[:] = w_min
+        return values[_C_TIME] == t_us
+
+
 class Px4ApiPlant(PlantProcess):
     """The plant on PX4's simulator API (a TCP server). Parameters as :class:`PlantProcess`, and
     ``api_sensors``: name or path of the barometer/magnetometer/GPS file (default ``px4_api``).
-    ``signing_key`` must be None (the API is unsigned)."""
+    ``signing_key`` must be None (the API is unsigned). Its ``actuators`` are a
+    :class:`Px4ActuatorInput` (the airframe's ``simulator_api`` motor map)."""
 
     def __init__(self, scenario, sensors, bind, log_dir, realtime=False, stack_system_id=1, signing_key=None,
                  progress=None, paced=False, api_sensors=None):
@@ -135,7 +171,6 @@ class Px4ApiPlant(PlantProcess):
         self.api_sensors = load(path, PX4_SENSORS_SCHEMA)
         self._bind = bind or DEFAULT_BIND
         super().__init__(scenario, sensors, self._bind, log_dir, realtime, stack_system_id, None, progress, paced)
-        self.motor_rotor, self.w_zero, self.w_full = px4_motor_map(self.sc.airframe, f"{self.sc.path} (airframe)")
         self._closed_said = False
 
     def _open_link(self, bind, stack_system_id: int, signing_key):
@@ -145,26 +180,13 @@ class Px4ApiPlant(PlantProcess):
 
     def _tick_messages(self):
         home = self.sc.data["home"]
-        return Px4TickMessages(self.link.codec, self.x, self.out, self.sensors, self.api_sensors,
+        return Px4TickMessages(self.link.codec, self.sim.x, self.sim.out, self.sensors, self.api_sensors,
                                (home["lat_deg"], home["lon_deg"], home["alt_m"]), self.sc.data["scenario"]["seed"])
 
-    def _apply(self, values, t_us: int) -> bool:
-        """HIL_ACTUATOR_CONTROLS values: the rotor command in force (the API's output order and
-        scaling), as the own protocol's arming rules; True if they answer ``t_us``."""
-        c = values[_C0:_C0 + 4]
-        self.esc.commands += 1                 # the real-time ESC watch sees the stream (EscWatch)
-        if not np.all(np.isfinite(c)):
-            self.rejected_values += 1
-            return False
-        w_min, w_max = self.plant.w_min, self.plant.w_max
-        if int(values[_C_MODE]) & _ARMED:
-            for j in range(4):
-                w = self.w_zero + min(max(float(c[j]), 0.0), 1.0) * (self.w_full - self.w_zero)
-                self.w_cmd[self.motor_rotor[j]] = min(max(w, w_min), w_max)
-            self._engaged[0] = 1.0
-        elif self._engaged[0] != 0.0:
-            self.w_cmd[:] = w_min
-        return values[_C_TIME] == t_us
+    def _actuator_input(self):
+        plant = self.sim.plant
+        return Px4ActuatorInput(self.sim.w_cmd, plant.w_min, plant.w_max,
+                                px4_motor_map(self.sc.airframe, f"{self.sc.path} (airframe)"))
 
     def _receive_answer(self, t_us: int) -> bool:
         if self.link.closed:
@@ -183,7 +205,8 @@ class Px4ApiPlant(PlantProcess):
             self.stop_reason = f"autopilot closed the connection ({self.link.close_reason})"
         if not self._closed_said:
             self._closed_said = True
-            print(f"sitl: {self.stop_reason} at t = {self.k * self.dt:.3f} s; stopping", file=sys.stderr, flush=True)
+            print(f"sitl: {self.stop_reason} at t = {self.k * self.sim.dt_s:.3f} s; stopping", file=sys.stderr,
+                  flush=True)
 
 
 def add_api_options(r) -> None:

@@ -138,8 +138,8 @@ def test_the_plant_applies_the_relayed_fault(fault_vehicle, plant_process, kind,
     and rotor param3 (0: all four) keeps the effectiveness param4 from its next tick, or from
     the tick of flight time param5, to the end of the flight; the other rotors are untouched."""
     p = plant_process
-    p.mu_grid[:, 1] = 0.6                        # rotor 2 damaged before (a restore shows)
-    before = p.mu_grid.copy()
+    p.sim.mu_grid[:, 1] = 0.6                        # rotor 2 damaged before (a restore shows)
+    before = p.sim.mu_grid.copy()
     fault_vehicle.t_s = at_s                           # the stack relays a fault when it starts
     fault_vehicle.command(INJECT, MOTOR, kind, rotor, mu, at_s)
     relayed = of_type(fault_vehicle.from_plant_link(), "COMMAND_LONG")
@@ -152,8 +152,8 @@ def test_the_plant_applies_the_relayed_fault(fault_vehicle, plant_process, kind,
     assert acks(answer) == [(INJECT, C.MAV_RESULT_ACCEPTED)]
     expected = before.copy()
     expected[k0:, columns] = mu_after
-    np.testing.assert_array_equal(p.mu_grid, expected)
-    assert p.injected == [{"t_s": round(k0 / RATE_HZ, 6), "rotor": rotor, "effectiveness": mu_after}]   # logged to 1 us
+    np.testing.assert_array_equal(p.sim.mu_grid, expected)
+    assert p.fault_injection.injected == [{"t_s": round(k0 / RATE_HZ, 6), "rotor": rotor, "effectiveness": mu_after}]   # logged to 1 us
 
 
 @pytest.mark.parametrize("unit, rotor, mu, at_s", [
@@ -166,7 +166,7 @@ def test_the_plant_applies_the_relayed_fault(fault_vehicle, plant_process, kind,
 def test_the_plant_refuses_a_bad_fault_itself(plant_process, unit, rotor, mu, at_s):
     """The plant checks what reaches it too: DENIED, its rotors untouched."""
     p = plant_process
-    before = p.mu_grid.copy()
+    before = p.sim.mu_grid.copy()
     stack = C.MAVLink(None, srcSystem=1, srcComponent=1)
     sock = udp_socket()
     try:
@@ -175,8 +175,8 @@ def test_the_plant_refuses_a_bad_fault_itself(plant_process, unit, rotor, mu, at
     finally:
         sock.close()
     assert acks(answer) == [(INJECT, C.MAV_RESULT_DENIED)]
-    np.testing.assert_array_equal(p.mu_grid, before)
-    assert p.injected == []
+    np.testing.assert_array_equal(p.sim.mu_grid, before)
+    assert p.fault_injection.injected == []
 
 
 # ---------------------------------------------------------------------------- parameters

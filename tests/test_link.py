@@ -244,7 +244,7 @@ def test_a_non_finite_rotor_command_is_refused_and_the_command_kept(plant_proces
     not taken as the answer, and the rotors keep the command in force; the next finite command
     is taken."""
     p = plant_process
-    w0 = p.w_cmd.copy()
+    w0 = p.sim.w_cmd.copy()
     stack = C.MAVLink(None, srcSystem=1, srcComponent=1)
     extra = [] if lane == "single" else [C.MAVLink_heartbeat_message(2, 0, 0, 0, 0, 3)]
     sock = udp_socket()
@@ -254,13 +254,13 @@ def test_a_non_finite_rotor_command_is_refused_and_the_command_kept(plant_proces
             assert p.link.wait(TIMEOUT_S)
             assert p._receive_answer(0) is answered
             if not answered:
-                assert p.rejected_values == 1
-                np.testing.assert_array_equal(p.w_cmd, w0)
+                assert p.actuators.rejected_values == 1
+                np.testing.assert_array_equal(p.sim.w_cmd, w0)
     finally:
         sock.close()
-    assert p.rejected_values == 1
-    w_mid = p.plant.w_min + 0.5 * (p.plant.w_max - p.plant.w_min)
-    np.testing.assert_allclose(p.w_cmd, [w_mid] * 4, rtol=1e-7)
+    assert p.actuators.rejected_values == 1
+    w_mid = p.sim.plant.w_min + 0.5 * (p.sim.plant.w_max - p.sim.plant.w_min)
+    np.testing.assert_allclose(p.sim.w_cmd, [w_mid] * 4, rtol=1e-7)
     assert not np.allclose(w0, w_mid)                       # the hover trim is not mid-range: a change
 
 
@@ -269,20 +269,20 @@ def test_a_disarmed_answer_idles_the_rotors_once_the_stack_has_flown(plant_proce
     hover trim of an airborne start); after an armed one, a disarmed answer (a forced disarm in
     flight) sends every rotor to idle, w_min, however the controls read."""
     p = plant_process
-    trim = p.w_cmd.copy()
+    trim = p.sim.w_cmd.copy()
     stack = C.MAVLink(None, srcSystem=1, srcComponent=1)
     sock = udp_socket()
-    w_mid = p.plant.w_min + 0.5 * (p.plant.w_max - p.plant.w_min)
+    w_mid = p.sim.plant.w_min + 0.5 * (p.sim.plant.w_max - p.sim.plant.w_min)
     try:
         for controls, expected in ((_controls(0.5, armed=False), trim), (_controls(0.5), [w_mid] * 4),
-                                   (_controls(0.5, armed=False), [p.plant.w_min] * 4)):
+                                   (_controls(0.5, armed=False), [p.sim.plant.w_min] * 4)):
             sock.sendto(pack(stack, controls), p.link.address)
             assert p.link.wait(TIMEOUT_S)
             assert p._receive_answer(0)
-            np.testing.assert_allclose(p.w_cmd, expected, rtol=1e-7)
+            np.testing.assert_allclose(p.sim.w_cmd, expected, rtol=1e-7)
     finally:
         sock.close()
-    assert p.plant.w_min < trim.min() and not np.allclose(trim, w_mid)
+    assert p.sim.plant.w_min < trim.min() and not np.allclose(trim, w_mid)
 
 
 def _loop_input(fs):
