@@ -9,14 +9,23 @@ Out: each tick's HIL_ACTUATOR_CONTROLS, framed by the compiled :func:`rotor_comm
 the first-order actuator model that stands in for missing ESC telemetry; heartbeats, the fault
 relay (MAV_CMD_INJECT_FAILURE), TIMESYNC and, in real time, the idle command of an IMU silence.
 
+Parts of the link (:class:`PlantLink` keeps what the flight loop reads every tick): the in lane's
+buffers and compiled unpackers (:class:`SensorIn`), the out lane with the actuator model and the
+answer last sent (:class:`ActuatorOut`), the refusal counts (:class:`LinkCounts`), the TIMESYNC
+clock offset (:class:`ClockSync`) and the relayed faults (:class:`FaultRelay`).
+
 Lockstep: one datagram at a time (:meth:`PlantLink.receive_lockstep`); the usual one (a sample
 and the truth) takes the link's fast lane; a repeated sample (the plant's retry after a loss) gets
 the same answer again, and the log does not depend on retries. Real time:
 :meth:`PlantLink.receive_realtime` gives the waiting messages as one group per tick.
+
+Why this file is long: it is the link and the parts it owns (nothing else uses them), and the
+out lane's compiled framing kernel; the parts share the link's hot path, which binds them once.
 """
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
@@ -34,7 +43,8 @@ from flightstack.mavlink.udp import InputBudget, MavUdp
 from flightstack.mavlink.wire import encode_into
 from flightstack.runtime import LOG_EPOCH_UNIX_S
 
-__all__ = ["MAX_CATCH_UP", "rotor_command", "FaultRelay", "PlantLink"]
+__all__ = ["MAX_CATCH_UP", "rotor_command", "FaultRelay", "LinkCounts", "ClockSync", "SensorIn", "ActuatorOut",
+           "PlantLink"]
 
 _ACTUATORS = layout(mavlink.MAVLink_hil_actuator_controls_message)
 _ACTUATORS_TABLE, _ACTUATORS_SIZE, _ACTUATORS_ID, _ACTUATORS_EXTRA = (_ACTUATORS.table, _ACTUATORS.size,
@@ -113,6 +123,114 @@ class FaultRelay:
             self.events.say(mavlink.MAV_SEVERITY_ERROR, f"fault injection refused by the plant ({m.result})", t_s)
 
 
+@dataclass
+class LinkCounts:
+    """What the plant link refused or skipped (into the stack's stats).
+
+    Attributes
+    ----------
+    rejected_values : messages refused for a value not finite
+    duplicate_samples : HIL_SENSOR repeats of the sample answered (the plant's lockstep retries), answered again
+    samples_skipped : real time: IMU samples superseded by a newer one before a tick flew them
+    """
+
+    rejected_values: int = 0
+    duplicate_samples: int = 0
+    samples_skipped: int = 0
+
+
+class ClockSync:
+    """Real time: the offset between the plant's clock and this process's (TIMESYNC).
+
+    Parameters
+    ----------
+    udp : the plant link's endpoint
+
+    Attributes
+    ----------
+    offset_us : the plant's clock less ours, us (None: not measured yet)
+    """
+
+    def __init__(self, udp):
+        self.udp = udp
+        self.offset_us = None
+
+    def request(self) -> None:
+        """A TIMESYNC request stamped with ``time.perf_counter_ns`` (the plant's answer sets :attr:`offset_us`)."""
+        self.udp.send(mavlink.MAVLink_timesync_message(0, time.perf_counter_ns()))
+
+    def answered(self, m) -> None:
+        """A TIMESYNC ``m`` from the plant: an answer (``tc1`` != 0) to a request sets :attr:`offset_us`
+        (the round trip taken as symmetric); a request is ignored."""
+        if m.tc1 != 0:
+            now_ns = time.perf_counter_ns()
+            rtt = now_ns - m.ts1
+            self.offset_us = (m.tc1 - (m.ts1 + rtt / 2)) / 1000.0
+
+
+class SensorIn:
+    """The in lane: the buffers the plant's sensor messages are unpacked into and their compiled
+    unpackers (``flightstack.mavlink.messages``).
+
+    Parameters
+    ----------
+    gravity : m/s^2 (the accelerometer's reading at rest before the first sample)
+
+    Attributes
+    ----------
+    values : HIL_SENSOR values (wire order) of the link's fast lane
+    imu : (IMU_SIZE,) the newest IMU sample: ``imu[IMU_GYRO]`` rad/s, ``imu[IMU_ACCEL]`` m/s^2, body FRD
+        (level at rest until the first sample)
+    imu_from : the compiled :func:`imu_from_hil_sensor` (values, repeat_us, imu) -> sample time us or a refusal
+    pose_from : the compiled :func:`pose_from_att_pos_mocap` (values, q, p) -> False if not finite
+    """
+
+    def __init__(self, gravity: float):
+        self.values = np.zeros(_SENSOR.n_values)
+        self.imu = np.zeros(IMU_SIZE)
+        self.imu[IMU_ACCEL][2] = -gravity
+        self.imu_from = bound_kernel(imu_from_hil_sensor, np.zeros(16), 0, self.imu)
+        self.pose_from = bound_kernel(pose_from_att_pos_mocap, np.zeros(29), np.zeros(4), np.zeros(3))
+
+
+class ActuatorOut:
+    """The out lane: each tick's answer to the plant, HIL_ACTUATOR_CONTROLS framed by the compiled
+    :func:`rotor_command`, with the first-order actuator model that stands in for missing ESC
+    telemetry, and the answer last sent (a retry of its sample gets it again).
+
+    Parameters
+    ----------
+    w_min, w_max : rotor-speed limits, rad/s (the controls' range)
+
+    Attributes
+    ----------
+    w_min, w_max : as given
+    u_act : (4,) the actuator model, w^2 (rad/s)^2 (the link's ``u_act`` is this array)
+    w_cmd : (4,) the rotor-speed command last sent, rad/s
+    values : HIL_ACTUATOR_CONTROLS values (wire order) of the answer
+    txbuf : the framed answer (uint8, the first ``rotor_command`` bytes)
+    frame : the compiled :func:`rotor_command`
+    tick_mark : the flight log's mark before the tick's received records (``TlogWriter.mark``): they are
+        logged with the answer, before it
+    datagram : the datagram of the answer last sent (b"": none yet), sent again for a repeated sample
+    """
+
+    def __init__(self, w_min: float, w_max: float):
+        self.w_min, self.w_max = w_min, w_max
+        self.u_act = np.full(4, w_min ** 2)
+        self.w_cmd = np.zeros(4)
+        self.values = np.zeros(_ACTUATORS.n_values)
+        self.txbuf = np.zeros(300, dtype=np.uint8)
+        self.frame = bound_kernel(rotor_command, np.zeros(4), False, 0.0, 1.0, self.u_act, 0.0, 0, True, True,
+                                  self.w_cmd, self.values, self.txbuf, 0, 0, 0)
+        self.tick_mark = None
+        self.datagram = b""
+
+    def preset(self, u) -> None:
+        """Start the actuator model at ``u`` (w^2 per rotor, (rad/s)^2)."""
+        self.u_act[:] = u
+
+
 class PlantLink:
     """The flight stack's end of the plant link.
 
@@ -128,6 +246,13 @@ class PlantLink:
     realtime : False: lockstep (the clock is the plant's sample time)
     events : ``flightstack.vehicle.FlightEvents`` (the plant's answers to relayed faults)
     signing_key : 32-byte MAVLink 2 signing key, or None (unsigned)
+    actuator_out : the out lane (None: :class:`ActuatorOut` on ``w_min``, ``w_max``; the PX4-API link's
+        has its motor map)
+    counts : the refusal counts (None: :class:`LinkCounts`; the PX4-API link counts more)
+
+    Parts: :attr:`sensor_in` (:class:`SensorIn`, the in lane's buffers and unpackers), :attr:`actuator_out`
+    (:class:`ActuatorOut`, the answer, the actuator model and the answer last sent), :attr:`counts`
+    (:class:`LinkCounts`), :attr:`sync` (:class:`ClockSync`, real time), :attr:`faults` (:class:`FaultRelay`).
 
     Attributes read by the loop: :attr:`gyro`, :attr:`accel` (the newest sample, FRD, rad/s and
     m/s^2), :attr:`imu_time_us`, :attr:`pending_mocap` ((capture time s, q, p) poses for the
@@ -135,48 +260,35 @@ class PlantLink:
     ``flightstack.aiding``, consumed by the tick), :attr:`esc_speeds` (rad/s, None: none yet), :attr:`esc_time`
     (flight time of the newest, -inf: none yet), :attr:`u_act` (the actuator model, w^2),
     :attr:`end_of_flight`; :attr:`faults` (:class:`FaultRelay`: the rotor faults relayed to the
-    plant and not yet answered).
+    plant and not yet answered). Also :attr:`lockstep`, :attr:`last_tick_us` (the sample last
+    answered, us; -1: none yet).
     """
 
     def __init__(self, bind, plant, settings: dict, tlog, w_min: float, w_max: float, gravity: float,
-                 realtime: bool, events, signing_key: bytes | None = None):
+                 realtime: bool, events, signing_key: bytes | None = None, actuator_out: ActuatorOut | None = None,
+                 counts: LinkCounts | None = None):
         st = settings["stack"]
-        self.w_min, self.w_max = w_min, w_max
         self.lockstep = not realtime
-        self.events = events
         self.clock = WallClock(st["loop_rate_hz"]) if realtime else LockstepClock(LOG_EPOCH_UNIX_S)
         self.tlog = tlog
-        self.plant_system_id = st["plant_system_id"]
         self.udp = self._endpoint(bind, plant, st, tlog, signing_key)
         self._input = settings["input"]      # the input budget in force (read at every receive)
-        # in
-        self.imu = np.zeros(IMU_SIZE)                               # the IMU sample (flightstack.mavlink.messages)
-        self.gyro, self.accel = self.imu[IMU_GYRO], self.imu[IMU_ACCEL]   # rad/s, m/s^2 (FRD): views of it
-        self.accel[2] = -gravity                                    # at rest, level
+        # in: what the loop reads (views and lists of the parts, filled in place)
+        self.sensor_in = SensorIn(gravity)
+        self.gyro, self.accel = self.sensor_in.imu[IMU_GYRO], self.sensor_in.imu[IMU_ACCEL]  # rad/s, m/s^2 (FRD)
         self.imu_time_us = 0
-        self.sensor_values = np.zeros(_SENSOR.n_values)             # HIL_SENSOR values of the fast lane
         self.pending_mocap: list = []
         self.pending_aiding: list = []       # messages of flightstack.aiding.AIDS for the tick's estimator
         self.esc_speeds = None
         self.esc_time = -np.inf
-        self.u_act = np.full(4, w_min ** 2)
         self.end_of_flight = False
-        self.faults = FaultRelay(self.udp, self.plant_system_id, events)
-        self.rejected_values = 0
-        self.duplicate_samples = 0
-        self.samples_skipped = 0
-        self.clock_offset_us = None          # real time: the plant's clock less ours (TIMESYNC), us
-        self._imu_from_hil_sensor = bound_kernel(imu_from_hil_sensor, np.zeros(16), 0, self.imu)
-        self._pose_from_att_pos_mocap = bound_kernel(pose_from_att_pos_mocap, np.zeros(29), np.zeros(4), np.zeros(3))
+        self.counts = LinkCounts() if counts is None else counts
+        self.faults = FaultRelay(self.udp, st["plant_system_id"], events)
+        self.sync = ClockSync(self.udp)
         # out: the tick's answer (hot lane: flightstack.mavlink.wire)
-        self.w_cmd = np.zeros(4)             # the rotor-speed command last sent, rad/s
+        self.actuator_out = ActuatorOut(w_min, w_max) if actuator_out is None else actuator_out
+        self.u_act = self.actuator_out.u_act
         self.last_tick_us = -1               # the sample last answered, us (-1: none yet)
-        self._answer = b""
-        self._tick_mark = None
-        self._actuator_values = np.zeros(_ACTUATORS.n_values)
-        self._txbuf = np.zeros(300, dtype=np.uint8)
-        self._rotor_command = bound_kernel(rotor_command, np.zeros(4), False, 0.0, 1.0, self.u_act, 0.0, 0, True,
-                                           True, self.w_cmd, self._actuator_values, self._txbuf, 0, 0, 0)
 
     def _endpoint(self, bind, plant, st: dict, tlog, signing_key):
         """The link's MAVLink endpoint: UDP, the own protocol (``flightstack.px4_sim_link``: TCP)."""
@@ -212,28 +324,28 @@ class PlantLink:
         self.faults.relay(rotor, effectiveness, at_s)
 
     def preset_actuator_model(self, u) -> None:
-        """Start the actuator model at ``u`` (w^2 per rotor)."""
-        self.u_act[:] = u
+        """Start the actuator model at ``u`` (w^2 per rotor, (rad/s)^2)."""
+        self.actuator_out.preset(u)
 
     def answer(self, w_src, idle: bool, active: bool, actuator_gain: float) -> np.ndarray:
         """The tick's HIL_ACTUATOR_CONTROLS for the sample :attr:`imu_time_us` (see
         :func:`rotor_command`), sent; then the tick's log records: what came in (before whatever
-        the tick has logged so far), then the answer. Returns :attr:`w_cmd`."""
-        udp = self.udp
+        the tick has logged so far), then the answer. Returns the command, rad/s (``actuator_out.w_cmd``)."""
+        out, udp = self.actuator_out, self.udp
         codec = udp.codec
         seq = codec.kernel_sequence(1)
-        n = self._rotor_command(w_src, idle, self.w_min, self.w_max, self.u_act, actuator_gain, self.imu_time_us,
-                                self.lockstep, active, self.w_cmd, self._actuator_values, self._txbuf, seq,
-                                codec.system_id, codec.component_id)
+        t_us, w_cmd, txbuf = self.imu_time_us, out.w_cmd, out.txbuf
+        n = out.frame(w_src, idle, out.w_min, out.w_max, out.u_act, actuator_gain, t_us, self.lockstep, active, w_cmd,
+                      out.values, txbuf, seq, codec.system_id, codec.component_id)
         # a signed link: packed and signed by the codec
-        answer = self._txbuf[:n].tobytes() if seq >= 0 else codec.encode_array(_ACTUATORS, self._actuator_values)
+        answer = txbuf[:n].tobytes() if seq >= 0 else codec.encode_array(_ACTUATORS, out.values)
         sent = udp.send_packets([answer], log=False)
-        udp.log_received(self._tick_mark)
+        udp.log_received(out.tick_mark)
         if sent:
             udp.log_packet(answer)
-        self._answer = udp.last_datagram
-        self.last_tick_us = self.imu_time_us
-        return self.w_cmd
+        out.datagram = udp.last_datagram
+        self.last_tick_us = t_us
+        return w_cmd
 
     def send_idle(self, armed: bool) -> None:
         """Controls 0 (every rotor at its idle speed w_min); ``armed``, or the plant keeps its command."""
@@ -241,8 +353,8 @@ class PlantLink:
             self.imu_time_us, [0.0] * 16, MAV_MODE_FLAG_SAFETY_ARMED if armed else 0, 0))
 
     def send_timesync(self) -> None:
-        """A TIMESYNC request (the plant's answer sets :attr:`clock_offset_us`)."""
-        self.udp.send(mavlink.MAVLink_timesync_message(0, time.perf_counter_ns()))
+        """A TIMESYNC request (the plant's answer sets ``sync.offset_us``, :class:`ClockSync`)."""
+        self.sync.request()
 
     # ---------------------------------------------------------------- in
     def wait(self, timeout_s: float, spin_s: float = 0.0) -> bool:
@@ -254,11 +366,13 @@ class PlantLink:
         new sample, which the clock then shows; its records go to the log with the tick's answer.
         A repeated sample is answered again and its datagram not logged again."""
         # packets only: lockstep reads exactly the datagram the tick needs, whatever the time
-        self.udp.budget.max_packets = int(self._input["plant_max_packets"])
-        msgs = self.udp.receive_single(_SENSOR, self.sensor_values, log=False)
-        repeats = self.duplicate_samples
+        udp, values = self.udp, self.sensor_in.values
+        udp.budget.max_packets = int(self._input["plant_max_packets"])
+        msgs = udp.receive_single(_SENSOR, values, log=False)
+        counts = self.counts
+        repeats = counts.duplicate_samples
         if msgs is None:
-            got = self.imu_sample(self.sensor_values)
+            got = self.imu_sample(values)
         else:
             retry = self._repeated_sample(msgs)
             # the plant's retry of the sample answered is a copy of its whole datagram: its mocap
@@ -266,11 +380,11 @@ class PlantLink:
             got = self.imu_sample(retry.values) if retry is not None else self.dispatch(msgs, t_s)
         if got:
             self.clock.set(self.imu_time_us)
-            self._tick_mark = self.tlog.mark()   # logged by the tick, after its answer is sent
-        elif self.duplicate_samples == repeats:
-            self.udp.log_received()
+            self.actuator_out.tick_mark = self.tlog.mark()   # logged by the tick, after its answer is sent
+        elif counts.duplicate_samples == repeats:
+            udp.log_received()
         else:                     # only the plant's retry of a sample already logged: not logged
-            self.udp.discard_unlogged()     # again, so the log does not depend on retries
+            udp.discard_unlogged()     # again, so the log does not depend on retries
         return got
 
     def _repeated_sample(self, msgs):
@@ -288,10 +402,8 @@ class PlantLink:
         budget.max_packets, budget.max_s = int(cfg["plant_max_packets"]), cfg["plant_max_s"]
         msgs = self.udp.receive()
         for m in msgs:
-            if m.get_type() == "TIMESYNC" and m.tc1 != 0:
-                now_ns = time.perf_counter_ns()
-                rtt = now_ns - m.ts1
-                self.clock_offset_us = (m.tc1 - (m.ts1 + rtt / 2)) / 1000.0
+            if m.get_type() == "TIMESYNC":
+                self.sync.answered(m)
         return self.sample_groups(msgs)
 
     @staticmethod
@@ -321,11 +433,11 @@ class PlantLink:
             if t == "HIL_SENSOR":                  # hot lane: codec.Fields
                 got_imu = self.imu_sample(m.values, got_imu) or got_imu
             elif t == "ATT_POS_MOCAP":             # hot lane
-                q, p = np.empty(4), np.empty(3)
-                if not self._pose_from_att_pos_mocap(m.values, q, p):
-                    self.rejected_values += 1
+                q, p, values = np.empty(4), np.empty(3), m.values
+                if not self.sensor_in.pose_from(values, q, p):
+                    self.counts.rejected_values += 1
                     continue
-                self.pending_mocap.append((m.values[_MOCAP_TIME] * 1e-6, q, p))
+                self.pending_mocap.append((values[_MOCAP_TIME] * 1e-6, q, p))
             elif t == "ESC_TELEMETRY_1_TO_4":      # hot lane
                 self.esc_speeds = m.values[_ESC_RPM][:4] * RPM_TO_RAD_S
                 if self.esc_time == -np.inf:
@@ -345,16 +457,17 @@ class PlantLink:
         """HIL_SENSOR values (wire order): the tick's IMU sample; True if it is a new one.
         Refused if not finite; a repeat of the sample just answered (the plant's lockstep retry)
         gets the same answer again; ``superseding``: a newer sample replaces one not flown."""
-        t_us = self._imu_from_hil_sensor(values, self.last_tick_us, self.imu)
+        sensor_in = self.sensor_in
+        t_us = sensor_in.imu_from(values, self.last_tick_us, sensor_in.imu)
         if t_us < 0:
             if t_us == IMU_REFUSED:
-                self.rejected_values += 1
+                self.counts.rejected_values += 1
             else:
-                self.duplicate_samples += 1
-                self.udp.resend(self._answer)
+                self.counts.duplicate_samples += 1
+                self.udp.resend(self.actuator_out.datagram)
             return False
         if superseding:
-            self.samples_skipped += 1
+            self.counts.samples_skipped += 1
         self.imu_time_us = t_us
         return True
 

@@ -138,7 +138,7 @@ class FlightStack:
     def _finish(self):
         loop, plant = self.loop, self.plant
         stats = {"ticks": loop.ticks, "stop_reason": loop.stop_reason, "mode": self.modes.mode,
-                 "rejected_values": plant.rejected_values, "duplicate_samples": plant.duplicate_samples,
+                 "rejected_values": plant.counts.rejected_values, "duplicate_samples": plant.counts.duplicate_samples,
                  "events": list(self.events.events), "events_dropped": self.events.dropped,
                  "refusals_unsaid": self.events.refusals_unsaid, "link": plant.udp.stats.as_dict(),
                  "kernel_drops": plant.udp.kernel_drops(),
@@ -150,8 +150,8 @@ class FlightStack:
             stats["jitter_us"] = {k: st[k] for k in ("p50", "p99", "max", "ticks")}
             stats["overruns"] = loop.meter.overruns
             stats["late_ticks"] = st["missed_deadlines"]       # interval > 1.5 periods
-            stats["missed_deadlines"] = plant.samples_skipped  # IMU samples never given their own tick
-            stats["clock_offset_us"] = plant.clock_offset_us
+            stats["missed_deadlines"] = plant.counts.samples_skipped  # IMU samples never given their own tick
+            stats["clock_offset_us"] = plant.sync.offset_us
             stats["stalls"] = list(loop.stalls)
         if self.gcs is not None:
             stats["gcs"] = self.gcs.stats()

@@ -32,26 +32,29 @@ Out (stack -> simulator):
                               ``time_usec`` the HIL_SENSOR it answers
 No ESC telemetry is part of the API: the rotor speeds come from the flight loop's actuator model
 (its existing fallback, with its STATUSTEXT).
+
+Why this file is long: it is the link and the parts only it has (the motor map's out lane, its
+counts, the sensor period, the pose source), besides the message table above.
 """
 from __future__ import annotations
 
 import math
 import sys
+from dataclasses import dataclass
 from urllib.parse import parse_qs, urlsplit
 
 import numpy as np
 
 from flightstack.frames import RPM_TO_RAD_S
-from flightstack.mavlink.messages import IMU_ACCEL, IMU_GYRO
 from flightstack.mavlink.protocol import layout
 from flightstack.mavlink.tcp import MavTcp
 from flightstack.mavlink.protocol import mavlink
 from flightstack.mavlink.udp import InputBudget
 from flightstack.schema import ParamError
-from flightstack.plant_link import PlantLink
+from flightstack.plant_link import ActuatorOut, LinkCounts, PlantLink
 
 __all__ = ["PX4_SCHEME", "CONNECT_TIMEOUT_S", "RATE_SAMPLES", "parse_simulator_url", "Px4SimLink", "px4_motor_map",
-           "FIELDS_ACCEL", "FIELDS_GYRO"]
+           "FIELDS_ACCEL", "FIELDS_GYRO", "Px4Outputs", "Px4LinkCounts", "SensorRate", "SimulatorPose"]
 
 PX4_SCHEME = "px4"
 RATE_SAMPLES = 64                 # the sensor period: the shortest of the first intervals
@@ -110,6 +113,139 @@ def px4_motor_map(airframe: dict, source: str = "airframe"):
     return np.array(idx), zero * RPM_TO_RAD_S, full * RPM_TO_RAD_S
 
 
+class Px4Outputs(ActuatorOut):
+    """The out lane on PX4's simulator API: :class:`ActuatorOut` with the airframe's motor map
+    (the controls are PX4 motor outputs 1..4, normalised between ``w_zero`` and ``w_full``).
+
+    Parameters
+    ----------
+    w_min, w_max : rotor-speed limits, rad/s (the actuator model's and the idle speed)
+    motor_map : :func:`px4_motor_map`'s tuple
+
+    Attributes
+    ----------
+    output_rotor : (4,) the rotor index (0..3) of PX4 outputs 1..4
+    w_zero, w_full : rad/s, the rotor speeds of controls 0 and 1
+    """
+
+    def __init__(self, w_min: float, w_max: float, motor_map):
+        super().__init__(w_min, w_max)
+        self.output_rotor, self.w_zero, self.w_full = motor_map
+
+    def controls(self, w_cmd, out) -> None:
+        """``out[0:4]``: the controls of PX4 outputs 1..4 from rotor-speed commands ``w_cmd`` (4,) rad/s
+        (this airframe's order), clipped to 0..1."""
+        span = self.w_full - self.w_zero
+        for j in range(4):
+            out[j] = min(max((w_cmd[self.output_rotor[j]] - self.w_zero) / span, 0.0), 1.0)
+
+
+@dataclass
+class Px4LinkCounts(LinkCounts):
+    """:class:`LinkCounts` and what the PX4-API link refuses besides.
+
+    Attributes
+    ----------
+    time_backwards : HIL_SENSOR samples refused for a time before the last sample's
+    refused_odometry_frame : ODOMETRY refused for its frames (not LOCAL_NED / BODY_FRD)
+    """
+
+    time_backwards: int = 0
+    refused_odometry_frame: int = 0
+
+
+class SensorRate:
+    """The simulator's HIL_SENSOR period, measured: the shortest of the first :data:`RATE_SAMPLES`
+    intervals (a real-time simulator may skip samples); said once if it is not the loop's (the
+    controller's dt is the loop's).
+
+    Parameters
+    ----------
+    loop_rate_hz : the loop's rate (``stack.loop_rate_hz``), Hz
+    events : ``flightstack.vehicle.FlightEvents`` (the warning)
+
+    Attributes
+    ----------
+    period_us : the measured period, us (None: no interval yet)
+    samples : the intervals measured so far (at most :data:`RATE_SAMPLES`)
+    """
+
+    def __init__(self, loop_rate_hz: float, events):
+        self.loop_rate_hz, self.events = loop_rate_hz, events
+        self.period_us = None
+        self.samples = 0
+        self._said = False
+
+    def interval(self, period_us: int, t_s: float) -> None:
+        """One interval between samples, ``period_us`` us, at flight time ``t_s``."""
+        self.samples += 1
+        if self.period_us is None or period_us < self.period_us:
+            self.period_us = period_us
+        loop_us = 1e6 / self.loop_rate_hz
+        if self.samples == RATE_SAMPLES and abs(self.period_us - loop_us) > 0.1 * loop_us and not self._said:
+            self._said = True
+            self.events.say(mavlink.MAV_SEVERITY_WARNING, f"HIL_SENSOR every {self.period_us} us, the loop is "
+                            f"built for {loop_us:.0f} us (stack.loop_rate_hz)", t_s)
+
+
+class SimulatorPose:
+    """The simulator's pose for the estimator: ODOMETRY when the simulator sends it, else
+    HIL_STATE_QUATERNION about its first fix (module docstring).
+
+    Parameters
+    ----------
+    ground_alt_m : the ground's altitude, m (HIL_STATE_QUATERNION's ``alt`` less this is the height)
+    pending : the link's ``pending_mocap`` (each pose is appended: (capture time s, q, p NED m))
+    counts : the link's :class:`Px4LinkCounts` (refused poses)
+
+    Attributes
+    ----------
+    source : "ODOMETRY" or "HIL_STATE_QUATERNION", the first seen (None: none yet)
+    origin_latlon : (lat, lon) deg of the first fix: the local NED origin (None: none yet)
+    """
+
+    def __init__(self, ground_alt_m: float, pending: list, counts: Px4LinkCounts):
+        self.ground_alt_m, self.pending, self.counts = ground_alt_m, pending, counts
+        self.source = None
+        self.origin_latlon = None
+
+    def odometry(self, m) -> None:
+        """An ODOMETRY ``m``: its pose, if in LOCAL_NED / BODY_FRD and valid."""
+        if m.frame_id != mavlink.MAV_FRAME_LOCAL_NED or m.child_frame_id not in (mavlink.MAV_FRAME_BODY_FRD, 0):
+            self.counts.refused_odometry_frame += 1
+            return
+        q, p = np.array(m.q, dtype=float), np.array([m.x, m.y, m.z], dtype=float)
+        if not self._ok(q, p):
+            return
+        self.source = "ODOMETRY"
+        self.pending.append((m.time_usec * 1e-6, q, p))
+
+    def state(self, m) -> None:
+        """A HIL_STATE_QUATERNION ``m``: its pose (flat earth about the first fix), unless ODOMETRY is the source."""
+        if self.source == "ODOMETRY":
+            return
+        lat, lon = m.lat * 1e-7, m.lon * 1e-7
+        origin = self.origin_latlon
+        if origin is None:
+            origin = self.origin_latlon = (lat, lon)
+        lat0, lon0 = origin
+        p = np.array([math.radians(lat - lat0) * _R_EARTH,
+                      math.radians(lon - lon0) * _R_EARTH * math.cos(math.radians(lat0)),
+                      -(m.alt * 1e-3 - self.ground_alt_m)])
+        q = np.array(m.attitude_quaternion, dtype=float)
+        if not self._ok(q, p):
+            return
+        self.source = "HIL_STATE_QUATERNION"
+        self.pending.append((m.time_usec * 1e-6, q, p))
+
+    def _ok(self, q, p) -> bool:
+        """True if ``q`` is a finite unit quaternion (within 0.01) and ``p`` finite, else counted refused."""
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(p)) and abs(np.linalg.norm(q) - 1.0) < 0.01):
+            self.counts.rejected_values += 1
+            return False
+        return True
+
+
 class Px4SimLink(PlantLink):
     """The flight stack's end of PX4's simulator API (a TCP client): :class:`PlantLink`'s
     interface on other messages (module docstring).
@@ -120,6 +256,10 @@ class Px4SimLink(PlantLink):
     motor_map : :func:`px4_motor_map`'s tuple
     The others as :class:`PlantLink` (``bind`` is not used: a client's port is the system's choice;
     ``signing_key`` must be None: PX4's simulator link is unsigned).
+
+    Parts besides :class:`PlantLink`'s: :attr:`actuator_out` is a :class:`Px4Outputs` (the motor map),
+    :attr:`counts` a :class:`Px4LinkCounts`, :attr:`rate` (:class:`SensorRate`, the simulator's sensor
+    period), :attr:`pose` (:class:`SimulatorPose`, the pose source).
     """
 
     def __init__(self, simulator: dict, motor_map, settings: dict, tlog, w_min: float, w_max: float, gravity: float,
@@ -128,21 +268,15 @@ class Px4SimLink(PlantLink):
             raise ValueError("--signing-key: PX4's simulator API is unsigned (sign the ground-station links with "
                              "--gcs-signing-key)")
         self.simulator = simulator
-        self.output_rotor, self.w_zero, self.w_full = motor_map
-        self.ground_alt_m = simulator["ground_alt_m"]
         super().__init__(None, (simulator["host"], simulator["port"]), settings, tlog, w_min, w_max, gravity,
-                         realtime, events, None)
+                         realtime, events, None, actuator_out=Px4Outputs(w_min, w_max, motor_map),
+                         counts=Px4LinkCounts())
+        self.events = events
         self.url = f"px4://{simulator['host']}:{simulator['port']}"
-        self.time_backwards = 0
-        self.origin_latlon = None            # (lat, lon) deg of the first fix: the local NED origin
-        self.pose_source = None              # "ODOMETRY" or "HIL_STATE_QUATERNION", the first seen
-        self.refused_odometry_frame = 0
-        self.sensor_period_us = None         # the simulator's HIL_SENSOR period, us (measured)
-        self._rate_said = False
+        self.pose = SimulatorPose(simulator["ground_alt_m"], self.pending_mocap, self.counts)
+        self.rate = SensorRate(settings["stack"]["loop_rate_hz"], events)
         self._close_said = False
         self._connect_tried = False
-        self._loop_rate_hz = settings["stack"]["loop_rate_hz"]
-        self._rate_samples = 0
 
     def _endpoint(self, bind, plant, st: dict, tlog, signing_key):
         return MavTcp(connect=plant, system_id=st["system_id"], component_id=mavlink.MAV_COMP_ID_AUTOPILOT1,
@@ -163,35 +297,29 @@ class Px4SimLink(PlantLink):
                       file=sys.stderr, flush=True)
         self.udp.send(*msgs, log=log)
 
-    def _controls(self, w_cmd, out) -> None:
-        """``controls[0:4]`` of PX4 outputs 1..4 from rotor-speed commands (this airframe's order)."""
-        span = self.w_full - self.w_zero
-        for j in range(4):
-            out[j] = min(max((w_cmd[self.output_rotor[j]] - self.w_zero) / span, 0.0), 1.0)
-
     def answer(self, w_src, idle: bool, active: bool, actuator_gain: float) -> np.ndarray:
         """The tick's HIL_ACTUATOR_CONTROLS for sample :attr:`imu_time_us` (the actuator model as
         the own link's), sent; then the tick's log records: what came in, then the answer."""
-        udp = self.udp
-        values = self._actuator_values
-        self._rotor_command(w_src, idle, self.w_min, self.w_max, self.u_act, actuator_gain, self.imu_time_us,
-                            self.lockstep, active, self.w_cmd, values, self._txbuf, -1, 0, 0)
+        out, udp = self.actuator_out, self.udp
+        values, w_cmd, t_us, lockstep = out.values, out.w_cmd, self.imu_time_us, self.lockstep
+        out.frame(w_src, idle, out.w_min, out.w_max, out.u_act, actuator_gain, t_us, lockstep, active, w_cmd,
+                  values, out.txbuf, -1, 0, 0)
         values[_A_CONTROLS] = 0.0
-        self._controls(self.w_cmd, values[_A_CONTROLS.start:_A_CONTROLS.start + 4])
-        values[_A["flags"].start] = _LOCKSTEP if self.lockstep else 0
+        out.controls(w_cmd, values[_A_CONTROLS.start:_A_CONTROLS.start + 4])
+        values[_A["flags"].start] = _LOCKSTEP if lockstep else 0
         pkt = udp.codec.encode_array(_ACTUATORS, values)
         sent = udp.send_packets([pkt], log=False)
-        udp.log_received(self._tick_mark)
+        udp.log_received(out.tick_mark)
         if sent:
             udp.log_packet(pkt)
-        self._answer = pkt
-        self.last_tick_us = self.imu_time_us
-        return self.w_cmd
+        out.datagram = pkt
+        self.last_tick_us = t_us
+        return w_cmd
 
     def send_idle(self, armed: bool) -> None:
         """Every rotor at idle (w_min), in the API's controls; ``armed`` as given."""
-        c = np.zeros(16)
-        self._controls(np.full(4, self.w_min), c)
+        c, out = np.zeros(16), self.actuator_out
+        out.controls(np.full(4, out.w_min), c)
         self.udp.send(mavlink.MAVLink_hil_actuator_controls_message(
             self.imu_time_us, c.tolist(), _ARMED if armed else 0, _LOCKSTEP if self.lockstep else 0))
 
@@ -232,7 +360,7 @@ class Px4SimLink(PlantLink):
             self._closed()
         if got:
             self.clock.set(self.imu_time_us)
-            self._tick_mark = self.tlog.mark()
+            self.actuator_out.tick_mark = self.tlog.mark()
         else:
             self.udp.log_received()
         return got
@@ -254,9 +382,9 @@ class Px4SimLink(PlantLink):
             if t == "HIL_SENSOR":
                 got_imu = self.imu_sample(m.values, got_imu) or got_imu
             elif t == "ODOMETRY":
-                self._odometry(m)
+                self.pose.odometry(m)
             elif t == "HIL_STATE_QUATERNION":
-                self._state_pose(m)
+                self.pose.state(m)
             elif t in ("COMMAND_ACK", "STATUSTEXT"):
                 super().dispatch([m], t_s)
         return got_imu
@@ -266,84 +394,44 @@ class Px4SimLink(PlantLink):
         only the fields ``fields_updated`` flags are taken; not finite: refused."""
         t_us = int(values[_S_TIME]) if math.isfinite(values[_S_TIME]) else -1
         if t_us < 0:
-            self.rejected_values += 1
+            self.counts.rejected_values += 1
             return False
-        if t_us <= self.imu_time_us and self.last_tick_us >= 0:
-            if t_us == self.imu_time_us:
-                self.duplicate_samples += 1          # the same sample again: answered again
-                if self.lockstep and self._answer:
-                    self.udp.send_packets([self._answer], log=False)
+        last_us = self.imu_time_us
+        if t_us <= last_us and self.last_tick_us >= 0:
+            counts = self.counts
+            if t_us == last_us:
+                counts.duplicate_samples += 1          # the same sample again: answered again
+                answer = self.actuator_out.datagram
+                if self.lockstep and answer:
+                    self.udp.send_packets([answer], log=False)
             else:
-                self.time_backwards += 1
-                if self.time_backwards == 1:
+                counts.time_backwards += 1
+                if counts.time_backwards == 1:
                     self.events.say(mavlink.MAV_SEVERITY_ERROR, f"HIL_SENSOR time_usec went backwards "
-                                    f"({t_us} us after {self.imu_time_us} us): refused", self.imu_time_us * 1e-6)
+                                    f"({t_us} us after {last_us} us): refused", last_us * 1e-6)
             return False
         flags = int(values[_S_FIELDS]) if math.isfinite(values[_S_FIELDS]) else 0
         acc, gyro = values[_S_ACC:_S_ACC + 3], values[_S_GYRO:_S_GYRO + 3]
         take_acc = flags & FIELDS_ACCEL == FIELDS_ACCEL
         take_gyro = flags & FIELDS_GYRO == FIELDS_GYRO
         if (take_acc and not np.all(np.isfinite(acc))) or (take_gyro and not np.all(np.isfinite(gyro))):
-            self.rejected_values += 1
+            self.counts.rejected_values += 1
             return False
         if take_gyro:
-            self.imu[IMU_GYRO] = gyro
+            self.gyro[:] = gyro
         if take_acc:
-            self.imu[IMU_ACCEL] = acc
+            self.accel[:] = acc
         if superseding:
-            self.samples_skipped += 1
-        if self.last_tick_us >= 0 and self._rate_samples < RATE_SAMPLES:
-            self._check_rate(t_us - self.imu_time_us)
+            self.counts.samples_skipped += 1
+        rate = self.rate
+        if rate.samples < RATE_SAMPLES and self.last_tick_us >= 0:
+            rate.interval(t_us - last_us, last_us * 1e-6)
         self.imu_time_us = t_us
         return True
 
-    def _check_rate(self, period_us: int) -> None:
-        """The simulator's sensor period: the shortest of the first RATE_SAMPLES intervals (a real-time
-        simulator may skip samples); said once if it is not the loop's (the controller's dt is)."""
-        self._rate_samples += 1
-        if self.sensor_period_us is None or period_us < self.sensor_period_us:
-            self.sensor_period_us = period_us
-        loop_us = 1e6 / self._loop_rate_hz
-        if self._rate_samples == RATE_SAMPLES and abs(self.sensor_period_us - loop_us) > 0.1 * loop_us and \
-                not self._rate_said:
-            self._rate_said = True
-            self.events.say(mavlink.MAV_SEVERITY_WARNING, f"HIL_SENSOR every {self.sensor_period_us} us, the loop is "
-                            f"built for {loop_us:.0f} us (stack.loop_rate_hz)", self.imu_time_us * 1e-6)
-
-    def _odometry(self, m) -> None:
-        if m.frame_id != mavlink.MAV_FRAME_LOCAL_NED or m.child_frame_id not in (mavlink.MAV_FRAME_BODY_FRD, 0):
-            self.refused_odometry_frame += 1
-            return
-        q, p = np.array(m.q, dtype=float), np.array([m.x, m.y, m.z], dtype=float)
-        if not self._pose_ok(q, p):
-            return
-        self.pose_source = "ODOMETRY"
-        self.pending_mocap.append((m.time_usec * 1e-6, q, p))
-
-    def _state_pose(self, m) -> None:
-        if self.pose_source == "ODOMETRY":
-            return
-        lat, lon = m.lat * 1e-7, m.lon * 1e-7
-        if self.origin_latlon is None:
-            self.origin_latlon = (lat, lon)
-        lat0, lon0 = self.origin_latlon
-        p = np.array([math.radians(lat - lat0) * _R_EARTH,
-                      math.radians(lon - lon0) * _R_EARTH * math.cos(math.radians(lat0)),
-                      -(m.alt * 1e-3 - self.ground_alt_m)])
-        q = np.array(m.attitude_quaternion, dtype=float)
-        if not self._pose_ok(q, p):
-            return
-        self.pose_source = "HIL_STATE_QUATERNION"
-        self.pending_mocap.append((m.time_usec * 1e-6, q, p))
-
     def protocol_stats(self) -> dict:
         """What this link adds to the stack's stats."""
-        return {"simulator": self.url, "pose_source": self.pose_source, "time_backwards": self.time_backwards,
-                "refused_odometry_frame": self.refused_odometry_frame, "sensor_period_us": self.sensor_period_us,
+        counts = self.counts
+        return {"simulator": self.url, "pose_source": self.pose.source, "time_backwards": counts.time_backwards,
+                "refused_odometry_frame": counts.refused_odometry_frame, "sensor_period_us": self.rate.period_us,
                 "closed": self.udp.close_reason or None}
-
-    def _pose_ok(self, q, p) -> bool:
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(p)) and abs(np.linalg.norm(q) - 1.0) < 0.01):
-            self.rejected_values += 1
-            return False
-        return True

@@ -132,7 +132,7 @@ class VehicleView:
         self.period_s = loop.dt
         self.gravity_m_s2 = loop.gravity
         #: rotor-speed limits (w_min, w_max), rad/s
-        self.rotor_speed_range = (loop.plant.w_min, loop.plant.w_max)
+        self.rotor_speed_range = (loop.plant.actuator_out.w_min, loop.plant.actuator_out.w_max)
 
     def heartbeat(self):
         return heartbeat_message(self.modes)

@@ -289,8 +289,8 @@ def _loop_input(fs):
     """What the stack's lockstep loop does with one datagram: the fast lane for a lone sample,
     else the general path. Returns (fast lane taken, a new IMU sample)."""
     plant = fs.plant
-    msgs = plant.udp.receive_single(SENSOR, plant.sensor_values, log=False)
-    return msgs is None, (plant.imu_sample(plant.sensor_values) if msgs is None else plant.dispatch(msgs, fs.loop.t_s))
+    msgs = plant.udp.receive_single(SENSOR, plant.sensor_in.values, log=False)
+    return msgs is None, (plant.imu_sample(plant.sensor_in.values) if msgs is None else plant.dispatch(msgs, fs.loop.t_s))
 
 
 def _sensor(t_us, gyro=(0.1, -0.2, 0.3), accel=(0.5, 0.0, -9.8)):
@@ -304,20 +304,20 @@ def test_a_non_finite_imu_sample_is_refused_and_not_flown(vehicle, lane, field, 
     (not a new sample), the IMU values and the sample time unchanged; a finite sample next is
     flown."""
     fs = vehicle.fs
-    imu0, t0 = fs.plant.imu.copy(), fs.plant.imu_time_us
+    imu0, t0 = fs.plant.sensor_in.imu.copy(), fs.plant.imu_time_us
     vec = {"gyro": [0.1, -0.2, 0.3], "accel": [0.5, 0.0, -9.8]}
     vec[field[0]][field[1]] = bad
     extra = [] if lane == "single" else [C.MAVLink_heartbeat_message(2, 0, 0, 0, 0, 3)]
     vehicle.send_from_plant(pack(vehicle.sim, *extra, _sensor(1953, vec["gyro"], vec["accel"])))
     fast, got = _loop_input(fs)
     assert fast is (lane == "single")
-    assert not got and fs.plant.rejected_values == 1
-    np.testing.assert_array_equal(fs.plant.imu, imu0)
+    assert not got and fs.plant.counts.rejected_values == 1
+    np.testing.assert_array_equal(fs.plant.sensor_in.imu, imu0)
     assert fs.plant.imu_time_us == t0
     vehicle.send_from_plant(pack(vehicle.sim, *extra, _sensor(1953)))
     fast, got = _loop_input(fs)
-    assert got and fs.plant.rejected_values == 1 and fs.plant.imu_time_us == 1953
-    np.testing.assert_allclose(fs.plant.imu, [0.1, -0.2, 0.3, 0.5, 0.0, -9.8], rtol=1e-7)
+    assert got and fs.plant.counts.rejected_values == 1 and fs.plant.imu_time_us == 1953
+    np.testing.assert_allclose(fs.plant.sensor_in.imu, [0.1, -0.2, 0.3, 0.5, 0.0, -9.8], rtol=1e-7)
 
 
 def _mocap(t_us, q=(1.0, 0.0, 0.0, 0.0), p=(0.2, -0.1, -0.05)):
@@ -338,12 +338,12 @@ def test_a_non_finite_mocap_pose_is_refused_and_not_used(vehicle, q, p):
     dt_us = 1953
     vehicle.send_from_plant(pack(vehicle.sim, _mocap(0, q, p), _sensor(dt_us)))
     _, got = _loop_input(fs)
-    assert got and fs.plant.rejected_values == 1 and fs.plant.pending_mocap == []
+    assert got and fs.plant.counts.rejected_values == 1 and fs.plant.pending_mocap == []
     fs.loop.control_task(dt_us * 1e-6)
     assert fs.loop.last_mocap_t is None and not fs.loop.ins.initialised
     vehicle.send_from_plant(pack(vehicle.sim, _mocap(dt_us), _sensor(2 * dt_us)))
     _, got = _loop_input(fs)
-    assert got and fs.plant.rejected_values == 1 and len(fs.plant.pending_mocap) == 1
+    assert got and fs.plant.counts.rejected_values == 1 and len(fs.plant.pending_mocap) == 1
     fs.loop.control_task(2 * dt_us * 1e-6)
     assert fs.loop.last_mocap_t == pytest.approx(dt_us * 1e-6) and fs.loop.ins.initialised
     np.testing.assert_allclose(fs.loop.ins.p, [0.2, -0.1, -0.05], atol=1e-4)     # carried forward one tick
@@ -374,7 +374,7 @@ def test_the_plants_retry_of_an_answered_sample_is_answered_again_and_nothing_el
         first = [m for m in plant.receive() if m.get_type() == "HIL_ACTUATOR_CONTROLS"]
         plant.resend(datagram)                        # the plant's retry: the answer was lost
         assert fs.plant.wait(TIMEOUT_S) and not fs.plant.receive_lockstep(fs.loop.t_s)
-        assert fs.plant.duplicate_samples == 1 and fs.plant.udp.stats.replay == 0
+        assert fs.plant.counts.duplicate_samples == 1 and fs.plant.udp.stats.replay == 0
         assert fs.plant.pending_mocap == [] and fs.plant.esc_time == 1953e-6     # nothing taken again
         assert plant.wait(TIMEOUT_S)
         again = [m for m in plant.receive() if m.get_type() == "HIL_ACTUATOR_CONTROLS"]

@@ -169,9 +169,9 @@ def test_client_motor_order_and_scaling_from_the_airframe_file(tmp_path, airfram
     assert order.tolist() == [1, 3, 0, 2] and w_zero == 0.0 and w_full == pytest.approx(12000 * math.pi / 30)
     link = _link(tmp_path, (order, w_zero, w_full))
     out = np.zeros(4)
-    link._controls(np.array([100.0, 200.0, 300.0, 400.0]), out)      # FL, FR, RR, RL
+    link.actuator_out.controls(np.array([100.0, 200.0, 300.0, 400.0]), out)      # FL, FR, RR, RL
     assert out.tolist() == pytest.approx([200 / w_full, 400 / w_full, 100 / w_full, 300 / w_full])
-    link._controls(np.array([2e4, -5.0, 0.0, 0.0]), out)
+    link.actuator_out.controls(np.array([2e4, -5.0, 0.0, 0.0]), out)
     assert out.max() == 1.0 and out.min() == 0.0                     # clipped to the API's range
     link.close()
 
@@ -209,7 +209,7 @@ def test_client_time_going_backwards_is_refused_once_said(tmp_path):
     link.last_tick_us = 10000
     assert not link.imu_sample(_sensor_values(8000, (0, 0, -G), (0, 0, 0), 0b111111))
     assert not link.imu_sample(_sensor_values(9000, (0, 0, -G), (0, 0, 0), 0b111111))
-    assert link.time_backwards == 2 and link.imu_time_us == 10000
+    assert link.counts.time_backwards == 2 and link.imu_time_us == 10000
     texts = [e["text"] for e in link.events.events]
     assert sum("went backwards" in t for t in texts) == 1
     link.close()
@@ -237,8 +237,8 @@ def test_client_pose_units_and_frames(tmp_path):
     link.dispatch([odo, enu, mav.MAVLink_hil_state_quaternion_message(6000, q, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0,
                                                                       0, 0)], 0.0)
     assert len(link.pending_mocap) == 1 and link.pending_mocap[0][2].tolist() == [1.0, 2.0, -3.0]
-    assert link.pending_mocap[0][0] == pytest.approx(5e-3) and link.refused_odometry_frame == 1
-    assert link.pose_source == "ODOMETRY"
+    assert link.pending_mocap[0][0] == pytest.approx(5e-3) and link.counts.refused_odometry_frame == 1
+    assert link.pose.source == "ODOMETRY"
     link.close()
 
 
@@ -485,7 +485,7 @@ def test_client_says_once_when_the_sensor_rate_is_not_the_loops(tmp_path):
         t = k * 1953 + (1953 if k > 10 else 0)              # 512 Hz, one sample skipped
         link.imu_sample(_sensor_values(t, (0, 0, -G), (0, 0, 0), 0b111111))
         link.last_tick_us = t
-    assert link.sensor_period_us == 1953 and not link.events.events
+    assert link.rate.period_us == 1953 and not link.events.events
     slow = _link(tmp_path)
     for k in range(70):
         slow.imu_sample(_sensor_values(k * 4000, (0, 0, -G), (0, 0, 0), 0b111111))

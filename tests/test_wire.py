@@ -267,7 +267,7 @@ def test_real_time_ticks_every_waiting_sample_up_to_the_catch_up_limit(tmp_path)
         groups = fs.plant.sample_groups(fs.plant.udp.receive())
         assert len(groups) == 1 and len(groups[0]) == MAX_CATCH_UP + 1
         assert fs.plant.dispatch(groups[0], 0.0) and fs.plant.imu_time_us == MAX_CATCH_UP * 1953
-        assert fs.plant.samples_skipped == MAX_CATCH_UP         # ... and the older ones count as skipped
+        assert fs.plant.counts.samples_skipped == MAX_CATCH_UP         # ... and the older ones count as skipped
     finally:
         tx.close()
         fs.close()
