@@ -81,7 +81,7 @@ def controller_step() -> tuple[float, float]:
         fs = FlightStack("flight_nofault", None, None, ("127.0.0.1", 9), d)
         ins, plant, meas = fs.loop.ins, fs.plant, fs.loop.meas
         ins.mocap(0.0, np.array([1.0, 0.0, 0.0, 0.0]), np.array([0.0, 0.0, -1.0]))
-        sp = fs.modes.grid[0]
+        sp = fs.modes.mission.grid[0]
         w = np.full(4, 695.0)
         times = []
         for _ in range(20000):

@@ -26,7 +26,7 @@ from flightstack.loop import PeriodMeter, Scheduler
 from flightstack.mavlink.fcs import FcsRecord
 from flightstack.mavlink.messages import POSITION_TARGET_RATE_HZ, position_target_message
 from flightstack.mavlink.protocol import mavlink
-from flightstack.modes import LANDED
+from flightstack.modes import LANDED, POSITION_MODES
 from flightstack.runtime import console
 from flightstack.vehicle import MAX_EVENTS, heartbeat_message
 
@@ -158,15 +158,19 @@ class FlightLoop:
             for severity, text in modes.pop_events():
                 self._say(severity, text)
         self.setpoint = sp
-        if t_s >= self._next_target_log_s and modes.position_setpoint is not None:
+        mode, armed = modes.mode, modes.armed       # the rest of the tick changes neither
+        if armed and mode in POSITION_MODES and t_s >= self._next_target_log_s:
             # the position flown, for the analysis (x-y track): at POSITION_TARGET_RATE_HZ while
-            # there is one; a MISSION (the paper's flights) has none, so its log has none
-            self._next_target_log_s = t_s + 1.0 / POSITION_TARGET_RATE_HZ - 1e-9
-            plant.log_only(position_target_message(modes.position_setpoint, t_s))
+            # there is one; only a position mode, armed, flies one (a MISSION, the paper's
+            # flights, none: its log has none), so only there is it asked for, once
+            target = modes.position_setpoint
+            if target is not None:
+                self._next_target_log_s = t_s + 1.0 / POSITION_TARGET_RATE_HZ - 1e-9
+                plant.log_only(position_target_message(target, t_s))
         if modes.arm_count != self._arm_count:       # a fresh controller for every flight from the ground
             self._arm_count = modes.arm_count
             controller.reset()
-        if ins.initialised and modes.armed:
+        if ins.initialised and armed:
             if not self.engaged:
                 self._engage(meas, sp, w)
             w_src = controller.step(meas, sp)
@@ -174,9 +178,9 @@ class FlightLoop:
             w_src = w
         # commands count (armed flag) only once the stack has a fix and has seen the rotors:
         # before that the plant keeps its own initial command (idle on the ground, trim in the air)
-        active = modes.armed and ins.initialised and (plant.esc_time > -np.inf or t_s > est["esc_timeout_s"])
-        w_cmd = plant.answer(w_src, modes.mode == LANDED or not modes.armed, active, est["actuator_model_gain"])
-        self.record.fill(plant.imu_time_us, controller.output, sp, modes.mode, meas, w_cmd, esc_fresh, mocap_age)
+        active = armed and ins.initialised and (plant.esc_time > -np.inf or t_s > est["esc_timeout_s"])
+        w_cmd = plant.answer(w_src, mode == LANDED or not armed, active, est["actuator_model_gain"])
+        self.record.fill(plant.imu_time_us, controller.output, sp, mode, meas, w_cmd, esc_fresh, mocap_age)
         plant.log_array(self.record.wire, self.record.values)
         self.ticks += 1
 

@@ -213,12 +213,14 @@ class VehicleView:
     @property
     def home_ned_m(self):
         """Home, NED m (the first fix's position, then every arming's), or None before the first fix."""
-        return self.modes.home_ned_m
+        home = self.modes.home
+        return None if home is None else home.ned_m
 
     @property
     def home_count(self) -> int:
         """How many times home was set."""
-        return self.modes.home_count
+        home = self.modes.home
+        return 0 if home is None else home.count
 
     @property
     def landed_state(self) -> int:

@@ -303,12 +303,13 @@ def test_a_malformed_setpoint_is_refused_counted_and_changes_nothing(vehicle, ba
     modes, gcs = vehicle.fs.modes, vehicle.gcs
     vehicle.send(bad)
     assert (gcs.setpoints_refused, gcs.setpoints) == (1, 0)
-    assert modes.offboard is None and modes.offboard_t == -math.inf and modes.att_c.tolist() == [0, 0, 0]
+    assert modes.offboard.target is None and modes.offboard.last_t_s == -math.inf
+    assert modes.attitude_hold.euler_rad.tolist() == [0, 0, 0]
     vehicle.send(good)
     assert (gcs.setpoints_refused, gcs.setpoints) == (1, 1)
-    assert modes.offboard is not None and modes.offboard_t == modes.t
+    assert modes.offboard.target is not None and modes.offboard.last_t_s == modes.t
     if good.get_type() == "SET_POSITION_TARGET_LOCAL_NED":
-        kind, p, v, yaw = modes.offboard
+        kind, p, v, yaw = modes.offboard.target
         assert kind == "position" and p.tolist() == [1.0, 2.0, -1.5] and yaw == pytest.approx(0.3)
 
 

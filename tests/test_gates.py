@@ -239,9 +239,9 @@ def test_a_position_target_outside_the_fence_is_refused(flying, target, why):
     flying.send(_position_target(*target))
     assert said(flying.from_gcs_link()) == [why]
     assert (gcs.setpoints_refused, gcs.setpoints) == (1, 0)
-    assert modes.offboard is None and modes.offboard_t == -math.inf
+    assert modes.offboard.target is None and modes.offboard.last_t_s == -math.inf
     flying.send(_position_target(7.0, 7.0, -4.5))
-    assert (gcs.setpoints_refused, gcs.setpoints) == (1, 1) and modes.offboard[1].tolist() == [7.0, 7.0, -4.5]
+    assert (gcs.setpoints_refused, gcs.setpoints) == (1, 1) and modes.offboard.target[1].tolist() == [7.0, 7.0, -4.5]
 
 
 @pytest.mark.parametrize("v_ned, limited", [
@@ -257,7 +257,7 @@ def test_a_velocity_feed_forward_is_clamped_to_the_position_loop_speeds(flying, 
                                                              0.0, 0.0, -1.0, *v_ned, 0, 0, 0, 0, 0)
     flying.send(target)
     assert flying.gcs.setpoints == 1
-    np.testing.assert_allclose(flying.fs.modes.offboard[2], limited, rtol=1e-6)
+    np.testing.assert_allclose(flying.fs.modes.offboard.target[2], limited, rtol=1e-6)
 
 
 @pytest.mark.parametrize("thrust, bound_m", [(1.0, 5.0), (0.0, 0.0)])
@@ -287,9 +287,9 @@ def test_an_attitude_target_tilted_beyond_the_limit_is_refused(flying):
     modes, gcs = flying.fs.modes, flying.gcs
     flying.send(_attitude_target(30.0, 30.0))
     assert said(flying.from_gcs_link()) == ["attitude target refused: tilt 41.4 deg (OFB_MAX_TILT 35 deg)"]
-    assert (gcs.setpoints_refused, gcs.setpoints) == (1, 0) and modes.offboard is None
+    assert (gcs.setpoints_refused, gcs.setpoints) == (1, 0) and modes.offboard.target is None
     flying.send(_attitude_target(30.0, 0.0))
-    assert gcs.setpoints == 1 and modes.offboard[1][0] == pytest.approx(math.radians(30.0))
+    assert gcs.setpoints == 1 and modes.offboard.target[1][0] == pytest.approx(math.radians(30.0))
 
 
 # ---------------------------------------------------------------------------- HEARTBEAT

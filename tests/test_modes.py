@@ -61,7 +61,7 @@ def test_offboard_timeout_holds_then_lands_then_disarms():
     sp = m.step(t + DT, _meas(1.0), p, v, 0.0, G)
     assert sp[1] < 0.0 and sp[6] == pytest.approx(1.0)            # north of us: nose down, hold 1 m
     cfg = m.cfg["offboard"]
-    t_last = m.offboard_t
+    t_last = m.offboard.last_t_s
     seen = []
     while t < t_last + cfg["timeout_s"] + cfg["hold_s"] + 0.5:     # the setpoints stop
         t += DT
@@ -117,7 +117,7 @@ def test_mission_restarts_its_clock_when_selected():
     m.step(3.0, _meas(1.0), np.zeros(3), np.zeros(3), 0.0, G)
     m.set_mode(POSITION, _meas(1.0), np.zeros(3))
     m.set_mode(MISSION, _meas(1.0), np.zeros(3))
-    assert m.mission_t0 == 3.0
+    assert m.mission.t0_s == 3.0
 
 
 @pytest.mark.parametrize("psi_deg, target, expect", [
@@ -171,7 +171,7 @@ def test_no_stale_hold_or_take_off_survives_landing_and_rearming():
     m.step(0.1, _meas(), p, v, 0.0, G)
     assert not m.arm(False, False, OK, _meas(), p, v)[0]       # a take-off climbs: in the air (latched)
     assert m.arm(False, True, OK, _meas(), p, v)[0]            # the kill switch cuts it short
-    m.offboard_t, m.offboard_lost_t = 0.0, 0.05                  # as if an offboard hold were pending
+    m.offboard.last_t_s, m.offboard.lost_t_s = 0.0, 0.05                  # as if an offboard hold were pending
     m.arm(False, False, OK, _meas(), p, v)
     for k in range(1, 200):
         m.step(0.1 + k * DT, _meas(), p, v, 0.0, G)
