@@ -27,7 +27,8 @@ import time
 import numpy as np
 
 from flightstack.mavlink.codec import Codec, CodecError, Fields
-from flightstack.mavlink.protocol import HEADER_LEN, MAGIC_V1, MAGIC_V2, layout, mavlink
+from flightstack.mavlink.lanes import hot_layouts, message_ids
+from flightstack.mavlink.protocol import HEADER_LEN, MAGIC_V1, MAGIC_V2
 from flightstack.mavlink.udp import InputBudget, LinkStats
 
 __all__ = ["MavTcp", "MAX_STREAM_BYTES"]
@@ -64,9 +65,8 @@ class MavTcp:
         self.clock_us = clock_us or (lambda: 0)
         self.budget = budget or InputBudget()
         self.stats = LinkStats()
-        self._log_only = frozenset(getattr(mavlink, f"MAVLINK_MSG_ID_{n}") for n in log_only_types)
-        self._hot = {getattr(mavlink, f"MAVLINK_MSG_ID_{n}"): layout(mavlink.mavlink_map[
-            getattr(mavlink, f"MAVLINK_MSG_ID_{n}")]) for n in hot_types}
+        self._log_only = message_ids(log_only_types)
+        self._hot = hot_layouts(hot_types)
         self._unpack = None                 # decode every id (the hot ones re-read as Fields)
         self._buf = bytearray()
         self._unlogged: list = []

@@ -10,7 +10,9 @@
   Refused input never raises. Each datagram is first cut and CRC-checked by the compiled scan of
   :mod:`flightstack.mavlink.wire`, which also unpacks the endpoint's ``hot_types`` (returned as
   :class:`~flightstack.mavlink.codec.Fields`); a lockstep loop takes its usual datagram through
-  :meth:`MavUdp.receive_single`, straight into a value array.
+  :meth:`MavUdp.receive_single`, straight into a value array. The scan's tables and arrays
+  and the byte-wise MAVLink 1 parser of what it cannot cut are the endpoint's two parts
+  (:mod:`flightstack.mavlink.lanes`).
 - Input is bounded: a call reads at most :attr:`MavUdp.MAX_DATAGRAMS` datagrams and handles at
   most its :class:`InputBudget` (packets, and seconds of the calling loop: no datagram is
   started after them); the rest of a datagram beyond the packets, or after a refused packet or
@@ -18,9 +20,10 @@
   (the kernel drops what overflows its buffer: :func:`kernel_drops`). :class:`InputMeter`
   measures the time every call takes.
 
-Why this file is long: it is one endpoint's whole receive path (the compiled scan, the fast
-lane, the general parse with every refusal counted, the input budget and its meter) and its
-logging, which share state and read best in one class.
+Why this file is long: it is one endpoint's whole receive path (the compiled scan's calls, the
+fast lane, the general parse with every refusal counted, the input budget and its meter) and its
+logging, which share the socket, its receive buffer, the stats and the budget in the 512 Hz loop;
+the parts with state of their own are in :mod:`flightstack.mavlink.lanes`.
 """
 from __future__ import annotations
 
@@ -35,7 +38,8 @@ import numpy as np
 
 from flightstack.mavlink import wire
 from flightstack.mavlink.codec import Codec, CodecError, Fields, RawPacket
-from flightstack.mavlink.protocol import CRC_EXTRA, MAGIC_V1, MAGIC_V2, N_MSG_IDS, layout, mavlink
+from flightstack.mavlink.lanes import HotLane, Mavlink1Lane
+from flightstack.mavlink.protocol import CRC_EXTRA, N_MSG_IDS, mavlink
 from flightstack.mavlink.signing import Signing
 from flightstack.mavlink.tlog import TlogWriter
 
@@ -56,10 +60,27 @@ class InputBudget:
     seconds of the caller's loop (no datagram is started after them, and those not read wait for
     the next call). A call therefore takes at most ``max_s`` plus one datagram of at most
     ``max_packets`` packets. The default: no limit but :attr:`MavUdp.MAX_DATAGRAMS`. The owner
-    of an endpoint may change both between calls (parameters set in flight)."""
+    of an endpoint may change both between calls (parameters set in flight).
+
+    The call under way spends it: :class:`MavUdp` sets ``packets_left`` (packets it may still
+    take) and ``deadline_s`` (``time.perf_counter`` s; infinite in lockstep) at its start, takes
+    the packets it handles from ``packets_left`` and asks :meth:`spent` between datagrams and
+    packets."""
 
     max_packets: int = 1 << 30
     max_s: float = math.inf
+    packets_left: int = field(default=0, init=False, repr=False, compare=False)
+    deadline_s: float = field(default=math.inf, init=False, repr=False, compare=False)
+
+    def spent(self) -> bool:
+        """The call's packets or its time are spent. Time is checked between datagrams and
+        between the packets of the general path; a plain datagram (the plant's usual one) is
+        taken whole, and :meth:`MavUdp.receive_single` (lockstep) never looks at the time: what
+        it reads does not depend on how fast the machine is. Called only once a datagram is
+        begun (after each datagram read, whatever it held: garbage, a truncated packet, a wrong
+        address; and between the packets of one), so a datagram read is always begun and the
+        time is looked at after every datagram (a datagram is read only while the budget lasts)."""
+        return self.packets_left <= 0 or _now() >= self.deadline_s
 
 
 class InputMeter:
@@ -167,15 +188,14 @@ class LinkStats:
         return d
 
 
-def _reset_parser(mav) -> None:
-    """Forget any partial packet: UDP datagrams are independent."""
-    mav.buf = bytearray()
-    mav.buf_index = 0
-    mav.expected_length = mavlink.HEADER_LEN_V1 + 2
-
-
 class MavUdp:
     """A MAVLink 2 endpoint on a UDP socket.
+
+    The endpoint owns the socket, its receive buffer, the peer, the codecs, the log of what it
+    sent and received, the stats and the input budget; its two parsers are parts:
+    :attr:`lane` (:class:`~flightstack.mavlink.lanes.HotLane`, the compiled scan's tables and
+    arrays) and :attr:`v1` (:class:`~flightstack.mavlink.lanes.Mavlink1Lane`, the byte-wise
+    parser of what the scan cannot cut).
 
     Parameters
     ----------
@@ -196,6 +216,9 @@ class MavUdp:
     budget : InputBudget of every receive call (default: none but :attr:`MAX_DATAGRAMS`)
     """
 
+    MAX_DATAGRAMS = 64
+    MAX_PACKETS = 256              # per scan of a datagram; a longer one is scanned on
+
     def __init__(self, bind, peer, system_id: int, component_id: int, accept_system=None,
                  tlog: TlogWriter | None = None, clock_us=None, signing: Signing | None = None,
                  log_only_types=(), hot_types=(), budget: InputBudget | None = None):
@@ -205,41 +228,29 @@ class MavUdp:
         self.sock.setblocking(False)
         self.peer = None if peer is None else (socket.gethostbyname(peer[0]), int(peer[1]))
         self.codec = Codec(system_id, component_id, signing)
+        self.log_codec = Codec(system_id, component_id)        # log-only packets: own sequence, unsigned
         self.budget = budget or InputBudget()
-        ids = {getattr(mavlink, f"MAVLINK_MSG_ID_{name}") for name in log_only_types}
-        self._log_only_ids = frozenset(ids)
-        self._unlogged = []
-        self._hot = {getattr(mavlink, f"MAVLINK_MSG_ID_{name}"): layout(mavlink.mavlink_map[
-            getattr(mavlink, f"MAVLINK_MSG_ID_{name}")]) for name in hot_types}
-        self._kinds, self._hot_tables = wire.hot_lane_tables(self._hot.values(), self._log_only_ids)
-        self._records = np.zeros((self.MAX_PACKETS, len(wire.RECORD_FIELDS)), dtype=np.int64)
-        self._values = np.zeros(self.MAX_PACKETS * 64)
-        self._no_single = np.zeros(0)
-        self._record_views: dict = {}
+        self.accept_system = accept_system
+        # the compiled lane takes a datagram whole only from one system that is not this one (no
+        # reflection can pass it) on an unsigned link
+        self.lane = HotLane(hot_types, log_only_types, accept_system,
+                            signing is None and accept_system is not None and accept_system != system_id,
+                            self.MAX_PACKETS)
+        self.v1 = Mavlink1Lane(self.codec, accept_system, self.lane)
         self._rx = bytearray(65536)                            # the receive buffer and its array view
         self._rx_u8 = np.frombuffer(self._rx, dtype=np.uint8)
         self._held = None                                      # (n, addr) of a datagram wait() read
-        self._scan = wire.kernels()["scan"]
-        self.log_codec = Codec(system_id, component_id)        # log-only packets: own sequence, unsigned
-        self.mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
-        self.mav.robust_parsing = True                         # MAVLink 1 and damaged datagram tails
-        self.accept_system = accept_system
-        self._accept = -1 if accept_system is None else accept_system       # as the scan takes it
-        # the compiled lane takes a datagram whole only from one system that is not this one (no
-        # reflection can pass it) on an unsigned link
-        self._plain_ok = signing is None and accept_system is not None and accept_system != system_id
         self.tlog = tlog
         self.clock_us = clock_us or (lambda: 0)
+        self._unlogged = []                                    # received with log=False, for log_received
         self.stats = LinkStats()
-        self._log_now = True
-        self._packets_left = 0                                 # packets the call under way may still take
-        self._deadline = math.inf                              # and until when (perf_counter s)
         self.last_datagram = b""
 
     @property
     def address(self) -> tuple[str, int]:
         return self.sock.getsockname()
 
+    # ---------------------------------------------------------------- out
     def send(self, *msgs, log: bool = True) -> None:
         """Pack ``msgs`` (pymavlink message objects) into one datagram and send it to the peer."""
         if self.peer is not None:
@@ -249,19 +260,21 @@ class MavUdp:
     def send_packets(self, bufs: list, log: bool = True) -> bool:
         """Send packets already encoded with :attr:`codec` (``codec.encode_values``, the hot
         path) as one datagram; False if it could not be sent (no peer yet, or the peer gone)."""
-        if self.peer is None:
+        peer = self.peer
+        if peer is None:
             return False
-        self.last_datagram = b"".join(bufs)
+        datagram = self.last_datagram = b"".join(bufs)
         try:
-            self.sock.sendto(self.last_datagram, self.peer)
+            self.sock.sendto(datagram, peer)
         except OSError:             # peer gone (ICMP unreachable), no route: the caller's timeout decides
             self.stats.send_errors += 1
             return False
         self.stats.sent += len(bufs)
-        if self.tlog is not None and log:
+        tlog = self.tlog
+        if tlog is not None and log:
             stamp = self.clock_us()
             for b in bufs:
-                self.tlog.write(stamp, b)
+                tlog.write(stamp, b)
         return True
 
     def resend(self, datagram: bytes | None = None) -> None:
@@ -278,6 +291,7 @@ class MavUdp:
             except OSError:
                 self.stats.send_errors += 1
 
+    # ---------------------------------------------------------------- log
     def log_only(self, msg) -> None:
         """Write ``msg`` to the tlog without sending it (stack internals for the analysis)."""
         if self.tlog is not None:
@@ -293,14 +307,24 @@ class MavUdp:
         """Write the packets received with ``log=False`` since the last call to the tlog, in the
         order they came: now, or at ``mark`` (:meth:`TlogWriter.mark`), before what was logged
         since."""
-        if self.tlog is not None and self._unlogged:
-            self.tlog.insert(self.tlog.mark() if mark is None else mark, self.clock_us(), self._unlogged)
+        tlog, unlogged = self.tlog, self._unlogged
+        if tlog is not None and unlogged:
+            tlog.insert(tlog.mark() if mark is None else mark, self.clock_us(), unlogged)
         self._unlogged = []
 
     def discard_unlogged(self) -> None:
         """Forget the received packets :meth:`log_received` would have written."""
         self._unlogged = []
 
+    def _log(self, pkts: list, now: bool) -> None:
+        """Received packets to the tlog: ``now`` (``receive(log=True)``) or for :meth:`log_received`."""
+        if now:
+            tlog = self.tlog
+            tlog.insert(tlog.mark(), self.clock_us(), pkts)
+        else:
+            self._unlogged.extend(pkts)
+
+    # ---------------------------------------------------------------- in
     def wait(self, timeout_s: float, spin_s: float = 0.0) -> bool:
         """True if a datagram is waiting (or arrives within ``timeout_s``).
 
@@ -327,9 +351,6 @@ class MavUdp:
         r, _, _ = select.select([self.sock], [], [], max(timeout_s, 0.0))
         return bool(r)
 
-    MAX_DATAGRAMS = 64
-    MAX_PACKETS = 256              # per scan of a datagram; a longer one is scanned on
-
     def receive(self, log: bool = True, max_datagrams: int | None = None, metered: bool = True) -> list:
         """Accepted messages of the waiting datagrams, at most ``max_datagrams`` (default
         :attr:`MAX_DATAGRAMS`) and at most the budget (:class:`InputBudget`) per call, so a flood
@@ -340,9 +361,8 @@ class MavUdp:
         work, this call with it."""
         t0, cpu0 = _now(), _cpu()
         out = []
-        self._log_now = log
         st, budget, peer = self.stats, self.budget, self.peer
-        self._packets_left, self._deadline = budget.max_packets, t0 + budget.max_s
+        budget.packets_left, budget.deadline_s = budget.max_packets, t0 + budget.max_s
         for _ in range(max_datagrams or self.MAX_DATAGRAMS):
             got = self._read()
             if got is None:
@@ -351,12 +371,12 @@ class MavUdp:
             if peer is not None and got[1] != peer:
                 st.wrong_address += 1
             else:
-                out.extend(self._parse(*got))
+                out.extend(self._parse(*got, log))
                 peer = self.peer
-            if self._spent():
+            if budget.spent():
                 st.budget_spent += 1
                 break
-        st.most_packets = max(st.most_packets, budget.max_packets - self._packets_left)
+        st.most_packets = max(st.most_packets, budget.max_packets - budget.packets_left)
         if metered:
             st.input.add(_now() - t0)
             st.input_cpu.add(_cpu() - cpu0)
@@ -376,16 +396,6 @@ class MavUdp:
             except OSError:           # nothing waiting (or interrupted, or closed)
                 return None
 
-    def _scan_records(self):
-        """The scan's rows for the packets the call may still take (at least one)."""
-        left = self._packets_left
-        if left >= self.MAX_PACKETS:
-            return self._records
-        view = self._record_views.get(left)
-        if view is None:                   # a view per count (at most MAX_PACKETS): slicing costs
-            view = self._record_views[left] = self._records[:max(left, 1)]
-        return view
-
     def receive_single(self, lay, values, log: bool = True):
         """The lockstep fast lane: read one datagram; if it is plain (see
         :func:`flightstack.mavlink.wire.scan`) with one hot-lane packet, of ``lay``'s message (and
@@ -395,7 +405,6 @@ class MavUdp:
         messages as :meth:`receive` does (``[]``: nothing was waiting). The budget's packets
         apply (one datagram is read)."""
         t0 = _now()
-        self._log_now = log
         got = self._read()
         st = self.stats
         if got is None:
@@ -408,80 +417,66 @@ class MavUdp:
             st.wrong_address += 1
             st.input.add(_now() - t0)
             return []
-        left = self._packets_left = self.budget.max_packets
-        self._deadline = _INF
-        k, end, used, plain, _ = self._scan(self._rx_u8, 0, n, CRC_EXTRA, self._kinds, self._hot_tables,
-                                            self._accept, self._plain_ok,
-                                            self._records if left >= self.MAX_PACKETS else self._scan_records(),
-                                            self._values, st.by_id, values, lay.msg_id)
+        budget, ln = self.budget, self.lane
+        left = budget.packets_left = budget.max_packets
+        budget.deadline_s = _INF
+        records = ln.records
+        k, end, used, plain, _ = ln.scan(self._rx_u8, 0, n, CRC_EXTRA, ln.kinds, ln.tables, ln.accept, ln.plain_ok,
+                                         records if left >= self.MAX_PACKETS else ln.records_for(left),
+                                         ln.values, st.by_id, values, lay.msg_id)
         if plain:
-            rows = self._records[:k].tolist()
+            rows = records[:k].tolist()
             if [r[2] for r in rows if r[3] == wire.PACKET_HOT] == [lay.msg_id]:
-                self._accept_plain(n, rows, addr)
+                self._accept_plain(n, rows, addr, log)
                 if k > st.most_packets:
                     st.most_packets = k
                 st.input.add(_now() - t0)
                 return None
             for r in rows:                 # plain, but not the one expected: counted the usual way
                 st.by_id[r[2]] -= 1
-        out = self._parse(n, addr)
-        st.most_packets = max(st.most_packets, left - self._packets_left)
+        out = self._parse(n, addr, log)
+        st.most_packets = max(st.most_packets, left - budget.packets_left)
         st.input.add(_now() - t0)
         return out
 
-    def _log(self, pkts: list) -> None:
-        """Received packets to the tlog: now (``receive(log=True)``) or for :meth:`log_received`."""
-        if self._log_now:
-            self.tlog.insert(self.tlog.mark(), self.clock_us(), pkts)
-        else:
-            self._unlogged.extend(pkts)
-
-    def _spent(self) -> bool:
-        """The call's packets or its time are spent. Time is checked between datagrams and
-        between the packets of the general path; a plain datagram (the plant's usual one) is
-        taken whole, and :meth:`receive_single` (lockstep) never looks at the time: what it
-        reads does not depend on how fast the machine is. Called only once a datagram is begun
-        (after each datagram read, whatever it held: garbage, a truncated packet, a wrong address;
-        and between the packets of one), so a datagram read is always begun and the time is
-        looked at after every datagram (a datagram is read only while the budget lasts)."""
-        return self._packets_left <= 0 or _now() >= self._deadline
-
-    def _parse(self, n: int, addr) -> list:
-        """The accepted messages of the datagram of ``n`` bytes in the receive buffer, in order.
+    def _parse(self, n: int, addr, log: bool) -> list:
+        """The accepted messages of the datagram of ``n`` bytes in the receive buffer, in order
+        (logged now, or with ``log=False`` kept for :meth:`log_received`).
 
         Its whole MAVLink 2 packets are cut and CRC-checked by the compiled
         :func:`flightstack.mavlink.wire.scan`; hot-lane messages come back as
         :class:`~flightstack.mavlink.codec.Fields`, log-only ones are only logged, the others are
         pymavlink objects. The first refused packet ends the datagram (the rest is dropped and
         counted, ``cut_after_refusal``), so does the call's budget (``over_budget``); an unscanned
-        tail goes to :meth:`_parse_tail`. A plain datagram (hot and log-only packets only, all
-        checked and counted by the scan) is taken whole (:meth:`_accept_plain`); the others are
-        checked packet by packet (:meth:`_check_scanned`) and delivered (:meth:`_deliver`).
+        tail goes to the MAVLink 1 lane (:attr:`v1`). A plain datagram (hot and log-only packets
+        only, all checked and counted by the scan) is taken whole (:meth:`_accept_plain`); the
+        others are checked packet by packet (:meth:`_check_scanned`) and delivered (:meth:`_deliver`).
         """
-        st, buf = self.stats, self._rx_u8
-        accept = -1 if self.accept_system is None else self.accept_system
-        k, end, used, plain, full = self._scan(buf, 0, n, CRC_EXTRA, self._kinds, self._hot_tables, accept,
-                                               self._plain_ok, self._scan_records(), self._values, st.by_id,
-                                               self._no_single, -1)
+        st, buf, budget, ln = self.stats, self._rx_u8, self.budget, self.lane
+        scan, kinds, tables, accept = ln.scan, ln.kinds, ln.tables, ln.accept
+        left = budget.packets_left
+        k, end, used, plain, full = scan(buf, 0, n, CRC_EXTRA, kinds, tables, accept, ln.plain_ok,
+                                         ln.records if left >= self.MAX_PACKETS else ln.records_for(left),
+                                         ln.values, st.by_id, ln.no_single, -1)
         if plain:
-            self._packets_left -= k
-            return self._accept_plain(n, self._records[:k].tolist(), addr, self._values[:used].copy())
+            budget.packets_left = left - k
+            return self._accept_plain(n, ln.records[:k].tolist(), addr, log, ln.values[:used].copy())
         data = bytes(self._rx[:n])
         checked = []                      # accepted messages, in datagram order
         while True:
             stop = self._check_scanned(data, n, k, used, accept, checked)
             if stop or not full:
                 break
-            if self._spent():
+            if budget.spent():
                 st.over_budget += 1
                 stop = True
                 break
-            k, end, used, plain, full = self._scan(buf, end, n, CRC_EXTRA, self._kinds, self._hot_tables, accept,
-                                                   False, self._scan_records(), self._values, st.by_id,
-                                                   self._no_single, -1)
+            k, end, used, plain, full = scan(buf, end, n, CRC_EXTRA, kinds, tables, accept, False,
+                                             ln.records_for(budget.packets_left), ln.values, st.by_id,
+                                             ln.no_single, -1)
         if not stop and end < n:
-            self._parse_tail(data, end, n, checked)
-        return self._deliver(checked, addr)
+            self.v1.parse(data, end, n, checked, st, budget)
+        return self._deliver(checked, addr, log)
 
     def _check_scanned(self, data: bytes, n: int, k: int, used: int, accept: int, checked: list) -> bool:
         """The ``k`` packets of the last scan of the datagram ``data`` (``n`` bytes; their values
@@ -490,16 +485,16 @@ class MavUdp:
         RawPacket; others: decoded). True if the datagram ends here: a packet refused (counted by
         its reason, and ``cut_after_refusal`` if more followed) or the budget spent
         (``over_budget``)."""
-        st, codec = self.stats, self.codec
+        st, codec, budget, ln = self.stats, self.codec, self.budget, self.lane
         signing = codec.signing is not None
-        log_only = self._log_only_ids
+        log_only, hot = ln.log_only, ln.hot
         own = (codec.system_id, codec.component_id)
-        values = self._values[:used].copy()
-        for start, length, mid, status, system, component, at in self._records[:k].tolist():
-            if start and self._spent():           # a datagram read is begun, whatever the time
+        values = ln.values[:used].copy()
+        for start, length, mid, status, system, component, at in ln.records[:k].tolist():
+            if start and budget.spent():          # a datagram read is begun, whatever the time
                 st.over_budget += 1
                 return True
-            self._packets_left -= 1
+            budget.packets_left -= 1
             why = _SCAN_REFUSALS.get(status)
             if why is None:
                 if (system, component) == own:
@@ -513,7 +508,7 @@ class MavUdp:
                     why = codec.signature_refusal(pkt) if signing else ""
                     if not why:
                         if status == wire.PACKET_HOT:
-                            lay = self._hot[mid]
+                            lay = hot[mid]
                             checked.append(Fields(lay, values[at:at + lay.n_values], pkt))
                         else:
                             checked.append(RawPacket(_NAMES[mid], pkt))
@@ -529,7 +524,7 @@ class MavUdp:
                 return True
         return False
 
-    def _deliver(self, checked: list, addr) -> list:
+    def _deliver(self, checked: list, addr, log: bool) -> list:
         """The accepted messages ``checked`` of a datagram from ``addr``: counted, logged (the
         peer learnt from the first), returned (the log-only ones are logged only)."""
         st = self.stats
@@ -545,97 +540,35 @@ class MavUdp:
         if pkts and self.peer is None:     # learn the peer once, from its first accepted packet
             self.peer = addr
         if self.tlog is not None and pkts:
-            self._log(pkts)
+            self._log(pkts, log)
         return good
 
-    def _parse_tail(self, data: bytes, end: int, n: int, checked: list) -> None:
-        """The rest of a datagram the compiled scan could not cut, ``data[end:n]``: a MAVLink 2
-        packet cut short (``truncated``), MAVLink 1 packets (parsed by pymavlink, one at a time,
-        up to the first refused one or the budget; never on a signed link: ``unsigned``), or
-        garbage (counted once; the rest of the datagram is dropped)."""
-        st = self.stats
-        first = data[end]
-        if first == MAGIC_V2:
-            st.truncated += 1
-            return
-        if first != MAGIC_V1:
-            st.garbage += 1
-            return
-        if self.codec.signing is not None:            # MAVLink 1: not verifiable
-            st.unsigned += 1
-            return
-        mav, own, accept = self.mav, (self.codec.system_id, self.codec.component_id), self.accept_system
-        refused = False
-        try:
-            m = mav.parse_char(data[end:n])
-            begun = end > 0                           # packets of this datagram handled already
-            while m is not None:
-                if begun and self._spent():
-                    st.over_budget += 1
-                    refused = True
-                    break
-                self._packets_left -= 1
-                t = m.get_type()
-                system = m.get_srcSystem()
-                why = ""
-                if t == "BAD_DATA":
-                    why = "bad_crc" if "CRC" in getattr(m, "reason", "") else "garbage"
-                elif t.startswith("UNKNOWN"):
-                    why = "unknown_id"
-                elif (system, m.get_srcComponent()) == own:
-                    why = "reflected"
-                    st.own_heartbeats += t == "HEARTBEAT"
-                elif accept is not None and system != accept:
-                    why = "wrong_system"
-                if why:
-                    setattr(st, why, getattr(st, why) + 1)
-                    refused = True
-                    break
-                checked.append(self._light(m))
-                begun = True
-                m = mav.parse_char(b"")
-        except Exception:                 # pymavlink raises on some malformed input despite robust mode
-            st.garbage += 1
-            refused = True
-        if not refused and mav.buf_len() > 0:
-            st.truncated += 1
-        _reset_parser(mav)
-
-    def _light(self, m):
-        """A pymavlink message of a hot-lane or log-only type (from the byte-wise parser) as the
-        compiled lane gives it: Fields or RawPacket; any other message as it is."""
-        mid = m.get_msgId()
-        if mid in self._log_only_ids:
-            return RawPacket(m.get_type(), bytes(m.get_msgbuf()))
-        lay = self._hot.get(mid)
-        if lay is None:
-            return m
-        payload = np.frombuffer(bytes(m.get_payload()), dtype=np.uint8)
-        values = np.empty(lay.n_values)
-        wire.kernels()["unpack_payload"](payload, 0, min(len(payload), lay.size), lay.table, values)
-        return Fields(lay, values, bytes(m.get_msgbuf()))
-
-    def _accept_plain(self, n: int, rows: list, addr, values=None) -> list:
+    def _accept_plain(self, n: int, rows: list, addr, log: bool, values=None) -> list:
         """A plain datagram of ``n`` bytes (see :func:`flightstack.mavlink.wire.scan`), its scan
         records ``rows``: every packet is accepted and counted already; counted as received and
-        logged here. Returns its hot packets as Fields of ``values`` (the scan's), or none if
-        ``values`` is None (the caller took them)."""
+        logged here (now, or with ``log=False`` kept for :meth:`log_received`). Returns its hot
+        packets as Fields of ``values`` (the scan's), or none if ``values`` is None (the caller
+        took them)."""
         self.stats.packets += len(rows)
         if self.peer is None:
             self.peer = addr
-        if values is None and self.tlog is None:
+        tlog = self.tlog
+        if values is None and tlog is None:
             return []
         data = bytes(self._rx[:n])
         pkts = [data[r[0]:r[0] + r[1]] for r in rows]
         good = []
         if values is not None:
-            hot = self._hot
+            hot = self.lane.hot
             for pkt, (_, _, mid, status, _, _, at) in zip(pkts, rows):
                 if status == wire.PACKET_HOT:
                     lay = hot[mid]
                     good.append(Fields(lay, values[at:at + lay.n_values], pkt))
-        if self.tlog is not None:
-            self._log(pkts)
+        if tlog is not None:
+            if log:
+                tlog.insert(tlog.mark(), self.clock_us(), pkts)
+            else:
+                self._unlogged.extend(pkts)
         return good
 
     def kernel_drops(self):
