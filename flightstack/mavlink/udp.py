@@ -452,15 +452,15 @@ class MavUdp:
         only, all checked and counted by the scan) is taken whole (:meth:`_accept_plain`); the
         others are checked packet by packet (:meth:`_check_scanned`) and delivered (:meth:`_deliver`).
         """
-        st, buf, budget, ln = self.stats, self._rx_u8, self.budget, self.lane
-        scan, kinds, tables, accept = ln.scan, ln.kinds, ln.tables, ln.accept
+        st, budget, ln = self.stats, self.budget, self.lane
         left = budget.packets_left
-        k, end, used, plain, full = scan(buf, 0, n, CRC_EXTRA, kinds, tables, accept, ln.plain_ok,
-                                         ln.records if left >= self.MAX_PACKETS else ln.records_for(left),
-                                         ln.values, st.by_id, ln.no_single, -1)
+        k, end, used, plain, full = ln.scan(self._rx_u8, 0, n, CRC_EXTRA, ln.kinds, ln.tables, ln.accept, ln.plain_ok,
+                                            ln.records if left >= self.MAX_PACKETS else ln.records_for(left),
+                                            ln.values, st.by_id, ln.no_single, -1)
         if plain:
             budget.packets_left = left - k
             return self._accept_plain(n, ln.records[:k].tolist(), addr, log, ln.values[:used].copy())
+        buf, scan, kinds, tables, accept = self._rx_u8, ln.scan, ln.kinds, ln.tables, ln.accept
         data = bytes(self._rx[:n])
         checked = []                      # accepted messages, in datagram order
         while True:
