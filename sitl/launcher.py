@@ -71,6 +71,13 @@ def _listening_port(path: Path, prog: str) -> int | None:
     return None
 
 
+def _plant_command(scenario, out, progress_path) -> list:
+    """The plant process's command line: any free port, the progress file, no start-up limit
+    (the launcher stops the plant if the stack never comes or exits)."""
+    return [sys.executable, "-m", "sitl.plant_process", "run", str(scenario), "--bind", "127.0.0.1:0", "--log",
+            str(out), "--progress", str(progress_path), "--startup-timeout", "0"]
+
+
 def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, stack=None,
                 realtime=False, timeout_s=None, extra_env=None, while_flying=None, pace_s=None, via=None,
                 gcs=None, signing_key_file=None, gcs_signing_key_file=None, gcs_bind=None) -> dict:
@@ -106,8 +113,7 @@ def fly_mavlink(scenario: str, out_dir, controller=None, ks=None, sensors=None, 
         progress.allow(pace_s)
     py = sys.executable
     env = dict(os.environ, **(extra_env or {}))
-    plant_cmd = [py, "-m", "sitl.plant_process", "run", str(scenario), "--bind", "127.0.0.1:0", "--log", str(out),
-                 "--progress", progress.path] + (["--paced"] if pace_s is not None else [])
+    plant_cmd = _plant_command(scenario, out, progress.path) + (["--paced"] if pace_s is not None else [])
     stack_cmd = [py, "-m", "flightstack.process", "run", str(scenario), "--log", str(out), "--bind", "127.0.0.1:0"]
     if sensors:
         plant_cmd += ["--sensors", str(sensors)]

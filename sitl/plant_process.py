@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from collections import deque
@@ -435,6 +436,10 @@ def main_run(args, plant_class=None, default_bind: str = "127.0.0.1:14560", **pl
         except ValueError as exc:
             print(f"sitl: error: {exc}", file=sys.stderr)
             return 2
+    if not args.startup_timeout >= 0:
+        print(f"sitl: error: --startup-timeout {args.startup_timeout:g}: expected seconds >= 0 (0: no limit)",
+              file=sys.stderr)
+        return 2
     bind_text = args.bind or default_bind
     p = start_or_report("sitl", bind_text, lambda: (plant_class or PlantProcess)(
         args.scenario, args.sensors, parse_address(bind_text, "--bind", allow_any_port=True), args.log,
@@ -442,7 +447,7 @@ def main_run(args, plant_class=None, default_bind: str = "127.0.0.1:14560", **pl
         progress=args.progress, paced=args.paced, **plant_options))
     if p is None:
         return 2
-    rc = p.run()
+    rc = p.run(startup_timeout_s=args.startup_timeout or math.inf)
     wifi = p.sensors.mocap_link
     console(f"sitl: {p.k} ticks, stopped: {p.stop_reason}; refused input: {p.link.stats.refused()}; "
             f"mocap sent {wifi.sent}, lost {wifi.lost}", stdout=True)
@@ -462,6 +467,9 @@ def add_run_parser(sub):
                    help="MAVLink 2 signing key file (64 hex characters or a passphrase): sign and require signatures")
     r.add_argument("--progress", metavar="FILE",
                    help="write the simulated time of every tick to FILE (sitl.progress.ProgressFile, 16 bytes)")
+    r.add_argument("--startup-timeout", type=float, default=60.0, metavar="SECONDS",
+                   help="stop when no flight stack has spoken after this long (default 60; 0: wait for it, as "
+                        "the launcher of sitl fly --mavlink does: it stops the plant if the stack never comes)")
     r.add_argument("--paced", action="store_true",
                    help="lockstep: fly no further than the simulated time another process allows in --progress FILE")
     return r

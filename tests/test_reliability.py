@@ -3,6 +3,7 @@ real time, a stalled loop, a full disk, hostile parameter files, damaged campaig
 campaign clients on one folder, bounded meters."""
 from __future__ import annotations
 
+import json
 import signal
 
 import numpy as np
@@ -353,6 +354,24 @@ def test_a_plant_that_exits_before_binding_starts_no_flight_stack(tmp_path):
     assert res["stack_rc"] is None and res["plant_port"] is None
     assert (out / "flightstack.out").read_text() == ""
     assert f"{bad}" in (out / "sitl.out").read_text()
+
+
+def test_a_plant_alone_waits_its_startup_timeout_and_the_launched_one_waits_for_its_stack(tmp_path, capsys):
+    """``sitl run`` with no flight stack stops after ``--startup-timeout`` (``no flight stack``,
+    exit 1, its logs written); a negative timeout is one line, exit 2. The launcher passes 0 (no
+    limit): it supervises both, and a stack's first start, compiling its kernels on a loaded
+    machine, may take longer than the plant's default 60 s."""
+    from sitl.launcher import _plant_command
+    from sitl.plant_process import main as plant_main
+    sc = scenario_copy(tmp_path, "flight_nofault", 1.0)
+    assert plant_main(["run", str(sc), "--bind", "127.0.0.1:0", "--log", str(tmp_path / "a"),
+                       "--startup-timeout", "0.4"]) == 1
+    assert json.loads((tmp_path / "a" / "sitl_stats.json").read_text())["stop_reason"] == "no flight stack"
+    capsys.readouterr()
+    assert plant_main(["run", str(sc), "--log", str(tmp_path / "b"), "--startup-timeout", "-1"]) == 2
+    assert "--startup-timeout -1: expected seconds >= 0" in capsys.readouterr().err
+    cmd = _plant_command(sc, tmp_path / "c", "p.progress")
+    assert cmd[cmd.index("--startup-timeout") + 1] == "0"
 
 
 @pytest.mark.slow
