@@ -27,7 +27,7 @@ import yaml
 from flightstack.process import FlightStack
 from flightstack.config import load_scenario
 from flightstack.estimation.ins import fill_measurement
-from flightstack.gcs.link import DEFAULT_RATES_HZ
+from flightstack.gcs.telemetry import DEFAULT_RATES_HZ
 from flightstack.mavlink.protocol import mavlink
 from sitl.launcher import fly_mavlink
 

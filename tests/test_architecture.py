@@ -12,6 +12,8 @@ ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("flightstack", "sitl", "tools")
 MAX_LINES = 400
 LONG_REASON = "Why this file is long:"
+MAX_ATTRIBUTES = 20
+LARGE_REASON = "Why this class is large:"
 
 
 def test_the_dependency_contracts_hold(capsys, monkeypatch):
@@ -323,3 +325,22 @@ def test_every_crash_of_the_plant_process_reads_as_a_crash():
     assert not any(is_crash_reason(r) for r in (crash_reason(CRASH_NONE), None, "end of flight", "signal SIGINT",
                                                 "no flight stack", "flight stack silent for 2 s",
                                                 "autopilot closed the connection (EOF)"))
+
+
+def _instance_attributes(cls: ast.ClassDef) -> set:
+    """The distinct ``self.X = ...`` targets of a class's methods."""
+    return {n.attr for n in ast.walk(cls) if isinstance(n, ast.Attribute) and isinstance(n.ctx, ast.Store)
+            and isinstance(n.value, ast.Name) and n.value.id == "self"}
+
+
+def test_a_large_class_says_why():
+    """A class of the three packages with more than 20 instance attributes gives the reason in its
+    docstring (the large classes of issue 19 were split into their parts: PlantProcess, PlantLink,
+    MavUdp, Modes, GroundStationLink, FlightLoop)."""
+    bad = []
+    for path in _SOURCES:
+        for node in ast.walk(ast.parse((ROOT / path).read_text())):
+            if isinstance(node, ast.ClassDef) and len(_instance_attributes(node)) > MAX_ATTRIBUTES \
+                    and LARGE_REASON not in (ast.get_docstring(node) or ""):
+                bad.append(f"{path}: {node.name}, {len(_instance_attributes(node))} attributes")
+    assert not bad, bad

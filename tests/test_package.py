@@ -60,3 +60,15 @@ print(params_dir(), len(kinds["scenarios"]), len(kinds["controllers"]), len(kind
     assert where == str(site / "flightstack" / "_params")
     assert int(n_sc) == len(list((ROOT / "params" / "scenarios").glob("*.yaml"))) >= 7
     assert int(n_ctrl) >= 5 and int(n_camp) >= 5
+
+
+@pytest.mark.parametrize("path", sorted((Path(__file__).resolve().parent.parent / "benchmarks").glob("bench_*.py")),
+                         ids=lambda p: p.name)
+def test_every_benchmark_imports(path):
+    """Each benchmark the README names loads (its imports name what the code defines: a moved
+    name breaks a benchmark no test flies) and runs only under ``__main__``."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location(f"bench_check_{path.stem}", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    assert callable(getattr(module, "main", None)), f"{path.name}: no main()"

@@ -148,6 +148,10 @@ def _correct_down(hp, hv, ht, j_from, n_hist, head, p, v, t_now, down_m, k_p, k_
 class Ins:
     """Strapdown INS with delayed mocap correction.
 
+    Why this class is large: the estimate (``q``, ``p``, ``v``, the gyro bias), the ring buffer of
+    past estimates a delayed pose corrects (``ht``, ``hq``, ``hp``, ``hv``, ``head``, ``n``) and the
+    compiled kernels bound to those arrays (they take them one by one, no object) are one state.
+
     Parameters
     ----------
     cfg : validated ``estimator`` section of a flight-stack file

@@ -40,6 +40,11 @@ MAX_STREAM_BYTES = 1 << 16         # read per receive call at most (the rest wai
 class MavTcp:
     """A MAVLink 2 endpoint on a TCP stream.
 
+    Why this class is large: it is :class:`flightstack.mavlink.udp.MavUdp`'s framing, logging and
+    budget (the shared parts: ``lanes``, ``LinkStats``, ``InputBudget``) over a stream, plus the
+    stream's own state: the listening or connecting socket, the retry time, the receive buffer and
+    why the connection closed.
+
     Parameters
     ----------
     listen : (host, port) to listen on (the simulator's end), or None
