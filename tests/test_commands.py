@@ -218,7 +218,7 @@ def test_a_read_only_parameter_is_refused_with_its_value_echoed(vehicle, name, v
     echo = of_type(replies, "PARAM_VALUE")
     assert [(e.param_id, e.param_value) for e in echo] == [(name, old)]
     assert texts(replies) == [f"param {name}: read-only"]
-    assert fs.store.settings[key[0]][key[1]] == old and fs.loop.rate_hz == RATE_HZ and vehicle.gcs.param_refused == 1
+    assert fs.store.settings[key[0]][key[1]] == old and fs.loop.rate_hz == RATE_HZ and vehicle.gcs.params.refused == 1
 
 
 def _gain(coef, f_hz, fs_hz=RATE_HZ) -> float:
@@ -258,7 +258,7 @@ def test_a_parameter_locked_in_flight_is_set_when_disarmed(vehicle, name, value,
     vehicle.send(C.MAVLink_param_set_message(1, 1, name.encode(), value, ptype))
     replies = vehicle.from_gcs_link()
     assert [(e.param_id, e.param_value) for e in of_type(replies, "PARAM_VALUE")] == [(name, value)]
-    assert texts(replies) == [] and vehicle.gcs.param_refused == 0
+    assert texts(replies) == [] and vehicle.gcs.params.refused == 0
     P = fs.controller.params
     if name == "WASHOUT_HZ":
         assert _gain(P.filter_coef, 20.0) == pytest.approx(1 / math.sqrt(2), rel=1e-9)
@@ -302,11 +302,11 @@ def test_a_malformed_setpoint_is_refused_counted_and_changes_nothing(vehicle, ba
     without the defect is taken."""
     modes, gcs = vehicle.fs.modes, vehicle.gcs
     vehicle.send(bad)
-    assert (gcs.setpoints_refused, gcs.setpoints) == (1, 0)
+    assert (gcs.offboard.refused, gcs.offboard.setpoints) == (1, 0)
     assert modes.offboard.target is None and modes.offboard.last_t_s == -math.inf
     assert modes.attitude_hold.euler_rad.tolist() == [0, 0, 0]
     vehicle.send(good)
-    assert (gcs.setpoints_refused, gcs.setpoints) == (1, 1)
+    assert (gcs.offboard.refused, gcs.offboard.setpoints) == (1, 1)
     assert modes.offboard.target is not None and modes.offboard.last_t_s == modes.t
     if good.get_type() == "SET_POSITION_TARGET_LOCAL_NED":
         kind, p, v, yaw = modes.offboard.target

@@ -306,7 +306,7 @@ def test_the_mission_protocol_of_a_vehicle_without_missions(vehicle, msg, answer
     a = got[0]
     assert (a.target_system, a.target_component, a.mission_type) == (255, 190, msg.mission_type)
     assert (a.count if answer == "MISSION_COUNT" else a.type) == result
-    assert said(replies) == ([why] if why else []) and vehicle.gcs.missions_refused == (1 if why else 0)
+    assert said(replies) == ([why] if why else []) and vehicle.gcs.services.missions_refused == (1 if why else 0)
 
 
 def test_timesync_and_ping_are_answered(vehicle):
@@ -317,7 +317,7 @@ def test_timesync_and_ping_are_answered(vehicle):
     (ts,) = of_type(vehicle.from_gcs_link(), "TIMESYNC")
     assert (ts.tc1, ts.ts1) == (2_500_000_000, 123456789)
     vehicle.send(C.MAVLink_timesync_message(5, 123456789))
-    assert of_type(vehicle.from_gcs_link(), "TIMESYNC") == [] and vehicle.gcs.timesyncs == 1
+    assert of_type(vehicle.from_gcs_link(), "TIMESYNC") == [] and vehicle.gcs.services.timesyncs == 1
     vehicle.send(C.MAVLink_ping_message(777, 9, 0, 0))
     (p,) = of_type(vehicle.from_gcs_link(), "PING")
     assert (p.time_usec, p.seq, p.target_system, p.target_component) == (777, 9, 255, 190)

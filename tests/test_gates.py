@@ -125,7 +125,7 @@ def test_a_safety_limit_is_locked_while_armed(flying, name, value, section, key)
     replies = flying.set_param(name, value)
     assert [(e.param_id, e.param_value) for e in of_type(replies, "PARAM_VALUE")] == [(name, pytest.approx(old))]
     assert said(replies) == [f"param {name}: locked while armed"]
-    assert settings[section][key] == old and flying.gcs.param_refused == 1
+    assert settings[section][key] == old and flying.gcs.params.refused == 1
 
 
 @pytest.mark.parametrize("name, value, section, key", LOCKED_LIMITS[:4])
@@ -238,10 +238,10 @@ def test_a_position_target_outside_the_fence_is_refused(flying, target, why):
     modes, gcs = flying.fs.modes, flying.gcs
     flying.send(_position_target(*target))
     assert said(flying.from_gcs_link()) == [why]
-    assert (gcs.setpoints_refused, gcs.setpoints) == (1, 0)
+    assert (gcs.offboard.refused, gcs.offboard.setpoints) == (1, 0)
     assert modes.offboard.target is None and modes.offboard.last_t_s == -math.inf
     flying.send(_position_target(7.0, 7.0, -4.5))
-    assert (gcs.setpoints_refused, gcs.setpoints) == (1, 1) and modes.offboard.target[1].tolist() == [7.0, 7.0, -4.5]
+    assert (gcs.offboard.refused, gcs.offboard.setpoints) == (1, 1) and modes.offboard.target[1].tolist() == [7.0, 7.0, -4.5]
 
 
 @pytest.mark.parametrize("v_ned, limited", [
@@ -256,7 +256,7 @@ def test_a_velocity_feed_forward_is_clamped_to_the_position_loop_speeds(flying, 
     target = C.MAVLink_set_position_target_local_ned_message(0, 1, 1, C.MAV_FRAME_LOCAL_NED, 0b110111000000,
                                                              0.0, 0.0, -1.0, *v_ned, 0, 0, 0, 0, 0)
     flying.send(target)
-    assert flying.gcs.setpoints == 1
+    assert flying.gcs.offboard.setpoints == 1
     np.testing.assert_allclose(flying.fs.modes.offboard.target[2], limited, rtol=1e-6)
 
 
@@ -269,7 +269,7 @@ def test_the_climb_stick_stops_at_the_fence_and_at_the_ground(flying, thrust, bo
     m, loop = fs.modes, fs.loop
     assert acks(flying.command(C.MAV_CMD_DO_SET_MODE, 1, ATTITUDE)) == [(C.MAV_CMD_DO_SET_MODE, ACCEPTED)]
     flying.send(C.MAVLink_set_attitude_target_message(0, 1, 1, 0b00000111, [1, 0, 0, 0], 0, 0, 0, thrust))
-    assert flying.gcs.setpoints == 1
+    assert flying.gcs.offboard.setpoints == 1
     for _ in range(int(20.0 / m.dt)):
         sp = m.step(m.t + m.dt, loop.meas, loop.ins.p, np.zeros(3), 0.0, 9.81)
     assert sp[SP_HEIGHT] == pytest.approx(bound_m)
@@ -287,9 +287,9 @@ def test_an_attitude_target_tilted_beyond_the_limit_is_refused(flying):
     modes, gcs = flying.fs.modes, flying.gcs
     flying.send(_attitude_target(30.0, 30.0))
     assert said(flying.from_gcs_link()) == ["attitude target refused: tilt 41.4 deg (OFB_MAX_TILT 35 deg)"]
-    assert (gcs.setpoints_refused, gcs.setpoints) == (1, 0) and modes.offboard.target is None
+    assert (gcs.offboard.refused, gcs.offboard.setpoints) == (1, 0) and modes.offboard.target is None
     flying.send(_attitude_target(30.0, 0.0))
-    assert gcs.setpoints == 1 and modes.offboard.target[1][0] == pytest.approx(math.radians(30.0))
+    assert gcs.offboard.setpoints == 1 and modes.offboard.target[1][0] == pytest.approx(math.radians(30.0))
 
 
 # ---------------------------------------------------------------------------- HEARTBEAT

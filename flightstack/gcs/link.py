@@ -20,18 +20,14 @@ a STATUSTEXT saying why (a used parameter NaN or infinite too; refusal texts are
 the first fix, PREFLIGHT_STORAGE while the last save is being written), FAILED, or UNSUPPORTED.
 SET_MODE (11) is obeyed too.
 
-Also answered: the parameter microservice (``flightstack.gcs.param_protocol``; an accepted set is
-echoed to every ground station), the mission protocol of a vehicle without missions
-(``flightstack.gcs.missions``), TIMESYNC (``tc1`` the flight time in ns, ``ts1`` mirrored) and
-PING.
-
-Offboard setpoints: SET_POSITION_TARGET_LOCAL_NED in MAV_FRAME_LOCAL_NED with a position (type_mask
-bits 0-2 clear; velocity bits 3-5 clear: velocity feed-forward; bit 10 clear: yaw) and
-SET_ATTITUDE_TARGET with an attitude (bit 7 clear) and, unless bit 6 is set, ``thrust`` in [0, 1]
-read as a climb-rate stick: 0.5 holds the height, 0 and 1 descend and climb at
-``position_control.max_climb_m_s``. Anything else is refused and counted; so are a position
-target outside the fence and an attitude target tilted beyond ``offboard.max_tilt_deg``
-(``flightstack.modes``), which are said too.
+Also answered, each by a part of the link: the parameter microservice
+(``flightstack.gcs.param_protocol.ParameterService``: list, read, set with echo to every ground
+station, and the PREFLIGHT_STORAGE saves), the offboard setpoints
+(``flightstack.gcs.offboard.OffboardIntake``: what is accepted, and what is refused and counted),
+and the small services (``flightstack.gcs.services.SmallServices``: the mission protocol of a
+vehicle without missions, ``flightstack.gcs.missions``, TIMESYNC and PING). The link reads each
+message within its input budget, decides whether it is addressed to this vehicle and hands it to
+the part; commands, SET_MODE, the duplicate-system-id watch and the streams are its own.
 
 Sensor messages arriving here are never used: only the plant link feeds the estimator; they are
 counted.
@@ -42,8 +38,8 @@ vehicle (``flightstack.vehicle.VehicleView``), to the parameter service and stor
 (``flightstack.vehicle.FlightEvents``); a fault goes to the plant through the ``relay_fault`` it
 is given.
 
-Why this file is long: it is one endpoint's whole receive side (commands, parameters, offboard
-setpoints, the small services) and its streams, which share the link's state.
+Why this file is long: it is one endpoint's receive side (its input budget, the dispatch, every
+command's method: ``flightstack.gcs.commands``) and the summing of several endpoints' counters.
 """
 from __future__ import annotations
 
@@ -52,11 +48,11 @@ import struct
 import time
 from collections import deque
 
-import numpy as np
-
-from flightstack.frames import quat_to_euler
 from flightstack.gcs.commands import COMMANDS, command_int_params, command_name, read_params
-from flightstack.gcs.missions import MISSION_IDS, mission_answer
+from flightstack.gcs.missions import MISSION_IDS
+from flightstack.gcs.offboard import OFFBOARD_IDS, OffboardIntake
+from flightstack.gcs.param_protocol import ParameterService
+from flightstack.gcs.services import SmallServices
 from flightstack.gcs.streams import TelemetryStreams
 from flightstack.gcs.telemetry import autopilot_version_message
 from flightstack.modes import FORCE_DISARM
@@ -75,7 +71,6 @@ _SENSOR_IDS = {mavlink.MAVLINK_MSG_ID_HIL_SENSOR, mavlink.MAVLINK_MSG_ID_ATT_POS
                mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, mavlink.MAVLINK_MSG_ID_ESC_TELEMETRY_1_TO_4}
 _PARAM_IDS = {mavlink.MAVLINK_MSG_ID_PARAM_REQUEST_LIST, mavlink.MAVLINK_MSG_ID_PARAM_REQUEST_READ,
               mavlink.MAVLINK_MSG_ID_PARAM_SET}
-_OFFBOARD_IDS = {mavlink.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED, mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET}
 _MOTOR_FAILURES = {mavlink.FAILURE_TYPE_OK: "OK", mavlink.FAILURE_TYPE_OFF: "OFF", mavlink.FAILURE_TYPE_WRONG: "WRONG"}
 _MOTOR_FAILURE_LIST = ", ".join(f"{name} {kind}" for kind, name in _MOTOR_FAILURES.items()) + " with param4"
 #: the ``LinkStats`` figures that are a largest value, not a count: over several links, their largest
@@ -107,11 +102,20 @@ class GroundStationLink:
         on them too)
     streams : ``flightstack.gcs.streams.TelemetryStreams``, the link's telemetry streams (their
         intervals and next times)
+    params : ``flightstack.gcs.param_protocol.ParameterService``, the link's side of the parameter
+        microservice (listing, saves in flight, ``sets`` and ``refused``)
+    offboard : ``flightstack.gcs.offboard.OffboardIntake``, the offboard setpoints (``setpoints``
+        followed, ``refused``)
+    services : ``flightstack.gcs.services.SmallServices``, mission, TIMESYNC and PING answers
+        (``timesyncs``, ``missions_refused``)
+    commands, refused_commands, sensor_messages_ignored, handling_deferred : counts (COMMAND_LONG
+        and COMMAND_INT received; commands and SET_MODE refused; sensor messages not used; ticks
+        that stopped handling on the time budget)
     """
 
     def __init__(self, peer, *, vehicle, modes, parameters, store, events, relay_fault, bind=None,
                  signing: Signing | None = None):
-        self.vehicle, self.modes, self.parameters, self.store = vehicle, modes, parameters, store
+        self.vehicle, self.modes, self.store = vehicle, modes, store
         self.events, self.relay_fault = events, relay_fault
         given = bind is not None
         if not given:
@@ -130,17 +134,12 @@ class GroundStationLink:
         self.fellows: list = []
         self.duplicate_id_said = False
         self.streams = TelemetryStreams(vehicle, store, self.link.stats)
-        self._param_queue: list = []          # indices still to stream after PARAM_REQUEST_LIST
-        self._saving: list = []               # PREFLIGHT_STORAGE writes not yet said done (futures)
+        self.params = ParameterService(parameters, store, events, self.link)
+        self.offboard = OffboardIntake(modes, store, events)
+        self.services = SmallServices(self.link, events)
         self.commands = 0                     # COMMAND_LONG and COMMAND_INT received
         self.refused_commands = 0             # commands (and SET_MODE) refused
         self.sensor_messages_ignored = 0
-        self.param_sets = 0
-        self.param_refused = 0
-        self.setpoints = 0
-        self.setpoints_refused = 0
-        self.missions_refused = 0
-        self.timesyncs = 0                    # TIMESYNC requests answered
         self.handling_deferred = 0            # ticks that stopped handling on the time budget
         self._unhandled: deque = deque()      # messages read and not handled yet (at most the packet budget)
 
@@ -154,8 +153,14 @@ class GroundStationLink:
     def stats(self) -> dict:
         """The link's counters for the run summary."""
         host, port = self.link.peer or ("", 0)
+        params, offboard, services = self.params, self.offboard, self.services
+        counts = {"commands": self.commands, "refused_commands": self.refused_commands,
+                  "sensor_messages_ignored": self.sensor_messages_ignored, "param_sets": params.sets,
+                  "param_refused": params.refused, "setpoints": offboard.setpoints,
+                  "setpoints_refused": offboard.refused, "missions_refused": services.missions_refused,
+                  "timesyncs": services.timesyncs, "handling_deferred": self.handling_deferred}
         return {"peer": f"{host}:{port}", "link": self.link.stats.as_dict(), "kernel_drops": self.link.kernel_drops(),
-                **{name: getattr(self, name) for name in COUNTERS}}
+                **{name: counts[name] for name in COUNTERS}}
 
     # ------------------------------------------------------------------ commands
     def _ack(self, command: int, result: int, m) -> None:
@@ -215,34 +220,9 @@ class GroundStationLink:
         return mavlink.MAV_RESULT_ACCEPTED, "", [msg]
 
     def _storage(self, p, t_s):
-        """Write the parameters to files, off the control path (``ParameterStore.save``): ACCEPTED
-        when asked; "params saved" or "param save failed" said once written (:meth:`_saves_done`).
-        One save in flight per ground station: asked again before the last one was said done (in
-        the same tick; real time, until it is written), TEMPORARILY_REJECTED and said, so requests
-        never pile up in the writer's queue (lockstep waits for each save within its tick: the
-        answers are the same every run)."""
-        if int(p[0]) != 1:                                    # only: write the parameters to a file
-            return mavlink.MAV_RESULT_UNSUPPORTED, "", []
-        if self._saving:
-            return mavlink.MAV_RESULT_TEMPORARILY_REJECTED, "param save refused: the last save is being written", []
-        self._saving.append(self.store.save())
-        return mavlink.MAV_RESULT_ACCEPTED, "", []
-
-    def _saves_done(self, t_s: float) -> None:
-        """Say how the saves asked for have ended: those done (real time), or all of them, waited
-        for (lockstep: the tick's answer is sent, the plant waits for nothing; the log is the same
-        every run)."""
-        wait = self.vehicle.lockstep
-        pending = []
-        for future in self._saving:
-            if not (wait or future.done()):
-                pending.append(future)
-                continue
-            try:
-                self.events.say(mavlink.MAV_SEVERITY_INFO, f"params saved: {future.result().name}", t_s)
-            except OSError as exc:
-                self.events.say(mavlink.MAV_SEVERITY_WARNING, f"param save failed: {exc.strerror}", t_s)
-        self._saving = pending
+        """MAV_CMD_PREFLIGHT_STORAGE: the parameters written to files, off the control path, one
+        save in flight per ground station (:meth:`ParameterService.storage`)."""
+        return self.params.storage(p)
 
     @staticmethod
     def _vehicle(answer) -> tuple:
@@ -309,100 +289,26 @@ class GroundStationLink:
             self.refused_commands += 1
             self._say(why, t_s)
 
-    def _offboard(self, m, t_s: float) -> None:
-        """SET_POSITION_TARGET_LOCAL_NED and SET_ATTITUDE_TARGET (see module docstring)."""
-        if not self._for_us(m):
-            return
-        modes = self.modes
-        if m.get_type() == "SET_POSITION_TARGET_LOCAL_NED":
-            mask = m.type_mask
-            if m.coordinate_frame != mavlink.MAV_FRAME_LOCAL_NED or mask & 0b111:
-                self.setpoints_refused += 1              # needs a position in LOCAL_NED
-                return
-            p = (m.x, m.y, m.z)
-            v = (0.0, 0.0, 0.0) if mask & 0b111000 else (m.vx, m.vy, m.vz)
-            yaw = math.nan if mask & 1024 else m.yaw
-            if not all(math.isfinite(x) for x in p + v):
-                self.setpoints_refused += 1
-                return
-            ok, why = modes.position_target(p, v, yaw)
-        else:
-            use_thrust = not m.type_mask & 64
-            if m.type_mask & 128 or not all(map(math.isfinite, m.q)) or (use_thrust and not math.isfinite(m.thrust)) \
-                    or abs(math.sqrt(sum(c * c for c in m.q)) - 1.0) > 0.01:
-                self.setpoints_refused += 1              # needs a finite unit quaternion
-                return
-            euler = np.empty(3)
-            quat_to_euler(np.array(m.q, dtype=float), euler)
-            climb = 0.0 if not use_thrust else \
-                (min(max(m.thrust, 0.0), 1.0) - 0.5) * 2.0 * self._settings["position_control"]["max_climb_m_s"]
-            ok, why = modes.attitude_target(euler, climb)
-        if not ok:
-            self.setpoints_refused += 1                  # beyond a limit: not followed, said (rate-limited)
-            self._say(why, t_s)
-            return
-        self.setpoints += 1
-
     def _for_us(self, m) -> bool:
         own = self._settings["stack"]["system_id"]
         return m.target_system in (0, own) and m.target_component in (0, mavlink.MAV_COMP_ID_AUTOPILOT1)
 
-    def _parameter(self, m, t_s: float) -> None:
-        """The parameter microservice: list, read by index or name, set with echo (an accepted
-        set on every ground station)."""
-        if not self._for_us(m):
-            return
-        t = m.get_type()
-        if t == "PARAM_REQUEST_LIST":
-            self._param_queue = list(range(len(self.parameters)))
-            return
-        name = m.param_id if isinstance(m.param_id, str) else bytes(m.param_id).decode(errors="replace")
-        name = name.rstrip("\x00")
-        if t == "PARAM_REQUEST_READ":
-            i = m.param_index if m.param_index >= 0 else self.parameters.by_name.get(name)
-            if i is not None and 0 <= i < len(self.parameters):
-                self.link.send(self.parameters.value_message(i))
-            return
-        self.param_sets += 1
-        i, why = self.parameters.set(name, float(m.param_value), m.param_type, self.modes.flight_lock)
-        if why is not None:
-            self.param_refused += 1
-            self._say(why, t_s)
-        if i is not None:
-            echo = self.parameters.value_message(i)
-            for station in [self] if why is not None else [self, *self.fellows]:
-                station.link.send(echo)
-            if why is None:                                    # the change is in the flight log
-                self.events.note(f"param {name} = {echo.param_value:g}", t_s, logged=echo)
-
-    def _service(self, m, t_s: float) -> None:
-        """The mission protocol, TIMESYNC and PING."""
-        t = m.get_type()
-        if t == "TIMESYNC":
-            if m.tc1 == 0:                                     # a request (a reply has our time in tc1)
-                self.timesyncs += 1
-                self.link.send(mavlink.MAVLink_timesync_message(int(round(t_s * 1e9)), m.ts1))
-        elif t == "PING":
-            if m.target_system == 0:                           # a request to all
-                self.link.send(mavlink.MAVLink_ping_message(m.time_usec, m.seq, m.get_srcSystem(),
-                                                            m.get_srcComponent()))
-        elif self._for_us(m):
-            answer, why = mission_answer(m)
-            self.link.send(answer)
-            if why:
-                self.missions_refused += 1
-                self._say(why, t_s)
-
     # ------------------------------------------------------------------ the task
     def tick(self, t_s: float) -> None:
-        """Handle ground-station input within its budget (:meth:`_input`) and send the streams
-        that are due (a loop-rate task)."""
+        """Handle ground-station input within its budget (:meth:`_input`), say the saves that have
+        ended, and send the parameters still to list and the streams that are due (a loop-rate
+        task)."""
         self._input(t_s)
         if self.link.stats.own_heartbeats and not self.duplicate_id_said:
             self._duplicate_id(t_s)
-        if self._saving:
-            self._saves_done(t_s)
-        self._streams(t_s)
+        params = self.params
+        if params.saving:
+            params.saves_done(t_s, self.vehicle.lockstep)
+        if params.listing:                                     # paced: a few per tick
+            params.send_listing()
+        msgs = self.streams.due(t_s)                           # TelemetryStreams.due
+        if msgs:
+            self.link.send(*msgs)
 
     def _duplicate_id(self, t_s: float) -> None:
         """A vehicle's HEARTBEAT with this vehicle's system id came over the ground-station link
@@ -459,26 +365,21 @@ class GroundStationLink:
         elif mid in (mavlink.MAVLINK_MSG_ID_COMMAND_LONG, mavlink.MAVLINK_MSG_ID_COMMAND_INT):
             self._command(m, t_s)
         elif mid in _PARAM_IDS:
-            self._parameter(m, t_s)
-        elif mid in _OFFBOARD_IDS:
-            self._offboard(m, t_s)
+            if self._for_us(m):
+                self.params.handle(m, t_s, self.modes, self.fellows)
+        elif mid in OFFBOARD_IDS:
+            if self._for_us(m):
+                self.offboard.handle(m, t_s)
         elif mid == mavlink.MAVLINK_MSG_ID_SET_MODE:
             self._set_mode_message(m, t_s)
         elif mid == mavlink.MAVLINK_MSG_ID_HEARTBEAT and m.get_srcSystem() == self._settings["stack"]["system_id"] \
                 and m.type != mavlink.MAV_TYPE_GCS:                # another vehicle with our system id
             self.link.stats.own_heartbeats += 1
-        elif mid in MISSION_IDS or mid in (mavlink.MAVLINK_MSG_ID_TIMESYNC, mavlink.MAVLINK_MSG_ID_PING):
-            self._service(m, t_s)
-
-    def _streams(self, t_s: float) -> None:
-        """Parameters still to list, and the telemetry streams that are due
-        (:meth:`TelemetryStreams.due`)."""
-        if self._param_queue:                                  # paced: a few per tick
-            batch, self._param_queue = self._param_queue[:8], self._param_queue[8:]
-            self.link.send(*(self.parameters.value_message(i) for i in batch))
-        msgs = self.streams.due(t_s)
-        if msgs:
-            self.link.send(*msgs)
+        elif mid in MISSION_IDS:
+            if self._for_us(m):
+                self.services.mission(m, t_s)
+        elif mid == mavlink.MAVLINK_MSG_ID_TIMESYNC or mid == mavlink.MAVLINK_MSG_ID_PING:
+            self.services.time_and_ping(m, t_s)
 
     def close(self) -> None:
         self.link.close()

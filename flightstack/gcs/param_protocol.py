@@ -17,6 +17,10 @@ other than REAL32, NaN, infinity, an out-of-range value, a choice that is not a 
 read-only parameter, a locked one while armed or in the air (``locked_in_flight``: the controller
 type, the wash-out cut-off, the rate-command derivative, and the safety limits: the failsafe and
 arming settings, the offboard timeouts, the fence and the attitude-target tilt).
+
+Each ground-station link has its own side of the service (:class:`ParameterService`): the
+listing it is sending, its PREFLIGHT_STORAGE saves in flight and its counts; the table is the
+vehicle's, shared by them.
 """
 from __future__ import annotations
 
@@ -31,7 +35,10 @@ from flightstack.parameter_store import ParameterStore
 from flightstack.schema import CONTROLLER_SCHEMA, STACK_SCHEMA, ParamError, params_dir
 from flightstack.mavlink.protocol import mavlink
 
-__all__ = ["REGISTRY_FILE", "WIRE_TYPE", "Parameter", "load_registry", "ParameterTable"]
+__all__ = ["REGISTRY_FILE", "WIRE_TYPE", "Parameter", "load_registry", "ParameterTable", "ParameterService"]
+
+#: PARAM_VALUE messages one link sends per tick while it lists the parameters (PARAM_REQUEST_LIST)
+LIST_BATCH = 8
 
 REGISTRY_FILE = "mavlink_parameters.yaml"
 _TYPES = {"REAL32": mavlink.MAV_PARAM_TYPE_REAL32, "INT32": mavlink.MAV_PARAM_TYPE_INT32}
@@ -144,3 +151,96 @@ class ParameterTable:
             return i, f"param {name}: {value:g} is not a whole number"
         self.store.set(r.file, r.key, r.index, value)
         return i, None
+
+
+class ParameterService:
+    """One ground-station link's side of the parameter microservice: list (paced, a few per
+    tick), read by index or name, set with echo (an accepted set on every ground station), and
+    the parameter files that MAV_CMD_PREFLIGHT_STORAGE writes.
+
+    Parameters
+    ----------
+    table : ParameterTable, the vehicle's parameters (shared by its ground-station links)
+    store : ``flightstack.parameter_store.ParameterStore``, the values in force (saved by
+        :meth:`storage`)
+    events : ``flightstack.vehicle.FlightEvents``: refusals, sets and saves are said and logged
+    link : ``flightstack.mavlink.udp.MavUdp`` of the ground-station link: the answers go there
+
+    Attributes
+    ----------
+    listing : indices of the parameters still to send after a PARAM_REQUEST_LIST
+    saving : PREFLIGHT_STORAGE writes not yet said done (futures of ``ParameterStore.save``)
+    sets : PARAM_SET received; refused : of them, refused
+    """
+
+    def __init__(self, table: ParameterTable, store: ParameterStore, events, link):
+        self.table, self.store, self.events, self.link = table, store, events, link
+        self.listing: list = []
+        self.saving: list = []
+        self.sets = 0
+        self.refused = 0
+
+    def handle(self, m, t_s: float, modes, fellows) -> None:
+        """PARAM_REQUEST_LIST, PARAM_REQUEST_READ or PARAM_SET ``m`` addressed to this vehicle, at
+        flight time ``t_s`` (s). ``modes`` (``flightstack.modes.Modes``): whether the locked
+        parameters are locked now (``flight_lock``); ``fellows``: the vehicle's other
+        ground-station links, on whose ``link`` an accepted set is echoed too."""
+        t = m.get_type()
+        table = self.table
+        if t == "PARAM_REQUEST_LIST":
+            self.listing = list(range(len(table)))
+            return
+        name = m.param_id if isinstance(m.param_id, str) else bytes(m.param_id).decode(errors="replace")
+        name = name.rstrip("\x00")
+        if t == "PARAM_REQUEST_READ":
+            i = m.param_index if m.param_index >= 0 else table.by_name.get(name)
+            if i is not None and 0 <= i < len(table):
+                self.link.send(table.value_message(i))
+            return
+        self.sets += 1
+        i, why = table.set(name, float(m.param_value), m.param_type, modes.flight_lock)
+        if why is not None:
+            self.refused += 1
+            self.events.refuse(why, t_s)
+        if i is not None:
+            echo = table.value_message(i)
+            for link in [self.link] if why is not None else [self.link, *(f.link for f in fellows)]:
+                link.send(echo)
+            if why is None:                                    # the change is in the flight log
+                self.events.note(f"param {name} = {echo.param_value:g}", t_s, logged=echo)
+
+    def send_listing(self) -> None:
+        """The next parameters of the listing (at most ``LIST_BATCH``: paced, a few per tick)."""
+        batch, self.listing = self.listing[:LIST_BATCH], self.listing[LIST_BATCH:]
+        self.link.send(*(self.table.value_message(i) for i in batch))
+
+    def storage(self, p) -> tuple:
+        """MAV_CMD_PREFLIGHT_STORAGE (params ``p``, ``p[0]`` param1; as a command's method returns:
+        MAV_RESULT, refusal reason or '', messages to send after the ACK). Writes the parameters
+        to files, off the control path (``ParameterStore.save``): ACCEPTED when asked; "params
+        saved" or "param save failed" said once written (:meth:`saves_done`). One save in flight
+        per ground station: asked again before the last one was said done (in the same tick; real
+        time, until it is written), TEMPORARILY_REJECTED and said, so requests never pile up in
+        the writer's queue (lockstep waits for each save within its tick: the answers are the
+        same every run)."""
+        if int(p[0]) != 1:                                    # only: write the parameters to a file
+            return mavlink.MAV_RESULT_UNSUPPORTED, "", []
+        if self.saving:
+            return mavlink.MAV_RESULT_TEMPORARILY_REJECTED, "param save refused: the last save is being written", []
+        self.saving.append(self.store.save())
+        return mavlink.MAV_RESULT_ACCEPTED, "", []
+
+    def saves_done(self, t_s: float, wait: bool) -> None:
+        """Say, at flight time ``t_s`` (s), how the saves asked for have ended: those done (real
+        time), or all of them, waited for (``wait``, lockstep: the tick's answer is sent, the
+        plant waits for nothing; the log is the same every run)."""
+        pending = []
+        for future in self.saving:
+            if not (wait or future.done()):
+                pending.append(future)
+                continue
+            try:
+                self.events.say(mavlink.MAV_SEVERITY_INFO, f"params saved: {future.result().name}", t_s)
+            except OSError as exc:
+                self.events.say(mavlink.MAV_SEVERITY_WARNING, f"param save failed: {exc.strerror}", t_s)
+        self.saving = pending
