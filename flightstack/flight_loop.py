@@ -8,11 +8,16 @@ Tasks at lower rates (HEARTBEAT, the ground-station link) share the tick (``flig
 
 Lockstep (default): every HIL_SENSOR is answered before the plant steps; the clock is the plant's.
 Real time: the IMU drives the loop; its silence sends the motors to a safe state.
+
+The loop's parts (``flightstack.flight_loop_parts``): ``Estimation`` (the INS, the mocap fix time,
+the rotor-speed source and the measurement vector it fills), ``LoopWatch`` (how the run ends, the
+real-time stalls, the period meter), ``TickLog`` (the FCS record and what the flight log gets
+besides it). The tick (:meth:`FlightLoop.control_task`) reads their fields through locals: no call
+into a part per tick.
 """
 from __future__ import annotations
 
 import time
-from collections import deque
 
 import numpy as np
 
@@ -20,15 +25,13 @@ from flightstack.control.controller import OUTPUT_FIELDS, FlightController
 from flightstack.estimation.measurement import MEAS_HEIGHT, MEAS_ROTOR_SPEEDS, MEAS_SIZE
 from flightstack.control.setpoints import SETPOINT_SIZE
 from flightstack.aiding import AIDS
-from flightstack.estimation.ins import Ins, fill_measurement
-from flightstack.jit import bound_kernel
-from flightstack.loop import PeriodMeter, Scheduler
-from flightstack.mavlink.fcs import FcsRecord
+from flightstack.estimation.ins import Ins
+from flightstack.flight_loop_parts import Estimation, LoopWatch, TickLog
+from flightstack.loop import Scheduler
 from flightstack.mavlink.messages import POSITION_TARGET_RATE_HZ, position_target_message
 from flightstack.mavlink.protocol import mavlink
 from flightstack.modes import LANDED, POSITION_MODES
-from flightstack.runtime import console
-from flightstack.vehicle import MAX_EVENTS, heartbeat_message
+from flightstack.vehicle import heartbeat_message
 
 __all__ = ["AIRBORNE_M", "FlightLoop"]
 
@@ -51,48 +54,47 @@ class FlightLoop:
 
     Attributes
     ----------
-    meas : (MEAS_SIZE,) the tick's measurement vector; setpoint : the tick's setpoint
+    estimation : :class:`Estimation` (the INS, the mocap fix time, the rotor-speed source, the
+        measurement vector); ``ins`` and ``meas`` read its own
+    watch : :class:`LoopWatch` (running, stop reason, stalls, period meter)
+    tick_log : :class:`TickLog` (the tick's FCS record, the position-target log, logging off)
+    setpoint : the tick's setpoint
     t_s : flight time of the last tick, s; ticks : ticks flown
-    record : the tick's ``FcsRecord``
+    engaged : the controller was started (bumpless in flight, or from the ground)
     """
 
     def __init__(self, plant, controller: FlightController, ins: Ins, modes, settings: dict, events, gravity: float):
-        self.plant, self.controller, self.ins, self.modes = plant, controller, ins, modes
+        self.plant, self.controller, self.modes = plant, controller, modes
         self.settings, self.events, self.gravity = settings, events, gravity
         self.rate_hz = settings["stack"]["loop_rate_hz"]
         self.dt = 1.0 / self.rate_hz
-        self.meter = PeriodMeter(self.rate_hz)
-        self.meas = np.zeros(MEAS_SIZE)
+        self.estimation = Estimation(ins, plant)
+        self.watch = LoopWatch(self.rate_hz)
+        self.tick_log = TickLog()
         self.setpoint = np.zeros(SETPOINT_SIZE)
-        self.record = FcsRecord()
         self.t_s = 0.0
         self.ticks = 0
         self.engaged = False
-        self.esc_fallback = False
-        self.last_mocap_t = None
-        self.running = True
-        self.stop_reason = ""
-        self.logging_off = False   # the flight log's disk failed (said once)
-        self.stalls: deque = deque(maxlen=MAX_EVENTS)   # real time: {"t_s", "length_s"}, the newest stalls
         self._arm_count = modes.arm_count
-        self._next_target_log_s = 0.0      # when POSITION_TARGET_LOCAL_NED is next logged, flight time s
         self._warm_up()
-        self._fill_measurement = bound_kernel(fill_measurement, ins.q, ins.p, ins.v, plant.gyro, ins.gyro_bias,
-                                              plant.accel, np.zeros(4), self.meas)
         self.sched = Scheduler(self.rate_hz)
         self.sched.add("control", self.rate_hz, self.control_task)
         self.sched.add("heartbeat", 1.0, self._heartbeat_task)
         self.gcs = None
 
+    @property
+    def ins(self) -> Ins:
+        """The INS (``estimation.ins``)."""
+        return self.estimation.ins
+
+    @property
+    def meas(self) -> np.ndarray:
+        """The tick's measurement vector, (MEAS_SIZE,) (``estimation.meas``, filled in place)."""
+        return self.estimation.meas
+
     def _warm_up(self):
         """Compile (or load from numba's cache) every kernel before the plant is told we exist."""
-        g = self.gravity
-        scratch = Ins(self.ins.cfg, self.dt, g)
-        scratch.propagate(0.0, np.zeros(3), np.array([0.0, 0.0, -g]))
-        scratch.mocap(0.0, np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3))
-        scratch.mocap(0.0, np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3))
-        fill_measurement(scratch.q, scratch.p, scratch.v, np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(4),
-                         np.zeros(MEAS_SIZE))
+        self.estimation.warm_up(self.dt, self.gravity)
         FlightController(self.controller.params).step(np.zeros(MEAS_SIZE), np.zeros(SETPOINT_SIZE))
 
     def add_ground_station(self, gcs) -> None:
@@ -102,35 +104,35 @@ class FlightLoop:
 
     def health(self) -> dict:
         """Pre-arm health: position fix, mocap fresh, ESC telemetry fresh (booleans)."""
-        mocap_ok = self.last_mocap_t is not None and \
-            self.t_s - self.last_mocap_t <= self.settings["failsafe"]["mocap_timeout_s"]
-        return {"fix": self.ins.initialised, "mocap": mocap_ok,
-                "esc": self.plant.esc_time > -np.inf and not self.esc_fallback}
+        estimation = self.estimation
+        return {"fix": estimation.ins.initialised,
+                "mocap": estimation.mocap_fresh(self.t_s, self.settings["failsafe"]["mocap_timeout_s"]),
+                "esc": self.plant.esc_time > -np.inf and not estimation.esc_fallback}
 
     def stop(self, reason: str) -> None:
-        """End the loop at its next check."""
-        self.running = False
-        self.stop_reason = reason
+        """End the loop at its next check (``watch.stop``)."""
+        self.watch.stop(reason)
 
     def _say(self, severity: int, text: str) -> None:
         self.events.say(severity, text, self.t_s)
 
     def _heartbeat_task(self, t_s):
         self.plant.send(heartbeat_message(self.modes))
-        if self.plant.tlog.error and not self.logging_off:      # the disk failed: say it once
-            self.logging_off = True
-            self._say(mavlink.MAV_SEVERITY_WARNING, "logging off: flight log write failed")
-            console(f"flightstack: {self.plant.tlog.error}; the flight goes on")
+        self.tick_log.check_disk(self.plant.tlog, self._say)      # the disk failed: say it once
 
     # ---------------------------------------------------------------- one tick
     def control_task(self, t_s):
         """One tick at flight time ``t_s``: estimation -> modes -> controller -> answer -> record."""
         self.t_s = t_s
-        plant, ins, modes, settings = self.plant, self.ins, self.modes, self.settings
+        plant, estimation, modes, settings, tick_log = self.plant, self.estimation, self.modes, self.settings, \
+            self.tick_log
+        ins = estimation.ins
         ins.propagate(t_s, plant.gyro, plant.accel)
+        last_mocap_t = estimation.last_mocap_t
         for tc, q, p in plant.pending_mocap:
             if ins.mocap(tc, q, p):
-                self.last_mocap_t = tc if self.last_mocap_t is None else max(self.last_mocap_t, tc)
+                last_mocap_t = tc if last_mocap_t is None else max(last_mocap_t, tc)
+                estimation.last_mocap_t = last_mocap_t
         plant.pending_mocap.clear()
         if plant.pending_aiding:                 # the aiding sensors (flightstack.aiding), after the mocap
             for m in plant.pending_aiding:
@@ -141,17 +143,15 @@ class FlightLoop:
         esc_fresh = plant.esc_speeds is not None and t_s - plant.esc_time <= est["esc_timeout_s"]
         if esc_fresh:
             w = plant.esc_speeds
-            if self.esc_fallback:
-                self.esc_fallback = False
-                self._say(mavlink.MAV_SEVERITY_NOTICE, "ESC telemetry back")
+            if estimation.esc_fallback:
+                estimation.esc_back(self._say)
         else:
-            if not self.esc_fallback and t_s > est["esc_timeout_s"]:   # after start-up
-                self.esc_fallback = True
-                self._say(mavlink.MAV_SEVERITY_WARNING, "no ESC telemetry: actuator model for u0")
+            if not estimation.esc_fallback and t_s > est["esc_timeout_s"]:   # after start-up
+                estimation.esc_lost(self._say)
             w = np.sqrt(plant.u_act)
-        mocap_age = np.inf if self.last_mocap_t is None else t_s - self.last_mocap_t
-        meas = self.meas
-        self._fill_measurement(ins.q, ins.p, ins.v, plant.gyro, ins.gyro_bias, plant.accel, w, meas)
+        mocap_age = np.inf if last_mocap_t is None else t_s - last_mocap_t
+        meas = estimation.meas
+        estimation.fill_measurement(ins.q, ins.p, ins.v, plant.gyro, ins.gyro_bias, plant.accel, w, meas)
         controller = self.controller
         sp = modes.step(t_s, meas, ins.p, ins.v, mocap_age, float(controller.output[_THRUST_C]))
         if modes.events:
@@ -159,13 +159,13 @@ class FlightLoop:
                 self._say(severity, text)
         self.setpoint = sp
         mode, armed = modes.mode, modes.armed       # the rest of the tick changes neither
-        if armed and mode in POSITION_MODES and t_s >= self._next_target_log_s:
+        if armed and mode in POSITION_MODES and t_s >= tick_log.next_target_s:
             # the position flown, for the analysis (x-y track): at POSITION_TARGET_RATE_HZ while
             # there is one; only a position mode, armed, flies one (a MISSION, the paper's
             # flights, none: its log has none), so only there is it asked for, once
             target = modes.position_setpoint
             if target is not None:
-                self._next_target_log_s = t_s + 1.0 / POSITION_TARGET_RATE_HZ - 1e-9
+                tick_log.next_target_s = t_s + 1.0 / POSITION_TARGET_RATE_HZ - 1e-9
                 plant.log_only(position_target_message(target, t_s))
         if modes.arm_count != self._arm_count:       # a fresh controller for every flight from the ground
             self._arm_count = modes.arm_count
@@ -180,8 +180,9 @@ class FlightLoop:
         # before that the plant keeps its own initial command (idle on the ground, trim in the air)
         active = armed and ins.initialised and (plant.esc_time > -np.inf or t_s > est["esc_timeout_s"])
         w_cmd = plant.answer(w_src, mode == LANDED or not armed, active, est["actuator_model_gain"])
-        self.record.fill(plant.imu_time_us, controller.output, sp, mode, meas, w_cmd, esc_fresh, mocap_age)
-        plant.log_array(self.record.wire, self.record.values)
+        record = tick_log.record
+        record.fill(plant.imu_time_us, controller.output, sp, mode, meas, w_cmd, esc_fresh, mocap_age)
+        plant.log_array(record.wire, record.values)
         self.ticks += 1
 
     def _engage(self, meas, sp, w):
@@ -206,28 +207,17 @@ class FlightLoop:
         else:
             self._run_realtime()
 
-    def _plant_silent(self, timeout_s: float) -> None:
-        self.stop(f"plant silent for {timeout_s:g} s")
-        console(f"flightstack: {self.stop_reason}; stopping")
-
-    def _stalled(self, length_s: float) -> None:
-        """Real time: the loop did not run for ``length_s`` (the process stopped, starved or
-        swapped out): an event with its length, on stderr too."""
-        self.stalls.append({"t_s": round(self.t_s, 6), "length_s": round(length_s, 6)})
-        self._say(mavlink.MAV_SEVERITY_CRITICAL, f"STALL: loop stalled {length_s * 1e3:.0f} ms")
-        console(f"flightstack: loop stalled for {length_s * 1e3:.0f} ms at t = {self.t_s:.3f} s")
-
     def _run_lockstep(self):
         """Lockstep: tick on every new HIL_SENSOR; silence is time without one, whatever else
         arrives."""
-        plant = self.plant
+        plant, watch, run_tick = self.plant, self.watch, self.sched.run_tick
         timeout = self.settings["failsafe"]["plant_timeout_s"]
         last_imu = time.perf_counter()
         last_hello = last_imu
-        while self.running:
+        while watch.running:
             now = time.perf_counter()
             if now - last_imu > timeout:
-                self._plant_silent(timeout)
+                watch.plant_silent(timeout)
                 return
             if not plant.wait(0.5, spin_s=0.005):
                 if time.perf_counter() - last_hello > 0.5:
@@ -242,7 +232,7 @@ class FlightLoop:
                 self.stop("end of flight")
             if got:
                 last_imu = time.perf_counter()
-                self.sched.run_tick(plant.imu_time_us * 1e-6)
+                run_tick(plant.imu_time_us * 1e-6)
 
     def _run_realtime(self):
         """Real time: the IMU drives the loop, one tick per HIL_SENSOR in the order they came
@@ -252,11 +242,12 @@ class FlightLoop:
         (the phase of the plant's schedule, learnt from the arrivals) and then polls, so its
         wake-up does not add the operating system's sleep latency. A pass of the loop that
         comes more than ``failsafe.stall_s`` after the previous one is a stall (an event with its
-        length, :meth:`_stalled`), once a tick has been flown before the previous pass (the first
+        length, :meth:`LoopWatch.stalled`), once a tick has been flown before the previous pass (the first
         tick loads the compiled kernels: start-up, not a stall). Silence beyond
         ``imu_timeout_s`` sends the motors to idle; TIMESYNC at 1 Hz measures the offset between
         the plant's and this process's clocks."""
-        plant, meter = self.plant, self.meter
+        plant, watch, run_tick = self.plant, self.watch, self.sched.run_tick
+        meter = watch.meter
         fs = self.settings["failsafe"]
         silent_since = time.perf_counter()
         safe = False
@@ -265,13 +256,13 @@ class FlightLoop:
         phase = None                  # min over samples of (arrival - sample time), s: the plant's schedule
         last_pass = None
         ticks_before_last_pass = 0
-        while self.running:
+        while watch.running:
             now = time.perf_counter()
             if ticks_before_last_pass and now - last_pass > fs["stall_s"]:
-                self._stalled(now - last_pass)
+                watch.stalled(self.t_s, now - last_pass, self._say)
             last_pass, ticks_before_last_pass = now, self.ticks
             if now - silent_since > fs["plant_timeout_s"]:
-                self._plant_silent(fs["plant_timeout_s"])
+                watch.plant_silent(fs["plant_timeout_s"])
                 return
             if now - silent_since > fs["imu_timeout_s"] and self.ticks:
                 if not safe:
@@ -303,7 +294,7 @@ class FlightLoop:
                 if safe:
                     safe = False
                     self._say(mavlink.MAV_SEVERITY_NOTICE, "IMU back")
-                self.sched.run_tick(plant.imu_time_us * 1e-6)
+                run_tick(plant.imu_time_us * 1e-6)
                 if silent_since >= next_sync:
                     next_sync = silent_since + 1.0
                     plant.send_timesync()

@@ -131,13 +131,14 @@ class FlightStack:
                 loop.run()
             finally:
                 self._finish()                             # logs first, then the default handlers
-        if loop.stalls:                                    # not a clean flight, whatever ended it
+        if loop.watch.stalls:                              # not a clean flight, whatever ended it
             return 1
-        return 0 if loop.stop_reason == "end of flight" or loop.stop_reason.startswith("signal") else 1
+        reason = loop.watch.stop_reason
+        return 0 if reason == "end of flight" or reason.startswith("signal") else 1
 
     def _finish(self):
         loop, plant = self.loop, self.plant
-        stats = {"ticks": loop.ticks, "stop_reason": loop.stop_reason, "mode": self.modes.mode,
+        stats = {"ticks": loop.ticks, "stop_reason": loop.watch.stop_reason, "mode": self.modes.mode,
                  "rejected_values": plant.counts.rejected_values, "duplicate_samples": plant.counts.duplicate_samples,
                  "events": list(self.events.events), "events_dropped": self.events.dropped,
                  "refusals_unsaid": self.events.refusals_unsaid, "link": plant.udp.stats.as_dict(),
@@ -146,13 +147,13 @@ class FlightStack:
                  "controller": self.store.controller_file["controller"]["type"],
                  "ks": [float(v) for v in self.controller.params.k_s], "scenario": self.scenario.name}
         if not plant.lockstep:
-            st = loop.meter.stats()
+            st = loop.watch.meter.stats()
             stats["jitter_us"] = {k: st[k] for k in ("p50", "p99", "max", "ticks")}
-            stats["overruns"] = loop.meter.overruns
+            stats["overruns"] = loop.watch.meter.overruns
             stats["late_ticks"] = st["missed_deadlines"]       # interval > 1.5 periods
             stats["missed_deadlines"] = plant.counts.samples_skipped  # IMU samples never given their own tick
             stats["clock_offset_us"] = plant.sync.offset_us
-            stats["stalls"] = list(loop.stalls)
+            stats["stalls"] = list(loop.watch.stalls)
         if self.gcs is not None:
             stats["gcs"] = self.gcs.stats()
         if hasattr(plant, "protocol_stats"):

@@ -116,18 +116,19 @@ class VehicleView:
 
     Parameters
     ----------
-    loop : the ``FlightLoop`` (its ``meas``, ``setpoint``, ``ins``, ``controller``, ``modes``,
-        ``record``, ``plant`` and ``settings`` are read)
+    loop : the ``FlightLoop`` (its ``meas``, ``setpoint``, ``ins``, ``estimation``, ``controller``,
+        ``modes``, ``tick_log.record``, ``plant`` and ``settings`` are read)
     """
 
     def __init__(self, loop):
         self._loop = loop
         self._meas = loop.meas
         self._ins = loop.ins
+        self._estimation = loop.estimation
         self._output = loop.controller.output
         self.modes = loop.modes
         #: the tick's FCS record (``flightstack.mavlink.fcs.FcsRecord``)
-        self.record = loop.record
+        self.record = loop.tick_log.record
         #: tick period, s
         self.period_s = loop.dt
         self.gravity_m_s2 = loop.gravity
@@ -229,10 +230,10 @@ class VehicleView:
 
     def mocap_age_s(self, t_s: float) -> float:
         """Age at flight time ``t_s`` of the newest mocap pose used, s (inf: none yet)."""
-        last = self._loop.last_mocap_t
+        last = self._estimation.last_mocap_t
         return math.inf if last is None else t_s - last
 
     @property
     def esc_telemetry_lost(self) -> bool:
         """True while the rotor speeds come from the actuator model for want of ESC telemetry."""
-        return self._loop.esc_fallback
+        return self._estimation.esc_fallback

@@ -37,7 +37,7 @@ def _ready(v: InProcessVehicle, armed: bool = False) -> InProcessVehicle:
     """The vehicle with every pre-arm check passing (a fix, fresh mocap and ESC telemetry), on
     the ground at the origin; armed if asked."""
     v.fs.loop.health = lambda: dict(READY)
-    v.fs.loop.last_mocap_t = 0.0
+    v.fs.loop.estimation.last_mocap_t = 0.0
     if armed:
         assert acks(v.command(ARM, 1)) == [(ARM, ACCEPTED)]
     return v
@@ -210,7 +210,7 @@ def test_sys_status_reports_the_sensors_and_the_pre_arm_check(vehicle, health, m
     check present and enabled; healthy unless failing (the pre-arm check: while arming would be
     refused); no magnetometer, no GPS."""
     vehicle.fs.loop.health = lambda: dict(health)
-    vehicle.fs.loop.last_mocap_t = mocap_t
+    vehicle.fs.loop.estimation.last_mocap_t = mocap_t
     s = of_type(_request(vehicle, C.MAVLINK_MSG_ID_SYS_STATUS), "SYS_STATUS")[-1]     # the answer: after the streams
     assert s.onboard_control_sensors_present == s.onboard_control_sensors_enabled == S
     assert s.onboard_control_sensors_health == S & ~unhealthy

@@ -340,12 +340,12 @@ def test_a_non_finite_mocap_pose_is_refused_and_not_used(vehicle, q, p):
     _, got = _loop_input(fs)
     assert got and fs.plant.counts.rejected_values == 1 and fs.plant.pending_mocap == []
     fs.loop.control_task(dt_us * 1e-6)
-    assert fs.loop.last_mocap_t is None and not fs.loop.ins.initialised
+    assert fs.loop.estimation.last_mocap_t is None and not fs.loop.ins.initialised
     vehicle.send_from_plant(pack(vehicle.sim, _mocap(dt_us), _sensor(2 * dt_us)))
     _, got = _loop_input(fs)
     assert got and fs.plant.counts.rejected_values == 1 and len(fs.plant.pending_mocap) == 1
     fs.loop.control_task(2 * dt_us * 1e-6)
-    assert fs.loop.last_mocap_t == pytest.approx(dt_us * 1e-6) and fs.loop.ins.initialised
+    assert fs.loop.estimation.last_mocap_t == pytest.approx(dt_us * 1e-6) and fs.loop.ins.initialised
     np.testing.assert_allclose(fs.loop.ins.p, [0.2, -0.1, -0.05], atol=1e-4)     # carried forward one tick
 
 
@@ -369,7 +369,7 @@ def test_the_plants_retry_of_an_answered_sample_is_answered_again_and_nothing_el
         assert fs.plant.wait(TIMEOUT_S) and fs.plant.receive_lockstep(fs.loop.t_s)
         assert len(fs.plant.pending_mocap) == 1 and fs.plant.esc_time == 1953e-6
         fs.loop.control_task(3906e-6)                 # the tick: the pose taken, the answer sent
-        assert fs.plant.pending_mocap == [] and fs.loop.last_mocap_t == pytest.approx(1953e-6)
+        assert fs.plant.pending_mocap == [] and fs.loop.estimation.last_mocap_t == pytest.approx(1953e-6)
         assert plant.wait(TIMEOUT_S)
         first = [m for m in plant.receive() if m.get_type() == "HIL_ACTUATOR_CONTROLS"]
         plant.resend(datagram)                        # the plant's retry: the answer was lost

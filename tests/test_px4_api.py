@@ -277,7 +277,7 @@ def test_client_closed_connection_mid_flight_ends_it_in_one_line(tmp_path, capfd
     sim = ScriptedSimulator(steps=500, script={200: ["close"]})
     fs = _fly_stack(tmp_path, sim)
     err = capfd.readouterr().err.strip().splitlines()
-    assert fs.stats["ticks"] == 200 and fs.loop.stop_reason == "end of flight"
+    assert fs.stats["ticks"] == 200 and fs.loop.watch.stop_reason == "end of flight"
     assert [line for line in err if "px4://" in line] == [
         f"flightstack: px4://127.0.0.1:{sim.port}: connection closed by the peer after 0.389 s of simulated time; "
         "stopping"]
@@ -293,7 +293,7 @@ def test_client_silent_simulator_is_the_plant_silence_failsafe(tmp_path, capfd):
     sc = scenario_copy(tmp_path, "flight_nofault", 2.0)
     fs = FlightStack(sc, None, None, None, tmp_path / "stack", simulator=f"px4://127.0.0.1:{sim.port}")
     assert fs.run() == 1
-    assert fs.loop.stop_reason == "plant silent for 3 s"
+    assert fs.loop.watch.stop_reason == "plant silent for 3 s"
     assert "flightstack: plant silent for 3 s; stopping" in capfd.readouterr().err
 
 
