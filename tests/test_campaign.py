@@ -402,8 +402,11 @@ def test_resume_after_the_campaign_is_killed(dask_cluster, tmp_path):
 @pytest.mark.slow
 def test_ctrl_c_stops_cleanly_and_resume_completes(dask_cluster, tmp_path):
     """SIGINT to the campaign's whole process group (a terminal's Ctrl-C reaches its local
-    workers too): exit status 130 with a message, every finished run stored once."""
-    f = _write(tmp_path / "long.yaml", _long(12, 6.0))
+    workers too): exit status 130 with a message, every finished run stored once. The runs are
+    60 s flights (about 1 s each here): the signal comes at the first stored run, and the other
+    eleven take seconds on a machine twice as fast (with 6 s flights an idle machine had flown
+    all twelve before the signal was handled)."""
+    f = _write(tmp_path / "long.yaml", _long(12, 60.0))
     out = tmp_path / "out"
     proc = _campaign_process([f, "--out", out, "--workers", 2, "--flush-rows", 1, "--chunk", 1], start_new_session=True)
     _wait_for_part(out, proc)
