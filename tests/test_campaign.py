@@ -399,6 +399,14 @@ def test_resume_after_the_campaign_is_killed(dask_cluster, tmp_path):
     assert all(kept[r["run_id"]]["wall_s"] == r["wall_s"] for r in before)      # not flown again
 
 
+def _as_from_a_terminal() -> None:
+    """The child's SIGINT as a shell in a terminal starts a command: default and not blocked
+    (whatever the test process's own state after the tests before: in the whole suite the child
+    once flew on through the signal, alone it never did)."""
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.mark.slow
 def test_ctrl_c_stops_cleanly_and_resume_completes(dask_cluster, tmp_path):
     """SIGINT to the campaign's whole process group (a terminal's Ctrl-C reaches its local
@@ -408,7 +416,8 @@ def test_ctrl_c_stops_cleanly_and_resume_completes(dask_cluster, tmp_path):
     all twelve before the signal was handled)."""
     f = _write(tmp_path / "long.yaml", _long(12, 60.0))
     out = tmp_path / "out"
-    proc = _campaign_process([f, "--out", out, "--workers", 2, "--flush-rows", 1, "--chunk", 1], start_new_session=True)
+    proc = _campaign_process([f, "--out", out, "--workers", 2, "--flush-rows", 1, "--chunk", 1], start_new_session=True,
+                             preexec_fn=_as_from_a_terminal)
     _wait_for_part(out, proc)
     os.killpg(proc.pid, signal.SIGINT)
     text, _ = proc.communicate(timeout=120)

@@ -174,6 +174,8 @@ def _fly(plan, todo, writer, workers, scheduler, window, chunk, total, initial, 
     thr = plan.camp["campaign"]["sliding_held_max_lost_s"]
     main_thread = threading.current_thread() is threading.main_thread()
     old_term = signal.signal(signal.SIGTERM, _raise_interrupt) if main_thread else None   # as Ctrl-C
+    if main_thread and hasattr(signal, "pthread_sigmask"):        # a parent that held them back must not
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})   # keep Ctrl-C from us
     live, counts = {}, {"crashed": 0, "error": 0, "flown": 0}
     bar = None
     try:
