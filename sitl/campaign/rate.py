@@ -164,11 +164,11 @@ def fit_exponent(rates, ks) -> tuple:
     return float(coef[0]), se, len(x)
 
 
-def _gain_rows(gains_dirs) -> dict:
-    """The searches of one or more gains folders by (variant, rate, scenario, law); a search found
-    in two folders is refused (the folders would disagree on which answer is shown)."""
+def _gain_rows(gains_dirs: list) -> dict:
+    """The searches of the gains folders ``gains_dirs`` by (variant, rate, scenario, law); a search
+    found in two folders is refused (the folders would disagree on which answer is shown)."""
     rows = []
-    for d in [gains_dirs] if isinstance(gains_dirs, (str, Path)) else gains_dirs:
+    for d in gains_dirs:
         rows += [dict(r, _folder=str(d)) for r in ResultStore(Path(d)).read(with_config=True)[0]]
     out, where = {}, {}
     for r in rows:
@@ -185,6 +185,11 @@ def _gain_rows(gains_dirs) -> dict:
                     "ks": [r.get(f"tune.ks.{c}") for c in CHANNEL_KEYS] if r.get("tune.held") else [None] * 4,
                     "flights": r.get("tune.flights")}
     return out
+
+
+def _gain_ks(gains: dict, variant, rates, scenario, law, c: int) -> list:
+    """Channel ``c``'s smallest holding K_s of each rate (None: not searched or none found)."""
+    return [(gains.get((variant, r, scenario, law)) or {}).get("ks", [None] * 4)[c] for r in rates]
 
 
 def _slug(text: str) -> str:
@@ -213,8 +218,9 @@ def write_rate(fly_dir, gains_dirs=None, out_dir=None, figures=True, echo=print,
         path = out / f"rate_part_{_slug('_'.join(variants))}.json"
         path.write_text(json.dumps({"runs": table}, indent=1))
         return path
-    gains = _gain_rows(gains_dirs) if gains_dirs else {}
-    gains_text = ", ".join(f"`{d}`" for d in ([gains_dirs] if isinstance(gains_dirs, (str, Path)) else gains_dirs or []))
+    gains_dirs = [gains_dirs] if isinstance(gains_dirs, (str, Path)) else list(gains_dirs or [])
+    gains = _gain_rows(gains_dirs)
+    gains_text = ", ".join(f"`{d}`" for d in gains_dirs)
     variants = list(dict.fromkeys(t["variant"] for t in table))
     scenarios = list(dict.fromkeys(t["scenario"] for t in table))
     by = {(t["variant"], t["rate_hz"], t["scenario"], t["law"]): t for t in table}
@@ -289,8 +295,8 @@ def write_rate(fly_dir, gains_dirs=None, out_dir=None, figures=True, echo=print,
             for s in dict.fromkeys(k[2] for k in gains):
                 if not all(any((v, r, s, law) in gains for r in grates) for law in (INDI, NDI)):
                     continue
-                ks_of = lambda law, c: [(gains.get((v, r, s, law)) or {}).get("ks", [None] * 4)[c] for r in grates]
-                cells = [crossover(grates, ks_of(INDI, c), ks_of(NDI, c)) for c in range(4)]
+                cells = [crossover(grates, _gain_ks(gains, v, grates, s, INDI, c), _gain_ks(gains, v, grates, s, NDI, c))
+                         for c in range(4)]
                 cross.append({"variant": v, "scenario": s, "window": "gains search", "smallest_holding_ks": cells})
                 L.append(f"| {v} | {s} | " + " | ".join(cells) + " |")
         L += ["", "Fitted exponent a of K_s ~ rate^a (least squares in log-log over the rates with holding gains; "
@@ -303,8 +309,7 @@ def write_rate(fly_dir, gains_dirs=None, out_dir=None, figures=True, echo=print,
                         continue
                     cells = []
                     for c in range(4):
-                        ks = [(gains.get((v, r, s, law)) or {}).get("ks", [None] * 4)[c] for r in grates]
-                        a, se, n = fit_exponent(grates, ks)
+                        a, se, n = fit_exponent(grates, _gain_ks(gains, v, grates, s, law, c))
                         fits.append({"variant": v, "scenario": s, "law": law, "channel": CHANNEL_KEYS[c], "a": a,
                                      "se": se, "n": n})
                         cells.append(MISSING if a is None else f"{a:+.2f} ± {se:.2f} ({n})")
@@ -348,7 +353,7 @@ def _figure(by, gains, variant, scenarios, rates, path) -> None:
                 y = [_at(by.get((variant, r, s, law)), w, "max_abs_eps", c) for r in rates]
                 axes[0, c].plot(rates, [np.nan if v is None else v for v in y], style, marker="o", ms=3,
                                 color=colours[s], label=f"{law.upper()} {s}")
-                g = [(r, (gains.get((variant, r, s, law)) or {}).get("ks", [None] * 4)[c]) for r in rates]
+                g = list(zip(rates, _gain_ks(gains, variant, rates, s, law, c)))
                 g = [(r, k) for r, k in g if k is not None]
                 if g:
                     axes[1, c].plot(*zip(*g), style, marker="s", ms=3, color=colours[s])
